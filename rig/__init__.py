@@ -1,0 +1,1 @@
+"""rig: the lamp-rig controller, its configuration and its command line."""

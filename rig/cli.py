@@ -1,0 +1,50 @@
+"""The `rig` command line: one sub-command per module in :mod:`rig.commands`.
+
+Errors derived from :class:`rig.errors.RigError` are printed as one line on stderr and give
+exit status 2 (bad input) or 1 (device or run-time failure); no traceback is shown.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from rig.errors import ConfigError, RigError
+
+# sub-command name -> module in rig.commands that defines add_arguments(parser) and run(args)
+COMMANDS: dict[str, str] = {
+    "predict": "rig.commands.predict",
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="rig", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for name, modname in COMMANDS.items():
+        mod = importlib.import_module(modname)
+        p = sub.add_parser(name, help=(mod.__doc__ or "").strip().splitlines()[0],
+                           description=mod.__doc__)
+        mod.add_arguments(p)
+        p.set_defaults(_run=mod.run)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args._run(args) or 0)
+    except ConfigError as exc:
+        print(f"rig: error: {exc}", file=sys.stderr)
+        return 2
+    except RigError as exc:
+        print(f"rig: error: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("rig: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

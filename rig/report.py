@@ -1,0 +1,91 @@
+"""Formatting of predictions for people (tables) and programs (JSON)."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from twin.illuminance import Prediction
+from twin.scene import Scene
+
+#: a lamp is listed as contributing when it gives at least this share of a target's lux
+SHARE_SHOWN = 0.01
+
+
+def _r(x: float, digits: int = 4) -> float:
+    """Round for display/JSON to ``digits`` significant figures (0 stays 0)."""
+    x = float(x)
+    if x == 0.0 or not math.isfinite(x):
+        return x
+    return round(x, digits - 1 - int(math.floor(math.log10(abs(x)))))
+
+
+def contributions(pred: Prediction, i: int) -> list[tuple[str, float]]:
+    """(lamp, lux) of the lamps that give a target at least SHARE_SHOWN of its light."""
+    row = pred.per_lamp[i]
+    total = pred.lux[i]
+    order = np.argsort(-row, kind="stable")
+    return [(pred.lamp_names[j], float(row[j])) for j in order
+            if total > 0 and row[j] >= SHARE_SHOWN * total]
+
+
+def prediction_json(pred: Prediction, scene: Scene) -> dict[str, Any]:
+    targets = []
+    for i, t in enumerate(scene.targets):
+        d: dict[str, Any] = {
+            "name": t.name,
+            "lux": _r(pred.lux[i], 6),
+            "rgb": [_r(v, 6) for v in pred.rgb[i]],
+            "lux_err": _r(pred.lux_err[i], 3),
+            "wish": t.lux,
+            "contributions": {n: _r(v, 6) for n, v in contributions(pred, i)},
+        }
+        if t.viewer is not None:
+            d["luminance_cd_m2"] = [_r(v, 6) for v in pred.luminance[i]]
+        targets.append(d)
+    return {"targets": targets, "ambient_lux": pred.ambient_lux, "fidelity": pred.fidelity}
+
+
+def table(headers: list[str], rows: list[list[str]], align: str | None = None) -> str:
+    """A plain-text table; ``align`` a string of 'l'/'r' per column."""
+    widths = [max(len(h), *(len(r[i]) for r in rows)) if rows else len(h)
+              for i, h in enumerate(headers)]
+    align = align or "l" + "r" * (len(headers) - 1)
+
+    def fmt(cells: list[str]) -> str:
+        return "  ".join(c.ljust(w) if a == "l" else c.rjust(w)
+                         for c, w, a in zip(cells, widths, align, strict=True)).rstrip()
+
+    lines = [fmt(headers), fmt(["-" * w for w in widths])]
+    lines += [fmt(r) for r in rows]
+    return "\n".join(lines)
+
+
+def lux_text(x: float) -> str:
+    return f"{x:,.1f}" if abs(x) < 1e7 else f"{x:.4g}"
+
+
+def prediction_table(pred: Prediction, scene: Scene) -> str:
+    has_view = any(t.viewer is not None for t in scene.targets)
+    has_err = bool(np.any(pred.lux_err > 0))
+    headers = ["target", "lux"] + (["± lux"] if has_err else []) + ["wish", "R:G:B"]
+    headers += (["luminance cd/m²"] if has_view else []) + ["lamps (lux)"]
+    rows = []
+    for i, t in enumerate(scene.targets):
+        rgb = pred.rgb[i]
+        m = max(float(rgb.max()), 1e-300)
+        row = [t.name, lux_text(pred.lux[i])]
+        if has_err:
+            row.append(lux_text(pred.lux_err[i]))
+        row += ["-" if t.lux is None else lux_text(t.lux),
+                ":".join(f"{v / m:.2f}" for v in rgb) if rgb.max() > 0 else "-"]
+        if has_view:
+            row.append("-" if t.viewer is None else f"{float(pred.luminance[i] @ [0.2126, 0.7152, 0.0722]):,.1f}")
+        contrib = contributions(pred, i)
+        row.append(", ".join(f"{n} {lux_text(v)}" for n, v in contrib) or "-")
+        rows.append(row)
+    align = "l" + "r" * (len(headers) - 2) + "l"
+    foot = f"ambient {lux_text(pred.ambient_lux)} lx included; fidelity: {pred.fidelity}"
+    return table(headers, rows, align) + "\n" + foot

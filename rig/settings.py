@@ -1,0 +1,105 @@
+"""Settings files (JSON): per lamp what the rig can change — level, cone_deg, flaps, doors_deg.
+
+    {"lamps": {"key": {"level": 0.8, "cone_deg": 20,
+                       "doors_deg": {"x_min": -25, "x_max": 30},
+                       "flaps": {"y_max": 1.5}}}}
+
+Angles in degrees, flap limits in metres. A partial flaps/doors table changes only the
+limits it names. This is what `rig plan --out` writes and `rig predict --settings` and
+`rig apply` read.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+from rig.config import DOOR_KEYS, FLAP_KEYS, _ordered, _unknown, parse_cone
+from rig.errors import ConfigError
+from rig.section import Section
+from twin.scene import Doors, Flaps, Lamp, LampSetting, Scene
+
+SETTING_KEYS = ("level", "cone_deg", "flaps", "doors_deg")
+
+
+def load_settings(path: str | Path, scene: Scene) -> dict[str, LampSetting]:
+    """Read and validate a settings file against the lamps of ``scene``."""
+    fname = str(path)
+    try:
+        data = json.loads(Path(path).read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ConfigError("no such file", file=fname) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"cannot read: {exc}", file=fname) from None
+    except json.JSONDecodeError as exc:
+        raise ConfigError(f"not valid JSON: {exc}", file=fname) from None
+    return parse_settings(data, fname, scene)
+
+
+def parse_settings(data: Any, fname: str, scene: Scene) -> dict[str, LampSetting]:
+    top = Section(data, fname, "")
+    lamps = top.table("lamps", where="lamps")
+    top.finish(extra_allowed=("version", "comment"))
+    by_name = {lp.name: lp for lp in scene.lamps}
+    out: dict[str, LampSetting] = {}
+    for name in lamps.keys():
+        lamps.raw(name)
+        if name not in by_name:
+            raise ConfigError("no lamp of this name in the config", file=fname,
+                              where=f"lamp '{name}'")
+        s = lamps.table(name, where=f"lamp '{name}'")
+        out[name] = parse_lamp_setting(s, by_name[name])
+    return out
+
+
+def parse_lamp_setting(s: Section, lamp: Lamp) -> LampSetting:
+    level = s.number("level", None, lo=0.0, hi=1.0)
+    cone = None
+    if s.has("cone_deg"):
+        soft = math.degrees(lamp.cone_soft)
+        cone, _ = parse_cone(s, s.raw("cone_deg"), soft)
+    flaps = doors = None
+    if s.has("flaps"):
+        t = s.table("flaps")
+        _unknown(s, "flaps", t, FLAP_KEYS)
+        vals = {k: s.check_number(f"flaps.{k}", t.raw(k), allow_inf=True)
+                for k in FLAP_KEYS if t.has(k)}
+        base = lamp.flaps or Flaps()
+        _ordered(s, "flaps", {**dict(zip(FLAP_KEYS, base.limits(), strict=True)), **vals},
+                 ("x", "y", "z"))
+        flaps = replace(base, **vals)
+    if s.has("doors_deg"):
+        t = s.table("doors_deg")
+        _unknown(s, "doors_deg", t, DOOR_KEYS)
+        vals = {k: s.check_number(f"doors_deg.{k}", t.raw(k), lo=-180.0, hi=180.0)
+                for k in DOOR_KEYS if t.has(k)}
+        base = lamp.doors or Doors()
+        merged = {**{k: math.degrees(v) for k, v in zip(DOOR_KEYS, base.limits(), strict=True)},
+                  **vals}
+        _ordered(s, "doors_deg", merged, ("x", "y"))
+        doors = replace(base, **{k: math.radians(v) for k, v in vals.items()})
+    s.finish()
+    return LampSetting(level=level, cone=cone, flaps=flaps, doors=doors)
+
+
+def settings_to_json(settings: dict[str, LampSetting]) -> dict[str, Any]:
+    """The JSON object of a settings file (degrees, metres; infinite flap limits left out)."""
+    lamps: dict[str, Any] = {}
+    for name, st in settings.items():
+        d: dict[str, Any] = {}
+        if st.level is not None:
+            d["level"] = st.level
+        if st.cone is not None:
+            d["cone_deg"] = math.degrees(st.cone)
+        if st.flaps is not None:
+            d["flaps"] = {k: v for k, v in zip(FLAP_KEYS, st.flaps.limits(), strict=True)
+                          if math.isfinite(v)}
+        if st.doors is not None:
+            d["doors_deg"] = {k: math.degrees(v)
+                              for k, v in zip(DOOR_KEYS, st.doors.limits(), strict=True)
+                              if abs(v) < math.pi}
+        lamps[name] = d
+    return {"version": 1, "lamps": lamps}

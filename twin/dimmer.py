@@ -1,0 +1,60 @@
+"""Dimmer curves: level [0..1] → relative light output [1], and back.
+
+Notes
+-----
+"linear": output = level. "square" (square law): output = level². "table": a user table of
+(level, output) points interpolated with a monotone piecewise-cubic Hermite interpolant
+(PCHIP, Fritsch & Carlson 1980), which never overshoots a monotone table.
+The inverse returns the smallest level that reaches a wanted output (bisection on the
+monotone curve), so a plateau in the table maps to its lowest level.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from typing import TYPE_CHECKING
+
+import numpy as np
+from scipy.interpolate import PchipInterpolator
+
+if TYPE_CHECKING:
+    from twin.scene import DimmerCurve
+
+
+@lru_cache(maxsize=256)
+def _pchip(levels: tuple[float, ...], outputs: tuple[float, ...]) -> PchipInterpolator:
+    return PchipInterpolator(np.array(levels), np.array(outputs), extrapolate=False)
+
+
+def output(curve: DimmerCurve, level: float | np.ndarray) -> np.ndarray:
+    """Relative output [1] of ``curve`` at ``level`` [1] (clipped to [0, 1])."""
+    lv = np.clip(np.asarray(level, float), 0.0, 1.0)
+    if curve.kind == "linear":
+        return lv
+    if curve.kind == "square":
+        return lv * lv
+    out = _pchip(curve.levels, curve.outputs)(lv)
+    return np.clip(out, min(curve.outputs), max(curve.outputs))
+
+
+def max_output(curve: DimmerCurve) -> float:
+    """Relative output [1] at level 1."""
+    return float(output(curve, 1.0))
+
+
+def level_for(curve: DimmerCurve, wanted: float | np.ndarray) -> np.ndarray:
+    """Smallest level [1] whose output reaches ``wanted`` [1]; clipped to the curve's range."""
+    w = np.asarray(wanted, float)
+    if curve.kind == "linear":
+        return np.clip(w, 0.0, 1.0)
+    if curve.kind == "square":
+        return np.sqrt(np.clip(w, 0.0, 1.0))
+    lo = np.zeros_like(w)
+    hi = np.ones_like(w)
+    w = np.clip(w, output(curve, 0.0), output(curve, 1.0))
+    for _ in range(60):  # 2^-60: below float64 resolution of [0, 1]
+        mid = 0.5 * (lo + hi)
+        reach = output(curve, mid) >= w
+        hi = np.where(reach, mid, hi)
+        lo = np.where(reach, lo, mid)
+    return hi
