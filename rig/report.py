@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from twin.illuminance import Prediction
+from twin.illuminance import Prediction, luminance
 from twin.scene import Scene
 
 #: a lamp is listed as contributing when it gives at least this share of a target's lux
@@ -82,7 +82,7 @@ def prediction_table(pred: Prediction, scene: Scene) -> str:
         row += ["-" if t.lux is None else lux_text(t.lux),
                 ":".join(f"{v / m:.2f}" for v in rgb) if rgb.max() > 0 else "-"]
         if has_view:
-            row.append("-" if t.viewer is None else f"{float(pred.luminance[i] @ [0.2126, 0.7152, 0.0722]):,.1f}")
+            row.append("-" if t.viewer is None else f"{float(luminance(pred.luminance[i])):,.1f}")
         contrib = contributions(pred, i)
         row.append(", ".join(f"{n} {lux_text(v)}" for n, v in contrib) or "-")
         rows.append(row)

@@ -161,7 +161,7 @@ class LampSetting:
 
 @dataclass(frozen=True)
 class Scene:
-    """Lamps, targets and the ambient illuminance ``ambient_lux`` [lx] of colour ``ambient_color``."""
+    """Lamps, targets, and the ambient illuminance ``ambient_lux`` [lx] of ``ambient_color``."""
 
     lamps: tuple[Lamp, ...]
     targets: tuple[Target, ...]
