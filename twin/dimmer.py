@@ -57,4 +57,4 @@ def level_for(curve: DimmerCurve, wanted: float | np.ndarray) -> np.ndarray:
         reach = output(curve, mid) >= w
         hi = np.where(reach, mid, hi)
         lo = np.where(reach, lo, mid)
-    return hi
+    return np.where(output(curve, 0.0) >= w, 0.0, hi)

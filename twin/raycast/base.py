@@ -1,0 +1,98 @@
+"""The ray-caster interface, in the style of trimesh's ``ray`` package.
+
+A caster is built once per :class:`twin.geometry.Mesh` and answers two queries on float64
+arrays of N rays (origins (N, 3) [m], directions (N, 3)):
+
+- :meth:`RayCaster.occluded` (origins, dirs, tfar) → (N,) bool: does any surface cross the
+  open segment origin + t·dir, 0 < t < tfar? (Shadow rays: tfar just short of the lamp.)
+- :meth:`RayCaster.intersect` (origins, dirs, tfar=None) → :class:`Hits`: the first surface
+  along each ray, with distance t, face index, barycentrics and the face's unit normal
+  (camera rays, bounce rays, stepping through gels).
+
+Distances t are in units of |dir| (metres for unit directions). tnear is 0: callers offset
+origins themselves (:mod:`twin.shadows` does, scale-aware). Every surface is hit from both
+sides; materials decide what a back-face hit means.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from twin.geometry import Mesh
+
+
+@dataclass(frozen=True)
+class Hits:
+    """First hits of N rays. ``t`` (N,) distance (inf: no hit); ``face`` (N,) face index
+    (−1: no hit); ``bary`` (N, 2) barycentrics (u, v) with p = (1−u−v)·v0 + u·v1 + v·v2;
+    ``normal`` (N, 3) the face's unit normal by winding (zeros: no hit) — not flipped toward
+    the ray; flip it with ``np.sign(-dot(normal, dir))`` for the side that was hit."""
+
+    t: np.ndarray
+    face: np.ndarray
+    bary: np.ndarray
+    normal: np.ndarray
+
+    @property
+    def hit(self) -> np.ndarray:
+        return self.face >= 0
+
+    def points(self, origins: np.ndarray, dirs: np.ndarray) -> np.ndarray:
+        """(N, 3) hit points [m] (NaN rows for misses)."""
+        t = np.where(self.hit, self.t, np.nan)
+        return np.asarray(origins, float) + t[:, None] * np.asarray(dirs, float)
+
+
+def no_hits(n: int) -> Hits:
+    return Hits(np.full(n, np.inf), np.full(n, -1, np.int64), np.zeros((n, 2)),
+                np.zeros((n, 3)))
+
+
+class RayCaster(ABC):
+    """Occlusion and first-hit queries against one mesh (see the module docstring)."""
+
+    mesh: Mesh
+    name: str = "caster"
+
+    @abstractmethod
+    def occluded(self, origins: np.ndarray, dirs: np.ndarray, tfar: np.ndarray) -> np.ndarray:
+        """(N,) True where a surface crosses the segment 0 < t < tfar [units of |dir|]."""
+
+    @abstractmethod
+    def intersect(self, origins: np.ndarray, dirs: np.ndarray,
+                  tfar: np.ndarray | None = None) -> Hits:
+        """The first hit along each ray with 0 < t < tfar (tfar None: unbounded)."""
+
+
+def as_rays(origins: np.ndarray, dirs: np.ndarray, tfar: np.ndarray | float | None,
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Checked float64 (N, 3), (N, 3), (N,) arrays (tfar None → inf)."""
+    o = np.asarray(origins, np.float64).reshape(-1, 3)
+    d = np.asarray(dirs, np.float64).reshape(-1, 3)
+    if len(o) != len(d):
+        raise ValueError(f"{len(o)} origins but {len(d)} directions")
+    tf = np.full(len(o), np.inf) if tfar is None else \
+        np.broadcast_to(np.asarray(tfar, np.float64), (len(o),)).copy()
+    return o, d, tf
+
+
+def make_caster(mesh: Mesh, kind: str = "auto") -> RayCaster:
+    """A caster for ``mesh``: "embree", "numpy" (the reference) or "auto" (Embree when
+    embreex imports, else numpy)."""
+    if kind in ("auto", "embree"):
+        try:
+            from twin.raycast.embree import EmbreeCaster
+        except ImportError:
+            if kind == "embree":
+                raise
+        else:
+            return EmbreeCaster(mesh)
+    if kind in ("auto", "numpy"):
+        from twin.raycast.numpy_ref import NumpyCaster
+        return NumpyCaster(mesh)
+    raise ValueError(f"unknown caster kind '{kind}' (embree, numpy, auto)")

@@ -1,0 +1,98 @@
+"""Embree caster: embreex's ``EmbreeScene.run`` called directly, on two threads.
+
+Notes
+-----
+embreex loops over rays in C with the GIL released, so the ray array is split across a
+thread pool (2 workers on this machine: about 1.6–1.7× one thread). Occlusion uses
+``query="OCCLUDED"`` with ``dists`` = tfar, which returns 0 for a blocked ray and −1 for a
+clear one (checked in tests/geometry/test_raycast.py). First hits use ``query="INTERSECT"``,
+``output=1`` (primID, u, v, tfar). Embree's tnear is 0.
+
+Float32 lives only inside this adapter: vertices and origins are re-centred on the mesh's
+bounding-box centre before the cast to float32, so precision is relative to the set's size,
+not to its distance from the world origin. Results come back as float64; normals are the
+mesh's float64 face normals.
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+from embreex import rtcore_scene
+from embreex.mesh_construction import TriangleMesh
+
+from twin.geometry import Mesh
+from twin.raycast.base import Hits, RayCaster, as_rays, no_hits
+
+#: rays below this count run on the calling thread (thread start-up costs more)
+THREADED_MIN = 8192
+#: worker threads (embreex releases the GIL)
+THREADS = max(1, min(2, os.cpu_count() or 1))
+#: Embree's "no limit" distance
+FAR = np.float32(1e30)
+
+
+class EmbreeCaster(RayCaster):
+    name = "embree"
+
+    def __init__(self, mesh: Mesh, threads: int = THREADS) -> None:
+        self.mesh = mesh
+        self.threads = threads
+        b = mesh.bounds
+        self.center = 0.5 * (b[0] + b[1])
+        self._scene = None
+        if mesh.n_faces:
+            self._scene = rtcore_scene.EmbreeScene()
+            v = (mesh.vertices - self.center).astype(np.float32)
+            TriangleMesh(self._scene, v, mesh.faces.astype(np.int32))
+        self._pool = ThreadPoolExecutor(threads) if threads > 1 else None
+
+    def _f32(self, origins, dirs, tfar):
+        o, d, tf = as_rays(origins, dirs, tfar)
+        o32 = np.ascontiguousarray(o - self.center, np.float32)
+        d32 = np.ascontiguousarray(d, np.float32)
+        t32 = np.ascontiguousarray(np.minimum(tf, FAR), np.float32)
+        return o32, d32, t32
+
+    def _split(self, fn, n: int) -> list:
+        if self._pool is None or n < THREADED_MIN:
+            return [fn(0, n)]
+        edges = np.linspace(0, n, self.threads + 1).astype(int)
+        futures = [self._pool.submit(fn, int(a), int(b)) for a, b in zip(edges, edges[1:],
+                                                                         strict=False)]
+        return [f.result() for f in futures]
+
+    def raw_occluded(self, o32: np.ndarray, d32: np.ndarray, t32: np.ndarray) -> np.ndarray:
+        """embreex's own answer on float32 arrays (0 blocked, −1 clear), threaded."""
+        def fn(a, b):
+            return self._scene.run(o32[a:b], d32[a:b], dists=t32[a:b], query="OCCLUDED")
+        return np.concatenate(self._split(fn, len(o32)))
+
+    def occluded(self, origins: np.ndarray, dirs: np.ndarray, tfar: np.ndarray) -> np.ndarray:
+        o32, d32, t32 = self._f32(origins, dirs, tfar)
+        if self._scene is None or len(o32) == 0:
+            return np.zeros(len(o32), bool)
+        return self.raw_occluded(o32, d32, t32) == 0
+
+    def intersect(self, origins: np.ndarray, dirs: np.ndarray,
+                  tfar: np.ndarray | None = None) -> Hits:
+        o32, d32, t32 = self._f32(origins, dirs, tfar)
+        n = len(o32)
+        if self._scene is None or n == 0:
+            return no_hits(n)
+
+        def fn(a, b):
+            return self._scene.run(o32[a:b], d32[a:b], dists=t32[a:b], query="INTERSECT",
+                                   output=1)
+        parts = self._split(fn, n)
+        face = np.concatenate([p["primID"] for p in parts]).astype(np.int64)
+        hit = face >= 0
+        t = np.where(hit, np.concatenate([p["tfar"] for p in parts]).astype(np.float64), np.inf)
+        bary = np.column_stack([np.concatenate([p["u"] for p in parts]),
+                                np.concatenate([p["v"] for p in parts])]).astype(np.float64)
+        bary[~hit] = 0.0
+        face = np.where(hit, face, -1)
+        normal = np.where(hit[:, None], self.mesh.face_normals[np.maximum(face, 0)], 0.0)
+        return Hits(t, face, bary, normal)

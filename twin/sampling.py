@@ -1,0 +1,138 @@
+"""Disc samples for lamps of radius r > 0, and soft shadows with standard errors.
+
+Notes
+-----
+A lamp of radius r is an emitting disc centred on its position, facing its aim. The soft
+visibility of the disc from a receiver p is the weighted fraction of the disc that p sees,
+
+    V = Σ_i w_i T_i / Σ_i w_i,   w_i = max(cos θ_e,i, 0) · max(cos θ_r,i, 0) / d_i²
+
+with T_i the RGB transmission of the segment to disc point q_i (:mod:`twin.shadows`),
+θ_e the emission angle at q_i (to the aim), θ_r the incidence angle at p and d_i = |q_i − p|:
+the Lambertian disc's kernel, so V = 1 when nothing is in the way and the direct model's
+value is kept exactly; the soft level multiplies the direct illuminance by V.
+
+Samples: [0, 1)² points (scrambled Sobol via scipy.stats.qmc, jittered strata, or plain
+random) mapped to the unit disc by Shirley and Chiu's concentric map, which keeps
+stratification; each (receiver, lamp) pair gets the pattern rotated by its own random
+angle, so an occluder edge never lines up with the sampling grid. The standard error comes
+from R independent randomisations (randomised QMC): the n samples are split into R groups
+of n/R, each group estimates V, SE = std(V_k)/√R. Plain Monte Carlo error falls as n^-1/2;
+scrambled Sobol and jittered strata fall near n^-3/4 on penumbrae.
+
+References
+----------
+P. Shirley, K. Chiu, "A low distortion map between disk and square", J. Graphics Tools
+2(3), 1997. A. B. Owen, "Scrambling Sobol' and Niederreiter–Xing points", J. Complexity 14,
+1998. P. L'Ecuyer, C. Lemieux, "Variance reduction via lattice rules", Management Sci. 2000
+(randomised QMC error estimates).
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+from scipy.stats import qmc
+
+from twin.shadows import Occluders, pair_transmission
+
+METHODS = ("sobol", "stratified", "random")
+#: randomisations used for the standard error
+REPLICATES = 4
+
+
+def unit_square(n: int, method: str = "sobol", rng: np.random.Generator | None = None,
+                ) -> np.ndarray:
+    """(n, 2) points in [0, 1)²: scrambled Sobol, jittered strata (n rounded to a square
+    grid, the rest random) or random."""
+    rng = rng or np.random.default_rng()
+    if method == "sobol":
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)  # n not a power of 2: still fine
+            return qmc.Sobol(d=2, scramble=True, seed=rng).random(n)
+    if method == "stratified":
+        k = int(np.floor(np.sqrt(n)))
+        i, j = np.meshgrid(np.arange(k), np.arange(k), indexing="ij")
+        grid = (np.column_stack([i.ravel(), j.ravel()]) + rng.random((k * k, 2))) / k
+        return np.vstack([grid, rng.random((n - k * k, 2))])
+    if method == "random":
+        return rng.random((n, 2))
+    raise ValueError(f"unknown sampling method '{method}' ({', '.join(METHODS)})")
+
+
+def concentric_disc(uv: np.ndarray) -> np.ndarray:
+    """Shirley–Chiu map of (n, 2) points in [0, 1)² to the unit disc (n, 2)."""
+    a = 2.0 * np.asarray(uv, float) - 1.0
+    x, y = a[:, 0], a[:, 1]
+    big_x = np.abs(x) > np.abs(y)
+    r = np.where(big_x, x, y)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        phi = np.where(big_x, 0.25 * np.pi * y / np.where(x == 0, 1, x),
+                       0.5 * np.pi - 0.25 * np.pi * x / np.where(y == 0, 1, y))
+    phi = np.where((x == 0) & (y == 0), 0.0, phi)
+    return np.column_stack([r * np.cos(phi), r * np.sin(phi)])
+
+
+def disc_samples(n: int, method: str = "sobol", rng: np.random.Generator | None = None,
+                 ) -> np.ndarray:
+    """(n, 2) sample points on the unit disc."""
+    return concentric_disc(unit_square(n, method, rng))
+
+
+def soft_transmission(occ: Occluders, points: np.ndarray, normals: np.ndarray | None,
+                      lamp_pos: np.ndarray, lamp_frame: np.ndarray, radius: np.ndarray,
+                      n: int, eps: float, method: str = "sobol", seed: int = 0,
+                      replicates: int = REPLICATES) -> tuple[np.ndarray, np.ndarray]:
+    """Soft RGB visibility [1] of disc lamps from receivers, per pair, and its standard error.
+
+    ``points``, ``normals`` (P, 3) receivers [m]; ``lamp_pos`` (P, 3) [m], ``lamp_frame``
+    (P, 3, 3) rows x, y, aim, ``radius`` (P,) [m] of each pair's lamp; ``n`` samples per
+    pair (split into ``replicates`` independent randomisations). Returns mean (P, 3) and
+    standard error (P, 3).
+    """
+    p = np.asarray(points, float)
+    npair = len(p)
+    if npair == 0:
+        return np.ones((0, 3)), np.zeros((0, 3))
+    rng = np.random.default_rng(seed)
+    reps = max(2, min(replicates, n))
+    per = max(1, n // reps)
+    nrm = None if normals is None else np.asarray(normals, float)
+    est = np.empty((reps, npair, 3))
+    ang = rng.uniform(0.0, 2 * np.pi, npair)  # per-pair rotation of the pattern
+    ca, sa = np.cos(ang), np.sin(ang)
+    for k in range(reps):
+        uv = disc_samples(per, method, rng)  # (per, 2)
+        u = ca[:, None] * uv[None, :, 0] - sa[:, None] * uv[None, :, 1]  # (P, per)
+        v = sa[:, None] * uv[None, :, 0] + ca[:, None] * uv[None, :, 1]
+        r = radius[:, None]
+        q = (lamp_pos[:, None, :] + (r * u)[..., None] * lamp_frame[:, None, 0, :]
+             + (r * v)[..., None] * lamp_frame[:, None, 1, :])  # (P, per, 3)
+        pp = np.broadcast_to(p[:, None, :], q.shape).reshape(-1, 3)
+        nn = None if nrm is None else np.broadcast_to(nrm[:, None, :], q.shape).reshape(-1, 3)
+        t = pair_transmission(occ, pp, nn, q.reshape(-1, 3), eps).reshape(npair, per, 3)
+        w = _disc_weights(p, nrm, q, lamp_frame[:, 2, :])
+        wsum = w.sum(axis=1)
+        safe = np.where(wsum > 0, wsum, 1.0)
+        est[k] = np.where((wsum > 0)[:, None],
+                          np.einsum("ps,psc->pc", w, t) / safe[:, None],
+                          t.mean(axis=1))
+    mean = est.mean(axis=0)
+    se = est.std(axis=0, ddof=1) / np.sqrt(reps)
+    return mean, se
+
+
+def _disc_weights(p: np.ndarray, nrm: np.ndarray | None, q: np.ndarray, aim: np.ndarray,
+                  ) -> np.ndarray:
+    """(P, S) Lambertian disc kernel cos θ_e cos θ_r / d² for receivers p and disc points q."""
+    v = p[:, None, :] - q  # lamp → receiver
+    d2 = np.einsum("psk,psk->ps", v, v)
+    d2 = np.maximum(d2, np.finfo(float).tiny)
+    inv = 1.0 / np.sqrt(d2)
+    cos_e = np.clip(np.einsum("psk,pk->ps", v, aim) * inv, 0.0, 1.0)
+    if nrm is None:
+        cos_r = 1.0
+    else:
+        cos_r = np.clip(-np.einsum("psk,pk->ps", v, nrm) * inv, 0.0, 1.0)
+    return cos_e * cos_r / d2

@@ -1,0 +1,163 @@
+"""Hard shadows: visibility [1] per RGB channel along lamp–target segments, through gels.
+
+Notes
+-----
+A segment from a receiver point p to a lamp point q carries the product of the
+transmittances k_t (per RGB channel) of every surface it crosses; an opaque surface
+(k_t = 0 in every channel) blocks it, 0. Opaque faces are tested first with one Embree
+occlusion query per segment; only segments that are clear of opaque faces are stepped
+through the transmissive faces by repeated first-hit queries, each restarted just past the
+previous hit. A closed glass solid is crossed twice (k_t per crossing). Refraction does not
+displace a shadow ray (thin sheets); Fresnel reflection is part of 1 − ρ − k_t.
+
+Offsets scale with the scene (see :mod:`twin.tolerances`): with s the scene size and
+ε = RAY_OFFSET_REL · s, a ray starts at p + ε (d + n_side) — along the direction and off the
+receiver's surface on the lamp's side — and stops ε short of q.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from twin.geometry import Mesh
+from twin.raycast import RayCaster, make_caster
+from twin.tolerances import MAX_TRANSMISSIVE_HITS, RAY_OFFSET_REL
+
+
+@dataclass
+class Occluders:
+    """A set prepared for shadow queries: a caster over its opaque faces, one over its
+    transmissive faces (None when there are none) and their per-face k_t (F_t, 3) [1]."""
+
+    mesh: Mesh
+    opaque: RayCaster | None
+    clear: RayCaster | None
+    clear_kt: np.ndarray
+    part_bounds: np.ndarray
+
+    @property
+    def empty(self) -> bool:
+        return self.opaque is None and self.clear is None
+
+
+def prepare(mesh: Mesh, kind: str = "auto") -> Occluders:
+    """Build the casters for ``mesh`` ("embree", "numpy" or "auto")."""
+    tr = mesh.transmissive_faces
+    opaque = clear = None
+    kt = np.zeros((0, 3))
+    if (~tr).any():
+        sub, _ = mesh.submesh(~tr)
+        opaque = make_caster(sub, kind)
+    if tr.any():
+        sub, idx = mesh.submesh(tr)
+        clear = make_caster(sub, kind)
+        kt = mesh.face_transmittance[idx]
+    return Occluders(mesh, opaque, clear, kt, mesh.part_bounds())
+
+
+def scene_size(*point_sets: np.ndarray) -> float:
+    """Diagonal [m] of the box holding every point given (mesh vertices, targets, lamps)."""
+    pts = [np.asarray(p, float).reshape(-1, 3) for p in point_sets]
+    pts = np.vstack([p for p in pts if len(p)]) if any(len(p) for p in pts) else np.zeros((1, 3))
+    d = float(np.linalg.norm(pts.max(0) - pts.min(0)))
+    return d if d > 0 else 1.0
+
+
+def ray_offset(size: float) -> float:
+    """Scale-aware ray offset ε [m] for a scene of diagonal ``size`` [m]."""
+    return RAY_OFFSET_REL * size
+
+
+def segments(points: np.ndarray, normals: np.ndarray | None, ends: np.ndarray, eps: float,
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Offset shadow rays from ``points`` (P, 3) toward ``ends`` (P, 3) [m]: origins, unit
+    directions and tfar [m]; tfar ≤ 0 where a segment is shorter than its offsets."""
+    p = np.asarray(points, float)
+    v = np.asarray(ends, float) - p
+    length = np.sqrt(np.einsum("ij,ij->i", v, v))
+    d = v / np.where(length > 0, length, 1.0)[:, None]
+    o = p + eps * d
+    tfar = length - 2.0 * eps
+    if normals is not None:
+        n = np.asarray(normals, float)
+        side = np.where(np.einsum("ij,ij->i", n, d) >= 0, 1.0, -1.0)
+        o = o + (eps * side)[:, None] * n
+        # the origin moved sideways: aim at the end again
+        v = np.asarray(ends, float) - o
+        length = np.sqrt(np.einsum("ij,ij->i", v, v))
+        d = v / np.where(length > 0, length, 1.0)[:, None]
+        tfar = length - eps
+    return o, d, tfar
+
+
+def transmission(occ: Occluders, origins: np.ndarray, dirs: np.ndarray, tfar: np.ndarray,
+                 eps: float) -> np.ndarray:
+    """(P, 3) RGB fraction [1] of light passing each ray segment 0 < t < tfar."""
+    n = len(origins)
+    out = np.ones((n, 3))
+    live = tfar > 0
+    if occ.opaque is not None and live.any():
+        idx = np.flatnonzero(live)
+        blocked = occ.opaque.occluded(origins[idx], dirs[idx], tfar[idx])
+        out[idx[blocked]] = 0.0
+        live[idx[blocked]] = False
+    if occ.clear is None or not live.any():
+        return out
+    idx = np.flatnonzero(live)
+    o, d, tf = origins[idx].copy(), dirs[idx], tfar[idx].copy()
+    acc = np.ones((len(idx), 3))
+    active = np.arange(len(idx))
+    for _ in range(MAX_TRANSMISSIVE_HITS):
+        h = occ.clear.intersect(o[active], d[active], tf[active])
+        hit = h.hit
+        if not hit.any():
+            break
+        a = active[hit]
+        acc[a] *= occ.clear_kt[h.face[hit]]
+        step = h.t[hit] + eps
+        o[a] += step[:, None] * d[a]
+        tf[a] -= step
+        keep = (tf[a] > 0) & np.any(acc[a] > 0, axis=1)
+        active = a[keep]
+        if len(active) == 0:
+            break
+    else:
+        acc[active] = 0.0  # more crossings than we follow: treat as blocked
+    out[idx] = acc
+    return out
+
+
+def pair_transmission(occ: Occluders, points: np.ndarray, normals: np.ndarray | None,
+                      lamp_points: np.ndarray, eps: float) -> np.ndarray:
+    """(P, 3) RGB visibility [1] of ``lamp_points`` (P, 3) from ``points`` (P, 3) [m]."""
+    if occ.empty or len(points) == 0:
+        return np.ones((len(points), 3))
+    o, d, tf = segments(points, normals, lamp_points, eps)
+    return transmission(occ, o, d, tf, eps)
+
+
+def segment_hits_boxes(a: np.ndarray, b: np.ndarray, boxes: np.ndarray,
+                       pad: np.ndarray | float = 0.0) -> np.ndarray:
+    """(P,) True where the segment a→b (P, 3) [m] meets any box (B, 2, 3) [m] grown by
+    ``pad`` [m] (scalar or (P,)): the slab test, float64. NaN boxes never meet."""
+    a = np.asarray(a, float)
+    d = np.asarray(b, float) - a
+    out = np.zeros(len(a), bool)
+    pad = np.broadcast_to(np.asarray(pad, float), (len(a),))[:, None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = 1.0 / d
+        for lo, hi in boxes:
+            if not np.all(np.isfinite(lo)):
+                continue
+            t1 = (lo - pad - a) * inv
+            t2 = (hi + pad - a) * inv
+            # a zero direction component: inside the slab for all t, or never
+            inside = (a >= lo - pad) & (a <= hi + pad)
+            tmin = np.where(d == 0, np.where(inside, -np.inf, np.inf), np.minimum(t1, t2))
+            tmax = np.where(d == 0, np.where(inside, np.inf, -np.inf), np.maximum(t1, t2))
+            t0 = np.maximum(tmin.max(axis=1), 0.0)
+            t_1 = np.minimum(tmax.min(axis=1), 1.0)
+            out |= t0 <= t_1
+    return out
