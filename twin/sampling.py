@@ -39,7 +39,7 @@ from twin.shadows import Occluders, pair_transmission
 
 METHODS = ("sobol", "stratified", "random")
 #: randomisations used for the standard error
-REPLICATES = 4
+REPLICATES = 8
 
 
 def unit_square(n: int, method: str = "sobol", rng: np.random.Generator | None = None,
