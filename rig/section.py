@@ -145,11 +145,11 @@ class Section:
     def table(self, key: str, default: Any = _MISSING, where: str | None = None,
               ) -> Section | None:
         v = self.raw(key, default)
-        if v is None or (v is default and default is not _MISSING):
-            return v
+        if v is None:
+            return None
         if not isinstance(v, dict):
             raise self.error(key, f"must be a table, got {_kind(v)}")
-        return Section(v, self.file, where or f"{self.where}: {key}" if self.where else key)
+        return Section(v, self.file, where or (f"{self.where}: {key}" if self.where else key))
 
     def tables(self, key: str, label: str) -> list[Section]:
         """An array of tables, each named by its 'name' key when it has one."""
