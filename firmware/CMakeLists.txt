@@ -1,0 +1,97 @@
+cmake_minimum_required(VERSION 3.20)
+project(lampnode C)
+
+set(CMAKE_C_STANDARD 11)
+set(CMAKE_C_STANDARD_REQUIRED ON)
+set(CMAKE_C_EXTENSIONS OFF)
+
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Debug CACHE STRING "Build type" FORCE)
+endif()
+
+# Sanitizers are on in the test (Debug) build.
+if(CMAKE_BUILD_TYPE STREQUAL "Debug")
+  set(LN_SANITIZE_DEFAULT ON)
+else()
+  set(LN_SANITIZE_DEFAULT OFF)
+endif()
+option(LN_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" ${LN_SANITIZE_DEFAULT})
+set(LN_FUZZ_SECONDS 10 CACHE STRING "Seconds the ctest fuzz run lasts")
+
+set(LN_WARNINGS -Wall -Wextra -Wpedantic -Werror -Wshadow -Wconversion -Wcast-qual
+    -Wstrict-prototypes -Wmissing-prototypes -Wundef -Wdouble-promotion)
+
+if(LN_SANITIZE)
+  set(LN_SAN_FLAGS -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
+  add_compile_options(${LN_SAN_FLAGS})
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+# --- portable core: no hardware, no malloc, no floating point -------------
+add_library(lampnode_core STATIC
+  src/crc16.c
+  src/error.c
+  src/modbus_rtu.c
+  src/modbus_pdu.c
+  src/regmap.c
+  src/motion.c
+  src/dimmer.c
+  src/watchdog.c
+  src/eeprom.c
+  src/node.c
+)
+target_include_directories(lampnode_core PUBLIC include)
+# The core must not need floating point (an MCU's ISR path has none).
+target_compile_options(lampnode_core PRIVATE ${LN_WARNINGS} -Wfloat-equal)
+
+# --- host port: the pseudo-terminal simulator --------------------------------
+add_executable(lampnode-sim port/host/main.c port/host/host_platform.c port/host/control.c)
+target_compile_options(lampnode-sim PRIVATE ${LN_WARNINGS})
+target_compile_definitions(lampnode-sim PRIVATE _XOPEN_SOURCE=700 _DEFAULT_SOURCE)
+target_link_libraries(lampnode-sim PRIVATE lampnode_core)
+
+# --- register-map dump (checked against rig/registers.json) ------------------
+add_executable(regmap-dump tools/regmap_dump.c)
+target_compile_options(regmap-dump PRIVATE ${LN_WARNINGS})
+target_link_libraries(regmap-dump PRIVATE lampnode_core)
+
+# --- tests -----------------------------------------------------------------------
+enable_testing()
+find_package(Python3 COMPONENTS Interpreter REQUIRED)
+
+add_library(ln_test_support STATIC tests/fake_platform.c tests/test_util.c)
+target_include_directories(ln_test_support PUBLIC tests)
+target_compile_options(ln_test_support PRIVATE ${LN_WARNINGS})
+target_link_libraries(ln_test_support PUBLIC lampnode_core)
+
+foreach(t crc16 rtu_framing function_codes motion dimmer watchdog eeprom node)
+  add_executable(test_${t} tests/test_${t}.c)
+  target_compile_options(test_${t} PRIVATE ${LN_WARNINGS})
+  target_link_libraries(test_${t} PRIVATE ln_test_support)
+  add_test(NAME ${t} COMMAND test_${t})
+  set_tests_properties(${t} PROPERTIES TIMEOUT 60)
+endforeach()
+
+add_test(NAME regmap_matches_json
+  COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/tools/check_regmap.py
+          ${CMAKE_CURRENT_SOURCE_DIR}/../rig/registers.json $<TARGET_FILE:regmap-dump>)
+add_test(NAME regmap_check_detects_difference
+  COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/tools/check_regmap.py --self-test
+          ${CMAKE_CURRENT_SOURCE_DIR}/../rig/registers.json $<TARGET_FILE:regmap-dump>)
+
+# --- fuzz target: libFuzzer with clang, a bounded random/mutation driver otherwise
+if(CMAKE_C_COMPILER_ID MATCHES "Clang")
+  add_executable(fuzz_rtu fuzz/fuzz_rtu.c tests/fake_platform.c)
+  target_compile_options(fuzz_rtu PRIVATE -fsanitize=fuzzer)
+  target_link_options(fuzz_rtu PRIVATE -fsanitize=fuzzer)
+  set(LN_FUZZ_ARGS -max_total_time=${LN_FUZZ_SECONDS} -seed=1
+      ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus)
+else()
+  add_executable(fuzz_rtu fuzz/fuzz_rtu.c fuzz/standalone_driver.c tests/fake_platform.c)
+  set(LN_FUZZ_ARGS --seconds ${LN_FUZZ_SECONDS} --seed 1)
+endif()
+target_include_directories(fuzz_rtu PRIVATE tests)
+target_compile_options(fuzz_rtu PRIVATE ${LN_WARNINGS})
+target_link_libraries(fuzz_rtu PRIVATE lampnode_core)
+add_test(NAME fuzz_rtu_bounded COMMAND fuzz_rtu ${LN_FUZZ_ARGS})
+set_tests_properties(fuzz_rtu_bounded PROPERTIES TIMEOUT 90)

@@ -1,0 +1,1 @@
+typedef int ln_placeholder;
