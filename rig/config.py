@@ -22,6 +22,8 @@ from twin.scene import DimmerCurve, Doors, Flaps, Lamp, Material, Scene, Target
 #: top-level section → "module:function" taking (Section, Config) and returning its object.
 #: Parsers run after the scene is built, in this order.
 SECTION_PARSERS: dict[str, str] = {}
+SECTION_PARSERS["scene"] = "rig.meshes:parse_scene_geometry"
+SECTION_PARSERS["brief"] = "rig.brief:parse_brief"
 
 DOOR_KEYS = ("x_min", "x_max", "y_min", "y_max")
 FLAP_KEYS = ("x_min", "x_max", "y_min", "y_max", "z_min", "z_max")
@@ -243,3 +245,4 @@ def parse_target(s: Section) -> Target:
 
 #: target keys read by later stages (the planner's brief); accepted here
 EXTRA_TARGET_KEYS: set[str] = set()
+EXTRA_TARGET_KEYS.update({"lux_min", "lux_max", "measure", "weight", "hard"})  # brief

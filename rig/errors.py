@@ -39,3 +39,30 @@ class DeviceTimeout(DeviceError, TimeoutError):
 
 class LimitError(ConfigError):
     """A setting lies outside what a device can do; nothing was sent."""
+
+
+class DeviceRefused(DeviceError):
+    """A device answered with a Modbus exception (``code``: 1 function, 2 address, 3 value,
+    4 device failure, 6 busy)."""
+
+    def __init__(self, message: str, *, device: str | None = None, code: int = 0) -> None:
+        self.code = code
+        super().__init__(message, device=device)
+
+
+class BusError(DeviceError, ConnectionError):
+    """A bus could not be opened or its connection was lost."""
+
+
+class ApplyError(DeviceError):
+    """Applying a cue failed on some lamps; ``result`` (rig.apply.ApplyResult) says which,
+    what they failed to do, and the state every lamp was left in."""
+
+    def __init__(self, message: str, *, result: object = None) -> None:
+        self.result = result
+        super().__init__(message)
+
+
+class ConfigWarning(UserWarning):
+    """A config is usable but something in it was dropped (e.g. a mesh's degenerate faces);
+    the message names the file, the object and what was dropped."""

@@ -45,7 +45,11 @@ def prediction_json(pred: Prediction, scene: Scene) -> dict[str, Any]:
         if t.viewer is not None:
             d["luminance_cd_m2"] = [_r(v, 6) for v in pred.luminance[i]]
         targets.append(d)
-    return {"targets": targets, "ambient_lux": pred.ambient_lux, "fidelity": pred.fidelity}
+    out = {"targets": targets, "ambient_lux": pred.ambient_lux, "fidelity": pred.fidelity}
+    if hasattr(pred, "explanation"):  # twin.fidelity.FidelityPrediction
+        out["explanation"] = list(pred.explanation)
+        out["choices"] = dict(pred.choices)
+    return out
 
 
 def table(headers: list[str], rows: list[list[str]], align: str | None = None) -> str:

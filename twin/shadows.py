@@ -29,7 +29,8 @@ from twin.tolerances import MAX_TRANSMISSIVE_HITS, RAY_OFFSET_REL
 @dataclass
 class Occluders:
     """A set prepared for shadow queries: a caster over its opaque faces, one over its
-    transmissive faces (None when there are none) and their per-face k_t (F_t, 3) [1]."""
+    transmissive faces (None when there are none), their per-face k_t (F_t, 3) [1], and
+    boxes (B, 2, 3) [m] that hold every face (:func:`occluder_boxes`)."""
 
     mesh: Mesh
     opaque: RayCaster | None
@@ -54,7 +55,29 @@ def prepare(mesh: Mesh, kind: str = "auto") -> Occluders:
         sub, idx = mesh.submesh(tr)
         clear = make_caster(sub, kind)
         kt = mesh.face_transmittance[idx]
-    return Occluders(mesh, opaque, clear, kt, mesh.part_bounds())
+    return Occluders(mesh, opaque, clear, kt, occluder_boxes(mesh))
+
+
+#: parts with at most this many faces are bounded face by face (a room's walls), not as a whole
+FACE_BOXES_MAX = 64
+
+
+def occluder_boxes(mesh: Mesh, max_faces: int = FACE_BOXES_MAX) -> np.ndarray:
+    """(B, 2, 3) boxes [m] that hold every face: one per part, or one per face for parts of
+    at most ``max_faces`` faces (so a segment inside a box-shaped room meets none)."""
+    boxes = []
+    pb = mesh.part_bounds()
+    tri = mesh.triangles
+    for i in range(len(mesh.parts)):
+        sel = mesh.face_part == i
+        if not sel.any():
+            continue
+        if sel.sum() <= max_faces:
+            t = tri[sel]
+            boxes.append(np.stack([t.min(axis=1), t.max(axis=1)], axis=1))
+        else:
+            boxes.append(pb[i:i + 1])
+    return np.concatenate(boxes) if boxes else np.zeros((0, 2, 3))
 
 
 def scene_size(*point_sets: np.ndarray) -> float:
