@@ -15,6 +15,7 @@ from rig.errors import ConfigError, RigError
 # sub-command name -> module in rig.commands that defines add_arguments(parser) and run(args)
 COMMANDS: dict[str, str] = {
     "predict": "rig.commands.predict",
+    "plan": "rig.commands.plan",
 }
 
 

@@ -1,0 +1,113 @@
+"""Plan dimmer levels, doors and cones that meet the config's lighting brief.
+
+Prints the lamps' settings and, per wish, what was asked and what the rig will produce;
+``--out`` writes the settings JSON that `rig predict --settings` and `rig apply` read.
+An infeasible brief is not an error: the best compromise is shown with what is missed and why.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+from rig.brief import brief_of
+from rig.config import Config, load_config
+from rig.errors import ConfigError
+from rig.report import _r, lux_text, prediction_json, table
+from rig.settings import settings_to_json
+from twin.plan import PlanResult, plan
+
+
+def plan_config(cfg: Config) -> PlanResult:
+    """The plan for a loaded config (used by `rig plan` and `rig run`)."""
+    return plan(cfg.scene, brief_of(cfg))
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("config", help="rig config (TOML) with targets' lux wishes and a [brief]")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--out", metavar="FILE", help="write the settings JSON here")
+
+
+def result_json(res: PlanResult, cfg: Config) -> dict[str, Any]:
+    """The --json object: success, message, settings, targets (with wishes), and more."""
+    pred = prediction_json(res.prediction, cfg.scene)
+    by_target: dict[str, list[dict[str, Any]]] = {}
+    wishes = []
+    for o in res.wishes:
+        d = {"kind": type(o.wish).__name__.lower(), "targets": list(o.targets),
+             "wish": o.text, "measure": getattr(o.wish, "measure", "normal"),
+             "predicted": _r(o.predicted, 6), "error": _r(o.error, 6), "met": o.met,
+             "hard": bool(getattr(o.wish, "hard", False)), "unit": o.unit}
+        wishes.append(d)
+        for t in o.targets:
+            by_target.setdefault(t, []).append(d)
+    for t in pred["targets"]:
+        t["wishes"] = by_target.get(t["name"], [])
+    return {"success": res.success, "status": res.status, "message": res.message,
+            "settings": settings_to_json(res.settings), "targets": pred["targets"],
+            "wishes": wishes, "missed": list(res.missed), "binding": list(res.binding),
+            "fun": res.fun, "nit": res.nit, "nfev": res.nfev, "time_s": round(res.time, 4),
+            "ambient_lux": pred["ambient_lux"], "fidelity": pred["fidelity"]}
+
+
+def _deg(x: float) -> str:
+    return f"{math.degrees(x):.1f}"
+
+
+def result_table(res: PlanResult, cfg: Config) -> str:
+    rows = []
+    for lp in cfg.scene.lamps:
+        st = res.settings.get(lp.name)
+        level = lp.level if st is None or st.level is None else st.level
+        cone = st.cone if st is not None and st.cone is not None else lp.cone
+        doors = st.doors if st is not None and st.doors is not None else lp.doors
+        flaps = st.flaps if st is not None and st.flaps is not None else lp.flaps
+        dtxt = ("-" if doors is None else
+                " ".join(f"{k}={_deg(v)}" for k, v in zip(("x−", "x+", "y−", "y+"),
+                                                           doors.limits(), strict=True)
+                         if abs(v) < math.pi))
+        ftxt = ("-" if flaps is None else
+                " ".join(f"{k}={v:.2f}" for k, v in zip(("x−", "x+", "y−", "y+", "z−", "z+"),
+                                                        flaps.limits(), strict=True)
+                         if math.isfinite(v)))
+        rows.append([lp.name, f"{100 * level:.1f}%", "-" if cone is None else _deg(cone),
+                     dtxt or "-", ftxt or "-"])
+    out = [table(["lamp", "level", "cone °", "doors °", "flaps m"], rows, "lrrll")]
+    wrows = []
+    for o in res.wishes:
+        name = " : ".join(o.targets) if len(o.targets) <= 2 else getattr(o.wish, "name", "")
+        if getattr(o.wish, "measure", "normal") == "cylindrical":
+            name += " (cyl.)"
+        fmt = lux_text if o.unit == "lx" else (lambda x: f"{x:.3f}")
+        wrows.append([name, o.text + (" (hard)" if getattr(o.wish, "hard", False) else ""),
+                      fmt(o.predicted), "0" if o.met else fmt(o.error),
+                      "yes" if o.met else "NO"])
+    if wrows:
+        out.append(table(["target", "wish", "predicted", "error", "met"], wrows, "llrrl"))
+    out.append(("plan: " if res.success else "plan FAILED: ") + res.message)
+    if res.binding:
+        out.append("binding: " + "; ".join(res.binding))
+    out.append(f"{res.nit} iterations, {res.nfev} light evaluations, {res.time:.2f} s; "
+               f"ambient {lux_text(cfg.scene.ambient_lux)} lx included")
+    return "\n\n".join(out)
+
+
+def run(args: argparse.Namespace) -> int:
+    cfg = load_config(args.config)
+    res = plan_config(cfg)
+    if args.out:
+        try:
+            Path(args.out).write_text(json.dumps(settings_to_json(res.settings), indent=2)
+                                      + "\n", encoding="utf-8")
+        except OSError as exc:
+            raise ConfigError(f"cannot write settings: {exc.strerror or exc}",
+                              file=args.out) from None
+    if args.json:
+        print(json.dumps(result_json(res, cfg), indent=2))
+    else:
+        print(result_table(res, cfg))
+    return 0

@@ -1,0 +1,358 @@
+"""The planner: geometry searched over the exact output solve (variable projection).
+
+:func:`plan` takes a scene and a brief and returns a :class:`twin.plan.result.PlanResult`.
+
+Notes
+-----
+Let θ be the geometric knobs (cone half-angles, door and flap limits) and o the outputs.
+The residuals r(θ, o) = M(θ) o − d are linear in o, so the outer problem is
+F(θ) = min_o f(θ, o) with the inner minimum found exactly (:mod:`twin.plan.solve`). By the
+envelope theorem, ∇F(θ) = ∂f/∂θ at the inner minimiser: each knob belongs to one lamp, so
+∂M/∂θ_k is one column, found by a forward difference of that lamp's light at the probes
+(one extra lamp variant per knob, computed in the same call). Hard-edged doors and cones are
+searched with edges softened to ``brief.plan_soft`` so that F has a gradient; the chosen
+geometry is then snapped to the motor steps, the outputs are solved again exactly with the
+real edges, snapped to the dimmer steps, and the scene is predicted at exactly those settings.
+The outer problem is solved by L-BFGS-B within the device ranges from a few deterministic
+starts (current, fully open, mid-range); the best is kept (first on ties).
+
+Golub & Pereyra, "Separable nonlinear least squares: the variable projection method and its
+applications", Inverse Problems 19 (2003) R1-R26.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, replace
+
+import numpy as np
+from scipy.optimize import minimize
+
+from twin.illuminance import predict
+from twin.plan.brief import DOOR_FIELDS, FLAP_FIELDS, Brief
+from twin.plan.matrix import Probes, contribution_matrix, lamp_columns, map_lamps
+from twin.plan.result import STATUS_MESSAGES, PlanResult, explain, outcome
+from twin.plan.rows import Rows, build_rows, make_probes
+from twin.plan.solve import HARD_WEIGHT, exact_solve, hinge, least_total, penalty_solve
+from twin.scene import Doors, Flaps, Lamp, LampSetting, Scene
+
+#: forward-difference step of the knobs [rad or m]
+FD_STEP = 1e-6
+#: the geometric search runs with edges these many times ``plan_soft`` wide, in turn
+CONTINUATION = (10.0, 3.0, 1.0)
+
+
+@dataclass(frozen=True)
+class Knob:
+    """One geometric parameter: lamp index, field ("cone", "doors", "flaps"), index in that
+    field's limits, range [rad or m], device step (0 = continuous), the value now."""
+
+    lamp: int
+    field: str
+    index: int
+    lo: float
+    hi: float
+    step: float
+    now: float
+
+    @property
+    def open_end(self) -> float:
+        """The value that lets most light through (cone wide, doors/flaps out)."""
+        return self.hi if self.field == "cone" or self.index % 2 == 1 else self.lo
+
+
+def knobs_of(scene: Scene, brief: Brief) -> list[Knob]:
+    out: list[Knob] = []
+    for li, lp in enumerate(scene.lamps):
+        fr = brief.freedom(lp.name)
+        if fr is None:
+            continue
+        if fr.cone is not None:
+            now = lp.cone if lp.cone is not None else fr.cone[1]
+            out.append(Knob(li, "cone", 0, *fr.cone, fr.cone_step, now))
+        for fld, ranges, base, step in (
+                ("doors", fr.doors, (lp.doors or Doors()).limits(), fr.door_step),
+                ("flaps", fr.flaps, (lp.flaps or Flaps()).limits(), fr.flap_step)):
+            for i, rng in enumerate(ranges or ()):
+                if rng is not None:
+                    out.append(Knob(li, fld, i, rng[0], rng[1], step, base[i]))
+    return out
+
+
+def with_knobs(lamp: Lamp, knobs: list[Knob], values: np.ndarray, soften: float = 0.0) -> Lamp:
+    """``lamp`` with its knobs set to ``values``; hard edges softened to ``soften`` [rad]."""
+    ch: dict[str, object] = {}
+    doors = list((lamp.doors or Doors()).limits())
+    flaps = list((lamp.flaps or Flaps()).limits())
+    moved = set()
+    for k, v in zip(knobs, values, strict=True):
+        moved.add(k.field)
+        if k.field == "cone":
+            ch["cone"] = float(v)
+        elif k.field == "doors":
+            doors[k.index] = float(v)
+        else:
+            flaps[k.index] = float(v)
+    if "cone" in moved:
+        ch["cone_soft"] = min(max(lamp.cone_soft, soften), float(ch["cone"]))
+    if "doors" in moved:
+        soft = (lamp.doors.soft if lamp.doors else 0.0)
+        ch["doors"] = Doors(*doors, soft=max(soft, soften))
+    if "flaps" in moved:
+        ch["flaps"] = Flaps(*flaps, soft_m=lamp.flaps.soft_m if lamp.flaps else 0.0)
+    return replace(lamp, **ch) if ch else lamp
+
+
+class Problem:
+    """The brief compiled for one scene: probes, rows, bounds, knobs, and F(θ) with ∇F."""
+
+    def __init__(self, scene: Scene, brief: Brief) -> None:
+        self.scene, self.brief = scene, brief
+        self.probes: Probes = make_probes(scene, brief)
+        lamps = scene.lamps
+        self.o0 = np.array([lp.output for lp in lamps], float)
+        lo, hi = self.o0.copy(), self.o0.copy()
+        watts = np.ones(len(lamps))
+        for i, lp in enumerate(lamps):
+            fr = brief.freedom(lp.name)
+            if fr is not None and fr.level is not None:
+                lo[i], hi[i] = (float(lp.dimmer.output(v)) for v in fr.level)
+            if fr is not None:
+                watts[i] = fr.watts
+        self.free = hi > lo
+        self.lb, self.ub = lo[self.free], hi[self.free]
+        self.rows: Rows = build_rows(scene, brief, self.probes, self.o0, self.free, watts)
+        self.knobs = knobs_of(scene, brief)
+        self.by_lamp: dict[int, list[int]] = {}
+        for k, kn in enumerate(self.knobs):
+            self.by_lamp.setdefault(kn.lamp, []).append(k)
+        self.theta0 = np.array([min(max(k.now, k.lo), k.hi) for k in self.knobs])
+        fixed = [i for i in range(len(lamps)) if i not in self.by_lamp]
+        cols = map_lamps(lambda i: lamp_columns([lamps[i]], self.probes)[:, 0], fixed)
+        self.fixed_cols = dict(zip(fixed, cols, strict=True))
+        self.mult = np.where(self.rows.hard, HARD_WEIGHT, 1.0)
+        self.nfev = 0
+        self.soften = brief.plan_soft
+        self._x = np.clip(self.o0[self.free], self.lb, self.ub)
+
+    # -- the light -----------------------------------------------------------------------
+    def lamps_at(self, theta: np.ndarray, soften: float) -> list[Lamp]:
+        out = list(self.scene.lamps)
+        for li, ks in self.by_lamp.items():
+            out[li] = with_knobs(out[li], [self.knobs[k] for k in ks], theta[ks], soften)
+        return out
+
+    def matrix(self, theta: np.ndarray, soften: float, grad: bool = False,
+               ) -> tuple[np.ndarray, dict[int, np.ndarray]]:
+        """A (P, L) at θ and, with ``grad``, ∂A[:, l]/∂θ_k per knob k."""
+        self.nfev += 1
+        n_l = len(self.scene.lamps)
+        A = np.empty((self.probes.n, n_l))
+        for i, c in self.fixed_cols.items():
+            A[:, i] = c
+
+        def one(li: int) -> np.ndarray:
+            ks = self.by_lamp[li]
+            kn = [self.knobs[k] for k in ks]
+            base = self.scene.lamps[li]
+            th = theta[ks]
+            variants = [with_knobs(base, kn, th, soften)]
+            if grad:
+                for j in range(len(ks)):
+                    t = th.copy()
+                    t[j] += FD_STEP if t[j] + FD_STEP <= kn[j].hi else -FD_STEP
+                    variants.append(with_knobs(base, kn, t, soften))
+            return lamp_columns(variants, self.probes)
+
+        lis = list(self.by_lamp)
+        dA: dict[int, np.ndarray] = {}
+        for li, cols in zip(lis, map_lamps(one, lis), strict=True):
+            A[:, li] = cols[:, 0]
+            for j, k in enumerate(self.by_lamp[li]):
+                if grad:
+                    th = theta[k]
+                    h = FD_STEP if th + FD_STEP <= self.knobs[k].hi else -FD_STEP
+                    dA[k] = (cols[:, j + 1] - cols[:, 0]) / h
+        return A, dA
+
+    def solve_outputs(self, A: np.ndarray, exact: bool) -> tuple[np.ndarray, bool]:
+        """Outputs (L,) for the matrix A; exact (hard rows as constraints) or penalised."""
+        M, d = self.rows.system(A, self.probes.ambient)
+        fr = self.free
+        d_f = d - M[:, ~fr] @ self.o0[~fr]
+        Mf = M[:, fr]
+        if exact:
+            x, ok = exact_solve(Mf, d_f, self.rows, self._x, self.lb, self.ub)
+            x = least_total(Mf, d_f, self.rows, x, self.lb, self.ub)
+        else:
+            x, _ = penalty_solve(Mf, d_f, self.rows.kind, self.mult, self._x, self.lb, self.ub)
+            ok = True
+        self._x = x
+        o = self.o0.copy()
+        o[fr] = x
+        return o, ok
+
+    def objective(self, theta: np.ndarray) -> tuple[float, np.ndarray]:
+        """F(θ) (penalised inner minimum + motion cost) and ∇F(θ)."""
+        A, dA = self.matrix(theta, self.soften, grad=True)
+        o, _ = self.solve_outputs(A, exact=False)
+        M, d = self.rows.system(A, self.probes.ambient)
+        ph = self.mult * hinge(M @ o - d, self.rows.kind)
+        f = float(ph @ ph)
+        u = self.rows.C.T @ (2.0 * self.mult * ph)  # ∂f/∂E at the probes
+        g = np.array([o[self.knobs[k].lamp] * float(u @ dA[k]) for k in range(len(self.knobs))])
+        mu = self.brief.least_motion
+        if mu > 0:
+            dt = theta - self.theta0
+            f += mu * float(dt @ dt)
+            g = g + 2.0 * mu * dt
+        return f, g
+
+    def starts(self) -> list[np.ndarray]:
+        lo = np.array([k.lo for k in self.knobs])
+        hi = np.array([k.hi for k in self.knobs])
+        cands = [self.theta0, np.array([k.open_end for k in self.knobs]), 0.5 * (lo + hi)]
+        for frac in (0.25, 0.75, 0.125, 0.875):
+            cands.append(lo + frac * (hi - lo))
+        out: list[np.ndarray] = []
+        for c in cands:
+            if not any(np.allclose(c, o) for o in out):
+                out.append(c)
+        return out[: max(1, self.brief.starts)]
+
+    def search(self) -> tuple[np.ndarray, int]:
+        """The best θ over the starts, and the total number of outer iterations."""
+        if not self.knobs:
+            return self.theta0, 0
+        bounds = [(k.lo, k.hi) for k in self.knobs]
+        best, best_f, nit = self.theta0, math.inf, 0
+        final = self.brief.plan_soft
+        for th in self.starts():
+            self._x = np.clip(self.o0[self.free], self.lb, self.ub)
+            for soft in (c * final for c in CONTINUATION):  # wide edges first: F has slopes
+                self.soften = soft
+                res = minimize(self.objective, th, jac=True, method="L-BFGS-B",
+                               bounds=bounds, options={"maxiter": self.brief.max_iter,
+                                                       "ftol": 1e-12, "gtol": 1e-10})
+                th = np.array(res.x)
+                nit += int(res.nit)
+            if not best_f < math.inf or res.fun < best_f - 1e-12 * max(1.0, abs(best_f)):
+                best, best_f = th, float(res.fun)
+        return best, nit
+
+
+def snap(values: np.ndarray, step: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Nearest multiple of ``step`` inside [lo, hi] (step 0: unchanged, clipped)."""
+    v = np.clip(values, lo, hi)
+    s = np.where(step > 0, step, 1.0)
+    q = np.round(v / s) * s
+    q = np.where(q > hi + 1e-12, q - s, q)
+    q = np.where(q < lo - 1e-12, q + s, q)
+    return np.where(step > 0, np.clip(q, lo, hi), v)
+
+
+def _order_limits(lamp: Lamp) -> Lamp:
+    """Doors/flaps with a min above its max close to their midpoint (no light, valid)."""
+    ch = {}
+    for fld in ("doors", "flaps"):
+        obj = getattr(lamp, fld)
+        if obj is None:
+            continue
+        names = DOOR_FIELDS if fld == "doors" else FLAP_FIELDS
+        vals = dict(zip(names, obj.limits(), strict=True))
+        for ax in "xyz"[: len(names) // 2]:
+            a, b = vals[f"{ax}_min"], vals[f"{ax}_max"]
+            if a > b:
+                vals[f"{ax}_min"] = vals[f"{ax}_max"] = 0.5 * (a + b)
+        ch[fld] = replace(obj, **vals)
+    return replace(lamp, **ch)
+
+
+def plan(scene: Scene, brief: Brief) -> PlanResult:
+    """Settings for ``scene`` that meet ``brief`` as well as the rig allows (see module)."""
+    t0 = time.perf_counter()
+    pb = Problem(scene, brief)
+    theta, nit = pb.search()
+    steps = np.array([k.step for k in pb.knobs])
+    theta = snap(theta, steps, np.array([k.lo for k in pb.knobs]),
+                 np.array([k.hi for k in pb.knobs]))
+    lamps = [_order_limits(lp) for lp in pb.lamps_at(theta, 0.0)]
+    A = contribution_matrix(lamps, pb.probes)  # the real (snapped, hard-edged) geometry
+    pb.nfev += 1
+    pb._x = np.clip(pb.o0[pb.free], pb.lb, pb.ub)
+    o, _ = pb.solve_outputs(A, exact=True)
+    settings, o_snap = _settings(scene, brief, lamps, o)
+    final = scene.with_settings(settings)
+    pred = predict(final)
+    E = A @ o_snap + pb.probes.ambient
+    value = dict(zip(pb.probes.keys, E, strict=True))
+    outs = tuple(outcome(w, value, brief.tolerance) for w in brief.wishes)
+    M, d = pb.rows.system(A, pb.probes.ambient)
+    resid = hinge(M @ o_snap - d, pb.rows.kind)
+    soft = ~pb.rows.hard
+    missed, binding = _verdicts(pb, outs, A, o_snap, lamps)
+    hard_missed = any(not x.met and getattr(x.wish, "hard", False) for x in outs)
+    if not brief.wishes:
+        status = 3
+    elif all(x.met for x in outs):
+        status = 0
+    else:
+        status = 2 if hard_missed else 1
+    msg = STATUS_MESSAGES[status] + ("; " + "; ".join(missed) if missed else "")
+    return PlanResult(settings=settings, prediction=pred, outputs=o_snap, wishes=outs,
+                      residuals=resid, fun=float(resid[soft] @ resid[soft]),
+                      success=status in (0, 3), status=status, message=msg,
+                      missed=tuple(missed), binding=tuple(binding), nit=nit, nfev=pb.nfev,
+                      time=time.perf_counter() - t0)
+
+
+def _settings(scene: Scene, brief: Brief, lamps: list[Lamp], o: np.ndarray,
+              ) -> tuple[dict[str, LampSetting], np.ndarray]:
+    """Levels from outputs through each dimmer curve, snapped to the level step; geometry of
+    the lamps the brief may move. Returns the settings and the outputs they give."""
+    settings: dict[str, LampSetting] = {}
+    o_snap = o.copy()
+    for i, (lp0, lp) in enumerate(zip(scene.lamps, lamps, strict=True)):
+        fr = brief.freedom(lp.name)
+        level = lp0.level
+        if fr is not None and fr.level is not None:
+            raw = float(lp.dimmer.level_for(o[i]))
+            lo, hi = fr.level
+            level = float(snap(np.array([raw]), np.array([fr.level_step]), np.array([lo]),
+                               np.array([hi]))[0])
+            o_snap[i] = float(lp.dimmer.output(level))
+        moves = fr is not None and fr.cone is not None
+        geo_d = fr is not None and fr.doors is not None and any(r is not None for r in fr.doors)
+        geo_f = fr is not None and fr.flaps is not None and any(r is not None for r in fr.flaps)
+        settings[lp.name] = LampSetting(level=level, cone=lp.cone if moves else None,
+                                        doors=lp.doors if geo_d else None,
+                                        flaps=lp.flaps if geo_f else None)
+    return settings, o_snap
+
+
+def _verdicts(pb: Problem, outs: tuple, A: np.ndarray, o: np.ndarray, lamps: list[Lamp],
+              ) -> tuple[list[str], list[str]]:
+    names = [lp.name for lp in lamps]
+    fr = pb.free
+    lo, hi = pb.o0.copy(), pb.o0.copy()
+    lo[fr], hi[fr] = pb.lb, pb.ub
+    span = np.maximum(hi - lo, 1e-12)
+    at_max = {n: (not fr[i]) or o[i] >= hi[i] - 1e-6 * span[i] for i, n in enumerate(names)}
+    at_min = {n: (not fr[i]) or o[i] <= lo[i] + 1e-6 * span[i] for i, n in enumerate(names)}
+    contrib: dict[str, dict[str, float]] = {}
+    for (t, _m), row in zip(pb.probes.keys, A, strict=True):
+        contrib.setdefault(t, {n: float(row[i] * max(hi[i], 1e-12)) for i, n in enumerate(names)
+                               if row[i] * max(hi[i], 1e-12) > 1e-3})
+    missed, binding = [], []
+    for x in outs:
+        if x.met:
+            continue
+        sentence, lims = explain(x, contrib, at_max, at_min, pb.scene.ambient_lux)
+        missed.append(sentence)
+        binding += [b for b in lims if b not in binding]
+    b = pb.brief.budget
+    used = float(np.sum(o[fr]))
+    if b.max_output is not None and used >= b.max_output * (1 - 1e-6):
+        binding.append(f"output budget {b.max_output:g}")
+    return missed, binding
