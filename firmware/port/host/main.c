@@ -1,1 +1,258 @@
-int main(void) { return 0; }
+/* lampnode-sim: the lamp-node firmware on a pseudo-terminal.
+ *
+ *   lampnode-sim [--unit N] [--baud B] [--eeprom FILE] [--serial N]
+ *                [--drop-every N] [--stall MOTOR]... [--link PATH] [--verbose]
+ *
+ * Prints "PTY <slave path>" as its first stdout line, then runs the node in
+ * real time (1 ms ticks from CLOCK_MONOTONIC) until SIGTERM, SIGINT or the
+ * `quit` control command (EOF on stdin just ends the control channel). See
+ * control.h for the stdin control protocol and ../../README.md for the rest. */
+#include <errno.h>
+#include <poll.h>
+#include <signal.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+#include "control.h"
+#include "host_platform.h"
+#include "lampnode/node.h"
+
+static volatile sig_atomic_t stop_requested;
+
+static void on_signal(int sig)
+{
+    (void)sig;
+    stop_requested = 1;
+}
+
+static void usage(FILE *to)
+{
+    fprintf(to, "usage: lampnode-sim [--unit N] [--baud B] [--eeprom FILE] [--serial N]\n"
+                "                    [--drop-every N] [--stall MOTOR]... [--link PATH]"
+                " [--verbose]\n"
+                "MOTOR is door_x_min, door_x_max, door_y_min, door_y_max, cone or 0..4.\n"
+                "Prints 'PTY <path>' first; reads control commands on stdin (try 'help').\n");
+}
+
+static int parse_ulong(const char *s, unsigned long max, unsigned long *out)
+{
+    char *end = NULL;
+    errno = 0;
+    unsigned long v = strtoul(s, &end, 0);
+    if (errno != 0 || end == s || *end != '\0' || v > max || s[0] == '-') {
+        return -1;
+    }
+    *out = v;
+    return 0;
+}
+
+typedef struct options {
+    long unit;       /* -1: from EEPROM */
+    long baud;       /* -1: from EEPROM */
+    const char *eeprom;
+    unsigned long serial;
+    unsigned long drop_every;
+    int stall[LN_MOTOR_COUNT];
+    const char *link;
+    int verbose;
+} options_t;
+
+static int parse_args(int argc, char **argv, options_t *o)
+{
+    memset(o, 0, sizeof(*o));
+    o->unit = -1;
+    o->baud = -1;
+    o->serial = 1;
+    for (int i = 1; i < argc; i++) {
+        const char *a = argv[i];
+        const char *v = i + 1 < argc ? argv[i + 1] : NULL;
+        unsigned long n = 0;
+        if (strcmp(a, "--help") == 0 || strcmp(a, "-h") == 0) {
+            usage(stdout);
+            exit(0);
+        } else if (strcmp(a, "--verbose") == 0) {
+            o->verbose = 1;
+            continue;
+        } else if (strcmp(a, "--pty") == 0) {
+            continue; /* the only transport; accepted for symmetry */
+        }
+        if (v == NULL) {
+            fprintf(stderr, "lampnode-sim: %s needs a value\n", a);
+            return -1;
+        }
+        i++;
+        if (strcmp(a, "--unit") == 0) {
+            if (parse_ulong(v, 247, &n) != 0 || n < 1) {
+                fprintf(stderr, "lampnode-sim: --unit must be 1..247, not %s\n", v);
+                return -1;
+            }
+            o->unit = (long)n;
+        } else if (strcmp(a, "--baud") == 0) {
+            if (parse_ulong(v, 4000000, &n) != 0 || n < 300) {
+                fprintf(stderr, "lampnode-sim: --baud must be 300..4000000, not %s\n", v);
+                return -1;
+            }
+            o->baud = (long)n;
+        } else if (strcmp(a, "--eeprom") == 0) {
+            o->eeprom = v;
+        } else if (strcmp(a, "--serial") == 0) {
+            if (parse_ulong(v, 0xFFFFFFFFul, &n) != 0) {
+                fprintf(stderr, "lampnode-sim: --serial must be 0..4294967295, not %s\n", v);
+                return -1;
+            }
+            o->serial = n;
+        } else if (strcmp(a, "--drop-every") == 0) {
+            if (parse_ulong(v, 1000000, &n) != 0) {
+                fprintf(stderr, "lampnode-sim: --drop-every must be >= 0, not %s\n", v);
+                return -1;
+            }
+            o->drop_every = n;
+        } else if (strcmp(a, "--stall") == 0) {
+            int m = host_motor_index(v);
+            if (m < 0) {
+                fprintf(stderr, "lampnode-sim: unknown motor %s\n", v);
+                return -1;
+            }
+            o->stall[m] = 1;
+        } else if (strcmp(a, "--link") == 0) {
+            o->link = v;
+        } else {
+            fprintf(stderr, "lampnode-sim: unknown option %s\n", a);
+            usage(stderr);
+            return -1;
+        }
+    }
+    return 0;
+}
+
+/* Read stdin, run complete lines. Returns 1 to quit, -1 on EOF. */
+static int service_stdin(host_platform_t *h, ln_node_t *node, char *acc, size_t *acc_len,
+                         size_t cap)
+{
+    char buf[256];
+    ssize_t n = read(STDIN_FILENO, buf, sizeof buf);
+    if (n == 0) {
+        return -1;
+    }
+    if (n < 0) {
+        return (errno == EAGAIN || errno == EINTR) ? 0 : -1;
+    }
+    for (ssize_t i = 0; i < n; i++) {
+        if (buf[i] == '\n') {
+            acc[*acc_len] = '\0';
+            char reply[512];
+            int quit = control_line(h, node, acc, reply, sizeof reply);
+            *acc_len = 0;
+            printf("%s\n", reply);
+            fflush(stdout);
+            if (quit) {
+                return 1;
+            }
+        } else if (*acc_len + 1 < cap) {
+            acc[(*acc_len)++] = buf[i];
+        }
+    }
+    return 0;
+}
+
+int main(int argc, char **argv)
+{
+    options_t o;
+    if (parse_args(argc, argv, &o) != 0) {
+        return 2;
+    }
+    static host_platform_t host;
+    static ln_node_t node;
+    if (host_platform_init(&host, o.eeprom) != 0) {
+        fprintf(stderr, "lampnode-sim: cannot read %s: %s\n", o.eeprom, strerror(errno));
+        return 1;
+    }
+    host.drop_every = (unsigned)o.drop_every;
+    for (int m = 0; m < LN_MOTOR_COUNT; m++) {
+        host.stalled[m] = o.stall[m] != 0;
+    }
+    ln_err_t err = ln_node_init(&node, &host.plat, (uint32_t)o.serial);
+    if (err != LN_OK) {
+        fprintf(stderr, "lampnode-sim: node init failed: %s\n", ln_err_name(err));
+        return 1;
+    }
+    if (o.unit > 0) {
+        ln_node_set_unit_id(&node, (uint8_t)o.unit);
+    }
+    if (o.baud > 0) {
+        ln_node_set_baud(&node, (uint32_t)o.baud);
+    }
+
+    char path[256];
+    if (host_open_pty(&host, node.baud, path, sizeof path) != 0) {
+        fprintf(stderr, "lampnode-sim: cannot open a pseudo-terminal: %s\n", strerror(errno));
+        return 1;
+    }
+    if (o.link != NULL) {
+        unlink(o.link);
+        if (symlink(path, o.link) != 0) {
+            fprintf(stderr, "lampnode-sim: cannot link %s: %s\n", o.link, strerror(errno));
+            host_close(&host);
+            return 1;
+        }
+    }
+    printf("PTY %s\n", path);
+    fflush(stdout);
+    if (o.verbose) {
+        fprintf(stderr, "lampnode-sim: unit %u, %lu baud (t3.5 = %lu us), faults 0x%04x\n",
+                (unsigned)node.unit_id, (unsigned long)node.baud,
+                (unsigned long)node.rtu.t35_us, (unsigned)node.faults);
+    }
+
+    struct sigaction sa;
+    memset(&sa, 0, sizeof sa);
+    sa.sa_handler = on_signal;
+    sigemptyset(&sa.sa_mask);
+    sigaction(SIGTERM, &sa, NULL);
+    sigaction(SIGINT, &sa, NULL);
+    signal(SIGPIPE, SIG_IGN);
+
+    char line[512];
+    size_t line_len = 0;
+    int stdin_open = 1;
+    while (!stop_requested) {
+        struct pollfd fds[2] = {
+            {.fd = host.master_fd, .events = POLLIN, .revents = 0},
+            {.fd = STDIN_FILENO, .events = POLLIN, .revents = 0},
+        };
+        int nfds = stdin_open ? 2 : 1;
+        int r = poll(fds, (nfds_t)nfds, 1);
+        if (r < 0 && errno != EINTR) {
+            fprintf(stderr, "lampnode-sim: poll: %s\n", strerror(errno));
+            break;
+        }
+        if (r > 0 && (fds[0].revents & POLLIN)) {
+            uint8_t buf[512];
+            ssize_t n = read(host.master_fd, buf, sizeof buf);
+            if (n > 0) {
+                ln_node_rx(&node, buf, (size_t)n);
+            }
+        }
+        if (r > 0 && stdin_open && (fds[1].revents & (POLLIN | POLLHUP | POLLERR))) {
+            int s = service_stdin(&host, &node, line, &line_len, sizeof line);
+            if (s == 1) {
+                break;
+            }
+            if (s < 0) {
+                stdin_open = 0; /* no controller: keep running */
+            }
+        }
+        ln_node_poll(&node);
+    }
+    if (o.link != NULL) {
+        unlink(o.link);
+    }
+    host_close(&host);
+    if (o.verbose) {
+        fprintf(stderr, "lampnode-sim: exiting (%lu requests, %lu dropped)\n", host.requests,
+                host.dropped);
+    }
+    return 0;
+}
