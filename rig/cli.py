@@ -16,6 +16,9 @@ from rig.errors import ConfigError, RigError
 COMMANDS: dict[str, str] = {
     "predict": "rig.commands.predict",
     "plan": "rig.commands.plan",
+    "apply": "rig.commands.apply",
+    "sim": "rig.commands.sim",
+    "run": "rig.commands.run",
 }
 
 

@@ -24,6 +24,7 @@ from twin.scene import DimmerCurve, Doors, Flaps, Lamp, Material, Scene, Target
 SECTION_PARSERS: dict[str, str] = {}
 SECTION_PARSERS["scene"] = "rig.meshes:parse_scene_geometry"
 SECTION_PARSERS["brief"] = "rig.brief:parse_brief"
+SECTION_PARSERS["rig"] = "rig.patch:parse_rig_section"
 
 DOOR_KEYS = ("x_min", "x_max", "y_min", "y_max")
 FLAP_KEYS = ("x_min", "x_max", "y_min", "y_max", "z_min", "z_max")

@@ -1,0 +1,81 @@
+"""Apply a settings file to the rig: stage, commit together, verify, await motion.
+
+Limits are checked before anything is sent; `--dry-run` prints the exact requests instead.
+`--backend URL` replaces the patch's buses of that kind (repeatable; `sim` replaces all).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from typing import Any
+
+from rig.apply import ApplyResult, Options, apply_settings, describe_twin, progress_stream
+from rig.config import load_config
+from rig.errors import ApplyError
+from rig.patch import rig_patch
+from rig.report import table
+from rig.settings import load_settings
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("settings", help="settings JSON (level, cone_deg, flaps, doors_deg per lamp)")
+    p.add_argument("--config", required=True, help="rig config (TOML) with a [rig] patch")
+    add_common(p)
+
+
+def add_common(p: argparse.ArgumentParser, default_backend: str | None = None) -> None:
+    help_ = "bus URL overriding the patch's buses of its kind (repeatable)"
+    if default_backend:
+        help_ += f"; default {default_backend}"
+    p.add_argument("--backend", action="append", metavar="URL", help=help_)
+    p.add_argument("--dry-run", action="store_true", help="print the requests, send nothing")
+    p.add_argument("--no-wait", action="store_true", help="do not wait for motion and fades")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def options(args: argparse.Namespace, default_backend: str | None = None) -> Options:
+    backends = tuple(args.backend or ([default_backend] if default_backend else []))
+    return Options(backends=backends, dry_run=args.dry_run, wait=not args.no_wait,
+                   progress=None if args.json else progress_stream())
+
+
+def outcome_table(res: ApplyResult) -> str:
+    rows = []
+    for o in res.lamps.values():
+        rows.append([o.name, o.address, describe_twin(o.commanded_twin),
+                     describe_twin(o.reported_twin), o.state + (f" [{', '.join(o.faults)}]"
+                                                                if o.faults else "")])
+    return table(["lamp", "device", "commanded", "device-reported", "state"], rows, "lllll")
+
+
+def result_json(res: ApplyResult) -> dict[str, Any]:
+    return {"success": res.success, "message": res.message, "committed": res.committed,
+            "retries": res.retries, "elapsed_s": round(res.elapsed_s, 4),
+            "requests": res.requests,
+            "lamps": {n: {"device": o.address, "phase": o.phase, "state": o.state,
+                          "error": o.error, "commanded": o.commanded,
+                          "commanded_twin": o.commanded_twin, "reported": o.reported,
+                          "reported_twin": o.reported_twin, "faults": list(o.faults)}
+                      for n, o in res.lamps.items()}}
+
+
+def print_result(res: ApplyResult, as_json: bool) -> None:
+    if as_json:
+        print(json.dumps(result_json(res), indent=2))
+    elif res.requests:
+        print("\n".join(res.requests))
+    else:
+        print(outcome_table(res))
+        print(f"{res.message}; {res.retries} retries; {res.elapsed_s:.2f} s")
+
+
+def run(args: argparse.Namespace) -> int:
+    cfg = load_config(args.config)
+    patch = rig_patch(cfg)
+    settings = load_settings(args.settings, cfg.scene)
+    res = apply_settings(patch, cfg.scene, settings, options(args))
+    print_result(res, args.json)
+    if not res.success:
+        raise ApplyError(res.message, result=res)
+    return 0

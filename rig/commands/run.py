@@ -1,0 +1,76 @@
+"""Plan the config's brief and apply it to the rig (default: the in-process simulated rig).
+
+Prints, per lamp, the planned settings beside what the devices report, and per target the
+predicted illuminance of the plan beside the prediction from the device-reported state.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from rig.apply import apply_settings, reported_settings
+from rig.commands.apply import add_common, options, outcome_table, result_json
+from rig.config import load_config
+from rig.errors import ApplyError
+from rig.patch import rig_patch
+from rig.report import lux_text, table
+
+DEFAULT_BACKEND = "sim"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("config", help="rig config (TOML) with a brief and a [rig] patch")
+    add_common(p, DEFAULT_BACKEND)
+
+
+def plan_settings(cfg):  # noqa: ANN001, ANN201
+    """(settings, prediction, note): the planner's answer, or the config's own settings."""
+    try:
+        from rig.commands.plan import plan_config
+    except ImportError:
+        plan_config = None
+    if plan_config is not None:
+        res = plan_config(cfg)
+        return res.settings, res.prediction, f"plan: {res.message}"
+    from twin.illuminance import predict
+    return cfg.scene.settings(), predict(cfg.scene), "no planner: the config's settings"
+
+
+def run(args: argparse.Namespace) -> int:
+    from twin.illuminance import predict
+
+    cfg = load_config(args.config)
+    patch = rig_patch(cfg)
+    settings, planned, note = plan_settings(cfg)
+    res = apply_settings(patch, cfg.scene, settings, options(args, DEFAULT_BACKEND))
+    if res.requests:
+        if args.json:
+            print(json.dumps(result_json(res), indent=2))
+        else:
+            print("\n".join(res.requests))
+        return 0
+    scene = cfg.scene.with_settings(settings)
+    got = predict(scene.with_settings(reported_settings(res, scene)))
+    rows = []
+    for i, t in enumerate(cfg.scene.targets):
+        rows.append([t.name, "-" if t.lux is None else lux_text(t.lux),
+                     lux_text(planned.lux[i]), lux_text(got.lux[i]),
+                     f"{100 * (got.lux[i] - planned.lux[i]) / max(planned.lux[i], 1e-12):+.2f}%"])
+    if args.json:
+        out = result_json(res)
+        out["plan"] = note
+        out["targets"] = {r[0]: {"wish": t.lux, "lux_planned": float(planned.lux[i]),
+                                 "lux_from_devices": float(got.lux[i])}
+                          for i, (r, t) in enumerate(zip(rows, cfg.scene.targets, strict=True))}
+        print(json.dumps(out, indent=2))
+    else:
+        print(note)
+        print(outcome_table(res))
+        print()
+        print(table(["target", "wish lx", "predicted lx", "from device state lx", "diff"],
+                    rows))
+        print(f"{res.message}; {res.retries} retries; {res.elapsed_s:.2f} s")
+    if not res.success:
+        raise ApplyError(res.message, result=res)
+    return 0

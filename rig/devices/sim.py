@@ -1,0 +1,100 @@
+"""The in-process simulated rig (``sim`` or ``sim?speed=10``): simulated lamp nodes
+(:class:`rig.sim.node.LampNode`, real dynamics, fault injection) and a DMX universe, called
+directly instead of over a wire. It is what `rig run` drives by default, so the main job works
+on any machine; tests of the protocol stacks use the pty and TCP simulators instead.
+
+Nodes live in :data:`SIM_LINES` keyed by the line (the bus URL of the config that the sim
+stands in for), so a later bus on the same line in the same process finds the same nodes.
+"""
+
+from __future__ import annotations
+
+from rig.devices import BusUrl
+from rig.devices.base import DmxBus, RegisterBus
+from rig.errors import DeviceRefused, DeviceTimeout
+from rig.sim.node import LampNode, ModbusException
+
+#: line → {unit: node}; line → DMX universe (the simulated receivers' view)
+SIM_LINES: dict[str, dict[int, LampNode]] = {}
+SIM_UNIVERSES: dict[str, bytearray] = {}
+
+
+def reset_sim() -> None:
+    """Forget every simulated node and universe (a power cycle of the simulated rig)."""
+    SIM_LINES.clear()
+    SIM_UNIVERSES.clear()
+
+
+class SimModbusBus(RegisterBus):
+    """Register access to simulated nodes; a unit that does not exist yet is created."""
+
+    def __init__(self, url: BusUrl, line: str | None = None) -> None:
+        super().__init__(url)
+        self.line = line or url.text
+        self.speed = float(url.options.get("speed", 1.0))
+        self.nodes = SIM_LINES.setdefault(self.line, {})
+
+    def node(self, unit: int) -> LampNode:
+        if unit not in self.nodes:
+            self.nodes[unit] = LampNode(unit, time_scale=self.speed)
+        return self.nodes[unit]
+
+    def _do(self, unit: int, what: str, fn, *args):  # noqa: ANN001, ANN202
+        node = self.node(unit)
+        self.stats.requests += 1
+        verdict = node.faults.on_request(3)
+        if verdict == "silent":
+            self.stats.failures += 1
+            raise DeviceTimeout(f"unit {unit}: no reply to {what}", device=self.name)
+        node.frame_received()
+        if verdict == "exception":
+            code = node.faults.exception or 4
+            self.stats.failures += 1
+            raise DeviceRefused(f"unit {unit}: {what} refused with exception {code}",
+                                device=self.name, code=code)
+        try:
+            out = fn(*args)
+        except ModbusException as exc:
+            self.stats.failures += 1
+            raise DeviceRefused(f"unit {unit}: {what} refused with exception {exc.code}",
+                                device=self.name, code=exc.code) from None
+        if node.faults.on_reply() != "send":
+            self.stats.failures += 1
+            raise DeviceTimeout(f"unit {unit}: no valid reply to {what}", device=self.name)
+        return out
+
+    def read_holding(self, unit: int, address: int, count: int) -> list[int]:
+        return self._do(unit, f"read of holding {address}", self.node(unit).read_holding,
+                        address, count)
+
+    def read_input(self, unit: int, address: int, count: int) -> list[int]:
+        return self._do(unit, f"read of input {address}", self.node(unit).read_input,
+                        address, count)
+
+    def write_registers(self, unit: int, address: int, words: list[int]) -> None:
+        self._do(unit, f"write of holding {address}", self.node(unit).write_holding,
+                 address, list(words))
+
+    def write_register(self, unit: int, address: int, word: int) -> None:
+        self._do(unit, f"write of holding {address}", self.node(unit).write_holding,
+                 address, [int(word)])
+
+    def close(self) -> None:
+        pass
+
+
+class SimDmxBus(DmxBus):
+    """A DMX universe received by simulated dimmers (they follow each frame at once)."""
+
+    def __init__(self, url: BusUrl, line: str | None = None) -> None:
+        super().__init__(url)
+        self.line = line or url.text
+        self.received = SIM_UNIVERSES.setdefault(self.line, bytearray(512))
+
+    def flush(self) -> None:
+        self.received[:] = self.live
+        self.stats.requests += 1
+        self.stats.bytes_out += 518
+
+    def close(self) -> None:
+        pass

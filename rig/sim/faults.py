@@ -1,0 +1,89 @@
+"""Fault injection for the simulated lamp nodes, set from tests (or `rig sim`).
+
+A :class:`Faults` object belongs to one simulated node; the servers (RTU on a pty, TCP via
+pymodbus) consult it for every request addressed to that node. Counters count down: e.g.
+``drop_replies = 2`` loses the next two replies (the requests are still acted on, as when a
+reply is lost on the line).
+"""
+
+from __future__ import annotations
+
+import threading
+from dataclasses import dataclass, field
+
+
+@dataclass
+class Faults:
+    """What goes wrong next.
+
+    ``drop_replies``: act on the next N requests but send no reply.
+    ``drop_requests``: ignore the next N requests entirely (lost on the line).
+    ``delay_s`` [s]: add this to every reply (a slow node; beyond the client timeout = no reply).
+    ``corrupt_crc``: the next N replies carry a wrong CRC (RTU only; the client must discard).
+    ``exception`` / ``exception_count``: answer the next N requests with this Modbus exception
+    code (e.g. 6 busy, 4 device failure) without acting on them; ``exception_fc`` limits it
+    to one function code.
+    ``disconnect_after``: after N more requests the node goes away (RTU: silent; TCP: the
+    server closes the connection) until :meth:`reconnect`.
+    ``stall``: names of motors (``door_x_min``, ..., ``cone``) that do not move when commanded
+    and latch their stall fault.
+    """
+
+    drop_replies: int = 0
+    drop_requests: int = 0
+    delay_s: float = 0.0
+    corrupt_crc: int = 0
+    exception: int | None = None
+    exception_count: int = 0
+    exception_fc: int | None = None
+    disconnect_after: int | None = None
+    stall: set[str] = field(default_factory=set)
+    disconnected: bool = False
+    requests_seen: int = 0
+    _lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
+
+    def on_request(self, function_code: int) -> str:
+        """Classify the next request: "ok", "silent" (no action, no reply), "exception"."""
+        with self._lock:
+            self.requests_seen += 1
+            if self.disconnected:
+                return "silent"
+            if self.disconnect_after is not None:
+                if self.disconnect_after <= 0:
+                    self.disconnected = True
+                    return "silent"
+                self.disconnect_after -= 1
+            if self.drop_requests > 0:
+                self.drop_requests -= 1
+                return "silent"
+            if self.exception is not None and self.exception_count > 0 and (
+                    self.exception_fc is None or self.exception_fc == function_code):
+                self.exception_count -= 1
+                return "exception"
+            return "ok"
+
+    def on_reply(self) -> str:
+        """What happens to a reply: "send", "drop" or "corrupt"."""
+        with self._lock:
+            if self.drop_replies > 0:
+                self.drop_replies -= 1
+                return "drop"
+            if self.corrupt_crc > 0:
+                self.corrupt_crc -= 1
+                return "corrupt"
+            return "send"
+
+    def reconnect(self) -> None:
+        with self._lock:
+            self.disconnected = False
+            self.disconnect_after = None
+
+    def clear(self) -> None:
+        """No more faults (stalled motors are freed too)."""
+        with self._lock:
+            self.drop_replies = self.drop_requests = self.corrupt_crc = 0
+            self.exception, self.exception_count, self.exception_fc = None, 0, None
+            self.delay_s = 0.0
+            self.disconnect_after = None
+            self.disconnected = False
+            self.stall = set()
