@@ -136,12 +136,12 @@ def explain(o: WishOutcome, contrib: dict[str, np.ndarray], at_max: dict[str, bo
         lamps = [n for n, v in (contrib.get(t, {}) or {}).items() if v > 0] if t else []
         lims = [n for n in lamps if (at_max if short else at_min).get(n)]
         pct = "100%" if short else "0%"
-        if lims and len(lims) == len(lamps):
-            return (f"{', '.join(lims)} at {pct} still {amount} on {label}",
-                    [f"{n} at {pct}" for n in lims])
         if not short and ambient > 0 and o.predicted <= ambient * (1 + 1e-9) + ABS_TOL_LUX:
             return (f"ambient {lux_fmt(ambient)} lx alone is {amount} on {label}",
                     [f"ambient {lux_fmt(ambient)} lx"])
+        if lims and len(lims) == len(lamps):
+            return (f"{', '.join(lims)} at {pct} still {amount} on {label}",
+                    [f"{n} at {pct}" for n in lims])
         also = f"; {', '.join(lims)} at {pct}" if lims else ""
         return (f"{amount} on {label} (traded against other wishes{also})",
                 [f"{n} at {pct}" for n in lims])

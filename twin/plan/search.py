@@ -291,7 +291,7 @@ def plan(scene: Scene, brief: Brief) -> PlanResult:
     M, d = pb.rows.system(A, pb.probes.ambient)
     resid = hinge(M @ o_snap - d, pb.rows.kind)
     soft = ~pb.rows.hard
-    missed, binding = _verdicts(pb, outs, A, o_snap, lamps)
+    missed, binding = _verdicts(pb, outs, A, o, lamps)  # limits judged before snapping
     hard_missed = any(not x.met and getattr(x.wish, "hard", False) for x in outs)
     if not brief.wishes:
         status = 3

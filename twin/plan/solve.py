@@ -71,21 +71,37 @@ def penalty_solve(M: np.ndarray, d: np.ndarray, kind: np.ndarray, mult: np.ndarr
         if not act.any():
             break
         sol = lsq_linear(Mw[act], dw[act], bounds=(lb, ub), method="bvls")
-        xn = np.clip(sol.x, lb, ub)
+        step = np.clip(sol.x, lb, ub) - x
+        dr = Mw @ step
+        t = _line_search(r, dr, kind)
+        xn = x + t * step
         rn, fn = value(xn)
-        t = 1.0
-        while fn > f and t > 1e-9:  # convex: backtrack along the Newton direction
-            t *= 0.5
-            xn = x + t * (np.clip(sol.x, lb, ub) - x)
-            rn, fn = value(xn)
         if fn > f:
             break
         act_n = _active(rn, kind, on)
-        done = np.array_equal(act_n, act) or fn >= f * (1 - 1e-15)
+        done = (t == 1.0 and np.array_equal(act_n, act)) or fn >= f * (1 - 1e-15)
         x, r, f, act = xn, rn, fn, act_n
         if done:
             break
     return x, f
+
+
+def _line_search(r: np.ndarray, dr: np.ndarray, kind: np.ndarray) -> float:
+    """argmin over t in [0, 1] of Σ φ(r + t dr)²: convex in t, so the root of its
+    non-decreasing derivative Σ 2 φ(r + t dr) dr, by bisection."""
+    def slope(t: float) -> float:
+        return float(hinge(r + t * dr, kind) @ dr)
+
+    if slope(1.0) <= 0.0:
+        return 1.0
+    lo, hi = 0.0, 1.0
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        if slope(mid) > 0.0:
+            hi = mid
+        else:
+            lo = mid
+    return lo
 
 
 def ldp(G: np.ndarray, h: np.ndarray) -> np.ndarray | None:

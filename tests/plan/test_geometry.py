@@ -1,0 +1,55 @@
+"""The geometric search: a barn door must close on the monitor but not on the face."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from conftest import point_lux
+
+from twin.plan import Band, Brief, LampFreedom, LuxWish, plan
+from twin.plan.search import Problem
+from twin.scene import Doors, Lamp, Scene, Target
+
+# lamp 3 m in front of the face, aimed at it; lamp frame: z = +y, y = +z, x = −x (world)
+KEY = Lamp(name="key", position=(0.0, -3.0, 1.5), aim=(0.0, 1.0, 0.0), up=(0.0, 0.0, 1.0),
+           intensity_cd=5000.0, concentration=2.0, doors=Doors(), level=0.2)
+FACE = Target("face", (0.0, 0.0, 1.5), normal=(0.0, -1.0, 0.0))
+MONITOR = Target("monitor", (1.5, 0.0, 1.5), normal=(0.0, -1.0, 0.0))  # at −26.57° in x
+DOOR_RANGES = ((math.radians(-60), 0.0), None, None, None)
+
+
+def brief(**kw):
+    return Brief(wishes=(LuxWish("face", 300.0), Band("monitor", lux_max=5.0)),
+                 lamps=(LampFreedom("key", doors=DOOR_RANGES, **kw),))
+
+
+def test_door_cuts_the_spill_and_keeps_the_face():
+    per_unit = point_lux(5000.0, KEY.position, FACE.position, FACE.normal, c=2.0,
+                         aim=KEY.aim)
+    assert per_unit == pytest.approx(5000 / 9)
+    open_monitor = point_lux(5000.0, KEY.position, MONITOR.position, MONITOR.normal, c=2.0,
+                             aim=KEY.aim)
+    assert 300 / per_unit * open_monitor > 100  # without the door the monitor gets > 100 lx
+    res = plan(Scene((KEY,), (FACE, MONITOR)), brief(door_step=math.radians(1.0)))
+    assert res.success, res.message
+    lux = dict(zip(res.prediction.target_names, res.prediction.lux, strict=True))
+    assert lux["face"] == pytest.approx(300.0, rel=0.005)
+    assert lux["monitor"] <= 5.0
+    x_min = math.degrees(res.settings["key"].doors.x_min)
+    assert -26.57 < x_min < 0.0  # between the monitor's and the face's angle
+    assert x_min == pytest.approx(round(x_min), abs=1e-9)  # snapped to 1° motor steps
+    assert res.settings["key"].level == pytest.approx(300 / per_unit, abs=1e-4)
+
+
+def test_outer_gradient_is_the_envelope_derivative():
+    pb = Problem(Scene((KEY,), (FACE, MONITOR)), brief())
+    pb.soften = math.radians(20.0)
+    th = np.array([math.radians(-35.0)])
+    f, g = pb.objective(th)
+    h = 1e-5
+    fp, _ = pb.objective(th + h)
+    fm, _ = pb.objective(th - h)
+    assert f > 0
+    assert g[0] == pytest.approx((fp - fm) / (2 * h), rel=1e-3)
