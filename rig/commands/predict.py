@@ -4,8 +4,11 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
+import warnings
 
 from rig.config import load_config
+from rig.errors import ConfigWarning
 from rig.report import prediction_json, prediction_table
 from rig.settings import load_settings
 
@@ -29,7 +32,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from twin.illuminance import predict
 
-    cfg = load_config(args.config)
+    with warnings.catch_warnings(record=True) as caught:  # e.g. a mesh's dropped faces
+        warnings.simplefilter("always", ConfigWarning)
+        cfg = load_config(args.config)
+    for w in caught:
+        print(f"rig: warning: {w.message}", file=sys.stderr)
     scene = cfg.scene
     if args.settings:
         scene = scene.with_settings(load_settings(args.settings, scene))
