@@ -210,6 +210,8 @@ def apply_settings(patch: RigPatch, scene: Scene, settings: dict[str, LampSettin
             if key not in buses:
                 kw = {"line": lp.bus} if url.startswith("sim") else {}
                 buses[key] = open_bus(url, lp.kind, **kw)
+                if lp.kind == "dmx":
+                    _seed_universe(patch, scene, opt, key, buses[key])
             bus = buses[key]
             devices[name] = NodeLamp(lp, bus) if lp.kind == "modbus" else DmxLamp(lp, bus)
         _run(patch, devices, outcomes, result, retry, opt, buses)
@@ -223,6 +225,18 @@ def apply_settings(patch: RigPatch, scene: Scene, settings: dict[str, LampSettin
         result.elapsed_s = time.monotonic() - t0
         result.stats = {f"{u} ({k})": b.stats for (u, k), b in buses.items()}
     return result
+
+
+def _seed_universe(patch: RigPatch, scene: Scene, opt: Options, key: tuple[str, str],
+                   bus: Bus) -> None:
+    """DMX has no read-back and a fresh universe is all zeros: every lamp patched on this
+    universe starts from its configured state, so lamps outside the cue keep it."""
+    for name, lp in patch.lamps.items():
+        if lp.kind == "dmx" and (effective_url(lp, opt.backends), "dmx") == key:
+            dev = DmxLamp(lp, bus)
+            data = dev.channel_bytes(lp.device_values(scene.lamp(name)))
+            bus.stage(lp.dmx, data)
+            bus.commit(lp.dmx, len(data))
 
 
 def _run(patch: RigPatch, devices: dict[str, NodeLamp | DmxLamp],

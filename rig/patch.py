@@ -32,6 +32,11 @@ S16 = (-32768, 32767)
 TOL = 1e-9
 
 
+def _deg(rad: float) -> float:
+    """Degrees [°], rounded to 1e-9° so that 30° read from a file maps back to exactly 30."""
+    return round(math.degrees(rad), 9)
+
+
 @dataclass(frozen=True)
 class StepMap:
     """Angle [°] → motor steps: steps = offset + steps_per_deg · angle, within [min, max]."""
@@ -101,7 +106,7 @@ class LampPatch:
         if self.kind == "dmx":
             if self.zoom_deg:
                 lo, hi = self.zoom_deg
-                cone = hi if lamp.cone is None else math.degrees(lamp.cone)
+                cone = hi if lamp.cone is None else _deg(lamp.cone)
                 if not lo - TOL <= cone <= hi + TOL:
                     raise self._limit("cone_deg", f"{cone:g}° is outside the zoom range "
                                       f"{lo:g}..{hi:g}°")
@@ -115,12 +120,12 @@ class LampPatch:
         else:
             lims = lamp.doors.limits() if lamp.doors is not None else (-math.pi, math.pi) * 2
             for d, rad in zip(DOORS, lims, strict=True):
-                out[f"door_{d}"] = self._steps(self.doors, math.degrees(rad), f"doors_deg.{d}",
+                out[f"door_{d}"] = self._steps(self.doors, _deg(rad), f"doors_deg.{d}",
                                                sentinel=abs(rad) >= math.pi - TOL)
         if self.cone is None:
             out["cone"] = defaults["cone"]
         else:
-            deg = 180.0 if lamp.cone is None else math.degrees(lamp.cone)
+            deg = 180.0 if lamp.cone is None else _deg(lamp.cone)
             out["cone"] = self._steps(self.cone, deg, "cone_deg", sentinel=lamp.cone is None)
         return out
 

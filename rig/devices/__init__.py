@@ -56,11 +56,13 @@ def parse_url(text: str) -> BusUrl:
     if not isinstance(text, str) or not text:
         raise ValueError("must be a bus URL such as 'modbus-rtu:/dev/ttyUSB0?baud=115200'")
     scheme, _, rest = text.partition(":")
+    if text == "sim" or text.startswith(("sim?", "sim:")):
+        scheme, rest = "sim", text[3:].lstrip(":")
     if scheme not in BACKENDS:
         raise ValueError(f"unknown backend '{scheme}' (known: {', '.join(BACKENDS)})")
     target, _, query = rest.partition("?")
-    if scheme == "sim" and text.startswith("sim?"):
-        target, query = "", text[4:]
+    if scheme == "sim" and rest.startswith("?"):
+        target, query = "", rest[1:]
     opts: dict[str, float | int] = {}
     for k, v in parse_qsl(query, keep_blank_values=True):
         typ = OPTIONS[scheme].get(k)

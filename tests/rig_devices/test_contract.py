@@ -1,0 +1,119 @@
+"""One contract, every backend: the same cue over the in-process sim, Modbus RTU on a pty,
+Modbus TCP (pymodbus server), and DMX through a simulated Enttec widget on a pty.
+
+Each test checks what the *receiving* side holds (simulated node registers, the widget's
+universe) against hand-derived device values, not only what the controller believes."""
+
+from __future__ import annotations
+
+import pytest
+
+from rig.devices.sim import SIM_LINES, SIM_UNIVERSES
+from rig.errors import LimitError
+from tests.rig_devices.conftest import SPEED
+from tests.rig_devices.helpers import CUE_DMX, CUE_NODES, EXPECT_DMX, EXPECT_NODES, apply_cue
+
+BACKENDS = ["sim", "modbus-rtu", "modbus-tcp", "sim-dmx", "dmx"]
+
+
+class Rig:
+    """A config patched onto one backend and a view of what the receivers hold."""
+
+    def __init__(self, cfg, kind, read, traffic, backends=()):  # noqa: ANN001
+        self.cfg, self.kind, self.read, self.traffic = cfg, kind, read, traffic
+        self.backends = backends
+
+    def apply(self, cue: dict):  # noqa: ANN201
+        return apply_cue(self.cfg, cue, backends=self.backends)
+
+
+@pytest.fixture(params=BACKENDS)
+def rig(request, write_config, nodes):
+    name = request.param
+    if name == "sim":
+        cfg = write_config(f"sim?speed={SPEED:g}")
+
+        def read():
+            return {u: n.state() for u, n in SIM_LINES[f"sim?speed={SPEED:g}"].items()}
+        yield Rig(cfg, "modbus", read, lambda: sum(
+            n.faults.requests_seen for n in SIM_LINES.get(f"sim?speed={SPEED:g}", {}).values()))
+    elif name in ("modbus-rtu", "modbus-tcp"):
+        srv = request.getfixturevalue("rtu" if name == "modbus-rtu" else "tcp")
+        url = (f"modbus-rtu:{srv.path}?baud=115200" if name == "modbus-rtu" else srv.url)
+        cfg = write_config(url)
+        yield Rig(cfg, "modbus", lambda: {u: n.state() for u, n in nodes.items()},
+                  lambda: sum(n.faults.requests_seen for n in nodes.values()))
+    elif name == "sim-dmx":
+        cfg = write_config("sim", kind="dmx")
+        yield Rig(cfg, "dmx", lambda: SIM_UNIVERSES.get("sim", bytearray(512)),
+                  lambda: 0)
+    else:
+        w = request.getfixturevalue("widget")
+        cfg = write_config(f"dmx:{w.path}", kind="dmx")
+
+        def universe():
+            import time
+            time.sleep(0.1)  # let the widget thread parse the frame flushed at commit
+            return w.universe
+        yield Rig(cfg, "dmx", universe, lambda: w.packets)
+
+
+def expect(rig: Rig, state) -> None:  # noqa: ANN001
+    if rig.kind == "modbus":
+        for unit, exp in EXPECT_NODES.items():
+            got = {k: state[unit][k] for k in exp}
+            assert got == exp, f"unit {unit}"
+    else:
+        assert {ch: state[ch - 1] for ch in EXPECT_DMX} == EXPECT_DMX
+
+
+def cue(rig: Rig) -> dict:
+    return CUE_NODES if rig.kind == "modbus" else CUE_DMX
+
+
+def test_cue_reaches_the_devices(rig):
+    res = rig.apply(cue(rig))
+    assert res.success, res.message
+    expect(rig, rig.read())
+    for name, o in res.lamps.items():
+        assert o.reported == o.commanded, name
+        assert o.state == "new cue"
+
+
+def test_second_cue_moves_on_and_commits_again(rig):
+    assert rig.apply(cue(rig)).success
+    res = rig.apply({"key": {"level": 1.0}})
+    assert res.success, res.message
+    st = rig.read()
+    if rig.kind == "modbus":
+        assert st[1]["level_out"] == 65535 and st[1]["commit_seq"] == 2
+        # fields the cue leaves alone take the config's values: cone 25°, doors -20°...
+        assert st[1]["cone_pos"] == 2500 and st[1]["door_x_min_pos"] == -2000
+        assert st[2]["commit_seq"] == 1  # back was not part of the second cue
+    else:
+        # DMX has no read-back: a lamp outside the cue is sent at its configured state
+        # (back: level 0.7 -> 178.5 -> 178), not left at the previous cue
+        assert st[0] == 0xFF and st[1] == 0xFF and st[4] == 178
+
+
+def test_limits_refused_before_anything_is_sent(rig):
+    before = rig.traffic()
+    bad = {"key": {"level": 0.5, "cone_deg": 75.0}}
+    with pytest.raises(LimitError, match="lamp 'key'.*cone_deg"):
+        rig.apply(bad)
+    assert rig.traffic() == before
+
+
+def test_dry_run_sends_nothing_and_lists_requests(rig):
+    before = rig.traffic()
+    res = apply_cue(rig.cfg, cue(rig), backends=rig.backends, dry_run=True)
+    assert rig.traffic() == before
+    text = "\n".join(res.requests)
+    if rig.kind == "modbus":
+        # key: level 32768, doors -1000 (=64536) 1200 -800 (=64736) 900, cone 3000, then
+        # fade 200, speed 20000, accel 60000 from [rig]
+        assert "unit 1 (key): FC16 write holding 0..8 = [32768, 64536, 1200, 64736, 900, " \
+               "3000, 200, 20000, 60000]" in text
+        assert "FC06 write holding 9" in text
+    else:
+        assert "ch 1..4 = [128, 0, 128, 0] (key); ch 5..5 = [64] (back)" in text
