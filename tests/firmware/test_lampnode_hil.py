@@ -241,6 +241,25 @@ def test_several_simulators_at_once(start_sim):
         assert s.ir("level_out") == [1000 * s.unit]
 
 
+def test_several_nodes_sharing_one_line(start_sim):
+    bus = start_sim("--unit", "2", "--unit", "3", "--serial", "500", unit=1)  # units 1, 2, 3
+    for unit in (1, 2, 3):
+        r = bus.client.read_input_registers(IR["serial_lo"], count=1, device_id=unit)
+        assert r.registers == [500 + unit - 1]
+    with pytest.raises(ModbusIOException):
+        bus.client.read_input_registers(0, count=1, device_id=4)
+    # Back-to-back traffic to different nodes, and a fault injected into one of them.
+    assert bus.control("@3 stall cone") == "OK stall cone"
+    for unit in (1, 2, 3):
+        bus.client.write_registers(HR["motor_speed"], [30000, 60000], device_id=unit)
+    time.sleep(0.3)
+    faults = [bus.client.read_input_registers(IR["faults"], count=1, device_id=u).registers[0]
+              for u in (1, 2, 3)]
+    assert faults[0] == faults[1] == 0
+    assert faults[2] & FAULT["stall_cone"]
+    assert bus.control("status").count("STATUS") == 3
+
+
 def test_eeprom_persists_settings_and_corruption_falls_back(start_sim, tmp_path):
     image = tmp_path / "node.eeprom"
     sim = start_sim("--eeprom", str(image))

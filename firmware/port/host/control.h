@@ -10,6 +10,10 @@
  *   quit              exit cleanly (as on SIGTERM)
  *   help
  *
+ * With several nodes on the line (--unit repeated) a command applies to all
+ * of them, or to one when prefixed "@UNIT " (e.g. "@2 stall cone"); status
+ * then joins one STATUS per node with " | ".
+ *
  * Replies start with "OK", "STATUS" or "ERR". */
 #ifndef LAMPNODE_HOST_CONTROL_H
 #define LAMPNODE_HOST_CONTROL_H

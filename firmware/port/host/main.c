@@ -1,7 +1,11 @@
 /* lampnode-sim: the lamp-node firmware on a pseudo-terminal.
  *
- *   lampnode-sim [--unit N] [--baud B] [--eeprom FILE] [--serial N]
+ *   lampnode-sim [--unit N]... [--baud B] [--eeprom FILE] [--serial N]
  *                [--drop-every N] [--stall MOTOR]... [--link PATH] [--verbose]
+ *
+ * --unit may be repeated: several nodes then share the one pty as they would
+ * share one RS-485 line (each answers only its own unit id; node k gets
+ * serial number N + k).
  *
  * Prints "PTY <slave path>" as its first stdout line, then runs the node in
  * real time (1 ms ticks from CLOCK_MONOTONIC) until SIGTERM, SIGINT or the
@@ -27,12 +31,15 @@ static void on_signal(int sig)
     stop_requested = 1;
 }
 
+#define MAX_NODES 16
+
 static void usage(FILE *to)
 {
-    fprintf(to, "usage: lampnode-sim [--unit N] [--baud B] [--eeprom FILE] [--serial N]\n"
+    fprintf(to, "usage: lampnode-sim [--unit N]... [--baud B] [--eeprom FILE] [--serial N]\n"
                 "                    [--drop-every N] [--stall MOTOR]... [--link PATH]"
                 " [--verbose]\n"
                 "MOTOR is door_x_min, door_x_max, door_y_min, door_y_max, cone or 0..4.\n"
+                "Repeat --unit to put several nodes on the one line.\n"
                 "Prints 'PTY <path>' first; reads control commands on stdin (try 'help').\n");
 }
 
@@ -49,7 +56,8 @@ static int parse_ulong(const char *s, unsigned long max, unsigned long *out)
 }
 
 typedef struct options {
-    long unit;       /* -1: from EEPROM */
+    long units[MAX_NODES];
+    int n_units;     /* 0: one node, unit id from EEPROM */
     long baud;       /* -1: from EEPROM */
     const char *eeprom;
     unsigned long serial;
@@ -62,7 +70,6 @@ typedef struct options {
 static int parse_args(int argc, char **argv, options_t *o)
 {
     memset(o, 0, sizeof(*o));
-    o->unit = -1;
     o->baud = -1;
     o->serial = 1;
     for (int i = 1; i < argc; i++) {
@@ -88,7 +95,17 @@ static int parse_args(int argc, char **argv, options_t *o)
                 fprintf(stderr, "lampnode-sim: --unit must be 1..247, not %s\n", v);
                 return -1;
             }
-            o->unit = (long)n;
+            for (int k = 0; k < o->n_units; k++) {
+                if (o->units[k] == (long)n) {
+                    fprintf(stderr, "lampnode-sim: unit %lu given twice\n", n);
+                    return -1;
+                }
+            }
+            if (o->n_units == MAX_NODES) {
+                fprintf(stderr, "lampnode-sim: at most %d units\n", MAX_NODES);
+                return -1;
+            }
+            o->units[o->n_units++] = (long)n;
         } else if (strcmp(a, "--baud") == 0) {
             if (parse_ulong(v, 4000000, &n) != 0 || n < 300) {
                 fprintf(stderr, "lampnode-sim: --baud must be 300..4000000, not %s\n", v);
@@ -124,12 +141,59 @@ static int parse_args(int argc, char **argv, options_t *o)
             return -1;
         }
     }
+    if (o->eeprom != NULL && o->n_units > 1) {
+        fprintf(stderr, "lampnode-sim: --eeprom needs a single --unit\n");
+        return -1;
+    }
     return 0;
 }
 
+static host_platform_t hosts[MAX_NODES];
+static ln_node_t nodes[MAX_NODES];
+static int n_nodes = 1;
+
+/* One control line: "@UNIT command" for one node, else every node. */
+static int run_control(const char *line, char *reply, size_t len)
+{
+    const char *cmd = line;
+    int only = -1;
+    if (line[0] == '@') {
+        char *end = NULL;
+        long unit = strtol(line + 1, &end, 10);
+        for (int k = 0; k < n_nodes; k++) {
+            if (nodes[k].unit_id == unit) {
+                only = k;
+            }
+        }
+        if (only < 0 || end == line + 1) {
+            snprintf(reply, len, "ERR no node with unit %s", line + 1);
+            return 0;
+        }
+        cmd = end;
+    }
+    int quit = 0;
+    size_t used = 0;
+    reply[0] = '\0';
+    for (int k = 0; k < n_nodes; k++) {
+        if (only >= 0 && k != only) {
+            continue;
+        }
+        char one[512];
+        quit |= control_line(&hosts[k], &nodes[k], cmd, one, sizeof one);
+        if (used == 0u) {
+            used = (size_t)snprintf(reply, len, "%s", one);
+        } else if (strncmp(one, "STATUS", 6) == 0 && used < len) {
+            used += (size_t)snprintf(reply + used, len - used, " | %s", one);
+        }
+        if (used >= len) {
+            used = len - 1u;
+        }
+    }
+    return quit;
+}
+
 /* Read stdin, run complete lines. Returns 1 to quit, -1 on EOF. */
-static int service_stdin(host_platform_t *h, ln_node_t *node, char *acc, size_t *acc_len,
-                         size_t cap)
+static int service_stdin(char *acc, size_t *acc_len, size_t cap)
 {
     char buf[256];
     ssize_t n = read(STDIN_FILENO, buf, sizeof buf);
@@ -142,8 +206,8 @@ static int service_stdin(host_platform_t *h, ln_node_t *node, char *acc, size_t 
     for (ssize_t i = 0; i < n; i++) {
         if (buf[i] == '\n') {
             acc[*acc_len] = '\0';
-            char reply[512];
-            int quit = control_line(h, node, acc, reply, sizeof reply);
+            char reply[4096];
+            int quit = run_control(acc, reply, sizeof reply);
             *acc_len = 0;
             printf("%s\n", reply);
             fflush(stdout);
@@ -163,47 +227,55 @@ int main(int argc, char **argv)
     if (parse_args(argc, argv, &o) != 0) {
         return 2;
     }
-    static host_platform_t host;
-    static ln_node_t node;
-    if (host_platform_init(&host, o.eeprom) != 0) {
-        fprintf(stderr, "lampnode-sim: cannot read %s: %s\n", o.eeprom, strerror(errno));
-        return 1;
-    }
-    host.drop_every = (unsigned)o.drop_every;
-    for (int m = 0; m < LN_MOTOR_COUNT; m++) {
-        host.stalled[m] = o.stall[m] != 0;
-    }
-    ln_err_t err = ln_node_init(&node, &host.plat, (uint32_t)o.serial);
-    if (err != LN_OK) {
-        fprintf(stderr, "lampnode-sim: node init failed: %s\n", ln_err_name(err));
-        return 1;
-    }
-    if (o.unit > 0) {
-        ln_node_set_unit_id(&node, (uint8_t)o.unit);
-    }
-    if (o.baud > 0) {
-        ln_node_set_baud(&node, (uint32_t)o.baud);
+    n_nodes = o.n_units > 0 ? o.n_units : 1;
+    for (int k = 0; k < n_nodes; k++) {
+        host_platform_t *h = &hosts[k];
+        if (host_platform_init(h, o.eeprom) != 0) {
+            fprintf(stderr, "lampnode-sim: cannot read %s: %s\n", o.eeprom, strerror(errno));
+            return 1;
+        }
+        h->drop_every = (unsigned)o.drop_every;
+        for (int m = 0; m < LN_MOTOR_COUNT; m++) {
+            h->stalled[m] = o.stall[m] != 0;
+        }
+        ln_err_t err = ln_node_init(&nodes[k], &h->plat, (uint32_t)(o.serial + (unsigned)k));
+        if (err != LN_OK) {
+            fprintf(stderr, "lampnode-sim: node init failed: %s\n", ln_err_name(err));
+            return 1;
+        }
+        if (o.n_units > 0) {
+            ln_node_set_unit_id(&nodes[k], (uint8_t)o.units[k]);
+        }
+        if (o.baud > 0) {
+            ln_node_set_baud(&nodes[k], (uint32_t)o.baud);
+        }
     }
 
     char path[256];
-    if (host_open_pty(&host, node.baud, path, sizeof path) != 0) {
+    if (host_open_pty(&hosts[0], nodes[0].baud, path, sizeof path) != 0) {
         fprintf(stderr, "lampnode-sim: cannot open a pseudo-terminal: %s\n", strerror(errno));
         return 1;
+    }
+    for (int k = 1; k < n_nodes; k++) { /* one line shared by all nodes */
+        hosts[k].master_fd = hosts[0].master_fd;
+        hosts[k].slave_fd = hosts[0].slave_fd;
     }
     if (o.link != NULL) {
         unlink(o.link);
         if (symlink(path, o.link) != 0) {
             fprintf(stderr, "lampnode-sim: cannot link %s: %s\n", o.link, strerror(errno));
-            host_close(&host);
+            host_close(&hosts[0]);
             return 1;
         }
     }
     printf("PTY %s\n", path);
     fflush(stdout);
     if (o.verbose) {
-        fprintf(stderr, "lampnode-sim: unit %u, %lu baud (t3.5 = %lu us), faults 0x%04x\n",
-                (unsigned)node.unit_id, (unsigned long)node.baud,
-                (unsigned long)node.rtu.t35_us, (unsigned)node.faults);
+        for (int k = 0; k < n_nodes; k++) {
+            fprintf(stderr, "lampnode-sim: unit %u, %lu baud (t3.5 = %lu us), faults 0x%04x\n",
+                    (unsigned)nodes[k].unit_id, (unsigned long)nodes[k].baud,
+                    (unsigned long)nodes[k].rtu.t35_us, (unsigned)nodes[k].faults);
+        }
     }
 
     struct sigaction sa;
@@ -219,7 +291,7 @@ int main(int argc, char **argv)
     int stdin_open = 1;
     while (!stop_requested) {
         struct pollfd fds[2] = {
-            {.fd = host.master_fd, .events = POLLIN, .revents = 0},
+            {.fd = hosts[0].master_fd, .events = POLLIN, .revents = 0},
             {.fd = STDIN_FILENO, .events = POLLIN, .revents = 0},
         };
         int nfds = stdin_open ? 2 : 1;
@@ -230,13 +302,13 @@ int main(int argc, char **argv)
         }
         if (r > 0 && (fds[0].revents & POLLIN)) {
             uint8_t buf[512];
-            ssize_t n = read(host.master_fd, buf, sizeof buf);
-            if (n > 0) {
-                ln_node_rx(&node, buf, (size_t)n);
+            ssize_t n = read(hosts[0].master_fd, buf, sizeof buf);
+            for (int k = 0; n > 0 && k < n_nodes; k++) {
+                ln_node_rx(&nodes[k], buf, (size_t)n); /* every node hears the line */
             }
         }
         if (r > 0 && stdin_open && (fds[1].revents & (POLLIN | POLLHUP | POLLERR))) {
-            int s = service_stdin(&host, &node, line, &line_len, sizeof line);
+            int s = service_stdin(line, &line_len, sizeof line);
             if (s == 1) {
                 break;
             }
@@ -244,15 +316,19 @@ int main(int argc, char **argv)
                 stdin_open = 0; /* no controller: keep running */
             }
         }
-        ln_node_poll(&node);
+        for (int k = 0; k < n_nodes; k++) {
+            ln_node_poll(&nodes[k]);
+        }
     }
     if (o.link != NULL) {
         unlink(o.link);
     }
-    host_close(&host);
+    host_close(&hosts[0]);
     if (o.verbose) {
-        fprintf(stderr, "lampnode-sim: exiting (%lu requests, %lu dropped)\n", host.requests,
-                host.dropped);
+        for (int k = 0; k < n_nodes; k++) {
+            fprintf(stderr, "lampnode-sim: unit %u exiting (%lu requests, %lu dropped)\n",
+                    (unsigned)nodes[k].unit_id, hosts[k].requests, hosts[k].dropped);
+        }
     }
     return 0;
 }
