@@ -371,14 +371,12 @@ def _await(patch: RigPatch, devices: dict[str, NodeLamp | DmxLamp],
                     diff = ", ".join(f"{k} {p.targets[k]} (sent {v})" for k, v in tgt.items()
                                      if p.targets[k] != v)
                     o.error = f"took other targets than commanded: {diff}"
-                stalls = [f for f in p.faults if f.startswith("stall_")]
-                if stalls:
-                    m = stalls[0][len("stall_"):]
-                    o.error = (f"failed to move {m}: motor stalled at {p.values[m]} steps "
-                               f"(target {o.commanded[m]})")
+                stalls = [f[len("stall_"):] for f in p.faults if f.startswith("stall_")]
+                if stalls:  # the node gave up that motor; the others go on to their targets
+                    o.error = "failed to move " + ", ".join(
+                        f"{m}: motor stalled at {p.values[m]} steps (target {o.commanded[m]})"
+                        for m in stalls)
                     o.state = "new cue committed; stalled motor stopped short"
-                    del pending[name]
-                    continue
                 if not opt.wait or not p.busy:
                     del pending[name]
             if pending:

@@ -58,7 +58,7 @@ class SimModbusBus(RegisterBus):
             self.stats.failures += 1
             raise DeviceRefused(f"unit {unit}: {what} refused with exception {exc.code}",
                                 device=self.name, code=exc.code) from None
-        if node.faults.on_reply() != "send":
+        if node.faults.on_reply() != "send" or node.faults.reply_delay() > 0.05:
             self.stats.failures += 1
             raise DeviceTimeout(f"unit {unit}: no valid reply to {what}", device=self.name)
         return out

@@ -18,7 +18,8 @@ class Faults:
 
     ``drop_replies``: act on the next N requests but send no reply.
     ``drop_requests``: ignore the next N requests entirely (lost on the line).
-    ``delay_s`` [s]: add this to every reply (a slow node; beyond the client timeout = no reply).
+    ``delay_s`` [s]: add this to every reply (a slow node; beyond the client timeout = no reply),
+    or to the next ``delay_count`` replies only.
     ``corrupt_crc``: the next N replies carry a wrong CRC (RTU only; the client must discard).
     ``exception`` / ``exception_count``: answer the next N requests with this Modbus exception
     code (e.g. 6 busy, 4 device failure) without acting on them; ``exception_fc`` limits it
@@ -32,6 +33,7 @@ class Faults:
     drop_replies: int = 0
     drop_requests: int = 0
     delay_s: float = 0.0
+    delay_count: int | None = None
     corrupt_crc: int = 0
     exception: int | None = None
     exception_count: int = 0
@@ -73,6 +75,18 @@ class Faults:
                 return "corrupt"
             return "send"
 
+    def reply_delay(self) -> float:
+        """Delay [s] to add to the reply being sent now."""
+        with self._lock:
+            if not self.delay_s:
+                return 0.0
+            if self.delay_count is None:
+                return self.delay_s
+            if self.delay_count > 0:
+                self.delay_count -= 1
+                return self.delay_s
+            return 0.0
+
     def reconnect(self) -> None:
         with self._lock:
             self.disconnected = False
@@ -83,7 +97,7 @@ class Faults:
         with self._lock:
             self.drop_replies = self.drop_requests = self.corrupt_crc = 0
             self.exception, self.exception_count, self.exception_fc = None, 0, None
-            self.delay_s = 0.0
+            self.delay_s, self.delay_count = 0.0, None
             self.disconnect_after = None
             self.disconnected = False
             self.stall = set()

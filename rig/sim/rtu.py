@@ -186,8 +186,9 @@ class PtyRtuServer:
             return
         if fate == "corrupt":
             out = out[:-1] + bytes([out[-1] ^ 0x5A])
-        due = end + gap + len(out) * tau + node.faults.delay_s
-        if self.pace or node.faults.delay_s:
+        delay = node.faults.reply_delay()
+        due = end + gap + len(out) * tau + delay
+        if self.pace or delay:
             wait = due - time.monotonic()
             if wait > 0:
                 time.sleep(wait)

@@ -46,8 +46,11 @@ class NodeContext(ModbusServerContext):
 
     async def _pre(self, node: LampNode) -> ExcCodes | None:
         verdict = self.pending.pop(node.unit, "ok")
-        if node.faults.delay_s:
-            await asyncio.sleep(node.faults.delay_s)
+        if verdict == "silent":  # lost on the way: not acted on; the reply is suppressed
+            self.pending[node.unit] = "silent"
+            return ExcCodes.DEVICE_FAILURE
+        if delay := node.faults.reply_delay():
+            await asyncio.sleep(delay)
         if verdict == "exception":
             return ExcCodes(node.faults.exception or 4)
         return None

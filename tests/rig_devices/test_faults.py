@@ -1,0 +1,187 @@
+"""Every injected fault: the retry that rides it out, or the clear failure and a consistent rig.
+
+"Consistent" is checked on the simulated nodes themselves: a lamp either acted on the commit
+(commit_seq 1, every target the commanded one) or not at all (commit_seq 0, power-up
+targets) — never part of a cue.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import threading
+import time
+
+import pytest
+
+from rig.apply import _deferred_sigint
+from tests.rig_devices.helpers import CUE_NODES, EXPECT_NODES, apply_cue
+
+DEFAULT_TARGETS = {"level_target": 0, "door_x_min_target": -9000, "cone_target": 3000}
+
+
+def url_of(srv) -> str:  # noqa: ANN001
+    return getattr(srv, "url", None) or f"modbus-rtu:{srv.path}?baud=115200"
+
+
+def assert_whole_new(node) -> None:  # noqa: ANN001
+    s = node.state()
+    exp = EXPECT_NODES[node.unit]
+    assert s["commit_seq"] == 1
+    assert {k.replace("_pos", "_target").replace("level_out", "level_target"): s[
+        k.replace("_pos", "_target").replace("level_out", "level_target")] for k in exp} == {
+        k.replace("_pos", "_target").replace("level_out", "level_target"): v
+        for k, v in exp.items()}
+
+
+def assert_untouched(node) -> None:  # noqa: ANN001
+    s = node.state()
+    assert s["commit_seq"] == 0
+    assert {k: s[k] for k in DEFAULT_TARGETS} == DEFAULT_TARGETS
+
+
+@pytest.fixture(params=["modbus-rtu", "modbus-tcp"])
+def server(request):
+    return request.getfixturevalue("rtu" if request.param == "modbus-rtu" else "tcp")
+
+
+@pytest.mark.parametrize("fault", [
+    {"drop_replies": 1}, {"drop_requests": 2}, {"exception": 6, "exception_count": 2},
+    {"exception": 4, "exception_count": 1, "exception_fc": 16},
+    {"delay_s": 0.6, "delay_count": 1},
+])
+def test_transient_faults_are_retried(server, nodes, write_config, fault):
+    for k, v in fault.items():
+        setattr(nodes[1].faults, k, v)
+    res = apply_cue(write_config(url_of(server)), CUE_NODES)
+    assert res.success, res.message
+    assert res.retries >= 1
+    assert_whole_new(nodes[1])
+    assert_whole_new(nodes[2])
+
+
+def test_corrupt_crc_is_discarded_and_retried(rtu, nodes, write_config):
+    nodes[2].faults.corrupt_crc = 2
+    res = apply_cue(write_config(url_of(rtu)), CUE_NODES)
+    assert res.success, res.message
+    assert res.retries == 2
+    assert_whole_new(nodes[2])
+
+
+def test_a_node_that_keeps_refusing_fails_by_name_and_nothing_changes(server, nodes,
+                                                                      write_config):
+    nodes[2].faults.exception, nodes[2].faults.exception_count = 4, 100
+    nodes[2].faults.exception_fc = 16
+    res = apply_cue(write_config(url_of(server)), CUE_NODES)
+    assert not res.success
+    assert "lamp 'back' failed to stage its setpoints" in res.message
+    assert "exception 4" in res.message and "no lamp was changed" in res.message
+    assert res.retries == 3  # bounded: retries = 3 in [rig]
+    assert_untouched(nodes[1])
+    assert_untouched(nodes[2])
+
+
+def test_illegal_value_is_not_retried(rtu, nodes, write_config):
+    nodes[1].faults.exception, nodes[1].faults.exception_count = 3, 1
+    res = apply_cue(write_config(url_of(rtu)), CUE_NODES)
+    assert not res.success and res.retries == 0
+    assert "lamp 'key' failed to identify" in res.message and "exception 3" in res.message
+    assert_untouched(nodes[1])
+    assert_untouched(nodes[2])
+
+
+def test_silent_node_fails_by_name(rtu, nodes, write_config):
+    nodes[1].faults.drop_requests = 100
+    t0 = time.monotonic()
+    res = apply_cue(write_config(url_of(rtu)), CUE_NODES)
+    assert not res.success
+    assert "lamp 'key' failed to identify" in res.message and "no valid reply" in res.message
+    # 4 tries of 0.2 s timeout plus 0.01 + 0.02 + 0.04 s backoff: bounded
+    assert time.monotonic() - t0 < 2.0
+    assert_untouched(nodes[2])
+
+
+def test_stalled_motor_is_reported_others_complete(server, nodes, write_config):
+    nodes[1].faults.stall = {"door_x_min"}
+    res = apply_cue(write_config(url_of(server)), CUE_NODES)
+    assert not res.success
+    key = res.lamps["key"]
+    assert "failed to move door_x_min: motor stalled at -9000 steps (target -1000)" in key.error
+    assert "stall_door_x_min" in key.faults
+    assert res.lamps["back"].error is None and res.lamps["back"].state == "new cue"
+    s = nodes[1].state()
+    assert s["commit_seq"] == 1 and s["door_x_max_pos"] == 1200 and s["cone_pos"] == 3000
+
+
+def test_disconnect_before_commit_abandons_the_cue(server, nodes, write_config):
+    nodes[2].faults.disconnect_after = 2  # identify (FC04 + FC03) answered, then gone
+    res = apply_cue(write_config(url_of(server)), CUE_NODES)
+    assert not res.success and not res.committed
+    assert "lamp 'back' failed to stage" in res.message
+    assert_untouched(nodes[1])
+    assert_untouched(nodes[2])
+
+
+def test_disconnect_during_commit_leaves_each_lamp_whole(server, nodes, write_config):
+    nodes[2].faults.disconnect_after = 4  # identify 2 + stage 2 answered; its commit is lost
+    res = apply_cue(write_config(url_of(server)), CUE_NODES)
+    assert not res.success and res.committed
+    assert "lamp 'back' failed to commit" in res.message
+    assert res.lamps["back"].state.startswith("unknown: the whole old cue or the whole new")
+    assert res.lamps["key"].state == "new cue"
+    assert_whole_new(nodes[1])
+    nodes[2].faults.reconnect()
+    assert_untouched(nodes[2])  # it never saw the commit: the whole old cue
+
+
+def _sigint_after(seconds: float) -> threading.Timer:
+    t = threading.Timer(seconds, lambda: os.kill(os.getpid(), signal.SIGINT))
+    t.start()
+    return t
+
+
+def test_ctrl_c_before_commit_changes_nothing(rtu, nodes, write_config):
+    for n in nodes.values():
+        n.faults.delay_s = 0.05  # a slow line, so the interrupt lands while staging
+    t = _sigint_after(0.25)
+    with pytest.raises(KeyboardInterrupt):
+        apply_cue(write_config(url_of(rtu)), CUE_NODES)
+    t.join()
+    assert_untouched(nodes[1])
+    assert_untouched(nodes[2])
+
+
+def test_ctrl_c_while_moving_leaves_the_whole_cue_committed(rtu, nodes, write_config):
+    for n in nodes.values():
+        n.time_scale = 1.0  # real time: key's doors take ~0.5 s
+        n.t = n.now()
+    t = _sigint_after(0.25)
+    with pytest.raises(KeyboardInterrupt):
+        apply_cue(write_config(url_of(rtu)), CUE_NODES)
+    t.join()
+    assert nodes[1].state()["status"] & 1  # still moving to its committed targets
+    assert_whole_new(nodes[1])
+    assert_whole_new(nodes[2])
+
+
+def test_ctrl_c_is_held_until_every_commit_is_sent():
+    done = []
+    with pytest.raises(KeyboardInterrupt):
+        with _deferred_sigint():
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.05)
+            done.append("commit of the last lamp")
+    assert done == ["commit of the last lamp"]
+
+
+def test_motion_timeout_is_reported(rtu, nodes, write_config):
+    for n in nodes.values():
+        n.time_scale = 0.01  # far too slow for timeout_s = 0.3
+        n.t = n.now()
+    cfg = write_config(url_of(rtu), extra="")
+    patch = cfg.sections["rig"]
+    object.__setattr__(patch, "timeout_s", 0.3)
+    res = apply_cue(cfg, CUE_NODES)
+    assert not res.success
+    assert "lamp 'key' failed to finish moving/fading within 0.3 s" in res.message
+    assert res.lamps["key"].state == "new cue committed; still moving"
