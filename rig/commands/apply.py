@@ -25,7 +25,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def add_common(p: argparse.ArgumentParser, default_backend: str | None = None) -> None:
-    help_ = "bus URL overriding the patch's buses of its kind (repeatable)"
+    help_ = ("bus URL overriding the patch's buses of its kind (repeatable); 'config' uses "
+             "the patch's own buses")
     if default_backend:
         help_ += f"; default {default_backend}"
     p.add_argument("--backend", action="append", metavar="URL", help=help_)
@@ -36,6 +37,8 @@ def add_common(p: argparse.ArgumentParser, default_backend: str | None = None) -
 
 def options(args: argparse.Namespace, default_backend: str | None = None) -> Options:
     backends = tuple(args.backend or ([default_backend] if default_backend else []))
+    if "config" in backends:
+        backends = ()
     return Options(backends=backends, dry_run=args.dry_run, wait=not args.no_wait,
                    progress=None if args.json else progress_stream())
 

@@ -1,0 +1,70 @@
+"""Hardware-in-the-loop on the host: the controller against two firmware simulators
+(firmware/build/lampnode-sim, one lamp node per pseudo-terminal), same register map."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from tests.rig_devices.helpers import CUE_NODES, EXPECT_NODES, apply_cue
+
+SIM = Path(__file__).resolve().parents[2] / "firmware" / "build" / "lampnode-sim"
+pytestmark = pytest.mark.skipif(not SIM.exists(),
+                                reason="firmware/build/lampnode-sim not built (cmake firmware)")
+
+
+@pytest.fixture
+def firmware_nodes():
+    procs, paths = [], []
+    try:
+        for unit in (1, 2):
+            p = subprocess.Popen([str(SIM), "--unit", str(unit), "--baud", "115200"],
+                                 stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                 stderr=subprocess.DEVNULL, text=True)
+            procs.append(p)
+            line = p.stdout.readline().split()
+            assert line[0] == "PTY", line
+            paths.append(line[1])
+        yield paths
+    finally:
+        for p in procs:
+            p.terminate()
+            p.wait(5)
+
+
+def two_line_config(write_config, paths):  # noqa: ANN001, ANN201
+    cfg = write_config(f"modbus-rtu:{paths[0]}?baud=115200")
+    text = Path(cfg.path).read_text().replace(
+        'unit = 2', 'unit = 2\n').replace(
+        f'lamp = "back"\nbus = "modbus-rtu:{paths[0]}?baud=115200"',
+        f'lamp = "back"\nbus = "modbus-rtu:{paths[1]}?baud=115200"')
+    Path(cfg.path).write_text(text)
+    return cfg.path
+
+
+def test_cue_applies_to_firmware_nodes(write_config, firmware_nodes):
+    from rig.config import load_config
+    cfg = load_config(two_line_config(write_config, firmware_nodes))
+    assert cfg.sections["rig"].lamps["back"].bus.startswith(f"modbus-rtu:{firmware_nodes[1]}")
+    res = apply_cue(cfg, CUE_NODES)
+    assert res.success, res.message
+    key, back = res.lamps["key"].reported, res.lamps["back"].reported
+    exp1, exp2 = EXPECT_NODES[1], EXPECT_NODES[2]
+    assert key["level"] == exp1["level_out"] and key["door_x_min"] == exp1["door_x_min_pos"]
+    assert key["door_y_max"] == exp1["door_y_max_pos"] and key["cone"] == exp1["cone_pos"]
+    assert back["level"] == exp2["level_out"] and back["cone"] == exp2["cone_pos"]
+
+
+def test_rig_run_on_firmware_nodes(write_config, firmware_nodes):
+    path = two_line_config(write_config, firmware_nodes)
+    run = subprocess.run([sys.executable, "-m", "rig.cli", "run", path, "--backend", "config",
+                          "--json"], capture_output=True, text=True, timeout=60)
+    assert run.returncode == 0, run.stderr
+    out = json.loads(run.stdout)
+    assert out["success"]
+    for name, lamp in out["lamps"].items():
+        assert lamp["reported"] == lamp["commanded"], name
