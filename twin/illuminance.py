@@ -35,7 +35,7 @@ LUMA = np.array([0.2126, 0.7152, 0.0722])
 #: squared distances [m²] below this are floored (a target at a point lamp stays finite)
 D2_FLOOR = 1e-24
 #: targets per chunk: keeps the (chunk × lamps) temporaries in cache
-CHUNK = 4096
+CHUNK = 8192
 
 
 def luminance(rgb: np.ndarray) -> np.ndarray:
@@ -70,6 +70,16 @@ class LampPack:
     door_soft: np.ndarray
     atten: np.ndarray  # (L, 3), NaN row for the physical law
     r2: np.ndarray
+    fx: np.ndarray  # (3, L) lamp +x in world coordinates, by component
+    fy: np.ndarray  # (3, L) lamp +y
+    door_tan: np.ndarray | None  # (8, L) door_tangents, None if a door opens past 90°
+    flaps_t: np.ndarray  # (6, L) flap limits by component
+    doors_t: np.ndarray  # (4, L) door limits by component
+    z_min: np.ndarray  # (L,) 0 for c > 0 (nothing behind the lamp), else -inf
+    is_hb: np.ndarray  # (L,) bool: Hearn–Baker attenuation
+    soft_cone_cols: object
+    has_flaps: np.ndarray  # (L,) bool
+    has_doors: np.ndarray  # (L,) bool
     # column selections (None = no lamp has the feature)
     warn_cols: object
     cone_cols: object
@@ -119,13 +129,26 @@ def pack_lamps(lamps: tuple[Lamp, ...] | list[Lamp]) -> LampPack:
         rgb=rgb, c=c, cone_cos=np.cos(cone), cone=cone, cone_soft=cone_soft,
         flaps=flaps, flap_soft=flap_soft, doors=doors, door_soft=door_soft, atten=atten,
         r2=np.array([lp.radius_m for lp in lamps], f64) ** 2,
+        fx=np.ascontiguousarray(frame[:, 0, :].T), fy=np.ascontiguousarray(frame[:, 1, :].T),
+        door_tan=_door_tan(doors, door_soft, has_doors),
+        flaps_t=np.ascontiguousarray(flaps.T), doors_t=np.ascontiguousarray(doors.T),
+        z_min=np.where(c > 0, 0.0, -np.inf), is_hb=hb,
+        soft_cone_cols=_cols(has_cone & (cone_soft > 0)),
+        has_flaps=has_flaps, has_doors=has_doors,
         warn_cols=_cols(c > 0), cone_cols=_cols(has_cone), flap_cols=_cols(has_flaps),
         door_cols=_cols(has_doors), phys_cols=_cols(~hb), hb_cols=_cols(hb),
     )
 
 
-def _sel(a: np.ndarray, cols: object) -> np.ndarray:
-    return a if isinstance(cols, slice) else a[:, cols]
+def _door_tan(doors: np.ndarray, soft: np.ndarray, has: np.ndarray) -> np.ndarray | None:
+    """Door tangents per lamp (rows of lamps without doors unused), or None when a door lamp
+    has a limit past ±90°."""
+    tan = warn.door_tangents(doors[has], soft[has])
+    if tan is None:
+        return None
+    out = np.zeros((8, len(doors)))
+    out[:, has] = tan.T
+    return out
 
 
 def unit_contributions(points: np.ndarray, normals: np.ndarray | None, pack: LampPack,
@@ -135,78 +158,131 @@ def unit_contributions(points: np.ndarray, normals: np.ndarray | None, pack: Lam
     ``points`` (T, 3) [m]; ``normals`` (T, 3) unit vectors, or None for normal incidence
     (the illuminance on a surface facing the lamp, E⊥ = I f(d)).
     """
-    p = np.asarray(points, float)
-    n_t, n_l = len(p), pack.n
-    out = np.empty((n_t, n_l))
-    if n_t == 0 or n_l == 0:
-        return out
-    nrm = None if normals is None else np.asarray(normals, float)
-    chunks = [(s, min(s + CHUNK, n_t)) for s in range(0, n_t, CHUNK)]
+    out = np.zeros((len(points), pack.n))
 
-    def work(bounds: tuple[int, int]) -> None:
-        s, e = bounds
-        out[s:e] = _kernel(p[s:e], None if nrm is None else nrm[s:e], pack)
+    def store(s: int, e: int, block: np.ndarray) -> None:
+        out[s:e] = block
 
-    workers = min(len(chunks), os.cpu_count() or 1)
-    if workers > 1:
-        with ThreadPoolExecutor(workers) as ex:
-            list(ex.map(work, chunks))
-    else:
-        for b in chunks:
-            work(b)
+    _over_chunks(points, normals, pack, store)
     return out
 
 
+def illuminance(points: np.ndarray, normals: np.ndarray | None, pack: LampPack,
+                weights: np.ndarray | None = None) -> np.ndarray:
+    """Total illuminance [lx] at T points from all lamps at their outputs, (T,), without
+    holding the (T, L) matrix: for maps and renders of many points. ``weights`` (L,) or
+    (L, k) replace the lamps' outputs (e.g. RGB per lamp, giving (T, k))."""
+    w = pack.output if weights is None else np.asarray(weights, float)
+    out = np.zeros((len(points),) + w.shape[1:])
+
+    def store(s: int, e: int, block: np.ndarray) -> None:
+        out[s:e] = block @ w
+
+    _over_chunks(points, normals, pack, store)
+    return out
+
+
+def _over_chunks(points: np.ndarray, normals: np.ndarray | None, pack: LampPack,
+                 store) -> None:
+    """Run the kernel over cache-sized chunks of points on a thread pool (numpy releases the
+    GIL), handing each (chunk, L) block to ``store(start, end, block)``."""
+    p = np.asarray(points, float)
+    n_t = len(p)
+    if n_t == 0 or pack.n == 0:
+        return
+    nrm = None if normals is None else np.asarray(normals, float)
+    starts = range(0, n_t, CHUNK)
+
+    def work(s: int) -> None:
+        e = min(s + CHUNK, n_t)
+        store(s, e, _kernel(p[s:e], None if nrm is None else nrm[s:e], pack))
+
+    workers = min(len(starts), os.cpu_count() or 1)
+    if workers > 1:
+        with ThreadPoolExecutor(workers) as ex:
+            list(ex.map(work, starts))
+    else:
+        for s in starts:
+            work(s)
+
+
 def _kernel(p: np.ndarray, nrm: np.ndarray | None, pk: LampPack) -> np.ndarray:
+    """(t, L) illuminance per unit output for one chunk of targets.
+
+    Cheap dense tests over all pairs (surface facing the lamp, in front of a lamp with c > 0,
+    inside its cone) cull the pairs a lamp cannot reach; the costly terms (cos^c, doors,
+    flaps, soft edges, attenuation) are then evaluated on the surviving pairs only, each
+    only for the lamps that have it."""
     dx = p[:, 0:1] - pk.pos[None, :, 0]
     dy = p[:, 1:2] - pk.pos[None, :, 1]
     dz = p[:, 2:3] - pk.pos[None, :, 2]
     d2 = dx * dx + dy * dy + dz * dz
-    near = d2 < D2_FLOOR
-    if near.any():  # coincident with a lamp: take the direction along its aim
-        aim = pk.frame[:, 2, :]
-        step = np.sqrt(D2_FLOOR)
-        dx = np.where(near, aim[None, :, 0] * step, dx)
-        dy = np.where(near, aim[None, :, 1] * step, dy)
-        dz = np.where(near, aim[None, :, 2] * step, dz)
+    if d2.min(initial=np.inf) < D2_FLOOR:  # coincident with a lamp: look along its aim
+        near = d2 < D2_FLOOR
+        aim = pk.frame[:, 2, :] * np.sqrt(D2_FLOOR)
+        dx = np.where(near, aim[:, 0], dx)
+        dy = np.where(near, aim[:, 1], dy)
+        dz = np.where(near, aim[:, 2], dz)
         d2 = np.maximum(d2, D2_FLOOR)
-    inv_d = 1.0 / np.sqrt(d2)
-    if nrm is None:
-        e = np.broadcast_to(pk.i0, d2.shape).copy()
-    else:
-        cos_i = -(nrm[:, 0:1] * dx + nrm[:, 1:2] * dy + nrm[:, 2:3] * dz) * inv_d
-        e = np.clip(cos_i, 0.0, 1.0) * pk.i0
-    if pk.phys_cols is not None:
-        cols = pk.phys_cols
-        f = 1.0 / (_sel(d2, cols) + pk.r2[cols])
-        if isinstance(cols, slice):
-            e *= f
-        else:
-            e[:, cols] *= f
-    if pk.hb_cols is not None:
-        cols = pk.hb_cols
-        e[:, cols] *= warn.attenuation_factor(_sel(d2, cols), pk.atten[cols])
     fz = pk.frame[:, 2, :]
     z = dx * fz[:, 0] + dy * fz[:, 1] + dz * fz[:, 2]  # distance along the aim [m]
-    need_angle = pk.warn_cols is not None or pk.cone_cols is not None
-    if need_angle:
-        cos_g = z * inv_d
-        if pk.warn_cols is not None:
-            cols = pk.warn_cols
-            e[:, cols] *= warn.warn_factor(_sel(cos_g, cols), pk.c[cols])
-        if pk.cone_cols is not None:
-            cols = pk.cone_cols
-            e[:, cols] *= warn.cone_factor(_sel(cos_g, cols), pk.cone[cols], pk.cone_soft[cols])
-    if pk.flap_cols is not None or pk.door_cols is not None:
-        fx, fy = pk.frame[:, 0, :], pk.frame[:, 1, :]
-        x = dx * fx[:, 0] + dy * fx[:, 1] + dz * fx[:, 2]
-        y = dx * fy[:, 0] + dy * fy[:, 1] + dz * fy[:, 2]
-        for cols, fn, lim, soft in ((pk.flap_cols, warn.flap_factor, pk.flaps, pk.flap_soft),
-                                    (pk.door_cols, warn.door_factor, pk.doors, pk.door_soft)):
-            if cols is not None:
-                e[:, cols] *= fn(_sel(x, cols), _sel(y, cols), _sel(z, cols), lim[cols],
-                                 soft[cols])
+    facing = None
+    if nrm is not None:  # the surface faces the lamp: N·(lamp − p) > 0
+        facing = nrm[:, 0:1] * dx + nrm[:, 1:2] * dy + nrm[:, 2:3] * dz
+        keep = facing < 0.0
+    else:
+        keep = np.ones(d2.shape, bool)
+    if pk.warn_cols is not None:  # c > 0 emits nothing behind the lamp
+        keep &= z > pk.z_min
+    if pk.cone_cols is not None:  # inside the cone: z ≥ d cos δ
+        keep &= z >= np.sqrt(d2) * pk.cone_cos
+    e = np.zeros(d2.shape)
+    flat = np.flatnonzero(keep)
+    if len(flat):
+        e.ravel()[flat] = _pair_terms(pk, flat, flat % pk.n, dx, dy, dz, d2, z, facing)
     return e
+
+
+def _pair_terms(pk: LampPack, flat: np.ndarray, li: np.ndarray, dx: np.ndarray,
+                dy: np.ndarray, dz: np.ndarray, d2: np.ndarray, z: np.ndarray,
+                facing: np.ndarray | None) -> np.ndarray:
+    """Illuminance per unit output of the surviving pairs: ``flat`` indices into the
+    (targets × lamps) arrays, ``li`` their lamps."""
+    r2 = d2.ravel()[flat]
+    inv_d = 1.0 / np.sqrt(r2)
+    val = pk.i0[li] if facing is None else \
+        pk.i0[li] * np.minimum(-facing.ravel()[flat] * inv_d, 1.0)
+    if pk.hb_cols is None:
+        val /= r2 + pk.r2[li]
+    else:
+        hb = pk.is_hb[li]
+        val[~hb] /= r2[~hb] + pk.r2[li[~hb]]
+        val[hb] *= warn.attenuation_factor(r2[hb], pk.atten[li[hb]])
+    zl = z.ravel()[flat]
+    if pk.warn_cols is not None or pk.soft_cone_cols is not None:
+        cos_g = np.minimum(zl * inv_d, 1.0)
+        if pk.warn_cols is not None:
+            val *= warn.warn_factor(cos_g, pk.c[li])
+        if pk.soft_cone_cols is not None:
+            val *= warn.cone_factor(cos_g, pk.cone[li], pk.cone_soft[li])
+    for has, fn, lim_t, soft in ((pk.has_flaps, warn.flap_factor, pk.flaps_t, pk.flap_soft),
+                                 (pk.has_doors, warn.door_factor, pk.doors_t, pk.door_soft)):
+        if not has.any():
+            continue
+        sub = np.flatnonzero(has[li])
+        if not len(sub):
+            continue
+        fs, ls = flat[sub], li[sub]
+        gx, gy, gz = dx.ravel()[fs], dy.ravel()[fs], dz.ravel()[fs]
+        xl = gx * pk.fx[0][ls] + gy * pk.fx[1][ls] + gz * pk.fx[2][ls]
+        yl = gx * pk.fy[0][ls] + gy * pk.fy[1][ls] + gz * pk.fy[2][ls]
+        # per-pair parameters gathered component-major (contiguous), viewed as (n, k)
+        lim = lim_t[:, ls].T
+        if fn is warn.door_factor and pk.door_tan is not None:
+            val[sub] *= fn(xl, yl, zl[sub], lim, soft[ls], tangents=pk.door_tan[:, ls].T)
+        else:
+            val[sub] *= fn(xl, yl, zl[sub], lim, soft[ls])
+    return val
 
 
 @dataclass(frozen=True)

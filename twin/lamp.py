@@ -49,38 +49,74 @@ def smoothstep(t: np.ndarray) -> np.ndarray:
     return t * t * (3.0 - 2.0 * t)
 
 
+def _banded(outer: np.ndarray, inner: np.ndarray, band_value) -> np.ndarray:
+    """1 where ``inner``, 0 outside ``outer``, ``band_value(index)`` on the band between.
+
+    The band of a soft edge is usually a small part of the points: the smooth (and costly)
+    edge function is evaluated there only."""
+    out = inner.astype(float)
+    band = outer & ~inner
+    if band.any():
+        idx = np.nonzero(band)
+        out[idx] = band_value(idx)
+    return out
+
+
+def _at(a: np.ndarray | float, shape: tuple[int, ...], idx: tuple[np.ndarray, ...]) -> np.ndarray:
+    return np.broadcast_to(np.asarray(a, float), shape)[idx]
+
+
 def inside(v: np.ndarray, lo: np.ndarray | float, hi: np.ndarray | float,
            soft: np.ndarray | float = 0.0) -> np.ndarray:
     """1 inside [lo, hi], 0 outside; with ``soft`` = w > 0 a smooth edge: 0 at each limit,
     1 at w inside it. Infinite limits never cut. A zero-width range lights nothing when soft."""
+    v = np.asarray(v, float)
+    outer = (v >= lo) & (v <= hi)
     soft = np.asarray(soft, float)
     if np.all(soft == 0.0):
-        return ((v >= lo) & (v <= hi)).astype(float)
-    w = np.where(soft > 0.0, soft, 1.0)
+        return outer.astype(float)
+    lo_a, hi_a = np.asarray(lo, float), np.asarray(hi, float)
+    inner = outer & (v >= lo_a + soft) & (v <= hi_a - soft)
+
+    def edge(idx: tuple[np.ndarray, ...]) -> np.ndarray:
+        return _soft_window(v[idx], _at(lo_a, v.shape, idx), _at(hi_a, v.shape, idx),
+                            _at(soft, v.shape, idx))
+
+    return _banded(outer, inner, edge)
+
+
+def _soft_window(v: np.ndarray, lo: np.ndarray, hi: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """smoothstep((v − lo)/w) · smoothstep((hi − v)/w), an infinite limit counting as 1;
+    a hard (w = 0) limit is a step."""
+    ws = np.where(w > 0.0, w, 1.0)
     with np.errstate(invalid="ignore"):
-        a = smoothstep((v - lo) / w)
-        b = smoothstep((hi - v) / w)
-    a = np.where(np.isfinite(lo), a, 1.0)
-    b = np.where(np.isfinite(hi), b, 1.0)
-    hard = ((v >= lo) & (v <= hi)).astype(float)
-    return np.where(soft > 0.0, a * b, hard)
+        a = np.where(w > 0.0, smoothstep((v - lo) / ws), (v >= lo).astype(float))
+        b = np.where(w > 0.0, smoothstep((hi - v) / ws), (v <= hi).astype(float))
+    return np.where(np.isfinite(lo), a, 1.0) * np.where(np.isfinite(hi), b, 1.0)
 
 
 def cone_factor(cos_gamma: np.ndarray, half_angle: np.ndarray | float,
                 soft: np.ndarray | float = 0.0) -> np.ndarray:
     """Spot cone [1]: 1 where γ ≤ δ − w, smooth to 0 at γ = δ (hard cut at δ when w = 0).
 
-    ``half_angle`` δ [rad] in [0, π]; ``soft`` w [rad] in [0, δ].
+    ``half_angle`` δ [rad] in [0, π]; ``soft`` w [rad] in [0, δ]. The test runs on cosines;
+    arccos is taken only on the soft edge's band.
     """
     cg = np.clip(cos_gamma, -1.0, 1.0)
     delta = np.asarray(half_angle, float)
     soft = np.asarray(soft, float)
-    hard = (cg >= np.cos(delta)).astype(float)
+    outer = cg >= np.cos(delta)
     if np.all(soft == 0.0):
-        return hard
-    gamma = np.arccos(cg)
-    w = np.where(soft > 0.0, soft, 1.0)
-    return np.where(soft > 0.0, smoothstep((delta - gamma) / w), hard)
+        return outer.astype(float)
+    inner = outer & (cg >= np.cos(np.maximum(delta - soft, 0.0)))
+
+    def edge(idx: tuple[np.ndarray, ...]) -> np.ndarray:
+        w = _at(soft, cg.shape, idx)
+        d = _at(delta, cg.shape, idx)
+        return np.where(w > 0.0, smoothstep((d - np.arccos(cg[idx])) / np.where(w > 0, w, 1.0)),
+                        1.0)
+
+    return _banded(outer, inner, edge)
 
 
 def flap_factor(x: np.ndarray, y: np.ndarray, z: np.ndarray, limits: np.ndarray,
@@ -95,25 +131,61 @@ def flap_factor(x: np.ndarray, y: np.ndarray, z: np.ndarray, limits: np.ndarray,
     return out
 
 
+def door_tangents(limits: np.ndarray, soft: np.ndarray | float = 0.0) -> np.ndarray | None:
+    """Tangents [1] of the door limits and of their soft edges' inner limits, (…, 8):
+    x_min, x_max, y_min, y_max, then the same moved w inside (toward the middle, never past
+    it). None when a limit lies outside (−π/2, π/2), where only the arctangent test works."""
+    lim = np.asarray(limits, float)
+    if not np.all(np.abs(lim) < 0.5 * np.pi):
+        return None
+    w = np.asarray(soft, float)[..., None]
+    lo, hi = lim[..., 0::2], lim[..., 1::2]
+    mid = 0.5 * (lo + hi)
+    inner = np.empty_like(lim)
+    inner[..., 0::2] = np.minimum(lo + w, mid)
+    inner[..., 1::2] = np.maximum(hi - w, mid)
+    return np.concatenate([np.tan(lim), np.tan(inner)], axis=-1)
+
+
 def door_factor(x: np.ndarray, y: np.ndarray, z: np.ndarray, limits: np.ndarray,
-                soft: np.ndarray | float = 0.0) -> np.ndarray:
+                soft: np.ndarray | float = 0.0, tangents: np.ndarray | None = None,
+                ) -> np.ndarray:
     """Barn doors [1]: lit where atan2(x, z) ∈ [x_min, x_max] and atan2(y, z) ∈ [y_min, y_max].
 
     ``x, y, z`` lamp-frame coordinates [m]; ``limits`` (…, 4) [rad] in [−π, π];
-    ``soft`` edge width [rad]. With hard edges and every limit inside (−π/2, π/2) the test
-    runs on z·tan(limit) without any arctangent.
+    ``soft`` edge width [rad]; ``tangents`` the precomputed :func:`door_tangents`, if any.
+    When every limit lies inside (−π/2, π/2) the tests run on z·tan(limit) (for z ≥ 0,
+    atan2(u, z) ≤ θ ⟺ u ≤ z tan θ), and an arctangent is taken only on soft edges' bands.
     """
     lim = np.asarray(limits, float)
     soft = np.asarray(soft, float)
-    if np.all(soft == 0.0) and np.all(np.abs(lim) < 0.5 * np.pi):
-        t = np.tan(lim)
-        ok = z >= 0.0
-        ok &= (x >= z * t[..., 0]) & (x <= z * t[..., 1])
-        ok &= (y >= z * t[..., 2]) & (y <= z * t[..., 3])
-        return ok.astype(float)
-    ax = np.arctan2(x, z)
-    ay = np.arctan2(y, z)
-    return inside(ax, lim[..., 0], lim[..., 1], soft) * inside(ay, lim[..., 2], lim[..., 3], soft)
+    tg = door_tangents(lim, soft) if tangents is None else np.asarray(tangents, float)
+    if tg is None:
+        ax, ay = np.arctan2(x, z), np.arctan2(y, z)
+        return inside(ax, lim[..., 0], lim[..., 1], soft) * inside(ay, lim[..., 2],
+                                                                    lim[..., 3], soft)
+    front = z >= 0.0
+    return (_door_axis(x, z, front, lim[..., 0], lim[..., 1], soft, tg[..., 0], tg[..., 1],
+                       tg[..., 4], tg[..., 5])
+            * _door_axis(y, z, front, lim[..., 2], lim[..., 3], soft, tg[..., 2], tg[..., 3],
+                         tg[..., 6], tg[..., 7]))
+
+
+def _door_axis(u: np.ndarray, z: np.ndarray, front: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+               soft: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray, t_lo_in: np.ndarray,
+               t_hi_in: np.ndarray) -> np.ndarray:
+    outer = front & (u >= z * t_lo) & (u <= z * t_hi)
+    if np.all(soft == 0.0):
+        return outer.astype(float)
+    inner = outer & (u >= z * t_lo_in) & (u <= z * t_hi_in)
+    inner &= ~((soft > 0.0) & (t_lo_in >= t_hi_in))
+
+    def edge(idx: tuple[np.ndarray, ...]) -> np.ndarray:
+        ang = np.arctan2(u[idx], z[idx])
+        return _soft_window(ang, _at(lo, u.shape, idx), _at(hi, u.shape, idx),
+                            _at(soft, u.shape, idx))
+
+    return _banded(outer, inner, edge)
 
 
 def attenuation_factor(d2: np.ndarray, coeffs: np.ndarray | None = None,

@@ -4,7 +4,7 @@ import math
 from dataclasses import replace
 
 import numpy as np
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
@@ -21,8 +21,13 @@ def lamps(draw, name: str) -> Lamp:
     doors = draw(st.none() | st.tuples(st.floats(-80, 0), st.floats(0, 80),
                                         st.floats(-80, 0), st.floats(0, 80)))
     flaps = draw(st.none() | st.tuples(st.floats(-4, 0), st.floats(0, 4)))
+    aim, up = draw(vec), draw(vec)
+    # an `up` parallel to the aim falls back to world +y by definition, which a rotation of
+    # the scene does not carry along: keep the frame defined by `up` here
+    sin = np.linalg.norm(np.cross(aim, up)) / (np.linalg.norm(aim) * np.linalg.norm(up))
+    assume(sin > 1e-3)
     return Lamp(
-        name=name, position=draw(st.tuples(coord, coord, coord)), aim=draw(vec), up=draw(vec),
+        name=name, position=draw(st.tuples(coord, coord, coord)), aim=aim, up=up,
         intensity_cd=draw(st.floats(1.0, 1e5)), concentration=draw(st.floats(0.0, 60.0)),
         color=draw(st.tuples(*[st.floats(0.05, 1.0)] * 3)),
         cone=None if cone is None else math.radians(cone),

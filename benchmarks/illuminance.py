@@ -1,0 +1,111 @@
+"""Point-lamp evaluations per second: the full Warn model against a bare inverse-square floor.
+
+10^6 targets × 24 lamps, every lamp with a Warn concentration, a soft-edged cone and barn
+doors (half of them with soft doors). The floor is a bare numpy evaluation of the cos law and
+inverse square alone, E = I max(N·L, 0)/d², on the same arrays, chunked and threaded the same
+way (the fair floor), and also as one whole-array numpy expression (what a first try looks
+like). Goal: the full model within 3× of the fair floor.
+
+    python benchmarks/illuminance.py [--targets N] [--lamps L] [--repeat K]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+
+from twin.illuminance import CHUNK, illuminance, pack_lamps  # noqa: E402
+from twin.scene import Doors, Lamp  # noqa: E402
+
+
+def make_rig(n_lamps: int, rng: np.random.Generator) -> list[Lamp]:
+    lamps = []
+    for i in range(n_lamps):
+        pos = rng.uniform([-6, -6, 3], [6, 6, 6])
+        at = rng.uniform([-3, -3, 0], [3, 3, 1.5])
+        soft = math.radians(2.0) if i % 2 else 0.0
+        lamps.append(Lamp(
+            name=f"l{i}", position=tuple(pos), aim=tuple(at - pos),
+            intensity_cd=float(rng.uniform(1e3, 2e4)), concentration=float(rng.uniform(1, 40)),
+            cone=math.radians(rng.uniform(15, 40)), cone_soft=math.radians(2.0),
+            doors=Doors(*np.radians([-25, 25, -20, 30]), soft=soft)))
+    return lamps
+
+
+def floor_chunked(p: np.ndarray, n: np.ndarray, pos: np.ndarray, i0: np.ndarray) -> np.ndarray:
+    out = np.empty(len(p))
+
+    def work(s: int) -> None:
+        e = min(s + CHUNK, len(p))
+        dx = pos[None, :, 0] - p[s:e, 0:1]
+        dy = pos[None, :, 1] - p[s:e, 1:2]
+        dz = pos[None, :, 2] - p[s:e, 2:3]
+        d2 = dx * dx + dy * dy + dz * dz
+        cos = (n[s:e, 0:1] * dx + n[s:e, 1:2] * dy + n[s:e, 2:3] * dz) / np.sqrt(d2)
+        out[s:e] = (i0 * np.maximum(cos, 0.0) / d2).sum(axis=1)
+
+    with ThreadPoolExecutor(os.cpu_count() or 1) as ex:
+        list(ex.map(work, range(0, len(p), CHUNK)))
+    return out
+
+
+def floor_whole(p: np.ndarray, n: np.ndarray, pos: np.ndarray, i0: np.ndarray) -> np.ndarray:
+    d = pos[None, :, :] - p[:, None, :]
+    d2 = np.einsum("tlk,tlk->tl", d, d)
+    cos = np.einsum("tlk,tk->tl", d, n) / np.sqrt(d2)
+    return (i0 * np.maximum(cos, 0.0) / d2).sum(axis=1)
+
+
+def best(fn, repeat: int) -> float:
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return min(times)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--targets", type=int, default=1_000_000)
+    ap.add_argument("--lamps", type=int, default=24)
+    ap.add_argument("--repeat", type=int, default=3)
+    a = ap.parse_args()
+    rng = np.random.default_rng(1)
+    lamps = make_rig(a.lamps, rng)
+    pack = pack_lamps(lamps)
+    p = np.column_stack([rng.uniform(-5, 5, a.targets), rng.uniform(-5, 5, a.targets),
+                         rng.uniform(0, 2, a.targets)])
+    n = rng.normal(size=(a.targets, 3))
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    i0 = pack.i0 * pack.output
+    pairs = a.targets * a.lamps
+
+    def full() -> np.ndarray:
+        return illuminance(p, n, pack)
+
+    rows = [("Warn model: concentration, soft cone, doors", best(full, a.repeat)),
+            ("floor: cos law / inverse square, chunked + threaded",
+             best(lambda: floor_chunked(p, n, pack.pos, i0), a.repeat)),
+            ("floor: cos law / inverse square, whole arrays",
+             best(lambda: floor_whole(p, n, pack.pos, i0), max(1, a.repeat - 2)))]
+    fair = rows[1][1]
+    print(f"{a.targets:,} targets x {a.lamps} lamps = {pairs:,} lamp-target pairs, "
+          f"{os.cpu_count()} cores, best of {a.repeat}")
+    print(f"{'evaluation':<52} {'seconds':>8} {'M pairs/s':>10} {'x fair floor':>13}")
+    for name, t in rows:
+        print(f"{name:<52} {t:8.3f} {pairs / t / 1e6:10.1f} {t / fair:13.2f}")
+    print(f"goal: Warn model within 3x of the fair floor -> "
+          f"{'met' if rows[0][1] / fair <= 3 else 'NOT met'} ({rows[0][1] / fair:.2f}x)")
+
+
+if __name__ == "__main__":
+    main()
