@@ -50,6 +50,9 @@ def main(argv: list[str] | None = None) -> int:
     except RigError as exc:
         print(f"rig: error: {exc}", file=sys.stderr)
         return 1
+    except BrokenPipeError:  # output piped into head, less, ...: not an error
+        sys.stderr.close()
+        return 0
     except KeyboardInterrupt:
         print("rig: interrupted", file=sys.stderr)
         return 130
