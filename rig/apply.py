@@ -72,7 +72,7 @@ class ApplyResult:
     committed: bool = False
     retries: int = 0
     elapsed_s: float = 0.0
-    wire_s: float = 0.0
+    wire_s: float = 0.0  # [s] from the first request to the last (buses already open)
     stats: dict[str, WireStats] = field(default_factory=dict)
     requests: list[str] = field(default_factory=list)
 
@@ -302,9 +302,9 @@ def _run(patch: RigPatch, devices: dict[str, NodeLamp | DmxLamp],
                         if dev.bus is bus:
                             outcomes[name].error = f"failed to send the DMX frame: {exc}"
                             outcomes[name].state = "unknown"
-        result.wire_s = time.monotonic() - tw
         phase = "await"
         _await(patch, devices, outcomes, retry, opt)
+        result.wire_s = time.monotonic() - tw
     except KeyboardInterrupt:
         if phase in ("identify", "stage"):
             result.message = "interrupted before commit: nothing changed on the rig"
@@ -312,7 +312,6 @@ def _run(patch: RigPatch, devices: dict[str, NodeLamp | DmxLamp],
             result.message = ("interrupted while lamps were moving: every lamp has its whole "
                               "new cue committed and goes on to it")
         raise
-    result.wire_s = result.wire_s or time.monotonic() - tw
     failed = [n for n, o in outcomes.items() if o.error]
     result.success = not failed
     if failed:

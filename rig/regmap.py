@@ -146,3 +146,27 @@ def encode_block(rm: RegisterMap, start: int, named: dict[str, int]) -> list[int
     if [r.address for r in regs] != list(range(start, start + len(regs))):
         raise ValueError("registers are not one contiguous block from start")
     return [encode(named[r.name], r.type) for r in regs]
+
+
+def markdown_tables(rm: RegisterMap | None = None) -> str:
+    """The register tables of docs/registers.md, generated from registers.json."""
+    rm = rm or load_regmap()
+    out = ["### Holding registers (FC03 read, FC06/FC16 write)", "",
+           "| address | name | type | unit | default | range | description |",
+           "|---:|---|---|---|---:|---|---|"]
+    for r in sorted(rm.holding.values(), key=lambda r: r.address):
+        out.append(f"| {r.address} | `{r.name}` | {r.type} | {r.unit or '-'} | {r.default} | "
+                   f"{r.min}..{r.max} | {r.description} |")
+    out += ["", "### Input registers (FC04 read)", "",
+            "| address | name | type | unit | description |", "|---:|---|---|---|---|"]
+    for r in sorted(rm.input.values(), key=lambda r: r.address):
+        out.append(f"| {r.address} | `{r.name}` | {r.type} | {r.unit or '-'} | "
+                   f"{r.description} |")
+    out += ["", "### Bits", "", "| register | bit | name |", "|---|---:|---|"]
+    out += [f"| status | {b} | `{n}` |" for n, b in rm.status_bits.items()]
+    out += [f"| faults | {b} | `{n}` |" for n, b in rm.fault_bits.items()]
+    return "\n".join(out) + "\n"
+
+
+if __name__ == "__main__":  # python -m rig.regmap > the tables of docs/registers.md
+    print(markdown_tables(), end="")
