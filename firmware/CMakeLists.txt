@@ -28,7 +28,7 @@ if(LN_SANITIZE)
 endif()
 
 # --- portable core: no hardware, no malloc, no floating point -------------
-add_library(lampnode_core STATIC
+set(LN_CORE_SOURCES
   src/crc16.c
   src/error.c
   src/modbus_rtu.c
@@ -40,6 +40,7 @@ add_library(lampnode_core STATIC
   src/eeprom.c
   src/node.c
 )
+add_library(lampnode_core STATIC ${LN_CORE_SOURCES})
 target_include_directories(lampnode_core PUBLIC include)
 # The core must not need floating point (an MCU's ISR path has none).
 target_compile_options(lampnode_core PRIVATE ${LN_WARNINGS} -Wfloat-equal)
@@ -81,18 +82,27 @@ add_test(NAME regmap_check_detects_difference
 
 # --- fuzz target: libFuzzer with clang, a bounded random/mutation driver otherwise
 if(CMAKE_C_COMPILER_ID MATCHES "Clang")
+  # The core again, with coverage instrumentation for libFuzzer's feedback.
+  add_library(lampnode_core_fuzz STATIC ${LN_CORE_SOURCES})
+  target_include_directories(lampnode_core_fuzz PUBLIC include)
+  target_compile_options(lampnode_core_fuzz PRIVATE ${LN_WARNINGS} -fsanitize=fuzzer-no-link)
   add_executable(fuzz_rtu fuzz/fuzz_rtu.c tests/fake_platform.c)
   target_compile_options(fuzz_rtu PRIVATE -fsanitize=fuzzer)
   target_link_options(fuzz_rtu PRIVATE -fsanitize=fuzzer)
+  set(LN_FUZZ_CORE lampnode_core_fuzz)
+  # New inputs go to the first (build-tree) corpus; the committed seeds are read only.
+  file(MAKE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/fuzz-corpus)
   set(LN_FUZZ_ARGS -max_total_time=${LN_FUZZ_SECONDS} -seed=1
-      ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus)
+      -artifact_prefix=${CMAKE_CURRENT_BINARY_DIR}/
+      ${CMAKE_CURRENT_BINARY_DIR}/fuzz-corpus ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus)
 else()
   add_executable(fuzz_rtu fuzz/fuzz_rtu.c fuzz/standalone_driver.c tests/fake_platform.c)
+  set(LN_FUZZ_CORE lampnode_core)
   set(LN_FUZZ_ARGS --seconds ${LN_FUZZ_SECONDS} --seed 1)
   set_source_files_properties(fuzz/standalone_driver.c PROPERTIES COMPILE_DEFINITIONS _POSIX_C_SOURCE=200809L)
 endif()
 target_include_directories(fuzz_rtu PRIVATE tests)
 target_compile_options(fuzz_rtu PRIVATE ${LN_WARNINGS})
-target_link_libraries(fuzz_rtu PRIVATE lampnode_core)
+target_link_libraries(fuzz_rtu PRIVATE ${LN_FUZZ_CORE})
 add_test(NAME fuzz_rtu_bounded COMMAND fuzz_rtu ${LN_FUZZ_ARGS})
 set_tests_properties(fuzz_rtu_bounded PROPERTIES TIMEOUT 90)

@@ -9,6 +9,7 @@ bits and defaults come from rig/registers.json, not from the C code.
 from __future__ import annotations
 
 import json
+import os
 import select
 import signal
 import subprocess
@@ -47,9 +48,13 @@ class Sim:
         self.unit = unit
         self.exit_code: int | None = None
         self.args = [str(SIM), *(["--unit", str(unit)] if pass_unit else []), *args]
+        # The Debug build has ASan; the firmware allocates nothing, and LeakSanitizer's exit-time
+        # check can fail spuriously where ptrace is restricted, so it is off for the simulator.
+        env = dict(os.environ)
+        env["ASAN_OPTIONS"] = ":".join(filter(None, [env.get("ASAN_OPTIONS"), "detect_leaks=0"]))
         self.proc = subprocess.Popen(
             self.args, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-            text=True, bufsize=1,
+            text=True, bufsize=1, env=env,
         )
         first = self._readline(5.0)
         if not first.startswith("PTY "):

@@ -155,6 +155,20 @@ def test_noise_on_the_line_is_ignored(start_sim):
     assert sim.ir("device_id") == [REGISTERS["device_id"]]
 
 
+def test_client_can_close_and_reopen_the_port(start_sim):
+    sim = start_sim()
+    sim.write("fade_ms", 77)
+    for _ in range(3):
+        sim.client.close()
+        assert sim.client.connect()
+        assert sim.hr("fade_ms") == [77]
+    # A client that gave up on a reply (left it unread) does not get it as the next answer.
+    with serial.Serial(sim.path, 115200, timeout=0.05) as raw:
+        raw.write(bytes.fromhex("010400040001") + b"\x70\x0b")  # unit 1: input 4 (serial_lo)
+        time.sleep(0.05)
+    assert sim.ir("device_id") == [REGISTERS["device_id"]]
+
+
 def test_drop_every_nth_request(start_sim):
     sim = start_sim("--drop-every", "3")
     answered = []
