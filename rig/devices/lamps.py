@@ -95,9 +95,12 @@ class NodeLamp:
         values = {"level": iv["level_out"], **{m: iv[f"{m}_pos"] for m in MOTORS}}
         targets = {"level": iv["level_target"], **{m: iv[f"{m}_target"] for m in MOTORS}}
         st = rm.status_names(iv["status"])
-        busy = "moving" in st or "fading" in st or values != targets
+        faults = rm.fault_names(iv["faults"])
+        stalled = {f[len("stall_"):] for f in faults if f.startswith("stall_")}
+        busy = "moving" in st or "fading" in st or any(
+            values[k] != targets[k] for k in values if k not in stalled)
         return Poll(values=values, targets=targets, commit_seq=iv["commit_seq"], busy=busy,
-                    faults=tuple(rm.fault_names(iv["faults"])), status=tuple(st))
+                    faults=tuple(faults), status=tuple(st))
 
 
 class DmxLamp:

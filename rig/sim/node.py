@@ -11,6 +11,8 @@ Semantics that the firmware shares (see docs/registers.md):
 - a write whose value lies outside a register's [min, max] answers exception 03 and changes
   nothing (a write-multiple is all or nothing); addresses past the table answer 02;
 - commit clamps each setpoint to its travel limits and latches ``setpoint_clamped`` if it had to;
+- a stalled motor stops where it is and latches its stall bit; its target stays, and status
+  ``moving`` no longer counts it (as the firmware does);
 - ``control`` bits act when written and read back 0.
 """
 
@@ -112,13 +114,14 @@ class LampNode:
             tgt = float(self.target[m])
             if self.pos[m] == tgt and self.vel[m] == 0.0:
                 continue
+            if self._stalled(m):  # stopped until its fault is cleared
+                self.vel[m] = 0.0
+                continue
             if m in self.faults.stall:
                 self.vel[m] = 0.0
                 t0 = self.stall_since.setdefault(m, now - dt)
-                if now - t0 >= STALL_DETECT_S:
+                if now - t0 >= STALL_DETECT_S:  # latch; the target stays (as the firmware)
                     self.faults_bits |= 1 << self.rm.fault_bits[f"stall_{m}"]
-                    self.target[m] = round(self.pos[m])  # the node gives up the move
-                    self.pos[m] = float(self.target[m])
                 continue
             p, v = self.pos[m], self.vel[m]
             for _ in range(n):
@@ -136,6 +139,9 @@ class LampNode:
                     p, v = tgt, 0.0
                     break
             self.pos[m], self.vel[m] = p, v
+
+    def _stalled(self, motor: str) -> bool:
+        return bool(self.faults_bits >> self.rm.fault_bits[f"stall_{motor}"] & 1)
 
     def _trip_watchdog(self, when: float) -> None:
         self.watchdog_tripped = True
@@ -228,7 +234,8 @@ class LampNode:
 
     def _inputs(self) -> list[int]:
         rm = self.rm
-        moving = any(self.pos[m] != self.target[m] for m in self.motors)
+        moving = any(self.pos[m] != self.target[m] and not self._stalled(m)
+                     for m in self.motors)
         fading = self.level_now != self.level_target
         st = rm.status_bits
         status = (moving << st["moving"] | fading << st["fading"] | self.homed << st["homed"]

@@ -130,9 +130,10 @@ class PtyRtuServer:
         buf = b""
         t_first = 0.0
         while not self._stop.is_set():
-            r, _, _ = select.select([self.master], [], [], 0.05)
+            r, _, _ = select.select([self.master], [], [], 0.005 if buf else 0.05)
             if not r:
-                if buf:  # silence on the line ends any partial frame
+                if buf:  # silence ends the frame: act on it if its CRC holds, else drop it
+                    self._frame(buf, t_first)
                     buf = b""
                 continue
             try:

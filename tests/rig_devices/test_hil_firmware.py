@@ -18,11 +18,13 @@ pytestmark = pytest.mark.skipif(not SIM.exists(),
 
 
 @pytest.fixture
-def firmware_nodes():
+def firmware_nodes(request):
     procs, paths = [], []
+    extra = getattr(request, "param", {})
     try:
         for unit in (1, 2):
-            p = subprocess.Popen([str(SIM), "--unit", str(unit), "--baud", "115200"],
+            p = subprocess.Popen([str(SIM), "--unit", str(unit), "--baud", "115200",
+                                  *extra.get(unit, ())],
                                  stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                                  stderr=subprocess.DEVNULL, text=True)
             procs.append(p)
@@ -68,3 +70,16 @@ def test_rig_run_on_firmware_nodes(write_config, firmware_nodes):
     assert out["success"]
     for name, lamp in out["lamps"].items():
         assert lamp["reported"] == lamp["commanded"], name
+
+
+@pytest.mark.parametrize("firmware_nodes", [{1: ("--stall", "door_x_min")}], indirect=True)
+def test_firmware_stall_is_reported_without_waiting_out_the_timeout(write_config,
+                                                                     firmware_nodes):
+    from rig.config import load_config
+    cfg = load_config(two_line_config(write_config, firmware_nodes))
+    res = apply_cue(cfg, CUE_NODES)
+    assert not res.success
+    assert "failed to move door_x_min: motor stalled" in res.lamps["key"].error
+    assert res.lamps["back"].error is None
+    assert res.elapsed_s < cfg.sections["rig"].timeout_s
+    assert res.lamps["key"].reported["door_x_max"] == EXPECT_NODES[1]["door_x_max_pos"]

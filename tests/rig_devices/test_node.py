@@ -101,7 +101,8 @@ def test_stalled_motor_latches_its_fault_and_gives_up():
     clk.t = 0.1
     s = n.state()
     assert s["faults"] == 1 << 3 and s["door_y_max_pos"] == 9000
-    assert not s["status"] & 1  # stopped
+    assert s["door_y_max_target"] == 1000  # the target stays, as in the firmware
+    assert not s["status"] & 1  # stopped: a stalled motor does not count as moving
 
 
 def test_watchdog_takes_safe_level():
