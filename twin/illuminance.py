@@ -248,17 +248,17 @@ def _pair_terms(pk: LampPack, flat: np.ndarray, li: np.ndarray, dx: np.ndarray,
                 facing: np.ndarray | None) -> np.ndarray:
     """Illuminance per unit output of the surviving pairs: ``flat`` indices into the
     (targets × lamps) arrays, ``li`` their lamps."""
-    r2 = d2.ravel()[flat]
+    r2 = np.take(d2, flat)
     inv_d = 1.0 / np.sqrt(r2)
     val = pk.i0[li] if facing is None else \
-        pk.i0[li] * np.minimum(-facing.ravel()[flat] * inv_d, 1.0)
+        pk.i0[li] * np.minimum(-np.take(facing, flat) * inv_d, 1.0)
     if pk.hb_cols is None:
         val /= r2 + pk.r2[li]
     else:
         hb = pk.is_hb[li]
         val[~hb] /= r2[~hb] + pk.r2[li[~hb]]
         val[hb] *= warn.attenuation_factor(r2[hb], pk.atten[li[hb]])
-    zl = z.ravel()[flat]
+    zl = np.take(z, flat)
     if pk.warn_cols is not None or pk.soft_cone_cols is not None:
         cos_g = np.minimum(zl * inv_d, 1.0)
         if pk.warn_cols is not None:
@@ -273,13 +273,14 @@ def _pair_terms(pk: LampPack, flat: np.ndarray, li: np.ndarray, dx: np.ndarray,
         if not len(sub):
             continue
         fs, ls = flat[sub], li[sub]
-        gx, gy, gz = dx.ravel()[fs], dy.ravel()[fs], dz.ravel()[fs]
+        gx, gy, gz = np.take(dx, fs), np.take(dy, fs), np.take(dz, fs)
         xl = gx * pk.fx[0][ls] + gy * pk.fx[1][ls] + gz * pk.fx[2][ls]
         yl = gx * pk.fy[0][ls] + gy * pk.fy[1][ls] + gz * pk.fy[2][ls]
         # per-pair parameters gathered component-major (contiguous), viewed as (n, k)
-        lim = lim_t[:, ls].T
+        lim = np.take(lim_t, ls, axis=1).T
         if fn is warn.door_factor and pk.door_tan is not None:
-            val[sub] *= fn(xl, yl, zl[sub], lim, soft[ls], tangents=pk.door_tan[:, ls].T)
+            tan = np.take(pk.door_tan, ls, axis=1).T
+            val[sub] *= fn(xl, yl, zl[sub], lim, soft[ls], tangents=tan)
         else:
             val[sub] *= fn(xl, yl, zl[sub], lim, soft[ls])
     return val
