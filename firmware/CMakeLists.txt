@@ -81,15 +81,16 @@ add_test(NAME regmap_check_detects_difference
           ${CMAKE_CURRENT_SOURCE_DIR}/../rig/registers.json $<TARGET_FILE:regmap-dump>)
 
 # --- fuzz target: libFuzzer with clang, a bounded random/mutation driver otherwise
+# The core is built once more for it, at -O1 (the Debug build is -O0, and the fuzz
+# run is time-bounded: speed is coverage), with libFuzzer's coverage hooks under clang.
+add_library(lampnode_core_fuzz STATIC ${LN_CORE_SOURCES})
+target_include_directories(lampnode_core_fuzz PUBLIC include)
+target_compile_options(lampnode_core_fuzz PRIVATE ${LN_WARNINGS} -O1)
 if(CMAKE_C_COMPILER_ID MATCHES "Clang")
-  # The core again, with coverage instrumentation for libFuzzer's feedback.
-  add_library(lampnode_core_fuzz STATIC ${LN_CORE_SOURCES})
-  target_include_directories(lampnode_core_fuzz PUBLIC include)
-  target_compile_options(lampnode_core_fuzz PRIVATE ${LN_WARNINGS} -fsanitize=fuzzer-no-link)
+  target_compile_options(lampnode_core_fuzz PRIVATE -fsanitize=fuzzer-no-link)
   add_executable(fuzz_rtu fuzz/fuzz_rtu.c tests/fake_platform.c)
   target_compile_options(fuzz_rtu PRIVATE -fsanitize=fuzzer)
   target_link_options(fuzz_rtu PRIVATE -fsanitize=fuzzer)
-  set(LN_FUZZ_CORE lampnode_core_fuzz)
   # New inputs go to the first (build-tree) corpus; the committed seeds are read only.
   file(MAKE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/fuzz-corpus)
   set(LN_FUZZ_ARGS -max_total_time=${LN_FUZZ_SECONDS} -seed=1
@@ -97,12 +98,11 @@ if(CMAKE_C_COMPILER_ID MATCHES "Clang")
       ${CMAKE_CURRENT_BINARY_DIR}/fuzz-corpus ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus)
 else()
   add_executable(fuzz_rtu fuzz/fuzz_rtu.c fuzz/standalone_driver.c tests/fake_platform.c)
-  set(LN_FUZZ_CORE lampnode_core)
   set(LN_FUZZ_ARGS --seconds ${LN_FUZZ_SECONDS} --seed 1)
   set_source_files_properties(fuzz/standalone_driver.c PROPERTIES COMPILE_DEFINITIONS _POSIX_C_SOURCE=200809L)
 endif()
 target_include_directories(fuzz_rtu PRIVATE tests)
-target_compile_options(fuzz_rtu PRIVATE ${LN_WARNINGS})
-target_link_libraries(fuzz_rtu PRIVATE ${LN_FUZZ_CORE})
+target_compile_options(fuzz_rtu PRIVATE ${LN_WARNINGS} -O1)
+target_link_libraries(fuzz_rtu PRIVATE lampnode_core_fuzz)
 add_test(NAME fuzz_rtu_bounded COMMAND fuzz_rtu ${LN_FUZZ_ARGS})
 set_tests_properties(fuzz_rtu_bounded PROPERTIES TIMEOUT 90)

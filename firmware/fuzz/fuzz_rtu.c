@@ -8,7 +8,8 @@
  *   then ops    header h, op = h & 3, n = h >> 2:
  *     0  feed the next n+1 raw bytes at the current time
  *     1  advance time n*100 us, poll
- *     2  advance n ms, polling every ms
+ *     2  advance n % 17 ms, polling every ms (kept short: ticks are the
+ *        costly part and long waits add little to what is explored)
  *     3  send the next n+1 bytes as a PDU with a correct CRC to unit 1
  *        (to unit 0, broadcast, when n is odd) - reaches deep into the
  *        handlers without having to guess CRCs
@@ -100,7 +101,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             ln_node_poll(&node);
             break;
         case 2:
-            fake_run_ms(&fp, &node, (uint32_t)n);
+            fake_run_ms(&fp, &node, (uint32_t)(n % 17u));
             break;
         default: {
             size_t take = n + 1u < size - i ? n + 1u : size - i;
