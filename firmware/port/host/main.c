@@ -12,6 +12,7 @@
  * `quit` control command (EOF on stdin just ends the control channel). See
  * control.h for the stdin control protocol and ../../README.md for the rest. */
 #include <errno.h>
+#include <fcntl.h>
 #include <poll.h>
 #include <signal.h>
 #include <stdio.h>
@@ -221,8 +222,24 @@ static int service_stdin(char *acc, size_t *acc_len, size_t cap)
     return 0;
 }
 
+/* If started with stdin/stdout/stderr closed, park /dev/null there, so the pty
+ * cannot become fd 0 and be taken for the control channel. */
+static void ensure_std_fds(void)
+{
+    for (int fd = 0; fd <= 2; fd++) {
+        if (fcntl(fd, F_GETFD) == -1 && errno == EBADF) {
+            int nfd = open("/dev/null", fd == 0 ? O_RDONLY : O_WRONLY);
+            if (nfd >= 0 && nfd != fd) {
+                dup2(nfd, fd);
+                close(nfd);
+            }
+        }
+    }
+}
+
 int main(int argc, char **argv)
 {
+    ensure_std_fds();
     options_t o;
     if (parse_args(argc, argv, &o) != 0) {
         return 2;
@@ -307,7 +324,9 @@ int main(int argc, char **argv)
                 ln_node_rx(&nodes[k], buf, (size_t)n); /* every node hears the line */
             }
         }
-        if (r > 0 && stdin_open && (fds[1].revents & (POLLIN | POLLHUP | POLLERR))) {
+        if (r > 0 && stdin_open && (fds[1].revents & POLLNVAL)) {
+            stdin_open = 0;
+        } else if (r > 0 && stdin_open && (fds[1].revents & (POLLIN | POLLHUP | POLLERR))) {
             int s = service_stdin(line, &line_len, sizeof line);
             if (s == 1) {
                 break;
