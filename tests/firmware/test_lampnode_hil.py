@@ -272,6 +272,16 @@ def test_several_nodes_sharing_one_line(start_sim):
     assert faults[0] == faults[1] == 0
     assert faults[2] & FAULT["stall_cone"]
     assert bus.control("status").count("STATUS") == 3
+    # A broadcast commit: every node acts on it, none answers.
+    for unit in (1, 2, 3):
+        bus.client.write_register(HR["level_sp"], 10000 * unit, device_id=unit)
+    bus.client.write_register(HR["commit"], 77, device_id=0, no_response_expected=True)
+    time.sleep(0.05)
+    for unit in (1, 2, 3):
+        r = bus.client.read_input_registers(IR["level_out"], count=1, device_id=unit)
+        assert r.registers == [10000 * unit]
+        r = bus.client.read_input_registers(IR["commit_seq"], count=1, device_id=unit)
+        assert r.registers == [77]
 
 
 def test_eeprom_persists_settings_and_corruption_falls_back(start_sim, tmp_path):
