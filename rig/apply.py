@@ -215,6 +215,8 @@ def apply_settings(patch: RigPatch, scene: Scene, settings: dict[str, LampSettin
             bus = buses[key]
             devices[name] = NodeLamp(lp, bus) if lp.kind == "modbus" else DmxLamp(lp, bus)
         _run(patch, devices, outcomes, result, retry, opt, buses)
+    except KeyboardInterrupt:
+        raise KeyboardInterrupt(result.message or "interrupted") from None
     finally:
         for bus in buses.values():
             try:
@@ -311,6 +313,8 @@ def _run(patch: RigPatch, devices: dict[str, NodeLamp | DmxLamp],
         elif phase == "await":
             result.message = ("interrupted while lamps were moving: every lamp has its whole "
                               "new cue committed and goes on to it")
+        else:
+            result.message = "interrupted during commit: each lamp has its whole old or new cue"
         raise
     failed = [n for n, o in outcomes.items() if o.error]
     result.success = not failed

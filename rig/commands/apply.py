@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from typing import Any
 
 from rig.apply import ApplyResult, Options, apply_settings, describe_twin, progress_stream
@@ -73,11 +74,21 @@ def print_result(res: ApplyResult, as_json: bool) -> None:
         print(f"{res.message}; {res.retries} retries; {res.elapsed_s:.2f} s")
 
 
+def apply_and_report_interrupt(*a, **kw) -> ApplyResult:  # noqa: ANN002, ANN003
+    """apply_settings, telling on stderr what state Ctrl-C left the rig in."""
+    try:
+        return apply_settings(*a, **kw)
+    except KeyboardInterrupt as exc:
+        if str(exc):
+            print(f"\nrig: {exc}", file=sys.stderr)
+        raise
+
+
 def run(args: argparse.Namespace) -> int:
     cfg = load_config(args.config)
     patch = rig_patch(cfg)
     settings = load_settings(args.settings, cfg.scene)
-    res = apply_settings(patch, cfg.scene, settings, options(args))
+    res = apply_and_report_interrupt(patch, cfg.scene, settings, options(args))
     print_result(res, args.json)
     if not res.success:
         raise ApplyError(res.message, result=res)

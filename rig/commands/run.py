@@ -9,8 +9,14 @@ from __future__ import annotations
 import argparse
 import json
 
-from rig.apply import apply_settings, reported_settings
-from rig.commands.apply import add_common, options, outcome_table, result_json
+from rig.apply import reported_settings
+from rig.commands.apply import (
+    add_common,
+    apply_and_report_interrupt,
+    options,
+    outcome_table,
+    result_json,
+)
 from rig.config import load_config
 from rig.errors import ApplyError
 from rig.patch import rig_patch
@@ -43,7 +49,7 @@ def run(args: argparse.Namespace) -> int:
     cfg = load_config(args.config)
     patch = rig_patch(cfg)
     settings, planned, note = plan_settings(cfg)
-    res = apply_settings(patch, cfg.scene, settings, options(args, DEFAULT_BACKEND))
+    res = apply_and_report_interrupt(patch, cfg.scene, settings, options(args, DEFAULT_BACKEND))
     if res.requests:
         if args.json:
             print(json.dumps(result_json(res), indent=2))
