@@ -25,6 +25,8 @@ SECTION_PARSERS: dict[str, str] = {}
 SECTION_PARSERS["scene"] = "rig.meshes:parse_scene_geometry"
 SECTION_PARSERS["brief"] = "rig.brief:parse_brief"
 SECTION_PARSERS["rig"] = "rig.patch:parse_rig_section"
+SECTION_PARSERS["cameras"] = "rig.cameras:parse_cameras"
+SECTION_PARSERS["grids"] = "rig.grids:parse_grids"
 
 DOOR_KEYS = ("x_min", "x_max", "y_min", "y_max")
 FLAP_KEYS = ("x_min", "x_max", "y_min", "y_max", "z_min", "z_max")
@@ -73,7 +75,8 @@ def parse_config(data: dict[str, Any], fname: str = "<config>") -> Config:
         if name == "scene" or top.has(name):
             modname, func = target.split(":")
             parser = getattr(importlib.import_module(modname), func)
-            sec = scene_sec if name == "scene" else top.table(name, where=f"[{name}]")
+            sec = scene_sec if name == "scene" else top.table(name, where=f"[{name}]") \
+                if not isinstance(data.get(name), list) else top.tables(name, name.rstrip("s"))
             cfg.sections[name] = parser(sec, cfg)
     scene_sec.finish()
     top.finish()
