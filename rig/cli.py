@@ -19,6 +19,8 @@ COMMANDS: dict[str, str] = {
     "apply": "rig.commands.apply",
     "sim": "rig.commands.sim",
     "run": "rig.commands.run",
+    "render": "rig.commands.render",
+    "map": "rig.commands.map",
 }
 
 

@@ -1,0 +1,111 @@
+"""Pictures as files: preview PNGs and false-colour illuminance maps (matplotlib, no pyplot).
+
+The physics is in twin.render / twin.maps; this module only draws and writes.
+"""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+
+import numpy as np
+
+from rig.errors import ConfigError
+
+#: colour map of the illuminance maps (false colour, as planning programs show lux)
+CMAP = "turbo"
+
+
+def png_bytes(rgb: np.ndarray, metadata: dict[str, str] | None = None) -> bytes:
+    """PNG file contents of an (H, W, 3) uint8 image, with text ``metadata``."""
+    from matplotlib import image
+
+    buf = io.BytesIO()
+    image.imsave(buf, np.asarray(rgb, np.uint8), format="png", metadata=metadata or {})
+    return buf.getvalue()
+
+
+def write_file(path: str, data: bytes) -> None:
+    try:
+        Path(path).write_bytes(data)
+    except OSError as exc:
+        raise ConfigError(f"cannot write: {exc.strerror or exc}", file=path) from None
+
+
+def preview_metadata(res, fidelity: str) -> dict[str, str]:
+    cam = res.camera
+    return {"Software": "rig render (lamprig)",
+            "Description": (f"camera {cam.name}: position {cam.position}, look_at "
+                            f"{cam.look_at}, horizontal fov {np.degrees(cam.fov):.1f} deg; "
+                            f"fidelity {fidelity}; white = {res.white_cd_m2:.4g} cd/m2 "
+                            f"({res.tone})")}
+
+
+def _axis_label(vec: np.ndarray, corner: np.ndarray) -> tuple[str, float]:
+    """A world-axis name for an in-plane axis aligned with one, and the corner's coordinate
+    along it (so the map is labelled in world coordinates)."""
+    k = int(np.argmax(np.abs(vec)))
+    if abs(abs(vec[k]) - 1.0) < 1e-9:
+        sign = "" if vec[k] > 0 else "−"
+        return f"{sign}{'xyz'[k]} [m]", float(corner @ vec)
+    return "along the grid [m]", 0.0
+
+
+def map_figure(res, levels=None, title: str = "", dpi: int = 100):
+    """A matplotlib Figure of a :class:`twin.maps.MapResult`: false-colour lux with a
+    labelled colour bar, contours at ``levels`` [lx] (None: chosen from the data), and
+    E_min / E_avg / E_max / U0 printed on it."""
+    from matplotlib.figure import Figure
+    from matplotlib.ticker import MaxNLocator
+
+    g = res.grid
+    e = np.ma.masked_invalid(res.lux_2d)
+    st = res.stats
+    lu, off_u = _axis_label(g.u, g.corner)
+    lv, off_v = _axis_label(g.v, g.corner)
+    a, b = g.size
+    extent = (off_u, off_u + a, off_v, off_v + b)
+    aspect = b / a if a > 0 else 1.0
+    fig = Figure(figsize=(7.2, max(3.2, min(7.0, 1.5 + 5.2 * aspect))), dpi=dpi)
+    ax = fig.add_subplot(1, 1, 1)
+    ax.set_facecolor("0.85")
+    vmax = float(e.max()) if e.count() else 1.0
+    im = ax.imshow(e, origin="lower", extent=extent, cmap=CMAP, vmin=0.0,
+                   vmax=vmax if vmax > 0 else 1.0, interpolation="nearest")
+    cb = fig.colorbar(im, ax=ax, fraction=0.046, pad=0.03)
+    cb.set_label("illuminance E [lx]")
+    su, sv = g.spacing
+    uu = off_u + (np.arange(g.shape[1]) + 0.5) * su
+    vv = off_v + (np.arange(g.shape[0]) + 0.5) * sv
+    if levels is None:
+        lv_auto = MaxNLocator(nbins=6, steps=[1, 2, 2.5, 5, 10]).tick_values(
+            float(e.min()) if e.count() else 0.0, vmax)
+        levels = [x for x in lv_auto if e.count() and e.min() < x < e.max()]
+    else:
+        levels = [x for x in levels if e.count() and e.min() < x < e.max()]
+    if levels and min(g.shape) >= 2:
+        cs = ax.contour(uu, vv, e, levels=levels, colors="k", linewidths=0.8)
+        ax.clabel(cs, fmt=lambda x: f"{x:g} lx", fontsize=7, inline=True)
+        for x in levels:
+            cb.ax.axhline(x, color="k", linewidth=0.8)
+    ax.set_xlabel(lu)
+    ax.set_ylabel(lv)
+    ax.set_aspect("equal")
+    head = title or f"{g.name}: illuminance ({res.fidelity})"
+    ax.set_title(head, fontsize=10, loc="left")
+    txt = (f"E$_{{min}}$ {st['e_min']:.4g} lx   E$_{{avg}}$ {st['e_avg']:.4g} lx   "
+           f"E$_{{max}}$ {st['e_max']:.4g} lx   U$_0$ = E$_{{min}}$/E$_{{avg}}$ = "
+           f"{st['u0']:.2f}\n{st['n']} points, {g.shape[1]} × {g.shape[0]} grid, "
+           f"spacing {su:.3g} × {sv:.3g} m, normal ({', '.join(f'{x:.2g}' for x in g.normal)})")
+    fig.text(0.01, 0.01, txt, fontsize=8, va="bottom", ha="left")
+    fig.subplots_adjust(left=0.09, right=0.95, top=0.93, bottom=0.2 if aspect < 0.7 else 0.13)
+    return fig
+
+
+def figure_png(fig) -> bytes:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    FigureCanvasAgg(fig)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", metadata={"Software": "rig map (lamprig)"})
+    return buf.getvalue()

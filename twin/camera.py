@@ -1,0 +1,98 @@
+"""A pinhole camera: primary rays per pixel, and the projection of world points to pixels.
+
+Notes
+-----
+The camera sits at ``position`` [m] looking at ``look_at`` [m]; f = unit(look_at − position)
+is the forward axis, r = unit(f × up) the image's right, u = r × f the image's up. The field
+of view ``fov`` [rad] is the *horizontal* one (as Radiance's ``-vh``); the vertical one
+follows from the aspect ratio: tan(fov_v/2) = tan(fov/2) · H/W. Pixel (row i, column j),
+rows counted from the top, has its centre at the image-plane coordinates
+
+    x = (2 (j + ½)/W − 1) tan(fov/2),    y = (1 − 2 (i + ½)/H) tan(fov/2) · H/W
+
+and its ray direction is unit(f + x r + y u). A world point p projects to
+x = (p − c)·r / (p − c)·f, y = (p − c)·u / (p − c)·f, hence to column
+j = (x / tan(fov/2) + 1) W/2 − ½ and row i = (1 − y W/(H tan(fov/2))) H/2 − ½.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from twin.vec import unit
+
+Vec3 = tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class Camera:
+    """A pinhole camera.
+
+    ``position`` and ``look_at`` [m]; ``up`` the world direction that is up in the image;
+    ``fov`` horizontal field of view [rad] in (0, π); ``width``, ``height`` [px];
+    ``white_cd_m2`` the luminance [cd/m²] shown as white (None: chosen from the image, see
+    :func:`twin.tonemap.auto_white`); ``tone`` "linear" or "reinhard" (:mod:`twin.tonemap`).
+    """
+
+    name: str
+    position: Vec3
+    look_at: Vec3
+    up: Vec3 = (0.0, 0.0, 1.0)
+    fov: float = math.radians(60.0)
+    width: int = 640
+    height: int = 360
+    white_cd_m2: float | None = 100.0
+    tone: str = "linear"
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.fov < math.pi:
+            raise ValueError("fov must lie in (0, π)")
+        if self.width < 1 or self.height < 1:
+            raise ValueError("width and height must be >= 1")
+        f = np.asarray(self.look_at, float) - np.asarray(self.position, float)
+        if not np.any(f):
+            raise ValueError("look_at must differ from position")
+        if np.linalg.norm(np.cross(f, np.asarray(self.up, float))) <= 1e-12 * np.linalg.norm(f):
+            raise ValueError("up must not be parallel to the viewing direction")
+
+    def axes(self) -> np.ndarray:
+        """Rows r (image right), u (image up), f (forward): unit vectors (3, 3)."""
+        f = unit(np.asarray(self.look_at, float) - np.asarray(self.position, float))
+        r = unit(np.cross(f, np.asarray(self.up, float)))
+        u = np.cross(r, f)
+        return np.stack([r, u, f])
+
+    @property
+    def tan_half(self) -> float:
+        return math.tan(0.5 * self.fov)
+
+
+def pixel_rays(cam: Camera) -> tuple[np.ndarray, np.ndarray]:
+    """Origins and unit directions (W·H, 3) of the rays through the pixel centres, row-major
+    from the top left (antialiasing: render a camera of s·W × s·H and average s × s blocks)."""
+    w, h, t = cam.width, cam.height, cam.tan_half
+    x = (2.0 * (np.arange(w) + 0.5) / w - 1.0) * t
+    y = (1.0 - 2.0 * (np.arange(h) + 0.5) / h) * t * h / w
+    r, u, f = cam.axes()
+    d = f + np.repeat(y, w)[:, None] * u + np.tile(x, h)[:, None] * r
+    d = unit(d)
+    o = np.broadcast_to(np.asarray(cam.position, float), d.shape)
+    return np.ascontiguousarray(o), d
+
+
+def project(cam: Camera, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Pixel coordinates (column j, row i) [px] of world ``points`` (N, 3) [m], and a mask of
+    the points in front of the camera. Pixel centres are at integer coordinates."""
+    p = np.asarray(points, float).reshape(-1, 3) - np.asarray(cam.position, float)
+    r, u, f = cam.axes()
+    z = p @ f
+    front = z > 0
+    zs = np.where(front, z, 1.0)
+    x, y = (p @ r) / zs, (p @ u) / zs
+    t = cam.tan_half
+    j = (x / t + 1.0) * cam.width / 2.0 - 0.5
+    i = (1.0 - y * cam.width / (cam.height * t)) * cam.height / 2.0 - 0.5
+    return np.column_stack([j, i]), front

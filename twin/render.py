@@ -1,0 +1,487 @@
+"""Ray-traced previews: the twin's full model seen through a camera, in luminance [cd/m²].
+
+Notes
+-----
+Every pixel's ray (:mod:`twin.camera`) is intersected with the set by Embree. At the first
+surface x, with V the direction back to the eye and N the (smooth) normal on V's side, the
+reflected luminance is the Hearn & Baker model in photometric units (:mod:`twin.reflect`):
+
+    L = (1/π) [ρ ⊙ E_a + Σ_l rgb_l ⊙ T_l E⊥_l (ρ max(N·L_l, 0) + k_s s_l)]
+
+with ρ = k_d the surface's diffuse reflectance (RGB; k_a = k_d for set surfaces), E_a the
+ambient illuminance (RGB; at the bounce level plus the indirect illuminance), E⊥_l the
+lamp's illuminance at normal incidence from the Warn kernel of :mod:`twin.illuminance`
+(concentration, cone, flaps, doors, attenuation or 1/(d² + r²), dimmer output),
+rgb_l its unit-luminance colour, T_l the RGB visibility at the chosen fidelity level
+(1; hard shadows through gels by :mod:`twin.shadows`; the sampled disc of
+:mod:`twin.sampling`) and s_l the specular lobe (N·H)^n_s (Blinn) or (V·R)^n_s (Phong), lit
+and viewed from the front only. A one-sided surface seen from behind reflects nothing.
+
+Transparency: where the surface has a transmittance k_t > 0 the ray continues and the pixel
+gets L(x) + k_t ⊙ L(behind) — the Hearn & Baker blend I = (1 − k_t) I_refl + k_t I_trans with
+the (1 − k_t) already inside ρ (ρ + k_t ≤ 1 is enforced). A surface of refractive index
+η ≠ 1 is an interface of a solid: entering from its front the ray bends by Snell's law
+(η_i = 1, η_t = η), leaving from behind η_i = η, η_t = 1, and beyond the critical angle it
+is totally internally reflected, keeping the k_t share (:func:`twin.reflect.refract`).
+Surfaces of η = 1 (gels, diffusion frames) pass the ray straight. No Fresnel term.
+
+Normals: the corner normals of each face average the area-weighted normals of the faces
+around the corner that lie within ``crease_deg`` of it (smooth spheres, sharp boxes), and are
+interpolated with the hit's barycentrics (Phong shading); the geometric normal sets the
+side and the shadow rays' offset, which scales with the scene (:func:`twin.shadows.ray_offset`).
+
+Bounce: the indirect illuminance (:func:`twin.bounce.indirect`) is computed at every
+``bounce_stride``-th pixel of the first hits and interpolated to the others with bilinear
+weights restricted to lattice points on the same surface (normals within 25°, depth within
+5 %); pixels without such a neighbour are gathered themselves. Indirect light is smooth, so
+this costs 1/stride² of a per-pixel gather.
+
+The luminance image is tone-mapped by :mod:`twin.tonemap` (the luminance shown as white is
+stated). The work runs in chunks of pixels on two threads (Embree and numpy release the GIL).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from twin.camera import Camera, pixel_rays
+from twin.geometry import Mesh
+from twin.illuminance import ambient_rgb, pack_lamps, unit_contributions
+from twin.raycast import make_caster
+from twin.reflect import blinn_specular, phong_specular, refract
+from twin.sampling import REPLICATES, soft_transmission
+from twin.scene import Scene
+from twin.shadows import pair_transmission, prepare, ray_offset, scene_size
+from twin.tonemap import auto_white, to_8bit
+from twin.vec import unit
+
+LEVELS = ("direct", "shadows", "soft", "bounce")
+#: camera rays per work item
+CHUNK = 32768
+#: transparent surfaces followed per camera ray
+MAX_DEPTH = 8
+#: a ray whose remaining weight is below this stops [1]
+WEIGHT_CUTOFF = 1e-4
+#: bounce interpolation: neighbours on the same surface within these limits
+SAME_NORMAL_COS = math.cos(math.radians(25.0))
+SAME_DEPTH_REL = 0.05
+
+
+@dataclass(frozen=True)
+class RenderOptions:
+    """How to render: fidelity ``level``; ``samples`` disc samples per pixel–lamp pair (soft);
+    ``bounce_samples`` paths per gathered pixel and ``bounces`` k (bounce); ``bounce_stride``
+    [px] of the gather lattice; ``subpixels`` s (s × s rays per pixel, averaged);
+    ``specular`` "blinn" | "phong"; ``crease_deg`` [°] of smooth normals; ``caster``
+    "embree" | "numpy" | "auto"; ``seed``; ``threads``."""
+
+    level: str = "shadows"
+    samples: int = 16
+    bounce_samples: int = 64
+    bounces: int | None = 2
+    bounce_stride: int = 8
+    subpixels: int = 1
+    specular: str = "blinn"
+    crease_deg: float = 30.0
+    caster: str = "auto"
+    seed: int = 0
+    threads: int = max(1, min(2, os.cpu_count() or 1))
+
+    def __post_init__(self) -> None:
+        if self.level not in LEVELS:
+            raise ValueError(f"unknown fidelity level '{self.level}' ({', '.join(LEVELS)})")
+        if self.specular not in ("blinn", "phong"):
+            raise ValueError("specular must be 'blinn' or 'phong'")
+        if self.samples < 1 or self.subpixels < 1 or self.bounce_stride < 1:
+            raise ValueError("samples, subpixels and bounce_stride must be >= 1")
+
+
+@dataclass(frozen=True)
+class RenderResult:
+    """A rendered preview: ``luminance`` (H, W, 3) [cd/m²] linear RGB; ``hit`` (H, W) share
+    of each pixel's rays that met the set [1]; ``depth`` (H, W) distance [m] to the first
+    surface (inf: none); ``white_cd_m2`` the luminance shown as white and ``tone`` the
+    mapping (:mod:`twin.tonemap`); ``rays`` counts by kind (camera, transmitted, shadow);
+    ``seconds``; ``level``; ``explanation`` lines."""
+
+    camera: Camera
+    luminance: np.ndarray
+    hit: np.ndarray
+    depth: np.ndarray
+    white_cd_m2: float
+    tone: str
+    rays: dict = field(default_factory=dict)
+    seconds: float = 0.0
+    level: str = "shadows"
+    explanation: tuple[str, ...] = ()
+
+    def image(self) -> np.ndarray:
+        """(H, W, 3) uint8 sRGB."""
+        return to_8bit(self.luminance, self.white_cd_m2, self.tone)
+
+    @property
+    def rays_total(self) -> int:
+        return int(sum(self.rays.values()))
+
+
+def corner_normals(mesh: Mesh, crease_deg: float = 30.0) -> np.ndarray:
+    """(F, 3, 3) unit normals at each face's corners: the area-weighted mean of the normals
+    of the faces sharing the corner's vertex that lie within ``crease_deg`` [°] of the face."""
+    fn = mesh.face_normals
+    nf = mesh.n_faces
+    if nf == 0:
+        return np.zeros((0, 3, 3))
+    area = mesh.face_areas
+    vert = mesh.faces.ravel()
+    order = np.argsort(vert, kind="stable")
+    sv = vert[order]
+    starts = np.searchsorted(sv, sv, side="left")  # group start of each sorted corner
+    deg = np.searchsorted(sv, sv, side="right") - starts
+    total = int(deg.sum())
+    left = np.repeat(order, deg)  # corner index (into 3F)
+    first = np.repeat(np.cumsum(deg) - deg, deg)
+    right = order[np.repeat(starts, deg) + (np.arange(total) - first)]
+    fl, fr = left // 3, right // 3
+    agree = np.einsum("ij,ij->i", fn[fl], fn[fr]) >= math.cos(math.radians(crease_deg))
+    w = np.where(agree, area[fr], 0.0)
+    acc = np.zeros((3 * nf, 3))
+    for k in range(3):
+        acc[:, k] = np.bincount(left, weights=w * fn[fr, k], minlength=3 * nf)
+    acc = acc.reshape(nf, 3, 3)
+    n = np.linalg.norm(acc, axis=2, keepdims=True)
+    return np.where(n > 0, acc / np.where(n > 0, n, 1.0), fn[:, None, :])
+
+
+class _Context:
+    """What every chunk needs: the scene packed, the casters, the per-face tables."""
+
+    def __init__(self, scene: Scene, mesh: Mesh, cam: Camera, opt: RenderOptions) -> None:
+        self.scene, self.mesh, self.opt = scene, mesh, opt
+        self.pack = pack_lamps(scene.lamps)
+        self.amb = ambient_rgb(scene)
+        self.caster = make_caster(mesh, opt.caster)
+        self.occ = prepare(mesh, opt.caster) if LEVELS.index(opt.level) >= 1 else None
+        self.eps = ray_offset(scene_size(mesh.vertices, self.pack.pos,
+                                         np.asarray(cam.position, float)))
+        self.corners = corner_normals(mesh, opt.crease_deg)
+        mats = mesh.materials
+        fm = mesh.face_material
+        self.rho = mesh.face_reflectance
+        self.kt = mesh.face_transmittance
+        self.two = mesh.face_two_sided
+        self.ks = np.array([m.k_s for m in mats], float)[fm]
+        self.ns = np.array([m.n_s for m in mats], float)[fm]
+        self.eta = np.array([m.refractive_index for m in mats], float)[fm]
+        self.radius = np.sqrt(self.pack.r2)
+
+
+@dataclass
+class _Layer:
+    """Surfaces met by a chunk's rays: ray index, hit point, viewer-side normal, the
+    weight ⊙ ρ that multiplies light arriving there, depth (first layer only)."""
+
+    ray: np.ndarray
+    x: np.ndarray
+    n: np.ndarray
+    w_rho: np.ndarray
+    depth: np.ndarray
+    first: np.ndarray
+
+
+def render(scene: Scene, mesh: Mesh, cam: Camera, options: RenderOptions | None = None,
+           progress: Callable[[int, int], None] | None = None) -> RenderResult:
+    """Render ``scene`` (lamps, ambient) among the set ``mesh`` through ``cam``.
+
+    ``progress(done, total)`` is called as work units (camera rays, then gathered pixels)
+    finish. Returns a :class:`RenderResult` whose ``luminance`` is in cd/m².
+    """
+    opt = options or RenderOptions()
+    t0 = time.perf_counter()
+    s = opt.subpixels
+    big = replace(cam, width=cam.width * s, height=cam.height * s)
+    ctx = _Context(scene, mesh, big, opt)
+    o, d = pixel_rays(big)
+    n = len(o)
+    out = np.zeros((n, 3))
+    depth = np.full(n, np.inf)
+    counts = {"camera": 0, "transmitted": 0, "shadow": 0}
+    layers: list[_Layer] = []
+    starts = list(range(0, n, CHUNK))
+    total = n + (n // max(1, opt.bounce_stride) ** 2 if opt.level == "bounce" else 0)
+    done = [0]
+
+    def work(a: int) -> tuple[dict, list[_Layer]]:
+        b = min(n, a + CHUNK)
+        c, lay = _trace(ctx, o[a:b], d[a:b], a, out, depth)
+        return c, lay
+
+    def finished(c: dict, lay: list[_Layer], k: int) -> None:
+        for key, v in c.items():
+            counts[key] += v
+        layers.extend(lay)
+        done[0] += k
+        if progress is not None:
+            progress(done[0], total)
+
+    if opt.threads > 1 and len(starts) > 1:
+        with ThreadPoolExecutor(opt.threads) as ex:
+            futs = [(ex.submit(work, a), min(CHUNK, n - a)) for a in starts]
+            for f, k in futs:
+                finished(*f.result(), k)
+    else:
+        for a in starts:
+            finished(*work(a), min(CHUNK, n - a))
+    why = [_level_text(ctx, counts)]
+    if opt.level == "bounce" and mesh.n_faces and layers:
+        e_ind, text, n_gather = _indirect(ctx, big, layers, depth, progress, done, total)
+        for lay, e in zip(layers, e_ind, strict=True):
+            np.add.at(out, lay.ray, lay.w_rho * e / math.pi)
+        why.append(text)
+        counts["bounce_gathered"] = n_gather
+    hit = np.isfinite(depth)
+    h, w = cam.height, cam.width
+    lum = out.reshape(h, s, w, s, 3).mean(axis=(1, 3))
+    hit_share = hit.reshape(h, s, w, s).mean(axis=(1, 3))
+    dep = depth.reshape(h, s, w, s).min(axis=(1, 3))
+    white = cam.white_cd_m2 if cam.white_cd_m2 is not None else auto_white(lum)
+    if cam.white_cd_m2 is None:
+        why.append(f"exposure: auto, white = {white:.4g} cd/m² (99th percentile of lit pixels)")
+    else:
+        why.append(f"exposure: white = {white:.4g} cd/m² ({cam.tone})")
+    return RenderResult(camera=cam, luminance=lum, hit=hit_share, depth=dep, white_cd_m2=white,
+                        tone=cam.tone, rays={k: v for k, v in counts.items()
+                                             if k != "bounce_gathered"},
+                        seconds=time.perf_counter() - t0, level=opt.level,
+                        explanation=tuple(why))
+
+
+def _level_text(ctx: _Context, counts: dict) -> str:
+    lvl = ctx.opt.level
+    if lvl == "direct":
+        return "direct: Warn model without occlusion (no shadow rays)"
+    if lvl == "shadows":
+        return f"shadows: one ray per lit pixel–lamp pair ({counts['shadow']} rays, gels per RGB)"
+    return (f"{lvl}: disc lamps sampled with {ctx.opt.samples} rays per lit pixel–lamp pair, "
+            f"point lamps one ray ({counts['shadow']} shadow rays)")
+
+
+def _trace(ctx: _Context, o: np.ndarray, d: np.ndarray, offset: int, out: np.ndarray,
+           depth: np.ndarray) -> tuple[dict, list[_Layer]]:
+    """Follow one chunk of camera rays through transparent surfaces, shading every layer
+    into ``out`` (rows ``offset + ray``)."""
+    n = len(o)
+    o = o.copy()
+    d = d.copy()
+    weight = np.ones((n, 3))
+    alive = np.arange(n)
+    counts = {"camera": 0, "transmitted": 0, "shadow": 0}
+    layers = []
+    for k in range(MAX_DEPTH):
+        if len(alive) == 0:
+            break
+        h = ctx.caster.intersect(o[alive], d[alive])
+        counts["camera" if k == 0 else "transmitted"] += len(alive)
+        hit = h.hit
+        a = alive[hit]
+        if len(a) == 0:
+            break
+        face, t = h.face[hit], h.t[hit]
+        da = d[a]
+        x = o[a] + t[:, None] * da
+        if k == 0:
+            depth[offset + a] = t
+        nv, ngv, front = _normals(ctx, face, h.bary[hit], da)
+        ok = front | ctx.two[face]
+        rho = np.where(ok[:, None], ctx.rho[face], 0.0)
+        lum, n_shadow = _shade(ctx, x, nv, ngv, -da, face, rho, ok)
+        counts["shadow"] += n_shadow
+        out[offset + a] += weight[a] * lum
+        layers.append(_Layer(offset + a, x, nv, weight[a] * rho, t, np.full(len(a), k == 0)))
+        # continue through transmissive surfaces
+        kt = ctx.kt[face]
+        go = np.any(kt > 0, axis=1)
+        if not go.any():
+            break
+        a, face, x, da, ngv, kt = a[go], face[go], x[go], da[go], ngv[go], kt[go]
+        front = front[go]
+        nd = da.copy()
+        bend = ctx.eta[face] != 1.0
+        if bend.any():
+            eta = ctx.eta[face[bend]]
+            eta_i = np.where(front[bend], 1.0, eta)
+            eta_t = np.where(front[bend], eta, 1.0)
+            nd[bend], _ = refract(-da[bend], ngv[bend], eta_i, eta_t)
+        side = np.where(np.einsum("ij,ij->i", ngv, nd) >= 0, 1.0, -1.0)
+        o[a] = x + (ctx.eps * side)[:, None] * ngv
+        d[a] = nd
+        weight[a] *= kt
+        alive = a[weight[a].max(axis=1) > WEIGHT_CUTOFF]
+    return counts, layers
+
+
+def _normals(ctx: _Context, face: np.ndarray, bary: np.ndarray, d: np.ndarray,
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Smooth and geometric unit normals on the viewer's side, and whether that side is the
+    face's front (its winding normal's side)."""
+    ng = ctx.mesh.face_normals[face]
+    front = np.einsum("ij,ij->i", ng, d) <= 0.0
+    sgn = np.where(front, 1.0, -1.0)[:, None]
+    c = ctx.corners[face]
+    u, v = bary[:, 0:1], bary[:, 1:2]
+    ns = unit((1.0 - u - v) * c[:, 0] + u * c[:, 1] + v * c[:, 2]) * sgn
+    ngv = ng * sgn
+    # at silhouettes an interpolated normal can face away from the eye: use the face's
+    bad = np.einsum("ij,ij->i", ns, d) >= 0.0
+    ns[bad] = ngv[bad]
+    return ns, ngv, front
+
+
+def _shade(ctx: _Context, x: np.ndarray, nv: np.ndarray, ngv: np.ndarray, view: np.ndarray,
+           face: np.ndarray, rho: np.ndarray, ok: np.ndarray) -> tuple[np.ndarray, int]:
+    """Reflected luminance [cd/m²] (P, 3) toward ``view`` at points ``x``, and the number of
+    shadow rays cast."""
+    pk = ctx.pack
+    lum = rho * ctx.amb
+    if pk.n == 0:
+        return lum / math.pi, 0
+    e_perp = unit_contributions(x, None, pk) * pk.output  # (P, L) [lx] at normal incidence
+    to_l = unit(pk.pos[None, :, :] - x[:, None, :],
+                fallback=-pk.frame[None, :, 2, :])  # (P, L, 3)
+    cos = np.clip(np.einsum("pk,plk->pl", nv, to_l), 0.0, 1.0)
+    lit = (e_perp > 0) & (cos > 0) & ok[:, None]
+    ks = np.where(ok, ctx.ks[face], 0.0)
+    vis, n_rays = _visibility(ctx, x, ngv, lit)
+    e_rgb = (e_perp * cos)[..., None] * pk.rgb[None]  # (P, L, 3)
+    if vis is not None:
+        e_rgb *= vis
+    lum = lum + rho * e_rgb.sum(axis=1)
+    shiny = np.flatnonzero(ks > 0)
+    if len(shiny):
+        fn = blinn_specular if ctx.opt.specular == "blinn" else phong_specular
+        s = fn(nv[shiny, None, :], to_l[shiny], view[shiny, None, :],
+               ctx.ns[face[shiny]][:, None])  # (S, L)
+        s = np.where(lit[shiny], s, 0.0) * e_perp[shiny]
+        sp = s[..., None] * pk.rgb[None]
+        if vis is not None:
+            sp *= vis[shiny]
+        lum[shiny] += ks[shiny, None] * sp.sum(axis=1)
+    return lum / math.pi, n_rays
+
+
+def _visibility(ctx: _Context, x: np.ndarray, ngv: np.ndarray, lit: np.ndarray,
+                ) -> tuple[np.ndarray | None, int]:
+    """(P, L, 3) RGB visibility of the lamps at the fidelity level (None: all visible)."""
+    if ctx.occ is None or ctx.occ.empty or not lit.any():
+        return None, 0
+    pk = ctx.pack
+    vis = np.zeros(lit.shape + (3,))
+    pi, li = np.nonzero(lit)
+    soft = LEVELS.index(ctx.opt.level) >= 2
+    disc = (ctx.radius[li] > 0) if soft else np.zeros(len(li), bool)
+    hard = ~disc
+    n_rays = 0
+    if hard.any():
+        vis[pi[hard], li[hard]] = pair_transmission(ctx.occ, x[pi[hard]], ngv[pi[hard]],
+                                                    pk.pos[li[hard]], ctx.eps)
+        n_rays += int(hard.sum())
+    if disc.any():
+        sp, sl = pi[disc], li[disc]
+        mean, _ = soft_transmission(ctx.occ, x[sp], ngv[sp], pk.pos[sl], pk.frame[sl],
+                                    ctx.radius[sl], ctx.opt.samples, ctx.eps, "sobol",
+                                    ctx.opt.seed)
+        vis[sp, sl] = mean
+        reps = max(2, min(REPLICATES, ctx.opt.samples))  # as soft_transmission splits them
+        n_rays += len(sp) * reps * max(1, ctx.opt.samples // reps)
+    return vis, n_rays
+
+
+def _indirect(ctx: _Context, cam: Camera, layers: list[_Layer], depth: np.ndarray,
+              progress, done: list, total: int) -> tuple[list[np.ndarray], str, int]:
+    """Indirect illuminance [lx] (RGB) at every layer's points: first layers through the
+    gather lattice and interpolation, deeper layers gathered point by point."""
+    from twin.bounce import indirect
+
+    opt = ctx.opt
+    w, h = cam.width, cam.height
+    n_pix = w * h
+    lay_x = np.full((n_pix, 3), np.nan)
+    lay_n = np.zeros((n_pix, 3))
+    for lay in layers:
+        f = lay.first
+        lay_x[lay.ray[f]] = lay.x[f]
+        lay_n[lay.ray[f]] = lay.n[f]
+    k = opt.bounce_stride
+    rows = np.arange(min(k // 2, h - 1), h, k)
+    cols = np.arange(min(k // 2, w - 1), w, k)
+    if rows[-1] != h - 1:
+        rows = np.append(rows, h - 1)
+    if cols[-1] != w - 1:
+        cols = np.append(cols, w - 1)
+    node = (rows[:, None] * w + cols[None, :]).ravel()
+    node_ok = np.isfinite(depth[node])
+    every = ctx.caster
+    occ = ctx.occ if ctx.occ is not None else prepare(ctx.mesh, opt.caster)
+
+    def gather(pts: np.ndarray, nrm: np.ndarray, seed: int) -> np.ndarray:
+        if len(pts) == 0:
+            return np.zeros((0, 3))
+        res = indirect(pts, nrm, ctx.pack, ctx.mesh, every, occ, ctx.eps, opt.bounce_samples,
+                       opt.bounces, 0.01, seed)
+        return res.rgb
+
+    node_e = np.zeros((len(node), 3))
+    idx = np.flatnonzero(node_ok)
+    node_e[idx] = gather(lay_x[node[idx]], lay_n[node[idx]], opt.seed + 101)
+    done[0] += len(idx)
+    if progress is not None:
+        progress(min(done[0], total), total)
+    # interpolate to every first-layer pixel from the 4 lattice nodes around it
+    pix = np.flatnonzero(np.isfinite(depth))
+    pr, pc = pix // w, pix % w
+    ri = np.clip(np.searchsorted(rows, pr, side="right") - 1, 0, len(rows) - 1)
+    ci = np.clip(np.searchsorted(cols, pc, side="right") - 1, 0, len(cols) - 1)
+    acc = np.zeros((len(pix), 3))
+    wsum = np.zeros(len(pix))
+    for dr in (0, 1):
+        for dc in (0, 1):
+            r2 = np.minimum(ri + dr, len(rows) - 1)
+            c2 = np.minimum(ci + dc, len(cols) - 1)
+            span_r = np.maximum(rows[np.minimum(ri + 1, len(rows) - 1)] - rows[ri], 1)
+            span_c = np.maximum(cols[np.minimum(ci + 1, len(cols) - 1)] - cols[ci], 1)
+            fr = np.clip((pr - rows[ri]) / span_r, 0.0, 1.0)
+            fc = np.clip((pc - cols[ci]) / span_c, 0.0, 1.0)
+            wb = (fr if dr else 1.0 - fr) * (fc if dc else 1.0 - fc)
+            j = r2 * len(cols) + c2
+            nd = node[j]
+            same = node_ok[j] & (np.einsum("ij,ij->i", lay_n[nd], lay_n[pix])
+                                 >= SAME_NORMAL_COS)
+            same &= np.abs(depth[nd] - depth[pix]) <= SAME_DEPTH_REL * depth[pix]
+            wgt = np.where(same, wb + 1e-9, 0.0)
+            acc += wgt[:, None] * node_e[j]
+            wsum += wgt
+    e_first = np.zeros((n_pix, 3))
+    good = wsum > 0
+    e_first[pix[good]] = acc[good] / wsum[good, None]
+    lonely = pix[~good]
+    e_first[lonely] = gather(lay_x[lonely], lay_n[lonely], opt.seed + 202)
+    out = []
+    n_deep = 0
+    for i, lay in enumerate(layers):
+        e = e_first[lay.ray].copy()
+        deep = ~lay.first
+        if deep.any():
+            e[deep] = gather(lay.x[deep], lay.n[deep], opt.seed + 303 + i)
+            n_deep += int(deep.sum())
+        out.append(e)
+    text = (f"bounce: indirect light gathered at {len(idx)} lattice pixels (every {k} px) and "
+            f"{len(lonely) + n_deep} edge/transparent pixels, {opt.bounce_samples} paths each, "
+            f"{opt.bounces if opt.bounces is not None else 'auto'} bounces; interpolated on "
+            f"each surface")
+    return out, text, len(idx) + len(lonely) + n_deep
