@@ -122,8 +122,10 @@ def main() -> int:
         finally:
             sim.terminate()
             sim.wait(5)
+    import os
     print(f"{args.lamps}-lamp cue over Modbus RTU at {BAUD} baud to simulated nodes "
-          f"(median of {args.repeat}; line modelled by the simulator, see docstring)")
+          f"(median of {args.repeat}; line modelled by the simulator, see docstring; "
+          f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores)")
     print(table(["strategy", "requests", "bytes out", "bytes in", "bound ms", "measured ms",
                  "measured/bound", "time vs batched"], rows))
     return 0

@@ -35,6 +35,8 @@ def gap_time(baud: int) -> float:
 class _SerialClient(ModbusSerialClient):
     """pymodbus's serial client, waiting for a reply by a blocking read of its first byte."""
 
+    last_rx = 0.0  # [s, monotonic] when reply bytes last arrived
+
     def recv(self, size: int | None) -> bytes:
         if size is not None or not self.socket:
             return super().recv(size)
@@ -42,7 +44,9 @@ class _SerialClient(ModbusSerialClient):
             first = self.socket.read(1)
             if not first:
                 return b""
-            return first + self.socket.read(self.socket.in_waiting)
+            data = first + self.socket.read(self.socket.in_waiting)
+            self.last_rx = time.monotonic()
+            return data
         except OSError:
             self.close()
             raise ConnectionException(str(self)) from None
@@ -136,17 +140,20 @@ class ModbusRtuBus(_PymodbusBus):
         self.gap = gap_time(self.baud)
         self.client = _SerialClient(url.target, baudrate=self.baud, timeout=self.timeout,
                                     retries=0, trace_packet=self._trace)
-        self._last = 0.0
+        self._last = self._sent = 0.0
         if not self.client.connect():
             raise BusError(f"cannot open serial port {url.target}", device=self.name)
 
     def _before(self) -> None:
-        wait = self._last + self.gap - time.monotonic()
+        """Keep t3.5 of silence after the last byte on the line (ours or the reply's)."""
+        wait = max(self._last, self.client.last_rx) + self.gap - time.monotonic()
         if wait > 0:
             time.sleep(wait)
+        self._sent = time.monotonic()
 
     def _after(self) -> None:
-        self._last = time.monotonic()
+        if self.client.last_rx < self._sent:  # no reply (timeout): silence from now
+            self._last = time.monotonic()
 
     def recover(self) -> None:
         sock = self.client.socket

@@ -12,7 +12,8 @@ import pytest
 
 from rig.cli import main
 
-STUDIO = str(Path(__file__).resolve().parents[2] / "configs" / "studio.toml")
+ROOT = Path(__file__).resolve().parents[2]
+STUDIO = str(ROOT / "configs" / "studio.toml")
 
 
 def test_rig_run_studio_on_the_simulated_rig(capsys):
@@ -72,7 +73,8 @@ def test_apply_errors_are_one_line(tmp_path, capsys, cue, code, words):
 def test_rig_sim_serves_a_config_to_another_process():
     proc = subprocess.Popen([sys.executable, "-m", "rig.cli", "sim", STUDIO, "--speed", "20",
                              "--listen", "modbus-rtu:pty", "--listen", "dmx:pty"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
+                            cwd=ROOT)
     try:
         lines = [proc.stdout.readline().strip() for _ in range(3)]
         assert lines[0].startswith("PTY /dev/")
@@ -81,7 +83,7 @@ def test_rig_sim_serves_a_config_to_another_process():
         rtu, dmx = lines[1].split()[1], lines[2].split()[1]
         run = subprocess.run([sys.executable, "-m", "rig.cli", "run", STUDIO, "--json",
                               "--backend", rtu, "--backend", dmx],
-                             capture_output=True, text=True, timeout=60)
+                             capture_output=True, text=True, timeout=60, cwd=ROOT)
         assert run.returncode == 0, run.stderr
         out = json.loads(run.stdout)
         assert out["success"] and out["lamps"]["key"]["device"].startswith(rtu + " unit 1")

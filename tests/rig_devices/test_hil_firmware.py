@@ -64,7 +64,8 @@ def test_cue_applies_to_firmware_nodes(write_config, firmware_nodes):
 def test_rig_run_on_firmware_nodes(write_config, firmware_nodes):
     path = two_line_config(write_config, firmware_nodes)
     run = subprocess.run([sys.executable, "-m", "rig.cli", "run", path, "--backend", "config",
-                          "--json"], capture_output=True, text=True, timeout=60)
+                          "--json"], capture_output=True, text=True, timeout=60,
+                         cwd=SIM.parents[2])
     assert run.returncode == 0, run.stderr
     out = json.loads(run.stdout)
     assert out["success"]
