@@ -39,10 +39,10 @@ class SimModbusBus(RegisterBus):
             self.nodes[unit] = LampNode(unit, time_scale=self.speed)
         return self.nodes[unit]
 
-    def _do(self, unit: int, what: str, fn, *args):  # noqa: ANN001, ANN202
+    def _do(self, unit: int, fc: int, what: str, fn, *args):  # noqa: ANN001, ANN202
         node = self.node(unit)
         self.stats.requests += 1
-        verdict = node.faults.on_request(3)
+        verdict = node.faults.on_request(fc)
         if verdict == "silent":
             self.stats.failures += 1
             raise DeviceTimeout(f"unit {unit}: no reply to {what}", device=self.name)
@@ -64,19 +64,19 @@ class SimModbusBus(RegisterBus):
         return out
 
     def read_holding(self, unit: int, address: int, count: int) -> list[int]:
-        return self._do(unit, f"read of holding {address}", self.node(unit).read_holding,
+        return self._do(unit, 3, f"read of holding {address}", self.node(unit).read_holding,
                         address, count)
 
     def read_input(self, unit: int, address: int, count: int) -> list[int]:
-        return self._do(unit, f"read of input {address}", self.node(unit).read_input,
+        return self._do(unit, 4, f"read of input {address}", self.node(unit).read_input,
                         address, count)
 
     def write_registers(self, unit: int, address: int, words: list[int]) -> None:
-        self._do(unit, f"write of holding {address}", self.node(unit).write_holding,
+        self._do(unit, 16, f"write of holding {address}", self.node(unit).write_holding,
                  address, list(words))
 
     def write_register(self, unit: int, address: int, word: int) -> None:
-        self._do(unit, f"write of holding {address}", self.node(unit).write_holding,
+        self._do(unit, 6, f"write of holding {address}", self.node(unit).write_holding,
                  address, [int(word)])
 
     def close(self) -> None:
