@@ -48,7 +48,10 @@ FRAMES = [
 def exchange(port: serial.Serial, frame: bytes) -> str:
     port.reset_input_buffer()
     port.write(frame)
-    time.sleep(0.06)
+    deadline = time.monotonic() + 0.3  # generous on a loaded machine; silence costs this
+    while not port.in_waiting and time.monotonic() < deadline:
+        time.sleep(0.005)
+    time.sleep(0.02)  # the rest of the reply
     return port.read(port.in_waiting).hex()
 
 
