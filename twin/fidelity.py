@@ -54,7 +54,14 @@ from twin.raycast import make_caster
 from twin.reflect import target_luminance
 from twin.sampling import soft_transmission
 from twin.scene import Scene
-from twin.shadows import Occluders, pair_transmission, prepare, ray_offset, scene_size
+from twin.shadows import (
+    Occluders,
+    lamp_visibility,
+    pair_transmission,
+    prepare,
+    ray_offset,
+    scene_size,
+)
 from twin.shadows import segment_hits_boxes as _hits_boxes
 
 LEVELS = ("direct", "shadows", "soft", "bounce")
@@ -99,8 +106,9 @@ def predict_at_fidelity(scene: Scene, geometry: SetGeometry | Mesh | None = None
     """Illuminance [lx] at the targets of ``scene`` among the ``geometry`` at a fidelity level.
 
     ``level`` one of LEVELS (with ``tolerance``: the highest level the chooser may use);
-    ``samples`` disc samples per lamp–target pair (soft); ``bounces`` k (None: until
-    ``tolerance`` or 1 %); ``tolerance`` ε [1] switches on the chooser; ``bounce_samples``
+    ``samples`` disc samples per lamp–target pair (soft); ``bounces`` k (None: until the
+    remaining light is below 1 %; with ``tolerance`` the chooser picks k itself);
+    ``tolerance`` ε [1] switches on the chooser; ``bounce_samples``
     paths per target (default 4 × samples); ``seed`` fixes every random choice; ``caster``
     "embree" | "numpy" | "auto"; ``method`` "sobol" | "stratified" | "random".
     """
@@ -145,8 +153,9 @@ def predict_at_fidelity(scene: Scene, geometry: SetGeometry | Mesh | None = None
         disc = radius[li] > 0 if rank >= 2 else np.zeros(len(ti), bool)
         hard = ~disc
         if hard.any():
-            vis[ti[hard], li[hard]] = pair_transmission(occ, pts[ti[hard]], nrm[ti[hard]],
-                                                        pack.pos[li[hard]], eps)
+            vis[ti[hard], li[hard]] = lamp_visibility(occ, pts, nrm, pack.pos,
+                                                      pack.frame[:, 2, :], ti[hard], li[hard],
+                                                      eps)
         if disc.any():
             st, sl = ti[disc], li[disc]
             m, s, n_used, text = _soft(occ, pts, nrm, pack, st, sl, radius, e, samples, eps,
@@ -284,8 +293,8 @@ def _bounce(mesh, occ, pts, nrm, pack, eps, rgb_dir, samples, bounces, tol, boun
     want = np.max((sig / (0.5 * tol * scale)) ** 2)
     s = int(bounce_samples or min(MAX_BOUNCE_SAMPLES,
                                   max(64, 2 ** math.ceil(math.log2(max(1.0, want))))))
-    kb = bounces if bounces is not None and bounces > 0 and not math.isinf(bounces) else None
-    res = indirect(pts, nrm, pack, mesh, every, occ, eps, s, kb, 0.5 * tol, seed)
+    # with a tolerance the bounce count is the tolerance's to choose, not the default k
+    res = indirect(pts, nrm, pack, mesh, every, occ, eps, s, None, 0.5 * tol, seed)
     only = f"; {dark} targets get light only by bounce" if dark else ""
     text.append(f"bounce: needed — a {PILOT_SAMPLES}-path pilot bounds indirect light by up to "
                 f"{ratio} of direct (ρ_max = {rho_max:.2f}){only}; {s} paths per target, "

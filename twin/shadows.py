@@ -11,8 +11,9 @@ previous hit. A closed glass solid is crossed twice (k_t per crossing). Refracti
 displace a shadow ray (thin sheets); Fresnel reflection is part of 1 − ρ − k_t.
 
 Offsets scale with the scene (see :mod:`twin.tolerances`): with s the scene size and
-ε = RAY_OFFSET_REL · s, a ray starts at p + ε (d + n_side) — along the direction and off the
-receiver's surface on the lamp's side — and stops ε short of q.
+ε = RAY_OFFSET_REL · s, a ray starts at p + ε n_side — off the
+receiver's surface on the lamp's side (or along the ray for receivers without a normal) —
+and stops ε short of q.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ import numpy as np
 
 from twin.geometry import Mesh
 from twin.raycast import RayCaster, make_caster
+from twin.raycast.base import segment_rays
 from twin.tolerances import MAX_TRANSMISSIVE_HITS, RAY_OFFSET_REL
 
 
@@ -95,24 +97,8 @@ def ray_offset(size: float) -> float:
 
 def segments(points: np.ndarray, normals: np.ndarray | None, ends: np.ndarray, eps: float,
              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Offset shadow rays from ``points`` (P, 3) toward ``ends`` (P, 3) [m]: origins, unit
-    directions and tfar [m]; tfar ≤ 0 where a segment is shorter than its offsets."""
-    p = np.asarray(points, float)
-    v = np.asarray(ends, float) - p
-    length = np.sqrt(np.einsum("ij,ij->i", v, v))
-    d = v / np.where(length > 0, length, 1.0)[:, None]
-    o = p + eps * d
-    tfar = length - 2.0 * eps
-    if normals is not None:
-        n = np.asarray(normals, float)
-        side = np.where(np.einsum("ij,ij->i", n, d) >= 0, 1.0, -1.0)
-        o = o + (eps * side)[:, None] * n
-        # the origin moved sideways: aim at the end again
-        v = np.asarray(ends, float) - o
-        length = np.sqrt(np.einsum("ij,ij->i", v, v))
-        d = v / np.where(length > 0, length, 1.0)[:, None]
-        tfar = length - eps
-    return o, d, tfar
+    """Offset shadow rays (:func:`twin.raycast.base.segment_rays`)."""
+    return segment_rays(points, normals, ends, eps)
 
 
 def transmission(occ: Occluders, origins: np.ndarray, dirs: np.ndarray, tfar: np.ndarray,
@@ -157,8 +143,35 @@ def pair_transmission(occ: Occluders, points: np.ndarray, normals: np.ndarray | 
     """(P, 3) RGB visibility [1] of ``lamp_points`` (P, 3) from ``points`` (P, 3) [m]."""
     if occ.empty or len(points) == 0:
         return np.ones((len(points), 3))
+    fused = getattr(occ.opaque, "occluded_segments", None)
+    if occ.clear is None and fused is not None:  # opaque set on Embree: rays built in threads
+        blocked = fused(points, normals, lamp_points, eps)
+        return np.repeat(np.where(blocked, 0.0, 1.0)[:, None], 3, axis=1)
     o, d, tf = segments(points, normals, lamp_points, eps)
     return transmission(occ, o, d, tf, eps)
+
+
+def lamp_visibility(occ: Occluders, points: np.ndarray, normals: np.ndarray,
+                    lamp_pos: np.ndarray, lamp_aim: np.ndarray, ti: np.ndarray, li: np.ndarray,
+                    eps: float) -> np.ndarray:
+    """(P,) × 3 RGB visibility [1] of lamp centres from targets, for the pairs (ti, li) that
+    the lamp lights (so n·(q − p) > 0: each target's lit side is its normal's side).
+
+    Each segment runs from the lamp, offset ε along its aim, to the target, offset ε along
+    its normal: both offsets are per lamp / per target, so the per-pair work is a gather and
+    a difference. Opaque sets on Embree take the threaded fast path; sets with gels step
+    through their transmissive faces (:func:`transmission`).
+    """
+    if occ.empty or len(ti) == 0:
+        return np.ones((len(ti), 3))
+    p_off = np.asarray(points, float) + eps * np.asarray(normals, float)
+    l_off = np.asarray(lamp_pos, float) + eps * np.asarray(lamp_aim, float)
+    fast = getattr(occ.opaque, "occluded_pairs", None)
+    if occ.clear is None and fast is not None:
+        out = np.empty((len(ti), 3))
+        out[:] = (~fast(l_off, p_off, li, ti))[:, None]
+        return out
+    return pair_transmission(occ, p_off[ti], None, l_off[li], eps)
 
 
 def segment_hits_boxes(a: np.ndarray, b: np.ndarray, boxes: np.ndarray,

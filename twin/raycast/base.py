@@ -81,6 +81,55 @@ def as_rays(origins: np.ndarray, dirs: np.ndarray, tfar: np.ndarray | float | No
     return o, d, tf
 
 
+def segment_rays(points: np.ndarray, normals: np.ndarray | None, ends: np.ndarray, eps: float,
+                 center: np.ndarray | None = None, dtype: type = np.float64,
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Offset shadow rays from ``points`` (P, 3) toward ``ends`` (P, 3) [m]: origins, unit
+    directions and tfar [m] (tfar ≤ 0 where a segment is shorter than its offsets).
+
+    With ``normals`` the origin moves ε [m] off the receiver's surface on the end's side,
+    p + ε·sign(n·(q − p))·n; without, ε along the segment. The ray stops ε short of q.
+    Origins are given relative to ``center`` [m] when set; the arithmetic is float64 and the
+    results are stored as ``dtype`` (the Embree adapter asks for float32). Column-wise loops:
+    numpy runs long inner loops instead of (P, 3) broadcasts with an inner length of 3.
+    """
+    p = np.asarray(points, np.float64)
+    q = np.asarray(ends, np.float64)
+    n_p = len(p)
+    px, py, pz = p[:, 0], p[:, 1], p[:, 2]
+    vx, vy, vz = q[:, 0] - px, q[:, 1] - py, q[:, 2] - pz
+    o = np.empty((n_p, 3), dtype)
+    d = np.empty((n_p, 3), dtype)
+    if normals is None:
+        length = np.sqrt(vx * vx + vy * vy + vz * vz)
+        inv = 1.0 / np.where(length > 0, length, 1.0)
+        vx *= inv
+        vy *= inv
+        vz *= inv
+        sx, sy, sz = eps * vx, eps * vy, eps * vz
+        tfar = length - 2.0 * eps
+    else:
+        nr = np.asarray(normals, np.float64)
+        nx, ny, nz = nr[:, 0], nr[:, 1], nr[:, 2]
+        s = np.where(nx * vx + ny * vy + nz * vz >= 0, eps, -eps)
+        sx, sy, sz = s * nx, s * ny, s * nz
+        vx -= sx
+        vy -= sy
+        vz -= sz
+        length = np.sqrt(vx * vx + vy * vy + vz * vz)
+        inv = 1.0 / np.where(length > 0, length, 1.0)
+        vx *= inv
+        vy *= inv
+        vz *= inv
+        tfar = length - eps
+    c = np.zeros(3) if center is None else np.asarray(center, np.float64)
+    o[:, 0] = px + (sx - c[0])
+    o[:, 1] = py + (sy - c[1])
+    o[:, 2] = pz + (sz - c[2])
+    d[:, 0], d[:, 1], d[:, 2] = vx, vy, vz
+    return o, d, tfar
+
+
 def make_caster(mesh: Mesh, kind: str = "auto") -> RayCaster:
     """A caster for ``mesh``: "embree", "numpy" (the reference) or "auto" (Embree when
     embreex imports, else numpy)."""

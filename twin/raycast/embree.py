@@ -24,10 +24,12 @@ from embreex import rtcore_scene
 from embreex.mesh_construction import TriangleMesh
 
 from twin.geometry import Mesh
-from twin.raycast.base import Hits, RayCaster, as_rays, no_hits
+from twin.raycast.base import Hits, RayCaster, as_rays, no_hits, segment_rays
 
 #: rays below this count run on the calling thread (thread start-up costs more)
 THREADED_MIN = 8192
+#: rays per work item of the threaded pair queries
+CHUNK_RAYS = 16384
 #: worker threads (embreex releases the GIL)
 THREADS = max(1, min(2, os.cpu_count() or 1))
 #: Embree's "no limit" distance
@@ -75,6 +77,65 @@ class EmbreeCaster(RayCaster):
         if self._scene is None or len(o32) == 0:
             return np.zeros(len(o32), bool)
         return self.raw_occluded(o32, d32, t32) == 0
+
+    def occluded_segments(self, points: np.ndarray, normals: np.ndarray | None,
+                          ends: np.ndarray, eps: float) -> np.ndarray:
+        """(P,) True where a surface blocks the offset segment from each point to its end
+        (:func:`twin.raycast.base.segment_rays`); rays are built chunk by chunk on the
+        worker threads, so building them overlaps Embree's traversal."""
+        p = np.asarray(points, np.float64)
+        q = np.asarray(ends, np.float64)
+        nrm = None if normals is None else np.asarray(normals, np.float64)
+        n = len(p)
+        out = np.zeros(n, bool)
+        if self._scene is None or n == 0:
+            return out
+
+        def fn(a: int, b: int) -> None:
+            o, d, tf = segment_rays(p[a:b], None if nrm is None else nrm[a:b], q[a:b], eps,
+                                    self.center, np.float32)
+            r = self._scene.run(o, d, dists=np.minimum(tf, FAR).astype(np.float32),
+                                query="OCCLUDED")
+            out[a:b] = (r == 0) & (tf > 0)
+
+        if self._pool is None or n < THREADED_MIN:
+            fn(0, n)
+        else:
+            step = max(THREADED_MIN // 2, -(-n // (4 * self.threads)))
+            list(self._pool.map(lambda a: fn(a, min(n, a + step)), range(0, n, step)))
+        return out
+
+    def occluded_pairs(self, starts: np.ndarray, ends: np.ndarray, start_idx: np.ndarray,
+                       end_idx: np.ndarray) -> np.ndarray:
+        """(P,) True where a surface blocks the open segment starts[start_idx] →
+        ends[end_idx] [m] (both already offset by the caller). The segment is the ray
+        o + t·(e − o), 0 < t < 1, so no normalisation is needed; the gathers and the
+        difference run chunk by chunk on the worker threads."""
+        si = np.asarray(start_idx)
+        ei = np.asarray(end_idx)
+        n = len(si)
+        out = np.zeros(n, bool)
+        if self._scene is None or n == 0:
+            return out
+        # re-centred in float64, then float32: the segment ends are exact to 1 float32 ulp of
+        # the set's size, as Embree's own arithmetic is; the offsets are ~170 ulps
+        s32 = (np.asarray(starts, np.float64) - self.center).astype(np.float32)
+        e32 = (np.asarray(ends, np.float64) - self.center).astype(np.float32)
+        one = np.ones(min(n, CHUNK_RAYS), np.float32)
+
+        def fn(a: int, b: int) -> None:
+            i, j = si[a:b], ei[a:b]
+            o = np.take(s32, i, axis=0)  # np.take: ~3× faster than fancy indexing here
+            d = np.take(e32, j, axis=0)
+            d -= o
+            out[a:b] = self._scene.run(o, d, dists=one[:b - a], query="OCCLUDED") == 0
+
+        if self._pool is None or n < THREADED_MIN:
+            for a in range(0, n, CHUNK_RAYS):
+                fn(a, min(n, a + CHUNK_RAYS))
+        else:
+            list(self._pool.map(lambda a: fn(a, min(n, a + CHUNK_RAYS)), range(0, n, CHUNK_RAYS)))
+        return out
 
     def intersect(self, origins: np.ndarray, dirs: np.ndarray,
                   tfar: np.ndarray | None = None) -> Hits:

@@ -1,0 +1,329 @@
+"""The fidelity trade, measured: error against time for each level, sample count and Radiance.
+
+Three scenes — an open set, a set with furniture and a flag casting soft shadows, a white
+cyc room where bounce light matters — each run at every fidelity level and several sample
+counts, against a converged reference computed in the same run (soft with 4096 disc samples,
+bounce with 4096 paths and 20 bounces). Radiance's ``rtrace -I`` (the pyradiance package's
+binaries) runs the same scenes at a few quality settings in the same table. All lamps are
+white Lambertian discs (Warn c = 1) and all surfaces grey plastic, so both tools model the
+same physics. Relative errors are |E − E_ref| / max(E_ref, 1 % of the median E_ref).
+
+Then the speed goal: the shadows level's lamp–target pairs per second against raw embreex
+OCCLUDED rays per second on the same rays, same scene, same thread count, interleaved
+repeats (best of each); and soft sampling's time against samples (linear?).
+
+    python benchmarks/fidelity.py [--quick] [--no-radiance] [--plot docs/fidelity-error-vs-time.png]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+
+from twin import geometry as g  # noqa: E402
+from twin.fidelity import predict_at_fidelity  # noqa: E402
+from twin.illuminance import pack_lamps, target_arrays, unit_contributions  # noqa: E402
+from twin.raycast.embree import EmbreeCaster  # noqa: E402
+from twin.scene import Lamp, Scene, Target  # noqa: E402
+from twin.shadows import lamp_visibility, prepare, ray_offset, scene_size  # noqa: E402
+
+ROOT = os.path.join(os.path.dirname(__file__), "..")
+
+
+def grey(rho: float) -> g.SurfaceMaterial:
+    return g.SurfaceMaterial(reflectance=(rho,) * 3)
+
+
+def lamp(name, pos, at, i0, r):
+    aim = tuple(np.subtract(at, pos))
+    return Lamp(name, tuple(pos), aim, i0, concentration=1.0, radius_m=r)
+
+
+def grid(n, x0, x1, y0, y1, z, normal=(0.0, 0.0, 1.0), tag="t"):
+    xs, ys = np.linspace(x0, x1, n), np.linspace(y0, y1, n)
+    return [Target(f"{tag}{i}-{j}", (float(x), float(y), z), normal)
+            for i, x in enumerate(xs) for j, y in enumerate(ys)]
+
+
+def scene_open(n):
+    mesh = g.combine([g.quad((14.0, 14.0), grey(0.2), name="floor")])
+    lamps = (lamp("key", (2.5, -2.0, 3.2), (0, 0, 1.5), 12000.0, 0.1),
+             lamp("fill", (-2.8, -2.5, 2.6), (0, 0, 1.5), 4000.0, 0.3),
+             lamp("back", (0.5, 3.0, 3.8), (0, 0, 1.7), 8000.0, 0.05))
+    tg = grid(n, -2, 2, -2, 2, 0.0) + grid(max(2, n // 3), -1, 1, -1, 1, 1.6, (0, -1, 0), "v")
+    return "open set", Scene(lamps, tuple(tg)), mesh
+
+
+def scene_flag(n):
+    import trimesh
+    stool = trimesh.load(os.path.join(ROOT, "configs", "meshes", "stool.obj"), force="mesh")
+    parts = [g.quad((14.0, 14.0), grey(0.3), name="floor"),
+             g.transformed(g.box((1.4, 0.7, 0.04), grey(0.4), name="desk"),
+                           g.transform_matrix((0.0, -0.6, 0.73))),
+             g.transformed(g.from_trimesh(stool, grey(0.3), "stool"),
+                           g.transform_matrix((0.9, 0.6, 0.0))),
+             g.transformed(g.quad((0.9, 0.9), grey(0.05), name="flag"),
+                           g.transform_matrix((1.2, -1.0, 2.0), (0.0, 30.0, 17.0)))]
+    lamps = (lamp("key", (2.5, -2.0, 3.2), (0, 0, 0.8), 12000.0, 0.15),
+             lamp("fill", (-2.8, -2.5, 2.6), (0, 0, 0.8), 4000.0, 0.3),
+             lamp("top", (0.0, 0.5, 3.8), (0, 0, 0), 5000.0, 0.2))
+    tg = grid(n, -1.5, 1.5, -1.8, 1.2, 0.0) + grid(max(2, n // 3), -0.6, 0.6, -0.85, -0.35,
+                                                   0.75, tag="d")
+    return "furniture + flag", Scene(lamps, tuple(tg)), g.combine(parts)
+
+
+def scene_room(n):
+    parts = [g.transformed(g.box((6.0, 5.0, 3.5), grey(0.7), name="room"),
+                           g.transform_matrix((0.0, 0.0, 1.75))),
+             g.transformed(g.box((1.0, 1.0, 0.5), grey(0.5), name="plinth"),
+                           g.transform_matrix((0.0, 0.8, 0.25)))]
+    lamps = (lamp("softbox-l", (-2.0, -1.8, 2.6), (0, 0, 1.2), 3000.0, 0.4),
+             lamp("softbox-r", (2.2, -1.5, 2.8), (0, 0, 1.2), 2000.0, 0.4))
+    tg = grid(n, -2.5, 2.5, -2.0, 2.0, 0.0) + [
+        Target("face", (0.0, 0.0, 1.6), (0.0, -1.0, 0.0)),
+        Target("back-wall", (0.0, 2.49, 1.5), (0.0, -1.0, 0.0))]
+    return "cyc room", Scene(lamps, tuple(tg)), g.combine(parts)
+
+
+def rel_errors(lux, ref):
+    floor = 0.01 * float(np.median(ref))
+    e = np.abs(lux - ref) / np.maximum(ref, floor)
+    return float(e.mean()), float(e.max())
+
+
+def timed(fn, *args, **kw):
+    t = time.perf_counter()
+    out = fn(*args, **kw)
+    return time.perf_counter() - t, out
+
+
+# -- Radiance --------------------------------------------------------------------------------
+def radiance_scene(scene: Scene, mesh: g.Mesh) -> str:
+    lines = []
+    for k, lp in enumerate(scene.lamps):
+        a = lp.radius_m
+        lum = lp.intensity_cd * lp.output / (math.pi * a * a)  # disc luminance [cd/m²]
+        w = lum / 179.0  # Radiance radiance [W/sr/m²] of white light
+        aim = np.asarray(lp.aim) / np.linalg.norm(lp.aim)
+        lines.append(f"void light lamp{k} 0 0 3 {w:.9g} {w:.9g} {w:.9g}")
+        lines.append(f"lamp{k} ring disc{k} 0 0 8 {' '.join(f'{x:.9g}' for x in lp.position)} "
+                     f"{' '.join(f'{x:.9g}' for x in aim)} 0 {a:.9g}")
+    rho = mesh.face_reflectance
+    keys = {}
+    for f in range(mesh.n_faces):
+        r = tuple(np.round(rho[f], 6))
+        if r not in keys:
+            keys[r] = f"mat{len(keys)}"
+            lines.append(f"void plastic {keys[r]} 0 0 5 {r[0]} {r[1]} {r[2]} 0 0")
+        v = mesh.triangles[f].ravel()
+        lines.append(f"{keys[r]} polygon f{f} 0 0 9 " + " ".join(f"{x:.9g}" for x in v))
+    return "\n".join(lines) + "\n"
+
+
+def radiance_run(scene, mesh, params, tmp):
+    import pyradiance as pr
+    path = os.path.join(tmp, "scene.rad")
+    with open(path, "w") as fh:
+        fh.write(radiance_scene(scene, mesh))
+    octree = os.path.join(tmp, "scene.oct")
+    with open(octree, "wb") as fh:
+        fh.write(pr.oconv(path))
+    pts, nrm = target_arrays(scene.targets)
+    off = pts + 1e-4 * nrm
+    rays = "".join(f"{p[0]:.9g} {p[1]:.9g} {p[2]:.9g} {n[0]:.9g} {n[1]:.9g} {n[2]:.9g}\n"
+                   for p, n in zip(off, nrm, strict=True)).encode()
+    t = time.perf_counter()
+    out = pr.rtrace(rays, octree, header=False, irradiance=True, params=params)
+    sec = time.perf_counter() - t
+    vals = np.array([[float(x) for x in line.split()] for line in out.decode().splitlines()
+                     if line.strip() and line[0] in "-0123456789."])
+    lux = 179.0 * (vals @ np.array([0.265, 0.670, 0.065]))
+    return sec, lux
+
+
+_DIRECT = ["-ds", "0.05", "-dj", "0.9", "-dc", "1", "-dt", "0"]
+#: (label, rtrace parameters, only for the room) — Radiance's cost grows fast with -ab and -ad
+RADIANCE = [
+    ("-ab 0", ["-ab", "0", *_DIRECT], False),
+    ("-ab 1 -ad 512 -aa 0", ["-ab", "1", "-ad", "512", "-aa", "0", "-lw", "1e-4", *_DIRECT],
+     False),
+    ("-ab 2 -ad 256 -aa 0.1", ["-ab", "2", "-ad", "256", "-as", "64", "-aa", "0.1", "-ar", "64",
+                               "-lw", "1e-4", *_DIRECT], False),
+    ("-ab 4 -ad 256 -aa 0.1", ["-ab", "4", "-ad", "256", "-as", "64", "-aa", "0.1", "-ar", "64",
+                               "-lw", "1e-4", *_DIRECT], True),
+]
+
+
+# -- the trade table ---------------------------------------------------------------------------
+def trade(scenes, quick, use_radiance):
+    rows, points = [], []
+    soft_n = (16, 64, 256) if quick else (16, 64, 256, 1024)
+    bounce_n = (64, 256) if quick else (64, 256, 1024)
+    for name, sc, mesh in scenes:
+        t_ref, ref = timed(predict_at_fidelity, sc, mesh, "bounce",
+                           samples=1024 if quick else 4096, bounces=20,
+                           bounce_samples=1024 if quick else 4096, seed=12345)
+        ref_lux = ref.lux
+        rows.append((name, "reference", "4096/4096" if not quick else "1024/1024", t_ref, 0.0,
+                     0.0, float(np.median(ref.lux_err / np.maximum(ref_lux, 1e-9)))))
+        runs = [("direct", "-", dict(level="direct")),
+                ("shadows", "1", dict(level="shadows"))]
+        runs += [("soft", str(n), dict(level="soft", samples=n)) for n in soft_n]
+        runs += [("bounce", f"64/{m}", dict(level="bounce", samples=64, bounces=None,
+                                             bounce_samples=m)) for m in bounce_n]
+        runs += [(f"auto tol={tol:g}", "auto", dict(level="bounce", tolerance=tol))
+                 for tol in (0.1, 0.03, 0.01)]
+        for label, samp, kw in runs:
+            sec, p = timed(predict_at_fidelity, sc, mesh, seed=7, **kw)
+            mean, mx = rel_errors(p.lux, ref_lux)
+            se = float(np.median(p.lux_err / np.maximum(ref_lux, 1e-9)))
+            rows.append((name, label if "auto" not in label else f"{label} → {p.fidelity}",
+                         samp, sec, mean, mx, se))
+            points.append((name, label.split()[0], sec, mean))
+        if use_radiance:
+            with tempfile.TemporaryDirectory() as tmp:
+                for label, params, room_only in RADIANCE[:2] if quick else RADIANCE:
+                    if room_only and name != "cyc room":
+                        continue
+                    sec, lux = radiance_run(sc, mesh, params, tmp)
+                    mean, mx = rel_errors(lux, ref_lux)
+                    rows.append((name, f"Radiance {label}", "-", sec, mean, mx, float("nan")))
+                    points.append((name, "radiance", sec, mean))
+    return rows, points
+
+
+def print_trade(rows):
+    print("| scene | level | samples (disc/paths) | seconds | mean rel. err | max rel. err "
+          "| median lux_err/lux |")
+    print("|---|---|---|---:|---:|---:|---:|")
+    for name, label, samp, sec, mean, mx, se in rows:
+        se_s = "-" if not np.isfinite(se) else f"{100 * se:.2f}%"
+        print(f"| {name} | {label} | {samp} | {sec:.3f} | {100 * mean:.2f}% | {100 * mx:.1f}% "
+              f"| {se_s} |")
+
+
+def plot(points, path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    markers = {"direct": "o", "shadows": "s", "soft": "^", "bounce": "D", "auto": "*",
+               "radiance": "x"}
+    colors = {}
+    for name, kind, sec, err in points:
+        c = colors.setdefault(name, f"C{len(colors)}")
+        ax.loglog(max(sec, 1e-4), max(err, 1e-5), markers.get(kind, "."), color=c,
+                  markersize=9 if kind == "auto" else 6)
+    for name, c in colors.items():
+        ax.plot([], [], "-", color=c, label=name)
+    for kind, m in markers.items():
+        ax.plot([], [], m, color="k", linestyle="none", label=kind)
+    ax.set_xlabel("seconds")
+    ax.set_ylabel("mean relative error vs converged reference")
+    ax.set_title("Fidelity trade: error falls with time")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8, ncol=2)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    print(f"\nwrote {path}")
+
+
+# -- speed goal ------------------------------------------------------------------------------
+def speed(quick):
+    rng = np.random.default_rng(0)
+    n_t = 20000 if quick else 50000
+    xy = rng.uniform(-3, 3, (n_t, 2))
+    pts = np.column_stack([xy, np.zeros(n_t)])
+    nrm = np.tile([0.0, 0.0, 1.0], (n_t, 1))
+    lamps = [lamp("a", (2.5, -2, 3.2), (0, 0, 0), 12000.0, 0.0),
+             lamp("b", (-2.8, -2.5, 2.6), (0, 0, 0), 4000.0, 0.0),
+             lamp("c", (0.5, 3, 3.8), (0, 0, 0), 8000.0, 0.0),
+             lamp("d", (0, 2, 4), (0, 0, 0), 3000.0, 0.0)]
+    pack = pack_lamps(lamps)
+    e = unit_contributions(pts, nrm, pack)
+    ti, li = np.nonzero(e > 0)
+    print(f"\nspeed goal: {len(ti)} lit lamp–target pairs ({n_t} targets × {len(lamps)} lamps); "
+          "shadow stage (twin.shadows.lamp_visibility) vs raw embreex OCCLUDED on the same rays")
+    print("| scene triangles | threads | raw embreex Mrays/s | shadows level Mpairs/s | "
+          "time ratio (goal ≤ 1.25) |")
+    print("|---:|---:|---:|---:|---:|")
+    for sub in (0, 5):
+        parts = [g.quad((12, 12), name="floor"),
+                 g.transformed(g.box((1.4, 0.7, 0.04)), g.transform_matrix((0, -0.6, 0.73))),
+                 g.transformed(g.quad((0.6, 0.6)), g.transform_matrix((-1.3, -1.2, 1.6),
+                                                                      (0, 45, 0)))]
+        if sub:
+            parts.append(g.transformed(g.sphere(0.4, sub), g.transform_matrix((1, 0.5, 0.4))))
+        mesh = g.combine(parts)
+        eps = ray_offset(scene_size(mesh.vertices, pts, pack.pos))
+        for threads in (1, 2):
+            occ = prepare(mesh, "embree")
+            occ.opaque = EmbreeCaster(occ.opaque.mesh, threads=threads)
+            # the raw floor: the same rays, pre-built as float32, straight into embreex
+            p_off = pts + eps * nrm
+            l_off = pack.pos + eps * pack.frame[:, 2, :]
+            o32 = (l_off[li] - occ.opaque.center).astype(np.float32)
+            d32 = ((p_off[ti] - occ.opaque.center).astype(np.float32) - o32)
+            one = np.ones(len(ti), np.float32)
+            raw = occ.opaque.raw_occluded if threads > 1 else (
+                lambda o, d, t, s=occ.opaque._scene: s.run(o, d, dists=t, query="OCCLUDED"))
+            t_raw, t_ours = [], []
+            for _ in range(3 if quick else 7):  # interleaved: the machine is shared
+                t_raw.append(timed(raw, o32, d32, one)[0])
+                t_ours.append(timed(lamp_visibility, occ, pts, nrm, pack.pos,
+                                    pack.frame[:, 2, :], ti, li, eps)[0])
+            a, b = min(t_raw), min(t_ours)
+            n = len(ti)
+            print(f"| {mesh.n_faces} | {threads} | {n / a / 1e6:.2f} | {n / b / 1e6:.2f} | "
+                  f"{b / a:.2f} |")
+    # soft: time against samples on one scene (pairs fixed)
+    name, sc, mesh = scene_flag(30)
+    print(f"\nsoft sampling on '{name}' ({len(sc.targets)} targets × {len(sc.lamps)} lamps): "
+          "seconds against samples")
+    print("| samples | seconds | seconds per sample relative to 64 |")
+    print("|---:|---:|---:|")
+    base = None
+    for n in (16, 32, 64, 128, 256):
+        sec = min(timed(predict_at_fidelity, sc, mesh, "soft", samples=n)[0]
+                  for _ in range(3))
+        if n == 64:
+            base = sec / 64
+        rel = "-" if base is None else f"{sec / n / base:.2f}"
+        print(f"| {n} | {sec:.3f} | {rel} |")
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="fewer targets and samples")
+    ap.add_argument("--no-radiance", action="store_true")
+    ap.add_argument("--plot", default=os.path.join(ROOT, "docs", "fidelity-error-vs-time.png"))
+    args = ap.parse_args()
+    use_rad = not args.no_radiance
+    if use_rad:
+        try:
+            import pyradiance  # noqa: F401
+        except ImportError:
+            print("pyradiance is not installed (pip install pyradiance): Radiance rows skipped")
+            use_rad = False
+    n = 5 if args.quick else 8
+    scenes = [scene_open(n), scene_flag(n), scene_room(n - 3)]
+    for name, sc, mesh in scenes:
+        print(f"scene '{name}': {len(sc.targets)} targets, {len(sc.lamps)} lamps, "
+              f"{mesh.n_faces} triangles")
+    print()
+    rows, points = trade(scenes, args.quick, use_rad)
+    print_trade(rows)
+    plot(points, args.plot)
+    speed(args.quick)
+
+
+if __name__ == "__main__":
+    main()
