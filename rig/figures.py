@@ -66,13 +66,14 @@ def map_figure(res, levels=None, title: str = "", dpi: int = 100):
     a, b = g.size
     extent = (off_u, off_u + a, off_v, off_v + b)
     aspect = b / a if a > 0 else 1.0
-    fig = Figure(figsize=(7.2, max(3.2, min(7.0, 1.5 + 5.2 * aspect))), dpi=dpi)
+    fig = Figure(figsize=(7.2, max(3.4, min(7.5, 1.6 + 5.4 * aspect))), dpi=dpi,
+                 layout="constrained")
     ax = fig.add_subplot(1, 1, 1)
     ax.set_facecolor("0.85")
     vmax = float(e.max()) if e.count() else 1.0
     im = ax.imshow(e, origin="lower", extent=extent, cmap=CMAP, vmin=0.0,
                    vmax=vmax if vmax > 0 else 1.0, interpolation="nearest")
-    cb = fig.colorbar(im, ax=ax, fraction=0.046, pad=0.03)
+    cb = fig.colorbar(im, cax=ax.inset_axes([1.03, 0.0, 0.035, 1.0]))
     cb.set_label("illuminance E [lx]")
     su, sv = g.spacing
     uu = off_u + (np.arange(g.shape[1]) + 0.5) * su
@@ -91,14 +92,12 @@ def map_figure(res, levels=None, title: str = "", dpi: int = 100):
     ax.set_xlabel(lu)
     ax.set_ylabel(lv)
     ax.set_aspect("equal")
-    head = title or f"{g.name}: illuminance ({res.fidelity})"
-    ax.set_title(head, fontsize=10, loc="left")
+    head = title or f"{g.name}: illuminance E [lx], fidelity {res.fidelity}"
     txt = (f"E$_{{min}}$ {st['e_min']:.4g} lx   E$_{{avg}}$ {st['e_avg']:.4g} lx   "
            f"E$_{{max}}$ {st['e_max']:.4g} lx   U$_0$ = E$_{{min}}$/E$_{{avg}}$ = "
            f"{st['u0']:.2f}\n{st['n']} points, {g.shape[1]} × {g.shape[0]} grid, "
            f"spacing {su:.3g} × {sv:.3g} m, normal ({', '.join(f'{x:.2g}' for x in g.normal)})")
-    fig.text(0.01, 0.01, txt, fontsize=8, va="bottom", ha="left")
-    fig.subplots_adjust(left=0.09, right=0.95, top=0.93, bottom=0.2 if aspect < 0.7 else 0.13)
+    ax.set_title(f"{head}\n{txt}", fontsize=8.5, loc="left")
     return fig
 
 
