@@ -15,8 +15,11 @@ indirect light without bias.
 
 Reference (tests): an integrating sphere of uniform reflectance ρ with any lamp inside has
 E_ind = ρ E_d/(1 − ρ) on every inner point, E_d = Φ/(4πR²); after k bounces
-E_d Σ_{j=1..k} ρ^j. With ``bounces=None`` the gather stops when the last bounce's share of
-the total, times the geometric tail ρ_max/(1 − ρ_max), is below ``tolerance``.
+E_d Σ_{j=1..k} ρ^j. With ``bounces=None`` the gather follows k bounces with
+ρ_max^(k+1) ≤ ε (1 − ρ_max) (:func:`bounces_for`): the remainder is then below ε of the total
+in the sphere, and no more than that anywhere the reflectances are ≤ ρ_max. (A stop rule on
+the last bounce's share fails for receivers that only see dark surfaces, whose light comes
+at the second bounce: measured in benchmarks/fidelity.py.)
 
 The standard error per receiver is the sample standard deviation of the path estimates
 over √S (the first direction is scrambled Sobol, so it is a conservative estimate).
@@ -29,6 +32,7 @@ J. T. Kajiya, "The rendering equation", SIGGRAPH '86. M. Pharr, W. Jakob, G. Hum
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -72,6 +76,19 @@ def direct_rgb(points: np.ndarray, normals: np.ndarray, pack: LampPack, occ: Occ
     return e @ pack.rgb
 
 
+def bounces_for(rho_max: float, tolerance: float) -> int:
+    """Bounces k after which the light not yet gathered is below ``tolerance`` [1] of the
+    total: ρ_max^(k+1) ≤ ε (1 − ρ_max) — exact for the integrating sphere, where the
+    remainder after k bounces is ρ^(k+1) of the total, and an upper bound for any set whose
+    reflectances are ≤ ρ_max [1]."""
+    if rho_max <= 0.0:
+        return 1
+    if rho_max >= 1.0 or tolerance <= 0.0:
+        return MAX_BOUNCES
+    k = math.ceil(math.log(tolerance * (1.0 - rho_max)) / math.log(rho_max)) - 1
+    return int(min(MAX_BOUNCES, max(1, k)))
+
+
 def cosine_dirs(normals: np.ndarray, uv: np.ndarray) -> np.ndarray:
     """Cosine-weighted unit directions about ``normals`` (N, 3) from ``uv`` (N, 2) in [0, 1)²."""
     n = np.asarray(normals, float)
@@ -105,9 +122,7 @@ def indirect(points: np.ndarray, normals: np.ndarray, pack: LampPack, mesh: Mesh
     kt_f = mesh.face_transmittance
     two = mesh.face_two_sided
     rho_max = float(np.max(rho_f @ LUMA)) if len(rho_f) else 0.0
-    kmax = MAX_BOUNCES if bounces is None else int(bounces)
-    direct_scale = float(np.mean(direct_rgb(p, nr, pack, occ, eps) @ LUMA)) if bounces is None \
-        else 0.0
+    kmax = int(bounces) if bounces is not None else bounces_for(rho_max, tolerance)
 
     o = np.repeat(p, s, axis=0)
     n0 = np.repeat(nr, s, axis=0)
@@ -138,11 +153,9 @@ def indirect(points: np.ndarray, normals: np.ndarray, pack: LampPack, mesh: Mesh
         add = beta[alive] * rho * e_dir
         acc[alive] += add
         done = j
-        total = float(np.mean(acc @ LUMA)) + direct_scale
-        last_share = float(np.mean(add @ LUMA)) * len(alive) / len(o) / total if total > 0 \
-            else 0.0
-        if bounces is None and rho_max < 1 and \
-                last_share * rho_max / (1.0 - rho_max) < tolerance:
+        total = float(np.mean(acc @ LUMA))
+        last_share = float(np.sum(add @ LUMA)) / len(o) / total if total > 0 else 0.0
+        if j == kmax:
             break
         # continue the paths: through a transmissive face or reflected
         kt = kt_f[face]

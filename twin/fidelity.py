@@ -29,9 +29,10 @@ With a tolerance ε (relative), the chooser (:func:`predict_at_fidelity` with
   centre and 8 rim points agrees (all clear or all blocked) and r/d ≤ PROBE_MAX_RATIO; pairs
   in a penumbra are sampled, doubling the samples until the pair's standard error is within
   its share of ε/2 of the target's lux;
-- no bounce where the set is too dark to matter: a 16-path one-bounce pilot bounds the
-  indirect light by (E₁ + 4σ₁)/(1 − ρ_max); below ε of the direct light it is skipped, else
-  the samples are sized from the pilot's error and bounces follow until the tail < ε/2.
+- no bounce where the set is too dark to matter: a 16-path two-bounce pilot bounds the
+  indirect light by (E₂ + 4σ₂)/(1 − ρ_max); below ε of the direct light it is skipped, else
+  the paths are sized from the pilot's error (σ ≤ ε/2 of the lux) and the bounces k from
+  ρ_max^(k+1) ≤ (ε/2)(1 − ρ_max) (:func:`twin.bounce.bounces_for`).
 """
 
 from __future__ import annotations
@@ -278,7 +279,9 @@ def _bounce(mesh, occ, pts, nrm, pack, eps, rgb_dir, samples, bounces, tol, boun
                     f"(set reflectance up to {rho_max:.2f})")
         return res, text
     direct = rgb_dir @ LUMA
-    pilot = indirect(pts, nrm, pack, mesh, every, occ, eps, PILOT_SAMPLES, 1, 0.0, seed + 11)
+    # two bounces: a receiver that sees only unlit surfaces (under a desk) gets its light at
+    # the second bounce, which a one-bounce pilot would miss
+    pilot = indirect(pts, nrm, pack, mesh, every, occ, eps, PILOT_SAMPLES, 2, 0.0, seed + 11)
     upper = (pilot.lux + 4 * pilot.lux_err) / max(1e-12, 1.0 - rho_max)
     need = upper > tol * direct
     lit = direct > 0
