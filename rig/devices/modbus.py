@@ -69,7 +69,7 @@ class _PymodbusBus(RegisterBus):
     def _after(self) -> None:
         """Hook after each request."""
 
-    def _call(self, what: str, unit: int, fn, *args, **kw):  # noqa: ANN001, ANN202
+    def _call(self, what: str, unit: int, fc: int, fn, *args, **kw):  # noqa: ANN001, ANN202
         self._before()
         try:
             resp = fn(*args, device_id=unit, **kw)
@@ -87,6 +87,12 @@ class _PymodbusBus(RegisterBus):
                                 device=self.name) from None
         finally:
             self._after()
+        got = int(getattr(resp, "function_code", fc)) & 0x7F
+        if got != fc or getattr(resp, "dev_id", unit) not in (unit, 0):
+            # a late reply to an earlier request (RTU has no transaction id): discard, retry
+            self.stats.failures += 1
+            raise DeviceTimeout(f"unit {unit}: reply to {what} was for function {got}",
+                                device=self.name)
         if resp.isError():
             self.stats.failures += 1
             code = int(getattr(resp, "exception_code", 0))
@@ -96,21 +102,21 @@ class _PymodbusBus(RegisterBus):
         return resp
 
     def read_holding(self, unit: int, address: int, count: int) -> list[int]:
-        r = self._call(f"read of holding {address}..{address + count - 1}", unit,
+        r = self._call(f"read of holding {address}..{address + count - 1}", unit, 3,
                        self.client.read_holding_registers, address, count=count)
         return _words(r, count, self.name, unit)
 
     def read_input(self, unit: int, address: int, count: int) -> list[int]:
-        r = self._call(f"read of input {address}..{address + count - 1}", unit,
+        r = self._call(f"read of input {address}..{address + count - 1}", unit, 4,
                        self.client.read_input_registers, address, count=count)
         return _words(r, count, self.name, unit)
 
     def write_registers(self, unit: int, address: int, words: list[int]) -> None:
-        self._call(f"write of holding {address}..{address + len(words) - 1}", unit,
+        self._call(f"write of holding {address}..{address + len(words) - 1}", unit, 16,
                    self.client.write_registers, address, list(words))
 
     def write_register(self, unit: int, address: int, word: int) -> None:
-        self._call(f"write of holding {address}", unit, self.client.write_register,
+        self._call(f"write of holding {address}", unit, 6, self.client.write_register,
                    address, int(word))
 
     def close(self) -> None:

@@ -144,9 +144,10 @@ def _sigint_after(seconds: float) -> threading.Timer:
 def test_ctrl_c_before_commit_changes_nothing(rtu, nodes, write_config):
     for n in nodes.values():
         n.faults.delay_s = 0.05  # a slow line, so the interrupt lands while staging
+    cfg = write_config(url_of(rtu))  # before the timer: trimesh's imports swallow Ctrl-C
     t = _sigint_after(0.25)
     with pytest.raises(KeyboardInterrupt, match="before commit: nothing changed on the rig"):
-        apply_cue(write_config(url_of(rtu)), CUE_NODES)
+        apply_cue(cfg, CUE_NODES)
     t.join()
     assert_untouched(nodes[1])
     assert_untouched(nodes[2])
@@ -156,9 +157,10 @@ def test_ctrl_c_while_moving_leaves_the_whole_cue_committed(rtu, nodes, write_co
     for n in nodes.values():
         n.time_scale = 1.0  # real time: key's doors take ~0.5 s
         n.t = n.now()
+    cfg = write_config(url_of(rtu))
     t = _sigint_after(0.25)
     with pytest.raises(KeyboardInterrupt, match="whole new cue committed"):
-        apply_cue(write_config(url_of(rtu)), CUE_NODES)
+        apply_cue(cfg, CUE_NODES)
     t.join()
     assert nodes[1].state()["status"] & 1  # still moving to its committed targets
     assert_whole_new(nodes[1])
