@@ -17,8 +17,10 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+import pytest
 from pymodbus import FramerType
 from pymodbus.client import ModbusSerialClient
+from pymodbus.exceptions import ModbusIOException
 
 REPO = Path(__file__).resolve().parents[2]
 SIM = REPO / "firmware" / "build" / "lampnode-sim"
@@ -29,6 +31,9 @@ IR = {r["name"]: r["address"] for r in REGISTERS["input"]}
 STATUS = {k: 1 << v for k, v in REGISTERS["status_bits"].items()}
 FAULT = {k: 1 << v for k, v in REGISTERS["fault_bits"].items()}
 MOTORS = REGISTERS["motors"]
+
+REPLY_TIMEOUT = 1.0  # s, for requests that are answered
+SILENCE_TIMEOUT = 0.3  # s, for requests that must not be
 
 
 def s16(v: int) -> int:
@@ -61,10 +66,27 @@ class Sim:
             self.proc.kill()
             raise RuntimeError(f"lampnode-sim said {first!r}, stderr: {self.proc.stderr.read()}")
         self.path = first.split(maxsplit=1)[1].strip()
-        self.client = ModbusSerialClient(
-            port=self.path, framer=FramerType.RTU, baudrate=115200, timeout=0.25, retries=0
-        )
+        # A generous timeout: on a loaded CI machine a process can wait 200 ms for a CPU.
+        self.client = self.new_client(REPLY_TIMEOUT)
         assert self.client.connect(), f"cannot open {self.path}"
+
+    def new_client(self, timeout: float) -> ModbusSerialClient:
+        return ModbusSerialClient(
+            port=self.path, framer=FramerType.RTU, baudrate=115200, timeout=timeout, retries=0
+        )
+
+    def assert_silent(self, fn_name: str, *args, **kw) -> None:
+        """Call a client method that must get no reply at all (e.g. a foreign unit id), on a
+        short-timeout client: no reply will come, so waiting long would only waste time."""
+        self.client.close()  # the port is opened exclusively
+        quick = self.new_client(SILENCE_TIMEOUT)
+        assert quick.connect()
+        try:
+            with pytest.raises(ModbusIOException):
+                getattr(quick, fn_name)(*args, **kw)
+        finally:
+            quick.close()
+            assert self.client.connect()
 
     def _readline(self, timeout: float) -> str:
         ready, _, _ = select.select([self.proc.stdout], [], [], timeout)

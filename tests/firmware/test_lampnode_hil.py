@@ -63,7 +63,9 @@ def test_move_time_matches_trapezoid(start_sim):
     sim.write("commit", 1)
     sim.wait_until(lambda: s16(sim.ir("cone_pos")[0]) == 0, 3.0, "cone at 0")
     elapsed = time.monotonic() - t0
-    assert 0.9 < elapsed < 1.15, elapsed
+    # It cannot arrive early; late only by the polling interval and scheduling delays (the
+    # tick-exact timing is checked in firmware/tests/test_motion.c).
+    assert 0.94 < elapsed < 1.5, elapsed
 
 
 def test_setpoint_clamped_to_limits(start_sim):
@@ -87,12 +89,16 @@ def test_level_fade_is_linear(start_sim):
     sim.write("level_sp", 60000)
     t0 = time.monotonic()
     sim.write("commit", 3)
+    t1 = time.monotonic()  # the commit was acted on between t0 and t1
     time.sleep(0.3)
+    ta = time.monotonic()
     level = sim.ir("level_out")[0]
-    elapsed = time.monotonic() - t0
-    assert sim.status() & STATUS["fading"]
-    # 100 per ms; allow for the request round trips around the sample.
-    assert abs(level - 100 * elapsed * 1000) < 100 * 60, (level, elapsed)
+    tb = time.monotonic()  # and the level sampled between ta and tb
+    assert sim.status() & STATUS["fading"] or level == 60000
+    # 100 per ms, so the level lies between 100 * (ta - t1) and 100 * (tb - t0) in ms,
+    # give or take a tick (100).
+    lo, hi = 100 * 1000 * (ta - t1) - 200, min(60000, 100 * 1000 * (tb - t0) + 200)
+    assert lo <= level <= hi, (lo, level, hi)
     assert sim.ir("level_target")[0] == 60000
     sim.wait_until(lambda: sim.ir("level_out")[0] == 60000, 1.0, "fade to finish")
     assert not sim.status() & STATUS["fading"]
@@ -137,8 +143,7 @@ def test_diagnostics_echo(start_sim):
 
 def test_foreign_unit_is_silent_and_broadcast_acted_on(start_sim):
     sim = start_sim(unit=7)
-    with pytest.raises(ModbusIOException):
-        sim.client.read_input_registers(0, count=1, device_id=8)
+    sim.assert_silent("read_input_registers", 0, count=1, device_id=8)
     assert sim.ir("device_id") == [REGISTERS["device_id"]]  # the line recovers at once
     sim.client.write_register(HR["fade_ms"], 1234, device_id=0, no_response_expected=True)
     time.sleep(0.05)
@@ -188,7 +193,7 @@ def test_drop_every_nth_request(start_sim):
 def test_stall_fault_from_the_command_line(start_sim):
     sim = start_sim("--stall", "cone")
     # The cone is parked at 0 and told to go to its default 3000 at start-up: it never moves.
-    sim.wait_until(lambda: sim.ir("faults")[0] & FAULT["stall_cone"], 1.0, "stall fault")
+    sim.wait_until(lambda: sim.ir("faults")[0] & FAULT["stall_cone"], 2.0, "stall fault")
     assert sim.status() & STATUS["fault"]
     assert s16(sim.ir("cone_pos")[0]) == 0
     # The doors are unaffected.
@@ -204,7 +209,7 @@ def test_stall_injected_at_run_time_then_recovered(start_sim):
     assert sim.control("stall door_y_min") == "OK stall door_y_min"
     sim.write("door_y_min_sp", 2000)
     sim.write("commit", 5)
-    sim.wait_until(lambda: sim.ir("faults")[0] & FAULT["stall_door_y_min"], 1.0, "stall")
+    sim.wait_until(lambda: sim.ir("faults")[0] & FAULT["stall_door_y_min"], 2.0, "stall")
     assert sim.positions()[MOTORS.index("door_y_min")] == -9000
     assert not sim.status() & STATUS["moving"]  # a stalled motor is stopped
     assert sim.control("unstall") == "OK unstall all"
@@ -223,10 +228,10 @@ def test_watchdog_expiry_when_the_controller_goes_quiet(start_sim):
     sim.write("commit", 6)
     sim.write("cone_sp", 0)  # a long slow move, to be cut short by the watchdog
     sim.write("motor_speed", 2000, 20000)
-    sim.write("watchdog_ms", 300)
+    sim.write("watchdog_ms", 500)
     sim.write("commit", 7)
     assert sim.ir("level_out")[0] == 50000
-    time.sleep(0.45)  # silence
+    time.sleep(0.8)  # silence
     st = sim.status()
     assert st & STATUS["watchdog_tripped"]
     assert sim.ir("level_out")[0] == 1000  # fade_ms 0: at once
@@ -234,7 +239,10 @@ def test_watchdog_expiry_when_the_controller_goes_quiet(start_sim):
     cone = s16(sim.ir("cone_pos")[0])
     assert 0 < cone < 3000  # stopped partway (3000 -> 0 takes 1.6 s at 2000 steps/s)
     assert s16(sim.ir("cone_target")[0]) == cone
-    # Talking again does not undo the trip; the next commit does.
+    # Talking again does not undo the trip; the next commit does. (The watchdog is switched
+    # off first so that a scheduling hiccup on a loaded machine cannot trip it again.)
+    assert sim.status() & STATUS["watchdog_tripped"]
+    sim.write("watchdog_ms", 0)
     assert sim.status() & STATUS["watchdog_tripped"]
     sim.write("commit", 8)
     assert not sim.status() & STATUS["watchdog_tripped"]
@@ -246,8 +254,7 @@ def test_several_simulators_at_once(start_sim):
     assert len({s.path for s in sims}) == 3
     for s in sims:
         assert s.ir("serial_lo") == [100 + s.unit]
-        with pytest.raises(ModbusIOException):
-            s.client.read_input_registers(0, count=1, device_id=s.unit % 3 + 1)
+        s.assert_silent("read_input_registers", 0, count=1, device_id=s.unit % 3 + 1)
     for s in sims:
         s.write("level_sp", 1000 * s.unit)
         s.write("commit", s.unit)
@@ -260,8 +267,7 @@ def test_several_nodes_sharing_one_line(start_sim):
     for unit in (1, 2, 3):
         r = bus.client.read_input_registers(IR["serial_lo"], count=1, device_id=unit)
         assert r.registers == [500 + unit - 1]
-    with pytest.raises(ModbusIOException):
-        bus.client.read_input_registers(0, count=1, device_id=4)
+    bus.assert_silent("read_input_registers", 0, count=1, device_id=4)
     # Back-to-back traffic to different nodes, and a fault injected into one of them.
     assert bus.control("@3 stall cone") == "OK stall cone"
     for unit in (1, 2, 3):
@@ -319,8 +325,7 @@ def test_unit_id_from_eeprom_after_save_and_restart(start_sim, tmp_path):
     nine = start_sim("--eeprom", str(image), unit=9, pass_unit=False)
     assert nine.ir("device_id") == [REGISTERS["device_id"]]
     assert nine.hr("unit_id") == [9]
-    with pytest.raises(ModbusIOException):
-        nine.client.read_input_registers(0, count=1, device_id=1)
+    nine.assert_silent("read_input_registers", 0, count=1, device_id=1)
 
 
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])

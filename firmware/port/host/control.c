@@ -28,13 +28,13 @@ static void status_line(host_platform_t *h, ln_node_t *node, char *out, size_t l
     }
     snprintf(out, len,
              "STATUS unit=%u level=%u duty=%u pos=%ld,%ld,%ld,%ld,%ld status=0x%04x "
-             "faults=0x%04x commit=%u requests=%lu dropped=%lu replies=%lu",
+             "faults=0x%04x commit=%u requests=%lu dropped=%lu replies=%lu loop_max_us=%lu",
              (unsigned)node->unit_id, (unsigned)ln_node_input(node, LN_IR_LEVEL_OUT),
              (unsigned)h->duty, (long)pos[0], (long)pos[1], (long)pos[2], (long)pos[3],
              (long)pos[4], (unsigned)ln_node_input(node, LN_IR_STATUS),
              (unsigned)ln_node_input(node, LN_IR_FAULTS),
              (unsigned)ln_node_input(node, LN_IR_COMMIT_SEQ), h->requests, h->dropped,
-             h->tx_frames);
+             h->tx_frames, (unsigned long)h->loop_max_us);
 }
 
 int control_line(host_platform_t *h, ln_node_t *node, const char *line, char *out, size_t len)

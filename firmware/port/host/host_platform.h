@@ -34,6 +34,7 @@ typedef struct host_platform {
     unsigned long requests;  /* requests addressed to us (incl. dropped) */
     unsigned long dropped;
     unsigned long tx_frames;
+    uint32_t loop_max_us; /* longest gap between main-loop passes (scheduling health) */
 } host_platform_t;
 
 /* Fill the callbacks; load the EEPROM file if given (a missing file is a

@@ -306,7 +306,16 @@ int main(int argc, char **argv)
     char line[512];
     size_t line_len = 0;
     int stdin_open = 1;
+    uint32_t last_pass = hosts[0].plat.micros(&hosts[0]);
     while (!stop_requested) {
+        uint32_t now_pass = hosts[0].plat.micros(&hosts[0]);
+        uint32_t gap = now_pass - last_pass;
+        last_pass = now_pass;
+        for (int k = 0; k < n_nodes; k++) {
+            if (gap > hosts[k].loop_max_us) {
+                hosts[k].loop_max_us = gap;
+            }
+        }
         struct pollfd fds[2] = {
             {.fd = hosts[0].master_fd, .events = POLLIN, .revents = 0},
             {.fd = STDIN_FILENO, .events = POLLIN, .revents = 0},
@@ -316,6 +325,11 @@ int main(int argc, char **argv)
         if (r < 0 && errno != EINTR) {
             fprintf(stderr, "lampnode-sim: poll: %s\n", strerror(errno));
             break;
+        }
+        /* Catch up on elapsed ticks before taking new bytes, so a request that waited
+         * while we were not scheduled is not accounted as older than it is. */
+        for (int k = 0; k < n_nodes; k++) {
+            ln_node_poll(&nodes[k]);
         }
         if (r > 0 && (fds[0].revents & POLLIN)) {
             uint8_t buf[512];
