@@ -77,8 +77,12 @@ def pixel_rays(cam: Camera) -> tuple[np.ndarray, np.ndarray]:
     x = (2.0 * (np.arange(w) + 0.5) / w - 1.0) * t
     y = (1.0 - 2.0 * (np.arange(h) + 0.5) / h) * t * h / w
     r, u, f = cam.axes()
-    d = f + np.repeat(y, w)[:, None] * u + np.tile(x, h)[:, None] * r
-    d = unit(d)
+    d = np.empty((h, w, 3))
+    d[:] = f
+    d += y[:, None, None] * u
+    d += x[None, :, None] * r
+    d = d.reshape(-1, 3)
+    d /= np.sqrt(np.einsum("ij,ij->i", d, d))[:, None]  # |d| ≥ 1: f is a unit vector ⟂ r, u
     o = np.broadcast_to(np.asarray(cam.position, float), d.shape)
     return np.ascontiguousarray(o), d
 

@@ -58,9 +58,8 @@ from twin.raycast import make_caster
 from twin.reflect import blinn_specular, phong_specular, refract
 from twin.sampling import REPLICATES, soft_transmission
 from twin.scene import Scene
-from twin.shadows import pair_transmission, prepare, ray_offset, scene_size
+from twin.shadows import prepare, ray_offset, scene_size, segments, transmission
 from twin.tonemap import auto_white, to_8bit
-from twin.vec import unit
 
 LEVELS = ("direct", "shadows", "soft", "bounce")
 #: camera rays per work item
@@ -326,6 +325,13 @@ def _trace(ctx: _Context, o: np.ndarray, d: np.ndarray, offset: int, out: np.nda
     return counts, layers
 
 
+def _normalised(v: np.ndarray) -> np.ndarray:
+    """Rows of ``v`` (N, 3) scaled to unit length (rows of length 0 stay 0). Plain form: the
+    inputs here are interpolated unit normals, of length near 1, so no overflow guard."""
+    n2 = np.einsum("ij,ij->i", v, v)
+    return v * (1.0 / np.sqrt(np.where(n2 > 0, n2, 1.0)))[:, None]
+
+
 def _normals(ctx: _Context, face: np.ndarray, bary: np.ndarray, d: np.ndarray,
              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Smooth and geometric unit normals on the viewer's side, and whether that side is the
@@ -335,7 +341,7 @@ def _normals(ctx: _Context, face: np.ndarray, bary: np.ndarray, d: np.ndarray,
     sgn = np.where(front, 1.0, -1.0)[:, None]
     c = ctx.corners[face]
     u, v = bary[:, 0:1], bary[:, 1:2]
-    ns = unit((1.0 - u - v) * c[:, 0] + u * c[:, 1] + v * c[:, 2]) * sgn
+    ns = _normalised((1.0 - u - v) * c[:, 0] + u * c[:, 1] + v * c[:, 2]) * sgn
     ngv = ng * sgn
     # at silhouettes an interpolated normal can face away from the eye: use the face's
     bad = np.einsum("ij,ij->i", ns, d) >= 0.0
@@ -352,8 +358,10 @@ def _shade(ctx: _Context, x: np.ndarray, nv: np.ndarray, ngv: np.ndarray, view: 
     if pk.n == 0:
         return lum / math.pi, 0
     e_perp = unit_contributions(x, None, pk) * pk.output  # (P, L) [lx] at normal incidence
-    to_l = unit(pk.pos[None, :, :] - x[:, None, :],
-                fallback=-pk.frame[None, :, 2, :])  # (P, L, 3)
+    to_l = pk.pos[None, :, :] - x[:, None, :]  # (P, L, 3), normalised below
+    d2 = np.einsum("plk,plk->pl", to_l, to_l)
+    inv = 1.0 / np.sqrt(np.where(d2 > 0, d2, 1.0))
+    to_l *= inv[..., None]  # a point at a lamp: E⊥ is finite there, and N·0 = 0 (unlit)
     cos = np.clip(np.einsum("pk,plk->pl", nv, to_l), 0.0, 1.0)
     lit = (e_perp > 0) & (cos > 0) & ok[:, None]
     ks = np.where(ok, ctx.ks[face], 0.0)
@@ -382,24 +390,49 @@ def _visibility(ctx: _Context, x: np.ndarray, ngv: np.ndarray, lit: np.ndarray,
         return None, 0
     pk = ctx.pack
     vis = np.zeros(lit.shape + (3,))
-    pi, li = np.nonzero(lit)
     soft = LEVELS.index(ctx.opt.level) >= 2
-    disc = (ctx.radius[li] > 0) if soft else np.zeros(len(li), bool)
-    hard = ~disc
     n_rays = 0
-    if hard.any():
-        vis[pi[hard], li[hard]] = pair_transmission(ctx.occ, x[pi[hard]], ngv[pi[hard]],
-                                                    pk.pos[li[hard]], ctx.eps)
-        n_rays += int(hard.sum())
-    if disc.any():
-        sp, sl = pi[disc], li[disc]
-        mean, _ = soft_transmission(ctx.occ, x[sp], ngv[sp], pk.pos[sl], pk.frame[sl],
-                                    ctx.radius[sl], ctx.opt.samples, ctx.eps, "sobol",
-                                    ctx.opt.seed)
-        vis[sp, sl] = mean
-        reps = max(2, min(REPLICATES, ctx.opt.samples))  # as soft_transmission splits them
-        n_rays += len(sp) * reps * max(1, ctx.opt.samples // reps)
+    for li in range(pk.n):  # lamp by lamp: one end point per batch of rays
+        pi = np.flatnonzero(lit[:, li])
+        if len(pi) == 0:
+            continue
+        q = np.broadcast_to(pk.pos[li], (len(pi), 3))
+        if soft and ctx.radius[li] > 0:
+            n = ctx.opt.samples
+            mean, _ = soft_transmission(ctx.occ, x[pi], ngv[pi], q,
+                                        np.broadcast_to(pk.frame[li], (len(pi), 3, 3)),
+                                        np.full(len(pi), ctx.radius[li]), n, ctx.eps, "sobol",
+                                        ctx.opt.seed + li)
+            vis[pi, li] = mean
+            reps = max(2, min(REPLICATES, n))  # as soft_transmission splits them
+            n_rays += len(pi) * reps * max(1, n // reps)
+        else:
+            vis[pi, li] = _hard_transmission(ctx, x[pi], ngv[pi], q)
+            n_rays += len(pi)
     return vis, n_rays
+
+
+def _hard_transmission(ctx: _Context, x: np.ndarray, n: np.ndarray, q: np.ndarray,
+                       ) -> np.ndarray:
+    """(P, 3) RGB visibility of points q from x. Two Embree occlusion queries sort the
+    segments: those that meet no transmissive face are blocked or clear by the opaque faces
+    alone; only those that meet a gel step through it (:func:`twin.shadows.transmission`)."""
+    occ = ctx.occ
+    o, d, tf = segments(x, n, q, ctx.eps)
+    live = tf > 0
+    out = np.ones((len(x), 3))
+    if occ.opaque is not None and live.any():
+        idx = np.flatnonzero(live)
+        blocked = occ.opaque.occluded(o[idx], d[idx], tf[idx])
+        out[idx[blocked]] = 0.0
+        live[idx[blocked]] = False
+    if occ.clear is not None and live.any():
+        idx = np.flatnonzero(live)
+        meets = occ.clear.occluded(o[idx], d[idx], tf[idx])
+        idx = idx[meets]
+        if len(idx):
+            out[idx] = transmission(occ, o[idx], d[idx], tf[idx], ctx.eps)
+    return out
 
 
 def _indirect(ctx: _Context, cam: Camera, layers: list[_Layer], depth: np.ndarray,
