@@ -21,7 +21,22 @@ set(LN_FUZZ_SECONDS 10 CACHE STRING "Seconds the ctest fuzz run lasts")
 set(LN_WARNINGS -Wall -Wextra -Wpedantic -Werror -Wshadow -Wconversion -Wcast-qual
     -Wstrict-prototypes -Wmissing-prototypes -Wundef -Wdouble-promotion)
 
+include(CheckCSourceCompiles)
+set(LN_TRIVIAL_MAIN "int main(void) { return 0; }")
+
 if(LN_SANITIZE)
+  # Fail early and clearly where the sanitizer runtimes are missing (Debian's clang
+  # needs libclang-rt-14-dev for them; gcc's come with libasan/libubsan).
+  set(CMAKE_REQUIRED_FLAGS -fsanitize=address,undefined)
+  set(CMAKE_REQUIRED_LINK_OPTIONS -fsanitize=address,undefined)
+  check_c_source_compiles("${LN_TRIVIAL_MAIN}" LN_HAVE_ASAN_UBSAN)
+  unset(CMAKE_REQUIRED_FLAGS)
+  unset(CMAKE_REQUIRED_LINK_OPTIONS)
+  if(NOT LN_HAVE_ASAN_UBSAN)
+    message(FATAL_ERROR "ASan/UBSan do not link with ${CMAKE_C_COMPILER}: install the "
+      "sanitizer runtimes (Debian clang: libclang-rt-14-dev), use gcc, or configure with "
+      "-DLN_SANITIZE=OFF")
+  endif()
   set(LN_SAN_FLAGS -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
   add_compile_options(${LN_SAN_FLAGS})
   add_link_options(-fsanitize=address,undefined)
@@ -86,7 +101,19 @@ add_test(NAME regmap_check_detects_difference
 add_library(lampnode_core_fuzz STATIC ${LN_CORE_SOURCES})
 target_include_directories(lampnode_core_fuzz PUBLIC include)
 target_compile_options(lampnode_core_fuzz PRIVATE ${LN_WARNINGS} -O1)
+set(LN_HAVE_LIBFUZZER OFF)
 if(CMAKE_C_COMPILER_ID MATCHES "Clang")
+  set(CMAKE_REQUIRED_FLAGS -fsanitize=fuzzer)
+  set(CMAKE_REQUIRED_LINK_OPTIONS -fsanitize=fuzzer)
+  check_c_source_compiles(
+    "#include <stddef.h>\n#include <stdint.h>\nint LLVMFuzzerTestOneInput(const uint8_t *d, size_t n);\nint LLVMFuzzerTestOneInput(const uint8_t *d, size_t n) { (void)d; (void)n; return 0; }"
+    LN_LIBFUZZER_LINKS)
+  unset(CMAKE_REQUIRED_FLAGS)
+  unset(CMAKE_REQUIRED_LINK_OPTIONS)
+  set(LN_HAVE_LIBFUZZER ${LN_LIBFUZZER_LINKS})
+endif()
+if(LN_HAVE_LIBFUZZER)
+  message(STATUS "fuzz_rtu: libFuzzer")
   target_compile_options(lampnode_core_fuzz PRIVATE -fsanitize=fuzzer-no-link)
   add_executable(fuzz_rtu fuzz/fuzz_rtu.c tests/fake_platform.c)
   target_compile_options(fuzz_rtu PRIVATE -fsanitize=fuzzer)
@@ -97,6 +124,7 @@ if(CMAKE_C_COMPILER_ID MATCHES "Clang")
       -artifact_prefix=${CMAKE_CURRENT_BINARY_DIR}/
       ${CMAKE_CURRENT_BINARY_DIR}/fuzz-corpus ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus)
 else()
+  message(STATUS "fuzz_rtu: stand-alone mutation driver (no libFuzzer with this compiler)")
   add_executable(fuzz_rtu fuzz/fuzz_rtu.c fuzz/standalone_driver.c tests/fake_platform.c)
   set(LN_FUZZ_ARGS --seconds ${LN_FUZZ_SECONDS} --seed 1)
   set_source_files_properties(fuzz/standalone_driver.c PROPERTIES COMPILE_DEFINITIONS _POSIX_C_SOURCE=200809L)
