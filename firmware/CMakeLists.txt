@@ -60,6 +60,16 @@ target_include_directories(lampnode_core PUBLIC include)
 # The core must not need floating point (an MCU's ISR path has none).
 target_compile_options(lampnode_core PRIVATE ${LN_WARNINGS} -Wfloat-equal)
 
+# The core compiled once more with the FPU/SIMD registers forbidden: any floating
+# point that creeps into it breaks the build (the MCU's ISR path has none).
+include(CheckCCompilerFlag)
+check_c_compiler_flag(-mgeneral-regs-only LN_HAVE_GENERAL_REGS_ONLY)
+if(LN_HAVE_GENERAL_REGS_ONLY)
+  add_library(lampnode_core_nofloat OBJECT ${LN_CORE_SOURCES})
+  target_include_directories(lampnode_core_nofloat PRIVATE include)
+  target_compile_options(lampnode_core_nofloat PRIVATE ${LN_WARNINGS} -mgeneral-regs-only)
+endif()
+
 # --- host port: the pseudo-terminal simulator --------------------------------
 add_executable(lampnode-sim port/host/main.c port/host/host_platform.c port/host/control.c)
 target_compile_options(lampnode-sim PRIVATE ${LN_WARNINGS})
