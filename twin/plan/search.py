@@ -8,8 +8,8 @@ Let θ be the geometric knobs (cone half-angles, door and flap limits) and o the
 The residuals r(θ, o) = M(θ) o − d are linear in o, so the outer problem is
 F(θ) = min_o f(θ, o) with the inner minimum found exactly (:mod:`twin.plan.solve`). By the
 envelope theorem, ∇F(θ) = ∂f/∂θ at the inner minimiser: each knob belongs to one lamp, so
-∂M/∂θ_k is one column, found by a forward difference of that lamp's light at the probes
-(one extra lamp variant per knob, computed in the same call). Hard-edged doors and cones are
+∂M/∂θ_k is one column, the lamp's unshaped light times the derivative of its shaping factor
+(:mod:`twin.plan.shape`); the unshaped light is computed once. Hard-edged doors and cones are
 searched with edges softened to ``brief.plan_soft`` so that F has a gradient; the chosen
 geometry is then snapped to the motor steps, the outputs are solved again exactly with the
 real edges, snapped to the dimmer steps, and the scene is predicted at exactly those settings.
@@ -34,11 +34,10 @@ from twin.plan.brief import DOOR_FIELDS, FLAP_FIELDS, Brief
 from twin.plan.matrix import Probes, contribution_matrix, lamp_columns, map_lamps
 from twin.plan.result import STATUS_MESSAGES, PlanResult, explain, outcome
 from twin.plan.rows import Rows, build_rows, make_probes
+from twin.plan.shape import ShapeStack, lamp_view
 from twin.plan.solve import HARD_WEIGHT, exact_solve, hinge, least_total, penalty_solve
 from twin.scene import Doors, Flaps, Lamp, LampSetting, Scene
 
-#: forward-difference step of the knobs [rad or m]
-FD_STEP = 1e-6
 #: the geometric search runs with edges these many times ``plan_soft`` wide, in turn
 CONTINUATION = (10.0, 3.0, 1.0)
 
@@ -128,6 +127,15 @@ class Problem:
         for k, kn in enumerate(self.knobs):
             self.by_lamp.setdefault(kn.lamp, []).append(k)
         self.theta0 = np.array([min(max(k.now, k.lo), k.hi) for k in self.knobs])
+        self.moving = list(self.by_lamp)
+        views = map_lamps(lambda i: lamp_view(lamps[i], {self.knobs[k].field
+                                                         for k in self.by_lamp[i]},
+                                              self.probes), self.moving)
+        #: knob indices in the stack's order (lamp by lamp)
+        self.order = np.array([k for i in self.moving for k in self.by_lamp[i]], int)
+        self.stack = (ShapeStack([(lamps[i], [self.knobs[k] for k in self.by_lamp[i]], v)
+                                  for i, v in zip(self.moving, views, strict=True)])
+                      if self.moving else None)
         fixed = [i for i in range(len(lamps)) if i not in self.by_lamp]
         cols = map_lamps(lambda i: lamp_columns([lamps[i]], self.probes)[:, 0], fixed)
         self.fixed_cols = dict(zip(fixed, cols, strict=True))
@@ -144,36 +152,19 @@ class Problem:
         return out
 
     def matrix(self, theta: np.ndarray, soften: float, grad: bool = False,
-               ) -> tuple[np.ndarray, dict[int, np.ndarray]]:
-        """A (P, L) at θ and, with ``grad``, ∂A[:, l]/∂θ_k per knob k."""
+               ) -> tuple[np.ndarray, np.ndarray | None]:
+        """A (P, L) at θ and, with ``grad``, ∂A[:, lamp of k]/∂θ_k (P, K) per knob (exact,
+        from the shaping factors of :mod:`twin.plan.shape`)."""
         self.nfev += 1
-        n_l = len(self.scene.lamps)
-        A = np.empty((self.probes.n, n_l))
+        A = np.empty((self.probes.n, len(self.scene.lamps)))
         for i, c in self.fixed_cols.items():
             A[:, i] = c
-
-        def one(li: int) -> np.ndarray:
-            ks = self.by_lamp[li]
-            kn = [self.knobs[k] for k in ks]
-            base = self.scene.lamps[li]
-            th = theta[ks]
-            variants = [with_knobs(base, kn, th, soften)]
-            if grad:
-                for j in range(len(ks)):
-                    t = th.copy()
-                    t[j] += FD_STEP if t[j] + FD_STEP <= kn[j].hi else -FD_STEP
-                    variants.append(with_knobs(base, kn, t, soften))
-            return lamp_columns(variants, self.probes)
-
-        lis = list(self.by_lamp)
-        dA: dict[int, np.ndarray] = {}
-        for li, cols in zip(lis, map_lamps(one, lis), strict=True):
-            A[:, li] = cols[:, 0]
-            for j, k in enumerate(self.by_lamp[li]):
-                if grad:
-                    th = theta[k]
-                    h = FD_STEP if th + FD_STEP <= self.knobs[k].hi else -FD_STEP
-                    dA[k] = (cols[:, j + 1] - cols[:, 0]) / h
+        if self.stack is None:
+            return A, None
+        cols, dA = self.stack(theta[self.order], soften, grad)
+        A[:, self.moving] = cols
+        if dA is not None:
+            dA = dA[:, np.argsort(self.order)]
         return A, dA
 
     def solve_outputs(self, A: np.ndarray, exact: bool) -> tuple[np.ndarray, bool]:
@@ -201,7 +192,7 @@ class Problem:
         ph = self.mult * hinge(M @ o - d, self.rows.kind)
         f = float(ph @ ph)
         u = self.rows.C.T @ (2.0 * self.mult * ph)  # ∂f/∂E at the probes
-        g = np.array([o[self.knobs[k].lamp] * float(u @ dA[k]) for k in range(len(self.knobs))])
+        g = (u @ dA) * o[[k.lamp for k in self.knobs]] if self.knobs else np.zeros(0)
         mu = self.brief.least_motion
         if mu > 0:
             dt = theta - self.theta0

@@ -27,7 +27,7 @@ P. B. Stark, R. L. Parker, "Bounded-variable least-squares", Comput. Stat. 10 (1
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import solve_triangular
+from scipy.linalg import cholesky, solve_triangular
 from scipy.optimize import linprog, lsq_linear, nnls
 
 from twin.plan.rows import EQ, GE, LE, RIDGE, Rows
@@ -70,8 +70,7 @@ def penalty_solve(M: np.ndarray, d: np.ndarray, kind: np.ndarray, mult: np.ndarr
     for _ in range(max_iter):
         if not act.any():
             break
-        sol = lsq_linear(Mw[act], dw[act], bounds=(lb, ub), method="bvls")
-        step = np.clip(sol.x, lb, ub) - x
+        step = _bounded_lsq(Mw[act], dw[act], lb, ub) - x
         dr = Mw @ step
         t = _line_search(r, dr, kind)
         xn = x + t * step
@@ -84,6 +83,18 @@ def penalty_solve(M: np.ndarray, d: np.ndarray, kind: np.ndarray, mult: np.ndarr
         if done:
             break
     return x, f
+
+
+def _bounded_lsq(M: np.ndarray, d: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> np.ndarray:
+    """argmin over lb ≤ x ≤ ub of ‖M x − d‖, via the n × n triangle R (RᵀR = MᵀM) so that
+    BVLS works on n rows instead of R: ‖M x − d‖² = ‖R x − R⁻ᵀ Mᵀ d‖² + const."""
+    G = M.T @ M
+    try:
+        R = cholesky(G, lower=False)
+        f = solve_triangular(R, M.T @ d, trans="T")
+    except np.linalg.LinAlgError:  # rank-deficient without a ridge: solve the tall problem
+        R, f = M, d
+    return np.clip(lsq_linear(R, f, bounds=(lb, ub), method="bvls").x, lb, ub)
 
 
 def _line_search(r: np.ndarray, dr: np.ndarray, kind: np.ndarray) -> float:

@@ -1,0 +1,176 @@
+"""Beam shaping as a factor: a lamp's column = its unshaped light × cone × doors × flaps.
+
+The cone, the barn doors and the flaps multiply a lamp's light by a factor that depends only
+on where a probe lies in the lamp frame (Warn 1983), not on the rest of the model. So the
+planner computes each movable lamp's light once without the shaping it may move
+(:func:`lamp_view`, through :func:`twin.plan.matrix.lamp_columns`, which is where a fidelity
+level such as occlusion would enter), and during the search only re-evaluates the factors and
+their exact derivatives with respect to the knobs (:class:`ShapeStack`).
+
+Notes
+-----
+With S(t) = 3t² − 2t³ on [0, 1] (clipped), S'(t) = 6t(1 − t):
+cone (half-angle δ, edge w): S((δ − γ)/w); doors (limits lo, hi on a = atan2(x, z), edge w):
+S((a − lo)/w) · S((hi − a)/w), and likewise on atan2(y, z); flaps the same on x, y, z [m].
+Hard edges (w = 0) are indicators with zero derivative; the search therefore softens them.
+These are exactly :func:`twin.lamp.cone_factor`, :func:`twin.lamp.door_factor` and
+:func:`twin.lamp.flap_factor` (checked in tests/plan).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from twin.plan.matrix import Probes, lamp_columns
+from twin.scene import Doors, Flaps, Lamp
+
+
+@dataclass(frozen=True)
+class LampView:
+    """The probes seen from one lamp: ``base`` (P,) [lx per unit output] without the shaping
+    that may move; lamp-frame ``x, y, z`` (P,) [m]; ``gamma`` (P,) angle off the aim [rad];
+    ``ax``, ``ay`` (P,) atan2(x, z), atan2(y, z) [rad]."""
+
+    base: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    z: np.ndarray
+    gamma: np.ndarray
+    ax: np.ndarray
+    ay: np.ndarray
+
+
+def lamp_view(lamp: Lamp, fields: set[str], probes: Probes, fidelity: str | None = None,
+              ) -> LampView:
+    """The view of ``probes`` from ``lamp`` with the shaping ``fields`` ("cone", "doors",
+    "flaps") taken out of its base light."""
+    bare = replace(lamp, cone=None if "cone" in fields else lamp.cone,
+                   cone_soft=0.0 if "cone" in fields else lamp.cone_soft,
+                   doors=None if "doors" in fields else lamp.doors,
+                   flaps=None if "flaps" in fields else lamp.flaps)
+    base = lamp_columns([bare], probes, fidelity)[:, 0]
+    d = probes.points - np.asarray(lamp.position, float)
+    fr = lamp.frame()
+    x, y, z = d @ fr[0], d @ fr[1], d @ fr[2]
+    r = np.sqrt(x * x + y * y + z * z)
+    gamma = np.arccos(np.clip(z / np.where(r > 0, r, 1.0), -1.0, 1.0))
+    return LampView(base=base, x=x, y=y, z=z, gamma=gamma, ax=np.arctan2(x, z),
+                    ay=np.arctan2(y, z))
+
+
+def _s(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """S(t) and S'(t) of the clipped smoothstep."""
+    tc = np.clip(t, 0.0, 1.0)
+    return tc * tc * (3.0 - 2.0 * tc), 6.0 * tc * (1.0 - tc)
+
+
+def _window(v: np.ndarray, lo: np.ndarray, hi: np.ndarray, w: np.ndarray,
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """inside(v, lo, hi, w) (P, m) and its derivatives with respect to lo and hi, per column
+    (lo, hi, w of shape (m,)); w = 0 is a hard window with zero derivatives, infinite limits
+    never cut."""
+    soft = w > 0.0
+    ws = np.where(soft, w, 1.0)
+    with np.errstate(invalid="ignore"):
+        a, da = _s((v - lo) / ws)
+        b, db = _s((hi - v) / ws)
+    fin_lo, fin_hi = np.isfinite(lo), np.isfinite(hi)
+    a, da = np.where(fin_lo, a, 1.0), np.where(fin_lo, da, 0.0)
+    b, db = np.where(fin_hi, b, 1.0), np.where(fin_hi, db, 0.0)
+    hard = ((v >= lo) & (v <= hi)).astype(float)
+    f = np.where(soft, a * b, hard)
+    return f, np.where(soft, -da / ws * b, 0.0), np.where(soft, a * db / ws, 0.0)
+
+
+class ShapeStack:
+    """The movable lamps' views side by side, so that their columns and the derivatives with
+    respect to every knob come from a few array operations.
+
+    ``items``: (lamp, knobs, view) per movable lamp; knobs carry ``field`` and ``index``.
+    """
+
+    def __init__(self, items: list[tuple[Lamp, list, LampView]]) -> None:
+        self.m = len(items)
+
+        def st(name: str) -> np.ndarray:
+            return np.stack([getattr(v, name) for _, _, v in items], axis=1)
+
+        self.base, self.gamma = st("base"), st("gamma")
+        self.ax, self.ay, self.x, self.y, self.z = st("ax"), st("ay"), st("x"), st("y"), st("z")
+        lamps = [lp for lp, _, _ in items]
+        fields = [{k.field for k in ks} for _, ks, _ in items]
+        self.has = {f: np.array([f in fs for fs in fields]) for f in ("cone", "doors", "flaps")}
+        self.cone0 = np.array([lp.cone if lp.cone is not None else np.pi for lp in lamps])
+        self.cone_soft = np.array([lp.cone_soft for lp in lamps])
+        self.doors0 = np.array([(lp.doors or Doors()).limits() for lp in lamps]).reshape(-1, 4)
+        self.door_soft = np.array([lp.doors.soft if lp.doors else 0.0 for lp in lamps])
+        self.flaps0 = np.array([(lp.flaps or Flaps()).limits() for lp in lamps]).reshape(-1, 6)
+        self.flap_soft = np.array([lp.flaps.soft_m if lp.flaps else 0.0 for lp in lamps])
+        #: per knob (in the order of the items' knobs): column, field, index
+        self.knobs = [(j, k.field, k.index) for j, (_, ks, _) in enumerate(items) for k in ks]
+
+    def __call__(self, theta: np.ndarray, soften: float, grad: bool = True,
+                 ) -> tuple[np.ndarray, np.ndarray | None]:
+        """Columns (P, m) at knob values ``theta`` (K,), and with ``grad`` their derivative
+        (P, K) with respect to each knob (each knob moves one column)."""
+        cone, doors, flaps = self.cone0.copy(), self.doors0.copy(), self.flaps0.copy()
+        for (j, f, i), v in zip(self.knobs, theta, strict=True):
+            if f == "cone":
+                cone[j] = v
+            elif f == "doors":
+                doors[j, i] = v
+            else:
+                flaps[j, i] = v
+        factors: dict[str, np.ndarray] = {}
+        derivs: dict[tuple[str, int], np.ndarray] = {}
+        one = np.ones(self.m)
+        if self.has["cone"].any():
+            w0 = np.maximum(self.cone_soft, soften)
+            w = np.minimum(w0, cone)
+            ws = np.where(w > 0, w, 1.0)
+            s, ds = _s((cone - self.gamma) / ws)
+            dt = 1.0 / ws - np.where(w0 > cone, (cone - self.gamma) / ws**2, 0.0)
+            hard = (self.gamma <= cone).astype(float)
+            live = self.has["cone"]
+            factors["cone"] = np.where(live, np.where(w > 0, s, hard), 1.0)
+            derivs[("cone", 0)] = np.where(live & (w > 0), ds * dt, 0.0)
+        if self.has["doors"].any():
+            w = np.where(self.has["doors"], np.maximum(self.door_soft, soften), 0.0)
+            for axis, v in ((0, self.ax), (1, self.ay)):
+                lo = np.where(self.has["doors"], doors[:, 2 * axis], -np.inf)
+                hi = np.where(self.has["doors"], doors[:, 2 * axis + 1], np.inf)
+                f, dlo, dhi = _window(v, lo, hi, w)
+                factors[f"d{axis}"] = f
+                derivs[("doors", 2 * axis)], derivs[("doors", 2 * axis + 1)] = dlo, dhi
+        if self.has["flaps"].any():
+            w = self.flap_soft
+            for axis, v in ((0, self.x), (1, self.y), (2, self.z)):
+                lo = np.where(self.has["flaps"], flaps[:, 2 * axis], -np.inf)
+                hi = np.where(self.has["flaps"], flaps[:, 2 * axis + 1], np.inf)
+                f, dlo, dhi = _window(v, lo, hi, w)
+                factors[f"f{axis}"] = f
+                derivs[("flaps", 2 * axis)], derivs[("flaps", 2 * axis + 1)] = dlo, dhi
+        col = self.base * one
+        for f in factors.values():
+            col = col * f
+        if not grad:
+            return col, None
+        group = {("cone", 0): "cone"}
+        for i in range(4):
+            group[("doors", i)] = f"d{i // 2}"
+        for i in range(6):
+            group[("flaps", i)] = f"f{i // 2}"
+        others: dict[str, np.ndarray] = {}
+        for name in factors:
+            o = self.base.copy()
+            for other, f in factors.items():
+                if other != name:
+                    o *= f
+            others[name] = o
+        out = np.empty((self.base.shape[0], len(self.knobs)))
+        for k, (j, f, i) in enumerate(self.knobs):
+            g = group[(f, i)]
+            out[:, k] = others[g][:, j] * derivs[(f, i)][:, j]
+        return col, out
