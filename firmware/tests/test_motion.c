@@ -45,12 +45,12 @@ static void trapezoid(void)
      * decelerate the same, cruise (9000 - 800)/4000 = 2.05 s:
      * total 2.45 s = 2450 ticks. */
     run_t r = move(0, 9000, 4000, 20000);
-    CHECK_NEAR(r.ticks, 2450, 2);
+    CHECK_NEAR(r.ticks, 2450, 1);
     CHECK_EQ(r.peak_vel_m, 4000 * 1000); /* reaches cruise, never above it */
     CHECK_EQ(r.overshoot, 0);
     /* Same backwards. */
     run_t b = move(9000, 0, 4000, 20000);
-    CHECK_NEAR(b.ticks, 2450, 2);
+    CHECK_NEAR(b.ticks, 2450, 1);
     CHECK_EQ(b.peak_vel_m, 4000 * 1000);
     CHECK_EQ(b.overshoot, 0);
 }
@@ -61,7 +61,7 @@ static void triangle(void)
      * sqrt(a d) = sqrt(20000*400) = 2828.4 steps/s, time 2 sqrt(d/a) =
      * 2 sqrt(0.02) = 0.28284 s = 283 ticks. */
     run_t r = move(-200, 200, 4000, 20000);
-    CHECK_NEAR(r.ticks, 283, 2);
+    CHECK_NEAR(r.ticks, 283, 1);
     CHECK(r.peak_vel_m <= 2829 * 1000);
     CHECK(r.peak_vel_m >= 2780 * 1000); /* within two ticks of acceleration */
     CHECK_EQ(r.overshoot, 0);
@@ -73,13 +73,21 @@ static void fast_and_slow_extremes(void)
      * d_acc = 32767.5 steps each side > 30000: triangle, peak
      * sqrt(65535*60000) = 62707 steps/s, time 2 sqrt(60000/65535) = 1.9137 s. */
     run_t r = move(-30000, 30000, 65535, 65535);
-    CHECK_NEAR(r.ticks, 1914, 2);
+    CHECK_NEAR(r.ticks, 1914, 1);
     CHECK(r.peak_vel_m <= 62707 * 1000 + 1000);
     /* 1 step/s, 1 step/s^2 over 3 steps: t_acc 1 s (0.5 step), cruise
      * 2 steps = 2 s, total 4 s = 4000 ticks. */
     run_t s = move(0, 3, 1, 1);
-    CHECK_NEAR(s.ticks, 4000, 2);
+    CHECK_NEAR(s.ticks, 4000, 1);
     CHECK_EQ(s.peak_vel_m, 1000);
+}
+
+static void one_step(void)
+{
+    /* 1 step, triangle: 2 sqrt(1/20000) s = 14.1 ms -> lands in the 15th tick. */
+    run_t r = move(0, 1, 4000, 20000);
+    CHECK_NEAR(r.ticks, 15, 1);
+    CHECK_EQ(r.overshoot, 0);
 }
 
 static void zero_move(void)
@@ -173,6 +181,7 @@ int main(void)
     RUN(trapezoid);
     RUN(triangle);
     RUN(fast_and_slow_extremes);
+    RUN(one_step);
     RUN(zero_move);
     RUN(speed_limit_lowered_mid_move);
     RUN(reversal_turns_smoothly);

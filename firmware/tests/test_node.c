@@ -206,6 +206,60 @@ static void millis_only_platform(void)
     CHECK_EQ(fake_read_input(&f, &node, LN_IR_DEVICE_ID), 19534);
 }
 
+static void rehome_on_command(void)
+{
+    fake_init(&f, true);
+    ln_node_init(&node, &f.plat, 1);
+    fake_write(&f, &node, LN_HR_MOTOR_SPEED, 20000);
+    fake_write(&f, &node, LN_HR_MOTOR_ACCEL, 60000);
+    fake_run_ms(&f, &node, 2000);
+    CHECK_EQ(pos(LN_MOTOR_DOOR_X_MAX), 9000);
+    CHECK_EQ(fake_write(&f, &node, LN_HR_CONTROL, LN_CONTROL_HOME), 0);
+    CHECK(!(status() & (1u << LN_STATUS_HOMED)));
+    CHECK(status() & (1u << LN_STATUS_MOVING));
+    /* door_x_max: 18000 steps back to its switch at 2000 steps/s (~9 s), then 18000
+     * steps out again at 20000 steps/s (~1.2 s). */
+    fake_run_ms(&f, &node, 8000);
+    CHECK(!node.motors[LN_MOTOR_DOOR_X_MAX].homed);
+    fake_run_ms(&f, &node, 4000);
+    CHECK(status() & (1u << LN_STATUS_HOMED));
+    CHECK(!(status() & (1u << LN_STATUS_MOVING)));
+    CHECK_EQ(pos(LN_MOTOR_DOOR_X_MAX), 9000);
+    /* Homed at power-up on the switch at raw 0 = door lo -9000: offset 9000. The second
+     * time the switch is seen within one tick of travel at 2000 steps/s (2 steps). */
+    CHECK_NEAR(node.motors[LN_MOTOR_DOOR_X_MAX].offset, 9000, 2);
+    CHECK_EQ(ln_node_input(&node, LN_IR_FAULTS), 0);
+}
+
+static void commit_during_homing_applies_after(void)
+{
+    fake_init(&f, true);
+    f.raw_pos[LN_MOTOR_CONE] = 1000;
+    ln_node_init(&node, &f.plat, 1);
+    fake_write(&f, &node, LN_HR_CONE_SP, 2000);
+    fake_write(&f, &node, LN_HR_COMMIT, 1);
+    CHECK_EQ(target(LN_MOTOR_CONE), 2000);
+    CHECK(!node.motors[LN_MOTOR_CONE].homed);
+    fake_run_ms(&f, &node, 2000); /* ~0.55 s homing, then 0 -> 2000 in 0.7 s */
+    CHECK(node.motors[LN_MOTOR_CONE].homed);
+    CHECK_EQ(pos(LN_MOTOR_CONE), 2000);
+    CHECK_EQ(f.raw_pos[LN_MOTOR_CONE], 2000); /* home = cone_lo = 0 = raw 0 */
+}
+
+static void broadcast_multi_write_and_commit(void)
+{
+    fake_init(&f, false);
+    ln_node_init(&node, &f.plat, 1);
+    uint8_t resp[FAKE_TX_MAX];
+    /* level_sp = 1234, then commit 5 (registers 0 and 9 in two broadcasts) */
+    const uint8_t lvl[10] = {0x10, 0x00, 0x00, 0x00, 0x01, 0x02, 0x04, 0xD2};
+    CHECK_EQ(fake_request(&f, &node, 0, lvl, 8, resp), 0);
+    const uint8_t cm[5] = {0x06, 0x00, LN_HR_COMMIT, 0x00, 0x05};
+    CHECK_EQ(fake_request(&f, &node, 0, cm, 5, resp), 0);
+    CHECK_EQ(ln_node_input(&node, LN_IR_COMMIT_SEQ), 5);
+    CHECK_EQ(ln_node_input(&node, LN_IR_LEVEL_OUT), 1234);
+}
+
 int main(void)
 {
     RUN(startup_homing_then_defaults);
@@ -218,5 +272,8 @@ int main(void)
     RUN(speed_register_is_respected);
     RUN(unit_id_override);
     RUN(millis_only_platform);
+    RUN(rehome_on_command);
+    RUN(commit_during_homing_applies_after);
+    RUN(broadcast_multi_write_and_commit);
     return test_result();
 }
