@@ -28,11 +28,15 @@ With a tolerance ε (relative), the chooser (:func:`predict_at_fidelity` with
 - no disc sampling where a lamp's size is negligible at that distance: a probe of the disc's
   centre and 8 rim points agrees (all clear or all blocked) and r/d ≤ PROBE_MAX_RATIO; pairs
   in a penumbra are sampled, doubling the samples until the pair's standard error is within
-  its share of ε/2 of the target's lux;
+  its share of ε/4 of the target's lux;
 - no bounce where the set is too dark to matter: a 16-path two-bounce pilot bounds the
   indirect light by (E₂ + 4σ₂)/(1 − ρ_max); below ε of the direct light it is skipped, else
-  the paths are sized from the pilot's error (σ ≤ ε/2 of the lux) and the bounces k from
-  ρ_max^(k+1) ≤ (ε/2)(1 − ρ_max) (:func:`twin.bounce.bounces_for`).
+  the paths are sized from the pilot's error (σ ≤ ε/4 of the lux) and the bounces k from
+  ρ_max^(k+1) ≤ (ε/4)(1 − ρ_max) (:func:`twin.bounce.bounces_for`).
+
+The budget: the truncated bounce tail ≤ ε/4 and the standard error σ ≤ ε/4 (sampled disc
+pairs and paths together), so |error| ≤ ε holds at 3σ for every target, not just on average
+(with σ ≤ ε/2 the benchmark showed the worst of 68 targets beyond ε).
 """
 
 from __future__ import annotations
@@ -73,6 +77,9 @@ PROBE_RIM = 8
 #: most samples the chooser gives a penumbra pair / a bounce receiver
 MAX_SOFT_SAMPLES = 4096
 MAX_BOUNCE_SAMPLES = 4096
+#: shares of the tolerance ε: standard error σ ≤ SIGMA_SHARE·ε, bounce tail ≤ TAIL_SHARE·ε
+SIGMA_SHARE = 0.25
+TAIL_SHARE = 0.25
 #: paths of the bounce pilot per receiver
 PILOT_SAMPLES = 16
 
@@ -195,7 +202,7 @@ def predict_at_fidelity(scene: Scene, geometry: SetGeometry | Mesh | None = None
     lum = _luminance(scene, pack, e, vis, amb + ind_rgb)
     choices["used"] = used
     if auto:
-        why.append(f"chosen: {used} (the cheapest model meeting a relative tolerance of "
+        why.append(f"chosen: {used} (the cheapest model for a relative tolerance of "
                    f"{tolerance:g})")
     return FidelityPrediction(
         target_names=tuple(t.name for t in scene.targets),
@@ -235,6 +242,7 @@ def _soft(occ, pts, nrm, pack, ti, li, radius, e, samples, eps, method, seed, to
     n = int(samples)
     lux_t = e.sum(axis=1)
     rounds = 0
+    log: list[str] = []
     while todo.any():
         idx = np.flatnonzero(todo)
         m, s = soft_transmission(occ, pts[ti[idx]], nrm[ti[idx]], pack.pos[li[idx]],
@@ -245,19 +253,23 @@ def _soft(occ, pts, nrm, pack, ti, li, radius, e, samples, eps, method, seed, to
             text.append(f"soft: {len(idx)} disc-lamp pairs sampled with {n} samples each "
                         f"({method})")
             break
-        # each sampled pair gets an equal share of ε/2 of its target's lux
+        # each sampled pair gets an equal share of SIGMA_SHARE·ε of its target's lux, the
+        # lux estimated with the disc visibilities sampled so far
+        lost = e[ti, li] * (1.0 - (pack.rgb[li] * mean) @ LUMA)
+        lux_now = np.maximum(lux_t - np.bincount(ti, lost, minlength=len(pts)), 0.0)
         share = np.bincount(ti[idx], minlength=len(pts))[ti[idx]]
         err = e[ti[idx], li[idx]] * ((pack.rgb[li[idx]] * s) @ LUMA)
-        ok = err <= 0.5 * tol * lux_t[ti[idx]] / np.sqrt(share)
-        text.append(f"soft: {len(idx)} pairs sampled with {n} samples; {int(ok.sum())} meet "
-                    f"their share of the tolerance")
+        ok = err <= SIGMA_SHARE * tol * lux_now[ti[idx]] / np.sqrt(share)
+        log.append(f"{int(ok.sum())}/{len(idx)} at {n}")
         todo[idx[ok]] = False
         if n >= MAX_SOFT_SAMPLES:
-            if todo.any():
-                text.append(f"soft: {int(todo.sum())} pairs still above tolerance at the "
-                            f"{MAX_SOFT_SAMPLES}-sample cap (their lux_err says so)")
             break
         n *= 2
+    if tol is not None and log:
+        cap = (f"; {int(todo.sum())} still above their share at the {MAX_SOFT_SAMPLES}-sample "
+               f"cap (their lux_err says so)" if todo.any() else "")
+        text.append(f"soft: penumbra pairs meeting their share of the tolerance, by samples: "
+                    f"{', '.join(log)}{cap}")
     return mean, se, int(n_p if tol is None else (~skip).sum() if n_p else 0), text
 
 
@@ -293,15 +305,18 @@ def _bounce(mesh, occ, pts, nrm, pack, eps, rgb_dir, samples, bounces, tol, boun
         return None, text
     scale = np.maximum(direct + pilot.lux / max(1e-12, 1 - rho_max), 1e-300)
     sig = pilot.lux_err * math.sqrt(PILOT_SAMPLES) / max(1e-12, 1.0 - rho_max)
-    want = np.max((sig / (0.5 * tol * scale)) ** 2)
-    s = int(bounce_samples or min(MAX_BOUNCE_SAMPLES,
-                                  max(64, 2 ** math.ceil(math.log2(max(1.0, want))))))
+    want = np.max((sig / (SIGMA_SHARE * tol * scale)) ** 2)
+    full = 2 ** math.ceil(math.log2(max(1.0, want)))
+    s = int(bounce_samples or min(MAX_BOUNCE_SAMPLES, max(64, full)))
+    capped = (f"; capped at {MAX_BOUNCE_SAMPLES} paths (the pilot asks for {full}): lux_err "
+              f"may exceed the tolerance's share" if bounce_samples is None and
+              full > MAX_BOUNCE_SAMPLES else "")
     # with a tolerance the bounce count is the tolerance's to choose, not the default k
-    res = indirect(pts, nrm, pack, mesh, every, occ, eps, s, None, 0.5 * tol, seed)
+    res = indirect(pts, nrm, pack, mesh, every, occ, eps, s, None, TAIL_SHARE * tol, seed)
     only = f"; {dark} targets get light only by bounce" if dark else ""
     text.append(f"bounce: needed — a {PILOT_SAMPLES}-path pilot bounds indirect light by up to "
                 f"{ratio} of direct (ρ_max = {rho_max:.2f}){only}; {s} paths per target, "
-                f"{res.bounces} bounces (until the tail < {0.5 * tol:g})")
+                f"{res.bounces} bounces (until the tail < {TAIL_SHARE * tol:g})" + capped)
     return res, text
 
 
