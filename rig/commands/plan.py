@@ -30,6 +30,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("config", help="rig config (TOML) with targets' lux wishes and a [brief]")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--out", metavar="FILE", help="write the settings JSON here")
+    p.add_argument("--report", metavar="HTML", help="write a self-contained HTML report: "
+                   "wishes vs prediction, settings, maps, previews (rig/report_html.py)")
 
 
 def result_json(res: PlanResult, cfg: Config) -> dict[str, Any]:
@@ -106,6 +108,9 @@ def run(args: argparse.Namespace) -> int:
         except OSError as exc:
             raise ConfigError(f"cannot write settings: {exc.strerror or exc}",
                               file=args.out) from None
+    if args.report:
+        from rig.report_html import write_report
+        write_report(args.report, cfg, res, progress=not args.json)
     if args.json:
         print(json.dumps(result_json(res, cfg), indent=2))
     else:
