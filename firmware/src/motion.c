@@ -78,8 +78,14 @@ void ln_motion_step(ln_motor_t *m, int64_t goal_u, uint32_t vmax, uint32_t accel
     int64_t r_eff = dist - vr / 2;
     int64_t v_stop = 0;
     if (r_eff > 0) {
-        uint64_t disc = (uint64_t)(a * a) + 8u * (uint64_t)a * (uint64_t)r_eff;
-        v_stop = ((int64_t)ln_isqrt64(disc) - a) / 2;
+        /* So far away that a^2 + 8 a r would overflow 64 bits: no braking needed yet
+         * (the stopping distance from top speed is at most ~2.2e15/a micro-steps). */
+        if ((uint64_t)r_eff > (UINT64_MAX - (uint64_t)(a * a)) / (8u * (uint64_t)a)) {
+            v_stop = INT64_MAX;
+        } else {
+            uint64_t disc = (uint64_t)(a * a) + 8u * (uint64_t)a * (uint64_t)r_eff;
+            v_stop = ((int64_t)ln_isqrt64(disc) - a) / 2;
+        }
     }
 
     int64_t vn;

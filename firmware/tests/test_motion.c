@@ -90,6 +90,24 @@ static void one_step(void)
     CHECK_EQ(r.overshoot, 0);
 }
 
+static void very_long_move_does_not_overflow(void)
+{
+    /* From the far end of the int32 range: 4e15 micro-steps to go would overflow
+     * a^2 + 8 a r in 64 bits; the profile must still simply accelerate. */
+    ln_motor_t m;
+    ln_motor_init(&m, -2000000000);
+    for (int i = 1; i <= 100; i++) {
+        ln_motion_step(&m, 2000000000LL * LN_USTEPS_PER_STEP, 65535, 65535);
+        CHECK_EQ(m.vel_m, 65535 * i);
+    }
+    /* The nastiest distance: 8 a r just past 2^64, which wrapped would leave a^2 + a
+     * little and a stopping speed of ~0 (the motor would never start). r =
+     * ceil(2^64 / (8 * 65535)) = 35184908967937 micro-steps (35 million steps). */
+    ln_motor_init(&m, 0);
+    ln_motion_step(&m, 35184908967937LL, 65535, 65535);
+    CHECK_EQ(m.vel_m, 65535);
+}
+
 static void zero_move(void)
 {
     run_t r = move(123, 123, 4000, 20000);
@@ -182,6 +200,7 @@ int main(void)
     RUN(triangle);
     RUN(fast_and_slow_extremes);
     RUN(one_step);
+    RUN(very_long_move_does_not_overflow);
     RUN(zero_move);
     RUN(speed_limit_lowered_mid_move);
     RUN(reversal_turns_smoothly);
