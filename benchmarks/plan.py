@@ -9,12 +9,13 @@ reached (Σ soft φ² + 1e6 Σ hard φ², same soft-edge model for both), for
               (analytic envelope gradient), 3 deterministic starts × 3 softness stages,
               then snapping and the exact final solve;
 * baseline  — scipy.optimize.minimize (L-BFGS-B) over outputs and geometry at once with
-              numeric (2-point) gradients, from the same start, to its own convergence
-              (or --baseline-seconds);
+              numeric (2-point) gradients, from the same start, until it converges or
+              has run --baseline-factor times the planner's time; the time at which it
+              first reaches the planner's objective is reported;
 
 in the same run, and how the planner's time grows with lamps and with targets.
 
-    python benchmarks/plan.py            # full table (a few minutes on 2 cores)
+    python benchmarks/plan.py            # full table (about 10 minutes on 2 busy cores)
     python benchmarks/plan.py --quick    # smaller sizes
 """
 
@@ -98,64 +99,78 @@ def theta_of(pb: Problem, settings: dict) -> np.ndarray:
     return np.array(out)
 
 
-def run_baseline(scene: Scene, brief: Brief, seconds: float) -> tuple[float, float, int, str]:
+def run_baseline(scene: Scene, brief: Brief, seconds: float, target: float,
+                 ) -> tuple[float, float, float | None, int, str]:
+    """minimize over (outputs, geometry) with 2-point numeric gradients, from the planner's
+    first start. Returns total time, best objective, time at which it first reached
+    ``target`` (None if never), iterations and scipy's message."""
     pb = Problem(scene, brief)
     n_o = int(pb.free.sum())
     x0 = np.concatenate([np.clip(pb.o0[pb.free], pb.lb, pb.ub), pb.theta0])
     bounds = list(zip(pb.lb, pb.ub, strict=True)) + [(k.lo, k.hi) for k in pb.knobs]
     t0 = time.perf_counter()
+    best: dict = {"f": math.inf, "hit": None}
 
     class Out(Exception):
         pass
-
-    best = {"f": math.inf, "x": x0}
 
     def f(x: np.ndarray) -> float:
         o = pb.o0.copy()
         o[pb.free] = x[:n_o]
         val = objective(pb, x[n_o:], o)
-        if val < best["f"]:
-            best["f"], best["x"] = val, x.copy()
-        if time.perf_counter() - t0 > seconds:
+        now = time.perf_counter() - t0
+        best["f"] = min(best["f"], val)
+        if best["hit"] is None and val <= target * (1 + 1e-6):
+            best["hit"] = now
+        if now > seconds:
             raise Out
         return val
 
     try:
         res = minimize(f, x0, method="L-BFGS-B", bounds=bounds,
-                       options={"maxiter": 10000, "maxfun": 10**7})
+                       options={"maxiter": 100000, "maxfun": 10**8})
         msg, nit = str(res.message), int(res.nit)
     except Out:
-        msg, nit = f"stopped after {seconds:g} s", -1
-    return time.perf_counter() - t0, best["f"], nit, msg
+        msg, nit = f"stopped at the time cap {seconds:.0f} s", -1
+    return time.perf_counter() - t0, best["f"], best["hit"], nit, msg
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="smaller sizes")
-    ap.add_argument("--baseline-seconds", type=float, default=600.0)
+    ap.add_argument("--baseline-factor", type=float, default=12.0,
+                    help="stop the baseline after this many times the planner's time")
     args = ap.parse_args()
     n_l, n_t = (12, 500) if args.quick else (24, 2000)
     scene, brief = rig(n_l, n_t)
     print(f"rig: {n_l} lamps (cone + 4 doors + level each: {6 * n_l} parameters), "
           f"{n_t} targets ({len(brief.wishes)} wishes)")
     t_p, f_p, res = run_plan(scene, brief)
-    t_b, f_b, nit_b, msg_b = run_baseline(scene, brief, args.baseline_seconds)
+    cap = args.baseline_factor * t_p
+    t_b, f_b, hit, nit_b, msg_b = run_baseline(scene, brief, cap, f_p)
     print()
     print(f"{'method':<10} {'time s':>9} {'objective':>12}  notes")
     print(f"{'plan':<10} {t_p:>9.2f} {f_p:>12.6g}  {res.nit} outer iterations, "
-          f"{res.nfev} light evaluations; {res.message[:60]}")
-    print(f"{'baseline':<10} {t_b:>9.2f} {f_b:>12.6g}  {nit_b} iterations; {msg_b[:60]}")
-    print(f"speed-up {t_b / t_p:.1f}x; objective plan/baseline {f_p / f_b if f_b else math.inf:.3g}"
-          f" ({'equal or better' if f_p <= f_b * (1 + 1e-6) else 'WORSE'})")
+          f"{res.nfev} light evaluations")
+    print(f"{'baseline':<10} {t_b:>9.2f} {f_b:>12.6g}  {msg_b[:70]}")
+    reach = (f"reached the plan's objective after {hit:.1f} s: speed-up {hit / t_p:.1f}x"
+             if hit is not None else
+             f"never reached the plan's objective within {t_b:.0f} s: speed-up > "
+             f"{t_b / t_p:.1f}x at an equal objective")
+    print(f"baseline {reach}; objective plan/baseline {f_p / f_b if f_b else math.inf:.3g}")
     print()
     print("growth of the planner's time")
-    print(f"{'lamps':>6} {'targets':>8} {'time s':>8} {'s/outer it':>11} {'objective':>12}")
+    print(f"{'lamps':>6} {'targets':>8} {'time s':>8} {'ms/eval':>11} {'outer its':>9} "
+          f"{'objective':>12}")
     sizes = ([(6, n_t), (12, n_t), (n_l, n_t)] +
              [(n_l, t) for t in ((250, 1000) if args.quick else (500, 1000, 4000))])
     for lamps, targets in sizes:
-        sc, br = rig(lamps, targets)
-        t, fv, r = run_plan(sc, br)
-        print(f"{lamps:>6} {targets:>8} {t:>8.2f} {t / max(r.nit, 1):>11.4f} {fv:>12.6g}")
+        if (lamps, targets) == (n_l, n_t):
+            t, fv, r = t_p, f_p, res
+        else:
+            t, fv, r = run_plan(*rig(lamps, targets))
+        print(f"{lamps:>6} {targets:>8} {t:>8.2f} {1e3 * t / max(r.nfev, 1):>11.2f} "
+              f"{r.nit:>9} {fv:>12.6g}")
 
 
 if __name__ == "__main__":

@@ -43,6 +43,11 @@ class WishOutcome:
     met: bool
     unit: str
 
+    def __post_init__(self) -> None:  # plain Python numbers (JSON-ready)
+        for k in ("predicted", "wanted", "error"):
+            object.__setattr__(self, k, float(getattr(self, k)))
+        object.__setattr__(self, "met", bool(self.met))
+
 
 @dataclass(frozen=True)
 class PlanResult:

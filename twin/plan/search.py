@@ -225,7 +225,7 @@ class Problem:
                 self.soften = soft
                 res = minimize(self.objective, th, jac=True, method="L-BFGS-B",
                                bounds=bounds, options={"maxiter": self.brief.max_iter,
-                                                       "ftol": 1e-12, "gtol": 1e-10})
+                                                       "ftol": 1e-10, "gtol": 1e-8})
                 th = np.array(res.x)
                 nit += int(res.nit)
             if not best_f < math.inf or res.fun < best_f - 1e-12 * max(1.0, abs(best_f)):
