@@ -126,7 +126,10 @@ def indirect(points: np.ndarray, normals: np.ndarray, pack: LampPack, mesh: Mesh
 
     o = np.repeat(p, s, axis=0)
     n0 = np.repeat(nr, s, axis=0)
-    uv = np.vstack([unit_square(s, "sobol", rng) for _ in range(n_r)])
+    # one scrambled Sobol set, shifted per receiver by a random vector modulo 1
+    # (Cranley–Patterson rotation): each receiver's set stays stratified and unbiased
+    uv = (unit_square(s, "sobol", rng)[None] + rng.random((n_r, 1, 2))) % 1.0
+    uv = uv.reshape(-1, 2)
     d = cosine_dirs(n0, uv)
     o = o + eps * n0
     beta = np.ones((len(o), 3))

@@ -62,20 +62,21 @@ def test_open_set_bounce_below_direct_and_finite():
 
 
 def test_light_under_a_table_arrives_at_the_second_bounce():
-    """A receiver on the floor under an opaque table top (lamp above): it sees only the top's
-    unlit underside (the floor around is out of its sight only beyond the top's edge, and
-    there is no other surface), so one bounce gives exactly 0; the floor-to-underside path
-    brings light at the second. The automatic bounce count must not stop after the first."""
-    floor = g.quad((40.0, 40.0), g.SurfaceMaterial(reflectance=(0.5,) * 3))
-    top = g.transformed(g.box((30.0, 30.0, 0.05), g.SurfaceMaterial(reflectance=(0.5,) * 3)),
-                        g.transform_matrix((0.0, 0.0, 0.5)))
+    """A receiver on the floor under a 2 m × 2 m opaque table top, a point lamp above it: the
+    receiver is in the umbra and sees only the top's unlit underside (the floor is in its own
+    plane, past the edge is open sky), so one bounce gives exactly 0; floor → underside brings
+    light at the second. The automatic bounce count must not stop after the first (a stop
+    rule on the last bounce's share did)."""
+    grey = g.SurfaceMaterial(reflectance=(0.5,) * 3)
+    floor = g.quad((40.0, 40.0), grey)
+    top = g.transformed(g.box((2.0, 2.0, 0.05), grey), g.transform_matrix((0.0, 0.0, 0.75)))
     mesh = g.combine([floor, top])
-    lamp = Lamp("l", (0.0, 19.0, 3.0), (0.0, 0.0, -1.0), 1000.0, concentration=0.0)
+    lamp = Lamp("l", (0.0, 0.0, 3.0), (0.0, 0.0, -1.0), 1000.0, concentration=0.0)
     sc = Scene((lamp,), (Target("under", (0.0, 0.0, 0.0)),))
     one = predict_at_fidelity(sc, mesh, "bounce", bounces=1, bounce_samples=256)
     auto = predict_at_fidelity(sc, mesh, "bounce", bounces=None, bounce_samples=256)
     many = predict_at_fidelity(sc, mesh, "bounce", bounces=12, bounce_samples=256, seed=5)
     assert one.lux[0] == 0.0
-    assert auto.lux[0] > 0 and auto.choices["bounces"] >= 2
+    assert auto.choices["bounces"] >= 2 and auto.lux[0] > 4 * auto.lux_err[0] > 0
     assert abs(auto.lux[0] - many.lux[0]) <= 4 * np.hypot(auto.lux_err[0], many.lux_err[0]) \
         + 0.02 * many.lux[0]
