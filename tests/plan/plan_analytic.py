@@ -1,4 +1,4 @@
-"""Helpers for the planner tests: the analytic point-source formula, written out."""
+"""The analytic point-source formula, written out (used by the planner tests)."""
 
 from __future__ import annotations
 

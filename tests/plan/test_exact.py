@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import point_lux
+from plan_analytic import point_lux
 
 from twin.plan import Brief, LampFreedom, LuxWish, plan
 from twin.scene import DimmerCurve, Lamp, Scene, Target

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import point_lux
+from plan_analytic import point_lux
 
 from twin.plan import Band, Brief, LampFreedom, LuxWish, plan
 from twin.plan.search import Problem

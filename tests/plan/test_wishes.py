@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import point_lux
+from plan_analytic import point_lux
 
 from twin.plan import (
     Band,
