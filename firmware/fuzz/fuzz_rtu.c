@@ -3,8 +3,11 @@
  * libFuzzer entry point (also driven by standalone_driver.c when clang's
  * libFuzzer is not available). The input is a little program:
  *   byte 0      flags: bit0 home switches, bit1 no micros() (ms-only
- *               timing), bit2 the next 38 bytes are the EEPROM image,
- *               bit3 a stalled motor (number in bits 4..6, mod 5)
+ *               timing), bit2 the next 38 bytes are the EEPROM image and
+ *               the 20 after them the motors' raw start positions (int32
+ *               LE; absolute-encoder ports can power up anywhere), bit3 a
+ *               stalled motor (number in bits 4..6, mod 5), bit7 the final
+ *               direct PDU call is a broadcast
  *   then ops    header h, op = h & 3, n = h >> 2:
  *     0  feed the next n+1 raw bytes at the current time
  *     1  advance time n*100 us, poll
@@ -79,6 +82,14 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     if ((flags & 4u) && size >= i + LN_EEPROM_IMAGE_SIZE) {
         memcpy(fp.eeprom, data + i, LN_EEPROM_IMAGE_SIZE);
         i += LN_EEPROM_IMAGE_SIZE;
+        if (size >= i + 4u * LN_MOTOR_COUNT) {
+            for (int m = 0; m < LN_MOTOR_COUNT; m++, i += 4) {
+                uint32_t raw = (uint32_t)data[i] | (uint32_t)data[i + 1] << 8 |
+                               (uint32_t)data[i + 2] << 16 | (uint32_t)data[i + 3] << 24;
+                /* keep clear of the int32 ends so commanded raw positions cannot wrap */
+                fp.raw_pos[m] = (int32_t)(raw % 2000000000u) - 1000000000;
+            }
+        }
     }
     if (flags & 8u) {
         fp.stalled[((flags >> 4) & 7u) % LN_MOTOR_COUNT] = true;

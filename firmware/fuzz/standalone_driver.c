@@ -16,6 +16,8 @@
 #include <time.h>
 #include <unistd.h>
 
+#include "lampnode/eeprom.h"
+
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
 
 #define MAX_INPUT 1024u
@@ -133,6 +135,35 @@ static void build_seeds(void)
     const uint8_t *const c[] = {wd, commit, rd_i};
     const size_t cl[] = {sizeof wd, sizeof commit, sizeof rd_i};
     add_seed(0x02, c, cl, 3);
+    /* A saved EEPROM image and motors powered up far from home (flags bit2). */
+    {
+        seed_t *e = &seeds[n_seeds++];
+        ln_settings_t st;
+        ln_settings_defaults(&st);
+        st.watchdog_ms = 40;
+        st.motor_speed = 65535;
+        st.motor_accel = 65535;
+        e->n = 0;
+        e->d[e->n++] = 0x04;
+        ln_settings_encode(&st, e->d + e->n);
+        e->n += LN_EEPROM_IMAGE_SIZE;
+        static const int32_t start[LN_MOTOR_COUNT] = {40000000, -5, 1000, 0, 123456};
+        for (int m = 0; m < LN_MOTOR_COUNT; m++) {
+            uint32_t v = (uint32_t)(start[m] + 1000000000);
+            for (int byte = 0; byte < 4; byte++) {
+                e->d[e->n++] = (uint8_t)(v >> (8 * byte));
+            }
+        }
+        e->d[e->n++] = (uint8_t)((4u << 2) | 3u); /* commit 1 */
+        memcpy(e->d + e->n, commit, sizeof commit);
+        e->n += sizeof commit;
+        for (int k = 0; k < 8; k++) {
+            e->d[e->n++] = (uint8_t)((16u << 2) | 2u);
+        }
+        e->d[e->n++] = (uint8_t)((4u << 2) | 3u);
+        memcpy(e->d + e->n, rd_i, sizeof rd_i);
+        e->n += sizeof rd_i;
+    }
     /* Raw-byte seeds: a whole framed request as op 0 (01 03 0000 0001 CRC). */
     seed_t *s = &seeds[n_seeds++];
     const uint8_t raw[] = {0x00, (7u << 2) | 0u, 0x01, 0x03, 0x00, 0x00, 0x00, 0x01, 0x84, 0x0A,
