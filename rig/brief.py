@@ -187,11 +187,11 @@ def _range(s: Section, key: str, v: Any, lo: float | None = None, hi: float | No
 
 def _device_limits(cfg: Any) -> dict[str, dict]:
     """Per-lamp device limits from the [rig] patch (issue 5), when that exists."""
+    if "rig" not in (cfg.raw or {}):
+        return {}
     try:
         from rig.patch import device_limits  # type: ignore[attr-defined]
     except ImportError:
-        return {}
-    if "rig" not in (cfg.raw or {}):
         return {}
     got = device_limits(cfg)
     return got if isinstance(got, dict) else {}
