@@ -28,15 +28,16 @@ With a tolerance ε (relative), the chooser (:func:`predict_at_fidelity` with
 - no disc sampling where a lamp's size is negligible at that distance: a probe of the disc's
   centre and 8 rim points agrees (all clear or all blocked) and r/d ≤ PROBE_MAX_RATIO; pairs
   in a penumbra are sampled, doubling the samples until the pair's standard error is within
-  its share of ε/4 of the target's lux;
+  its share of ε/(4√2) of the target's lux;
 - no bounce where the set is too dark to matter: a 16-path two-bounce pilot bounds the
   indirect light by (E₂ + 4σ₂)/(1 − ρ_max); below ε of the direct light it is skipped, else
-  the paths are sized from the pilot's error (σ ≤ ε/4 of the lux) and the bounces k from
+  a first gather of 256 paths per target measures its own standard error and as many more
+  paths follow as σ ≤ ε/(4√2) of the lux needs (pooled, at most 4096); the bounces k from
   ρ_max^(k+1) ≤ (ε/4)(1 − ρ_max) (:func:`twin.bounce.bounces_for`).
 
 The budget: the truncated bounce tail ≤ ε/4 and the standard error σ ≤ ε/4 (sampled disc
-pairs and paths together), so |error| ≤ ε holds at 3σ for every target, not just on average
-(with σ ≤ ε/2 the benchmark showed the worst of 68 targets beyond ε).
+pairs and paths together, ε/(4√2) each), so |error| ≤ ε holds at 3σ for every target, not
+just on average (with σ ≤ ε/2 the benchmark showed the worst of 68 targets beyond ε).
 """
 
 from __future__ import annotations
@@ -77,9 +78,12 @@ PROBE_RIM = 8
 #: most samples the chooser gives a penumbra pair / a bounce receiver
 MAX_SOFT_SAMPLES = 4096
 MAX_BOUNCE_SAMPLES = 4096
-#: shares of the tolerance ε: standard error σ ≤ SIGMA_SHARE·ε, bounce tail ≤ TAIL_SHARE·ε
-SIGMA_SHARE = 0.25
+#: shares of the tolerance ε: each sampled part (disc, bounce) has σ ≤ SIGMA_SHARE·ε, so
+#: together σ ≤ ε/4; the bounce tail ≤ TAIL_SHARE·ε; so |error| ≤ ε at 3σ
+SIGMA_SHARE = 0.25 / math.sqrt(2.0)
 TAIL_SHARE = 0.25
+#: paths per receiver of the chooser's first bounce gather (more follow if its errors ask)
+FIRST_BOUNCE_SAMPLES = 256
 #: paths of the bounce pilot per receiver
 PILOT_SAMPLES = 16
 
@@ -303,21 +307,37 @@ def _bounce(mesh, occ, pts, nrm, pack, eps, rgb_dir, samples, bounces, tol, boun
         text.append(f"bounce: skipped — a {PILOT_SAMPLES}-path pilot bounds indirect light by "
                     f"{ratio} of direct (ρ_max = {rho_max:.2f}), below the tolerance")
         return None, text
-    scale = np.maximum(direct + pilot.lux / max(1e-12, 1 - rho_max), 1e-300)
-    sig = pilot.lux_err * math.sqrt(PILOT_SAMPLES) / max(1e-12, 1.0 - rho_max)
-    want = np.max((sig / (SIGMA_SHARE * tol * scale)) ** 2)
-    full = 2 ** math.ceil(math.log2(max(1.0, want)))
-    s = int(bounce_samples or min(MAX_BOUNCE_SAMPLES, max(64, full)))
-    capped = (f"; capped at {MAX_BOUNCE_SAMPLES} paths (the pilot asks for {full}): lux_err "
-              f"may exceed the tolerance's share" if bounce_samples is None and
-              full > MAX_BOUNCE_SAMPLES else "")
-    # with a tolerance the bounce count is the tolerance's to choose, not the default k
-    res = indirect(pts, nrm, pack, mesh, every, occ, eps, s, None, TAIL_SHARE * tol, seed)
+    # two stages: a first gather, then as many more paths as its own errors ask for
+    kw = dict(bounces=None, tolerance=TAIL_SHARE * tol)
+    s1 = int(bounce_samples or FIRST_BOUNCE_SAMPLES)
+    res = indirect(pts, nrm, pack, mesh, every, occ, eps, s1, seed=seed, **kw)
+    goal = SIGMA_SHARE * tol * np.maximum(direct + res.lux, 1e-300)
+    want = int(math.ceil(s1 * float(np.max((res.lux_err / goal) ** 2))))
+    capped = ""
+    if bounce_samples is None and want > s1:
+        s2 = min(MAX_BOUNCE_SAMPLES, want) - s1
+        if want > MAX_BOUNCE_SAMPLES:
+            capped = (f"; capped at {MAX_BOUNCE_SAMPLES} paths ({want} asked): lux_err may "
+                      f"exceed the tolerance's share")
+        more = indirect(pts, nrm, pack, mesh, every, occ, eps, s2, seed=seed + 1, **kw)
+        res = _pool(res, more)
     only = f"; {dark} targets get light only by bounce" if dark else ""
     text.append(f"bounce: needed — a {PILOT_SAMPLES}-path pilot bounds indirect light by up to "
-                f"{ratio} of direct (ρ_max = {rho_max:.2f}){only}; {s} paths per target, "
-                f"{res.bounces} bounces (until the tail < {TAIL_SHARE * tol:g})" + capped)
+                f"{ratio} of direct (ρ_max = {rho_max:.2f}){only}; {res.samples} paths per "
+                f"target, {res.bounces} bounces (until the tail < {TAIL_SHARE * tol:g})"
+                + capped)
     return res, text
+
+
+def _pool(a, b):
+    """Two independent bounce estimates pooled by their path counts."""
+    from twin.bounce import BounceResult
+
+    n = a.samples + b.samples
+    wa, wb = a.samples / n, b.samples / n
+    return BounceResult(wa * a.rgb + wb * b.rgb, np.hypot(wa * a.rgb_err, wb * b.rgb_err),
+                        wa * a.lux + wb * b.lux, np.hypot(wa * a.lux_err, wb * b.lux_err),
+                        max(a.bounces, b.bounces), n, b.last_share)
 
 
 def _pct(x: float) -> str:
