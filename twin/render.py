@@ -352,64 +352,59 @@ def _normals(ctx: _Context, face: np.ndarray, bary: np.ndarray, d: np.ndarray,
 def _shade(ctx: _Context, x: np.ndarray, nv: np.ndarray, ngv: np.ndarray, view: np.ndarray,
            face: np.ndarray, rho: np.ndarray, ok: np.ndarray) -> tuple[np.ndarray, int]:
     """Reflected luminance [cd/m²] (P, 3) toward ``view`` at points ``x``, and the number of
-    shadow rays cast."""
+    shadow rays cast. Lamp by lamp, on the points each lamp lights only."""
     pk = ctx.pack
     lum = rho * ctx.amb
     if pk.n == 0:
         return lum / math.pi, 0
     e_perp = unit_contributions(x, None, pk) * pk.output  # (P, L) [lx] at normal incidence
-    to_l = pk.pos[None, :, :] - x[:, None, :]  # (P, L, 3), normalised below
-    d2 = np.einsum("plk,plk->pl", to_l, to_l)
-    inv = 1.0 / np.sqrt(np.where(d2 > 0, d2, 1.0))
-    to_l *= inv[..., None]  # a point at a lamp: E⊥ is finite there, and N·0 = 0 (unlit)
-    cos = np.clip(np.einsum("pk,plk->pl", nv, to_l), 0.0, 1.0)
-    lit = (e_perp > 0) & (cos > 0) & ok[:, None]
-    ks = np.where(ok, ctx.ks[face], 0.0)
-    vis, n_rays = _visibility(ctx, x, ngv, lit)
-    e_rgb = (e_perp * cos)[..., None] * pk.rgb[None]  # (P, L, 3)
-    if vis is not None:
-        e_rgb *= vis
-    lum = lum + rho * e_rgb.sum(axis=1)
-    shiny = np.flatnonzero(ks > 0)
-    if len(shiny):
-        fn = blinn_specular if ctx.opt.specular == "blinn" else phong_specular
-        s = fn(nv[shiny, None, :], to_l[shiny], view[shiny, None, :],
-               ctx.ns[face[shiny]][:, None])  # (S, L)
-        s = np.where(lit[shiny], s, 0.0) * e_perp[shiny]
-        sp = s[..., None] * pk.rgb[None]
-        if vis is not None:
-            sp *= vis[shiny]
-        lum[shiny] += ks[shiny, None] * sp.sum(axis=1)
-    return lum / math.pi, n_rays
-
-
-def _visibility(ctx: _Context, x: np.ndarray, ngv: np.ndarray, lit: np.ndarray,
-                ) -> tuple[np.ndarray | None, int]:
-    """(P, L, 3) RGB visibility of the lamps at the fidelity level (None: all visible)."""
-    if ctx.occ is None or ctx.occ.empty or not lit.any():
-        return None, 0
-    pk = ctx.pack
-    vis = np.zeros(lit.shape + (3,))
+    e_perp[~ok] = 0.0  # one-sided faces seen from behind reflect nothing
+    ks = ctx.ks[face]
+    shadows = ctx.occ is not None and not ctx.occ.empty
     soft = LEVELS.index(ctx.opt.level) >= 2
+    spec = blinn_specular if ctx.opt.specular == "blinn" else phong_specular
     n_rays = 0
-    for li in range(pk.n):  # lamp by lamp: one end point per batch of rays
-        pi = np.flatnonzero(lit[:, li])
-        if len(pi) == 0:
+    for li in range(pk.n):
+        idx = np.flatnonzero(e_perp[:, li] > 0)
+        if len(idx) == 0:
             continue
-        q = np.broadcast_to(pk.pos[li], (len(pi), 3))
-        if soft and ctx.radius[li] > 0:
-            n = ctx.opt.samples
-            mean, _ = soft_transmission(ctx.occ, x[pi], ngv[pi], q,
-                                        np.broadcast_to(pk.frame[li], (len(pi), 3, 3)),
-                                        np.full(len(pi), ctx.radius[li]), n, ctx.eps, "sobol",
-                                        ctx.opt.seed + li)
-            vis[pi, li] = mean
-            reps = max(2, min(REPLICATES, n))  # as soft_transmission splits them
-            n_rays += len(pi) * reps * max(1, n // reps)
+        v = pk.pos[li] - x[idx]
+        d = np.sqrt(np.einsum("ij,ij->i", v, v))
+        v /= np.where(d > 0, d, 1.0)[:, None]  # at the lamp itself: N·0 = 0, unlit
+        cos = np.einsum("ij,ij->i", nv[idx], v)
+        front = cos > 0
+        idx, v, cos = idx[front], v[front], np.minimum(cos[front], 1.0)
+        if len(idx) == 0:
+            continue
+        ep = e_perp[idx, li]
+        vis = None
+        if shadows:
+            q = np.broadcast_to(pk.pos[li], (len(idx), 3))
+            if soft and ctx.radius[li] > 0:
+                n = ctx.opt.samples
+                vis, _ = soft_transmission(ctx.occ, x[idx], ngv[idx], q,
+                                           np.broadcast_to(pk.frame[li], (len(idx), 3, 3)),
+                                           np.full(len(idx), ctx.radius[li]), n, ctx.eps,
+                                           "sobol", ctx.opt.seed + li)
+                reps = max(2, min(REPLICATES, n))  # as soft_transmission splits them
+                n_rays += len(idx) * reps * max(1, n // reps)
+            else:
+                vis = _hard_transmission(ctx, x[idx], ngv[idx], q)
+                n_rays += len(idx)
+        w = ep * cos  # E [lx]
+        sh = ks[idx] > 0
+        if sh.any():
+            j = idx[sh]
+            lobe = spec(nv[j], v[sh], view[j], ctx.ns[face[j]])
+            f = rho[idx] * w[:, None]
+            f[sh] += (ks[j] * lobe * ep[sh])[:, None]
         else:
-            vis[pi, li] = _hard_transmission(ctx, x[pi], ngv[pi], q)
-            n_rays += len(pi)
-    return vis, n_rays
+            f = rho[idx] * w[:, None]
+        f *= pk.rgb[li]
+        if vis is not None:
+            f *= vis
+        lum[idx] += f
+    return lum / math.pi, n_rays
 
 
 def _hard_transmission(ctx: _Context, x: np.ndarray, n: np.ndarray, q: np.ndarray,
