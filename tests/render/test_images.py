@@ -260,3 +260,24 @@ def test_exposure_maps_the_stated_luminance_to_white():
     rh = to_8bit(lum, 100.0, "reinhard")
     assert rh[0, 0].tolist() == [255, 255, 255]  # white stays white
     assert rh[0, 1, 0] == round(255 * float(srgb_encode(2 * 0.5 / 1.5)))
+
+
+# -- 6. bounce light ------------------------------------------------------------------------
+def test_bounce_inside_an_integrating_sphere():
+    """Camera and bare bulb at the centre of a sphere of reflectance ρ: every wall point gets
+    E_d = I/R² directly and E_d (ρ + ρ² + ρ³) after 3 bounces, so every pixel shows
+    L = ρ E_d (1 + ρ + ρ² + ρ³)/π — the gather lattice and its interpolation must keep that."""
+    rho, radius, i0 = 0.5, 2.0, 400.0
+    mat = geo.SurfaceMaterial(reflectance=(rho,) * 3)
+    room = geo.sphere(radius, 4, mat, "sphere")
+    lamp = Lamp("bulb", (0.0, 0.0, 0.0), (0.0, 0.0, -1.0), i0, concentration=0.0)
+    c = cam((0.0, 0.0, 0.0), (1.0, 0.3, 0.2), 70.0, 48, 32)
+    res = render(Scene((lamp,), ()), room, c,
+                 RenderOptions(level="bounce", bounces=3, bounce_samples=64, bounce_stride=6))
+    e_d = i0 / radius**2
+    want = rho * e_d * (1 + rho + rho**2 + rho**3) / math.pi
+    lum = res.luminance[..., 1]
+    direct_only = rho * e_d / math.pi
+    assert lum.mean() == pytest.approx(want, rel=0.03)
+    assert np.all(lum > direct_only * 1.5)  # every pixel got its indirect share
+    assert np.all(np.abs(lum / want - 1) < 0.2)
