@@ -38,6 +38,8 @@ from twin.plan.shape import ShapeStack, lamp_view
 from twin.plan.solve import HARD_WEIGHT, exact_solve, hinge, least_total, penalty_solve
 from twin.scene import Doors, Flaps, Lamp, LampSetting, Scene
 
+#: missed wishes spelled out in the message (all are in ``PlanResult.missed``)
+MESSAGE_MISSES = 5
 #: the geometric search runs with edges these many times ``plan_soft`` wide, in turn
 CONTINUATION = (10.0, 3.0, 1.0)
 
@@ -213,24 +215,35 @@ class Problem:
         return out[: max(1, self.brief.starts)]
 
     def search(self) -> tuple[np.ndarray, int]:
-        """The best θ over the starts, and the total number of outer iterations."""
+        """The best θ, and the total number of outer iterations.
+
+        Every start is first run with the widest edges (loosely converged); the best of them
+        is then refined through the narrower edges to ``plan_soft`` (tightly converged).
+        Ties go to the earlier start, so the answer is reproducible."""
         if not self.knobs:
             return self.theta0, 0
-        bounds = [(k.lo, k.hi) for k in self.knobs]
-        best, best_f, nit = self.theta0, math.inf, 0
         final = self.brief.plan_soft
+        softs = [c * final for c in CONTINUATION]
+        best, best_f, nit = self.theta0, math.inf, 0
         for th in self.starts():
             self._x = np.clip(self.o0[self.free], self.lb, self.ub)
-            for soft in (c * final for c in CONTINUATION):  # wide edges first: F has slopes
-                self.soften = soft
-                res = minimize(self.objective, th, jac=True, method="L-BFGS-B",
-                               bounds=bounds, options={"maxiter": self.brief.max_iter,
-                                                       "ftol": 1e-10, "gtol": 1e-8})
-                th = np.array(res.x)
-                nit += int(res.nit)
-            if not best_f < math.inf or res.fun < best_f - 1e-12 * max(1.0, abs(best_f)):
-                best, best_f = th, float(res.fun)
+            x, f, n = self._minimize(th, softs[0], loose=len(softs) > 1)
+            nit += n
+            if not best_f < math.inf or f < best_f - 1e-12 * max(1.0, abs(best_f)):
+                best, best_f = x, f
+        for k, soft in enumerate(softs[1:], start=2):
+            best, _, n = self._minimize(best, soft, loose=k < len(softs))
+            nit += n
         return best, nit
+
+    def _minimize(self, th: np.ndarray, soft: float, loose: bool,
+                  ) -> tuple[np.ndarray, float, int]:
+        self.soften = soft
+        res = minimize(self.objective, th, jac=True, method="L-BFGS-B",
+                       bounds=[(k.lo, k.hi) for k in self.knobs],
+                       options={"maxiter": self.brief.max_iter,
+                                "ftol": 1e-7 if loose else 1e-10, "gtol": 1e-8})
+        return np.array(res.x), float(res.fun), int(res.nit)
 
 
 def snap(values: np.ndarray, step: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
@@ -290,7 +303,9 @@ def plan(scene: Scene, brief: Brief) -> PlanResult:
         status = 0
     else:
         status = 2 if hard_missed else 1
-    msg = STATUS_MESSAGES[status] + ("; " + "; ".join(missed) if missed else "")
+    shown = missed[:MESSAGE_MISSES]
+    more = f"; and {len(missed) - len(shown)} more missed" if len(missed) > len(shown) else ""
+    msg = STATUS_MESSAGES[status] + ("; " + "; ".join(shown) if shown else "") + more
     return PlanResult(settings=settings, prediction=pred, outputs=o_snap, wishes=outs,
                       residuals=resid, fun=float(resid[soft] @ resid[soft]),
                       success=status in (0, 3), status=status, message=msg,

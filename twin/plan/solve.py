@@ -106,7 +106,7 @@ def _line_search(r: np.ndarray, dr: np.ndarray, kind: np.ndarray) -> float:
     if slope(1.0) <= 0.0:
         return 1.0
     lo, hi = 0.0, 1.0
-    for _ in range(60):
+    for _ in range(40):  # 1e-12 of the Newton step
         mid = 0.5 * (lo + hi)
         if slope(mid) > 0.0:
             hi = mid
