@@ -8,6 +8,7 @@
     spacing = 0.25                  # [m]; default EN 12464-1: 0.2 · 5^log10(d)
     normal = [0, 0, 1]              # the way the points face (mesh: which faces)
     offset = 0.0                    # [m] points moved along the normal
+    inside = false                  # mesh: a room seen from within (its floor, walls)
     levels = [100, 200, 300, 500]   # contour levels [lx] of the map
 
 Every mistake is a :class:`rig.errors.ConfigError` naming the file, the grid and the key.
@@ -81,7 +82,8 @@ def parse_grid(s: Section, cfg: Any) -> GridSpec:
             if part not in mesh.parts:
                 known = ", ".join(mesh.parts) or "none"
                 raise s.error("mesh", f"no [[scene.meshes]] named '{part}' (known: {known})")
-            grid = face_group_grid(name, mesh, part, spacing, normal, offset)
+            inside = s.boolean("inside", False)
+            grid = face_group_grid(name, mesh, part, spacing, normal, offset, inside)
         elif kind == "rectangle":
             t = s.table("rectangle")
             corner, u, v = t.vector("corner"), t.vector("u"), t.vector("v")

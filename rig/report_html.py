@@ -160,6 +160,11 @@ def build_report(cfg: Config, res, progress: bool = True) -> str:
 
 
 def write_report(path: str, cfg: Config, res, progress: bool = True) -> None:
+    from pathlib import Path
+
+    from rig.errors import ConfigError
     from rig.figures import write_file
 
+    if not Path(path).resolve().parent.is_dir():  # before minutes of rendering, not after
+        raise ConfigError("cannot write: no such directory", file=path)
     write_file(path, build_report(cfg, res, progress).encode("utf-8"))

@@ -150,10 +150,12 @@ def plane_grid(name: str, point, normal, bounds: np.ndarray, spacing: float | No
 
 
 def face_group_grid(name: str, mesh: Mesh, part: str, spacing: float | None = None,
-                    normal=None, offset: float = 0.0) -> Grid:
+                    normal=None, offset: float = 0.0, inside: bool = False) -> Grid:
     """A grid on the faces of ``part`` that face ``normal`` (default: world up if any face
     does, else the part's largest face) in the plane of the largest of them; points off the
-    faces are outside (masked)."""
+    faces are outside (masked). ``inside``: the part is a room seen from within — take the
+    faces whose outward normal points *against* ``normal`` (a box room's floor for the
+    default up) and measure facing ``normal``."""
     if part not in mesh.parts:
         raise KeyError(part)
     sel = np.flatnonzero(mesh.face_part == mesh.parts.index(part))
@@ -161,6 +163,8 @@ def face_group_grid(name: str, mesh: Mesh, part: str, spacing: float | None = No
     if len(sel) == 0 or area.max() <= 0:
         raise ValueError(f"part '{part}' has no faces")
     cos_tol = math.cos(math.radians(GROUP_ANGLE_DEG))
+    sgn = -1.0 if inside else 1.0
+    fn = sgn * fn  # the normals of the sides to measure on
     if normal is None:
         up = fn @ np.array([0.0, 0.0, 1.0]) >= cos_tol
         n = np.array([0.0, 0.0, 1.0]) if up.any() else fn[np.argmax(area)]
@@ -168,7 +172,8 @@ def face_group_grid(name: str, mesh: Mesh, part: str, spacing: float | None = No
         n = unit(np.asarray(normal, float))
     facing = fn @ n >= cos_tol
     if not facing.any():
-        raise ValueError(f"no face of part '{part}' faces {tuple(np.round(n, 3))}")
+        raise ValueError(f"no face of part '{part}' faces {tuple(np.round(n, 3))}"
+                         + (" from inside" if inside else ""))
     tri = mesh.triangles[sel[facing]]
     a_f = area[facing]
     # the plane of the largest face; its coplanar neighbours

@@ -87,6 +87,17 @@ def test_face_group_of_a_box_is_its_top():
     np.testing.assert_allclose(side.points[:, 1], -1.0)
 
 
+def test_face_group_inside_a_room_is_its_floor():
+    room = geo.transformed(geo.box((6.0, 5.0, 3.5), name="room"),
+                           geo.transform_matrix((0.0, 0.0, 1.75)))
+    g = face_group_grid("f", room, "room", 0.5, inside=True)
+    np.testing.assert_allclose(g.points[:, 2], 0.0, atol=1e-12)
+    np.testing.assert_allclose(g.normal, (0.0, 0.0, 1.0))
+    assert g.shape == (10, 12)
+    wall = face_group_grid("w", room, "room", 0.5, normal=(0.0, -1.0, 0.0), inside=True)
+    np.testing.assert_allclose(wall.points[:, 1], 2.5)  # the back wall, seen from the room
+
+
 def test_plane_grid_covers_the_box_inside_its_margin():
     g = plane_grid("wp", (0, 0, 0.75), (0, 0, 1), np.array([[-3, -2, 0], [3, 2, 3.0]]), 0.5,
                    margin=0.5)
