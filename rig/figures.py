@@ -108,3 +108,34 @@ def figure_png(fig) -> bytes:
     buf = io.BytesIO()
     fig.savefig(buf, format="png", metadata={"Software": "rig map (lamprig)"})
     return buf.getvalue()
+
+
+def annotate_lamps(rgb: np.ndarray, cam, lamps) -> np.ndarray:
+    """The image with each lamp in view marked (a ring and its name) — an overlay for people,
+    not light: lamps are not geometry. Returns a new (H, W, 3) uint8 array of the same size."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from twin.camera import project
+
+    h, w = rgb.shape[:2]
+    dpi = 100
+    fig = Figure(figsize=(w / dpi, h / dpi), dpi=dpi)
+    canvas = FigureCanvasAgg(fig)
+    ax = fig.add_axes((0, 0, 1, 1))
+    ax.imshow(rgb, interpolation="nearest")
+    ax.set_xlim(-0.5, w - 0.5)
+    ax.set_ylim(h - 0.5, -0.5)
+    ax.axis("off")
+    if lamps:
+        ji, front = project(cam, np.array([lp.position for lp in lamps], float))
+        for lp, (j, i), f in zip(lamps, ji, front, strict=True):
+            if not f or not (-0.5 <= j < w - 0.5 and -0.5 <= i < h - 0.5):
+                continue
+            ax.plot([j], [i], marker="o", markersize=7, markerfacecolor="none",
+                    markeredgecolor="yellow", markeredgewidth=1.5)
+            ax.annotate(lp.name, (j, i), xytext=(6, -6), textcoords="offset points",
+                        color="yellow", fontsize=8)
+    canvas.draw()
+    out = np.asarray(canvas.buffer_rgba())[..., :3]
+    return np.ascontiguousarray(out[:h, :w])

@@ -36,6 +36,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--resolution", metavar="WxH", help="override the camera's resolution")
     p.add_argument("--aa", type=int, default=1, metavar="S",
                    help="antialiasing: S x S rays per pixel (default 1)")
+    p.add_argument("--lamps", action="store_true",
+                   help="mark the lamps in view (ring and name; an overlay, not light)")
     p.add_argument("--seed", type=int, default=0, help="seed of every random sample")
     p.add_argument("--json", action="store_true", help="print one JSON object (no progress)")
 
@@ -128,7 +130,12 @@ def run(args: argparse.Namespace) -> int:
                         samples=args.samples, exposure=args.exposure,
                         resolution=args.resolution, aa=args.aa, seed=args.seed,
                         progress=not args.json)
-    write_file(args.out, png_bytes(res.image(), preview_metadata(res, res.level)))
+    img = res.image()
+    if args.lamps:
+        from rig.figures import annotate_lamps
+
+        img = annotate_lamps(img, res.camera, scene_of(cfg, args.settings).lamps)
+    write_file(args.out, png_bytes(img, preview_metadata(res, res.level)))
     cam = res.camera
     rate = res.rays_total / res.seconds if res.seconds > 0 else 0.0
     if args.json:

@@ -142,3 +142,24 @@ def test_rig_render_without_geometry(tmp_path, capsys):
         + "[[lamps]]" + BASE.split("[[lamps]]")[1] + CAMERA)
     assert main(["render", str(p), "--camera", "top", "--out", str(tmp_path / "x.png")]) == 2
     assert "[[scene.meshes]]" in capsys.readouterr().err
+
+
+def test_lamp_markers_sit_on_the_projected_lamp():
+    import numpy as np
+
+    from rig.figures import annotate_lamps
+    from tests.render.pinhole import project
+    from twin.camera import Camera
+    from twin.scene import Lamp
+
+    cam = Camera("c", (0.0, -3.0, 1.0), (0.0, 0.0, 1.0), (0.0, 0.0, 1.0), math.radians(60),
+                 120, 80, 100.0)
+    lamp = Lamp("L", (0.5, 0.0, 1.4), (0.0, 0.0, -1.0), 1.0)
+    out = annotate_lamps(np.zeros((80, 120, 3), np.uint8), cam, [lamp])
+    assert out.shape == (80, 120, 3)
+    j, i = project((0.0, -3.0, 1.0), (0.0, 0.0, 1.0), 60.0, 120, 80, (0.5, 0.0, 1.4))
+    yellow = (out[..., 0] > 150) & (out[..., 1] > 150) & (out[..., 2] < 100)
+    ys, xs = np.nonzero(yellow)
+    ring = np.hypot(xs - j, ys - i) < 6  # the ring's pixels (the name is further away)
+    assert ring.sum() > 8
+    assert abs(xs[ring].mean() - j) < 1.0 and abs(ys[ring].mean() - i) < 1.0
