@@ -132,9 +132,7 @@ def build_report(cfg: Config, res, progress: bool = True) -> str:
         parts.append("<h2>Illuminance maps</h2>")
         for name in grids:
             with Progress(f"report: map {name}", enabled=progress) as bar:
-                bar.update(0, 1)
-                mres, levels = map_config(cfg, name, settings=settings)
-                bar.update(1, 1)
+                mres, levels = map_config(cfg, name, settings=settings, progress=bar.update)
             st = mres.stats
             png = figure_png(map_figure(mres, levels))
             parts.append(f"<figure>{_img(png, f'illuminance map {name}')}<figcaption>"

@@ -246,23 +246,31 @@ def grid_stats(lux: np.ndarray) -> dict:
 
 def grid_illuminance(scene: Scene, grid: Grid, geometry=None, level: str = "direct",
                      samples: int = 64, bounces: int | None = 3, seed: int = 0,
-                     caster: str = "auto") -> MapResult:
+                     caster: str = "auto", progress=None, chunk: int = 2048) -> MapResult:
     """The illuminance [lx] of ``scene``'s lamps (and ambient) at the grid's points on the
-    surface, at a fidelity ``level`` among the set ``geometry`` (Mesh or SetGeometry)."""
+    surface, at a fidelity ``level`` among the set ``geometry`` (Mesh or SetGeometry).
+
+    The points go through :func:`twin.fidelity.predict_at_fidelity` in batches of ``chunk``
+    (batch k with seed ``seed + k``), ``progress(done, total)`` called after each."""
     from twin.fidelity import predict_at_fidelity
 
     idx = np.flatnonzero(grid.inside)
     nrm = tuple(float(x) for x in grid.normal)
-    targets = tuple(Target(name=f"p{i}", position=tuple(map(float, grid.points[i])),
-                           normal=nrm) for i in idx)
-    sub = Scene(lamps=scene.lamps, targets=targets, ambient_lux=scene.ambient_lux,
-                ambient_color=scene.ambient_color)
-    pred = predict_at_fidelity(sub, geometry, level, samples=samples, bounces=bounces,
-                               seed=seed, caster=caster)
     n = len(grid.points)
     lux = np.full(n, np.nan)
     rgb = np.full((n, 3), np.nan)
     err = np.full(n, np.nan)
-    lux[idx], rgb[idx], err[idx] = pred.lux, pred.rgb, pred.lux_err
-    return MapResult(grid, lux, rgb, err, pred.fidelity, tuple(pred.explanation),
-                     grid_stats(lux))
+    fidelity, why = level, ()
+    for k, a in enumerate(range(0, len(idx), max(1, chunk))):
+        part = idx[a:a + chunk]
+        targets = tuple(Target(name=f"p{i}", position=tuple(map(float, grid.points[i])),
+                               normal=nrm) for i in part)
+        sub = Scene(lamps=scene.lamps, targets=targets, ambient_lux=scene.ambient_lux,
+                    ambient_color=scene.ambient_color)
+        pred = predict_at_fidelity(sub, geometry, level, samples=samples, bounces=bounces,
+                                   seed=seed + k, caster=caster)
+        lux[part], rgb[part], err[part] = pred.lux, pred.rgb, pred.lux_err
+        fidelity, why = pred.fidelity, tuple(pred.explanation)
+        if progress is not None:
+            progress(a + len(part), len(idx))
+    return MapResult(grid, lux, rgb, err, fidelity, why, grid_stats(lux))

@@ -36,7 +36,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def map_config(cfg: Config, surface: str, *, settings=None, fidelity: str | None = None,
-               samples: int | None = None, spacing: float | None = None, seed: int = 0):
+               samples: int | None = None, spacing: float | None = None, seed: int = 0,
+               progress=None):
     """(MapResult, contour levels) for a loaded config's surface."""
     from rig.grids import grid_for
     from twin.maps import grid_illuminance
@@ -57,7 +58,8 @@ def map_config(cfg: Config, surface: str, *, settings=None, fidelity: str | None
     if samples is not None and samples < 1:
         raise ConfigError(f"must be >= 1, got {samples}", key="--samples")
     res = grid_illuminance(scene, spec.grid, geo, fidelity or geo.fidelity,
-                           samples=samples or geo.samples, bounces=geo.bounces, seed=seed)
+                           samples=samples or geo.samples, bounces=geo.bounces, seed=seed,
+                           progress=progress)
     return res, spec.levels
 
 
@@ -115,11 +117,9 @@ def run(args: argparse.Namespace) -> int:
     cfg = load(args.config)
     levels = parse_levels(args.levels)
     with Progress(f"map {args.surface}", enabled=not args.json) as bar:
-        bar.update(0, 1)
         res, cfg_levels = map_config(cfg, args.surface, settings=args.settings,
                                      fidelity=args.fidelity, samples=args.samples,
-                                     spacing=args.spacing, seed=args.seed)
-        bar.update(1, 1)
+                                     spacing=args.spacing, seed=args.seed, progress=bar.update)
     if args.out:
         write_file(args.out, figure_png(map_figure(res, levels or cfg_levels)))
     if args.csv:

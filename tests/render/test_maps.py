@@ -163,3 +163,16 @@ def test_uniform_grid_has_u0_of_one():
     assert res.stats["u0"] == pytest.approx(1.0, abs=1e-6)
     assert res.stats["e_avg"] == pytest.approx(100.0 / 100.0**2, rel=1e-6)
     assert math.isclose(res.stats["ud"], res.stats["e_min"] / res.stats["e_max"])
+
+
+def test_batched_grid_matches_the_closed_form_and_reports_progress():
+    from twin.maps import grid_illuminance
+    from twin.scene import Lamp, Scene
+
+    lamp = Lamp("bulb", (0.3, 0.2, H), (0.0, 0.0, -1.0), I0, concentration=0.0)
+    g = rectangle_grid("patch", (-1.0, -1.0, 0.0), (2.0, 0, 0), (0, 1.5, 0), 0.25)
+    seen = []
+    res = grid_illuminance(Scene((lamp,), ()), g, geo.quad((6.0, 6.0), name="floor"),
+                           "shadows", chunk=5, progress=lambda d, t: seen.append((d, t)))
+    np.testing.assert_allclose(res.lux, hand_grid()[2], rtol=1e-12)
+    assert seen[-1] == (48, 48) and len(seen) == 10
