@@ -228,7 +228,7 @@ def _freedom(lp: Any, sub: Section | None, move_default: list[str], limits: dict
     elif t.has("cone_deg"):
         raise t.error("cone_deg", "a cone range needs \"cone\" in 'move'")
     if "doors" in move:
-        given = t.table("doors_deg", {}, where=f"[brief.lamps.{lp.name}]: doors_deg")
+        given = t.table("doors_deg", None, where=f"[brief.lamps.{lp.name}]: doors_deg")
         dev = _lim(limits, "doors_deg") or {}
         rngs = []
         for i, k in enumerate(DOOR_FIELDS):

@@ -89,6 +89,14 @@ def test_target_keys_and_brief_tables(tmp_path):
     assert br.freedom("key").cone is None and br.freedom("key").level == (0.0, 1.0)
 
 
+def test_doors_without_ranges_get_the_defaults(tmp_path):
+    br = brief_of(load_config(write(tmp_path, brief='[brief]\nmove = ["level", "doors"]\n')))
+    key = br.freedom("key")
+    got = [v for rng in key.doors for v in rng]
+    assert got == pytest.approx([math.radians(a) for a in (-90, 0, 0, 90, -90, 0, 0, 90)])
+    assert key.level_step == pytest.approx(1 / 65535)
+
+
 @pytest.mark.parametrize("face,cheek,brief,key,where", [
     ("lux_min = 300.0\nlux_max = 200.0", "", "", "lux_min", "target 'face'"),
     ("", "", '[[brief.ratio]]\ntargets = ["face", "cheek"]\nratio = "2:0"\n', "ratio",
