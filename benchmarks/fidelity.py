@@ -250,6 +250,8 @@ def speed(quick):
     pack = pack_lamps(lamps)
     e = unit_contributions(pts, nrm, pack)
     ti, li = np.nonzero(e > 0)
+    order = np.argsort(li, kind="stable")  # the raw floor gets the rays lamp by lamp too
+    ti, li = ti[order], li[order]
     print(f"\nspeed goal: {len(ti)} lit lamp–target pairs ({n_t} targets × {len(lamps)} lamps); "
           "shadow stage (twin.shadows.lamp_visibility) vs raw embreex OCCLUDED on the same rays")
     print("| scene triangles | threads | raw embreex Mrays/s | shadows level Mpairs/s | "
@@ -270,8 +272,8 @@ def speed(quick):
             # the raw floor: the same rays, pre-built as float32, straight into embreex
             p_off = pts + eps * nrm
             l_off = pack.pos + eps * pack.frame[:, 2, :]
-            o32 = (l_off[li] - occ.opaque.center).astype(np.float32)
-            d32 = ((p_off[ti] - occ.opaque.center).astype(np.float32) - o32)
+            o32 = (p_off[ti] - occ.opaque.center).astype(np.float32)
+            d32 = ((l_off[li] - occ.opaque.center).astype(np.float32) - o32)
             one = np.ones(len(ti), np.float32)
             raw = occ.opaque.raw_occluded if threads > 1 else (
                 lambda o, d, t, s=occ.opaque._scene: s.run(o, d, dists=t, query="OCCLUDED"))
@@ -302,10 +304,14 @@ def speed(quick):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--speed-only", action="store_true", help="only the speed-goal tables")
     ap.add_argument("--quick", action="store_true", help="fewer targets and samples")
     ap.add_argument("--no-radiance", action="store_true")
     ap.add_argument("--plot", default=os.path.join(ROOT, "docs", "fidelity-error-vs-time.png"))
     args = ap.parse_args()
+    if args.speed_only:
+        speed(args.quick)
+        return
     use_rad = not args.no_radiance
     if use_rad:
         try:

@@ -154,13 +154,14 @@ def pair_transmission(occ: Occluders, points: np.ndarray, normals: np.ndarray | 
 def lamp_visibility(occ: Occluders, points: np.ndarray, normals: np.ndarray,
                     lamp_pos: np.ndarray, lamp_aim: np.ndarray, ti: np.ndarray, li: np.ndarray,
                     eps: float) -> np.ndarray:
-    """(P,) × 3 RGB visibility [1] of lamp centres from targets, for the pairs (ti, li) that
+    """(P, 3) RGB visibility [1] of lamp centres from targets, for the pairs (ti, li) that
     the lamp lights (so n·(q − p) > 0: each target's lit side is its normal's side).
 
-    Each segment runs from the lamp, offset ε along its aim, to the target, offset ε along
-    its normal: both offsets are per lamp / per target, so the per-pair work is a gather and
-    a difference. Opaque sets on Embree take the threaded fast path; sets with gels step
-    through their transmissive faces (:func:`transmission`).
+    Each segment joins the lamp, offset ε along its aim, and the target, offset ε along its
+    normal: both offsets are per lamp / per target, so the per-pair work is a gather and a
+    difference. The result may be a read-only view (copy it to write into it). Opaque sets
+    on Embree take the threaded fast path; sets with gels step through their transmissive
+    faces (:func:`transmission`).
     """
     if occ.empty or len(ti) == 0:
         return np.ones((len(ti), 3))
@@ -168,9 +169,8 @@ def lamp_visibility(occ: Occluders, points: np.ndarray, normals: np.ndarray,
     l_off = np.asarray(lamp_pos, float) + eps * np.asarray(lamp_aim, float)
     fast = getattr(occ.opaque, "occluded_pairs", None)
     if occ.clear is None and fast is not None:
-        out = np.empty((len(ti), 3))
-        out[:] = (~fast(l_off, p_off, li, ti))[:, None]
-        return out
+        clear = (~fast(l_off, p_off, li, ti)).astype(float)
+        return np.broadcast_to(clear[:, None], (len(ti), 3))  # read-only view, no copy
     return pair_transmission(occ, p_off[ti], None, l_off[li], eps)
 
 

@@ -107,34 +107,50 @@ class EmbreeCaster(RayCaster):
 
     def occluded_pairs(self, starts: np.ndarray, ends: np.ndarray, start_idx: np.ndarray,
                        end_idx: np.ndarray) -> np.ndarray:
-        """(P,) True where a surface blocks the open segment starts[start_idx] →
-        ends[end_idx] [m] (both already offset by the caller). The segment is the ray
-        o + t·(e − o), 0 < t < 1, so no normalisation is needed; the gathers and the
-        difference run chunk by chunk on the worker threads."""
+        """(P,) True where a surface blocks the open segment starts[start_idx] ↔
+        ends[end_idx] [m] (both already offset by the caller).
+
+        Pairs are grouped by start (a lamp); each ray runs from its end (a target) o toward
+        the start s as o + t·(s − o), 0 < t < 1, so no normalisation is needed, and per pair
+        the work is one float32 gather and one difference, on the worker threads.
+        """
         si = np.asarray(start_idx)
         ei = np.asarray(end_idx)
         n = len(si)
         out = np.zeros(n, bool)
         if self._scene is None or n == 0:
             return out
+        order = None
+        if n > 1 and np.any(si[1:] < si[:-1]):
+            order = np.argsort(si, kind="stable")
+            si, ei = si[order], ei[order]
         # re-centred in float64, then float32: the segment ends are exact to 1 float32 ulp of
         # the set's size, as Embree's own arithmetic is; the offsets are ~170 ulps
         s32 = (np.asarray(starts, np.float64) - self.center).astype(np.float32)
         e32 = (np.asarray(ends, np.float64) - self.center).astype(np.float32)
         one = np.ones(min(n, CHUNK_RAYS), np.float32)
+        edges = np.searchsorted(si, np.arange(len(s32) + 1))
+        items = [(k, a, min(b, a + CHUNK_RAYS)) for k, (a0, b) in
+                 enumerate(zip(edges[:-1], edges[1:], strict=True)) for a in range(a0, b,
+                                                                                   CHUNK_RAYS)]
+        res = np.zeros(n, bool)
 
-        def fn(a: int, b: int) -> None:
-            i, j = si[a:b], ei[a:b]
-            o = np.take(s32, i, axis=0)  # np.take: ~3× faster than fancy indexing here
-            d = np.take(e32, j, axis=0)
-            d -= o
-            out[a:b] = self._scene.run(o, d, dists=one[:b - a], query="OCCLUDED") == 0
+        def fn(item: tuple[int, int, int]) -> None:
+            k, a, b = item
+            o = np.take(e32, ei[a:b], axis=0)  # np.take: ~3× faster than fancy indexing
+            d = np.empty_like(o)
+            for c in range(3):  # long 1-D loops, not (N, 3) broadcasts
+                np.subtract(s32[k, c], o[:, c], out=d[:, c])
+            res[a:b] = self._scene.run(o, d, dists=one[:b - a], query="OCCLUDED") == 0
 
         if self._pool is None or n < THREADED_MIN:
-            for a in range(0, n, CHUNK_RAYS):
-                fn(a, min(n, a + CHUNK_RAYS))
+            for item in items:
+                fn(item)
         else:
-            list(self._pool.map(lambda a: fn(a, min(n, a + CHUNK_RAYS)), range(0, n, CHUNK_RAYS)))
+            list(self._pool.map(fn, items))
+        if order is None:
+            return res
+        out[order] = res
         return out
 
     def intersect(self, origins: np.ndarray, dirs: np.ndarray,
