@@ -53,3 +53,35 @@ def test_outer_gradient_is_the_envelope_derivative():
     fm, _ = pb.objective(th - h)
     assert f > 0
     assert g[0] == pytest.approx((fp - fm) / (2 * h), rel=1e-3)
+
+
+def test_shaping_factors_match_the_core_kernel():
+    """The search's factorised columns and their derivatives against twin.illuminance."""
+    from twin.plan.matrix import contribution_matrix
+    from twin.scene import Flaps
+
+    rng = np.random.default_rng(3)
+    lamp = Lamp(name="spot", position=(0.3, -2.0, 3.0), aim=(0.0, 1.0, -1.2), intensity_cd=8000.0,
+                concentration=4.0, cone=math.radians(30), cone_soft=math.radians(1.0),
+                doors=Doors(soft=math.radians(0.5)), flaps=Flaps(y_max=1.0, soft_m=0.2))
+    pts = rng.uniform([-2, -1, 0], [2, 3, 2], size=(300, 3))
+    targets = tuple(Target(f"p{i}", tuple(p), normal=(0.0, -0.3, 1.0)) for i, p in enumerate(pts))
+    ranges = tuple((math.radians(a), math.radians(b)) for a, b in
+                   ((-40, 0), (0, 40), (-40, 0), (0, 40)))
+    br = Brief(wishes=tuple(LuxWish(t.name, 100.0) for t in targets),
+               lamps=(LampFreedom("spot", cone=(0.1, 0.8), doors=ranges,
+                                  flaps=(None, None, None, (0.0, 2.0), None, None)),))
+    pb = Problem(Scene((lamp,), targets), br)
+    soft = math.radians(6.0)
+    th = np.array([math.radians(25.0), math.radians(-20), math.radians(15), math.radians(-10),
+                   math.radians(30), 0.8])
+    A, dA = pb.matrix(th, soft, grad=True)
+    core = contribution_matrix(pb.lamps_at(th, soft), pb.probes)
+    np.testing.assert_allclose(A, core, rtol=1e-10, atol=1e-12)
+    assert np.count_nonzero(dA) > 0
+    for k in range(len(th)):
+        h = np.zeros_like(th)
+        h[k] = 1e-6
+        fd = (contribution_matrix(pb.lamps_at(th + h, soft), pb.probes)
+              - contribution_matrix(pb.lamps_at(th - h, soft), pb.probes))[:, 0] / 2e-6
+        np.testing.assert_allclose(dA[:, k], fd, rtol=1e-4, atol=1e-4 * np.abs(fd).max())
