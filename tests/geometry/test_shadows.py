@@ -81,3 +81,19 @@ def test_segment_box_test():
     b = np.array([[0, 0, 3], [5, 0, 3], [0, 0, 0.99], [3, 0, 3]], float)
     assert segment_hits_boxes(a, b, boxes).tolist() == [True, False, False, False]
     assert segment_hits_boxes(a[2:3], b[2:3], boxes, pad=0.02).tolist() == [True]
+
+
+def test_two_lamps_each_shadow_its_own_side(caster_kind):
+    """Point lamps at x = ±1, h = 3, over an opaque disc b = 0.5 at z = 1.5 on the axis: each
+    lamp's umbra on the floor is a disc of radius 1 centred at x = ∓1. A target at x = −1.5
+    sees only the lamp at −1, one at x = +1.5 only the lamp at +1, one at y = 1.5 both."""
+    occ = g.transformed(g.disc(0.5, 64), g.transform_matrix((0.0, 0.0, 1.5)))
+    lamps = tuple(Lamp(n, (x, 0.0, H), (0.0, 0.0, -1.0), I0, concentration=0.0)
+                  for n, x in (("plus", 1.0), ("minus", -1.0)))
+    pts = [(-1.5, 0.0, 0.0), (1.5, 0.0, 0.0), (0.0, 1.5, 0.0)]
+    sc = Scene(lamps, tuple(Target(f"p{i}", p) for i, p in enumerate(pts)))
+    p = predict_at_fidelity(sc, occ, "shadows", caster=caster_kind)
+    near, both = e_plane(0.5), e_plane(np.hypot(1.0, 1.5))
+    assert p.per_lamp[0] == pytest.approx([0.0, near], rel=EXACT_REL)
+    assert p.per_lamp[1] == pytest.approx([near, 0.0], rel=EXACT_REL)
+    assert p.per_lamp[2] == pytest.approx([both, both], rel=EXACT_REL)
