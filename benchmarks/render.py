@@ -5,8 +5,8 @@ shadows level: camera rays, rays continued through the glass and the gel, and on
 per lit pixel–lamp pair (through the gel per RGB channel). The renderer's rate is all those
 rays divided by the whole render time (ray generation, Warn kernel, shading, tone mapping
 excluded). The baseline is embreex's own ``EmbreeScene.run`` on the same camera rays
-(INTERSECT, output=1) and on the renderer's shadow rays' count (OCCLUDED), on the same two
-threads, on the same scene — nothing of ours in the loop. Goal: ≥ 60 % of the raw
+(INTERSECT, output=1) and on shadow rays from every first hit to every lamp (OCCLUDED), on
+the same two threads, on the same scene — nothing of ours in the loop. Goal: ≥ 60 % of the raw
 intersection rate.
 
     python benchmarks/render.py [--repeat K] [--config F] [--camera NAME] [--level L]
@@ -34,20 +34,17 @@ from twin.render import RenderOptions, render  # noqa: E402
 THREADS = 2
 
 
-def raw_rate(mesh, o: np.ndarray, d: np.ndarray, query: str, n_rays: int, repeat: int,
-             ) -> float:
-    """Rays per second of embreex alone on ``n_rays`` rays (the given ones, tiled), split
-    over THREADS threads like the renderer's caster."""
+def embree_scene(mesh):
     scene = rtcore_scene.EmbreeScene()
     c = 0.5 * (mesh.bounds[0] + mesh.bounds[1])
     TriangleMesh(scene, (mesh.vertices - c).astype(np.float32), mesh.faces.astype(np.int32))
-    reps = -(-n_rays // len(o))
-    o32 = np.ascontiguousarray(np.tile(o - c, (reps, 1))[:n_rays], np.float32)
-    d32 = np.ascontiguousarray(np.tile(d, (reps, 1))[:n_rays], np.float32)
-    t32 = np.full(n_rays, 1e30, np.float32)
-    if query == "OCCLUDED":  # shadow rays are short: stop them at 3 m like a lamp distance
-        t32[:] = 3.0
-    edges = np.linspace(0, n_rays, THREADS + 1).astype(int)
+    return scene, c
+
+
+def timed(scene, o32, d32, t32, query: str, repeat: int) -> float:
+    """Best seconds of embreex's ``run`` over the rays, split over THREADS threads."""
+    n = len(o32)
+    edges = np.linspace(0, n, THREADS + 1).astype(int)
 
     def one(a: int, b: int) -> None:
         if query == "INTERSECT":
@@ -61,7 +58,34 @@ def raw_rate(mesh, o: np.ndarray, d: np.ndarray, query: str, n_rays: int, repeat
             t0 = time.perf_counter()
             list(ex.map(lambda ab: one(*ab), zip(edges[:-1], edges[1:], strict=True)))
             best = min(best, time.perf_counter() - t0)
-    return n_rays / best
+    return best
+
+
+def raw_rates(mesh, cam, lamps, repeat: int) -> tuple[float, float, int, int]:
+    """embreex alone: INTERSECT rays/s on the camera rays, and OCCLUDED rays/s on shadow rays
+    from every first hit to every lamp (stopping short of it) — the renderer's kind of rays,
+    built here in numpy outside the timing."""
+    scene, c = embree_scene(mesh)
+    o, d = pixel_rays(cam)
+    o32 = np.ascontiguousarray(o - c, np.float32)
+    d32 = np.ascontiguousarray(d, np.float32)
+    t32 = np.full(len(o), 1e30, np.float32)
+    t_int = timed(scene, o32, d32, t32, "INTERSECT", repeat)
+    hit = scene.run(o32, d32, dists=t32, query="INTERSECT", output=1)
+    ok = hit["primID"] >= 0
+    x = o32[ok] + hit["tfar"][ok, None] * d32[ok]
+    so, sd, st = [], [], []
+    for lp in lamps:
+        v = (np.asarray(lp.position, float) - c).astype(np.float32) - x
+        dist = np.linalg.norm(v, axis=1)
+        so.append(x + 1e-4 * v / dist[:, None])
+        sd.append(v / dist[:, None])
+        st.append(dist - 2e-4)
+    so32 = np.ascontiguousarray(np.vstack(so), np.float32)
+    sd32 = np.ascontiguousarray(np.vstack(sd), np.float32)
+    st32 = np.ascontiguousarray(np.concatenate(st), np.float32)
+    t_occ = timed(scene, so32, sd32, st32, "OCCLUDED", repeat)
+    return len(o) / t_int, len(so32) / t_occ, len(o), len(so32)
 
 
 def main() -> None:
@@ -82,18 +106,15 @@ def main() -> None:
         res = render(cfg.scene, mesh, cam, opt)
         if best is None or res.seconds < best.seconds:
             best = res
-    o, d = pixel_rays(cam)
     n_cam = best.rays["camera"] + best.rays["transmitted"]
     n_sh = best.rays["shadow"]
-    r_int = raw_rate(mesh, o, d, "INTERSECT", n_cam, args.repeat)
-    # shadow-like rays: from the camera's first hits toward the key lamp's position
-    r_occ = raw_rate(mesh, o, d, "OCCLUDED", max(n_sh, 1), args.repeat)
+    r_int, r_occ, _, _ = raw_rates(mesh, cam, cfg.scene.lamps, args.repeat)
     ours = best.rays_total / best.seconds
     raw_time = n_cam / r_int + n_sh / r_occ
     rows = [
         ("rig render (all of it)", best.rays_total, best.seconds, ours),
         ("embreex INTERSECT, camera rays", n_cam, n_cam / r_int, r_int),
-        ("embreex OCCLUDED, as many rays", n_sh, n_sh / r_occ, r_occ),
+        ("embreex OCCLUDED, hits → lamps", n_sh, n_sh / r_occ, r_occ),
         ("embreex alone, same ray mix", best.rays_total, raw_time, best.rays_total / raw_time),
     ]
     print(f"scene {os.path.basename(args.config)}: {mesh.n_faces} triangles, "
