@@ -234,7 +234,34 @@ class Problem:
         for k, soft in enumerate(softs[1:], start=2):
             best, _, n = self._minimize(best, soft, loose=k < len(softs))
             nit += n
-        return best, nit
+        return self._rest_idle(best), nit
+
+    def _rest_idle(self, theta: np.ndarray) -> np.ndarray:
+        """Knobs whose edge touches no probe go back to where they are now (least motion):
+        all at once if that costs nothing, else one by one."""
+        self.soften = self.brief.plan_soft
+        f0, _ = self.objective(theta)
+        _, dA = self.matrix(theta, self.soften, grad=True)
+        idle = [k for k in range(len(self.knobs))
+                if not np.any(dA[:, k]) and theta[k] != self.theta0[k]]
+        if not idle:
+            return theta
+        slack = 1e-9 * max(f0, 1e-12)
+
+        def cheap(cand: np.ndarray) -> bool:
+            return self.objective(cand)[0] <= f0 + slack
+
+        cand = theta.copy()
+        cand[idle] = self.theta0[idle]
+        if cheap(cand):
+            return cand
+        out = theta.copy()
+        for k in idle:
+            trial = out.copy()
+            trial[k] = self.theta0[k]
+            if cheap(trial):
+                out = trial
+        return out
 
     def _minimize(self, th: np.ndarray, soft: float, loose: bool,
                   ) -> tuple[np.ndarray, float, int]:
