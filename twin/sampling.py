@@ -120,6 +120,7 @@ def soft_transmission(occ: Occluders, points: np.ndarray, normals: np.ndarray | 
                           t.mean(axis=1))
     mean = est.mean(axis=0)
     se = est.std(axis=0, ddof=1) / np.sqrt(reps)
+    se[se < 1e-12] = 0.0  # replicates equal but for rounding: a disc seen whole or not at all
     return mean, se
 
 
