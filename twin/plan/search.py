@@ -268,7 +268,7 @@ class Problem:
         self.soften = soft
         res = minimize(self.objective, th, jac=True, method="L-BFGS-B",
                        bounds=[(k.lo, k.hi) for k in self.knobs],
-                       options={"maxiter": self.brief.max_iter,
+                       options={"maxiter": self.brief.max_iter // (3 if loose else 1),
                                 "ftol": 1e-7 if loose else 1e-10, "gtol": 1e-8})
         return np.array(res.x), float(res.fun), int(res.nit)
 

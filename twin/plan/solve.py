@@ -27,7 +27,7 @@ P. B. Stark, R. L. Parker, "Bounded-variable least-squares", Comput. Stat. 10 (1
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import cholesky, solve_triangular
+from scipy.linalg import solve_triangular
 from scipy.optimize import linprog, lsq_linear, nnls
 
 from twin.plan.rows import EQ, GE, LE, RIDGE, Rows
@@ -70,7 +70,7 @@ def penalty_solve(M: np.ndarray, d: np.ndarray, kind: np.ndarray, mult: np.ndarr
     for _ in range(max_iter):
         if not act.any():
             break
-        step = _bounded_lsq(Mw[act], dw[act], lb, ub) - x
+        step = _bounded_lsq(Mw[act], dw[act], lb, ub, x) - x
         dr = Mw @ step
         t = _line_search(r, dr, kind)
         xn = x + t * step
@@ -85,16 +85,63 @@ def penalty_solve(M: np.ndarray, d: np.ndarray, kind: np.ndarray, mult: np.ndarr
     return x, f
 
 
-def _bounded_lsq(M: np.ndarray, d: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> np.ndarray:
-    """argmin over lb ≤ x ≤ ub of ‖M x − d‖, via the n × n triangle R (RᵀR = MᵀM) so that
-    BVLS works on n rows instead of R: ‖M x − d‖² = ‖R x − R⁻ᵀ Mᵀ d‖² + const."""
-    G = M.T @ M
-    try:
-        R = cholesky(G, lower=False)
-        f = solve_triangular(R, M.T @ d, trans="T")
-    except np.linalg.LinAlgError:  # rank-deficient without a ridge: solve the tall problem
-        R, f = M, d
-    return np.clip(lsq_linear(R, f, bounds=(lb, ub), method="bvls").x, lb, ub)
+def _bounded_lsq(M: np.ndarray, d: np.ndarray, lb: np.ndarray, ub: np.ndarray,
+                 x0: np.ndarray | None = None) -> np.ndarray:
+    """argmin over lb ≤ x ≤ ub of ‖M x − d‖ (lb < ub), via the n × n normal equations and
+    a primal active-set method warm-started from ``x0``; BVLS on failure."""
+    G, c = M.T @ M, M.T @ d
+    x = box_qp(G, c, lb, ub, lb if x0 is None else x0)
+    if x is None:
+        x = lsq_linear(M, d, bounds=(lb, ub), method="bvls").x
+    return np.clip(x, lb, ub)
+
+
+def box_qp(G: np.ndarray, c: np.ndarray, lb: np.ndarray, ub: np.ndarray, x0: np.ndarray,
+           max_iter: int = 500) -> np.ndarray | None:
+    """argmin over lb ≤ x ≤ ub of ½ xᵀG x − cᵀx for positive definite G (a primal active-set
+    method: solve on the free variables, step back to the first bound crossed, free the bound
+    variable whose multiplier has the wrong sign). None if it does not converge."""
+    n = len(c)
+    x = np.clip(np.asarray(x0, float), lb, ub)
+    lo, hi = x <= lb, x >= ub
+    hi &= ~lo
+    free = ~(lo | hi)
+    tol = 1e-13 * max(1.0, float(np.max(np.abs(c), initial=0.0)),
+                      float(np.max(np.abs(G), initial=0.0)))
+    for _ in range(max_iter):
+        F = np.flatnonzero(free)
+        if F.size:
+            B = np.flatnonzero(~free)
+            rhs = c[F] - G[np.ix_(F, B)] @ x[B]
+            try:
+                y = np.linalg.solve(G[np.ix_(F, F)], rhs)
+            except np.linalg.LinAlgError:
+                return None
+            xf = x[F]
+            out = (y < lb[F]) | (y > ub[F])
+            if out.any():
+                step = y - xf
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    a_lo = np.where(step < 0, (lb[F] - xf) / step, np.inf)
+                    a_hi = np.where(step > 0, (ub[F] - xf) / step, np.inf)
+                a = np.minimum(a_lo, a_hi)
+                j = int(np.argmin(a))
+                x[F] = xf + min(max(float(a[j]), 0.0), 1.0) * step
+                k = F[j]
+                if a_lo[j] <= a_hi[j]:
+                    x[k], lo[k] = lb[k], True
+                else:
+                    x[k], hi[k] = ub[k], True
+                free[k] = False
+                continue
+            x[F] = y
+        g = G @ x - c
+        score = np.where(lo & (g < -tol), -g, 0.0) + np.where(hi & (g > tol), g, 0.0)
+        if n == 0 or score.max() <= 0.0:
+            return x
+        k = int(np.argmax(score))
+        free[k], lo[k], hi[k] = True, False, False
+    return None
 
 
 def _line_search(r: np.ndarray, dr: np.ndarray, kind: np.ndarray) -> float:

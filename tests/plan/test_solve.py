@@ -1,0 +1,39 @@
+"""The inner solvers against independent answers: BVLS, a hand-solved QP, an LP corner."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.optimize import lsq_linear
+
+from twin.plan.solve import _bounded_lsq, ldp, lsi
+
+
+def test_box_qp_matches_scipy_bvls():
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        m, n = int(rng.integers(3, 40)), int(rng.integers(1, 20))
+        M = rng.normal(size=(m + n, n))
+        d = 3 * rng.normal(size=m + n)
+        lb = rng.uniform(-1, 0, n)
+        ub = lb + rng.uniform(0.1, 2, n)
+        a = _bounded_lsq(M, d, lb, ub, rng.uniform(lb, ub))
+        b = lsq_linear(M, d, bounds=(lb, ub), method="bvls", tol=1e-14).x
+        fa, fb = np.sum((M @ a - d) ** 2), np.sum((M @ b - d) ** 2)
+        assert fa <= fb * (1 + 1e-10) + 1e-12
+        assert np.all(a >= lb) and np.all(a <= ub)
+
+
+def test_lsi_by_hand():
+    # min (x − 2)² + (y − 2)² subject to x + y ≤ 2 → (1, 1); with x ≥ 1.5 → (1.5, 0.5)
+    E, f = np.eye(2), np.array([2.0, 2.0])
+    x = lsi(E, f, np.array([[-1.0, -1.0]]), np.array([-2.0]))
+    np.testing.assert_allclose(x, [1.0, 1.0], atol=1e-12)
+    x = lsi(E, f, np.array([[-1.0, -1.0], [1.0, 0.0]]), np.array([-2.0, 1.5]))
+    np.testing.assert_allclose(x, [1.5, 0.5], atol=1e-12)
+
+
+def test_ldp_infeasible_is_none():
+    # z ≥ 1 and −z ≥ 0 cannot both hold
+    assert ldp(np.array([[1.0], [-1.0]]), np.array([1.0, 0.0])) is None
+    assert ldp(np.array([[1.0]]), np.array([2.0])) == pytest.approx([2.0])
