@@ -411,23 +411,32 @@ def _hard_transmission(ctx: _Context, x: np.ndarray, n: np.ndarray, q: np.ndarra
                        ) -> np.ndarray:
     """(P, 3) RGB visibility of points q from x. Two Embree occlusion queries sort the
     segments: those that meet no transmissive face are blocked or clear by the opaque faces
-    alone; only those that meet a gel step through it (:func:`twin.shadows.transmission`)."""
+    alone; only those that meet a gel step through it (:func:`twin.shadows.transmission`).
+    On Embree the rays of both queries are built in float32 on the caster's worker threads
+    (``occluded_segments``)."""
     occ = ctx.occ
-    o, d, tf = segments(x, n, q, ctx.eps)
-    live = tf > 0
     out = np.ones((len(x), 3))
-    if occ.opaque is not None and live.any():
-        idx = np.flatnonzero(live)
-        blocked = occ.opaque.occluded(o[idx], d[idx], tf[idx])
-        out[idx[blocked]] = 0.0
-        live[idx[blocked]] = False
+    live = np.ones(len(x), bool)
+    if occ.opaque is not None:
+        blocked = _blocked(occ.opaque, x, n, q, ctx.eps)
+        out[blocked] = 0.0
+        live &= ~blocked
     if occ.clear is not None and live.any():
         idx = np.flatnonzero(live)
-        meets = occ.clear.occluded(o[idx], d[idx], tf[idx])
-        idx = idx[meets]
+        idx = idx[_blocked(occ.clear, x[idx], n[idx], q[idx], ctx.eps)]
         if len(idx):
-            out[idx] = transmission(occ, o[idx], d[idx], tf[idx], ctx.eps)
+            o, d, tf = segments(x[idx], n[idx], q[idx], ctx.eps)
+            out[idx] = transmission(occ, o, d, tf, ctx.eps)
     return out
+
+
+def _blocked(caster, x: np.ndarray, n: np.ndarray, q: np.ndarray, eps: float) -> np.ndarray:
+    """(P,) True where a face of ``caster`` crosses the offset segment x → q."""
+    fused = getattr(caster, "occluded_segments", None)
+    if fused is not None:
+        return fused(x, n, q, eps)
+    o, d, tf = segments(x, n, q, eps)
+    return caster.occluded(o, d, tf) & (tf > 0)
 
 
 def _indirect(ctx: _Context, cam: Camera, layers: list[_Layer], depth: np.ndarray,

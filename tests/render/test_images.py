@@ -117,7 +117,8 @@ def test_specular_highlight_where_the_halfway_vector_says():
 
 
 # -- 3. a red gel -----------------------------------------------------------------------------
-def test_red_gel_turns_the_lit_region_red():
+@pytest.mark.parametrize("caster", ["embree", "numpy"])
+def test_red_gel_turns_the_lit_region_red(caster):
     """A gel k_t = (0.9, 0, 0) in front of a white lamp: on the wall behind it L = ρ·0.9·E/π in
     red and 0 in green and blue; beside it white light ρE/π; E = I cos θ/d² by hand."""
     w, h, fov = 80, 60, 50.0
@@ -130,7 +131,7 @@ def test_red_gel_turns_the_lit_region_red():
     mesh = geo.combine([wall_y(3.0), gel])
     cpos, cat = (-1.0, -1.0, 1.2), (0.5, 3.0, 1.0)
     res = render(Scene((lamp,), ()), mesh, cam(cpos, cat, fov, w, h),
-                 RenderOptions(level="shadows"))
+                 RenderOptions(level="shadows", caster=caster))
     d = pixel_dirs(cpos, cat, fov, w, h)
     x, t_wall = hit_plane(cpos, d, (0.0, 3.0, 0.0), (0.0, 1.0, 0.0))
     # does the camera see the gel, and is the lamp→wall segment through the gel?
@@ -155,8 +156,9 @@ def test_red_gel_turns_the_lit_region_red():
 
 
 # -- 4. an occluder's shadow ---------------------------------------------------------------
-@pytest.mark.parametrize("level", ["shadows", "soft"])
-def test_occluder_shadow_falls_where_geometry_says(level):
+@pytest.mark.parametrize("level, caster", [("shadows", "embree"), ("soft", "embree"),
+                                           ("shadows", "numpy")])
+def test_occluder_shadow_falls_where_geometry_says(level, caster):
     """A square card 0.4 m wide at height 1 m under a point lamp at 3 m (straight above its
     centre, offset card): on the floor the umbra is the card scaled by H/(H − z) = 1.5 about
     the lamp's foot. Floor pixels further than 2 cm inside/outside it are 0 / E by hand."""
@@ -169,7 +171,8 @@ def test_occluder_shadow_falls_where_geometry_says(level):
                            geo.transform_matrix(tuple(card_c), (0.0, 0.0, 17.0)))
     mesh = geo.combine([floor(), card])
     cpos, cat = (1.8, -1.6, 2.6), (0.65, 0.4, 0.0)
-    res = render(Scene((lamp,), ()), mesh, cam(cpos, cat, fov, w, h), RenderOptions(level=level))
+    res = render(Scene((lamp,), ()), mesh, cam(cpos, cat, fov, w, h),
+                 RenderOptions(level=level, caster=caster))
     d = pixel_dirs(cpos, cat, fov, w, h)
     x, _ = hit_plane(cpos, d, (0.0, 0.0, 0.0), (0.0, 0.0, 1.0))
     # the umbra: the card's square (rotated 17°) scaled 1.5 about the lamp's foot
