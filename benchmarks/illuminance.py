@@ -42,14 +42,18 @@ def make_rig(n_lamps: int, rng: np.random.Generator) -> list[Lamp]:
 
 def floor_chunked(p: np.ndarray, n: np.ndarray, pos: np.ndarray, i0: np.ndarray) -> np.ndarray:
     out = np.empty(len(p))
+    pos_c = np.ascontiguousarray(pos.T)
 
     def work(s: int) -> None:
         e = min(s + CHUNK, len(p))
-        dx = pos[None, :, 0] - p[s:e, 0:1]
-        dy = pos[None, :, 1] - p[s:e, 1:2]
-        dz = pos[None, :, 2] - p[s:e, 2:3]
+        # contiguous components, as the model's kernel uses
+        px, py, pz = (np.ascontiguousarray(p[s:e, k])[:, None] for k in range(3))
+        nx, ny, nz = (np.ascontiguousarray(n[s:e, k])[:, None] for k in range(3))
+        dx = pos_c[0] - px
+        dy = pos_c[1] - py
+        dz = pos_c[2] - pz
         d2 = dx * dx + dy * dy + dz * dz
-        cos = (n[s:e, 0:1] * dx + n[s:e, 1:2] * dy + n[s:e, 2:3] * dz) / np.sqrt(d2)
+        cos = (nx * dx + ny * dy + nz * dz) / np.sqrt(d2)
         out[s:e] = (i0 * np.maximum(cos, 0.0) / d2).sum(axis=1)
 
     with ThreadPoolExecutor(os.cpu_count() or 1) as ex:
@@ -64,13 +68,16 @@ def floor_whole(p: np.ndarray, n: np.ndarray, pos: np.ndarray, i0: np.ndarray) -
     return (i0 * np.maximum(cos, 0.0) / d2).sum(axis=1)
 
 
-def best(fn, repeat: int) -> float:
-    times = []
+def best_interleaved(fns: list, repeat: int) -> list[float]:
+    """Best wall time of each function, the runs interleaved (A B C A B C ...) so that a
+    load change on a shared machine hits every candidate alike."""
+    times = [[] for _ in fns]
     for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
+        for i, fn in enumerate(fns):
+            t0 = time.perf_counter()
+            fn()
+            times[i].append(time.perf_counter() - t0)
+    return [min(t) for t in times]
 
 
 def main() -> None:
@@ -92,11 +99,13 @@ def main() -> None:
     def full() -> np.ndarray:
         return illuminance(p, n, pack)
 
-    rows = [("Warn model: concentration, soft cone, doors", best(full, a.repeat)),
-            ("floor: cos law / inverse square, chunked + threaded",
-             best(lambda: floor_chunked(p, n, pack.pos, i0), a.repeat)),
-            ("floor: cos law / inverse square, whole arrays",
-             best(lambda: floor_whole(p, n, pack.pos, i0), max(1, a.repeat - 2)))]
+    names = ["Warn model: concentration, soft cone, doors",
+             "floor: cos law / inverse square, chunked + threaded",
+             "floor: cos law / inverse square, whole arrays"]
+    fns = [full, lambda: floor_chunked(p, n, pack.pos, i0),
+           lambda: floor_whole(p, n, pack.pos, i0)]
+    full()  # warm-up: thread pool, page faults
+    rows = list(zip(names, best_interleaved(fns, a.repeat), strict=True))
     fair = rows[1][1]
     print(f"{a.targets:,} targets x {a.lamps} lamps = {pairs:,} lamp-target pairs, "
           f"{os.cpu_count()} cores, best of {a.repeat}")

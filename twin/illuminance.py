@@ -35,7 +35,7 @@ LUMA = np.array([0.2126, 0.7152, 0.0722])
 #: squared distances [m²] below this are floored (a target at a point lamp stays finite)
 D2_FLOOR = 1e-24
 #: targets per chunk: keeps the (chunk × lamps) temporaries in cache
-CHUNK = 8192
+CHUNK = 4096
 
 
 def luminance(rgb: np.ndarray) -> np.ndarray:
@@ -70,6 +70,8 @@ class LampPack:
     door_soft: np.ndarray
     atten: np.ndarray  # (L, 3), NaN row for the physical law
     r2: np.ndarray
+    pos_c: np.ndarray  # (3, L) positions by component [m]
+    fz: np.ndarray  # (3, L) lamp +z (aim) by component
     fx: np.ndarray  # (3, L) lamp +x in world coordinates, by component
     fy: np.ndarray  # (3, L) lamp +y
     door_tan: np.ndarray | None  # (8, L) door_tangents, None if a door opens past 90°
@@ -129,6 +131,7 @@ def pack_lamps(lamps: tuple[Lamp, ...] | list[Lamp]) -> LampPack:
         rgb=rgb, c=c, cone_cos=np.cos(cone), cone=cone, cone_soft=cone_soft,
         flaps=flaps, flap_soft=flap_soft, doors=doors, door_soft=door_soft, atten=atten,
         r2=np.array([lp.radius_m for lp in lamps], f64) ** 2,
+        pos_c=np.ascontiguousarray(pos.T), fz=np.ascontiguousarray(frame[:, 2, :].T),
         fx=np.ascontiguousarray(frame[:, 0, :].T), fy=np.ascontiguousarray(frame[:, 1, :].T),
         door_tan=_door_tan(doors, door_soft, has_doors),
         flaps_t=np.ascontiguousarray(flaps.T), doors_t=np.ascontiguousarray(doors.T),
@@ -213,9 +216,11 @@ def _kernel(p: np.ndarray, nrm: np.ndarray | None, pk: LampPack) -> np.ndarray:
     inside its cone) cull the pairs a lamp cannot reach; the costly terms (cos^c, doors,
     flaps, soft edges, attenuation) are then evaluated on the surviving pairs only, each
     only for the lamps that have it."""
-    dx = p[:, 0:1] - pk.pos[None, :, 0]
-    dy = p[:, 1:2] - pk.pos[None, :, 1]
-    dz = p[:, 2:3] - pk.pos[None, :, 2]
+    # contiguous components: broadcasting over strided views costs twice as much
+    px, py, pz = (np.ascontiguousarray(p[:, k])[:, None] for k in range(3))
+    dx = px - pk.pos_c[0]
+    dy = py - pk.pos_c[1]
+    dz = pz - pk.pos_c[2]
     d2 = dx * dx + dy * dy + dz * dz
     if d2.min(initial=np.inf) < D2_FLOOR:  # coincident with a lamp: look along its aim
         near = d2 < D2_FLOOR
@@ -224,11 +229,12 @@ def _kernel(p: np.ndarray, nrm: np.ndarray | None, pk: LampPack) -> np.ndarray:
         dy = np.where(near, aim[:, 1], dy)
         dz = np.where(near, aim[:, 2], dz)
         d2 = np.maximum(d2, D2_FLOOR)
-    fz = pk.frame[:, 2, :]
-    z = dx * fz[:, 0] + dy * fz[:, 1] + dz * fz[:, 2]  # distance along the aim [m]
+    fz = pk.fz
+    z = dx * fz[0] + dy * fz[1] + dz * fz[2]  # distance along the aim [m]
     facing = None
     if nrm is not None:  # the surface faces the lamp: N·(lamp − p) > 0
-        facing = nrm[:, 0:1] * dx + nrm[:, 1:2] * dy + nrm[:, 2:3] * dz
+        nx, ny, nz = (np.ascontiguousarray(nrm[:, k])[:, None] for k in range(3))
+        facing = nx * dx + ny * dy + nz * dz
         keep = facing < 0.0
     else:
         keep = np.ones(d2.shape, bool)
