@@ -302,7 +302,9 @@ def _trace(ctx: _Context, o: np.ndarray, d: np.ndarray, offset: int, out: np.nda
         lum, n_shadow = _shade(ctx, x, nv, ngv, -da, face, rho, ok)
         counts["shadow"] += n_shadow
         out[offset + a] += weight[a] * lum
-        layers.append(_Layer(offset + a, x, nv, weight[a] * rho, t, np.full(len(a), k == 0)))
+        if ctx.opt.level == "bounce":  # kept for the indirect pass only
+            layers.append(_Layer(offset + a, x, nv, weight[a] * rho, t,
+                                 np.full(len(a), k == 0)))
         # continue through transmissive surfaces
         kt = ctx.kt[face]
         go = np.any(kt > 0, axis=1)
