@@ -51,10 +51,15 @@ def _axis_label(vec: np.ndarray, corner: np.ndarray) -> tuple[str, float]:
     return "along the grid [m]", 0.0
 
 
-def map_figure(res, levels=None, title: str = "", dpi: int = 100):
+#: targets closer than this to a grid's plane [m] are marked on its map
+TARGET_NEAR_M = 0.1
+
+
+def map_figure(res, levels=None, title: str = "", dpi: int = 100, targets=()):
     """A matplotlib Figure of a :class:`twin.maps.MapResult`: false-colour lux with a
     labelled colour bar, contours at ``levels`` [lx] (None: chosen from the data), and
-    E_min / E_avg / E_max / U0 printed on it."""
+    E_min / E_avg / E_max / U0 printed on it; ``targets`` within TARGET_NEAR_M of the grid's
+    plane and inside it are marked with their names."""
     from matplotlib.figure import Figure
     from matplotlib.ticker import MaxNLocator
 
@@ -89,6 +94,14 @@ def map_figure(res, levels=None, title: str = "", dpi: int = 100):
         ax.clabel(cs, fmt=lambda x: f"{x:g} lx", fontsize=7, inline=True)
         for x in levels:
             cb.ax.axhline(x, color="k", linewidth=0.8)
+    for t in targets:
+        q = np.asarray(t.position, float) - g.corner
+        su_t, sv_t = float(q @ g.u), float(q @ g.v)
+        if abs(float(q @ g.normal)) <= TARGET_NEAR_M and 0 <= su_t <= a and 0 <= sv_t <= b:
+            ax.plot([off_u + su_t], [off_v + sv_t], marker="+", color="white", markersize=9,
+                    markeredgewidth=1.5)
+            ax.annotate(t.name, (off_u + su_t, off_v + sv_t), xytext=(5, 4),
+                        textcoords="offset points", color="white", fontsize=8)
     ax.set_xlabel(lu)
     ax.set_ylabel(lv)
     ax.set_aspect("equal")

@@ -134,7 +134,7 @@ def build_report(cfg: Config, res, progress: bool = True) -> str:
             with Progress(f"report: map {name}", enabled=progress) as bar:
                 mres, levels = map_config(cfg, name, settings=settings, progress=bar.update)
             st = mres.stats
-            png = figure_png(map_figure(mres, levels))
+            png = figure_png(map_figure(mres, levels, targets=cfg.scene.targets))
             parts.append(f"<figure>{_img(png, f'illuminance map {name}')}<figcaption>"
                          f"{_e(name)}: E<sub>min</sub> {_num(st['e_min'], ' lx')}, "
                          f"E<sub>avg</sub> {_num(st['e_avg'], ' lx')}, E<sub>max</sub> "

@@ -121,7 +121,8 @@ def run(args: argparse.Namespace) -> int:
                                      fidelity=args.fidelity, samples=args.samples,
                                      spacing=args.spacing, seed=args.seed, progress=bar.update)
     if args.out:
-        write_file(args.out, figure_png(map_figure(res, levels or cfg_levels)))
+        write_file(args.out, figure_png(map_figure(res, levels or cfg_levels,
+                                                   targets=cfg.scene.targets)))
     if args.csv:
         write_file(args.csv, grid_csv(res).encode())
     st = res.stats
