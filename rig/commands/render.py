@@ -36,6 +36,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--resolution", metavar="WxH", help="override the camera's resolution")
     p.add_argument("--aa", type=int, default=1, metavar="S",
                    help="antialiasing: S x S rays per pixel (default 1)")
+    p.add_argument("--specular", choices=("blinn", "phong"), default="blinn",
+                   help="highlight model: Blinn's halfway vector N·H or Phong's V·R")
     p.add_argument("--lamps", action="store_true",
                    help="mark the lamps in view (ring and name; an overlay, not light)")
     p.add_argument("--seed", type=int, default=0, help="seed of every random sample")
@@ -100,7 +102,7 @@ def camera_of(cfg: Config, name: str, exposure: str | None = None,
 def render_config(cfg: Config, camera: str, *, settings: str | None = None,
                   fidelity: str | None = None, samples: int | None = None,
                   exposure: str | None = None, resolution: str | None = None, aa: int = 1,
-                  seed: int = 0, progress: bool = True):
+                  seed: int = 0, progress: bool = True, specular: str = "blinn"):
     """Render a loaded config's camera (used by `rig render` and the plan report)."""
     from twin.render import RenderOptions, render
 
@@ -117,7 +119,7 @@ def render_config(cfg: Config, camera: str, *, settings: str | None = None,
         raise ConfigError(f"must be 1..8, got {aa}", key="--aa")
     opt = RenderOptions(level=fidelity or geo.fidelity, samples=samples or 16,
                         bounces=geo.bounces if geo.bounces is not None else 2,
-                        subpixels=aa, seed=seed)
+                        subpixels=aa, seed=seed, specular=specular)
     with Progress(f"render {cam.name}", enabled=progress) as bar:
         return render(scene, geo.mesh, cam, opt, progress=bar.update)
 
@@ -129,7 +131,7 @@ def run(args: argparse.Namespace) -> int:
     res = render_config(cfg, args.camera, settings=args.settings, fidelity=args.fidelity,
                         samples=args.samples, exposure=args.exposure,
                         resolution=args.resolution, aa=args.aa, seed=args.seed,
-                        progress=not args.json)
+                        progress=not args.json, specular=args.specular)
     img = res.image()
     if args.lamps:
         from rig.figures import annotate_lamps

@@ -163,3 +163,19 @@ def test_lamp_markers_sit_on_the_projected_lamp():
     ring = np.hypot(xs - j, ys - i) < 6  # the ring's pixels (the name is further away)
     assert ring.sum() > 8
     assert abs(xs[ring].mean() - j) < 1.0 and abs(ys[ring].mean() - i) < 1.0
+
+
+def test_shipped_studio_set_renders_and_maps(tmp_path, capsys):
+    """The example of docs/render.md stays valid: every camera and grid works."""
+    from pathlib import Path
+
+    cfg_path = Path(__file__).resolve().parents[2] / "configs" / "studio-set.toml"
+    cfg = load_config(cfg_path)
+    assert set(cfg.sections["cameras"]) == {"main", "overview"}
+    for name in cfg.sections["cameras"]:
+        assert main(["render", str(cfg_path), "--camera", name, "--resolution", "64x36",
+                     "--out", str(tmp_path / f"{name}.png")]) == 0
+    for name in cfg.sections["grids"]:
+        assert main(["map", str(cfg_path), "--surface", name, "--json"]) == 0
+        data = json.loads(capsys.readouterr().out)
+        assert data["stats"]["n"] > 0 and 0 < data["stats"]["u0"] <= 1
