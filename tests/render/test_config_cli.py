@@ -175,6 +175,7 @@ def test_shipped_studio_set_renders_and_maps(tmp_path, capsys):
     for name in cfg.sections["cameras"]:
         assert main(["render", str(cfg_path), "--camera", name, "--resolution", "64x36",
                      "--out", str(tmp_path / f"{name}.png")]) == 0
+    capsys.readouterr()
     for name in cfg.sections["grids"]:
         assert main(["map", str(cfg_path), "--surface", name, "--json"]) == 0
         data = json.loads(capsys.readouterr().out)
