@@ -63,7 +63,7 @@ from twin.tonemap import auto_white, to_8bit
 
 LEVELS = ("direct", "shadows", "soft", "bounce")
 #: camera rays per work item
-CHUNK = 32768
+CHUNK = 65536
 #: transparent surfaces followed per camera ray
 MAX_DEPTH = 8
 #: a ray whose remaining weight is below this stops [1]
