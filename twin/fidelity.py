@@ -23,8 +23,10 @@ parts, √(Σ_l (E_tl · LUMA·(rgb_l ⊙ σ_tl))² + σ_ind²) (lamps sampled i
 With a tolerance ε (relative), the chooser (:func:`predict_at_fidelity` with
 ``tolerance``) decides per lamp–target pair and per scene:
 
-- no rays where no occluder can lie between lamp and target: the segment misses every
-  part's bounding box (grown by the ray offset, and by the lamp's radius for disc lamps);
+- no rays where no occluder can lie between lamp and target: the segment (from just off the
+  target's surface) misses every part's bounding box, or every face's box for small parts,
+  in 4 pieces each grown by the ray offset plus its share of the lamp's radius (the cone to
+  a disc lamp widens from 0 at the target to r at the lamp);
 - no disc sampling where a lamp's size is negligible at that distance: a probe of the disc's
   centre and 8 rim points agrees (all clear or all blocked) and r/d ≤ PROBE_MAX_RATIO; pairs
   in a penumbra are sampled, doubling the samples until the pair's standard error is within
@@ -73,6 +75,8 @@ from twin.shadows import segment_hits_boxes as _hits_boxes
 LEVELS = ("direct", "shadows", "soft", "bounce")
 #: a unanimous disc probe skips sampling only for discs smaller than this at the target [1]
 PROBE_MAX_RATIO = 0.1
+#: parts of a lamp–target segment tested against the boxes (each grown by its share of r)
+BOX_PIECES = 4
 #: rim points of the disc probe
 PROBE_RIM = 8
 #: most samples the chooser gives a penumbra pair / a bounce receiver
@@ -151,8 +155,8 @@ def predict_at_fidelity(scene: Scene, geometry: SetGeometry | Mesh | None = None
         ti, li = np.nonzero(lit)
         n_pairs = len(ti)
         if auto:
-            pad = eps + (radius[li] if rank >= 2 else 0.0)
-            may = _hits_boxes(pts[ti], pack.pos[li], occ.part_bounds, pad)
+            r = radius[li] if rank >= 2 else np.zeros(len(li))
+            may = _may_block(pts[ti], nrm[ti], pack.pos[li], r, eps, occ.part_bounds)
             why.append(f"shadows: {int(may.sum())} of {n_pairs} lit lamp–target pairs can have "
                        f"an occluder between them (the segment meets a part's bounding box); "
                        f"{n_pairs - int(may.sum())} need no rays")
@@ -214,6 +218,24 @@ def predict_at_fidelity(scene: Scene, geometry: SetGeometry | Mesh | None = None
         lux=lux, rgb=rgb, per_lamp=per_lamp, ambient_lux=scene.ambient_lux, luminance=lum,
         lux_err=np.sqrt(err2), fidelity=used if auto else level,
         explanation=tuple(why), choices=choices)
+
+
+def _may_block(p: np.ndarray, n: np.ndarray, b: np.ndarray, r: np.ndarray, eps: float,
+               boxes: np.ndarray, pieces: int = BOX_PIECES) -> np.ndarray:
+    """(P,) True where some box may cut the cone from receivers ``p`` (unit normals ``n``) to
+    discs of radius ``r`` [m] centred at ``b``: the segment in ``pieces`` parts, part k grown
+    by ε + r·(k+1)/pieces (a ray to any disc point lies within r·t of the axis at the
+    fraction t of the way). Boxes behind the receiver's own surface (within 2ε) are skipped
+    where the whole disc is in front of it (n·(b − p) > r): a target's floor is not between
+    it and the lamp."""
+    out = np.zeros(len(p), bool)
+    front = np.einsum("ij,ij->i", n, b - p) > r + 2.0 * eps
+    behind = (p, n, np.where(front, 2.0 * eps, -np.inf))
+    v = b - p
+    for k in range(pieces):
+        t0, t1 = k / pieces, (k + 1) / pieces
+        out |= _hits_boxes(p + t0 * v, p + t1 * v, boxes, eps + r * t1, behind)
+    return out
 
 
 def _soft(occ, pts, nrm, pack, ti, li, radius, e, samples, eps, method, seed, tol):

@@ -175,9 +175,16 @@ def lamp_visibility(occ: Occluders, points: np.ndarray, normals: np.ndarray,
 
 
 def segment_hits_boxes(a: np.ndarray, b: np.ndarray, boxes: np.ndarray,
-                       pad: np.ndarray | float = 0.0) -> np.ndarray:
+                       pad: np.ndarray | float = 0.0,
+                       behind: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+                       ) -> np.ndarray:
     """(P,) True where the segment a→b (P, 3) [m] meets any box (B, 2, 3) [m] grown by
-    ``pad`` [m] (scalar or (P,)): the slab test, float64. NaN boxes never meet."""
+    ``pad`` [m] (scalar or (P,)): the slab test, float64. NaN boxes never meet.
+
+    ``behind`` = (points p, unit normals n, slack s) (P, 3), (P, 3), (P,) [m]: a box whose
+    corners all lie within s of the half-space n·(x − p) ≤ 0 is skipped for that pair (the
+    receiver's own floor: nothing behind a surface can block light arriving in front of it;
+    the caller makes sure the whole lamp is in front)."""
     a = np.asarray(a, float)
     d = np.asarray(b, float) - a
     out = np.zeros(len(a), bool)
@@ -187,6 +194,16 @@ def segment_hits_boxes(a: np.ndarray, b: np.ndarray, boxes: np.ndarray,
         for lo, hi in boxes:
             if not np.all(np.isfinite(lo)):
                 continue
+            if behind is not None:
+                bp, bn, slack = behind
+                # the largest n·(corner − p) over the 8 corners, per pair
+                far = np.where(bn > 0, hi, lo)
+                top = np.einsum("ij,ij->i", bn, far - bp)
+                live = top > slack
+                if not live.any():
+                    continue
+            else:
+                live = None
             t1 = (lo - pad - a) * inv
             t2 = (hi + pad - a) * inv
             # a zero direction component: inside the slab for all t, or never
@@ -195,5 +212,5 @@ def segment_hits_boxes(a: np.ndarray, b: np.ndarray, boxes: np.ndarray,
             tmax = np.where(d == 0, np.where(inside, np.inf, -np.inf), np.maximum(t1, t2))
             t0 = np.maximum(tmin.max(axis=1), 0.0)
             t_1 = np.minimum(tmax.min(axis=1), 1.0)
-            out |= t0 <= t_1
+            out |= (t0 <= t_1) if live is None else ((t0 <= t_1) & live)
     return out

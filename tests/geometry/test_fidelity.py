@@ -42,6 +42,15 @@ def test_chooser_casts_no_rays_where_nothing_can_block():
     assert p.choices["shadow_pairs"] == 0
     assert any("need no rays" in line for line in p.explanation)
     assert np.allclose(p.lux, predict(sc).lux, rtol=1e-14)
+    # the targets' own (black) floor is not "between" them and the lamps either
+    floor = g.quad((10.0, 10.0), g.SurfaceMaterial(reflectance=(0.0,) * 3))
+    p = predict_at_fidelity(sc, g.combine([floor, far]), "bounce", tolerance=0.01)
+    assert p.choices["shadow_pairs"] == 0
+    assert np.allclose(p.lux, predict(sc).lux, rtol=1e-14)
+    # a flag over them is
+    sc2, mesh = flag_set()
+    p = predict_at_fidelity(sc2, mesh, "shadows", tolerance=0.01)
+    assert 0 < p.choices["shadow_pairs"] < 2 * len(sc2.targets)
 
 
 def test_chooser_skips_bounce_for_a_dark_set():
