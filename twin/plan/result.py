@@ -126,12 +126,13 @@ def outcome(w: object, value: dict[tuple[str, str], float], tol: float) -> WishO
     raise TypeError(f"unknown wish {w!r}")
 
 
-def explain(o: WishOutcome, contrib: dict[str, np.ndarray], at_max: dict[str, bool],
-            at_min: dict[str, bool], ambient: float) -> tuple[str, list[str]]:
+def explain(o: WishOutcome, contrib: dict[str, dict[str, float]],
+            at_max: dict[str, str | None], at_min: dict[str, str | None], ambient: float,
+            ) -> tuple[str, list[str]]:
     """One sentence on a missed wish, and the limits that bind it.
 
-    ``contrib`` target → (L,) lux per lamp at its limit-free best; ``at_max``/``at_min``
-    lamp → whether its output sits at the top/bottom of its range."""
+    ``contrib`` target → {lamp: lux it can give there}; ``at_max``/``at_min`` lamp → how it
+    sits at the top/bottom of its range ("at 100%", "fixed at 30%") or None."""
     w = o.wish
     if o.unit == "lx":
         t = o.targets[0] if len(o.targets) == 1 else None
@@ -139,18 +140,27 @@ def explain(o: WishOutcome, contrib: dict[str, np.ndarray], at_max: dict[str, bo
         short = o.error < 0
         amount = f"{lux_fmt(abs(o.error))} lux {'short' if short else 'over'}"
         lamps = [n for n, v in (contrib.get(t, {}) or {}).items() if v > 0] if t else []
-        lims = [n for n in lamps if (at_max if short else at_min).get(n)]
-        pct = "100%" if short else "0%"
+        state = at_max if short else at_min
+        lims = [n for n in lamps if state.get(n)]
         if not short and ambient > 0 and o.predicted <= ambient * (1 + 1e-9) + ABS_TOL_LUX:
             return (f"ambient {lux_fmt(ambient)} lx alone is {amount} on {label}",
                     [f"ambient {lux_fmt(ambient)} lx"])
+        if short and t and not lamps:
+            return f"no lamp reaches {label}: {amount}", []
+        binds = [f"{n} {state[n]}" for n in lims]
         if lims and len(lims) == len(lamps):
-            return (f"{', '.join(lims)} at {pct} still {amount} on {label}",
-                    [f"{n} at {pct}" for n in lims])
-        also = f"; {', '.join(lims)} at {pct}" if lims else ""
-        return (f"{amount} on {label} (traded against other wishes{also})",
-                [f"{n} at {pct}" for n in lims])
+            return f"{_grouped(lims, state)} still {amount} on {label}", binds
+        also = f"; {_grouped(lims, state)}" if lims else ""
+        return f"{amount} on {label} (traded against other wishes{also})", binds
     what = "ratio" if isinstance(w, Ratio) else "uniformity"
     names = " : ".join(f"'{t}'" for t in o.targets) if isinstance(w, Ratio) else f"'{w.name}'"
     return (f"{what} {names} reaches {o.predicted:.3g}, wished {o.text} "
             f"(traded against other wishes or limits)", [])
+
+
+def _grouped(names: list[str], state: dict[str, str | None]) -> str:
+    """"key, fill at 100%, back fixed at 30%": lamps in order, grouped by their state."""
+    groups: dict[str, list[str]] = {}
+    for n in names:
+        groups.setdefault(str(state[n]), []).append(n)
+    return ", ".join(f"{', '.join(ns)} {st}" for st, ns in groups.items())

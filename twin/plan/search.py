@@ -371,8 +371,18 @@ def _verdicts(pb: Problem, outs: tuple, A: np.ndarray, o: np.ndarray, lamps: lis
     lo, hi = pb.o0.copy(), pb.o0.copy()
     lo[fr], hi[fr] = pb.lb, pb.ub
     span = np.maximum(hi - lo, 1e-12)
-    at_max = {n: (not fr[i]) or o[i] >= hi[i] - 1e-6 * span[i] for i, n in enumerate(names)}
-    at_min = {n: (not fr[i]) or o[i] <= lo[i] + 1e-6 * span[i] for i, n in enumerate(names)}
+    at_max: dict[str, str | None] = {}
+    at_min: dict[str, str | None] = {}
+    for i, lp in enumerate(lamps):
+        fx = None
+        if not fr[i]:
+            fx = f"fixed at {100 * pb.scene.lamps[i].level:.0f}%"
+        fr_i = pb.brief.freedom(lp.name)
+        brief_level = fr_i.level if fr_i is not None and fr_i.level is not None else (0.0, 1.0)
+        top = o[i] >= hi[i] - 1e-6 * span[i]
+        bottom = o[i] <= lo[i] + 1e-6 * span[i]
+        at_max[lp.name] = fx or (f"at {100 * brief_level[1]:.0f}%" if top else None)
+        at_min[lp.name] = fx or (f"at {100 * brief_level[0]:.0f}%" if bottom else None)
     contrib: dict[str, dict[str, float]] = {}
     for (t, _m), row in zip(pb.probes.keys, A, strict=True):
         contrib.setdefault(t, {n: float(row[i] * max(hi[i], 1e-12)) for i, n in enumerate(names)
