@@ -166,3 +166,17 @@ def test_dimmer_steps_are_snapped_and_repredicted():
                      lamps=(LampFreedom("key", level_step=0.1),)))
     assert res.settings["key"].level == pytest.approx(0.7)  # 150/222.2 = 0.675 → 0.7
     assert res.prediction.lux[0] == pytest.approx(0.7 * A_DOWN, rel=1e-9)
+
+
+def test_snapping_keeps_a_hard_limit():
+    # exact: level 150/189.74 = 0.7906; the nearest 0.1 step (0.8) would give T2 151.8 lx,
+    # over the hard 150 lx band, so the planner rounds down: 0.7 → T2 132.8, T1 155.6 lx
+    lamps = (bulb("key", (0.0, 0.0, 3.0)),)
+    targets = (Target("T1", (0.0, 0.0, 0.0)), Target("T2", (1.0, 0.0, 0.0)))
+    res = plan(Scene(lamps, targets),
+               Brief(wishes=(LuxWish("T1", 200.0), Band("T2", lux_max=150.0)),
+                     lamps=(LampFreedom("key", level_step=0.1),)))
+    assert res.settings["key"].level == pytest.approx(0.7)
+    e2 = point_lux(2000.0, (0, 0, 3), (1, 0, 0))
+    assert by_target(res, "T2") == pytest.approx(0.7 * e2, rel=1e-9)
+    assert by_target(res, "T1") == pytest.approx(0.7 * A_DOWN, rel=1e-9)

@@ -35,7 +35,14 @@ from twin.plan.matrix import Probes, contribution_matrix, lamp_columns, map_lamp
 from twin.plan.result import STATUS_MESSAGES, PlanResult, explain, outcome
 from twin.plan.rows import Rows, build_rows, make_probes
 from twin.plan.shape import ShapeStack, lamp_view
-from twin.plan.solve import HARD_WEIGHT, exact_solve, hinge, least_total, penalty_solve
+from twin.plan.solve import (
+    HARD_TOL,
+    HARD_WEIGHT,
+    exact_solve,
+    hinge,
+    least_total,
+    penalty_solve,
+)
 from twin.scene import Doors, Flaps, Lamp, LampSetting, Scene
 
 #: missed wishes spelled out in the message (all are in ``PlanResult.missed``)
@@ -273,11 +280,14 @@ class Problem:
         return np.array(res.x), float(res.fun), int(res.nit)
 
 
-def snap(values: np.ndarray, step: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """Nearest multiple of ``step`` inside [lo, hi] (step 0: unchanged, clipped)."""
+def snap(values: np.ndarray, step: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+         mode: str = "nearest") -> np.ndarray:
+    """Nearest (or next lower: "down", next higher: "up") multiple of ``step`` inside
+    [lo, hi] (step 0: unchanged, clipped)."""
     v = np.clip(values, lo, hi)
     s = np.where(step > 0, step, 1.0)
-    q = np.round(v / s) * s
+    u = v / s
+    q = {"nearest": np.round(u), "down": np.floor(u + 1e-9), "up": np.ceil(u - 1e-9)}[mode] * s
     q = np.where(q > hi + 1e-12, q - s, q)
     q = np.where(q < lo - 1e-12, q + s, q)
     return np.where(step > 0, np.clip(q, lo, hi), v)
@@ -313,13 +323,23 @@ def plan(scene: Scene, brief: Brief) -> PlanResult:
     pb.nfev += 1
     pb._x = np.clip(pb.o0[pb.free], pb.lb, pb.ub)
     o, _ = pb.solve_outputs(A, exact=True)
-    settings, o_snap = _settings(scene, brief, lamps, o)
+    M, d = pb.rows.system(A, pb.probes.ambient)
+    hard = pb.rows.hard
+
+    def cost(o_try: np.ndarray) -> tuple[float, float]:
+        r = hinge(M @ o_try - d, pb.rows.kind)
+        return float(np.max(np.abs(r[hard]), initial=0.0)), float(r[~hard] @ r[~hard])
+
+    snaps = [_settings(scene, brief, lamps, o, mode) for mode in ("nearest", "down", "up")]
+    costs = [cost(os_) for _, os_ in snaps]
+    # the nearest levels unless they break a limit (hard row) that rounding down or up keeps
+    pick = min(range(3), key=lambda k: (max(costs[k][0], HARD_TOL), costs[k][1], k))
+    settings, o_snap = snaps[pick]
     final = scene.with_settings(settings)
     pred = predict(final)
     E = A @ o_snap + pb.probes.ambient
     value = dict(zip(pb.probes.keys, E, strict=True))
     outs = tuple(outcome(w, value, brief.tolerance) for w in brief.wishes)
-    M, d = pb.rows.system(A, pb.probes.ambient)
     resid = hinge(M @ o_snap - d, pb.rows.kind)
     soft = ~pb.rows.hard
     missed, binding = _verdicts(pb, outs, A, o, lamps)  # limits judged before snapping
@@ -341,7 +361,7 @@ def plan(scene: Scene, brief: Brief) -> PlanResult:
 
 
 def _settings(scene: Scene, brief: Brief, lamps: list[Lamp], o: np.ndarray,
-              ) -> tuple[dict[str, LampSetting], np.ndarray]:
+              mode: str = "nearest") -> tuple[dict[str, LampSetting], np.ndarray]:
     """Levels from outputs through each dimmer curve, snapped to the level step; geometry of
     the lamps the brief may move. Returns the settings and the outputs they give."""
     settings: dict[str, LampSetting] = {}
@@ -353,7 +373,7 @@ def _settings(scene: Scene, brief: Brief, lamps: list[Lamp], o: np.ndarray,
             raw = float(lp.dimmer.level_for(o[i]))
             lo, hi = fr.level
             level = float(snap(np.array([raw]), np.array([fr.level_step]), np.array([lo]),
-                               np.array([hi]))[0])
+                               np.array([hi]), mode)[0])
             o_snap[i] = float(lp.dimmer.output(level))
         moves = fr is not None and fr.cone is not None
         geo_d = fr is not None and fr.doors is not None and any(r is not None for r in fr.doors)
