@@ -55,6 +55,7 @@ from twin.camera import Camera, pixel_rays
 from twin.geometry import Mesh
 from twin.illuminance import ambient_rgb, pack_lamps, unit_contributions
 from twin.raycast import make_caster
+from twin.raycast.base import segment_rays
 from twin.reflect import blinn_specular, phong_specular, refract
 from twin.sampling import REPLICATES, soft_transmission
 from twin.scene import Scene
@@ -64,6 +65,8 @@ from twin.tonemap import auto_white, to_8bit
 LEVELS = ("direct", "shadows", "soft", "bounce")
 #: camera rays per work item
 CHUNK = 65536
+#: Embree's "no limit" distance (float32)
+FAR = np.float32(1e30)
 #: transparent surfaces followed per camera ray
 MAX_DEPTH = 8
 #: a ray whose remaining weight is below this stops [1]
@@ -170,6 +173,11 @@ class _Context:
         self.eps = ray_offset(scene_size(mesh.vertices, self.pack.pos,
                                          np.asarray(cam.position, float)))
         self.corners = corner_normals(mesh, opt.crease_deg)
+        self.fn = np.asarray(mesh.face_normals)
+        # faces whose corner normals all equal the face normal (to 1e-12): flat shading is
+        # exact there, so only the other faces' hits interpolate
+        self.smooth = (np.einsum("fkj,fj->fk", self.corners, self.fn).min(axis=1, initial=1.0)
+                       < 1.0 - 1e-12) if mesh.n_faces else np.zeros(0, bool)
         mats = mesh.materials
         fm = mesh.face_material
         self.rho = mesh.face_reflectance
@@ -337,24 +345,31 @@ def _normalised(v: np.ndarray) -> np.ndarray:
 def _normals(ctx: _Context, face: np.ndarray, bary: np.ndarray, d: np.ndarray,
              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Smooth and geometric unit normals on the viewer's side, and whether that side is the
-    face's front (its winding normal's side)."""
-    ng = ctx.mesh.face_normals[face]
+    face's front (its winding normal's side). Hits on flat faces (corner normals equal to the
+    face normal) take the geometric normal without interpolating."""
+    ng = np.take(ctx.fn, face, axis=0)
     front = np.einsum("ij,ij->i", ng, d) <= 0.0
-    sgn = np.where(front, 1.0, -1.0)[:, None]
-    c = ctx.corners[face]
-    u, v = bary[:, 0:1], bary[:, 1:2]
-    ns = _normalised((1.0 - u - v) * c[:, 0] + u * c[:, 1] + v * c[:, 2]) * sgn
-    ngv = ng * sgn
-    # at silhouettes an interpolated normal can face away from the eye: use the face's
-    bad = np.einsum("ij,ij->i", ns, d) >= 0.0
-    ns[bad] = ngv[bad]
+    sgn = np.where(front, 1.0, -1.0)
+    ngv = ng * sgn[:, None]
+    ns = ngv.copy()
+    j = np.flatnonzero(ctx.smooth[face])
+    if len(j):
+        c = np.take(ctx.corners, face[j], axis=0)  # (m, 3 corners, 3)
+        u, v = bary[j, 0], bary[j, 1]
+        wts = np.stack([1.0 - u - v, u, v], axis=1)
+        nj = _normalised(np.einsum("pk,pkj->pj", wts, c)) * sgn[j, None]
+        # at silhouettes an interpolated normal can face away from the eye: use the face's
+        bad = np.einsum("ij,ij->i", nj, d[j]) >= 0.0
+        nj[bad] = ngv[j[bad]]
+        ns[j] = nj
     return ns, ngv, front
 
 
 def _shade(ctx: _Context, x: np.ndarray, nv: np.ndarray, ngv: np.ndarray, view: np.ndarray,
            face: np.ndarray, rho: np.ndarray, ok: np.ndarray) -> tuple[np.ndarray, int]:
     """Reflected luminance [cd/m²] (P, 3) toward ``view`` at points ``x``, and the number of
-    shadow rays cast. Lamp by lamp, on the points each lamp lights only."""
+    shadow rays cast. Lamp by lamp, on the points each lamp lights only; per-lamp work runs
+    on coordinate components (3, n), the layout numpy's long inner loops like."""
     pk = ctx.pack
     lum = rho * ctx.amb
     if pk.n == 0:
@@ -365,25 +380,28 @@ def _shade(ctx: _Context, x: np.ndarray, nv: np.ndarray, ngv: np.ndarray, view: 
     shadows = ctx.occ is not None and not ctx.occ.empty
     soft = LEVELS.index(ctx.opt.level) >= 2
     spec = blinn_specular if ctx.opt.specular == "blinn" else phong_specular
+    x_t = np.ascontiguousarray(x.T)
+    n_t = np.ascontiguousarray(nv.T)
+    g_t = np.ascontiguousarray(ngv.T) if shadows else None
     n_rays = 0
     for li in range(pk.n):
         idx = np.flatnonzero(e_perp[:, li] > 0)
         if len(idx) == 0:
             continue
-        v = pk.pos[li] - x[idx]
-        d = np.sqrt(np.einsum("ij,ij->i", v, v))
-        v /= np.where(d > 0, d, 1.0)[:, None]  # at the lamp itself: N·0 = 0, unlit
-        cos = np.einsum("ij,ij->i", nv[idx], v)
-        front = cos > 0
-        idx, v, cos = idx[front], v[front], np.minimum(cos[front], 1.0)
+        v = pk.pos[li][:, None] - np.take(x_t, idx, axis=1)  # (3, n) toward the lamp [m]
+        cos = np.einsum("ij,ij->j", np.take(n_t, idx, axis=1), v)
+        front = cos > 0  # at the lamp itself v = 0: unlit
+        idx, v, cos = idx[front], v[:, front], cos[front]
         if len(idx) == 0:
             continue
+        d = np.sqrt(np.einsum("ij,ij->j", v, v))
+        cos = np.minimum(cos / d, 1.0)
         ep = e_perp[idx, li]
         vis = None
         if shadows:
-            q = np.broadcast_to(pk.pos[li], (len(idx), 3))
             if soft and ctx.radius[li] > 0:
                 n = ctx.opt.samples
+                q = np.broadcast_to(pk.pos[li], (len(idx), 3))
                 vis, _ = soft_transmission(ctx.occ, x[idx], ngv[idx], q,
                                            np.broadcast_to(pk.frame[li], (len(idx), 3, 3)),
                                            np.full(len(idx), ctx.radius[li]), n, ctx.eps,
@@ -391,17 +409,20 @@ def _shade(ctx: _Context, x: np.ndarray, nv: np.ndarray, ngv: np.ndarray, view: 
                 reps = max(2, min(REPLICATES, n))  # as soft_transmission splits them
                 n_rays += len(idx) * reps * max(1, n // reps)
             else:
-                vis = _hard_transmission(ctx, x[idx], ngv[idx], q)
                 n_rays += len(idx)
+                keep, vis = _hard_visibility(ctx, x_t, g_t, idx, pk.pos[li])
+                if keep is not None:  # opaque set: drop the blocked pairs
+                    idx, v, d, cos, ep = idx[keep], v[:, keep], d[keep], cos[keep], ep[keep]
+                    if len(idx) == 0:
+                        continue
         w = ep * cos  # E [lx]
-        sh = ks[idx] > 0
-        if sh.any():
+        f = np.take(rho, idx, axis=0) * w[:, None]
+        sh = np.flatnonzero(ks[idx] > 0)
+        if len(sh):
             j = idx[sh]
-            lobe = spec(nv[j], v[sh], view[j], ctx.ns[face[j]])
-            f = rho[idx] * w[:, None]
+            light = (v[:, sh] / d[sh]).T
+            lobe = spec(nv[j], light, view[j], ctx.ns[face[j]])
             f[sh] += (ks[j] * lobe * ep[sh])[:, None]
-        else:
-            f = rho[idx] * w[:, None]
         f *= pk.rgb[li]
         if vis is not None:
             f *= vis
@@ -409,13 +430,42 @@ def _shade(ctx: _Context, x: np.ndarray, nv: np.ndarray, ngv: np.ndarray, view: 
     return lum / math.pi, n_rays
 
 
+def _hard_visibility(ctx: _Context, x_t: np.ndarray, g_t: np.ndarray, idx: np.ndarray,
+                     q: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """Hard-shadow visibility of the lamp point ``q`` [m] from the points ``idx`` of
+    ``x_t`` (3, P) with viewer-side geometric normals ``g_t`` (3, P).
+
+    Returns (keep, None) — keep (n,) bool: clear pairs — when no segment can cross a gel,
+    else (None, vis) with vis (n, 3) the RGB transmission. On Embree the float32 rays go
+    straight to the adapter: one OCCLUDED query against every face; only the segments it
+    finds blocked are asked again, against the opaque faces, and only those that no opaque
+    face blocks step through the gels (:func:`twin.shadows.transmission`)."""
+    occ = ctx.occ
+    everything = occ.opaque if occ.clear is None else ctx.caster
+    if getattr(everything, "raw_occluded", None) is None:  # the numpy reference caster
+        p, g = x_t[:, idx].T, g_t[:, idx].T
+        return None, _hard_transmission(ctx, p, g, np.broadcast_to(q, p.shape))
+    p = np.take(x_t, idx, axis=1).T
+    g = np.take(g_t, idx, axis=1).T
+    ends = np.broadcast_to(q, p.shape)
+    o32, d32, tf = segment_rays(p, g, ends, ctx.eps, everything.center, np.float32)
+    t32 = np.minimum(tf, FAR).astype(np.float32)
+    blocked = (everything.raw_occluded(o32, d32, t32) == 0) & (tf > 0)
+    if occ.clear is None:
+        return ~blocked, None
+    vis = np.ones((len(idx), 3))
+    b = np.flatnonzero(blocked)
+    if len(b):
+        o, dd, tfb = segments(p[b], g[b], ends[b], ctx.eps)
+        vis[b] = transmission(occ, o, dd, tfb, ctx.eps)
+    return None, vis
+
+
 def _hard_transmission(ctx: _Context, x: np.ndarray, n: np.ndarray, q: np.ndarray,
                        ) -> np.ndarray:
-    """(P, 3) RGB visibility of points q from x. Two Embree occlusion queries sort the
-    segments: those that meet no transmissive face are blocked or clear by the opaque faces
-    alone; only those that meet a gel step through it (:func:`twin.shadows.transmission`).
-    On Embree the rays of both queries are built in float32 on the caster's worker threads
-    (``occluded_segments``)."""
+    """(P, 3) RGB visibility of points q from x on a caster without raw float32 queries
+    (the numpy reference): opaque faces first, then only the segments that meet a gel step
+    through it (:func:`twin.shadows.transmission`)."""
     occ = ctx.occ
     out = np.ones((len(x), 3))
     live = np.ones(len(x), bool)
