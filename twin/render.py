@@ -182,6 +182,7 @@ class _Context:
         fm = mesh.face_material
         self.rho = mesh.face_reflectance
         self.kt = mesh.face_transmittance
+        self.clear_face = np.any(self.kt > 0, axis=1)
         self.two = mesh.face_two_sided
         self.ks = np.array([m.k_s for m in mats], float)[fm]
         self.ns = np.array([m.n_s for m in mats], float)[fm]
@@ -282,43 +283,48 @@ def _level_text(ctx: _Context, counts: dict) -> str:
 def _trace(ctx: _Context, o: np.ndarray, d: np.ndarray, offset: int, out: np.ndarray,
            depth: np.ndarray) -> tuple[dict, list[_Layer]]:
     """Follow one chunk of camera rays through transparent surfaces, shading every layer
-    into ``out`` (rows ``offset + ray``)."""
+    into ``out`` (rows ``offset + ray``). The camera layer works on the chunk's arrays as
+    they are; only the few rays continued through glass and gels get copies."""
     n = len(o)
-    o = o.copy()
-    d = d.copy()
-    weight = np.ones((n, 3))
-    alive = np.arange(n)
+    weight = None  # (n, 3) once a ray has passed a transmissive surface
+    alive = None  # None: every ray of the chunk (the camera layer)
     counts = {"camera": 0, "transmitted": 0, "shadow": 0}
     layers = []
     for k in range(MAX_DEPTH):
-        if len(alive) == 0:
+        oa, dl = (o, d) if alive is None else (o[alive], d[alive])
+        if len(oa) == 0:
             break
-        h = ctx.caster.intersect(o[alive], d[alive])
-        counts["camera" if k == 0 else "transmitted"] += len(alive)
-        hit = h.hit
-        a = alive[hit]
-        if len(a) == 0:
+        h = ctx.caster.intersect(oa, dl)
+        counts["camera" if k == 0 else "transmitted"] += len(oa)
+        hit = np.flatnonzero(h.hit)
+        if len(hit) == 0:
             break
+        a = hit if alive is None else alive[hit]
         face, t = h.face[hit], h.t[hit]
-        da = d[a]
-        x = o[a] + t[:, None] * da
+        da = np.take(dl, hit, axis=0)
+        x = np.take(oa, hit, axis=0)
+        x += t[:, None] * da
         if k == 0:
             depth[offset + a] = t
         nv, ngv, front = _normals(ctx, face, h.bary[hit], da)
         ok = front | ctx.two[face]
-        rho = np.where(ok[:, None], ctx.rho[face], 0.0)
+        rho = np.take(ctx.rho, face, axis=0)
+        rho[~ok] = 0.0
         lum, n_shadow = _shade(ctx, x, nv, ngv, -da, face, rho, ok)
         counts["shadow"] += n_shadow
-        out[offset + a] += weight[a] * lum
+        wa = None if weight is None else weight[a]
+        out[offset + a] += lum if wa is None else wa * lum
         if ctx.opt.level == "bounce":  # kept for the indirect pass only
-            layers.append(_Layer(offset + a, x, nv, weight[a] * rho, t,
+            layers.append(_Layer(offset + a, x, nv, rho if wa is None else wa * rho, t,
                                  np.full(len(a), k == 0)))
         # continue through transmissive surfaces
-        kt = ctx.kt[face]
-        go = np.any(kt > 0, axis=1)
-        if not go.any():
+        go = np.flatnonzero(ctx.clear_face[face])
+        if len(go) == 0:
             break
-        a, face, x, da, ngv, kt = a[go], face[go], x[go], da[go], ngv[go], kt[go]
+        if weight is None:
+            o, d, weight = o.copy(), d.copy(), np.ones((n, 3))
+        a, face, x, da, ngv = a[go], face[go], x[go], da[go], ngv[go]
+        kt = ctx.kt[face]
         front = front[go]
         nd = da.copy()
         bend = ctx.eta[face] != 1.0
