@@ -444,8 +444,8 @@ def _hard_visibility(ctx: _Context, x_t: np.ndarray, g_t: np.ndarray, idx: np.nd
     Returns (keep, None) — keep (n,) bool: clear pairs — when no segment can cross a gel,
     else (None, vis) with vis (n, 3) the RGB transmission. On Embree the float32 rays go
     straight to the adapter: one OCCLUDED query against every face; only the segments it
-    finds blocked are asked again, against the opaque faces, and only those that no opaque
-    face blocks step through the gels (:func:`twin.shadows.transmission`)."""
+    finds blocked are asked again (the same float32 rays) against the opaque faces, and only
+    those that no opaque face blocks step through the gels (:func:`twin.shadows.transmission`)."""
     occ = ctx.occ
     everything = occ.opaque if occ.clear is None else ctx.caster
     if getattr(everything, "raw_occluded", None) is None:  # the numpy reference caster
@@ -461,6 +461,12 @@ def _hard_visibility(ctx: _Context, x_t: np.ndarray, g_t: np.ndarray, idx: np.nd
         return ~blocked, None
     vis = np.ones((len(idx), 3))
     b = np.flatnonzero(blocked)
+    opaque = occ.opaque
+    if len(b) and opaque is not None and np.array_equal(opaque.center, everything.center):
+        # the same float32 rays (a sub-mesh keeps the set's vertices, so its centre)
+        shut = opaque.raw_occluded(o32[b], d32[b], t32[b]) == 0
+        vis[b[shut]] = 0.0
+        b = b[~shut]
     if len(b):
         o, dd, tfb = segments(p[b], g[b], ends[b], ctx.eps)
         vis[b] = transmission(occ, o, dd, tfb, ctx.eps)
