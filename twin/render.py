@@ -374,35 +374,44 @@ def _normals(ctx: _Context, face: np.ndarray, bary: np.ndarray, d: np.ndarray,
 def _shade(ctx: _Context, x: np.ndarray, nv: np.ndarray, ngv: np.ndarray, view: np.ndarray,
            face: np.ndarray, rho: np.ndarray, ok: np.ndarray) -> tuple[np.ndarray, int]:
     """Reflected luminance [cd/m²] (P, 3) toward ``view`` at points ``x``, and the number of
-    shadow rays cast. Lamp by lamp, on the points each lamp lights only; per-lamp work runs
-    on coordinate components (3, n), the layout numpy's long inner loops like."""
+    shadow rays cast.
+
+    Lamp by lamp, on the points each lamp lights only, with 1-D arrays: the per-lamp diffuse
+    illuminance w_l = T_l E⊥_l max(N·L_l, 0) [lx] and specular term k_s s_l T_l E⊥_l [lx] go
+    into dense (L, P) tables, and L = (ρ ⊙ (E_a + Σ_l w_l rgb_l) + Σ_l spec_l rgb_l)/π is one
+    matrix product per table. Pairs whose visibility differs between channels (through a gel)
+    are added with their RGB visibility.
+    """
     pk = ctx.pack
-    lum = rho * ctx.amb
     if pk.n == 0:
-        return lum / math.pi, 0
-    e_perp = unit_contributions(x, None, pk) * pk.output  # (P, L) [lx] at normal incidence
-    e_perp[~ok] = 0.0  # one-sided faces seen from behind reflect nothing
+        return rho * ctx.amb / math.pi, 0
+    e_t = np.ascontiguousarray((unit_contributions(x, None, pk) * pk.output).T)  # (L, P) [lx]
+    e_t[:, ~ok] = 0.0  # one-sided faces seen from behind reflect nothing
     ks = ctx.ks[face]
+    shiny = bool(np.any(ks > 0))
     shadows = ctx.occ is not None and not ctx.occ.empty
     soft = LEVELS.index(ctx.opt.level) >= 2
     spec = blinn_specular if ctx.opt.specular == "blinn" else phong_specular
     x_t = np.ascontiguousarray(x.T)
     n_t = np.ascontiguousarray(nv.T)
     g_t = np.ascontiguousarray(ngv.T) if shadows else None
+    diffuse = np.zeros((pk.n, len(x)))  # w_l [lx]
+    glossy = np.zeros((pk.n, len(x))) if shiny else None  # k_s s_l T_l E⊥_l [lx]
+    tinted = np.zeros((len(x), 3))  # pairs seen through a gel, RGB [lx]
     n_rays = 0
     for li in range(pk.n):
-        idx = np.flatnonzero(e_perp[:, li] > 0)
+        idx = np.flatnonzero(e_t[li] > 0)
         if len(idx) == 0:
             continue
         v = pk.pos[li][:, None] - np.take(x_t, idx, axis=1)  # (3, n) toward the lamp [m]
         cos = np.einsum("ij,ij->j", np.take(n_t, idx, axis=1), v)
-        front = cos > 0  # at the lamp itself v = 0: unlit
-        idx, v, cos = idx[front], v[:, front], cos[front]
-        if len(idx) == 0:
+        d2 = np.einsum("ij,ij->j", v, v)
+        front = np.flatnonzero(cos > 0)  # at the lamp itself v = 0: unlit
+        if len(front) == 0:
             continue
-        d = np.sqrt(np.einsum("ij,ij->j", v, v))
-        cos = np.minimum(cos / d, 1.0)
-        ep = e_perp[idx, li]
+        idx, cos = idx[front], cos[front]
+        cos = np.minimum(cos / np.sqrt(d2[front]), 1.0)
+        ep = np.take(e_t[li], idx)
         vis = None
         if shadows:
             if soft and ctx.radius[li] > 0:
@@ -418,21 +427,38 @@ def _shade(ctx: _Context, x: np.ndarray, nv: np.ndarray, ngv: np.ndarray, view: 
                 n_rays += len(idx)
                 keep, vis = _hard_visibility(ctx, x_t, g_t, idx, pk.pos[li])
                 if keep is not None:  # opaque set: drop the blocked pairs
-                    idx, v, d, cos, ep = idx[keep], v[:, keep], d[keep], cos[keep], ep[keep]
-                    if len(idx) == 0:
-                        continue
+                    keep = np.flatnonzero(keep)
+                    idx, cos, ep = idx[keep], cos[keep], ep[keep]
         w = ep * cos  # E [lx]
-        f = np.take(rho, idx, axis=0) * w[:, None]
-        sh = np.flatnonzero(ks[idx] > 0)
-        if len(sh):
-            j = idx[sh]
-            light = (v[:, sh] / d[sh]).T
-            lobe = spec(nv[j], light, view[j], ctx.ns[face[j]])
-            f[sh] += (ks[j] * lobe * ep[sh])[:, None]
-        f *= pk.rgb[li]
+        gl = None
+        if shiny:
+            sh = np.flatnonzero(np.take(ks, idx) > 0)
+            if len(sh):
+                j = idx[sh]
+                lv = pk.pos[li] - x[j]
+                light = lv / np.sqrt(np.einsum("ij,ij->i", lv, lv))[:, None]
+                gl = (sh, ks[j] * spec(nv[j], light, view[j], ctx.ns[face[j]]) * ep[sh])
         if vis is not None:
-            f *= vis
-        lum[idx] += f
+            grey = (vis[:, 0] == vis[:, 1]) & (vis[:, 1] == vis[:, 2])
+            if not grey.all():  # through a gel: RGB visibility
+                c = np.flatnonzero(~grey)
+                f = rho[idx[c]] * w[c, None]
+                if gl is not None:
+                    gs = np.zeros(len(idx))
+                    gs[gl[0]] = gl[1]
+                    f += gs[c, None]
+                tinted[idx[c]] += f * vis[c] * pk.rgb[li]
+            s = np.where(grey, vis[:, 0], 0.0)
+            w *= s
+            if gl is not None:
+                gl = (gl[0], gl[1] * s[gl[0]])
+        diffuse[li, idx] = w
+        if gl is not None:
+            glossy[li, idx[gl[0]]] = gl[1]
+    lum = rho * (ctx.amb + diffuse.T @ pk.rgb)
+    if glossy is not None:
+        lum += glossy.T @ pk.rgb
+    lum += tinted
     return lum / math.pi, n_rays
 
 
