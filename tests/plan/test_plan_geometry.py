@@ -85,3 +85,10 @@ def test_shaping_factors_match_the_core_kernel():
         fd = (contribution_matrix(pb.lamps_at(th + h, soft), pb.probes)
               - contribution_matrix(pb.lamps_at(th - h, soft), pb.probes))[:, 0] / 2e-6
         np.testing.assert_allclose(dA[:, k], fd, rtol=1e-4, atol=1e-4 * np.abs(fd).max())
+
+
+def test_geometry_plan_is_reproducible():
+    scene = Scene((KEY,), (FACE, MONITOR))
+    a, b = plan(scene, brief()), plan(scene, brief())
+    assert a.settings == b.settings
+    np.testing.assert_array_equal(a.prediction.lux, b.prediction.lux)
