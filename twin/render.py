@@ -225,9 +225,13 @@ def render(scene: Scene, mesh: Mesh, cam: Camera, options: RenderOptions | None 
     total = n + (n // max(1, opt.bounce_stride) ** 2 if opt.level == "bounce" else 0)
     done = [0]
 
+    going = []  # rays continuing through glass and gels, per chunk
+
     def work(a: int) -> tuple[dict, list[_Layer]]:
         b = min(n, a + CHUNK)
-        c, lay = _trace(ctx, o[a:b], d[a:b], a, out, depth)
+        c, lay, cont = _trace(ctx, o[a:b], d[a:b], a, None, range(1), out, depth)
+        if cont is not None:
+            going.append(cont)
         return c, lay
 
     def finished(c: dict, lay: list[_Layer], k: int) -> None:
@@ -246,6 +250,11 @@ def render(scene: Scene, mesh: Mesh, cam: Camera, options: RenderOptions | None 
     else:
         for a in starts:
             finished(*work(a), min(CHUNK, n - a))
+    if going:  # the transmitted layers of every chunk together: few rays, one pass each
+        going.sort(key=lambda g: g[0][0])
+        rows, oc, dc, wc = (np.concatenate(z) for z in zip(*going, strict=True))
+        c, lay, _ = _trace(ctx, oc, dc, rows, wc, range(1, MAX_DEPTH), out, depth)
+        finished(c, lay, 0)
     why = [_level_text(ctx, counts)]
     if opt.level == "bounce" and mesh.n_faces and layers:
         e_ind, text, n_gather = _indirect(ctx, big, layers, depth, progress, done, total)
@@ -280,52 +289,48 @@ def _level_text(ctx: _Context, counts: dict) -> str:
             f"point lamps one ray ({counts['shadow']} shadow rays)")
 
 
-def _trace(ctx: _Context, o: np.ndarray, d: np.ndarray, offset: int, out: np.ndarray,
-           depth: np.ndarray) -> tuple[dict, list[_Layer]]:
-    """Follow one chunk of camera rays through transparent surfaces, shading every layer
-    into ``out`` (rows ``offset + ray``). The camera layer works on the chunk's arrays as
-    they are; only the few rays continued through glass and gels get copies."""
-    n = len(o)
-    weight = None  # (n, 3) once a ray has passed a transmissive surface
-    alive = None  # None: every ray of the chunk (the camera layer)
+def _trace(ctx: _Context, o: np.ndarray, d: np.ndarray, rows: int | np.ndarray,
+           weight: np.ndarray | None, depths: range, out: np.ndarray, depth: np.ndarray,
+           ) -> tuple[dict, list[_Layer], tuple | None]:
+    """Follow rays (origins ``o``, directions ``d`` (n, 3)) through the layers ``depths``
+    (0: the camera's), shading every surface met into ``out`` at the rays' pixel ``rows``
+    (n,) — or ``rows + ray index`` for a chunk of camera rays — with RGB ``weight`` (n, 3)
+    (None: 1). Returns ray counts, the layers kept for the bounce pass, and the rays that go
+    on through glass and gels (rows, o, d, weight), or None. The camera layer works on the
+    chunk's arrays as they are; only rays that pass a transmissive surface are copied."""
     counts = {"camera": 0, "transmitted": 0, "shadow": 0}
     layers = []
-    for k in range(MAX_DEPTH):
-        oa, dl = (o, d) if alive is None else (o[alive], d[alive])
-        if len(oa) == 0:
-            break
-        h = ctx.caster.intersect(oa, dl)
-        counts["camera" if k == 0 else "transmitted"] += len(oa)
+    for k in depths:
+        if len(o) == 0:
+            return counts, layers, None
+        h = ctx.caster.intersect(o, d)
+        counts["camera" if k == 0 else "transmitted"] += len(o)
         hit = np.flatnonzero(h.hit)
         if len(hit) == 0:
-            break
-        a = hit if alive is None else alive[hit]
+            return counts, layers, None
+        r = rows + hit if isinstance(rows, int) else rows[hit]
         face, t = h.face[hit], h.t[hit]
-        da = np.take(dl, hit, axis=0)
-        x = np.take(oa, hit, axis=0)
+        da = np.take(d, hit, axis=0)
+        x = np.take(o, hit, axis=0)
         x += t[:, None] * da
         if k == 0:
-            depth[offset + a] = t
+            depth[r] = t
         nv, ngv, front = _normals(ctx, face, h.bary[hit], da)
         ok = front | ctx.two[face]
         rho = np.take(ctx.rho, face, axis=0)
         rho[~ok] = 0.0
         lum, n_shadow = _shade(ctx, x, nv, ngv, -da, face, rho, ok)
         counts["shadow"] += n_shadow
-        wa = None if weight is None else weight[a]
-        out[offset + a] += lum if wa is None else wa * lum
+        wa = None if weight is None else weight[hit]
+        out[r] += lum if wa is None else wa * lum
         if ctx.opt.level == "bounce":  # kept for the indirect pass only
-            layers.append(_Layer(offset + a, x, nv, rho if wa is None else wa * rho, t,
-                                 np.full(len(a), k == 0)))
+            layers.append(_Layer(r, x, nv, rho if wa is None else wa * rho, t,
+                                 np.full(len(r), k == 0)))
         # continue through transmissive surfaces
         go = np.flatnonzero(ctx.clear_face[face])
         if len(go) == 0:
-            break
-        if weight is None:
-            o, d, weight = o.copy(), d.copy(), np.ones((n, 3))
-        a, face, x, da, ngv = a[go], face[go], x[go], da[go], ngv[go]
-        kt = ctx.kt[face]
-        front = front[go]
+            return counts, layers, None
+        r, face, x, da, ngv, front = r[go], face[go], x[go], da[go], ngv[go], front[go]
         nd = da.copy()
         bend = ctx.eta[face] != 1.0
         if bend.any():
@@ -334,11 +339,13 @@ def _trace(ctx: _Context, o: np.ndarray, d: np.ndarray, offset: int, out: np.nda
             eta_t = np.where(front[bend], eta, 1.0)
             nd[bend], _ = refract(-da[bend], ngv[bend], eta_i, eta_t)
         side = np.where(np.einsum("ij,ij->i", ngv, nd) >= 0, 1.0, -1.0)
-        o[a] = x + (ctx.eps * side)[:, None] * ngv
-        d[a] = nd
-        weight[a] *= kt
-        alive = a[weight[a].max(axis=1) > WEIGHT_CUTOFF]
-    return counts, layers
+        wn = ctx.kt[face] if wa is None else wa[go] * ctx.kt[face]
+        live = wn.max(axis=1) > WEIGHT_CUTOFF
+        o = (x + (ctx.eps * side)[:, None] * ngv)[live]
+        d, weight, rows = nd[live], wn[live], r[live]
+    if len(o) == 0:
+        return counts, layers, None
+    return counts, layers, (rows, o, d, weight)
 
 
 def _normalised(v: np.ndarray) -> np.ndarray:
