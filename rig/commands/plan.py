@@ -3,6 +3,7 @@
 Prints the lamps' settings and, per wish, what was asked and what the rig will produce;
 ``--out`` writes the settings JSON that `rig predict --settings` and `rig apply` read.
 An infeasible brief is not an error: the best compromise is shown with what is missed and why.
+``--fidelity`` plans with the set's shadows (default: the config's [scene] ``fidelity``).
 """
 
 from __future__ import annotations
@@ -21,15 +22,24 @@ from rig.settings import settings_to_json
 from twin.plan import PlanResult, plan
 
 
-def plan_config(cfg: Config) -> PlanResult:
-    """The plan for a loaded config (used by `rig plan` and `rig run`)."""
-    return plan(cfg.scene, brief_of(cfg))
+def plan_config(cfg: Config, fidelity: str | None = None) -> PlanResult:
+    """The plan for a loaded config (used by `rig plan` and `rig run`) at the ``fidelity``
+    level (None: the config's [scene] ``fidelity``, "direct" without one), through the
+    config's set geometry."""
+    from twin.fidelity import SetGeometry
+
+    geo = cfg.sections.get("scene")
+    geo = geo if isinstance(geo, SetGeometry) else SetGeometry()
+    return plan(cfg.scene, brief_of(cfg), geo, fidelity or geo.fidelity, seed=0)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("config", help="rig config (TOML) with targets' lux wishes and a [brief]")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--out", metavar="FILE", help="write the settings JSON here")
+    p.add_argument("--fidelity", choices=("direct", "shadows", "soft", "bounce"),
+                   help="model level to plan at (default: the config's [scene] fidelity); "
+                   "bounce plans at soft")
     p.add_argument("--report", metavar="HTML", help="write a self-contained HTML report: "
                    "wishes vs prediction, settings, maps, previews (rig/report_html.py)")
 
@@ -53,7 +63,7 @@ def result_json(res: PlanResult, cfg: Config) -> dict[str, Any]:
             "settings": settings_to_json(res.settings), "targets": pred["targets"],
             "wishes": wishes, "missed": list(res.missed), "binding": list(res.binding),
             "fun": res.fun, "nit": res.nit, "nfev": res.nfev, "time_s": round(res.time, 4),
-            "ambient_lux": pred["ambient_lux"], "fidelity": pred["fidelity"]}
+            "ambient_lux": pred["ambient_lux"], "fidelity": res.fidelity}
 
 
 def _deg(x: float) -> str:
@@ -94,13 +104,14 @@ def result_table(res: PlanResult, cfg: Config) -> str:
     if res.binding:
         out.append("binding: " + "; ".join(res.binding))
     out.append(f"{res.nit} iterations, {res.nfev} light evaluations, {res.time:.2f} s; "
-               f"ambient {lux_text(cfg.scene.ambient_lux)} lx included")
+               f"ambient {lux_text(cfg.scene.ambient_lux)} lx included; fidelity: "
+               f"{res.fidelity}")
     return "\n\n".join(out)
 
 
 def run(args: argparse.Namespace) -> int:
     cfg = load_config(args.config)
-    res = plan_config(cfg)
+    res = plan_config(cfg, getattr(args, "fidelity", None))
     if args.out:
         try:
             Path(args.out).write_text(json.dumps(settings_to_json(res.settings), indent=2)

@@ -4,8 +4,17 @@ A *probe* is a target measured one way: on its own surface ("normal") or cylindr
 ("cylindrical": the mean vertical illuminance over all horizontal directions). Illuminance is
 linear in each lamp's relative output o_l, E = A(θ) o + E_ambient, with A (P, L) [lx] per unit
 output depending on the lamps' geometry θ (cone, doors, flaps). All of the planner's light
-calculation goes through :func:`lamp_columns`, so a later fidelity level (occlusion,
-interreflection) needs one change there.
+calculation goes through :func:`lamp_columns`.
+
+Fidelity levels (``shadows``, ``soft``; see :mod:`twin.fidelity`): whether a probe sees a lamp
+does not depend on the lamp's cone, doors, flaps or level, only on where the lamp is, so for a
+fixed rig the visibility is computed once per plan (:func:`with_visibility`) and every column
+is the direct one times it: A_fid[p, l] = A_direct[p, l] · v[p, l], with the luminous
+visibility v = LUMA·(rgb_l ⊙ V_rgb[p, l]) [1] (rgb_l the lamp's tint at unit luminance, V_rgb
+the RGB visibility through opaque faces and gels of :mod:`twin.shadows`, or the disc lamp's
+weighted visible fraction of :func:`twin.sampling.soft_transmission` at ``soft``). This is
+exactly how :func:`twin.fidelity.predict_at_fidelity` forms its per-lamp lux. Indirect
+(bounce) light depends on where the doors and cones send light, so it is not planned.
 
 Notes
 -----
@@ -14,32 +23,45 @@ the vertical illuminance on a plane of horizontal normal n(φ) is E⊥ cos α ma
 whose mean over φ is E⊥ cos α / π. It equals (1/π) × the vertical illuminance on the plane
 facing the lamp horizontally, which is what is computed here, exactly (no quadrature in φ).
 Reference: EN 12464-1 (cylindrical illuminance E_z); CIE S 008.
+A cylindrical probe has no surface: its visibility is that of the lamp from the probe point
+lifted by the scene-aware ray offset ε along +z (hard), or from that point with no receiver
+cosine in the disc kernel (soft). A cylinder of finite size could see a lamp that its centre
+does not; that is not modelled.
 """
 
 from __future__ import annotations
 
 import os
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
-from twin.illuminance import pack_lamps, unit_contributions
-from twin.scene import Lamp
+from twin.geometry import Mesh
+from twin.illuminance import LUMA, pack_lamps, unit_contributions
+from twin.scene import Lamp, Scene
 from twin.vec import unit
+
+#: the levels the planner plans at (bounce is predicted, not planned: see the module notes)
+PLAN_LEVELS = ("direct", "shadows", "soft")
 
 
 @dataclass(frozen=True)
 class Probes:
     """Where illuminance is wished: ``points`` (P, 3) [m], ``normals`` (P, 3) unit (used for
     "normal" probes), ``cylindrical`` (P,) bool, ``ambient`` (P,) [lx], ``keys`` (P,) of
-    (target name, measure)."""
+    (target name, measure); with a fidelity level (:func:`with_visibility`) also
+    ``visibility`` (P, L) luminous visibility [1] of each lamp of ``lamp_names`` from each
+    probe, and that ``fidelity`` level."""
 
     points: np.ndarray
     normals: np.ndarray
     cylindrical: np.ndarray
     ambient: np.ndarray
     keys: tuple[tuple[str, str], ...]
+    visibility: np.ndarray | None = None
+    lamp_names: tuple[str, ...] = ()
+    fidelity: str = "direct"
 
     @property
     def n(self) -> int:
@@ -53,12 +75,24 @@ def lamp_columns(variants: list[Lamp], probes: Probes, fidelity: str | None = No
                  ) -> np.ndarray:
     """Illuminance [lx] per unit output at every probe of each of ``variants`` (P, V).
 
-    ``variants`` are versions of one lamp (same position, other cone/doors/flaps), e.g. for
-    finite differences. ``fidelity`` is reserved for the geometry levels; only the direct,
-    unoccluded model (None or "direct") is used now.
+    ``variants`` are versions of one lamp (same name and position, other cone/doors/flaps),
+    e.g. for finite differences. ``fidelity`` "direct" (unoccluded), "shadows" or "soft"
+    (the direct light times the probes' cached visibility of the lamp, looked up by its
+    name); None: the level the probes were prepared for (:func:`with_visibility`).
     """
-    if fidelity not in (None, "direct"):
-        raise ValueError(f"planner fidelity '{fidelity}' is not available (only 'direct')")
+    level = probes.fidelity if fidelity is None else fidelity
+    if level not in PLAN_LEVELS:
+        raise ValueError(f"planner fidelity '{level}' is not available "
+                         f"({', '.join(PLAN_LEVELS)})")
+    vis = None
+    if level != "direct":
+        if probes.visibility is None or probes.fidelity != level:
+            raise ValueError(f"the probes carry no visibility at the '{level}' level "
+                             f"(prepare them with twin.plan.matrix.with_visibility)")
+        name = variants[0].name
+        if name not in probes.lamp_names:
+            raise ValueError(f"no visibility of lamp '{name}' at the probes")
+        vis = probes.visibility[:, probes.lamp_names.index(name)]
     pack = pack_lamps(variants)
     out = np.zeros((probes.n, len(variants)))
     cyl = probes.cylindrical
@@ -70,6 +104,8 @@ def lamp_columns(variants: list[Lamp], probes: Probes, fidelity: str | None = No
         toward = np.asarray(variants[0].position, float) - pts
         toward[:, 2] = 0.0
         out[cyl] = unit_contributions(pts, unit(toward), pack) / np.pi
+    if vis is not None:
+        out *= vis[:, None]
     return out
 
 
@@ -87,3 +123,67 @@ def map_lamps(fn, items: list) -> list:
         return [fn(x) for x in items]
     with ThreadPoolExecutor(workers) as ex:
         return list(ex.map(fn, items))
+
+
+def with_visibility(probes: Probes, scene: Scene, mesh: Mesh, level: str, samples: int = 64,
+                    seed: int = 0, caster: str = "auto") -> Probes:
+    """``probes`` carrying the visibility (P, L) [1] of every lamp of ``scene`` through the set
+    ``mesh`` at ``level`` ("direct": none; "shadows": one ray from each probe to each lamp's
+    centre; "soft": lamps of radius_m > 0 sampled as discs with ``samples`` points per pair,
+    seeded by ``seed``, the rest one ray). Computed for every probe–lamp pair, lit now or
+    not, since the planner may open a door or a cone toward any of them."""
+    if level not in PLAN_LEVELS:
+        raise ValueError(f"planner fidelity '{level}' is not available "
+                         f"({', '.join(PLAN_LEVELS)})")
+    names = tuple(lp.name for lp in scene.lamps)
+    if level == "direct":
+        return replace(probes, visibility=None, lamp_names=names, fidelity="direct")
+    vis = probe_visibility(probes, scene, mesh, level, samples, seed, caster)
+    return replace(probes, visibility=vis, lamp_names=names, fidelity=level)
+
+
+def probe_visibility(probes: Probes, scene: Scene, mesh: Mesh, level: str, samples: int = 64,
+                     seed: int = 0, caster: str = "auto") -> np.ndarray:
+    """(P, L) luminous visibility v = LUMA·(rgb_l ⊙ V_rgb) [1] of the lamps of ``scene`` from
+    ``probes`` through ``mesh`` at "shadows" or "soft" (see :func:`with_visibility`).
+
+    The ray offset ε [m] is :func:`twin.shadows.ray_offset` of the scene holding the set, all
+    of the scene's targets and the lamps, as :func:`twin.fidelity.predict_at_fidelity` has it,
+    so a normal probe gets the same hard-shadow visibility there as here.
+    """
+    from twin.sampling import soft_transmission
+    from twin.shadows import lamp_visibility, prepare, ray_offset, scene_size
+
+    pack = pack_lamps(scene.lamps)
+    n_p, n_l = probes.n, pack.n
+    out = np.ones((n_p, n_l))
+    if mesh.n_faces == 0 or n_p == 0 or n_l == 0:
+        return out
+    occ = prepare(mesh, caster)
+    tpts = np.array([t.position for t in scene.targets], float).reshape(-1, 3)
+    eps = ray_offset(scene_size(mesh.vertices, tpts, probes.points, pack.pos))
+    up = np.array([0.0, 0.0, 1.0])
+    cyl = probes.cylindrical
+    # normal probes: off their surface along the normal; cylindrical ones: lifted along +z
+    nrm = np.where(cyl[:, None], up, probes.normals)
+    ti, li = (a.ravel() for a in np.meshgrid(np.arange(n_p), np.arange(n_l), indexing="ij"))
+    radius = np.sqrt(pack.r2)
+    disc = radius[li] > 0 if level == "soft" else np.zeros(len(ti), bool)
+    rgb = np.ones((len(ti), 3))
+    hard = ~disc
+    if hard.any():
+        rgb[hard] = lamp_visibility(occ, probes.points, nrm, pack.pos, pack.frame[:, 2, :],
+                                    ti[hard], li[hard], eps)
+    if disc.any():
+        st, sl = ti[disc], li[disc]
+        c = cyl[st]
+        pts = probes.points[st] + np.where(c, eps, 0.0)[:, None] * up
+        m = np.empty((len(st), 3))
+        for sel, normals in ((~c, probes.normals[st[~c]]), (c, None)):
+            if sel.any():
+                m[sel], _ = soft_transmission(occ, pts[sel], normals, pack.pos[sl[sel]],
+                                              pack.frame[sl[sel]], radius[sl[sel]],
+                                              int(samples), eps, "sobol", seed)
+        rgb[disc] = m
+    out[ti, li] = (pack.rgb[li] * rgb) @ LUMA
+    return np.clip(out, 0.0, 1.0)

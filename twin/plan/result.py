@@ -54,11 +54,12 @@ class PlanResult:
     """The plan.
 
     ``settings`` lamp name → LampSetting (snapped); ``prediction`` of the full scene at those
-    settings (direct model); ``outputs`` (L,) relative outputs [1]; ``wishes`` per-wish
+    settings (at ``fidelity``); ``outputs`` (L,) relative outputs [1]; ``wishes`` per-wish
     outcomes; ``residuals`` (R,) the rows' weighted relative errors at the answer;
     ``fun`` Σ soft φ² at the answer; ``success`` every wish met; ``status`` 0 met,
     1 soft wishes missed, 2 hard wishes missed, 3 nothing to plan; ``message``; ``missed`` and
-    ``binding`` sentences; ``nit`` outer iterations, ``nfev`` light evaluations, ``time`` [s].
+    ``binding`` sentences; ``nit`` outer iterations, ``nfev`` light evaluations, ``time`` [s];
+    ``fidelity`` the level planned and predicted at ("direct", "shadows", "soft").
     """
 
     settings: dict[str, LampSetting]
@@ -75,6 +76,7 @@ class PlanResult:
     nit: int
     nfev: int
     time: float
+    fidelity: str = "direct"
 
     def __getitem__(self, key: str) -> object:  # scipy-style res["x"] access
         return getattr(self, key)

@@ -16,6 +16,12 @@ real edges, snapped to the dimmer steps, and the scene is predicted at exactly t
 The outer problem is solved by L-BFGS-B within the device ranges from a few deterministic
 starts (current, fully open, mid-range); the best is kept (first on ties).
 
+At the ``shadows`` and ``soft`` fidelity levels the probes' visibility of every lamp is
+computed once (:func:`twin.plan.matrix.with_visibility`; it does not depend on the knobs or
+the levels) and multiplies every column, its knob derivatives included; the final prediction
+is :func:`twin.fidelity.predict_at_fidelity` at the same level. ``bounce`` is planned at
+``soft`` (indirect light depends on where doors and cones send the light) and says so.
+
 Golub & Pereyra, "Separable nonlinear least squares: the variable projection method and its
 applications", Inverse Problems 19 (2003) R1-R26.
 """
@@ -29,9 +35,17 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.optimize import minimize
 
+from twin.fidelity import LEVELS, SetGeometry, predict_at_fidelity
+from twin.geometry import Mesh, empty
 from twin.illuminance import predict
 from twin.plan.brief import DOOR_FIELDS, FLAP_FIELDS, Brief
-from twin.plan.matrix import Probes, contribution_matrix, lamp_columns, map_lamps
+from twin.plan.matrix import (
+    Probes,
+    contribution_matrix,
+    lamp_columns,
+    map_lamps,
+    with_visibility,
+)
 from twin.plan.result import STATUS_MESSAGES, PlanResult, explain, outcome
 from twin.plan.rows import Rows, build_rows, make_probes
 from twin.plan.shape import ShapeStack, lamp_view
@@ -115,9 +129,12 @@ def with_knobs(lamp: Lamp, knobs: list[Knob], values: np.ndarray, soften: float 
 class Problem:
     """The brief compiled for one scene: probes, rows, bounds, knobs, and F(θ) with ∇F."""
 
-    def __init__(self, scene: Scene, brief: Brief) -> None:
+    def __init__(self, scene: Scene, brief: Brief, mesh: Mesh | None = None,
+                 level: str = "direct", samples: int = 64, seed: int = 0) -> None:
         self.scene, self.brief = scene, brief
-        self.probes: Probes = make_probes(scene, brief)
+        self.probes: Probes = with_visibility(make_probes(scene, brief), scene,
+                                              mesh if mesh is not None else empty(), level,
+                                              samples, seed)
         lamps = scene.lamps
         self.o0 = np.array([lp.output for lp in lamps], float)
         lo, hi = self.o0.copy(), self.o0.copy()
@@ -310,10 +327,26 @@ def _order_limits(lamp: Lamp) -> Lamp:
     return replace(lamp, **ch)
 
 
-def plan(scene: Scene, brief: Brief) -> PlanResult:
-    """Settings for ``scene`` that meet ``brief`` as well as the rig allows (see module)."""
+def plan(scene: Scene, brief: Brief, geometry: SetGeometry | Mesh | None = None,
+         fidelity: str = "direct", *, samples: int | None = None, seed: int = 0,
+         ) -> PlanResult:
+    """Settings for ``scene`` that meet ``brief`` as well as the rig allows (see module).
+
+    ``geometry`` the set (a :class:`twin.fidelity.SetGeometry` or a mesh) for the
+    ``fidelity`` level "direct" | "shadows" | "soft" | "bounce" (planned at "soft");
+    ``samples`` disc samples per probe–lamp pair at "soft" (default: the geometry's, else
+    64); ``seed`` fixes the disc samples, so the same brief gives the same settings."""
     t0 = time.perf_counter()
-    pb = Problem(scene, brief)
+    if fidelity not in LEVELS:
+        raise ValueError(f"unknown fidelity level '{fidelity}' ({', '.join(LEVELS)})")
+    geo = geometry if isinstance(geometry, SetGeometry) else SetGeometry(
+        mesh=geometry if geometry is not None else empty())
+    n_samples = int(samples if samples is not None else geo.samples)
+    level = "soft" if fidelity == "bounce" else fidelity
+    note = ("planned and predicted at the soft level, not bounce: indirect light depends on "
+            "where doors and cones send the light, so it is not planned (see it with "
+            "`rig predict --fidelity bounce --settings`)" if fidelity == "bounce" else "")
+    pb = Problem(scene, brief, geo.mesh, level, n_samples, seed)
     theta, nit = pb.search()
     steps = np.array([k.step for k in pb.knobs])
     theta = snap(theta, steps, np.array([k.lo for k in pb.knobs]),
@@ -336,9 +369,18 @@ def plan(scene: Scene, brief: Brief) -> PlanResult:
     pick = min(range(3), key=lambda k: (max(costs[k][0], HARD_TOL), costs[k][1], k))
     settings, o_snap = snaps[pick]
     final = scene.with_settings(settings)
-    pred = predict(final)
+    if level == "direct":
+        pred = predict(final)
+    else:
+        pred = predict_at_fidelity(final, geo, level, samples=n_samples, seed=seed)
     E = A @ o_snap + pb.probes.ambient
     value = dict(zip(pb.probes.keys, E, strict=True))
+    # a target's own illuminance is reported as the prediction has it (at "soft" the
+    # prediction samples its discs afresh; cylindrical values exist only in the planner)
+    row = {t.name: i for i, t in enumerate(scene.targets)}
+    for key in value:
+        if key[1] == "normal":
+            value[key] = float(pred.lux[row[key[0]]])
     outs = tuple(outcome(w, value, brief.tolerance) for w in brief.wishes)
     resid = hinge(M @ o_snap - d, pb.rows.kind)
     soft = ~pb.rows.hard
@@ -353,11 +395,12 @@ def plan(scene: Scene, brief: Brief) -> PlanResult:
     shown = missed[:MESSAGE_MISSES]
     more = f"; and {len(missed) - len(shown)} more missed" if len(missed) > len(shown) else ""
     msg = STATUS_MESSAGES[status] + ("; " + "; ".join(shown) if shown else "") + more
+    msg += f"; {note}" if note else ""
     return PlanResult(settings=settings, prediction=pred, outputs=o_snap, wishes=outs,
                       residuals=resid, fun=float(resid[soft] @ resid[soft]),
                       success=status in (0, 3), status=status, message=msg,
                       missed=tuple(missed), binding=tuple(binding), nit=nit, nfev=pb.nfev,
-                      time=time.perf_counter() - t0)
+                      time=time.perf_counter() - t0, fidelity=level)
 
 
 def _settings(scene: Scene, brief: Brief, lamps: list[Lamp], o: np.ndarray,
