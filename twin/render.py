@@ -315,14 +315,18 @@ def _trace(ctx: _Context, o: np.ndarray, d: np.ndarray, rows: int | np.ndarray,
         x += t[:, None] * da
         if k == 0:
             depth[r] = t
-        nv, ngv, front = _normals(ctx, face, h.bary[hit], da)
+        nv, ngv, front = _normals(ctx, face, np.take(h.bary, hit, axis=0), da)
         ok = front | ctx.two[face]
         rho = np.take(ctx.rho, face, axis=0)
-        rho[~ok] = 0.0
+        if not ok.all():
+            rho[~ok] = 0.0
         lum, n_shadow = _shade(ctx, x, nv, ngv, -da, face, rho, ok)
         counts["shadow"] += n_shadow
-        wa = None if weight is None else weight[hit]
-        out[r] += lum if wa is None else wa * lum
+        wa = None if weight is None else np.take(weight, hit, axis=0)
+        if isinstance(rows, int) and len(hit) == len(o):  # every camera ray of the chunk hit
+            out[rows:rows + len(o)] += lum
+        else:
+            _scatter_add(out, r, lum if wa is None else wa * lum)
         if ctx.opt.level == "bounce":  # kept for the indirect pass only
             layers.append(_Layer(r, x, nv, rho if wa is None else wa * rho, t,
                                  np.full(len(r), k == 0)))
@@ -348,6 +352,20 @@ def _trace(ctx: _Context, o: np.ndarray, d: np.ndarray, rows: int | np.ndarray,
     return counts, layers, (rows, o, d, weight)
 
 
+def _scatter_add(a: np.ndarray, rows: np.ndarray, v: np.ndarray) -> None:
+    """a[rows] += v for unique ``rows`` of (N, 3) arrays, column by column: numpy holds the
+    GIL through 2-D fancy assignment but not through 1-D, and the tiles run on threads."""
+    for k in range(a.shape[1]):
+        col = a[:, k]
+        col[rows] += v[:, k]
+
+
+def _scatter_set(a: np.ndarray, rows: np.ndarray, v: np.ndarray) -> None:
+    """a[rows] = v, column by column (see :func:`_scatter_add`)."""
+    for k in range(a.shape[1]):
+        a[:, k][rows] = v[:, k]
+
+
 def _normalised(v: np.ndarray) -> np.ndarray:
     """Rows of ``v`` (N, 3) scaled to unit length (rows of length 0 stay 0). Plain form: the
     inputs here are interpolated unit normals, of length near 1, so no overflow guard."""
@@ -368,13 +386,14 @@ def _normals(ctx: _Context, face: np.ndarray, bary: np.ndarray, d: np.ndarray,
     j = np.flatnonzero(ctx.smooth[face])
     if len(j):
         c = np.take(ctx.corners, face[j], axis=0)  # (m, 3 corners, 3)
-        u, v = bary[j, 0], bary[j, 1]
+        u, v = np.take(bary[:, 0], j), np.take(bary[:, 1], j)
         wts = np.stack([1.0 - u - v, u, v], axis=1)
         nj = _normalised(np.einsum("pk,pkj->pj", wts, c)) * sgn[j, None]
         # at silhouettes an interpolated normal can face away from the eye: use the face's
-        bad = np.einsum("ij,ij->i", nj, d[j]) >= 0.0
-        nj[bad] = ngv[j[bad]]
-        ns[j] = nj
+        bad = np.flatnonzero(np.einsum("ij,ij->i", nj, np.take(d, j, axis=0)) >= 0.0)
+        if len(bad):
+            nj[bad] = np.take(ngv, j[bad], axis=0)
+        _scatter_set(ns, j, nj)
     return ns, ngv, front
 
 
@@ -393,7 +412,8 @@ def _shade(ctx: _Context, x: np.ndarray, nv: np.ndarray, ngv: np.ndarray, view: 
     if pk.n == 0:
         return rho * ctx.amb / math.pi, 0
     e_t = np.ascontiguousarray((unit_contributions(x, None, pk) * pk.output).T)  # (L, P) [lx]
-    e_t[:, ~ok] = 0.0  # one-sided faces seen from behind reflect nothing
+    if not ok.all():
+        e_t[:, ~ok] = 0.0  # one-sided faces seen from behind reflect nothing
     ks = ctx.ks[face]
     shiny = bool(np.any(ks > 0))
     shadows = ctx.occ is not None and not ctx.occ.empty
@@ -442,9 +462,11 @@ def _shade(ctx: _Context, x: np.ndarray, nv: np.ndarray, ngv: np.ndarray, view: 
             sh = np.flatnonzero(np.take(ks, idx) > 0)
             if len(sh):
                 j = idx[sh]
-                lv = pk.pos[li] - x[j]
+                lv = pk.pos[li] - np.take(x, j, axis=0)
                 light = lv / np.sqrt(np.einsum("ij,ij->i", lv, lv))[:, None]
-                gl = (sh, ks[j] * spec(nv[j], light, view[j], ctx.ns[face[j]]) * ep[sh])
+                lobe = spec(np.take(nv, j, axis=0), light, np.take(view, j, axis=0),
+                            ctx.ns[face[j]])
+                gl = (sh, ks[j] * lobe * ep[sh])
         if vis is not None:
             grey = (vis[:, 0] == vis[:, 1]) & (vis[:, 1] == vis[:, 2])
             if not grey.all():  # through a gel: RGB visibility
@@ -497,7 +519,8 @@ def _hard_visibility(ctx: _Context, x_t: np.ndarray, g_t: np.ndarray, idx: np.nd
     opaque = occ.opaque
     if len(b) and opaque is not None and np.array_equal(opaque.center, everything.center):
         # the same float32 rays (a sub-mesh keeps the set's vertices, so its centre)
-        shut = opaque.raw_occluded(o32[b], d32[b], t32[b]) == 0
+        shut = opaque.raw_occluded(np.take(o32, b, axis=0), np.take(d32, b, axis=0),
+                                   t32[b]) == 0
         vis[b[shut]] = 0.0
         b = b[~shut]
     if len(b):
