@@ -163,3 +163,31 @@ def test_studio_set_plan_at_shadows_is_what_predict_says(tmp_path, capsys):
                     if t["name"] == "desk")["lux"]
     assert d_shadow < 0.8 * d_desk
     assert abs(lux["desk"] - 500.0) < abs(d_shadow - 500.0)  # planning with shadows helps
+
+
+def test_knob_search_sees_the_shadow_in_columns_and_derivatives():
+    """Cone search at shadows: the matrix and its knob derivatives are the direct ones with
+    the rows of shadowed probes zeroed. A thin box (|x − 0.4| ≤ 0.2, 1.45 ≤ z ≤ 1.55) under a
+    lamp at (0, 0, 3) hides floor points whose line x(z) = x_p (1 − z/3) enters it:
+    0.4833 x_p ≤ 0.6 and 0.5167 x_p ≥ 0.2, i.e. 0.387 ≤ x_p ≤ 1.241."""
+    import math
+
+    from twin.plan.search import Problem
+
+    xs = (-1.0, -0.5, 0.0, 0.3, 0.8, 1.0, 1.4)
+    hidden = np.array([0.387 <= x <= 1.241 for x in xs])
+    assert hidden.tolist() == [False, False, False, False, True, True, False]
+    box = g.transformed(g.box((0.4, 0.4, 0.1)), g.transform_matrix((0.4, 0.0, 1.5)))
+    spot = Lamp(name="spot", position=A_POS, aim=(0.0, 0.0, -1.0), intensity_cd=5000.0,
+                concentration=2.0, cone=math.radians(20.0), dimmer=LINEAR)
+    targets = tuple(Target(f"p{i}", (x, 0.0, 0.0)) for i, x in enumerate(xs))
+    brief = Brief(wishes=tuple(LuxWish(t.name, 100.0) for t in targets),
+                  lamps=(LampFreedom("spot", cone=(0.1, 0.8)),))
+    scene = Scene((spot,), targets)
+    th, soft = np.array([math.radians(22.0)]), math.radians(6.0)
+    a_d, da_d = Problem(scene, brief).matrix(th, soft, grad=True)
+    a_s, da_s = Problem(scene, brief, box, "shadows").matrix(th, soft, grad=True)
+    keep = np.where(hidden, 0.0, 1.0)[:, None]
+    assert np.count_nonzero(da_d[hidden]) > 0  # the cone's edge does reach the hidden probes
+    np.testing.assert_allclose(a_s, a_d * keep, rtol=1e-12, atol=0.0)
+    np.testing.assert_allclose(da_s, da_d * keep, rtol=1e-12, atol=0.0)
