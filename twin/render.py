@@ -436,10 +436,11 @@ def _shade(ctx: _Context, x: np.ndarray, nv: np.ndarray, ngv: np.ndarray, view: 
         front = np.flatnonzero(cos > 0)  # at the lamp itself v = 0: unlit
         if len(front) == 0:
             continue
-        idx, cos = idx[front], cos[front]
-        cos = np.minimum(cos / np.sqrt(d2[front]), 1.0)
+        if len(front) < len(idx):
+            idx, cos, d2 = idx[front], cos[front], d2[front]
+        cos = np.minimum(cos / np.sqrt(d2), 1.0)
         ep = np.take(e_t[li], idx)
-        vis = None
+        grey, tint = None, None  # visibility [1]: (n,) where equal in R, G, B; the rest RGB
         if shadows:
             if soft and ctx.radius[li] > 0:
                 n = ctx.opt.samples
@@ -450,13 +451,12 @@ def _shade(ctx: _Context, x: np.ndarray, nv: np.ndarray, ngv: np.ndarray, view: 
                                            "sobol", ctx.opt.seed + li)
                 reps = max(2, min(REPLICATES, n))  # as soft_transmission splits them
                 n_rays += len(idx) * reps * max(1, n // reps)
+                grey, tint = _split_grey(vis, np.arange(len(idx)))
             else:
                 n_rays += len(idx)
-                keep, vis = _hard_visibility(ctx, x_t, g_t, idx, pk.pos[li])
-                if keep is not None:  # opaque set: drop the blocked pairs
-                    keep = np.flatnonzero(keep)
-                    idx, cos, ep = idx[keep], cos[keep], ep[keep]
-        w = ep * cos  # E [lx]
+                grey, tint = _hard_visibility(ctx, x_t, g_t, idx, pk.pos[li])
+        e = ep * cos  # E [lx] unoccluded
+        w = e if grey is None else e * grey
         gl = None
         if shiny:
             sh = np.flatnonzero(np.take(ks, idx) > 0)
@@ -467,20 +467,16 @@ def _shade(ctx: _Context, x: np.ndarray, nv: np.ndarray, ngv: np.ndarray, view: 
                 lobe = spec(np.take(nv, j, axis=0), light, np.take(view, j, axis=0),
                             ctx.ns[face[j]])
                 gl = (sh, ks[j] * lobe * ep[sh])
-        if vis is not None:
-            grey = (vis[:, 0] == vis[:, 1]) & (vis[:, 1] == vis[:, 2])
-            if not grey.all():  # through a gel: RGB visibility
-                c = np.flatnonzero(~grey)
-                f = rho[idx[c]] * w[c, None]
-                if gl is not None:
-                    gs = np.zeros(len(idx))
-                    gs[gl[0]] = gl[1]
-                    f += gs[c, None]
-                tinted[idx[c]] += f * vis[c] * pk.rgb[li]
-            s = np.where(grey, vis[:, 0], 0.0)
-            w *= s
+        if tint is not None:  # through a gel: RGB visibility (grey is 0 there)
+            c, vis = tint
+            f = rho[idx[c]] * e[c, None]
             if gl is not None:
-                gl = (gl[0], gl[1] * s[gl[0]])
+                gs = np.zeros(len(idx))
+                gs[gl[0]] = gl[1]
+                f += gs[c, None]
+            tinted[idx[c]] += f * vis * pk.rgb[li]
+        if gl is not None and grey is not None:
+            gl = (gl[0], gl[1] * grey[gl[0]])
         diffuse[li, idx] = w
         if gl is not None:
             glossy[li, idx[gl[0]]] = gl[1]
@@ -492,41 +488,52 @@ def _shade(ctx: _Context, x: np.ndarray, nv: np.ndarray, ngv: np.ndarray, view: 
 
 
 def _hard_visibility(ctx: _Context, x_t: np.ndarray, g_t: np.ndarray, idx: np.ndarray,
-                     q: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None]:
-    """Hard-shadow visibility of the lamp point ``q`` [m] from the points ``idx`` of
-    ``x_t`` (3, P) with viewer-side geometric normals ``g_t`` (3, P).
+                     q: np.ndarray) -> tuple[np.ndarray, tuple | None]:
+    """Hard-shadow visibility [1] of the lamp point ``q`` [m] from the points ``idx`` of
+    ``x_t`` (3, P) with viewer-side geometric normals ``g_t`` (3, P), as
+    :func:`_split_grey` gives it: (n,) where R, G and B agree (0 blocked, 1 clear), and the
+    pairs seen through a gel with their RGB transmission.
 
-    Returns (keep, None) — keep (n,) bool: clear pairs — when no segment can cross a gel,
-    else (None, vis) with vis (n, 3) the RGB transmission. On Embree the float32 rays go
-    straight to the adapter: one OCCLUDED query against every face; only the segments it
-    finds blocked are asked again (the same float32 rays) against the opaque faces, and only
-    those that no opaque face blocks step through the gels (:func:`twin.shadows.transmission`)."""
+    On Embree the float32 rays go straight to the adapter: one OCCLUDED query against every
+    face; only the segments it finds blocked are asked again (the same float32 rays) against
+    the opaque faces, and only those that no opaque face blocks step through the gels
+    (:func:`twin.shadows.transmission`)."""
     occ = ctx.occ
     everything = occ.opaque if occ.clear is None else ctx.caster
-    if getattr(everything, "raw_occluded", None) is None:  # the numpy reference caster
-        p, g = x_t[:, idx].T, g_t[:, idx].T
-        return None, _hard_transmission(ctx, p, g, np.broadcast_to(q, p.shape))
     p = np.take(x_t, idx, axis=1).T
     g = np.take(g_t, idx, axis=1).T
     ends = np.broadcast_to(q, p.shape)
+    if getattr(everything, "raw_occluded", None) is None:  # the numpy reference caster
+        return _split_grey(_hard_transmission(ctx, p, g, ends), np.arange(len(idx)))
     o32, d32, tf = segment_rays(p, g, ends, ctx.eps, everything.center, np.float32)
     t32 = np.minimum(tf, FAR).astype(np.float32)
     blocked = (everything.raw_occluded(o32, d32, t32) == 0) & (tf > 0)
-    if occ.clear is None:
-        return ~blocked, None
-    vis = np.ones((len(idx), 3))
+    grey = np.where(blocked, 0.0, 1.0)
     b = np.flatnonzero(blocked)
+    if occ.clear is None or len(b) == 0:
+        return grey, None
     opaque = occ.opaque
-    if len(b) and opaque is not None and np.array_equal(opaque.center, everything.center):
+    if opaque is not None and np.array_equal(opaque.center, everything.center):
         # the same float32 rays (a sub-mesh keeps the set's vertices, so its centre)
         shut = opaque.raw_occluded(np.take(o32, b, axis=0), np.take(d32, b, axis=0),
                                    t32[b]) == 0
-        vis[b[shut]] = 0.0
         b = b[~shut]
-    if len(b):
-        o, dd, tfb = segments(p[b], g[b], ends[b], ctx.eps)
-        vis[b] = transmission(occ, o, dd, tfb, ctx.eps)
-    return None, vis
+    if len(b) == 0:
+        return grey, None
+    o, dd, tfb = segments(p[b], g[b], ends[b], ctx.eps)
+    g_b, tint = _split_grey(transmission(occ, o, dd, tfb, ctx.eps), b)
+    grey[b] = g_b
+    return grey, tint
+
+
+def _split_grey(vis: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, tuple | None]:
+    """RGB visibilities ``vis`` (m, 3) [1] of pairs ``rows`` as (m,) where the channels
+    agree (0 elsewhere) and (rows, vis) of the others (None: all agree)."""
+    same = (vis[:, 0] == vis[:, 1]) & (vis[:, 1] == vis[:, 2])
+    if same.all():
+        return vis[:, 0].copy(), None
+    c = np.flatnonzero(~same)
+    return np.where(same, vis[:, 0], 0.0), (rows[c], vis[c])
 
 
 def _hard_transmission(ctx: _Context, x: np.ndarray, n: np.ndarray, q: np.ndarray,
