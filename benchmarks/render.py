@@ -9,6 +9,11 @@ excluded). The baseline is embreex's own ``EmbreeScene.run`` on the same camera 
 the same two threads, on the same scene — nothing of ours in the loop. Goal: ≥ 60 % of the raw
 intersection rate.
 
+For the reader of the ratio, two more rows in the same run: the Warn kernel alone
+(``unit_contributions`` at every first hit, as the renderer calls it, normal incidence) and
+the "floor" — raw Embree for the same ray mix plus that kernel: the time a renderer that
+did nothing else would still take. The ratio cannot exceed the one of that floor.
+
     python benchmarks/render.py [--repeat K] [--config F] [--camera NAME] [--level L]
 """
 
@@ -29,6 +34,7 @@ from embreex.mesh_construction import TriangleMesh  # noqa: E402
 
 from rig.config import load_config  # noqa: E402
 from twin.camera import pixel_rays  # noqa: E402
+from twin.illuminance import pack_lamps, unit_contributions  # noqa: E402
 from twin.render import RenderOptions, render  # noqa: E402
 
 THREADS = 2
@@ -85,7 +91,19 @@ def raw_rates(mesh, cam, lamps, repeat: int) -> tuple[float, float, int, int]:
     sd32 = np.ascontiguousarray(np.vstack(sd), np.float32)
     st32 = np.ascontiguousarray(np.concatenate(st), np.float32)
     t_occ = timed(scene, so32, sd32, st32, "OCCLUDED", repeat)
-    return len(o) / t_int, len(so32) / t_occ, len(o), len(so32)
+    return len(o) / t_int, len(so32) / t_occ, (x + c).astype(np.float64)
+
+
+def kernel_seconds(points: np.ndarray, lamps, repeat: int) -> float:
+    """Best seconds of the Warn kernel (``unit_contributions``, its own two threads) at
+    ``points`` [m] for every lamp, at normal incidence as the renderer asks for it."""
+    pack = pack_lamps(lamps)
+    best = np.inf
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        unit_contributions(points, None, pack)
+        best = min(best, time.perf_counter() - t0)
+    return best
 
 
 def main() -> None:
@@ -108,14 +126,18 @@ def main() -> None:
             best = res
     n_cam = best.rays["camera"] + best.rays["transmitted"]
     n_sh = best.rays["shadow"]
-    r_int, r_occ, _, _ = raw_rates(mesh, cam, cfg.scene.lamps, args.repeat)
+    r_int, r_occ, hits = raw_rates(mesh, cam, cfg.scene.lamps, args.repeat)
+    t_kernel = kernel_seconds(hits, cfg.scene.lamps, args.repeat)
     ours = best.rays_total / best.seconds
     raw_time = n_cam / r_int + n_sh / r_occ
+    floor = raw_time + t_kernel
     rows = [
         ("rig render (all of it)", best.rays_total, best.seconds, ours),
         ("embreex INTERSECT, camera rays", n_cam, n_cam / r_int, r_int),
         ("embreex OCCLUDED, hits → lamps", n_sh, n_sh / r_occ, r_occ),
         ("embreex alone, same ray mix", best.rays_total, raw_time, best.rays_total / raw_time),
+        ("Warn kernel alone, first hits", len(hits), t_kernel, len(hits) / t_kernel),
+        ("floor: embreex mix + kernel", best.rays_total, floor, best.rays_total / floor),
     ]
     print(f"scene {os.path.basename(args.config)}: {mesh.n_faces} triangles, "
           f"{len(cfg.scene.lamps)} lamps; camera {cam.name} {cam.width}x{cam.height}; "
@@ -126,6 +148,8 @@ def main() -> None:
         print(f"{name:34s} {n:10,d} {s:9.3f} {r / 1e6:9.2f}")
     print(f"ratio rig render / raw INTERSECT rate: {ours / r_int:.2f} (goal >= 0.60)")
     print(f"ratio rig render / raw same ray mix:   {ours / (best.rays_total / raw_time):.2f}")
+    print(f"ratio of the floor / raw INTERSECT rate: {best.rays_total / floor / r_int:.2f} "
+          f"(the most the renderer could reach with this kernel)")
 
 
 if __name__ == "__main__":
