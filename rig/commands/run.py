@@ -31,24 +31,38 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def plan_settings(cfg):  # noqa: ANN001, ANN201
-    """(settings, prediction, note): the planner's answer, or the config's own settings."""
+    """(settings, prediction, note, level): the planner's answer at the config's fidelity
+    level, or the config's own settings."""
     try:
         from rig.commands.plan import plan_config
     except ImportError:
         plan_config = None
     if plan_config is not None:
         res = plan_config(cfg)
-        return res.settings, res.prediction, f"plan: {res.message}"
+        return res.settings, res.prediction, f"plan: {res.message}", res.fidelity
     from twin.illuminance import predict
-    return cfg.scene.settings(), predict(cfg.scene), "no planner: the config's settings"
+    return (cfg.scene.settings(), predict(cfg.scene), "no planner: the config's settings",
+            "direct")
+
+
+def predict_as_planned(cfg, scene, level: str):  # noqa: ANN001, ANN201
+    """The prediction for ``scene`` at the level (and with the set geometry, samples and
+    seed) the plan was predicted at, so the two columns of the report compare like with
+    like."""
+    from twin.fidelity import SetGeometry, predict_at_fidelity
+    from twin.illuminance import predict
+
+    if level == "direct":
+        return predict(scene)
+    geo = cfg.sections.get("scene")
+    geo = geo if isinstance(geo, SetGeometry) else SetGeometry()
+    return predict_at_fidelity(scene, geo, level, samples=geo.samples, seed=0)
 
 
 def run(args: argparse.Namespace) -> int:
-    from twin.illuminance import predict
-
     cfg = load_config(args.config)
     patch = rig_patch(cfg)
-    settings, planned, note = plan_settings(cfg)
+    settings, planned, note, level = plan_settings(cfg)
     res = apply_and_report_interrupt(patch, cfg.scene, settings, options(args, DEFAULT_BACKEND))
     if res.requests:
         if args.json:
@@ -57,7 +71,7 @@ def run(args: argparse.Namespace) -> int:
             print("\n".join(res.requests))
         return 0
     scene = cfg.scene.with_settings(settings)
-    got = predict(scene.with_settings(reported_settings(res, scene)))
+    got = predict_as_planned(cfg, scene.with_settings(reported_settings(res, scene)), level)
     rows = []
     for i, t in enumerate(cfg.scene.targets):
         rows.append([t.name, "-" if t.lux is None else lux_text(t.lux),
