@@ -155,6 +155,44 @@ def test_red_gel_turns_the_lit_region_red(caster):
     assert np.all(img[in_gel][:, 0] > 0) and np.all(img[in_gel][:, 1:] == 0)
 
 
+def test_red_gel_at_the_soft_level_with_a_disc_lamp():
+    """The red gel again, lit by a disc lamp (radius r = 2 cm) at the soft level: where every
+    segment from the disc to the wall crosses the gel (the gel's square less r and 1 cm)
+    the light is exactly ρ·0.9·E/π in red and 0 in green and blue; where none does, ρE/π in
+    every channel; E = I cos θ/(d² + r²), the twin's disc regularisation, by hand."""
+    w, h, fov = 80, 60, 50.0
+    lp = np.array([0.0, 0.0, 1.0])
+    r = 0.02
+    lamp = Lamp("disc", tuple(lp), (0.0, 1.0, 0.0), 800.0, concentration=0.0, radius_m=r)
+    gel_mat = geo.SurfaceMaterial(reflectance=(0.05, 0.05, 0.05),
+                                  transmittance=(0.9, 0.0, 0.0))
+    gel = geo.transformed(geo.quad((0.4, 0.4), gel_mat, "gel"),
+                          geo.transform_matrix((0.3, 1.0, 1.0), (90.0, 0.0, 0.0)))
+    mesh = geo.combine([wall_y(3.0), gel])
+    cpos, cat = (-1.0, -1.0, 1.2), (0.5, 3.0, 1.0)
+    res = render(Scene((lamp,), ()), mesh, cam(cpos, cat, fov, w, h),
+                 RenderOptions(level="soft", samples=16))
+    d = pixel_dirs(cpos, cat, fov, w, h)
+    x, _ = hit_plane(cpos, d, (0.0, 3.0, 0.0), (0.0, 1.0, 0.0))
+    xg, _ = hit_plane(cpos, d, (0.0, 1.0, 0.0), (0.0, 1.0, 0.0))
+    seen_gel = (np.abs(xg[..., 0] - 0.3) < 0.22) & (np.abs(xg[..., 2] - 1.0) < 0.22)
+    s = (1.0 - lp[1]) / (x[..., 1] - lp[1])  # where the centre's segment crosses y = 1
+    cross = lp + s[..., None] * (x - lp)
+    du, dv = np.abs(cross[..., 0] - 0.3), np.abs(cross[..., 2] - 1.0)
+    # a disc point moves the crossing by at most r (1 − s) < r: keep r + 1 cm away
+    in_gel = (du < 0.2 - r - 0.01) & (dv < 0.2 - r - 0.01) & ~seen_gel
+    clear = ((du > 0.2 + r + 0.01) | (dv > 0.2 + r + 0.01)) & ~seen_gel
+    v = x - lp
+    dist = np.linalg.norm(v, axis=2)
+    e = 800.0 * (v[..., 1] / dist) / (dist**2 + r**2)
+    lum = res.luminance
+    assert in_gel.sum() > 50 and clear.sum() > 500
+    np.testing.assert_allclose(lum[in_gel][:, 0], 0.8 * 0.9 * e[in_gel] / math.pi, rtol=F32)
+    assert np.all(lum[in_gel][:, 1:] == 0.0)
+    for k in range(3):
+        np.testing.assert_allclose(lum[clear][:, k], 0.8 * e[clear] / math.pi, rtol=F32)
+
+
 # -- 4. an occluder's shadow ---------------------------------------------------------------
 @pytest.mark.parametrize("level, caster", [("shadows", "embree"), ("soft", "embree"),
                                            ("shadows", "numpy")])
