@@ -171,5 +171,7 @@ class EmbreeCaster(RayCaster):
                                 np.concatenate([p["v"] for p in parts])]).astype(np.float64)
         bary[~hit] = 0.0
         face = np.where(hit, face, -1)
-        normal = np.where(hit[:, None], self.mesh.face_normals[np.maximum(face, 0)], 0.0)
+        # np.take: numpy keeps the GIL through 2-D fancy indexing, not through take
+        normal = np.where(hit[:, None],
+                          np.take(self.mesh.face_normals, np.maximum(face, 0), axis=0), 0.0)
         return Hits(t, face, bary, normal)
