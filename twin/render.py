@@ -37,7 +37,14 @@ weights restricted to lattice points on the same surface (normals within 25°, d
 this costs 1/stride² of a per-pixel gather.
 
 The luminance image is tone-mapped by :mod:`twin.tonemap` (the luminance shown as white is
-stated). The work runs in chunks of pixels on two threads (Embree and numpy release the GIL).
+stated). The work runs in chunks of pixels on two threads (Embree and numpy release the GIL;
+numpy keeps it through 2-D fancy indexing, so gathers use ``np.take`` and scatters go column
+by column). Per chunk: one Warn-kernel call for every hit and lamp; per lamp, 1-D passes over
+the pairs it lights, one float32 OCCLUDED query straight to the Embree adapter against every
+face (segments it finds blocked are asked again against the opaque faces, and only the rest
+step through gels), and the diffuse and specular terms stored in (L, P) tables that one
+matrix product turns into RGB. Rays that pass glass or a gel are followed for all chunks
+together after the camera layer.
 """
 
 from __future__ import annotations
