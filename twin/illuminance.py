@@ -43,14 +43,6 @@ def luminance(rgb: np.ndarray) -> np.ndarray:
     return np.asarray(rgb, float) @ LUMA
 
 
-def _cols(mask: np.ndarray) -> slice | np.ndarray | None:
-    if not mask.any():
-        return None
-    if mask.all():
-        return slice(None)
-    return np.flatnonzero(mask)
-
-
 @dataclass(frozen=True)
 class LampPack:
     """The lamps of a scene as arrays (L lamps), built once per evaluation."""
@@ -79,16 +71,13 @@ class LampPack:
     doors_t: np.ndarray  # (4, L) door limits by component
     z_min: np.ndarray  # (L,) 0 for c > 0 (nothing behind the lamp), else -inf
     is_hb: np.ndarray  # (L,) bool: Hearn–Baker attenuation
-    soft_cone_cols: object
     has_flaps: np.ndarray  # (L,) bool
     has_doors: np.ndarray  # (L,) bool
-    # column selections (None = no lamp has the feature)
-    warn_cols: object
-    cone_cols: object
-    flap_cols: object
-    door_cols: object
-    phys_cols: object
-    hb_cols: object
+    # whether any lamp has a feature: a feature no lamp has costs no work
+    any_warn: bool  # a concentration c > 0
+    any_cone: bool
+    any_soft_cone: bool
+    any_hb: bool  # Hearn–Baker attenuation
 
     @property
     def n(self) -> int:
@@ -96,7 +85,7 @@ class LampPack:
 
 
 def pack_lamps(lamps: tuple[Lamp, ...] | list[Lamp]) -> LampPack:
-    """Arrays of the lamps' parameters, with the feature column selections."""
+    """Arrays of the lamps' parameters, and which features any lamp has."""
     n = len(lamps)
     f64 = np.float64
     pos = np.array([lp.position for lp in lamps], f64).reshape(n, 3)
@@ -136,10 +125,9 @@ def pack_lamps(lamps: tuple[Lamp, ...] | list[Lamp]) -> LampPack:
         door_tan=_door_tan(doors, door_soft, has_doors),
         flaps_t=np.ascontiguousarray(flaps.T), doors_t=np.ascontiguousarray(doors.T),
         z_min=np.where(c > 0, 0.0, -np.inf), is_hb=hb,
-        soft_cone_cols=_cols(has_cone & (cone_soft > 0)),
         has_flaps=has_flaps, has_doors=has_doors,
-        warn_cols=_cols(c > 0), cone_cols=_cols(has_cone), flap_cols=_cols(has_flaps),
-        door_cols=_cols(has_doors), phys_cols=_cols(~hb), hb_cols=_cols(hb),
+        any_warn=bool(np.any(c > 0)), any_cone=bool(has_cone.any()),
+        any_soft_cone=bool(np.any(has_cone & (cone_soft > 0))), any_hb=bool(hb.any()),
     )
 
 
@@ -238,9 +226,9 @@ def _kernel(p: np.ndarray, nrm: np.ndarray | None, pk: LampPack) -> np.ndarray:
         keep = facing < 0.0
     else:
         keep = np.ones(d2.shape, bool)
-    if pk.warn_cols is not None:  # c > 0 emits nothing behind the lamp
+    if pk.any_warn:  # c > 0 emits nothing behind the lamp
         keep &= z > pk.z_min
-    if pk.cone_cols is not None:  # inside the cone: z ≥ d cos δ
+    if pk.any_cone:  # inside the cone: z ≥ d cos δ
         keep &= z >= np.sqrt(d2) * pk.cone_cos
     e = np.zeros(d2.shape)
     flat = np.flatnonzero(keep)
@@ -258,18 +246,18 @@ def _pair_terms(pk: LampPack, flat: np.ndarray, li: np.ndarray, dx: np.ndarray,
     inv_d = 1.0 / np.sqrt(r2)
     val = pk.i0[li] if facing is None else \
         pk.i0[li] * np.minimum(-np.take(facing, flat) * inv_d, 1.0)
-    if pk.hb_cols is None:
+    if not pk.any_hb:
         val /= r2 + pk.r2[li]
     else:
         hb = pk.is_hb[li]
         val[~hb] /= r2[~hb] + pk.r2[li[~hb]]
         val[hb] *= warn.attenuation_factor(r2[hb], pk.atten[li[hb]])
     zl = np.take(z, flat)
-    if pk.warn_cols is not None or pk.soft_cone_cols is not None:
+    if pk.any_warn or pk.any_soft_cone:
         cos_g = np.minimum(zl * inv_d, 1.0)
-        if pk.warn_cols is not None:
+        if pk.any_warn:
             val *= warn.warn_factor(cos_g, pk.c[li])
-        if pk.soft_cone_cols is not None:
+        if pk.any_soft_cone:
             val *= warn.cone_factor(cos_g, pk.cone[li], pk.cone_soft[li])
     for has, fn, lim_t, soft in ((pk.has_flaps, warn.flap_factor, pk.flaps_t, pk.flap_soft),
                                  (pk.has_doors, warn.door_factor, pk.doors_t, pk.door_soft)):
