@@ -6,7 +6,8 @@ import os
 from collections.abc import Callable, Iterator
 
 import pytest
-from lampnode_hil import REPO, SIM, Sim
+
+from tests.firmware.lampnode_hil import REPO, SIM, Sim
 
 
 @pytest.fixture

@@ -11,8 +11,9 @@ import time
 
 import pytest
 import serial
-from lampnode_hil import FAULT, HR, IR, MOTORS, REGISTERS, STATUS, s16, u16
 from pymodbus.exceptions import ModbusIOException
+
+from tests.firmware.lampnode_hil import FAULT, HR, IR, MOTORS, REGISTERS, STATUS, s16, u16
 
 
 def test_identity_registers(start_sim):

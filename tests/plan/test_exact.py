@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from plan_analytic import point_lux
 
+from tests.plan.plan_analytic import point_lux
 from twin.plan import Brief, LampFreedom, LuxWish, plan
 from twin.scene import DimmerCurve, Lamp, Scene, Target
 

@@ -6,8 +6,8 @@ import math
 
 import numpy as np
 import pytest
-from plan_analytic import point_lux
 
+from tests.plan.plan_analytic import point_lux
 from twin.plan import Band, Brief, LampFreedom, LuxWish, plan
 from twin.plan.search import Problem
 from twin.scene import Doors, Lamp, Scene, Target

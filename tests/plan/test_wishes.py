@@ -11,8 +11,8 @@ import math
 
 import numpy as np
 import pytest
-from plan_analytic import point_lux
 
+from tests.plan.plan_analytic import point_lux
 from twin.plan import (
     Band,
     Brief,
