@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 from twin.illuminance import Prediction, luminance
-from twin.scene import Scene
+from twin.scene import Lamp, Scene
 
 #: a lamp is listed as contributing when it gives at least this share of a target's lux
 SHARE_SHOWN = 0.01
@@ -93,3 +93,19 @@ def prediction_table(pred: Prediction, scene: Scene) -> str:
     align = "l" + "r" * (len(headers) - 2) + "l"
     foot = f"ambient {lux_text(pred.ambient_lux)} lx included; fidelity: {pred.fidelity}"
     return table(headers, rows, align) + "\n" + foot
+
+
+def lamp_setting_cells(lamp: Lamp, deg: str = "", metre: str = "", pct: str = "%",
+                       ) -> list[str]:
+    """A lamp's rig-changeable state as table cells: level [%], cone [°], doors [°] and
+    flaps [m] (only the limits it has), with the unit suffixes given."""
+    doors = "-" if lamp.doors is None else " ".join(
+        f"{k}={math.degrees(v):.1f}{deg}" for k, v in zip(("x−", "x+", "y−", "y+"),
+                                                           lamp.doors.limits(), strict=True)
+        if abs(v) < math.pi) or "-"
+    flaps = "-" if lamp.flaps is None else " ".join(
+        f"{k}={v:.2f}{metre}" for k, v in zip(("x−", "x+", "y−", "y+", "z−", "z+"),
+                                               lamp.flaps.limits(), strict=True)
+        if math.isfinite(v)) or "-"
+    cone = "-" if lamp.cone is None else f"{math.degrees(lamp.cone):.1f}{deg}"
+    return [f"{100 * lamp.level:.1f}{pct}", cone, doors, flaps]

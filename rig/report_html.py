@@ -16,6 +16,7 @@ from typing import Any
 
 from rig.config import Config
 from rig.progress import Progress
+from rig.report import lamp_setting_cells
 
 STYLE = """
 body{font-family:system-ui,sans-serif;margin:2em auto;max-width:980px;color:#222}
@@ -55,25 +56,8 @@ def _num(x: float, unit: str = "") -> str:
 
 
 def settings_rows(cfg: Config, res) -> list[list[str]]:
-    rows = []
-    for lp in cfg.scene.lamps:
-        st = res.settings.get(lp.name)
-        level = lp.level if st is None or st.level is None else st.level
-        cone = st.cone if st is not None and st.cone is not None else lp.cone
-        doors = st.doors if st is not None and st.doors is not None else lp.doors
-        flaps = st.flaps if st is not None and st.flaps is not None else lp.flaps
-        dtxt = "-" if doors is None else " ".join(
-            f"{k}={math.degrees(v):.1f}°" for k, v in zip(("x−", "x+", "y−", "y+"),
-                                                         doors.limits(), strict=True)
-            if abs(v) < math.pi) or "-"
-        ftxt = "-" if flaps is None else " ".join(
-            f"{k}={v:.2f} m" for k, v in zip(("x−", "x+", "y−", "y+", "z−", "z+"),
-                                              flaps.limits(), strict=True)
-            if math.isfinite(v)) or "-"
-        rows.append([_e(lp.name), f"{100 * level:.1f} %",
-                     "-" if cone is None else f"{math.degrees(cone):.1f}°", _e(dtxt),
-                     _e(ftxt)])
-    return rows
+    return [[_e(c) for c in (lp.name, *lamp_setting_cells(lp, deg="°", metre=" m", pct=" %"))]
+            for lp in cfg.scene.with_settings(res.settings).lamps]
 
 
 def build_report(cfg: Config, res, progress: bool = True) -> str:

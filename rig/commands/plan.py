@@ -10,14 +10,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 from pathlib import Path
 from typing import Any
 
 from rig.brief import brief_of
 from rig.config import Config, load_config
 from rig.errors import ConfigError
-from rig.report import _r, lux_text, prediction_json, table
+from rig.report import _r, lamp_setting_cells, lux_text, prediction_json, table
 from rig.settings import settings_to_json
 from twin.plan import PlanResult, plan
 
@@ -66,28 +65,9 @@ def result_json(res: PlanResult, cfg: Config) -> dict[str, Any]:
             "ambient_lux": pred["ambient_lux"], "fidelity": res.fidelity}
 
 
-def _deg(x: float) -> str:
-    return f"{math.degrees(x):.1f}"
-
-
 def result_table(res: PlanResult, cfg: Config) -> str:
-    rows = []
-    for lp in cfg.scene.lamps:
-        st = res.settings.get(lp.name)
-        level = lp.level if st is None or st.level is None else st.level
-        cone = st.cone if st is not None and st.cone is not None else lp.cone
-        doors = st.doors if st is not None and st.doors is not None else lp.doors
-        flaps = st.flaps if st is not None and st.flaps is not None else lp.flaps
-        dtxt = ("-" if doors is None else
-                " ".join(f"{k}={_deg(v)}" for k, v in zip(("x−", "x+", "y−", "y+"),
-                                                           doors.limits(), strict=True)
-                         if abs(v) < math.pi))
-        ftxt = ("-" if flaps is None else
-                " ".join(f"{k}={v:.2f}" for k, v in zip(("x−", "x+", "y−", "y+", "z−", "z+"),
-                                                        flaps.limits(), strict=True)
-                         if math.isfinite(v)))
-        rows.append([lp.name, f"{100 * level:.1f}%", "-" if cone is None else _deg(cone),
-                     dtxt or "-", ftxt or "-"])
+    rows = [[lp.name, *lamp_setting_cells(lp)]
+            for lp in cfg.scene.with_settings(res.settings).lamps]
     out = [table(["lamp", "level", "cone °", "doors °", "flaps m"], rows, "lrrll")]
     wrows = []
     for o in res.wishes:
