@@ -1,4 +1,6 @@
-"""The `rig` command line: one sub-command per module in :mod:`rig.commands`.
+"""rig: predict, plan and drive a studio lamp rig through its digital twin.
+
+One sub-command per module in :mod:`rig.commands`.
 
 Errors derived from :class:`rig.errors.RigError` are printed as one line on stderr and give
 exit status 2 (bad input) or 1 (device or run-time failure); no traceback is shown.
