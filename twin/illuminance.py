@@ -21,6 +21,7 @@ for the lamps that have it.
 from __future__ import annotations
 
 import os
+import threading
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
@@ -34,8 +35,11 @@ from twin.vec import lamp_frame, unit
 LUMA = np.array([0.2126, 0.7152, 0.0722])
 #: squared distances [m²] below this are floored (a target at a point lamp stays finite)
 D2_FLOOR = 1e-24
-#: targets per chunk: keeps the (chunk × lamps) temporaries in cache
-CHUNK = 4096
+#: lamp–target pairs per chunk: keeps the (chunk × lamps) temporaries near the cache while
+#: each numpy call still works on enough elements to hide its overhead
+CHUNK_PAIRS = 4096 * 24
+#: targets per chunk for a rig of 24 lamps (the benchmark's)
+CHUNK = CHUNK_PAIRS // 24
 
 
 def luminance(rgb: np.ndarray) -> np.ndarray:
@@ -182,19 +186,33 @@ def _over_chunks(points: np.ndarray, normals: np.ndarray | None, pack: LampPack,
     if n_t == 0 or pack.n == 0:
         return
     nrm = None if normals is None else np.asarray(normals, float)
-    starts = range(0, n_t, CHUNK)
+    step = int(np.clip(CHUNK_PAIRS // pack.n, 256, 65536))
+    starts = range(0, n_t, step)
 
     def work(s: int) -> None:
-        e = min(s + CHUNK, n_t)
+        e = min(s + step, n_t)
         store(s, e, _kernel(p[s:e], None if nrm is None else nrm[s:e], pack))
 
-    workers = min(len(starts), os.cpu_count() or 1)
-    if workers > 1:
-        with ThreadPoolExecutor(workers) as ex:
-            list(ex.map(work, starts))
+    # a caller already on a worker thread (the renderer's tiles, the planner's lamps) keeps
+    # the cores busy itself: nested pools would only add threads and hand-offs
+    on_main = threading.current_thread() is threading.main_thread()
+    if on_main and len(starts) > 1 and (os.cpu_count() or 1) > 1:
+        list(_pool().map(work, starts))
     else:
         for s in starts:
             work(s)
+
+
+_POOL: ThreadPoolExecutor | None = None
+
+
+def _pool() -> ThreadPoolExecutor:
+    """The kernel's thread pool, one per process, made on first use (a pool per call would
+    cost its start-up every time)."""
+    global _POOL
+    if _POOL is None:
+        _POOL = ThreadPoolExecutor(os.cpu_count() or 1, thread_name_prefix="twin-kernel")
+    return _POOL
 
 
 def _kernel(p: np.ndarray, nrm: np.ndarray | None, pk: LampPack) -> np.ndarray:
