@@ -60,9 +60,7 @@ class LampPack:
     cone_cos: np.ndarray
     cone: np.ndarray
     cone_soft: np.ndarray
-    flaps: np.ndarray  # (L, 6) [m]
     flap_soft: np.ndarray
-    doors: np.ndarray  # (L, 4) [rad]
     door_soft: np.ndarray
     atten: np.ndarray  # (L, 3), NaN row for the physical law
     r2: np.ndarray
@@ -71,8 +69,8 @@ class LampPack:
     fx: np.ndarray  # (3, L) lamp +x in world coordinates, by component
     fy: np.ndarray  # (3, L) lamp +y
     door_tan: np.ndarray | None  # (8, L) door_tangents, None if a door opens past 90°
-    flaps_t: np.ndarray  # (6, L) flap limits by component
-    doors_t: np.ndarray  # (4, L) door limits by component
+    flaps_t: np.ndarray  # (6, L) flap limits [m] by component
+    doors_t: np.ndarray  # (4, L) door limits [rad] by component
     z_min: np.ndarray  # (L,) 0 for c > 0 (nothing behind the lamp), else -inf
     is_hb: np.ndarray  # (L,) bool: Hearn–Baker attenuation
     has_flaps: np.ndarray  # (L,) bool
@@ -122,7 +120,7 @@ def pack_lamps(lamps: tuple[Lamp, ...] | list[Lamp]) -> LampPack:
         i0=np.array([lp.intensity_cd for lp in lamps], f64),
         output=np.array([lp.output for lp in lamps], f64),
         rgb=rgb, c=c, cone_cos=np.cos(cone), cone=cone, cone_soft=cone_soft,
-        flaps=flaps, flap_soft=flap_soft, doors=doors, door_soft=door_soft, atten=atten,
+        flap_soft=flap_soft, door_soft=door_soft, atten=atten,
         r2=np.array([lp.radius_m for lp in lamps], f64) ** 2,
         pos_c=np.ascontiguousarray(pos.T), fz=np.ascontiguousarray(frame[:, 2, :].T),
         fx=np.ascontiguousarray(frame[:, 0, :].T), fy=np.ascontiguousarray(frame[:, 1, :].T),

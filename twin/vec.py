@@ -1,11 +1,8 @@
-"""Guarded vector helpers (float64): clamped dot products, safe normalisation, lamp frames."""
+"""Guarded vector helpers (float64): safe norms and normalisation, dot products, lamp frames."""
 
 from __future__ import annotations
 
 import numpy as np
-
-#: lengths below this fraction of a vector's largest component count as zero
-REL_EPS = 1e-12
 
 
 def norm(v: np.ndarray) -> np.ndarray:
@@ -30,11 +27,6 @@ def unit(v: np.ndarray, fallback: np.ndarray | None = None) -> np.ndarray:
 def dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Dot product along the last axis."""
     return np.sum(np.asarray(a, float) * np.asarray(b, float), axis=-1)
-
-
-def cos_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Cosine of the angle between unit vectors, clamped to [-1, 1]."""
-    return np.clip(dot(a, b), -1.0, 1.0)
 
 
 def lamp_frame(aim: np.ndarray, up: np.ndarray) -> np.ndarray:

@@ -195,3 +195,18 @@ def test_grazing_incidence_goes_smoothly_to_zero():
         assert e >= 0.0
         assert e == pytest.approx(1000.0 * max(math.sin(eps), 0.0) /
                                   math.hypot(1.0, math.sin(eps)), abs=1e-9)
+
+
+@pytest.mark.parametrize("c,cut_deg,want", [
+    (0.0, 180.0, 4 * math.pi),  # a bare bulb: 4π I0
+    (1.0, 90.0, math.pi),  # cos law over the hemisphere: π I0
+    (3.0, 30.0, 2 * math.pi * (1 - math.cos(math.radians(30)) ** 4) / 4),
+])
+def test_warn_flux_closed_form(c, cut_deg, want):
+    from twin.lamp import warn_flux
+
+    assert warn_flux(1.0, c, math.radians(cut_deg)) == pytest.approx(want, rel=1e-12)
+    # energy closure by quadrature: Φ = ∫ I0 cos^c γ · 2π sin γ dγ over [0, cut]
+    g = np.linspace(0.0, math.radians(cut_deg), 200001)
+    f = np.cos(g) ** c * 2 * math.pi * np.sin(g)
+    assert np.sum((f[1:] + f[:-1]) / 2 * np.diff(g)) == pytest.approx(want, rel=1e-8)
