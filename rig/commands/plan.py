@@ -21,15 +21,20 @@ from rig.settings import settings_to_json
 from twin.plan import PlanResult, plan
 
 
-def plan_config(cfg: Config, fidelity: str | None = None) -> PlanResult:
+def plan_config(cfg: Config, fidelity: str | None = None, samples: int | None = None,
+                seed: int = 0) -> PlanResult:
     """The plan for a loaded config (used by `rig plan` and `rig run`) at the ``fidelity``
     level (None: the config's [scene] ``fidelity``, "direct" without one), through the
-    config's set geometry."""
+    config's set geometry, with ``samples`` disc samples per probe–lamp pair at the soft
+    level (None: the config's [scene] ``samples``) drawn with ``seed``."""
     from twin.fidelity import SetGeometry
 
+    if samples is not None and samples < 1:
+        raise ConfigError(f"must be >= 1, got {samples}", key="--samples")
     geo = cfg.sections.get("scene")
     geo = geo if isinstance(geo, SetGeometry) else SetGeometry()
-    return plan(cfg.scene, brief_of(cfg), geo, fidelity or geo.fidelity, seed=0)
+    return plan(cfg.scene, brief_of(cfg), geo, fidelity or geo.fidelity, samples=samples,
+                seed=seed)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -39,6 +44,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--fidelity", choices=("direct", "shadows", "soft", "bounce"),
                    help="model level to plan at (default: the config's [scene] fidelity); "
                    "bounce plans at soft")
+    p.add_argument("--samples", type=int, metavar="N", help="disc samples per probe-lamp pair "
+                   "at the soft level (default: the config's [scene] samples)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the disc samples (the same "
+                   "seed gives the same plan)")
     p.add_argument("--report", metavar="HTML", help="write a self-contained HTML report: "
                    "wishes vs prediction, settings, maps, previews (rig/report_html.py)")
 
@@ -91,7 +100,8 @@ def result_table(res: PlanResult, cfg: Config) -> str:
 
 def run(args: argparse.Namespace) -> int:
     cfg = load_config(args.config)
-    res = plan_config(cfg, getattr(args, "fidelity", None))
+    res = plan_config(cfg, getattr(args, "fidelity", None), getattr(args, "samples", None),
+                      getattr(args, "seed", 0))
     if args.out:
         try:
             Path(args.out).write_text(json.dumps(settings_to_json(res.settings), indent=2)

@@ -356,6 +356,8 @@ def plan(scene: Scene, brief: Brief, geometry: SetGeometry | Mesh | None = None,
     pb.nfev += 1
     pb._x = np.clip(pb.o0[pb.free], pb.lb, pb.ub)
     o, _ = pb.solve_outputs(A, exact=True)
+    if not brief.wishes:  # nothing asked: the rig stays as it is (not dimmed to save energy)
+        o = pb.o0.copy()
     M, d = pb.rows.system(A, pb.probes.ambient)
     hard = pb.rows.hard
 
