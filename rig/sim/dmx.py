@@ -12,45 +12,24 @@ import os
 import select
 import threading
 import time
-import tty
+
+from rig.sim.pty import PtyDevice
 
 SOM, EOM, LABEL_SEND_DMX = 0x7E, 0xE7, 6
 
 
-class PtyDmxWidget:
+class PtyDmxWidget(PtyDevice):
     """The widget end of a pty; the controller opens :attr:`path` with pyserial."""
 
+    thread_name = "dmx-sim"
+
     def __init__(self) -> None:
-        self.master, self.slave = os.openpty()
-        tty.setraw(self.master)
-        tty.setraw(self.slave)
-        self.path = os.ttyname(self.slave)
+        super().__init__()
         self.universe = bytearray(512)
         self.packets = 0
         self.bad = 0
         self.times: list[float] = []
         self.lock = threading.Lock()
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, name="dmx-sim", daemon=True)
-
-    def start(self) -> PtyDmxWidget:
-        self._thread.start()
-        return self
-
-    def stop(self) -> None:
-        self._stop.set()
-        self._thread.join(2.0)
-        for fd in (self.master, self.slave):
-            try:
-                os.close(fd)
-            except OSError:
-                pass
-
-    def __enter__(self) -> PtyDmxWidget:
-        return self.start()
-
-    def __exit__(self, *exc: object) -> None:
-        self.stop()
 
     def channel(self, ch: int) -> int:
         """Value [0..255] of DMX channel ``ch`` (1-based)."""

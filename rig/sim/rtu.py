@@ -17,11 +17,10 @@ from __future__ import annotations
 import os
 import select
 import struct
-import threading
 import time
-import tty
 
 from rig.sim.node import LampNode, ModbusException
+from rig.sim.pty import PtyDevice
 
 
 def crc16(data: bytes) -> int:
@@ -84,7 +83,7 @@ def handle_pdu(node: LampNode, pdu: bytes) -> bytes:
         return bytes([fc | 0x80, exc.code])
 
 
-class PtyRtuServer:
+class PtyRtuServer(PtyDevice):
     """Simulated lamp nodes sharing one RTU line on a pseudo-terminal.
 
     ``nodes`` maps unit id → :class:`LampNode`. Clients open :attr:`path` (e.g. with pyserial).
@@ -92,39 +91,14 @@ class PtyRtuServer:
     ``bytes_out``, ``bad_crc``.
     """
 
+    thread_name = "rtu-sim"
+
     def __init__(self, nodes: dict[int, LampNode], baud: int = 115200, pace: bool = True
                  ) -> None:
         self.nodes, self.baud, self.pace = nodes, baud, pace
-        self.master, self.slave = os.openpty()
-        tty.setraw(self.master)
-        tty.setraw(self.slave)  # raw mode, echo off: the client sees only our replies
-        self.path = os.ttyname(self.slave)
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
+        super().__init__()
         self.frames = self.bytes_in = self.bytes_out = self.bad_crc = 0
         self.line_free = 0.0
-
-    def start(self) -> PtyRtuServer:
-        self._thread = threading.Thread(target=self._run, name=f"rtu-sim {self.path}",
-                                        daemon=True)
-        self._thread.start()
-        return self
-
-    def stop(self) -> None:
-        self._stop.set()
-        if self._thread:
-            self._thread.join(2.0)
-        for fd in (self.master, self.slave):
-            try:
-                os.close(fd)
-            except OSError:
-                pass
-
-    def __enter__(self) -> PtyRtuServer:
-        return self.start()
-
-    def __exit__(self, *exc: object) -> None:
-        self.stop()
 
     def _run(self) -> None:
         buf = b""
