@@ -3,7 +3,7 @@ pictures (PNG images embedded as base64, no external file, script or style sheet
 
 Sections: the plan's verdict; each wish with what was asked and what the plan gives; the
 settings per lamp; each target's predicted lux; a false-colour map per [[grids]] entry and a
-preview per [[cameras]] entry, both at the planned settings and at the config's fidelity level.
+preview per [[cameras]] entry, both at the planned settings and at the level the plan was predicted at.
 """
 
 from __future__ import annotations
@@ -105,8 +105,7 @@ def build_report(cfg: Config, res, progress: bool = True) -> str:
     parts.append("<h2>Targets at the planned settings</h2>")
     parts.append(_table(["target", "predicted", "lux wish", "R:G:B"], trows))
     parts.append(f'<p class="small">The planner predicts with the {_e(pred.fidelity)} model; '
-                 f"maps and previews below use the config's fidelity level "
-                 f"({_e(geometry_of(cfg).fidelity)}), ambient "
+                 f"the maps and previews below use the same level, ambient "
                  f"{_num(cfg.scene.ambient_lux, ' lx')} included.</p>")
     settings = res.settings
     grids = cfg.sections.get("grids") or {}
@@ -116,7 +115,8 @@ def build_report(cfg: Config, res, progress: bool = True) -> str:
         parts.append("<h2>Illuminance maps</h2>")
         for name in grids:
             with Progress(f"report: map {name}", enabled=progress) as bar:
-                mres, levels = map_config(cfg, name, settings=settings, progress=bar.update)
+                mres, levels = map_config(cfg, name, settings=settings, fidelity=pred.fidelity,
+                                          progress=bar.update)
             st = mres.stats
             png = figure_png(map_figure(mres, levels, targets=cfg.scene.targets))
             parts.append(f"<figure>{_img(png, f'illuminance map {name}')}<figcaption>"
@@ -127,7 +127,8 @@ def build_report(cfg: Config, res, progress: bool = True) -> str:
     if cams and geo.mesh.n_faces:
         parts.append("<h2>Previews</h2>")
         for name in cams:
-            r = render_config(cfg, name, settings=settings, progress=progress)
+            r = render_config(cfg, name, settings=settings, fidelity=pred.fidelity,
+                              progress=progress)
             png = png_bytes(r.image())
             parts.append(f"<figure>{_img(png, f'preview {name}')}<figcaption>camera "
                          f"{_e(name)}, {r.camera.width}×{r.camera.height}, fidelity "

@@ -112,3 +112,17 @@ def test_progress_only_on_a_terminal_and_only_when_slow():
     off = FakeTTY()
     Progress("x", stream=off, enabled=False, delay_s=0.0).update(1, 2)  # --json
     assert off.getvalue() == ""
+
+
+def test_pictures_use_the_level_the_plan_was_predicted_at(tmp_path, capsys):
+    """The table and the pictures compare like with like: --fidelity direct gives previews
+    without shadow rays even though the config's [scene] asks for shadows."""
+    cfg = tmp_path / "p.toml"
+    cfg.write_text(CONFIG)
+    for level in ("direct", "shadows"):
+        rep = tmp_path / f"{level}.html"
+        assert main(["plan", str(cfg), "--fidelity", level, "--report", str(rep)]) == 0
+        text = rep.read_text(encoding="utf-8")
+        assert f"fidelity {level};" in text
+        assert f"predicts with the {level} model; the maps and previews below use the same" \
+            in text
