@@ -1,0 +1,270 @@
+/* The Warn lamp model for one (target, lamp) pair, in one fused pass.
+ *
+ * The same quantity as twin.illuminance.unit_contributions for one pair: illuminance [lx]
+ * per unit output of one lamp at one point,
+ *
+ *     E = I0 · cos_i · f(d) · cos^c γ · cone · flaps · doors
+ *
+ * with the semantics of twin/lamp.py and the numpy kernel of twin/illuminance.py (which stays
+ * the reference path; twin/reference.py is the slow obvious oracle the tests compare with).
+ * Pure C11 + <math.h>: no Python, no allocation, no global state, so any kernel (twin/_native/
+ * warn.c, the renderer's shade.c) can include it and call it with the GIL released.
+ *
+ * I/O contract (stable; owner: the Warn kernel, twin/_native/warn.c; do not edit elsewhere)
+ * ---------------------------------------------------------------------------------------
+ *   Lamp parameters come from Python as a C-contiguous float64 array (L, TWIN_WARN_K):
+ *   LampPack.packed, built by twin.illuminance.pack_lamps; column TWIN_WARN_COL_* below.
+ *   Unpack each row once with twin_warn_unpack (returns 0 on a malformed row), then:
+ *
+ *   double twin_warn_unit(const twin_warn_lamp *lp, const double p[3], const double *n)
+ *       illuminance [lx] per unit output at point p [m] on a surface of unit normal n, or
+ *       n == NULL for normal incidence (E⊥ = I f(d), the surface facing the lamp). ≥ 0 and
+ *       finite for valid input (a target at the lamp is floored, see TWIN_WARN_D2_FLOOR).
+ *   void twin_warn_row(const twin_warn_lamp *lamps, size_t n_lamps, const double p[3],
+ *                      const double *n, double *out)
+ *       twin_warn_unit for every lamp, out[k] for lamp k (n_lamps contiguous values).
+ *   double twin_warn_to_lamp(const twin_warn_lamp *lp, const double p[3], double dir[3])
+ *       unit direction dir from p toward the lamp and returns the distance [m], with the
+ *       same floor rule (a point at the lamp looks back along the aim: dir = −aim, distance
+ *       √TWIN_WARN_D2_FLOOR). For shadow rays and specular terms.
+ *
+ * Rules, as in twin/lamp.py + twin/illuminance.py (per lamp, by its flags):
+ *   d = p − lamp (lamp → target); |d|² < TWIN_WARN_D2_FLOOR: d = aim·√FLOOR, d² = FLOOR.
+ *   normals: lit only where N·(lamp − p) > 0, cos_i = min(−N·d/|d|, 1); n == NULL: cos_i = 1.
+ *   c > 0 (TWIN_WARN_WARN): nothing where z = d·aim ≤ 0; cos^c γ = exp(c·log max(cos γ,
+ *     1e-300)) with cos γ = min(z/|d|, 1); cos γ = 1 gives 1 for every c (c = inf included).
+ *     c = 0: 1 everywhere (a bare bulb).
+ *   cone δ < π (TWIN_WARN_CONE): lit where z ≥ |d| cos δ. Soft edge w > 0
+ *     (TWIN_WARN_SOFT_CONE): 1 where cos γ ≥ cos max(δ − w, 0), else smoothstep((δ − γ)/w).
+ *   flaps (TWIN_WARN_FLAPS, z limits only with TWIN_WARN_FLAPS_Z): x, y, z (lamp frame) in
+ *     [min, max]; ±inf never cuts; soft w: smoothstep((v − min)/w)·smoothstep((max − v)/w)
+ *     on the band within w of a limit (a range narrower than 2w never reaches 1; a zero-width
+ *     range lights nothing).
+ *   doors (TWIN_WARN_DOORS): atan2(x, z) ∈ [x_min, x_max], atan2(y, z) ∈ [y_min, y_max],
+ *     same soft rule on the angle. TWIN_WARN_DOOR_TAN (every limit in (−π/2, π/2)): tested
+ *     as z ≥ 0 and z·tan(lo) ≤ u ≤ z·tan(hi), atan2 only on soft bands.
+ *   attenuation: physical f = 1/(d² + r²); Hearn–Baker (TWIN_WARN_HB)
+ *     f = min(1, 1/(a0 + a1 d + a2 d²)), a zero denominator giving 1.
+ */
+#ifndef TWIN_NATIVE_WARN_KERNEL_H
+#define TWIN_NATIVE_WARN_KERNEL_H
+
+#include <math.h>
+#include <stddef.h>
+
+/* squared distance [m²] below which a target counts as at the lamp (illuminance.D2_FLOOR) */
+#define TWIN_WARN_D2_FLOOR 1e-24
+#define TWIN_WARN_D_FLOOR 1e-12
+/* smallest cosine inside log() (lamp.TINY_COS) */
+#define TWIN_WARN_TINY_COS 1e-300
+
+/* columns of one packed lamp row (LampPack.packed[k]) */
+enum {
+    TWIN_WARN_COL_POS = 0,        /* 3: position [m] */
+    TWIN_WARN_COL_FX = 3,         /* 3: lamp +x in world coordinates */
+    TWIN_WARN_COL_FY = 6,         /* 3: lamp +y */
+    TWIN_WARN_COL_FZ = 9,         /* 3: lamp +z = aim */
+    TWIN_WARN_COL_I0 = 12,        /* I0 [cd] at full output */
+    TWIN_WARN_COL_C = 13,         /* Warn exponent c [1] */
+    TWIN_WARN_COL_CONE_COS = 14,  /* cos δ */
+    TWIN_WARN_COL_CONE = 15,      /* δ [rad] */
+    TWIN_WARN_COL_CONE_SOFT = 16, /* w [rad] */
+    TWIN_WARN_COL_CONE_IN = 17,   /* cos max(δ − w, 0) */
+    TWIN_WARN_COL_FLAPS = 18,     /* 6: x_min, x_max, y_min, y_max, z_min, z_max [m] */
+    TWIN_WARN_COL_FLAP_SOFT = 24, /* [m] */
+    TWIN_WARN_COL_DOORS = 25,     /* 4: x_min, x_max, y_min, y_max [rad] */
+    TWIN_WARN_COL_DOOR_SOFT = 29, /* [rad] */
+    TWIN_WARN_COL_DOOR_TAN = 30,  /* 8: lamp.door_tangents (0 without the tangent path) */
+    TWIN_WARN_COL_ATTEN = 38,     /* 3: a0 [1], a1 [1/m], a2 [1/m²] (Hearn–Baker) */
+    TWIN_WARN_COL_R2 = 41,        /* emitting-disc radius² [m²] */
+    TWIN_WARN_COL_FLAGS = 42,     /* feature bits below, as an exact integer */
+    TWIN_WARN_K = 43
+};
+
+/* feature bits: a feature a lamp does not have costs it nothing */
+enum {
+    TWIN_WARN_WARN = 1,       /* c > 0 */
+    TWIN_WARN_CONE = 2,       /* δ < π: cull outside the cone */
+    TWIN_WARN_SOFT_CONE = 4,  /* w > 0: smooth cone edge */
+    TWIN_WARN_FLAPS = 8,      /* some finite flap limit */
+    TWIN_WARN_FLAPS_Z = 16,   /* a finite z flap limit */
+    TWIN_WARN_SOFT_FLAPS = 32,
+    TWIN_WARN_DOORS = 64,     /* some door limit inside (−π, π) */
+    TWIN_WARN_DOOR_TAN = 128, /* every door limit inside (−π/2, π/2) */
+    TWIN_WARN_SOFT_DOORS = 256,
+    TWIN_WARN_HB = 512,       /* Hearn–Baker attenuation (else physical) */
+    TWIN_WARN_ALL_FLAGS = 1023
+};
+
+typedef struct {
+    double pos[3], fx[3], fy[3], fz[3];
+    double i0, c;
+    double cone_cos, cone, cone_soft, cone_in;
+    double flaps[6], flap_soft;
+    double doors[4], door_soft, door_tan[8];
+    double atten[3], r2;
+    unsigned flags;
+} twin_warn_lamp;
+
+/* one packed row (TWIN_WARN_K doubles) into *lp; 0 if its flags are not valid bits */
+static inline int twin_warn_unpack(const double *row, twin_warn_lamp *lp)
+{
+    for (int k = 0; k < 3; k++) {
+        lp->pos[k] = row[TWIN_WARN_COL_POS + k];
+        lp->fx[k] = row[TWIN_WARN_COL_FX + k];
+        lp->fy[k] = row[TWIN_WARN_COL_FY + k];
+        lp->fz[k] = row[TWIN_WARN_COL_FZ + k];
+        lp->atten[k] = row[TWIN_WARN_COL_ATTEN + k];
+    }
+    lp->i0 = row[TWIN_WARN_COL_I0];
+    lp->c = row[TWIN_WARN_COL_C];
+    lp->cone_cos = row[TWIN_WARN_COL_CONE_COS];
+    lp->cone = row[TWIN_WARN_COL_CONE];
+    lp->cone_soft = row[TWIN_WARN_COL_CONE_SOFT];
+    lp->cone_in = row[TWIN_WARN_COL_CONE_IN];
+    for (int k = 0; k < 6; k++) lp->flaps[k] = row[TWIN_WARN_COL_FLAPS + k];
+    lp->flap_soft = row[TWIN_WARN_COL_FLAP_SOFT];
+    for (int k = 0; k < 4; k++) lp->doors[k] = row[TWIN_WARN_COL_DOORS + k];
+    lp->door_soft = row[TWIN_WARN_COL_DOOR_SOFT];
+    for (int k = 0; k < 8; k++) lp->door_tan[k] = row[TWIN_WARN_COL_DOOR_TAN + k];
+    lp->r2 = row[TWIN_WARN_COL_R2];
+    double f = row[TWIN_WARN_COL_FLAGS];
+    if (!(f >= 0.0 && f <= (double)TWIN_WARN_ALL_FLAGS) || f != floor(f)) {
+        lp->flags = 0;
+        return 0;
+    }
+    lp->flags = (unsigned)f;
+    return 1;
+}
+
+/* 3t² − 2t³ of t clipped to [0, 1] */
+static inline double twin_warn_smoothstep(double t)
+{
+    t = t < 0.0 ? 0.0 : (t > 1.0 ? 1.0 : t);
+    return t * t * (3.0 - 2.0 * t);
+}
+
+/* the soft window on the band of a soft edge (w > 0), an infinite limit counting as 1 */
+static inline double twin_warn_window(double v, double lo, double hi, double w)
+{
+    double a = isfinite(lo) ? twin_warn_smoothstep((v - lo) / w) : 1.0;
+    double b = isfinite(hi) ? twin_warn_smoothstep((hi - v) / w) : 1.0;
+    return a * b;
+}
+
+/* lamp.inside: 1 in [lo, hi], 0 outside, a smooth band of width w (≥ 0) inside each limit */
+static inline double twin_warn_inside(double v, double lo, double hi, double w)
+{
+    if (!(v >= lo && v <= hi)) return 0.0;
+    if (!(w > 0.0) || (v >= lo + w && v <= hi - w)) return 1.0;
+    return twin_warn_window(v, lo, hi, w);
+}
+
+/* one door axis on the tangent path: u lamp-frame x or y, z ≥ 0 already checked */
+static inline double twin_warn_door_tan(double u, double z, double lo, double hi, double w,
+                                        double t_lo, double t_hi, double t_lo_in,
+                                        double t_hi_in)
+{
+    if (!(u >= z * t_lo && u <= z * t_hi)) return 0.0;
+    if (!(w > 0.0)) return 1.0;
+    if (u >= z * t_lo_in && u <= z * t_hi_in && !(t_lo_in >= t_hi_in)) return 1.0;
+    return twin_warn_window(atan2(u, z), lo, hi, w);
+}
+
+static inline double twin_warn_unit(const twin_warn_lamp *lp, const double p[3],
+                                    const double *n)
+{
+    const unsigned fl = lp->flags;
+    double dx = p[0] - lp->pos[0], dy = p[1] - lp->pos[1], dz = p[2] - lp->pos[2];
+    double d2 = dx * dx + dy * dy + dz * dz;
+    if (d2 < TWIN_WARN_D2_FLOOR) { /* coincident with the lamp: look along its aim */
+        dx = lp->fz[0] * TWIN_WARN_D_FLOOR;
+        dy = lp->fz[1] * TWIN_WARN_D_FLOOR;
+        dz = lp->fz[2] * TWIN_WARN_D_FLOOR;
+        d2 = TWIN_WARN_D2_FLOOR;
+    }
+    const double z = dx * lp->fz[0] + dy * lp->fz[1] + dz * lp->fz[2]; /* along the aim [m] */
+    double facing = 0.0;
+    if (n) { /* the surface faces the lamp: N·(lamp − p) > 0 */
+        facing = n[0] * dx + n[1] * dy + n[2] * dz;
+        if (!(facing < 0.0)) return 0.0;
+    }
+    if ((fl & TWIN_WARN_WARN) && !(z > 0.0)) return 0.0; /* c > 0: nothing behind */
+    const double d = sqrt(d2);
+    if ((fl & TWIN_WARN_CONE) && !(z >= d * lp->cone_cos)) return 0.0;
+    const double inv_d = 1.0 / d;
+    double val = lp->i0;
+    if (n) {
+        const double cos_i = -facing * inv_d;
+        val *= cos_i > 1.0 ? 1.0 : cos_i;
+    }
+    if (fl & TWIN_WARN_HB) {
+        double q = 1.0 / (lp->atten[0] + lp->atten[1] * d + lp->atten[2] * d2);
+        val *= q > 1.0 ? 1.0 : q;
+    } else {
+        val /= d2 + lp->r2;
+    }
+    double cg = z * inv_d;
+    cg = cg > 1.0 ? 1.0 : (cg < -1.0 ? -1.0 : cg);
+    if ((fl & TWIN_WARN_WARN) && cg < 1.0) {
+        if (!(cg > 0.0)) return 0.0;
+        val *= exp(lp->c * log(cg > TWIN_WARN_TINY_COS ? cg : TWIN_WARN_TINY_COS));
+    }
+    if (fl & TWIN_WARN_SOFT_CONE) {
+        if (!(cg >= lp->cone_cos)) return 0.0;
+        if (!(cg >= lp->cone_in))
+            val *= twin_warn_smoothstep((lp->cone - acos(cg)) / lp->cone_soft);
+    }
+    if (!(fl & (TWIN_WARN_FLAPS | TWIN_WARN_DOORS)) || val == 0.0) return val;
+    const double x = dx * lp->fx[0] + dy * lp->fx[1] + dz * lp->fx[2];
+    const double y = dx * lp->fy[0] + dy * lp->fy[1] + dz * lp->fy[2];
+    if (fl & TWIN_WARN_FLAPS) {
+        const double *f = lp->flaps, w = lp->flap_soft;
+        val *= twin_warn_inside(x, f[0], f[1], w);
+        if (val == 0.0) return 0.0;
+        val *= twin_warn_inside(y, f[2], f[3], w);
+        if ((fl & TWIN_WARN_FLAPS_Z) && val != 0.0) val *= twin_warn_inside(z, f[4], f[5], w);
+        if (val == 0.0) return 0.0;
+    }
+    if (fl & TWIN_WARN_DOORS) {
+        const double *g = lp->doors, w = lp->door_soft;
+        if (fl & TWIN_WARN_DOOR_TAN) {
+            const double *t = lp->door_tan;
+            if (!(z >= 0.0)) return 0.0;
+            val *= twin_warn_door_tan(x, z, g[0], g[1], w, t[0], t[1], t[4], t[5]);
+            if (val == 0.0) return 0.0;
+            val *= twin_warn_door_tan(y, z, g[2], g[3], w, t[2], t[3], t[6], t[7]);
+        } else {
+            val *= twin_warn_inside(atan2(x, z), g[0], g[1], w);
+            if (val == 0.0) return 0.0;
+            val *= twin_warn_inside(atan2(y, z), g[2], g[3], w);
+        }
+    }
+    return val;
+}
+
+static inline void twin_warn_row(const twin_warn_lamp *lamps, size_t n_lamps,
+                                 const double p[3], const double *n, double *out)
+{
+    for (size_t k = 0; k < n_lamps; k++) out[k] = twin_warn_unit(&lamps[k], p, n);
+}
+
+static inline double twin_warn_to_lamp(const twin_warn_lamp *lp, const double p[3],
+                                       double dir[3])
+{
+    double dx = lp->pos[0] - p[0], dy = lp->pos[1] - p[1], dz = lp->pos[2] - p[2];
+    double d2 = dx * dx + dy * dy + dz * dz;
+    if (d2 < TWIN_WARN_D2_FLOOR) {
+        dir[0] = -lp->fz[0];
+        dir[1] = -lp->fz[1];
+        dir[2] = -lp->fz[2];
+        return TWIN_WARN_D_FLOOR;
+    }
+    double d = sqrt(d2), inv = 1.0 / d;
+    dir[0] = dx * inv;
+    dir[1] = dy * inv;
+    dir[2] = dz * inv;
+    return d;
+}
+
+#endif
