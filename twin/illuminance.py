@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from twin import lamp as warn
+from twin import native
 from twin.scene import Lamp, Scene, Target
 from twin.vec import lamp_frame, unit
 
@@ -40,6 +41,32 @@ D2_FLOOR = 1e-24
 CHUNK_PAIRS = 4096 * 24
 #: targets per chunk for a rig of 24 lamps (the benchmark's)
 CHUNK = CHUNK_PAIRS // 24
+
+#: columns of LampPack.packed, the lamp rows of the C kernel (twin/_native/warn_kernel.h)
+PACKED_COLUMNS = ("pos", 3), ("fx", 3), ("fy", 3), ("fz", 3), ("i0", 1), ("c", 1), \
+    ("cone_cos", 1), ("cone", 1), ("cone_soft", 1), ("cone_in", 1), ("flaps", 6), \
+    ("flap_soft", 1), ("doors", 4), ("door_soft", 1), ("door_tan", 8), ("atten", 3), \
+    ("r2", 1), ("flags", 1)
+PACKED_K = sum(k for _, k in PACKED_COLUMNS)
+#: feature bits of the packed flags column (TWIN_WARN_* in warn_kernel.h)
+FLAG_WARN, FLAG_CONE, FLAG_SOFT_CONE, FLAG_FLAPS, FLAG_FLAPS_Z, FLAG_SOFT_FLAPS, FLAG_DOORS, \
+    FLAG_DOOR_TAN, FLAG_SOFT_DOORS, FLAG_HB = (1 << k for k in range(10))
+
+
+def _load_native():
+    """The compiled Warn kernel, or None (numpy); a build whose row layout is not this
+    module's is refused (an error under LAMPRIG_NATIVE=require, numpy otherwise)."""
+    mod = native.load("warn")
+    if mod is not None and getattr(mod, "K", None) != PACKED_K:
+        if native.mode() == "require":
+            raise ImportError(f"twin._native.warn takes {getattr(mod, 'K', '?')} parameters "
+                              f"per lamp, twin.illuminance packs {PACKED_K}: rebuild it")
+        return None
+    return mod
+
+
+#: the C kernel (twin/_native/warn.c) or None for the numpy kernel (tests set it to None)
+_C = _load_native()
 
 
 def luminance(rgb: np.ndarray) -> np.ndarray:
@@ -80,6 +107,8 @@ class LampPack:
     any_cone: bool
     any_soft_cone: bool
     any_hb: bool  # Hearn–Baker attenuation
+    #: (L, PACKED_K) C-contiguous rows of the C kernel's lamp parameters (PACKED_COLUMNS)
+    packed: np.ndarray
 
     @property
     def n(self) -> int:
@@ -115,13 +144,17 @@ def pack_lamps(lamps: tuple[Lamp, ...] | list[Lamp]) -> LampPack:
     has_doors = np.array([lp.doors is not None and bool((np.abs(lp.doors.limits()) < np.pi).any())
                           for lp in lamps], bool)
     hb = ~np.isnan(atten[:, 0])
+    i0 = np.array([lp.intensity_cd for lp in lamps], f64)
+    r2 = np.array([lp.radius_m for lp in lamps], f64) ** 2
+    packed = _packed(pos, frame, i0, c, cone, cone_soft, flaps, flap_soft, doors, door_soft,
+                     atten, r2, has_cone, has_flaps, has_doors, hb)
     return LampPack(
         pos=pos, frame=frame,
-        i0=np.array([lp.intensity_cd for lp in lamps], f64),
+        i0=i0,
         output=np.array([lp.output for lp in lamps], f64),
         rgb=rgb, c=c, cone_cos=np.cos(cone), cone=cone, cone_soft=cone_soft,
         flap_soft=flap_soft, door_soft=door_soft, atten=atten,
-        r2=np.array([lp.radius_m for lp in lamps], f64) ** 2,
+        r2=r2,
         pos_c=np.ascontiguousarray(pos.T), fz=np.ascontiguousarray(frame[:, 2, :].T),
         fx=np.ascontiguousarray(frame[:, 0, :].T), fy=np.ascontiguousarray(frame[:, 1, :].T),
         door_tan=_door_tan(doors, door_soft, has_doors),
@@ -130,7 +163,36 @@ def pack_lamps(lamps: tuple[Lamp, ...] | list[Lamp]) -> LampPack:
         has_flaps=has_flaps, has_doors=has_doors,
         any_warn=bool(np.any(c > 0)), any_cone=bool(has_cone.any()),
         any_soft_cone=bool(np.any(has_cone & (cone_soft > 0))), any_hb=bool(hb.any()),
+        packed=packed,
     )
+
+
+def _packed(pos, frame, i0, c, cone, cone_soft, flaps, flap_soft, doors, door_soft, atten,
+            r2, has_cone, has_flaps, has_doors, hb) -> np.ndarray:
+    """The lamps' rows for the C kernel, (L, PACKED_K), with each lamp's feature flags: the
+    tangent test for doors is chosen per lamp (every limit inside ±90°)."""
+    n = len(i0)
+    tan_ok = has_doors & np.all(np.abs(doors) < 0.5 * np.pi, axis=1)
+    door_tan = np.zeros((n, 8))
+    if tan_ok.any():
+        door_tan[tan_ok] = warn.door_tangents(doors[tan_ok], door_soft[tan_ok])
+    flags = ((c > 0) * FLAG_WARN | has_cone * FLAG_CONE
+             | (cone_soft > 0) * FLAG_SOFT_CONE
+             | has_flaps * FLAG_FLAPS | np.isfinite(flaps[:, 4:6]).any(axis=1) * FLAG_FLAPS_Z
+             | (has_flaps & (flap_soft > 0)) * FLAG_SOFT_FLAPS
+             | has_doors * FLAG_DOORS | tan_ok * FLAG_DOOR_TAN
+             | (has_doors & (door_soft > 0)) * FLAG_SOFT_DOORS | hb * FLAG_HB)
+    cols = {"pos": pos, "fx": frame[:, 0], "fy": frame[:, 1], "fz": frame[:, 2], "i0": i0,
+            "c": c, "cone_cos": np.cos(cone), "cone": cone, "cone_soft": cone_soft,
+            "cone_in": np.cos(np.maximum(cone - cone_soft, 0.0)), "flaps": flaps,
+            "flap_soft": flap_soft, "doors": doors, "door_soft": door_soft,
+            "door_tan": door_tan, "atten": atten, "r2": r2, "flags": flags}
+    out = np.empty((n, PACKED_K))
+    k = 0
+    for name, width in PACKED_COLUMNS:
+        out[:, k:k + width] = np.asarray(cols[name], np.float64).reshape(n, width)
+        k += width
+    return out
 
 
 def _door_tan(doors: np.ndarray, soft: np.ndarray, has: np.ndarray) -> np.ndarray | None:
@@ -214,7 +276,25 @@ def _pool() -> ThreadPoolExecutor:
 
 
 def _kernel(p: np.ndarray, nrm: np.ndarray | None, pk: LampPack) -> np.ndarray:
-    """(t, L) illuminance per unit output for one chunk of targets.
+    """(t, L) illuminance per unit output for one chunk of targets: the C kernel (one fused
+    pass per pair, twin/_native/warn_kernel.h) when it was built, else :func:`_numpy_kernel`
+    (the reference path; same semantics)."""
+    if _C is None:
+        return _numpy_kernel(p, nrm, pk)
+    p = np.ascontiguousarray(p, np.float64)
+    if p.ndim != 2 or p.shape[1] != 3:
+        raise ValueError(f"points must be (T, 3), got {p.shape}")
+    if nrm is not None:
+        nrm = np.ascontiguousarray(nrm, np.float64)
+        if nrm.shape != p.shape:
+            raise ValueError(f"normals must be (T, 3) like the points, got {nrm.shape}")
+    out = np.empty((len(p), pk.n))
+    _C.unit(p, nrm, pk.packed, out, len(p), pk.n)
+    return out
+
+
+def _numpy_kernel(p: np.ndarray, nrm: np.ndarray | None, pk: LampPack) -> np.ndarray:
+    """(t, L) illuminance per unit output for one chunk of targets, in numpy.
 
     Cheap dense tests over all pairs (surface facing the lamp, in front of a lamp with c > 0,
     inside its cone) cull the pairs a lamp cannot reach; the costly terms (cos^c, doors,
