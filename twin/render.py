@@ -58,6 +58,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from twin import native
 from twin.camera import Camera, pixel_rays
 from twin.geometry import Mesh
 from twin.illuminance import ambient_rgb, pack_lamps, unit_contributions
@@ -72,6 +73,15 @@ from twin.tonemap import auto_white, to_8bit
 LEVELS = ("direct", "shadows", "soft", "bounce")
 #: camera rays per work item
 CHUNK = 65536
+#: camera rays per work item of the compiled path (its per-hit arrays stay near the cache)
+NATIVE_CHUNK = 16384
+#: the renderer's fused C passes (twin/_native/shade.c), or None: the numpy path
+_C = native.load("shade")
+_F32_EMPTY = np.zeros(0, np.float32)
+_F64_EMPTY = np.zeros(0)
+_I64_EMPTY = np.zeros(0, np.int64)
+#: per-face flags of the compiled path (shade.c F_*) and per-hit flags (H_*)
+F_SMOOTH, F_TWO, F_CLEAR, F_SHINY, H_FRONT, H_OK = 1, 2, 4, 8, 16, 32
 #: Embree's "no limit" distance (float32)
 FAR = np.float32(1e30)
 #: transparent surfaces followed per camera ray
@@ -195,6 +205,65 @@ class _Context:
         self.ns = np.array([m.n_s for m in mats], float)[fm]
         self.eta = np.array([m.refractive_index for m in mats], float)[fm]
         self.radius = np.sqrt(self.pack.r2)
+        self.native = _native_tables(self)
+
+
+@dataclass(frozen=True)
+class _Native:
+    """What the compiled path needs: Embree's own ``run`` of the whole set (float32 rays,
+    re-centred on ``center``), contiguous per-face tables, and the lamps ordered with the
+    hard-shadowed ones first (their pairs get float32 shadow rays in the same pass)."""
+
+    run: Callable
+    opaque_run: Callable | None
+    center: np.ndarray
+    fn: np.ndarray
+    corners: np.ndarray
+    kind: np.ndarray
+    rho: np.ndarray
+    ks: np.ndarray
+    ns: np.ndarray
+    order: np.ndarray
+    n_hard: int
+    shadows: bool
+
+
+def _embree_run(caster) -> Callable | None:
+    """embreex's ``EmbreeScene.run`` behind an Embree caster (None: not Embree, or empty).
+    The renderer's chunks already run on the threads, so the float32 rays built in C go to
+    Embree directly instead of through the caster's own pool."""
+    scene = getattr(caster, "_scene", None)
+    return None if scene is None else scene.run
+
+
+def _native_tables(ctx: _Context) -> _Native | None:
+    """The compiled path's tables, or None when it does not apply (no C module, no Embree,
+    no faces): then the numpy path renders."""
+    if _C is None:
+        return None
+    run = _embree_run(ctx.caster)
+    if run is None or ctx.mesh.n_faces == 0:
+        return None
+    occ = ctx.occ
+    shadows = occ is not None and not occ.empty
+    opaque_run = None
+    if shadows and occ.clear is not None and occ.opaque is not None and \
+            np.array_equal(occ.opaque.center, ctx.caster.center):
+        opaque_run = _embree_run(occ.opaque)
+    soft = LEVELS.index(ctx.opt.level) >= 2
+    hard = np.array([shadows and not (soft and r > 0) for r in ctx.radius], bool)
+    order = np.concatenate([np.flatnonzero(hard), np.flatnonzero(~hard)]).astype(np.int32)
+    kind = (ctx.smooth.astype(np.uint8) * F_SMOOTH | ctx.two.astype(np.uint8) * F_TWO
+            | ctx.clear_face.astype(np.uint8) * F_CLEAR | (ctx.ks > 0).astype(np.uint8) * F_SHINY)
+    f64 = np.float64
+    return _Native(run=run, opaque_run=opaque_run,
+                   center=np.ascontiguousarray(ctx.caster.center, f64),
+                   fn=np.ascontiguousarray(ctx.fn, f64),
+                   corners=np.ascontiguousarray(ctx.corners, f64),
+                   kind=np.ascontiguousarray(kind, np.uint8),
+                   rho=np.ascontiguousarray(ctx.rho, f64), ks=np.ascontiguousarray(ctx.ks, f64),
+                   ns=np.ascontiguousarray(ctx.ns, f64), order=order,
+                   n_hard=int(hard.sum()), shadows=shadows)
 
 
 @dataclass
@@ -222,21 +291,29 @@ def render(scene: Scene, mesh: Mesh, cam: Camera, options: RenderOptions | None 
     s = opt.subpixels
     big = replace(cam, width=cam.width * s, height=cam.height * s)
     ctx = _Context(scene, mesh, big, opt)
-    o, d = pixel_rays(big)
-    n = len(o)
+    nat = ctx.native
+    if nat is None:
+        o, d = pixel_rays(big)
+    else:  # rays made chunk by chunk on the worker threads
+        cam_rays = _CameraRays(big, nat.center)
+    n = big.width * big.height
+    chunk = CHUNK if nat is None else NATIVE_CHUNK
     out = np.zeros((n, 3))
     depth = np.full(n, np.inf)
     counts = {"camera": 0, "transmitted": 0, "shadow": 0}
     layers: list[_Layer] = []
-    starts = list(range(0, n, CHUNK))
+    starts = list(range(0, n, chunk))
     total = n + (n // max(1, opt.bounce_stride) ** 2 if opt.level == "bounce" else 0)
     done = [0]
 
     going = []  # rays continuing through glass and gels, per chunk
 
     def work(a: int) -> tuple[dict, list[_Layer]]:
-        b = min(n, a + CHUNK)
-        c, lay, cont = _trace(ctx, o[a:b], d[a:b], a, None, range(1), out, depth)
+        b = min(n, a + chunk)
+        if nat is None:
+            c, lay, cont = _trace(ctx, o[a:b], d[a:b], a, None, range(1), out, depth)
+        else:
+            c, lay, cont = _trace_native(ctx, cam_rays(a, b), a, None, range(1), out, depth)
         if cont is not None:
             going.append(cont)
         return c, lay
@@ -251,16 +328,20 @@ def render(scene: Scene, mesh: Mesh, cam: Camera, options: RenderOptions | None 
 
     if opt.threads > 1 and len(starts) > 1:
         with ThreadPoolExecutor(opt.threads) as ex:
-            futs = [(ex.submit(work, a), min(CHUNK, n - a)) for a in starts]
+            futs = [(ex.submit(work, a), min(chunk, n - a)) for a in starts]
             for f, k in futs:
                 finished(*f.result(), k)
     else:
         for a in starts:
-            finished(*work(a), min(CHUNK, n - a))
+            finished(*work(a), min(chunk, n - a))
     if going:  # the transmitted layers of every chunk together: few rays, one pass each
         going.sort(key=lambda g: g[0][0])
         rows, oc, dc, wc = (np.concatenate(z) for z in zip(*going, strict=True))
-        c, lay, _ = _trace(ctx, oc, dc, rows, wc, range(1, MAX_DEPTH), out, depth)
+        if nat is None:
+            c, lay, _ = _trace(ctx, oc, dc, rows, wc, range(1, MAX_DEPTH), out, depth)
+        else:
+            c, lay, _ = _trace_native(ctx, _rays32(nat, oc, dc), rows, wc,
+                                      range(1, MAX_DEPTH), out, depth)
         finished(c, lay, 0)
     why = [_level_text(ctx, counts)]
     if opt.level == "bounce" and mesh.n_faces and layers:
@@ -341,22 +422,210 @@ def _trace(ctx: _Context, o: np.ndarray, d: np.ndarray, rows: int | np.ndarray,
         go = np.flatnonzero(ctx.clear_face[face])
         if len(go) == 0:
             return counts, layers, None
-        r, face, x, da, ngv, front = r[go], face[go], x[go], da[go], ngv[go], front[go]
-        nd = da.copy()
-        bend = ctx.eta[face] != 1.0
-        if bend.any():
-            eta = ctx.eta[face[bend]]
-            eta_i = np.where(front[bend], 1.0, eta)
-            eta_t = np.where(front[bend], eta, 1.0)
-            nd[bend], _ = refract(-da[bend], ngv[bend], eta_i, eta_t)
-        side = np.where(np.einsum("ij,ij->i", ngv, nd) >= 0, 1.0, -1.0)
-        wn = ctx.kt[face] if wa is None else wa[go] * ctx.kt[face]
-        live = wn.max(axis=1) > WEIGHT_CUTOFF
-        o = (x + (ctx.eps * side)[:, None] * ngv)[live]
-        d, weight, rows = nd[live], wn[live], r[live]
+        rows, o, d, weight = _continued(ctx, go, r, face, x, da, ngv, front, wa)
     if len(o) == 0:
         return counts, layers, None
     return counts, layers, (rows, o, d, weight)
+
+
+def _continued(ctx: _Context, go: np.ndarray, r: np.ndarray, face: np.ndarray, x: np.ndarray,
+               da: np.ndarray, ngv: np.ndarray, front: np.ndarray, wa: np.ndarray | None,
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The rays that go on from the hits ``go`` on transmissive faces: pixel rows, origins
+    offset through the surface, directions (bent by Snell where η ≠ 1, mirrored on total
+    internal reflection) and RGB weights; rays whose weight fell below WEIGHT_CUTOFF stop."""
+    r, face, x, da, ngv, front = r[go], face[go], x[go], da[go], ngv[go], front[go]
+    nd = da.copy()
+    bend = ctx.eta[face] != 1.0
+    if bend.any():
+        eta = ctx.eta[face[bend]]
+        eta_i = np.where(front[bend], 1.0, eta)
+        eta_t = np.where(front[bend], eta, 1.0)
+        nd[bend], _ = refract(-da[bend], ngv[bend], eta_i, eta_t)
+    side = np.where(np.einsum("ij,ij->i", ngv, nd) >= 0, 1.0, -1.0)
+    wn = ctx.kt[face] if wa is None else wa[go] * ctx.kt[face]
+    live = wn.max(axis=1) > WEIGHT_CUTOFF
+    o = (x + (ctx.eps * side)[:, None] * ngv)[live]
+    return r[live], o, nd[live], wn[live]
+
+
+class _CameraRays:
+    """The camera's rays of pixels a..b, made by the compiled pass: float64 directions (the
+    origin is the camera's) and the float32 copies, re-centred on the set, that Embree takes."""
+
+    def __init__(self, cam: Camera, center: np.ndarray) -> None:
+        self.cam = cam
+        self.axes = np.ascontiguousarray(cam.axes(), np.float64)
+        self.pos = np.ascontiguousarray(cam.position, np.float64)
+        self.o64 = self.pos.reshape(1, 3)
+        self.center = center
+
+    def __call__(self, a: int, b: int) -> tuple:
+        n = b - a
+        o32 = np.empty((n, 3), np.float32)
+        d32 = np.empty((n, 3), np.float32)
+        d64 = np.empty((n, 3))
+        _C.camera_rays(a, b, self.cam.width, self.cam.height, self.cam.tan_half, self.axes,
+                       self.pos, self.center, o32, d32, d64)
+        return self.o64, 0, d64, o32, d32
+
+
+def _rays32(nat: _Native, o: np.ndarray, d: np.ndarray) -> tuple:
+    """Rays (float64 origins and directions (n, 3)) with the float32 copies Embree takes."""
+    o = np.ascontiguousarray(o, np.float64)
+    d = np.ascontiguousarray(d, np.float64)
+    return (o, 3, d, np.ascontiguousarray(o - nat.center, np.float32),
+            np.ascontiguousarray(d, np.float32))
+
+
+def _trace_native(ctx: _Context, rays: tuple, rows: int | np.ndarray,
+                  weight: np.ndarray | None, depths: range, out: np.ndarray, depth: np.ndarray,
+                  ) -> tuple[dict, list[_Layer], tuple | None]:
+    """:func:`_trace` on the compiled passes (twin/_native/shade.c): ``rays`` as
+    :class:`_CameraRays` or :func:`_rays32` give them; the same results, layers and
+    continued rays."""
+    nat = ctx.native
+    counts = {"camera": 0, "transmitted": 0, "shadow": 0}
+    layers = []
+    for k in depths:
+        o64, ostride, d64, o32, d32 = rays
+        n = len(d64)
+        if n == 0:
+            return counts, layers, None
+        h = nat.run(o32, d32, dists=np.full(n, FAR, np.float32), query="INTERSECT", output=1)
+        counts["camera" if k == 0 else "transmitted"] += n
+        idx = np.empty(n, np.int64)
+        face = np.empty(n, np.int32)
+        x, nv, ngv, da = (np.empty((n, 3)) for _ in range(4))
+        t = np.empty(n)
+        fl = np.empty(n, np.uint8)
+        row0 = rows if isinstance(rows, int) else 0
+        m = _C.hits(n, row0, o64, ostride, d64, _c(h["primID"], np.int32), _c(h["u"]),
+                    _c(h["v"]), _c(h["tfar"]), nat.fn, nat.corners, nat.kind,
+                    depth if k == 0 else _F64_EMPTY, idx, face, x, nv, ngv, da, t, fl)
+        if m == 0:
+            return counts, layers, None
+        idx, face, fl, t = idx[:m], face[:m], fl[:m], t[:m]
+        x, nv, ngv, da = x[:m], nv[:m], ngv[:m], da[:m]
+        r = idx + rows if isinstance(rows, int) else np.take(rows, idx)
+        wa = None if weight is None else np.ascontiguousarray(np.take(weight, idx, axis=0))
+        counts["shadow"] += _shade_native(ctx, x, nv, ngv, da, face, fl, r, wa, out)
+        if ctx.opt.level == "bounce":  # kept for the indirect pass only
+            rho = np.take(ctx.rho, face, axis=0)
+            rho[(fl & H_OK) == 0] = 0.0
+            layers.append(_Layer(r, x, nv, rho if wa is None else wa * rho, t,
+                                 np.full(len(r), k == 0)))
+        go = np.flatnonzero(fl & F_CLEAR)
+        if len(go) == 0:
+            return counts, layers, None
+        front = (fl & H_FRONT) != 0
+        rows, o, d, weight = _continued(ctx, go, r, face.astype(np.int64), x, da, ngv, front,
+                                        wa)
+        if len(o) == 0:
+            return counts, layers, None
+        rays = _rays32(nat, o, d)
+    return counts, layers, (rows, rays[0], rays[2], weight)
+
+
+def _c(a: np.ndarray, dtype: type = np.float32) -> np.ndarray:
+    return np.ascontiguousarray(a, dtype)
+
+
+def _shade_native(ctx: _Context, x: np.ndarray, nv: np.ndarray, ngv: np.ndarray,
+                  da: np.ndarray, face: np.ndarray, fl: np.ndarray, rows: np.ndarray,
+                  wa: np.ndarray | None, out: np.ndarray) -> int:
+    """:func:`_shade` on the compiled passes, adding the weighted luminance into ``out`` at
+    ``rows``; returns the number of shadow rays cast. One pass makes every lit pair's
+    E = E⊥ max(N·L, 0), specular term and float32 shadow ray; Embree answers the hard pairs
+    in one OCCLUDED query; pairs it finds blocked are asked again against the opaque faces
+    and only the rest step through the gels; disc lamps at the soft level are sampled by
+    :func:`twin.sampling.soft_transmission`; one pass accumulates the luminance."""
+    nat, pk = ctx.native, ctx.pack
+    m, nl = len(x), pk.n
+    rows = np.ascontiguousarray(rows, np.int64)
+    wbuf = _F64_EMPTY if wa is None else wa
+    if nl == 0:
+        _C.accumulate(m, rows, face, fl, wbuf, nat.rho, ctx.amb, np.zeros((0, 3)), 0,
+                      np.zeros(0, np.int32), np.zeros(0, np.int32), _F64_EMPTY, _F64_EMPTY,
+                      _F64_EMPTY, _I64_EMPTY, _F64_EMPTY, out)
+        return 0
+    ept = np.ascontiguousarray(unit_contributions(x, None, pk))  # (m, L) [lx per output]
+    cap = m * nl
+    ph = np.empty(cap, np.int32)
+    pl = np.empty(cap, np.int32)
+    pe = np.empty(cap)
+    pg = np.empty(cap)
+    nh_l = nat.n_hard
+    if nh_l:
+        o32 = np.empty((cap, 3), np.float32)
+        d32 = np.empty((cap, 3), np.float32)
+        t32 = np.empty(cap, np.float32)
+    else:
+        o32 = d32 = t32 = _F32_EMPTY
+    lend = np.empty(nl, np.int64)
+    n_pairs = _C.pairs(m, x, nv, ngv, da, face, fl, ept, nat.order, nh_l, pk.pos, pk.output,
+                       nat.ks, nat.ns, int(ctx.opt.specular == "phong"), ctx.eps, nat.center,
+                       ph, pl, pe, pg, o32, d32, t32, lend)
+    grey = _F64_EMPTY
+    tints: list[tuple[np.ndarray, np.ndarray]] = []
+    n_rays = 0
+    if nat.shadows and n_pairs:
+        grey = np.ones(n_pairs)
+        nh = int(lend[nh_l - 1]) if nh_l else 0
+        if nh:
+            n_rays += nh
+            res = nat.run(o32[:nh], d32[:nh], dists=t32[:nh], query="OCCLUDED")
+            if _C.visibility(nh, _c(res, np.int32), t32, grey) and ctx.occ.clear is not None:
+                tints += _through_gels(ctx, x, ngv, ph, pl, o32, d32, t32, grey, nh)
+        for oi in range(nh_l, nl):  # disc lamps at the soft level
+            a = int(lend[oi - 1]) if oi else 0
+            b = int(lend[oi])
+            if b == a:
+                continue
+            li = int(nat.order[oi])
+            j = ph[a:b]
+            q = np.broadcast_to(pk.pos[li], (b - a, 3))
+            vis, _ = soft_transmission(ctx.occ, np.take(x, j, axis=0), np.take(ngv, j, axis=0),
+                                       q, np.broadcast_to(pk.frame[li], (b - a, 3, 3)),
+                                       np.full(b - a, ctx.radius[li]), ctx.opt.samples,
+                                       ctx.eps, "sobol", ctx.opt.seed + li)
+            reps = max(2, min(REPLICATES, ctx.opt.samples))  # as soft_transmission splits
+            n_rays += (b - a) * reps * max(1, ctx.opt.samples // reps)
+            g, tint = _split_grey(vis, np.arange(a, b))
+            grey[a:b] = g
+            if tint is not None:
+                tints.append(tint)
+    if tints:
+        tp = np.concatenate([t[0] for t in tints]).astype(np.int64)
+        tv = np.ascontiguousarray(np.concatenate([t[1] for t in tints]), np.float64)
+    else:
+        tp, tv = _I64_EMPTY, _F64_EMPTY
+    _C.accumulate(m, rows, face, fl, wbuf, nat.rho, ctx.amb, pk.rgb, n_pairs, ph, pl, pe, pg,
+                  grey, tp, tv, out)
+    return n_rays
+
+
+def _through_gels(ctx: _Context, x: np.ndarray, ngv: np.ndarray, ph: np.ndarray,
+                  pl: np.ndarray, o32: np.ndarray, d32: np.ndarray, t32: np.ndarray,
+                  grey: np.ndarray, nh: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Pairs that the query against every face found blocked (grey 0): the same float32 rays
+    against the opaque faces, then the ones no opaque face blocks step through the gels
+    (:func:`twin.shadows.transmission`); sets ``grey`` and returns the pairs whose RGB
+    visibility differs between channels, with that visibility."""
+    b = np.flatnonzero(grey[:nh] == 0.0)
+    nat, occ = ctx.native, ctx.occ
+    if nat.opaque_run is not None and len(b):
+        shut = nat.opaque_run(np.take(o32, b, axis=0), np.take(d32, b, axis=0),
+                              dists=np.take(t32, b), query="OCCLUDED") == 0
+        b = b[~shut]
+    if len(b) == 0:
+        return []
+    j = np.take(ph, b)
+    ends = np.take(ctx.pack.pos, np.take(pl, b), axis=0)
+    o, dd, tfb = segments(np.take(x, j, axis=0), np.take(ngv, j, axis=0), ends, ctx.eps)
+    g_b, tint = _split_grey(transmission(occ, o, dd, tfb, ctx.eps), b)
+    grey[b] = g_b
+    return [] if tint is None else [tint]
 
 
 def _scatter_add(a: np.ndarray, rows: np.ndarray, v: np.ndarray) -> None:

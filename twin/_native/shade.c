@@ -1,0 +1,539 @@
+/* Fused passes of the ray-traced preview (twin/render.py), one call per chunk of rays.
+ *
+ * The numpy path of twin/render.py is the reference; these passes compute the same
+ * formulas in one sweep over the pixels (and the pixel-lamp pairs) instead of one numpy
+ * pass per quantity:
+ *
+ *   camera_rays  pinhole rays of a range of pixels (twin/camera.py), float64 and the float32
+ *                re-centred copy Embree takes
+ *   hits         Embree's first hits -> hit points, viewer-side geometric and smooth normals
+ *                (barycentric interpolation of corner normals), face flags; writes depth
+ *   pairs        per lamp, the lit pixel-lamp pairs: E = E_perp max(N.L, 0), the specular
+ *                term k_s s E_perp (Blinn (N.H)^n or Phong (V.R)^n, stable exp(n log x)),
+ *                and the float32 shadow ray of each pair (twin.raycast.base.segment_rays)
+ *   visibility   Embree's OCCLUDED answers -> grey visibility per pair
+ *   accumulate   L = (rho (E_a + sum_l w_l rgb_l) + sum_l spec_l rgb_l + gel pairs)/pi,
+ *                weighted and added into the image rows
+ *
+ * Arrays come through the buffer protocol (see common.h); the Python side (twin/render.py)
+ * makes them contiguous with the right dtype, and every size is checked here again. The
+ * GIL is released while computing so the renderer's chunks run on both cores.
+ */
+#include "common.h"
+
+#include <math.h>
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
+
+/* face flags (per face on input, per hit on output) */
+#define F_SMOOTH 1u /* corner normals differ from the face normal: interpolate */
+#define F_TWO 2u    /* two-sided material */
+#define F_CLEAR 4u  /* transmissive: the ray continues */
+#define F_SHINY 8u  /* k_s > 0 */
+/* per-hit flags */
+#define H_FRONT 16u /* seen from the winding normal's side */
+#define H_OK 32u    /* reflects light (front or two-sided) */
+
+#define HALFWAY_EPS 1e-12
+#define MIRROR_EPS (4.0 * 2.220446049250313e-16)
+#define TINY 1e-300
+#define FAR 1e30
+#define PI 3.141592653589793
+
+static void release(Py_buffer *b, int n)
+{
+    for (int i = 0; i < n; i++)
+        if (b[i].obj != NULL)
+            PyBuffer_Release(&b[i]);
+}
+
+/* ---------------------------------------------------------------- camera rays */
+
+static PyObject *camera_rays(PyObject *self, PyObject *args)
+{
+    (void)self;
+    Py_ssize_t a, b, w, h;
+    double t;
+    Py_buffer B[6] = {{0}};
+    if (!PyArg_ParseTuple(args, "nnnndy*y*y*w*w*w*", &a, &b, &w, &h, &t, &B[0], &B[1], &B[2],
+                          &B[3], &B[4], &B[5]))
+        return NULL;
+    Py_ssize_t n = b - a;
+    int good = a >= 0 && b >= a && b <= w * h && w > 0 && h > 0;
+    good = good && twin_need(&B[0], 9, 8, "axes") && twin_need(&B[1], 3, 8, "position") &&
+           twin_need(&B[2], 3, 8, "center") &&
+           (B[3].len == 0 || twin_need(&B[3], 3 * n, 4, "o32")) &&
+           (B[4].len == 0 || twin_need(&B[4], 3 * n, 4, "d32")) &&
+           twin_need(&B[5], 3 * n, 8, "d64");
+    if (!good) {
+        if (!PyErr_Occurred())
+            PyErr_SetString(PyExc_ValueError, "camera_rays: bad pixel range");
+        release(B, 6);
+        return NULL;
+    }
+    const double *ax = B[0].buf, *pos = B[1].buf, *c = B[2].buf;
+    float *o32 = B[3].len ? B[3].buf : NULL, *d32 = B[4].len ? B[4].buf : NULL;
+    double *d64 = B[5].buf;
+    Py_BEGIN_ALLOW_THREADS
+    const double *r = ax, *u = ax + 3, *f = ax + 6;
+    float oc[3];
+    for (int k = 0; k < 3; k++)
+        oc[k] = (float)(pos[k] - c[k]);
+    for (Py_ssize_t p = a; p < b; p++) {
+        Py_ssize_t i = p / w, j = p % w;
+        /* the formulas of twin.camera.pixel_rays, in its order of operations */
+        double x = (2.0 * ((double)j + 0.5) / (double)w - 1.0) * t;
+        double y = (1.0 - 2.0 * ((double)i + 0.5) / (double)h) * t * (double)h / (double)w;
+        double d[3];
+        for (int k = 0; k < 3; k++)
+            d[k] = (f[k] + y * u[k]) + x * r[k];
+        double s = sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+        Py_ssize_t q = 3 * (p - a);
+        for (int k = 0; k < 3; k++) {
+            double v = d[k] / s;
+            d64[q + k] = v;
+            if (d32 != NULL)
+                d32[q + k] = (float)v;
+            if (o32 != NULL)
+                o32[q + k] = oc[k];
+        }
+    }
+    Py_END_ALLOW_THREADS
+    release(B, 6);
+    Py_RETURN_NONE;
+}
+
+/* ---------------------------------------------------------------- first hits */
+
+/* hits(n, row0, o64, o_stride, d64, prim, u, v, tfar, fn, corners, kind, depth,
+ *      out_idx, out_face, out_x, out_n, out_g, out_d, out_t, out_flags) -> m hits
+ * o64 (n, 3), or (1, 3) with o_stride 0 (a camera's rays); out_idx int64: the hits' ray
+ * indices; depth: float64 image depth, written at row0 + ray index (empty: not written). */
+static PyObject *hits(PyObject *self, PyObject *args)
+{
+    (void)self;
+    Py_ssize_t n, row0, ostride;
+    enum { O, D, PRIM, U, V, TF, FN, CORN, KIND, DEPTH, RROW, RFACE, RX, RN, RG, RD, RT, RFL,
+           NB };
+    Py_buffer B[NB] = {{0}};
+    if (!PyArg_ParseTuple(args, "nny*ny*y*y*y*y*y*y*y*w*w*w*w*w*w*w*w*w*", &n, &row0,
+                          &B[O], &ostride, &B[D], &B[PRIM], &B[U], &B[V], &B[TF],
+                          &B[FN], &B[CORN], &B[KIND], &B[DEPTH], &B[RROW], &B[RFACE], &B[RX],
+                          &B[RN], &B[RG], &B[RD], &B[RT], &B[RFL]))
+        return NULL;
+    Py_ssize_t nf = B[KIND].len;
+    Py_ssize_t nd = B[DEPTH].len / 8;
+    int good = (ostride == 0 || ostride == 3) && n >= 0 && twin_need(&B[O], ostride ? 3 * n : 3, 8, "origins") &&
+               twin_need(&B[D], 3 * n, 8, "dirs") && twin_need(&B[PRIM], n, 4, "primID") &&
+               twin_need(&B[U], n, 4, "u") && twin_need(&B[V], n, 4, "v") &&
+               twin_need(&B[TF], n, 4, "tfar") && twin_need(&B[FN], 3 * nf, 8, "face normals") &&
+               twin_need(&B[CORN], 9 * nf, 8, "corner normals") &&
+               twin_need(&B[RROW], n, 8, "out rows") && twin_need(&B[RFACE], n, 4, "out faces") &&
+               twin_need(&B[RX], 3 * n, 8, "out x") && twin_need(&B[RN], 3 * n, 8, "out n") &&
+               twin_need(&B[RG], 3 * n, 8, "out g") && twin_need(&B[RD], 3 * n, 8, "out d") &&
+               twin_need(&B[RT], n, 8, "out t") && twin_need(&B[RFL], n, 1, "out flags");
+    if (!good) {
+        if (!PyErr_Occurred())
+            PyErr_SetString(PyExc_ValueError, "hits: o_stride must be 0 or 3, n >= 0");
+        release(B, NB);
+        return NULL;
+    }
+    const double *o = B[O].buf, *dd = B[D].buf, *fn = B[FN].buf, *cn = B[CORN].buf;
+    const int32_t *prim = B[PRIM].buf;
+    const float *ub = B[U].buf, *vb = B[V].buf, *tb = B[TF].buf;
+    const uint8_t *kind = B[KIND].buf;
+    double *depth = B[DEPTH].len ? B[DEPTH].buf : NULL;
+    int64_t *rrow = B[RROW].buf;
+    int32_t *rface = B[RFACE].buf;
+    double *rx = B[RX].buf, *rn = B[RN].buf, *rg = B[RG].buf, *rd = B[RD].buf, *rt = B[RT].buf;
+    uint8_t *rfl = B[RFL].buf;
+    Py_ssize_t m = 0;
+    int bad_face = 0, bad_row = 0;
+    Py_BEGIN_ALLOW_THREADS
+    for (Py_ssize_t i = 0; i < n; i++) {
+        int32_t f = prim[i];
+        if (f < 0)
+            continue;
+        if (f >= nf) {
+            bad_face = 1;
+            break;
+        }
+        int64_t row = (int64_t)(row0 + i);
+        if (depth != NULL && (row < 0 || row >= nd)) {
+            bad_row = 1;
+            break;
+        }
+        const double *d = dd + 3 * i, *oi = o + ostride * i, *ng = fn + 3 * f;
+        double t = (double)tb[i];
+        double *x = rx + 3 * m, *ns = rn + 3 * m, *gv = rg + 3 * m;
+        for (int k = 0; k < 3; k++) {
+            x[k] = oi[k] + t * d[k];
+            rd[3 * m + k] = d[k];
+        }
+        int front = ng[0] * d[0] + ng[1] * d[1] + ng[2] * d[2] <= 0.0;
+        double sgn = front ? 1.0 : -1.0;
+        for (int k = 0; k < 3; k++) {
+            gv[k] = ng[k] * sgn;
+            ns[k] = gv[k];
+        }
+        uint8_t kf = kind[f];
+        if (kf & F_SMOOTH) {
+            double u = (double)ub[i], v = (double)vb[i];
+            double w0 = 1.0 - u - v;
+            const double *c = cn + 9 * f;
+            double s[3];
+            for (int k = 0; k < 3; k++)
+                s[k] = w0 * c[k] + u * c[3 + k] + v * c[6 + k];
+            double n2 = s[0] * s[0] + s[1] * s[1] + s[2] * s[2];
+            double inv = 1.0 / sqrt(n2 > 0 ? n2 : 1.0);
+            for (int k = 0; k < 3; k++)
+                s[k] = s[k] * inv * sgn;
+            /* at silhouettes an interpolated normal can face away from the eye: keep the
+             * face's */
+            if (s[0] * d[0] + s[1] * d[1] + s[2] * d[2] < 0.0)
+                for (int k = 0; k < 3; k++)
+                    ns[k] = s[k];
+        }
+        rrow[m] = (int64_t)i;
+        rface[m] = f;
+        rt[m] = t;
+        rfl[m] = (uint8_t)((kf & (F_SMOOTH | F_TWO | F_CLEAR | F_SHINY)) |
+                           (front ? H_FRONT : 0u) | ((front || (kf & F_TWO)) ? H_OK : 0u));
+        if (depth != NULL)
+            depth[row] = t;
+        m++;
+    }
+    Py_END_ALLOW_THREADS
+    release(B, NB);
+    if (bad_face || bad_row) {
+        PyErr_SetString(PyExc_ValueError, bad_face ? "hits: face index out of range"
+                                                   : "hits: row out of range");
+        return NULL;
+    }
+    return PyLong_FromSsize_t(m);
+}
+
+/* ---------------------------------------------------------------- pairs */
+
+/* the specular lobe cos^n of a clamped cosine (twin.reflect.lobe) */
+static inline double lobe(double x, double n)
+{
+    x = x < -1.0 ? -1.0 : (x > 1.0 ? 1.0 : x);
+    if (!(x > 0.0))
+        return 0.0;
+    if (isinf(n))
+        return x >= 1.0 - MIRROR_EPS ? 1.0 : 0.0;
+    if (n == 0.0)
+        return 1.0;
+    return exp(n * log(x > TINY ? x : TINY));
+}
+
+/* twin.vec.norm: overflow-safe length */
+static inline double safe_norm(const double *v)
+{
+    double s = fabs(v[0]);
+    if (fabs(v[1]) > s)
+        s = fabs(v[1]);
+    if (fabs(v[2]) > s)
+        s = fabs(v[2]);
+    if (!(s > 0))
+        return s;
+    double a = v[0] / s, b = v[1] / s, c = v[2] / s;
+    return s * sqrt(a * a + b * b + c * c);
+}
+
+/* twin.reflect.blinn_specular / phong_specular for unit n, l, v */
+static inline double specular(const double *n, const double *l, const double *v, double ns,
+                              int phong)
+{
+    double nl = n[0] * l[0] + n[1] * l[1] + n[2] * l[2];
+    double nv = n[0] * v[0] + n[1] * v[1] + n[2] * v[2];
+    if (!(nl > 0) || !(nv > 0))
+        return 0.0;
+    if (phong) {
+        double r[3];
+        for (int k = 0; k < 3; k++)
+            r[k] = 2.0 * nl * n[k] - l[k];
+        return lobe(v[0] * r[0] + v[1] * r[1] + v[2] * r[2], ns);
+    }
+    double s[3] = {l[0] + v[0], l[1] + v[1], l[2] + v[2]};
+    double len = safe_norm(s);
+    if (!(len > HALFWAY_EPS))
+        return 0.0;
+    double hx = s[0] / len, hy = s[1] / len, hz = s[2] / len;
+    return lobe(n[0] * hx + n[1] * hy + n[2] * hz, ns);
+}
+
+/* pairs(m, x, n, g, d, face, flags, ept, order, n_hard, pos, output, ks, ns, phong, eps,
+ *       center, out_hit, out_lamp, out_e, out_g, o32, d32, t32, lamp_end) -> n_pairs
+ * ept (m, L): the lamps' E_perp per unit output at the hits; order (L,) int32: the lamps in
+ * the order their pairs are written, the first n_hard get float32 shadow rays (pair index =
+ * ray index). lamp_end (L,) int64: end of each ordered lamp's pairs. */
+static PyObject *pairs(PyObject *self, PyObject *args)
+{
+    (void)self;
+    Py_ssize_t m, n_hard;
+    int phong;
+    double eps;
+    enum { X, N, G, D, FACE, FL, EPT, ORD, POS, OUT, KS, NS, CEN, PH, PL, PE, PG, O32, D32, T32,
+           LEND, NB };
+    Py_buffer B[NB] = {{0}};
+    if (!PyArg_ParseTuple(args, "ny*y*y*y*y*y*y*y*ny*y*y*y*idy*w*w*w*w*w*w*w*w*", &m, &B[X],
+                          &B[N], &B[G], &B[D], &B[FACE], &B[FL], &B[EPT], &B[ORD], &n_hard,
+                          &B[POS], &B[OUT], &B[KS], &B[NS], &phong, &eps, &B[CEN], &B[PH],
+                          &B[PL], &B[PE], &B[PG], &B[O32], &B[D32], &B[T32], &B[LEND]))
+        return NULL;
+    Py_ssize_t nl = B[OUT].len / 8, nf = B[KS].len / 8;
+    Py_ssize_t cap = B[PH].len / 4;
+    int good = m >= 0 && n_hard >= 0 && n_hard <= nl && twin_need(&B[X], 3 * m, 8, "x") &&
+               twin_need(&B[N], 3 * m, 8, "n") && twin_need(&B[G], 3 * m, 8, "g") &&
+               twin_need(&B[D], 3 * m, 8, "d") && twin_need(&B[FACE], m, 4, "face") &&
+               twin_need(&B[FL], m, 1, "flags") && twin_need(&B[EPT], m * nl, 8, "ept") &&
+               twin_need(&B[ORD], nl, 4, "order") && twin_need(&B[POS], 3 * nl, 8, "pos") &&
+               twin_need(&B[NS], nf, 8, "n_s") && twin_need(&B[CEN], 3, 8, "center") &&
+               twin_need(&B[PL], cap, 4, "pair lamps") && twin_need(&B[PE], cap, 8, "pair E") &&
+               twin_need(&B[PG], cap, 8, "pair spec") && twin_need(&B[LEND], nl, 8, "lamp_end");
+    if (good && n_hard > 0)
+        good = twin_need(&B[O32], 3 * cap, 4, "o32") && twin_need(&B[D32], 3 * cap, 4, "d32") &&
+               twin_need(&B[T32], cap, 4, "t32");
+    if (!good) {
+        if (!PyErr_Occurred())
+            PyErr_SetString(PyExc_ValueError, "pairs: bad sizes");
+        release(B, NB);
+        return NULL;
+    }
+    const double *X_ = B[X].buf, *N_ = B[N].buf, *G_ = B[G].buf, *D_ = B[D].buf;
+    const int32_t *face = B[FACE].buf, *order = B[ORD].buf;
+    const uint8_t *fl = B[FL].buf;
+    const double *ept = B[EPT].buf, *pos = B[POS].buf, *output = B[OUT].buf;
+    const double *ks = B[KS].buf, *nsb = B[NS].buf, *c = B[CEN].buf;
+    int32_t *ph = B[PH].buf, *plmp = B[PL].buf;
+    double *pe = B[PE].buf, *pg = B[PG].buf;
+    float *o32 = B[O32].buf, *d32 = B[D32].buf, *t32 = B[T32].buf;
+    int64_t *lend = B[LEND].buf;
+    Py_ssize_t np_ = 0;
+    int bad = 0;
+    Py_BEGIN_ALLOW_THREADS
+    for (Py_ssize_t oi = 0; oi < nl && !bad; oi++) {
+        int32_t l = order[oi];
+        if (l < 0 || l >= nl) {
+            bad = 1;
+            break;
+        }
+        const double *q = pos + 3 * l;
+        double out_l = output[l];
+        int rays = oi < n_hard;
+        for (Py_ssize_t p = 0; p < m; p++) {
+            double ep = ept[p * nl + l] * out_l;
+            if (!(ep > 0) || !(fl[p] & H_OK))
+                continue;
+            const double *x = X_ + 3 * p, *nv = N_ + 3 * p;
+            double v[3] = {q[0] - x[0], q[1] - x[1], q[2] - x[2]};
+            double cs = nv[0] * v[0] + nv[1] * v[1] + nv[2] * v[2];
+            if (!(cs > 0)) /* at the lamp itself v = 0: unlit */
+                continue;
+            if (np_ >= cap) {
+                bad = 2;
+                break;
+            }
+            double d2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
+            double dist = sqrt(d2);
+            cs = cs / dist;
+            if (cs > 1.0)
+                cs = 1.0;
+            double spec = 0.0;
+            int32_t f = face[p];
+            if ((fl[p] & F_SHINY) && f >= 0 && f < nf && ks[f] > 0) {
+                double L[3] = {v[0] / dist, v[1] / dist, v[2] / dist};
+                const double *dp = D_ + 3 * p;
+                double V[3] = {-dp[0], -dp[1], -dp[2]};
+                spec = ks[f] * specular(nv, L, V, nsb[f], phong) * ep;
+            }
+            ph[np_] = (int32_t)p;
+            plmp[np_] = l;
+            pe[np_] = ep * cs;
+            pg[np_] = spec;
+            if (rays) { /* twin.raycast.base.segment_rays with the geometric normal */
+                const double *g = G_ + 3 * p;
+                double s = (g[0] * v[0] + g[1] * v[1] + g[2] * v[2]) >= 0 ? eps : -eps;
+                double sx = s * g[0], sy = s * g[1], sz = s * g[2];
+                double wx = v[0] - sx, wy = v[1] - sy, wz = v[2] - sz;
+                double len = sqrt(wx * wx + wy * wy + wz * wz);
+                double inv = 1.0 / (len > 0 ? len : 1.0);
+                double tf = len - eps;
+                float *o = o32 + 3 * np_, *dd = d32 + 3 * np_;
+                o[0] = (float)(x[0] + (sx - c[0]));
+                o[1] = (float)(x[1] + (sy - c[1]));
+                o[2] = (float)(x[2] + (sz - c[2]));
+                dd[0] = (float)(wx * inv);
+                dd[1] = (float)(wy * inv);
+                dd[2] = (float)(wz * inv);
+                t32[np_] = (float)(tf < FAR ? tf : FAR);
+            }
+            np_++;
+        }
+        lend[oi] = np_;
+    }
+    Py_END_ALLOW_THREADS
+    release(B, NB);
+    if (bad) {
+        PyErr_SetString(PyExc_ValueError, bad == 1 ? "pairs: lamp index out of range"
+                                                   : "pairs: pair buffers too small");
+        return NULL;
+    }
+    return PyLong_FromSsize_t(np_);
+}
+
+/* ---------------------------------------------------------------- visibility */
+
+/* visibility(n, r, t32, grey) -> blocked count: grey = 0 where Embree's OCCLUDED answer r
+ * is 0 (blocked) on a segment of positive length, else 1 */
+static PyObject *visibility(PyObject *self, PyObject *args)
+{
+    (void)self;
+    Py_ssize_t n;
+    Py_buffer B[3] = {{0}};
+    if (!PyArg_ParseTuple(args, "ny*y*w*", &n, &B[0], &B[1], &B[2]))
+        return NULL;
+    if (!(n >= 0 && twin_need(&B[0], n, 4, "r") && twin_need(&B[1], n, 4, "t32") &&
+          twin_need(&B[2], n, 8, "grey"))) {
+        if (!PyErr_Occurred())
+            PyErr_SetString(PyExc_ValueError, "visibility: n < 0");
+        release(B, 3);
+        return NULL;
+    }
+    const int32_t *r = B[0].buf;
+    const float *t = B[1].buf;
+    double *g = B[2].buf;
+    Py_ssize_t k = 0;
+    Py_BEGIN_ALLOW_THREADS
+    for (Py_ssize_t i = 0; i < n; i++) {
+        int blocked = r[i] == 0 && t[i] > 0;
+        g[i] = blocked ? 0.0 : 1.0;
+        k += blocked;
+    }
+    Py_END_ALLOW_THREADS
+    release(B, 3);
+    return PyLong_FromSsize_t(k);
+}
+
+/* ---------------------------------------------------------------- accumulate */
+
+/* accumulate(m, row, face, flags, weight, rho, amb, rgb, n_pairs, pair_hit, pair_lamp, e,
+ *            spec, grey, tint_pair, tint_vis, out)
+ * weight (m, 3) or empty (1); grey (n_pairs,) or empty (all 1); tint_pair int64 (k,) pairs
+ * seen through a gel (their grey is ignored) with RGB visibility tint_vis (k, 3). */
+static PyObject *accumulate(PyObject *self, PyObject *args)
+{
+    (void)self;
+    Py_ssize_t m, np_;
+    enum { ROW, FACE, FL, W, RHO, AMB, RGB, PH, PL, PE, PG, GREY, TP, TV, OUTB, NB };
+    Py_buffer B[NB] = {{0}};
+    if (!PyArg_ParseTuple(args, "ny*y*y*y*y*y*y*ny*y*y*y*y*y*y*w*", &m, &B[ROW], &B[FACE],
+                          &B[FL], &B[W], &B[RHO], &B[AMB], &B[RGB], &np_, &B[PH], &B[PL],
+                          &B[PE], &B[PG], &B[GREY], &B[TP], &B[TV], &B[OUTB]))
+        return NULL;
+    Py_ssize_t nf = B[RHO].len / 24, nl = B[RGB].len / 24, nrow = B[OUTB].len / 24;
+    Py_ssize_t nt = B[TP].len / 8;
+    int has_w = B[W].len > 0, has_g = B[GREY].len > 0;
+    int good = m >= 0 && np_ >= 0 && twin_need(&B[ROW], m, 8, "rows") &&
+               twin_need(&B[FACE], m, 4, "face") && twin_need(&B[FL], m, 1, "flags") &&
+               (!has_w || twin_need(&B[W], 3 * m, 8, "weight")) &&
+               twin_need(&B[AMB], 3, 8, "ambient") && twin_need(&B[PH], np_, 4, "pair hits") &&
+               twin_need(&B[PL], np_, 4, "pair lamps") && twin_need(&B[PE], np_, 8, "pair E") &&
+               twin_need(&B[PG], np_, 8, "pair spec") &&
+               (!has_g || twin_need(&B[GREY], np_, 8, "grey")) &&
+               twin_need(&B[TV], 3 * nt, 8, "tint vis");
+    if (!good) {
+        if (!PyErr_Occurred())
+            PyErr_SetString(PyExc_ValueError, "accumulate: negative sizes");
+        release(B, NB);
+        return NULL;
+    }
+    const int64_t *row = B[ROW].buf, *tp = B[TP].buf;
+    const int32_t *face = B[FACE].buf, *ph = B[PH].buf, *pl = B[PL].buf;
+    const uint8_t *fl = B[FL].buf;
+    const double *w = B[W].buf, *rho = B[RHO].buf, *amb = B[AMB].buf, *rgb = B[RGB].buf;
+    const double *pe = B[PE].buf, *pg = B[PG].buf, *grey = B[GREY].buf, *tv = B[TV].buf;
+    double *out = B[OUTB].buf;
+    int bad = 0;
+    double *acc = NULL;
+    Py_BEGIN_ALLOW_THREADS
+    acc = calloc((size_t)(m > 0 ? m : 1) * 6, sizeof(double)); /* D (diffuse), S (direct) */
+    if (acc != NULL) {
+        for (Py_ssize_t i = 0; i < np_; i++) {
+            int32_t p = ph[i], l = pl[i];
+            if (p < 0 || p >= m || l < 0 || l >= nl) {
+                bad = 1;
+                break;
+            }
+            double v = has_g ? grey[i] : 1.0;
+            if (v == 0.0)
+                continue;
+            double a = pe[i] * v, s = pg[i] * v;
+            const double *c = rgb + 3 * l;
+            double *A = acc + 6 * p;
+            for (int k = 0; k < 3; k++) {
+                A[k] += a * c[k];
+                A[3 + k] += s * c[k];
+            }
+        }
+        for (Py_ssize_t j = 0; j < nt && !bad; j++) { /* through a gel: RGB visibility */
+            int64_t i = tp[j];
+            if (i < 0 || i >= np_ || ph[i] < 0 || ph[i] >= m || pl[i] < 0 || pl[i] >= nl) {
+                bad = 1;
+                break;
+            }
+            int32_t p = ph[i], f = face[p];
+            if (f < 0 || f >= nf) {
+                bad = 1;
+                break;
+            }
+            const double *c = rgb + 3 * pl[i], *r = rho + 3 * f;
+            double *A = acc + 6 * p;
+            int ok = (fl[p] & H_OK) != 0;
+            for (int k = 0; k < 3; k++)
+                A[3 + k] += ((ok ? r[k] : 0.0) * pe[i] + pg[i]) * tv[3 * j + k] * c[k];
+        }
+        for (Py_ssize_t p = 0; p < m && !bad; p++) {
+            int32_t f = face[p];
+            int64_t rr = row[p];
+            if (f < 0 || f >= nf || rr < 0 || rr >= nrow) {
+                bad = 1;
+                break;
+            }
+            const double *A = acc + 6 * p, *r = rho + 3 * f;
+            int ok = (fl[p] & H_OK) != 0;
+            double *o = out + 3 * rr;
+            for (int k = 0; k < 3; k++) {
+                double lum = ((ok ? r[k] : 0.0) * (amb[k] + A[k]) + A[3 + k]) / PI;
+                o[k] += has_w ? w[3 * p + k] * lum : lum;
+            }
+        }
+        free(acc);
+    }
+    Py_END_ALLOW_THREADS
+    release(B, NB);
+    if (acc == NULL)
+        return PyErr_NoMemory();
+    if (bad) {
+        PyErr_SetString(PyExc_ValueError, "accumulate: index out of range");
+        return NULL;
+    }
+    Py_RETURN_NONE;
+}
+
+static PyMethodDef methods[] = {
+    {"camera_rays", camera_rays, METH_VARARGS, "pinhole rays of pixels a..b (float64, float32)"},
+    {"hits", hits, METH_VARARGS, "first hits -> points, normals, flags; writes depth"},
+    {"pairs", pairs, METH_VARARGS, "lit pixel-lamp pairs: E, specular, float32 shadow rays"},
+    {"visibility", visibility, METH_VARARGS, "OCCLUDED answers -> grey visibility"},
+    {"accumulate", accumulate, METH_VARARGS, "reflected luminance added into the image"},
+    {NULL, NULL, 0, NULL}};
+
+static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "shade",
+                                    "Fused passes of the ray-traced preview (twin/render.py).",
+                                    -1, methods, NULL, NULL, NULL, NULL};
+
+PyMODINIT_FUNC PyInit_shade(void) { return PyModule_Create(&module); }
