@@ -14,6 +14,7 @@ FLAGS = ["-O3", "-std=c11", "-Wall", "-Wextra", "-fno-math-errno"]
 
 NATIVE = {
     "twin._native.warn": ["twin/_native/warn.c"],
+    "twin._native.rays": ["twin/_native/rays.c"],
     "twin._native.shade": ["twin/_native/shade.c"],
 }
 

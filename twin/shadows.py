@@ -165,12 +165,13 @@ def lamp_visibility(occ: Occluders, points: np.ndarray, normals: np.ndarray,
     """
     if occ.empty or len(ti) == 0:
         return np.ones((len(ti), 3))
+    fast = getattr(occ.opaque, "pair_visibility", None)
+    if occ.clear is None and fast is not None:
+        # the caster offsets each lamp and target once (float64), not each pair
+        clear = fast(lamp_pos, points, li, ti, eps, lamp_aim, normals)
+        return np.broadcast_to(clear[:, None], (len(ti), 3))  # read-only view, no copy
     p_off = np.asarray(points, float) + eps * np.asarray(normals, float)
     l_off = np.asarray(lamp_pos, float) + eps * np.asarray(lamp_aim, float)
-    fast = getattr(occ.opaque, "occluded_pairs", None)
-    if occ.clear is None and fast is not None:
-        clear = (~fast(l_off, p_off, li, ti)).astype(float)
-        return np.broadcast_to(clear[:, None], (len(ti), 3))  # read-only view, no copy
     return pair_transmission(occ, p_off[ti], None, l_off[li], eps)
 
 

@@ -22,8 +22,17 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from twin import native
+
 if TYPE_CHECKING:
     from twin.geometry import Mesh
+
+
+#: the compiled ray construction (twin/_native/rays.c), or None: numpy (the reference). The
+#: Embree adapter reads this handle at call time too, so setting it to None switches both.
+_C = native.load("rays")
+#: Embree's "no limit" distance: tfar is capped here before the float32 cast
+FAR = np.float32(1e30)
 
 
 @dataclass(frozen=True)
@@ -90,9 +99,13 @@ def segment_rays(points: np.ndarray, normals: np.ndarray | None, ends: np.ndarra
     With ``normals`` the origin moves ε [m] off the receiver's surface on the end's side,
     p + ε·sign(n·(q − p))·n; without, ε along the segment. The ray stops ε short of q.
     Origins are given relative to ``center`` [m] when set; the arithmetic is float64 and the
-    results are stored as ``dtype`` (the Embree adapter asks for float32). Column-wise loops:
-    numpy runs long inner loops instead of (P, 3) broadcasts with an inner length of 3.
+    results are stored as ``dtype`` (the Embree adapter asks for float32). float32 goes
+    through the compiled kernel when it is built (one pass, the same operations in the same
+    order, so the same bits); otherwise, and for float64, column-wise numpy loops (long inner
+    loops instead of (P, 3) broadcasts with an inner length of 3).
     """
+    if _C is not None and np.dtype(dtype) == np.float32:
+        return segment_rays_f32(points, normals, ends, eps, center)
     p = np.asarray(points, np.float64)
     q = np.asarray(ends, np.float64)
     n_p = len(p)
@@ -128,6 +141,39 @@ def segment_rays(points: np.ndarray, normals: np.ndarray | None, ends: np.ndarra
     o[:, 2] = pz + (sz - c[2])
     d[:, 0], d[:, 1], d[:, 2] = vx, vy, vz
     return o, d, tfar
+
+
+def segment_rays_f32(points: np.ndarray, normals: np.ndarray | None, ends: np.ndarray,
+                     eps: float, center: np.ndarray | None = None, t32: bool = False,
+                     ) -> tuple[np.ndarray, ...]:
+    """:func:`segment_rays` with float32 rays from the compiled kernel (``_C`` must be
+    set): origins, directions, tfar [m] (float64) and, with ``t32``, tfar capped at
+    :data:`FAR` as float32 (what Embree takes). ``ends`` may be one point broadcast to every
+    row (``np.broadcast_to``): it is not copied."""
+    p = np.ascontiguousarray(points, np.float64)
+    if p.ndim != 2 or p.shape[1] != 3:
+        raise ValueError(f"points of shape {p.shape}: expected (P, 3)")
+    q = np.asarray(ends, np.float64)
+    if q.ndim == 2 and len(q) > 1 and q.strides[0] == 0:
+        q = q[:1]  # one end broadcast to every point
+    q = np.ascontiguousarray(q)
+    if q.ndim != 2 or q.shape[1] != 3 or len(q) not in (1, len(p)):
+        raise ValueError(f"ends of shape {q.shape} for {len(p)} points")
+    nr = None
+    if normals is not None:
+        nr = np.ascontiguousarray(normals, np.float64)
+        if nr.shape != p.shape:
+            raise ValueError(f"normals of shape {nr.shape} for points of shape {p.shape}")
+    c = np.zeros(3) if center is None else np.ascontiguousarray(center, np.float64)
+    if c.shape != (3,):
+        raise ValueError(f"center of shape {c.shape}: expected (3,)")
+    n = len(p)
+    o = np.empty((n, 3), np.float32)
+    d = np.empty((n, 3), np.float32)
+    tf = np.empty(n)
+    tf32 = np.empty(n, np.float32) if t32 else None
+    _C.segment_rays(p, nr, q, float(eps), c, o, d, tf, tf32, float(FAR))
+    return (o, d, tf, tf32) if t32 else (o, d, tf)
 
 
 def make_caster(mesh: Mesh, kind: str = "auto") -> RayCaster:

@@ -12,11 +12,21 @@ Float32 lives only inside this adapter: vertices and origins are re-centred on t
 bounding-box centre before the cast to float32, so precision is relative to the set's size,
 not to its distance from the world origin. Results come back as float64; normals are the
 mesh's float64 face normals.
+
+The shadow-ray queries (:meth:`EmbreeCaster.occluded_pairs`,
+:meth:`EmbreeCaster.occluded_segments`) build their float32 rays in C (twin/_native/rays.c,
+one pass from the float64 inputs: gather, re-centring, offsets, cast) chunk by chunk inside
+the worker threads, straight before embreex traverses them: a chunk of CHUNK_RAYS rays
+(400 kB of origins and directions) is still in the core's L2 cache when Embree reads it, and
+every stage but embreex's own Python wrapper runs with the GIL released. The workers take
+chunks from a shared counter, so a core that another process slows down simply takes fewer.
+Without the compiled module (``twin.raycast.base._C`` None) the numpy reference path runs.
 """
 
 from __future__ import annotations
 
 import os
+import threading
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -24,16 +34,18 @@ from embreex import rtcore_scene
 from embreex.mesh_construction import TriangleMesh
 
 from twin.geometry import Mesh
-from twin.raycast.base import Hits, RayCaster, as_rays, no_hits, segment_rays
+from twin.raycast import base
+from twin.raycast.base import FAR, Hits, RayCaster, as_rays, no_hits, segment_rays
 
 #: rays below this count run on the calling thread (thread start-up costs more)
 THREADED_MIN = 8192
-#: rays per work item of the threaded pair queries
+#: rays per work item of the shadow-ray queries (embreex's call costs ~3 µs: ≥ 8k rays keep
+#: that under 1%; 16k float32 rays, 400 kB, stay in L2 between building and traversal)
 CHUNK_RAYS = 16384
+#: the smallest chunk the threaded queries hand out at the end of a query
+CHUNK_MIN = 2048
 #: worker threads (embreex releases the GIL)
 THREADS = max(1, min(2, os.cpu_count() or 1))
-#: Embree's "no limit" distance
-FAR = np.float32(1e30)
 
 
 class EmbreeCaster(RayCaster):
@@ -90,6 +102,9 @@ class EmbreeCaster(RayCaster):
         out = np.zeros(n, bool)
         if self._scene is None or n == 0:
             return out
+        if base._C is not None:
+            self._segments_c(p, nrm, q, float(eps), out)
+            return out
 
         def fn(a: int, b: int) -> None:
             o, d, tf = segment_rays(p[a:b], None if nrm is None else nrm[a:b], q[a:b], eps,
@@ -106,26 +121,80 @@ class EmbreeCaster(RayCaster):
         return out
 
     def occluded_pairs(self, starts: np.ndarray, ends: np.ndarray, start_idx: np.ndarray,
-                       end_idx: np.ndarray) -> np.ndarray:
-        """(P,) True where a surface blocks the open segment starts[start_idx] ↔
-        ends[end_idx] [m] (both already offset by the caller).
+                       end_idx: np.ndarray, eps: float = 0.0,
+                       start_dirs: np.ndarray | None = None,
+                       end_dirs: np.ndarray | None = None) -> np.ndarray:
+        """(P,) True where a surface blocks the open segment between
+        starts[start_idx] + ε·start_dirs[start_idx] and ends[end_idx] + ε·end_dirs[end_idx]
+        [m] (``starts`` (S, 3), ``ends`` (E, 3); dirs None: that end is not moved).
 
-        Pairs are grouped by start (a lamp); each ray runs from its end (a target) o toward
-        the start s as o + t·(s − o), 0 < t < 1, so no normalisation is needed, and per pair
-        the work is one float32 gather and one difference, on the worker threads.
+        Each ray runs from its end (a target) o toward its start (a lamp) s as
+        o + t·(s − o), 0 < t < 1, so no normalisation is needed. The ends are offset and
+        re-centred once per point, not per pair; per pair the work is a float32 gather and a
+        difference, on the worker threads (compiled; numpy when it is not built).
         """
+        return self._pairs(starts, ends, start_idx, end_idx, eps, start_dirs, end_dirs, bool)
+
+    def pair_visibility(self, starts: np.ndarray, ends: np.ndarray, start_idx: np.ndarray,
+                        end_idx: np.ndarray, eps: float = 0.0,
+                        start_dirs: np.ndarray | None = None,
+                        end_dirs: np.ndarray | None = None) -> np.ndarray:
+        """(P,) visibility [1] of the same segments as :meth:`occluded_pairs`: 0.0 blocked,
+        1.0 clear (float64, written straight from Embree's answers)."""
+        return self._pairs(starts, ends, start_idx, end_idx, eps, start_dirs, end_dirs,
+                           np.float64)
+
+    def _pairs(self, starts, ends, start_idx, end_idx, eps, start_dirs, end_dirs, kind):
         si = np.asarray(start_idx)
         ei = np.asarray(end_idx)
         n = len(si)
-        out = np.zeros(n, bool)
+        if len(ei) != n:
+            raise ValueError(f"{n} start indices but {len(ei)} end indices")
+        s = _points(starts, "starts")
+        e = _points(ends, "ends")
+        sd = None if start_dirs is None else _points(start_dirs, "start_dirs", s.shape)
+        ed = None if end_dirs is None else _points(end_dirs, "end_dirs", e.shape)
         if self._scene is None or n == 0:
-            return out
+            return np.zeros(n, bool) if kind is bool else np.ones(n)
+        C = base._C
+        if C is None:
+            blocked = self._pairs_numpy(s if sd is None else s + eps * sd,
+                                        e if ed is None else e + eps * ed, si, ei)
+            return blocked if kind is bool else np.where(blocked, 0.0, 1.0)
+        # offset and re-centred in float64, then float32, once per point: the segment ends
+        # are exact to 1 float32 ulp of the set's size, as Embree's own arithmetic is
+        c = np.ascontiguousarray(self.center, np.float64)
+        s32, e32 = _padded(len(s)), _padded(len(e))
+        C.recenter(s, sd, float(eps), c, s32)
+        C.recenter(e, ed, float(eps), c, e32)
+        si = np.ascontiguousarray(si, np.int64)
+        ei = np.ascontiguousarray(ei, np.int64)
+        one = self._ones(min(n, CHUNK_RAYS))
+        run = self._scene.run
+        out = np.empty(n, kind)
+        finish = C.blocked if kind is bool else C.visible
+        args = (None,) if kind is bool else ()
+
+        def work(a: int, b: int, bufs) -> None:
+            m = b - a
+            o, d = bufs[0][:m], bufs[1][:m]
+            C.pair_rays(s32, e32, si[a:b], ei[a:b], o, d)
+            finish(run(o, d, dists=one[:m], query="OCCLUDED"), out[a:b], *args)
+
+        self._chunks(n, work)
+        return out
+
+    def _pairs_numpy(self, starts, ends, si, ei) -> np.ndarray:
+        """The numpy reference of :meth:`occluded_pairs` (ends already offset): pairs grouped
+        by start, one float32 gather and one difference per column."""
+        n = len(si)
+        out = np.zeros(n, bool)
         order = None
         if n > 1 and np.any(si[1:] < si[:-1]):
             order = np.argsort(si, kind="stable")
             si, ei = si[order], ei[order]
-        # re-centred in float64, then float32: the segment ends are exact to 1 float32 ulp of
-        # the set's size, as Embree's own arithmetic is; the offsets are ~170 ulps
+        if len(si) and (si.min() < 0 or si.max() >= len(starts)):
+            raise IndexError(f"start index out of [0, {len(starts)})")
         s32 = (np.asarray(starts, np.float64) - self.center).astype(np.float32)
         e32 = (np.asarray(ends, np.float64) - self.center).astype(np.float32)
         one = np.ones(min(n, CHUNK_RAYS), np.float32)
@@ -153,6 +222,77 @@ class EmbreeCaster(RayCaster):
         out[order] = res
         return out
 
+    def _chunks(self, n: int, work) -> None:
+        """Run ``work(a, b, buffers)`` over [0, n) in chunks of at most CHUNK_RAYS rays: on
+        the calling thread for small n or one thread, else on the pool's workers, which take
+        chunks from a shared position (guided: chunks shrink toward CHUNK_MIN as the rest
+        shrinks, so both cores finish together even when another process slows one). Each
+        worker allocates its float32 ray buffers once."""
+        if self._pool is None or n < THREADED_MIN:
+            m = min(n, CHUNK_RAYS)
+            bufs = (np.empty((m, 3), np.float32), np.empty((m, 3), np.float32))
+            for a in range(0, n, CHUNK_RAYS):
+                work(a, min(n, a + CHUNK_RAYS), bufs)
+            return
+        lock = threading.Lock()
+        pos = [0]
+        share = 2 * self.threads
+
+        def take() -> tuple[int, int]:
+            with lock:
+                a = pos[0]
+                m = min(CHUNK_RAYS, max(CHUNK_MIN, (n - a) // share))
+                b = pos[0] = min(n, a + m)
+            return a, b
+
+        def worker() -> None:
+            m = min(n, CHUNK_RAYS)
+            bufs = (np.empty((m, 3), np.float32), np.empty((m, 3), np.float32))
+            while True:
+                a, b = take()
+                if a >= b:
+                    return
+                work(a, b, bufs)
+
+        futures = [self._pool.submit(worker) for _ in range(self.threads)]
+        for f in futures:
+            f.result()
+
+    def _segments_c(self, p, nrm, q, eps: float, out: np.ndarray) -> None:
+        """occluded_segments on the compiled ray builder (rays.c segment_rays)."""
+        C = base._C
+        p = np.ascontiguousarray(p)
+        nrm = None if nrm is None else np.ascontiguousarray(nrm)
+        if q.ndim == 2 and len(q) > 1 and q.strides[0] == 0:
+            q = q[:1]  # one end broadcast to every point: not copied
+        q = np.ascontiguousarray(q)
+        if p.ndim != 2 or p.shape[1] != 3 or q.ndim != 2 or q.shape[1] != 3 or \
+                len(q) not in (1, len(p)) or (nrm is not None and nrm.shape != p.shape):
+            raise ValueError(f"points {p.shape}, normals {None if nrm is None else nrm.shape}, "
+                             f"ends {q.shape}: expected (P, 3) each (ends may be (1, 3))")
+        c = np.ascontiguousarray(self.center, np.float64)
+        far = float(FAR)
+        run = self._scene.run
+        one_end = len(q) == 1
+
+        def work(a: int, b: int, bufs) -> None:
+            m = b - a
+            o, d = bufs[0][:m], bufs[1][:m]
+            tf = np.empty(m)
+            t32 = np.empty(m, np.float32)
+            C.segment_rays(p[a:b], None if nrm is None else nrm[a:b], q if one_end else q[a:b],
+                           eps, c, o, d, tf, t32, far)
+            C.blocked(run(o, d, dists=t32, query="OCCLUDED"), out[a:b], tf)
+
+        self._chunks(len(p), work)
+
+    def _ones(self, n: int) -> np.ndarray:
+        """A cached float32 array of ones (tfar of the pair rays), at least n long."""
+        one = getattr(self, "_one", None)
+        if one is None or len(one) < n:
+            one = self._one = np.ones(max(n, 1), np.float32)
+        return one
+
     def intersect(self, origins: np.ndarray, dirs: np.ndarray,
                   tfar: np.ndarray | None = None) -> Hits:
         o32, d32, t32 = self._f32(origins, dirs, tfar)
@@ -175,3 +315,19 @@ class EmbreeCaster(RayCaster):
         normal = np.where(hit[:, None],
                           np.take(self.mesh.face_normals, np.maximum(face, 0), axis=0), 0.0)
         return Hits(t, face, bary, normal)
+
+
+def _points(a: np.ndarray, what: str, shape: tuple | None = None) -> np.ndarray:
+    """``a`` as a C-contiguous float64 (N, 3) array (ValueError naming ``what``)."""
+    x = np.ascontiguousarray(a, np.float64)
+    if x.ndim != 2 or x.shape[1] != 3 or (shape is not None and x.shape != shape):
+        raise ValueError(f"{what} of shape {x.shape}: expected {shape or '(N, 3)'}")
+    return x
+
+
+def _padded(n: int) -> np.ndarray:
+    """A float32 buffer of n points (3 n floats) and one zero float after them, so the
+    ray builder reads every row with one 4-float load (twin/_native/rays.c pair_rays)."""
+    buf = np.empty(3 * n + 1, np.float32)
+    buf[-1] = 0.0
+    return buf
