@@ -3,6 +3,8 @@
 import numpy as np
 import pytest
 
+# every test here on the compiled shadow-ray builder and on the numpy reference
+from tests.geometry.test_native_rays import ray_builder  # noqa: F401
 from twin import geometry as g
 from twin.raycast import make_caster
 from twin.raycast.embree import EmbreeCaster
