@@ -22,7 +22,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from twin import native
 from twin.vec import unit
+
+#: the renderer's compiled passes (twin/_native/shade.c), or None: numpy
+_C = native.load("shade")
 
 Vec3 = tuple[float, float, float]
 
@@ -74,17 +78,24 @@ def pixel_rays(cam: Camera) -> tuple[np.ndarray, np.ndarray]:
     """Origins and unit directions (W·H, 3) of the rays through the pixel centres, row-major
     from the top left (antialiasing: render a camera of s·W × s·H and average s × s blocks)."""
     w, h, t = cam.width, cam.height, cam.tan_half
-    x = (2.0 * (np.arange(w) + 0.5) / w - 1.0) * t
-    y = (1.0 - 2.0 * (np.arange(h) + 0.5) / h) * t * h / w
-    r, u, f = cam.axes()
-    d = np.empty((h, w, 3))
-    d[:] = f
-    d += y[:, None, None] * u
-    d += x[None, :, None] * r
-    d = d.reshape(-1, 3)
-    d /= np.sqrt(np.einsum("ij,ij->i", d, d))[:, None]  # |d| ≥ 1: f is a unit vector ⟂ r, u
-    o = np.broadcast_to(np.asarray(cam.position, float), d.shape)
-    return np.ascontiguousarray(o), d
+    pos = np.asarray(cam.position, float)
+    d = np.empty((h * w, 3))
+    if _C is not None:  # one pass, the same formulas and order of operations
+        e = np.zeros(0, np.float32)
+        _C.camera_rays(0, w * h, w, h, t, np.ascontiguousarray(cam.axes()), pos,
+                       np.zeros(3), e, e, d)
+    else:
+        x = (2.0 * (np.arange(w) + 0.5) / w - 1.0) * t
+        y = (1.0 - 2.0 * (np.arange(h) + 0.5) / h) * t * h / w
+        r, u, f = cam.axes()
+        # per component, as (h, w) outer sums: long 1-D loops instead of (h, w, 3) broadcasts
+        comp = [np.add.outer(f[k] + y * u[k], x * r[k]).ravel() for k in range(3)]
+        s = np.sqrt(comp[0] * comp[0] + comp[1] * comp[1] + comp[2] * comp[2])  # ≥ 1
+        for k in range(3):
+            np.divide(comp[k], s, out=d[:, k])
+    o = np.empty_like(d)
+    o[:] = pos
+    return o, d
 
 
 def project(cam: Camera, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

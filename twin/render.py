@@ -51,7 +51,9 @@ from __future__ import annotations
 
 import math
 import os
+import threading
 import time
+import weakref
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
@@ -67,7 +69,7 @@ from twin.raycast.base import segment_rays
 from twin.reflect import blinn_specular, phong_specular, refract
 from twin.sampling import REPLICATES, soft_transmission
 from twin.scene import Scene
-from twin.shadows import prepare, ray_offset, scene_size, segments, transmission
+from twin.shadows import occluder_boxes, prepare, ray_offset, scene_size, segments, transmission
 from twin.tonemap import auto_white, to_8bit
 
 LEVELS = ("direct", "shadows", "soft", "bounce")
@@ -80,6 +82,7 @@ _C = native.load("shade")
 _F32_EMPTY = np.zeros(0, np.float32)
 _F64_EMPTY = np.zeros(0)
 _I64_EMPTY = np.zeros(0, np.int64)
+_U8_EMPTY = np.zeros(0, np.uint8)
 #: per-face flags of the compiled path (shade.c F_*) and per-hit flags (H_*)
 F_SMOOTH, F_TWO, F_CLEAR, F_SHINY, H_FRONT, H_OK = 1, 2, 4, 8, 16, 32
 #: Embree's "no limit" distance (float32)
@@ -178,6 +181,38 @@ def corner_normals(mesh: Mesh, crease_deg: float = 30.0) -> np.ndarray:
     return np.where(n > 0, acc / np.where(n > 0, n, 1.0), fn[:, None, :])
 
 
+def _smooth_normals(mesh: Mesh, crease_deg: float) -> tuple[np.ndarray, np.ndarray]:
+    """Corner normals (:func:`corner_normals`) and which faces need them: those whose corner
+    normals differ from the face normal (by 1e-12); flat shading is exact on the others."""
+    corners = corner_normals(mesh, crease_deg)
+    smooth = (np.einsum("fkj,fj->fk", corners, np.asarray(mesh.face_normals))
+              .min(axis=1, initial=1.0) < 1.0 - 1e-12) if mesh.n_faces else np.zeros(0, bool)
+    return corners, smooth
+
+
+#: sets whose casters and normal tables are kept (most recently used)
+SETS_KEPT = 4
+_SETS: dict[int, tuple[weakref.ref, dict]] = {}
+_SETS_LOCK = threading.Lock()
+
+
+def _for_set(mesh: Mesh, key: tuple, build: Callable):
+    """``build()`` for ``mesh``, made once per set and kept for the next renders of it: the
+    Embree scenes and the corner normals depend on the set only (a mesh's arrays are
+    read-only), so previews after a settings change re-use them. At most SETS_KEPT sets."""
+    with _SETS_LOCK:
+        entry = _SETS.pop(id(mesh), None)
+        if entry is None or entry[0]() is not mesh:
+            entry = (weakref.ref(mesh), {})
+        _SETS[id(mesh)] = entry  # most recent last
+        while len(_SETS) > SETS_KEPT:
+            del _SETS[next(iter(_SETS))]
+        tables = entry[1]
+        if key not in tables:
+            tables[key] = build()
+        return tables[key]
+
+
 class _Context:
     """What every chunk needs: the scene packed, the casters, the per-face tables."""
 
@@ -185,16 +220,15 @@ class _Context:
         self.scene, self.mesh, self.opt = scene, mesh, opt
         self.pack = pack_lamps(scene.lamps)
         self.amb = ambient_rgb(scene)
-        self.caster = make_caster(mesh, opt.caster)
-        self.occ = prepare(mesh, opt.caster) if LEVELS.index(opt.level) >= 1 else None
+        self.caster = _for_set(mesh, ("caster", opt.caster),
+                               lambda: make_caster(mesh, opt.caster))
+        self.occ = _for_set(mesh, ("occluders", opt.caster), lambda: prepare(mesh, opt.caster)) \
+            if LEVELS.index(opt.level) >= 1 else None
         self.eps = ray_offset(scene_size(mesh.vertices, self.pack.pos,
                                          np.asarray(cam.position, float)))
-        self.corners = corner_normals(mesh, opt.crease_deg)
         self.fn = np.asarray(mesh.face_normals)
-        # faces whose corner normals all equal the face normal (to 1e-12): flat shading is
-        # exact there, so only the other faces' hits interpolate
-        self.smooth = (np.einsum("fkj,fj->fk", self.corners, self.fn).min(axis=1, initial=1.0)
-                       < 1.0 - 1e-12) if mesh.n_faces else np.zeros(0, bool)
+        self.corners, self.smooth = _for_set(mesh, ("normals", opt.crease_deg),
+                                             lambda: _smooth_normals(mesh, opt.crease_deg))
         mats = mesh.materials
         fm = mesh.face_material
         self.rho = mesh.face_reflectance
@@ -206,6 +240,7 @@ class _Context:
         self.eta = np.array([m.refractive_index for m in mats], float)[fm]
         self.radius = np.sqrt(self.pack.r2)
         self.native = _native_tables(self)
+        self.gel_pairs: list[tuple] = []  # the compiled path's pairs left for _finish_gels
 
 
 @dataclass(frozen=True)
@@ -225,6 +260,8 @@ class _Native:
     ns: np.ndarray
     order: np.ndarray
     n_hard: int
+    packed: np.ndarray
+    gel_boxes: np.ndarray
     shadows: bool
 
 
@@ -234,6 +271,19 @@ def _embree_run(caster) -> Callable | None:
     Embree directly instead of through the caster's own pool."""
     scene = getattr(caster, "_scene", None)
     return None if scene is None else scene.run
+
+
+def _gel_boxes(ctx: _Context) -> np.ndarray:
+    """(B, 2, 3) boxes [m] around the transmissive faces, padded by the ray offset (far more
+    than float32 rounding): a shadow ray that meets none of them is blocked by opaque faces
+    only. Empty without shadows or gels."""
+    occ = ctx.occ
+    if occ is None or occ.clear is None:
+        return np.zeros((0, 2, 3))
+    b = occluder_boxes(occ.clear.mesh).copy()
+    b[:, 0] -= ctx.eps
+    b[:, 1] += ctx.eps
+    return np.ascontiguousarray(b, np.float64)
 
 
 def _native_tables(ctx: _Context) -> _Native | None:
@@ -263,6 +313,8 @@ def _native_tables(ctx: _Context) -> _Native | None:
                    kind=np.ascontiguousarray(kind, np.uint8),
                    rho=np.ascontiguousarray(ctx.rho, f64), ks=np.ascontiguousarray(ctx.ks, f64),
                    ns=np.ascontiguousarray(ctx.ns, f64), order=order,
+                   packed=np.ascontiguousarray(ctx.pack.packed, f64),
+                   gel_boxes=_gel_boxes(ctx),
                    n_hard=int(hard.sum()), shadows=shadows)
 
 
@@ -343,6 +395,7 @@ def render(scene: Scene, mesh: Mesh, cam: Camera, options: RenderOptions | None 
             c, lay, _ = _trace_native(ctx, _rays32(nat, oc, dc), rows, wc,
                                       range(1, MAX_DEPTH), out, depth)
         finished(c, lay, 0)
+    _finish_gels(ctx, out)
     why = [_level_text(ctx, counts)]
     if opt.level == "bounce" and mesh.n_faces and layers:
         e_ind, text, n_gather = _indirect(ctx, big, layers, depth, progress, done, total)
@@ -549,7 +602,6 @@ def _shade_native(ctx: _Context, x: np.ndarray, nv: np.ndarray, ngv: np.ndarray,
                       np.zeros(0, np.int32), np.zeros(0, np.int32), _F64_EMPTY, _F64_EMPTY,
                       _F64_EMPTY, _I64_EMPTY, _F64_EMPTY, out)
         return 0
-    ept = np.ascontiguousarray(unit_contributions(x, None, pk))  # (m, L) [lx per output]
     cap = m * nl
     ph = np.empty(cap, np.int32)
     pl = np.empty(cap, np.int32)
@@ -562,10 +614,11 @@ def _shade_native(ctx: _Context, x: np.ndarray, nv: np.ndarray, ngv: np.ndarray,
         t32 = np.empty(cap, np.float32)
     else:
         o32 = d32 = t32 = _F32_EMPTY
+    gel = np.empty(cap, np.uint8) if nh_l and len(nat.gel_boxes) else _U8_EMPTY
     lend = np.empty(nl, np.int64)
-    n_pairs = _C.pairs(m, x, nv, ngv, da, face, fl, ept, nat.order, nh_l, pk.pos, pk.output,
+    n_pairs = _C.pairs(m, x, nv, ngv, da, face, fl, nat.packed, nat.order, nh_l, pk.output,
                        nat.ks, nat.ns, int(ctx.opt.specular == "phong"), ctx.eps, nat.center,
-                       ph, pl, pe, pg, o32, d32, t32, lend)
+                       nat.gel_boxes, ph, pl, pe, pg, o32, d32, t32, gel, lend)
     grey = _F64_EMPTY
     tints: list[tuple[np.ndarray, np.ndarray]] = []
     n_rays = 0
@@ -575,8 +628,9 @@ def _shade_native(ctx: _Context, x: np.ndarray, nv: np.ndarray, ngv: np.ndarray,
         if nh:
             n_rays += nh
             res = nat.run(o32[:nh], d32[:nh], dists=t32[:nh], query="OCCLUDED")
-            if _C.visibility(nh, _c(res, np.int32), t32, grey) and ctx.occ.clear is not None:
-                tints += _through_gels(ctx, x, ngv, ph, pl, o32, d32, t32, grey, nh)
+            if _C.visibility(nh, _c(res, np.int32), t32, grey) and len(gel):
+                _through_gels(ctx, x, ngv, face, rows, wa, ph, pl, pe, pg, o32, d32, t32, gel,
+                              grey, nh)
         for oi in range(nh_l, nl):  # disc lamps at the soft level
             a = int(lend[oi - 1]) if oi else 0
             b = int(lend[oi])
@@ -605,27 +659,41 @@ def _shade_native(ctx: _Context, x: np.ndarray, nv: np.ndarray, ngv: np.ndarray,
     return n_rays
 
 
-def _through_gels(ctx: _Context, x: np.ndarray, ngv: np.ndarray, ph: np.ndarray,
-                  pl: np.ndarray, o32: np.ndarray, d32: np.ndarray, t32: np.ndarray,
-                  grey: np.ndarray, nh: int) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Pairs that the query against every face found blocked (grey 0): the same float32 rays
-    against the opaque faces, then the ones no opaque face blocks step through the gels
-    (:func:`twin.shadows.transmission`); sets ``grey`` and returns the pairs whose RGB
-    visibility differs between channels, with that visibility."""
-    b = np.flatnonzero(grey[:nh] == 0.0)
-    nat, occ = ctx.native, ctx.occ
+def _through_gels(ctx: _Context, x: np.ndarray, ngv: np.ndarray, face: np.ndarray,
+                  rows: np.ndarray, wa: np.ndarray | None, ph: np.ndarray, pl: np.ndarray,
+                  pe: np.ndarray, pg: np.ndarray, o32: np.ndarray, d32: np.ndarray,
+                  t32: np.ndarray, gel: np.ndarray, grey: np.ndarray, nh: int) -> None:
+    """Pairs that the query against every face found blocked (grey 0) and whose segment
+    meets a gel's box: the same float32 rays are asked again against the opaque faces; those
+    no opaque face blocks are left for :func:`_finish_gels` (their RGB visibility through the
+    gels, for all chunks in one pass). Blocked rays that meet no gel box stay 0."""
+    b = np.flatnonzero((grey[:nh] == 0.0) & (gel[:nh] != 0))
+    nat = ctx.native
     if nat.opaque_run is not None and len(b):
         shut = nat.opaque_run(np.take(o32, b, axis=0), np.take(d32, b, axis=0),
                               dists=np.take(t32, b), query="OCCLUDED") == 0
         b = b[~shut]
     if len(b) == 0:
-        return []
+        return
     j = np.take(ph, b)
-    ends = np.take(ctx.pack.pos, np.take(pl, b), axis=0)
-    o, dd, tfb = segments(np.take(x, j, axis=0), np.take(ngv, j, axis=0), ends, ctx.eps)
-    g_b, tint = _split_grey(transmission(occ, o, dd, tfb, ctx.eps), b)
-    grey[b] = g_b
-    return [] if tint is None else [tint]
+    li = np.take(pl, b)
+    rho = np.take(ctx.rho, np.take(face, j), axis=0)  # pairs exist on reflecting sides only
+    w = np.ones((len(b), 3)) if wa is None else np.take(wa, j, axis=0)
+    ctx.gel_pairs.append((np.take(rows, j), np.take(x, j, axis=0), np.take(ngv, j, axis=0), li,
+                          rho * np.take(pe, b)[:, None] + np.take(pg, b)[:, None], w))
+
+
+def _finish_gels(ctx: _Context, out: np.ndarray) -> None:
+    """Add the pairs :func:`_through_gels` left: (ρ E + spec) ⊙ T_rgb ⊙ rgb_l ⊙ weight / π
+    with T_rgb the RGB transmission of the gels along the segment
+    (:func:`twin.shadows.transmission`), all chunks' pairs in one call."""
+    if not ctx.gel_pairs:
+        return
+    rows, x, g, li, f, w = (np.concatenate(z) for z in zip(*ctx.gel_pairs, strict=True))
+    ctx.gel_pairs.clear()
+    o, d, tf = segments(x, g, np.take(ctx.pack.pos, li, axis=0), ctx.eps)
+    vis = transmission(ctx.occ, o, d, tf, ctx.eps)
+    np.add.at(out, rows, f * vis * np.take(ctx.pack.rgb, li, axis=0) * w / math.pi)
 
 
 def _scatter_add(a: np.ndarray, rows: np.ndarray, v: np.ndarray) -> None:

@@ -20,6 +20,7 @@
  * GIL is released while computing so the renderer's chunks run on both cores.
  */
 #include "common.h"
+#include "warn_kernel.h"
 
 #include <math.h>
 #include <stdint.h>
@@ -265,38 +266,75 @@ static inline double specular(const double *n, const double *l, const double *v,
     return lobe(n[0] * hx + n[1] * hy + n[2] * hz, ns);
 }
 
-/* pairs(m, x, n, g, d, face, flags, ept, order, n_hard, pos, output, ks, ns, phong, eps,
- *       center, out_hit, out_lamp, out_e, out_g, o32, d32, t32, lamp_end) -> n_pairs
- * ept (m, L): the lamps' E_perp per unit output at the hits; order (L,) int32: the lamps in
- * the order their pairs are written, the first n_hard get float32 shadow rays (pair index =
- * ray index). lamp_end (L,) int64: end of each ordered lamp's pairs. */
+/* does the segment o + t dir, 0 <= t <= tf, meet any of the nb boxes (lo, hi) (nb, 2, 3)? */
+static inline int crosses_box(const double *o, const double *dir, double tf, const double *box,
+                              Py_ssize_t nb)
+{
+    for (Py_ssize_t b = 0; b < nb; b++) {
+        const double *lo = box + 6 * b, *hi = lo + 3;
+        double t0 = 0.0, t1 = tf;
+        int in = 1;
+        for (int k = 0; k < 3 && in; k++) {
+            if (dir[k] == 0.0) {
+                in = o[k] >= lo[k] && o[k] <= hi[k];
+                continue;
+            }
+            double inv = 1.0 / dir[k];
+            double a = (lo[k] - o[k]) * inv, c = (hi[k] - o[k]) * inv;
+            if (a > c) {
+                double tmp = a;
+                a = c;
+                c = tmp;
+            }
+            t0 = a > t0 ? a : t0;
+            t1 = c < t1 ? c : t1;
+            in = t0 <= t1;
+        }
+        if (in)
+            return 1;
+    }
+    return 0;
+}
+
+/* pairs(m, x, n, g, d, face, flags, packed, order, n_hard, output, ks, ns, phong, eps,
+ *       center, boxes, out_hit, out_lamp, out_e, out_g, o32, d32, t32, out_gel, lamp_end)
+ *       -> n_pairs
+ * packed (L, TWIN_WARN_K): the lamps (LampPack.packed), E_perp from warn_kernel.h at each
+ * hit facing the lamp; order (L,) int32: the lamps in the order their pairs are written, the
+ * first n_hard get float32 shadow rays (pair index = ray index). lamp_end (L,) int64: end of
+ * each ordered lamp's pairs. boxes (B, 2, 3) [m] hold every transmissive face (padded by
+ * the caller): out_gel (u8) is 1 for a shadow ray whose segment meets one of them (it may
+ * pass a gel: blocked, it is asked again), else 0. */
 static PyObject *pairs(PyObject *self, PyObject *args)
 {
     (void)self;
     Py_ssize_t m, n_hard;
     int phong;
     double eps;
-    enum { X, N, G, D, FACE, FL, EPT, ORD, POS, OUT, KS, NS, CEN, PH, PL, PE, PG, O32, D32, T32,
-           LEND, NB };
+    enum { X, N, G, D, FACE, FL, PACK, ORD, OUT, KS, NS, CEN, BOX, PH, PL, PE, PG, O32, D32,
+           T32, GEL, LEND, NB };
     Py_buffer B[NB] = {{0}};
-    if (!PyArg_ParseTuple(args, "ny*y*y*y*y*y*y*y*ny*y*y*y*idy*w*w*w*w*w*w*w*w*", &m, &B[X],
-                          &B[N], &B[G], &B[D], &B[FACE], &B[FL], &B[EPT], &B[ORD], &n_hard,
-                          &B[POS], &B[OUT], &B[KS], &B[NS], &phong, &eps, &B[CEN], &B[PH],
-                          &B[PL], &B[PE], &B[PG], &B[O32], &B[D32], &B[T32], &B[LEND]))
+    if (!PyArg_ParseTuple(args, "ny*y*y*y*y*y*y*y*ny*y*y*idy*y*w*w*w*w*w*w*w*w*w*", &m, &B[X],
+                          &B[N], &B[G], &B[D], &B[FACE], &B[FL], &B[PACK], &B[ORD], &n_hard,
+                          &B[OUT], &B[KS], &B[NS], &phong, &eps, &B[CEN], &B[BOX], &B[PH],
+                          &B[PL], &B[PE], &B[PG], &B[O32], &B[D32], &B[T32], &B[GEL],
+                          &B[LEND]))
         return NULL;
     Py_ssize_t nl = B[OUT].len / 8, nf = B[KS].len / 8;
-    Py_ssize_t cap = B[PH].len / 4;
+    Py_ssize_t cap = B[PH].len / 4, nbox = B[BOX].len / 48;
     int good = m >= 0 && n_hard >= 0 && n_hard <= nl && twin_need(&B[X], 3 * m, 8, "x") &&
                twin_need(&B[N], 3 * m, 8, "n") && twin_need(&B[G], 3 * m, 8, "g") &&
                twin_need(&B[D], 3 * m, 8, "d") && twin_need(&B[FACE], m, 4, "face") &&
-               twin_need(&B[FL], m, 1, "flags") && twin_need(&B[EPT], m * nl, 8, "ept") &&
-               twin_need(&B[ORD], nl, 4, "order") && twin_need(&B[POS], 3 * nl, 8, "pos") &&
+               twin_need(&B[FL], m, 1, "flags") &&
+               twin_need(&B[PACK], nl * TWIN_WARN_K, 8, "packed lamps") &&
+               twin_need(&B[ORD], nl, 4, "order") &&
                twin_need(&B[NS], nf, 8, "n_s") && twin_need(&B[CEN], 3, 8, "center") &&
                twin_need(&B[PL], cap, 4, "pair lamps") && twin_need(&B[PE], cap, 8, "pair E") &&
                twin_need(&B[PG], cap, 8, "pair spec") && twin_need(&B[LEND], nl, 8, "lamp_end");
     if (good && n_hard > 0)
         good = twin_need(&B[O32], 3 * cap, 4, "o32") && twin_need(&B[D32], 3 * cap, 4, "d32") &&
-               twin_need(&B[T32], cap, 4, "t32");
+               twin_need(&B[T32], cap, 4, "t32") &&
+               (nbox == 0 || twin_need(&B[GEL], cap, 1, "gel flags"));
     if (!good) {
         if (!PyErr_Occurred())
             PyErr_SetString(PyExc_ValueError, "pairs: bad sizes");
@@ -306,32 +344,37 @@ static PyObject *pairs(PyObject *self, PyObject *args)
     const double *X_ = B[X].buf, *N_ = B[N].buf, *G_ = B[G].buf, *D_ = B[D].buf;
     const int32_t *face = B[FACE].buf, *order = B[ORD].buf;
     const uint8_t *fl = B[FL].buf;
-    const double *ept = B[EPT].buf, *pos = B[POS].buf, *output = B[OUT].buf;
+    const double *packed = B[PACK].buf, *output = B[OUT].buf;
     const double *ks = B[KS].buf, *nsb = B[NS].buf, *c = B[CEN].buf;
     int32_t *ph = B[PH].buf, *plmp = B[PL].buf;
     double *pe = B[PE].buf, *pg = B[PG].buf;
     float *o32 = B[O32].buf, *d32 = B[D32].buf, *t32 = B[T32].buf;
+    const double *box = B[BOX].buf;
+    uint8_t *gel = B[GEL].buf;
     int64_t *lend = B[LEND].buf;
     Py_ssize_t np_ = 0;
     int bad = 0;
     Py_BEGIN_ALLOW_THREADS
     for (Py_ssize_t oi = 0; oi < nl && !bad; oi++) {
         int32_t l = order[oi];
-        if (l < 0 || l >= nl) {
+        twin_warn_lamp lp;
+        if (l < 0 || l >= nl || !twin_warn_unpack(packed + (Py_ssize_t)l * TWIN_WARN_K, &lp)) {
             bad = 1;
             break;
         }
-        const double *q = pos + 3 * l;
+        const double *q = lp.pos;
         double out_l = output[l];
         int rays = oi < n_hard;
         for (Py_ssize_t p = 0; p < m; p++) {
-            double ep = ept[p * nl + l] * out_l;
-            if (!(ep > 0) || !(fl[p] & H_OK))
+            if (!(fl[p] & H_OK))
                 continue;
             const double *x = X_ + 3 * p, *nv = N_ + 3 * p;
             double v[3] = {q[0] - x[0], q[1] - x[1], q[2] - x[2]};
             double cs = nv[0] * v[0] + nv[1] * v[1] + nv[2] * v[2];
-            if (!(cs > 0)) /* at the lamp itself v = 0: unlit */
+            if (!(cs > 0)) /* facing away; at the lamp itself v = 0: unlit */
+                continue;
+            double ep = twin_warn_unit(&lp, x, NULL) * out_l; /* E_perp [lx] */
+            if (!(ep > 0))
                 continue;
             if (np_ >= cap) {
                 bad = 2;
@@ -370,6 +413,11 @@ static PyObject *pairs(PyObject *self, PyObject *args)
                 dd[1] = (float)(wy * inv);
                 dd[2] = (float)(wz * inv);
                 t32[np_] = (float)(tf < FAR ? tf : FAR);
+                if (nbox) {
+                    double o64[3] = {x[0] + sx, x[1] + sy, x[2] + sz};
+                    double u64[3] = {wx * inv, wy * inv, wz * inv};
+                    gel[np_] = (uint8_t)crosses_box(o64, u64, tf, box, nbox);
+                }
             }
             np_++;
         }
@@ -378,7 +426,7 @@ static PyObject *pairs(PyObject *self, PyObject *args)
     Py_END_ALLOW_THREADS
     release(B, NB);
     if (bad) {
-        PyErr_SetString(PyExc_ValueError, bad == 1 ? "pairs: lamp index out of range"
+        PyErr_SetString(PyExc_ValueError, bad == 1 ? "pairs: bad lamp index or packed lamp row"
                                                    : "pairs: pair buffers too small");
         return NULL;
     }
