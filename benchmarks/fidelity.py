@@ -10,9 +10,11 @@ same physics. Relative errors are |E − E_ref| / max(E_ref, 1 % of the median E
 
 Then the speed goal: the shadows level's lamp–target pairs per second against raw embreex
 OCCLUDED rays per second on the same rays, same scene, same thread count, interleaved
-repeats (best of each); and soft sampling's time against samples (linear?).
+repeats (best of each, and the spread of the per-repeat ratios, since the machine is
+shared); and soft sampling's time against samples (linear?).
 
     python benchmarks/fidelity.py [--quick] [--no-radiance] [--plot docs/fidelity-error-vs-time.png]
+    python benchmarks/fidelity.py --speed-only [--repeats N]
 """
 
 from __future__ import annotations
@@ -237,7 +239,7 @@ def plot(points, path):
 
 
 # -- speed goal ------------------------------------------------------------------------------
-def speed(quick):
+def speed(quick, repeats=None):
     rng = np.random.default_rng(0)
     n_t = 20000 if quick else 50000
     xy = rng.uniform(-3, 3, (n_t, 2))
@@ -254,9 +256,12 @@ def speed(quick):
     ti, li = ti[order], li[order]
     print(f"\nspeed goal: {len(ti)} lit lamp–target pairs ({n_t} targets × {len(lamps)} lamps); "
           "shadow stage (twin.shadows.lamp_visibility) vs raw embreex OCCLUDED on the same rays")
+    reps = repeats or (5 if quick else 15)
+    print(f"best of {reps} interleaved repeats; per-repeat ratios (ours / the raw run next to "
+          "it): median [min–max]")
     print("| scene triangles | threads | raw embreex Mrays/s | shadows level Mpairs/s | "
-          "time ratio (goal ≤ 1.25) |")
-    print("|---:|---:|---:|---:|---:|")
+          "time ratio (goal ≤ 1.25) | per-repeat ratio |")
+    print("|---:|---:|---:|---:|---:|---:|")
     for sub in (0, 5):
         parts = [g.quad((12, 12), name="floor"),
                  g.transformed(g.box((1.4, 0.7, 0.04)), g.transform_matrix((0, -0.6, 0.73))),
@@ -277,15 +282,20 @@ def speed(quick):
             one = np.ones(len(ti), np.float32)
             raw = occ.opaque.raw_occluded if threads > 1 else (
                 lambda o, d, t, s=occ.opaque._scene: s.run(o, d, dists=t, query="OCCLUDED"))
+            args_ours = (occ, pts, nrm, pack.pos, pack.frame[:, 2, :], ti, li, eps)
             t_raw, t_ours = [], []
-            for _ in range(3 if quick else 7):  # interleaved: the machine is shared
-                t_raw.append(timed(raw, o32, d32, one)[0])
-                t_ours.append(timed(lamp_visibility, occ, pts, nrm, pack.pos,
-                                    pack.frame[:, 2, :], ti, li, eps)[0])
+            for k in range(reps):  # interleaved, alternating who goes first: the machine is shared
+                if k % 2:
+                    t_ours.append(timed(lamp_visibility, *args_ours)[0])
+                    t_raw.append(timed(raw, o32, d32, one)[0])
+                else:
+                    t_raw.append(timed(raw, o32, d32, one)[0])
+                    t_ours.append(timed(lamp_visibility, *args_ours)[0])
             a, b = min(t_raw), min(t_ours)
+            r = np.array(t_ours) / np.array(t_raw)
             n = len(ti)
             print(f"| {mesh.n_faces} | {threads} | {n / a / 1e6:.2f} | {n / b / 1e6:.2f} | "
-                  f"{b / a:.2f} |")
+                  f"{b / a:.2f} | {np.median(r):.2f} [{r.min():.2f}–{r.max():.2f}] |")
     # soft: time against samples on one scene (pairs fixed)
     name, sc, mesh = scene_flag(30)
     print(f"\nsoft sampling on '{name}' ({len(sc.targets)} targets × {len(sc.lamps)} lamps): "
@@ -306,11 +316,13 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--speed-only", action="store_true", help="only the speed-goal tables")
     ap.add_argument("--quick", action="store_true", help="fewer targets and samples")
+    ap.add_argument("--repeats", type=int, default=None,
+                    help="interleaved repeats of each speed row (default 15, --quick 5)")
     ap.add_argument("--no-radiance", action="store_true")
     ap.add_argument("--plot", default=os.path.join(ROOT, "docs", "fidelity-error-vs-time.png"))
     args = ap.parse_args()
     if args.speed_only:
-        speed(args.quick)
+        speed(args.quick, args.repeats)
         return
     use_rad = not args.no_radiance
     if use_rad:
@@ -328,7 +340,7 @@ def main():
     rows, points = trade(scenes, args.quick, use_rad)
     print_trade(rows)
     plot(points, args.plot)
-    speed(args.quick)
+    speed(args.quick, args.repeats)
 
 
 if __name__ == "__main__":

@@ -100,6 +100,35 @@ done:
     return ret;
 }
 
+/* One pair, scalar: 0, or -1 for an index out of range */
+static inline int pair_one(const float *s, const float *e, int64_t ia, int64_t ib,
+                           Py_ssize_t ns, Py_ssize_t ne, float *op, float *dp)
+{
+    if ((uint64_t)ia >= (uint64_t)ns || (uint64_t)ib >= (uint64_t)ne)
+        return -1;
+    const float *sp = s + 3 * ia, *ep = e + 3 * ib;
+    const float ox = ep[0], oy = ep[1], oz = ep[2];
+    op[0] = ox;
+    op[1] = oy;
+    op[2] = oz;
+    dp[0] = sp[0] - ox;
+    dp[1] = sp[1] - oy;
+    dp[2] = sp[2] - oz;
+    return 0;
+}
+
+#if defined(__SSE2__)
+/* The xyz of four 4-float rows (4th lane ignored) packed into three vectors: 12 floats */
+static inline void pack3(__m128 r0, __m128 r1, __m128 r2, __m128 r3, __m128 *p)
+{
+    __m128 t = _mm_shuffle_ps(r0, r1, _MM_SHUFFLE(0, 0, 2, 2)); /* r0z r0z r1x r1x */
+    p[0] = _mm_shuffle_ps(r0, t, _MM_SHUFFLE(2, 0, 1, 0));      /* r0x r0y r0z r1x */
+    p[1] = _mm_shuffle_ps(r1, r2, _MM_SHUFFLE(1, 0, 2, 1));     /* r1y r1z r2x r2y */
+    t = _mm_shuffle_ps(r2, r3, _MM_SHUFFLE(0, 0, 2, 2));        /* r2z r2z r3x r3x */
+    p[2] = _mm_shuffle_ps(t, r3, _MM_SHUFFLE(2, 1, 2, 0));      /* r2z r3x r3y r3z */
+}
+#endif
+
 static PyObject *pair_rays(PyObject *self, PyObject *args)
 {
     (void)self;
@@ -118,43 +147,55 @@ static PyObject *pair_rays(PyObject *self, PyObject *args)
         const float *s = st.buf, *e = en.buf;
         const int64_t *a = si.buf, *b = ei.buf;
         float *o = oo.buf, *d = od.buf;
-        Py_ssize_t bad = -1;
+        Py_ssize_t bad = -1, i = 0;
         Py_BEGIN_ALLOW_THREADS
 #if defined(__SSE2__)
-        /* 4-float loads and stores where the 4th float is inside the buffers (the caller
-         * pads starts32/ends32 by one float; the 4th lane of a store lands on the next
-         * ray's x, written again on the next iteration, so the last ray is scalar) */
-        /* rows whose 4-float load stays inside the buffer: 3 r + 4 <= floats */
-        const uint64_t sv = (uint64_t)(st.len / (Py_ssize_t)sizeof(float) >= 4
-                                       ? (st.len / (Py_ssize_t)sizeof(float) - 4) / 3 + 1 : 0),
-                       ev = (uint64_t)(en.len / (Py_ssize_t)sizeof(float) >= 4
-                                       ? (en.len / (Py_ssize_t)sizeof(float) - 4) / 3 + 1 : 0);
-#endif
-        for (Py_ssize_t i = 0; i < n; i++) {
-            const int64_t ia = a[i], ib = b[i];
-            const float *sp = s + 3 * ia, *ep = e + 3 * ib;
-            float *op = o + 3 * i, *dp = d + 3 * i;
-#if defined(__SSE2__)
-            /* sv <= ns and ev <= ne: a vector row is a valid row */
-            if ((uint64_t)ia < sv && (uint64_t)ib < ev && i + 1 < n) {
-                const __m128 ev4 = _mm_loadu_ps(ep);
-                _mm_storeu_ps(op, ev4);
-                _mm_storeu_ps(dp, _mm_sub_ps(_mm_loadu_ps(sp), ev4));
+        /* Four pairs at a time: 4-float row loads (valid where the row's 4th float is inside
+         * the buffer: the caller pads starts32/ends32 by one float), the four rays' xyz
+         * packed into three 16-byte stores per output. A run of pairs with one start (one
+         * lamp) reuses that start's packed triple. */
+        const Py_ssize_t sf = st.len / (Py_ssize_t)sizeof(float),
+                         ef = en.len / (Py_ssize_t)sizeof(float);
+        const uint64_t sv = (uint64_t)(sf >= 4 ? (sf - 4) / 3 + 1 : 0),
+                       ev = (uint64_t)(ef >= 4 ? (ef - 4) / 3 + 1 : 0); /* <= ns, ne */
+        int64_t last = -1;
+        __m128 sp3[3] = {_mm_setzero_ps(), _mm_setzero_ps(), _mm_setzero_ps()};
+        for (; i + 4 <= n; i += 4) {
+            const int64_t a0 = a[i], a1 = a[i + 1], a2 = a[i + 2], a3 = a[i + 3];
+            const int64_t b0 = b[i], b1 = b[i + 1], b2 = b[i + 2], b3 = b[i + 3];
+            const int ok = ((uint64_t)a0 < sv) & ((uint64_t)a1 < sv) & ((uint64_t)a2 < sv) &
+                           ((uint64_t)a3 < sv) & ((uint64_t)b0 < ev) & ((uint64_t)b1 < ev) &
+                           ((uint64_t)b2 < ev) & ((uint64_t)b3 < ev);
+            if (!ok) {
+                for (Py_ssize_t k = i; k < i + 4; k++)
+                    if (pair_one(s, e, a[k], b[k], ns, ne, o + 3 * k, d + 3 * k) < 0) {
+                        bad = k;
+                        break;
+                    }
+                if (bad >= 0)
+                    break;
                 continue;
             }
-#endif
-            if ((uint64_t)ia >= (uint64_t)ns || (uint64_t)ib >= (uint64_t)ne) {
-                bad = i;
-                break;
+            __m128 ep3[3];
+            pack3(_mm_loadu_ps(e + 3 * b0), _mm_loadu_ps(e + 3 * b1), _mm_loadu_ps(e + 3 * b2),
+                  _mm_loadu_ps(e + 3 * b3), ep3);
+            if (!(a0 == last && a1 == last && a2 == last && a3 == last)) {
+                pack3(_mm_loadu_ps(s + 3 * a0), _mm_loadu_ps(s + 3 * a1),
+                      _mm_loadu_ps(s + 3 * a2), _mm_loadu_ps(s + 3 * a3), sp3);
+                last = (a0 == a1 && a1 == a2 && a2 == a3) ? a0 : -1;
             }
-            const float ox = ep[0], oy = ep[1], oz = ep[2];
-            op[0] = ox;
-            op[1] = oy;
-            op[2] = oz;
-            dp[0] = sp[0] - ox;
-            dp[1] = sp[1] - oy;
-            dp[2] = sp[2] - oz;
+            float *op = o + 3 * i, *dp = d + 3 * i;
+            _mm_storeu_ps(op, ep3[0]);
+            _mm_storeu_ps(op + 4, ep3[1]);
+            _mm_storeu_ps(op + 8, ep3[2]);
+            _mm_storeu_ps(dp, _mm_sub_ps(sp3[0], ep3[0]));
+            _mm_storeu_ps(dp + 4, _mm_sub_ps(sp3[1], ep3[1]));
+            _mm_storeu_ps(dp + 8, _mm_sub_ps(sp3[2], ep3[2]));
         }
+#endif
+        for (; bad < 0 && i < n; i++)
+            if (pair_one(s, e, a[i], b[i], ns, ne, o + 3 * i, d + 3 * i) < 0)
+                bad = i;
         Py_END_ALLOW_THREADS
         if (bad >= 0) {
             PyErr_Format(PyExc_IndexError,

@@ -62,6 +62,7 @@ class EmbreeCaster(RayCaster):
             v = (mesh.vertices - self.center).astype(np.float32)
             TriangleMesh(self._scene, v, mesh.faces.astype(np.int32))
         self._pool = ThreadPoolExecutor(threads) if threads > 1 else None
+        self._local = threading.local()  # each thread's float32 ray buffers (_buffers)
 
     def _f32(self, origins, dirs, tfar):
         o, d, tf = as_rays(origins, dirs, tfar)
@@ -227,10 +228,9 @@ class EmbreeCaster(RayCaster):
         the calling thread for small n or one thread, else on the pool's workers, which take
         chunks from a shared position (guided: chunks shrink toward CHUNK_MIN as the rest
         shrinks, so both cores finish together even when another process slows one). Each
-        worker allocates its float32 ray buffers once."""
+        thread keeps its float32 ray buffers from call to call (:meth:`_buffers`)."""
         if self._pool is None or n < THREADED_MIN:
-            m = min(n, CHUNK_RAYS)
-            bufs = (np.empty((m, 3), np.float32), np.empty((m, 3), np.float32))
+            bufs = self._buffers()
             for a in range(0, n, CHUNK_RAYS):
                 work(a, min(n, a + CHUNK_RAYS), bufs)
             return
@@ -246,8 +246,7 @@ class EmbreeCaster(RayCaster):
             return a, b
 
         def worker() -> None:
-            m = min(n, CHUNK_RAYS)
-            bufs = (np.empty((m, 3), np.float32), np.empty((m, 3), np.float32))
+            bufs = self._buffers()
             while True:
                 a, b = take()
                 if a >= b:
@@ -285,6 +284,15 @@ class EmbreeCaster(RayCaster):
             C.blocked(run(o, d, dists=t32, query="OCCLUDED"), out[a:b], tf)
 
         self._chunks(len(p), work)
+
+    def _buffers(self) -> tuple[np.ndarray, np.ndarray]:
+        """This thread's (CHUNK_RAYS, 3) float32 origin and direction buffers, kept between
+        calls: memory that is already in the core's cache, not fresh pages each query."""
+        bufs = getattr(self._local, "bufs", None)
+        if bufs is None:
+            bufs = self._local.bufs = (np.empty((CHUNK_RAYS, 3), np.float32),
+                                       np.empty((CHUNK_RAYS, 3), np.float32))
+        return bufs
 
     def _ones(self, n: int) -> np.ndarray:
         """A cached float32 array of ones (tfar of the pair rays), at least n long."""
