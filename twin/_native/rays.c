@@ -1,12 +1,18 @@
-/* Shadow-ray construction for the Embree adapter (twin/raycast/embree.py), in one pass.
+/* Shadow-ray construction for the Embree adapter (twin/raycast/embree.py).
  *
  * The numpy reference (twin/raycast/base.py segment_rays, the numpy branch of
  * EmbreeCaster.occluded_pairs) makes several passes over (n, 3) arrays: gather, difference
- * per column, re-centring, float64 -> float32, offsets. Here each ray is built from its
- * float64 inputs in registers and stored once as float32, with the same operations in the
- * same order as numpy (IEEE, no -ffast-math, no FMA contraction under -std=c11), so both
- * paths give bit-identical rays. Every function releases the GIL while it loops, so the
- * adapter's worker threads build rays on both cores.
+ * per column, re-centring, float64 -> float32, offsets. Here a pair query offsets and
+ * re-centres each lamp and target once (recenter), then builds each pair's float32 ray in
+ * one pass (pair_rays: a gather and a difference, four pairs per step); a segment query
+ * builds each ray from its float64 inputs in registers (segment_rays). The operations are
+ * numpy's, in numpy's order (IEEE, no -ffast-math, no FMA contraction under -std=c11), so
+ * both paths give bit-identical rays. Every function releases the GIL while it loops, so
+ * the adapter's worker threads build rays on both cores.
+ *
+ * Measured (benchmarks/fidelity.py --speed-only, 200k pairs, 16 triangles, one
+ * thread): embreex traverses ~45 ns/ray; building costs ~2.5-4 ns/pair, about half of it
+ * reading the (int64) pair indices and the targets from memory.
  *
  *   recenter(points, dirs, eps, center, out)
  *       points (N, 3) f64, dirs (N, 3) f64 or None, eps [m], center (3,) f64 [m], out (N, 3)

@@ -13,14 +13,16 @@ bounding-box centre before the cast to float32, so precision is relative to the 
 not to its distance from the world origin. Results come back as float64; normals are the
 mesh's float64 face normals.
 
-The shadow-ray queries (:meth:`EmbreeCaster.occluded_pairs`,
-:meth:`EmbreeCaster.occluded_segments`) build their float32 rays in C (twin/_native/rays.c,
-one pass from the float64 inputs: gather, re-centring, offsets, cast) chunk by chunk inside
-the worker threads, straight before embreex traverses them: a chunk of CHUNK_RAYS rays
-(400 kB of origins and directions) is still in the core's L2 cache when Embree reads it, and
-every stage but embreex's own Python wrapper runs with the GIL released. The workers take
-chunks from a shared counter, so a core that another process slows down simply takes fewer.
-Without the compiled module (``twin.raycast.base._C`` None) the numpy reference path runs.
+The shadow-ray queries (:meth:`EmbreeCaster.occluded_pairs`, :meth:`pair_visibility`,
+:meth:`EmbreeCaster.occluded_segments`) build their float32 rays in C (twin/_native/rays.c:
+offsets, re-centring and the float32 cast once per lamp and target, then one gather and
+difference per pair) chunk by chunk inside the worker threads, straight before embreex
+traverses them: a chunk of CHUNK_RAYS rays (400 kB of origins and directions, in buffers
+each thread keeps) is still in the core's L2 cache when Embree reads it, and every stage
+but embreex's own Python wrapper runs with the GIL released. The workers take chunks from
+a shared position, the chunks shrinking toward the end (guided), so a core that another
+process slows down simply takes fewer. Without the compiled module
+(``twin.raycast.base._C`` None) the numpy reference path runs.
 """
 
 from __future__ import annotations
