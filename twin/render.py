@@ -70,6 +70,7 @@ from twin.reflect import blinn_specular, phong_specular, refract
 from twin.sampling import REPLICATES, soft_transmission
 from twin.scene import Scene
 from twin.shadows import occluder_boxes, prepare, ray_offset, scene_size, segments, transmission
+from twin.tolerances import MAX_TRANSMISSIVE_HITS
 from twin.tonemap import auto_white, to_8bit
 
 LEVELS = ("direct", "shadows", "soft", "bounce")
@@ -240,7 +241,6 @@ class _Context:
         self.eta = np.array([m.refractive_index for m in mats], float)[fm]
         self.radius = np.sqrt(self.pack.r2)
         self.native = _native_tables(self)
-        self.gel_pairs: list[tuple] = []  # the compiled path's pairs left for _finish_gels
 
 
 @dataclass(frozen=True)
@@ -251,6 +251,7 @@ class _Native:
 
     run: Callable
     opaque_run: Callable | None
+    clear_run: Callable | None
     center: np.ndarray
     fn: np.ndarray
     corners: np.ndarray
@@ -296,17 +297,19 @@ def _native_tables(ctx: _Context) -> _Native | None:
         return None
     occ = ctx.occ
     shadows = occ is not None and not occ.empty
-    opaque_run = None
-    if shadows and occ.clear is not None and occ.opaque is not None and \
-            np.array_equal(occ.opaque.center, ctx.caster.center):
-        opaque_run = _embree_run(occ.opaque)
+    opaque_run = clear_run = None  # the same float32 rays suit casters of the same centre
+    if shadows and occ.clear is not None:
+        if occ.opaque is not None and np.array_equal(occ.opaque.center, ctx.caster.center):
+            opaque_run = _embree_run(occ.opaque)
+        if np.array_equal(occ.clear.center, ctx.caster.center):
+            clear_run = _embree_run(occ.clear)
     soft = LEVELS.index(ctx.opt.level) >= 2
     hard = np.array([shadows and not (soft and r > 0) for r in ctx.radius], bool)
     order = np.concatenate([np.flatnonzero(hard), np.flatnonzero(~hard)]).astype(np.int32)
     kind = (ctx.smooth.astype(np.uint8) * F_SMOOTH | ctx.two.astype(np.uint8) * F_TWO
             | ctx.clear_face.astype(np.uint8) * F_CLEAR | (ctx.ks > 0).astype(np.uint8) * F_SHINY)
     f64 = np.float64
-    return _Native(run=run, opaque_run=opaque_run,
+    return _Native(run=run, opaque_run=opaque_run, clear_run=clear_run,
                    center=np.ascontiguousarray(ctx.caster.center, f64),
                    fn=np.ascontiguousarray(ctx.fn, f64),
                    corners=np.ascontiguousarray(ctx.corners, f64),
@@ -395,7 +398,6 @@ def render(scene: Scene, mesh: Mesh, cam: Camera, options: RenderOptions | None 
             c, lay, _ = _trace_native(ctx, _rays32(nat, oc, dc), rows, wc,
                                       range(1, MAX_DEPTH), out, depth)
         finished(c, lay, 0)
-    _finish_gels(ctx, out)
     why = [_level_text(ctx, counts)]
     if opt.level == "bounce" and mesh.n_faces and layers:
         e_ind, text, n_gather = _indirect(ctx, big, layers, depth, progress, done, total)
@@ -405,9 +407,13 @@ def render(scene: Scene, mesh: Mesh, cam: Camera, options: RenderOptions | None 
         counts["bounce_gathered"] = n_gather
     hit = np.isfinite(depth)
     h, w = cam.height, cam.width
-    lum = out.reshape(h, s, w, s, 3).mean(axis=(1, 3))
-    hit_share = hit.reshape(h, s, w, s).mean(axis=(1, 3))
-    dep = depth.reshape(h, s, w, s).min(axis=(1, 3))
+    if s == 1:  # one ray per pixel: the arrays are the image (a mean of one is exact)
+        lum, hit_share, dep = out.reshape(h, w, 3), hit.reshape(h, w).astype(float), \
+            depth.reshape(h, w)
+    else:
+        lum = out.reshape(h, s, w, s, 3).mean(axis=(1, 3))
+        hit_share = hit.reshape(h, s, w, s).mean(axis=(1, 3))
+        dep = depth.reshape(h, s, w, s).min(axis=(1, 3))
     white = cam.white_cd_m2 if cam.white_cd_m2 is not None else auto_white(lum)
     if cam.white_cd_m2 is None:
         why.append(f"exposure: auto, white = {white:.4g} cd/m² (99th percentile of lit pixels)")
@@ -517,7 +523,7 @@ class _CameraRays:
         n = b - a
         o32 = np.empty((n, 3), np.float32)
         d32 = np.empty((n, 3), np.float32)
-        d64 = np.empty((n, 3))
+        d64 = np.empty((n, 3), np.float64)
         _C.camera_rays(a, b, self.cam.width, self.cam.height, self.cam.tan_half, self.axes,
                        self.pos, self.center, o32, d32, d64)
         return self.o64, 0, d64, o32, d32
@@ -547,11 +553,11 @@ def _trace_native(ctx: _Context, rays: tuple, rows: int | np.ndarray,
             return counts, layers, None
         h = nat.run(o32, d32, dists=np.full(n, FAR, np.float32), query="INTERSECT", output=1)
         counts["camera" if k == 0 else "transmitted"] += n
-        idx = np.empty(n, np.int64)
-        face = np.empty(n, np.int32)
+        idx = np.empty((n,), np.int64)
+        face = np.empty((n,), np.int32)
         x, nv, ngv, da = (np.empty((n, 3)) for _ in range(4))
-        t = np.empty(n)
-        fl = np.empty(n, np.uint8)
+        t = np.empty((n,), np.float64)
+        fl = np.empty((n,), np.uint8)
         row0 = rows if isinstance(rows, int) else 0
         m = _C.hits(n, row0, o64, ostride, d64, _c(h["primID"], np.int32), _c(h["u"]),
                     _c(h["v"]), _c(h["tfar"]), nat.fn, nat.corners, nat.kind,
@@ -603,18 +609,18 @@ def _shade_native(ctx: _Context, x: np.ndarray, nv: np.ndarray, ngv: np.ndarray,
                       _F64_EMPTY, _I64_EMPTY, _F64_EMPTY, out)
         return 0
     cap = m * nl
-    ph = np.empty(cap, np.int32)
-    pl = np.empty(cap, np.int32)
-    pe = np.empty(cap)
-    pg = np.empty(cap)
+    ph = np.empty((cap,), np.int32)
+    pl = np.empty((cap,), np.int32)
+    pe = np.empty((cap,), np.float64)
+    pg = np.empty((cap,), np.float64)
     nh_l = nat.n_hard
     if nh_l:
         o32 = np.empty((cap, 3), np.float32)
         d32 = np.empty((cap, 3), np.float32)
-        t32 = np.empty(cap, np.float32)
+        t32 = np.empty((cap,), np.float32)
     else:
         o32 = d32 = t32 = _F32_EMPTY
-    gel = np.empty(cap, np.uint8) if nh_l and len(nat.gel_boxes) else _U8_EMPTY
+    gel = np.empty((cap,), np.uint8) if nh_l and len(nat.gel_boxes) else _U8_EMPTY
     lend = np.empty(nl, np.int64)
     n_pairs = _C.pairs(m, x, nv, ngv, da, face, fl, nat.packed, nat.order, nh_l, pk.output,
                        nat.ks, nat.ns, int(ctx.opt.specular == "phong"), ctx.eps, nat.center,
@@ -629,8 +635,7 @@ def _shade_native(ctx: _Context, x: np.ndarray, nv: np.ndarray, ngv: np.ndarray,
             n_rays += nh
             res = nat.run(o32[:nh], d32[:nh], dists=t32[:nh], query="OCCLUDED")
             if _C.visibility(nh, _c(res, np.int32), t32, grey) and len(gel):
-                _through_gels(ctx, x, ngv, face, rows, wa, ph, pl, pe, pg, o32, d32, t32, gel,
-                              grey, nh)
+                tints += _through_gels(ctx, o32, d32, t32, gel, grey, nh)
         for oi in range(nh_l, nl):  # disc lamps at the soft level
             a = int(lend[oi - 1]) if oi else 0
             b = int(lend[oi])
@@ -659,41 +664,63 @@ def _shade_native(ctx: _Context, x: np.ndarray, nv: np.ndarray, ngv: np.ndarray,
     return n_rays
 
 
-def _through_gels(ctx: _Context, x: np.ndarray, ngv: np.ndarray, face: np.ndarray,
-                  rows: np.ndarray, wa: np.ndarray | None, ph: np.ndarray, pl: np.ndarray,
-                  pe: np.ndarray, pg: np.ndarray, o32: np.ndarray, d32: np.ndarray,
-                  t32: np.ndarray, gel: np.ndarray, grey: np.ndarray, nh: int) -> None:
+def _through_gels(ctx: _Context, o32: np.ndarray, d32: np.ndarray, t32: np.ndarray,
+                  gel: np.ndarray, grey: np.ndarray, nh: int) -> list[tuple]:
     """Pairs that the query against every face found blocked (grey 0) and whose segment
-    meets a gel's box: the same float32 rays are asked again against the opaque faces; those
-    no opaque face blocks are left for :func:`_finish_gels` (their RGB visibility through the
-    gels, for all chunks in one pass). Blocked rays that meet no gel box stay 0."""
+    meets a gel's box: the same float32 rays are asked again against the opaque faces, and
+    those no opaque face blocks step through the gels (:func:`_gel_transmission`). Returns
+    [(pair indices, RGB visibility (k, 3))] for the accumulation; blocked rays that meet no
+    gel box stay 0."""
     b = np.flatnonzero((grey[:nh] == 0.0) & (gel[:nh] != 0))
     nat = ctx.native
-    if nat.opaque_run is not None and len(b):
-        shut = nat.opaque_run(np.take(o32, b, axis=0), np.take(d32, b, axis=0),
-                              dists=np.take(t32, b), query="OCCLUDED") == 0
-        b = b[~shut]
     if len(b) == 0:
-        return
-    j = np.take(ph, b)
-    li = np.take(pl, b)
-    rho = np.take(ctx.rho, np.take(face, j), axis=0)  # pairs exist on reflecting sides only
-    w = np.ones((len(b), 3)) if wa is None else np.take(wa, j, axis=0)
-    ctx.gel_pairs.append((np.take(rows, j), np.take(x, j, axis=0), np.take(ngv, j, axis=0), li,
-                          rho * np.take(pe, b)[:, None] + np.take(pg, b)[:, None], w))
+        return []
+    o, d, t = np.take(o32, b, axis=0), np.take(d32, b, axis=0), np.take(t32, b)
+    if nat.opaque_run is not None:
+        open_ = nat.opaque_run(o, d, dists=t, query="OCCLUDED") != 0
+        b, o, d, t = b[open_], o[open_], d[open_], t[open_]
+    if len(b) == 0:
+        return []
+    return [(b, _gel_transmission(ctx, o, d, t))]
 
 
-def _finish_gels(ctx: _Context, out: np.ndarray) -> None:
-    """Add the pairs :func:`_through_gels` left: (ρ E + spec) ⊙ T_rgb ⊙ rgb_l ⊙ weight / π
-    with T_rgb the RGB transmission of the gels along the segment
-    (:func:`twin.shadows.transmission`), all chunks' pairs in one call."""
-    if not ctx.gel_pairs:
-        return
-    rows, x, g, li, f, w = (np.concatenate(z) for z in zip(*ctx.gel_pairs, strict=True))
-    ctx.gel_pairs.clear()
-    o, d, tf = segments(x, g, np.take(ctx.pack.pos, li, axis=0), ctx.eps)
-    vis = transmission(ctx.occ, o, d, tf, ctx.eps)
-    np.add.at(out, rows, f * vis * np.take(ctx.pack.rgb, li, axis=0) * w / math.pi)
+def _gel_transmission(ctx: _Context, o32: np.ndarray, d32: np.ndarray, t32: np.ndarray,
+                      ) -> np.ndarray:
+    """(k, 3) RGB transmission [1] of the gels along float32 shadow rays (re-centred
+    origins, unit directions, tfar) that no opaque face blocks: the product of k_t of every
+    transmissive face met, stepping past each hit by ε as :func:`twin.shadows.transmission`
+    does (in the same float64 arithmetic, from the float32 rays); more than
+    MAX_TRANSMISSIVE_HITS crossings count as blocked."""
+    occ, nat = ctx.occ, ctx.native
+    n = len(o32)
+    if nat.clear_run is None:  # the transmissive faces' scene has another centre
+        c = nat.center
+        return transmission(occ, o32.astype(np.float64) + c, d32.astype(np.float64),
+                            t32.astype(np.float64), ctx.eps)
+    acc = np.ones((n, 3))
+    o = o32.astype(np.float64)
+    d = d32.astype(np.float64)
+    tf = t32.astype(np.float64)
+    live = np.flatnonzero(tf > 0)
+    for _ in range(MAX_TRANSMISSIVE_HITS):
+        h = nat.clear_run(np.ascontiguousarray(o[live], np.float32), d32[live],
+                          dists=np.ascontiguousarray(tf[live], np.float32), query="INTERSECT",
+                          output=1)
+        f = h["primID"]
+        hit = f >= 0
+        if not hit.any():
+            break
+        a = live[hit]
+        acc[a] *= np.take(occ.clear_kt, f[hit], axis=0)
+        step = h["tfar"][hit].astype(np.float64) + ctx.eps
+        o[a] += step[:, None] * d[a]
+        tf[a] -= step
+        live = a[(tf[a] > 0) & np.any(acc[a] > 0, axis=1)]
+        if len(live) == 0:
+            break
+    else:
+        acc[live] = 0.0  # more crossings than we follow: treat as blocked
+    return acc
 
 
 def _scatter_add(a: np.ndarray, rows: np.ndarray, v: np.ndarray) -> None:

@@ -266,21 +266,25 @@ static inline double specular(const double *n, const double *l, const double *v,
     return lobe(n[0] * hx + n[1] * hy + n[2] * hz, ns);
 }
 
-/* does the segment o + t dir, 0 <= t <= tf, meet any of the nb boxes (lo, hi) (nb, 2, 3)? */
-static inline int crosses_box(const double *o, const double *dir, double tf, const double *box,
+/* does the segment o + t dir, 0 <= t <= tf, meet any of the nb boxes (lo, hi) (nb, 2, 3)?
+ * inv = 1/dir per component (±inf for a zero component: the slab test then keeps the ray
+ * iff it lies between the planes; 0 * inf = NaN cannot arise as lo - o is tested first) */
+static inline int crosses_box(const double *o, const double *inv, double tf, const double *box,
                               Py_ssize_t nb)
 {
     for (Py_ssize_t b = 0; b < nb; b++) {
         const double *lo = box + 6 * b, *hi = lo + 3;
         double t0 = 0.0, t1 = tf;
-        int in = 1;
-        for (int k = 0; k < 3 && in; k++) {
-            if (dir[k] == 0.0) {
-                in = o[k] >= lo[k] && o[k] <= hi[k];
+        int k = 0;
+        for (; k < 3; k++) {
+            double a, c;
+            if (isinf(inv[k])) {
+                if (!(o[k] >= lo[k] && o[k] <= hi[k]))
+                    break;
                 continue;
             }
-            double inv = 1.0 / dir[k];
-            double a = (lo[k] - o[k]) * inv, c = (hi[k] - o[k]) * inv;
+            a = (lo[k] - o[k]) * inv[k];
+            c = (hi[k] - o[k]) * inv[k];
             if (a > c) {
                 double tmp = a;
                 a = c;
@@ -288,9 +292,10 @@ static inline int crosses_box(const double *o, const double *dir, double tf, con
             }
             t0 = a > t0 ? a : t0;
             t1 = c < t1 ? c : t1;
-            in = t0 <= t1;
+            if (!(t0 <= t1))
+                break;
         }
-        if (in)
+        if (k == 3)
             return 1;
     }
     return 0;
@@ -414,9 +419,10 @@ static PyObject *pairs(PyObject *self, PyObject *args)
                 dd[2] = (float)(wz * inv);
                 t32[np_] = (float)(tf < FAR ? tf : FAR);
                 if (nbox) {
+                    /* the segment as p0 + t w/|w|, 0 <= t <= tf; 1/(w/|w|) = |w|/w */
                     double o64[3] = {x[0] + sx, x[1] + sy, x[2] + sz};
-                    double u64[3] = {wx * inv, wy * inv, wz * inv};
-                    gel[np_] = (uint8_t)crosses_box(o64, u64, tf, box, nbox);
+                    double iw[3] = {len / wx, len / wy, len / wz};
+                    gel[np_] = (uint8_t)crosses_box(o64, iw, tf, box, nbox);
                 }
             }
             np_++;
