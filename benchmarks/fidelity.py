@@ -107,6 +107,13 @@ def timed(fn, *args, **kw):
     return time.perf_counter() - t, out
 
 
+def timed_cpu(fn, *args):
+    """(wall seconds, process CPU seconds) of one call."""
+    c, t = time.process_time(), time.perf_counter()
+    fn(*args)
+    return time.perf_counter() - t, time.process_time() - c
+
+
 # -- Radiance --------------------------------------------------------------------------------
 def radiance_scene(scene: Scene, mesh: g.Mesh) -> str:
     lines = []
@@ -258,10 +265,11 @@ def speed(quick, repeats=None):
           "shadow stage (twin.shadows.lamp_visibility) vs raw embreex OCCLUDED on the same rays")
     reps = repeats or (5 if quick else 15)
     print(f"best of {reps} interleaved repeats; per-repeat ratios (ours / the raw run next to "
-          "it): median [min–max]")
+          "it): median [min–max]; CPU ratio: best process CPU seconds, ours / raw (a check on "
+          "the wall-clock ratio when other processes share the cores; the goal is wall clock)")
     print("| scene triangles | threads | raw embreex Mrays/s | shadows level Mpairs/s | "
-          "time ratio (goal ≤ 1.25) | per-repeat ratio |")
-    print("|---:|---:|---:|---:|---:|---:|")
+          "time ratio (goal ≤ 1.25) | per-repeat ratio | CPU ratio |")
+    print("|---:|---:|---:|---:|---:|---:|---:|")
     for sub in (0, 5):
         parts = [g.quad((12, 12), name="floor"),
                  g.transformed(g.box((1.4, 0.7, 0.04)), g.transform_matrix((0, -0.6, 0.73))),
@@ -283,19 +291,20 @@ def speed(quick, repeats=None):
             raw = occ.opaque.raw_occluded if threads > 1 else (
                 lambda o, d, t, s=occ.opaque._scene: s.run(o, d, dists=t, query="OCCLUDED"))
             args_ours = (occ, pts, nrm, pack.pos, pack.frame[:, 2, :], ti, li, eps)
-            t_raw, t_ours = [], []
+            runs = {"raw": (raw, (o32, d32, one)), "ours": (lamp_visibility, args_ours)}
+            times = {"raw": [], "ours": []}  # (wall, cpu) per repeat
             for k in range(reps):  # interleaved, alternating who goes first: the machine is shared
-                if k % 2:
-                    t_ours.append(timed(lamp_visibility, *args_ours)[0])
-                    t_raw.append(timed(raw, o32, d32, one)[0])
-                else:
-                    t_raw.append(timed(raw, o32, d32, one)[0])
-                    t_ours.append(timed(lamp_visibility, *args_ours)[0])
+                for key in (("ours", "raw") if k % 2 else ("raw", "ours")):
+                    fn, fargs = runs[key]
+                    times[key].append(timed_cpu(fn, *fargs))
+            t_raw, c_raw = np.array(times["raw"]).T
+            t_ours, c_ours = np.array(times["ours"]).T
             a, b = min(t_raw), min(t_ours)
             r = np.array(t_ours) / np.array(t_raw)
             n = len(ti)
             print(f"| {mesh.n_faces} | {threads} | {n / a / 1e6:.2f} | {n / b / 1e6:.2f} | "
-                  f"{b / a:.2f} | {np.median(r):.2f} [{r.min():.2f}–{r.max():.2f}] |")
+                  f"{b / a:.2f} | {np.median(r):.2f} [{r.min():.2f}–{r.max():.2f}] | "
+                  f"{min(c_ours) / min(c_raw):.2f} |")
     # soft: time against samples on one scene (pairs fixed)
     name, sc, mesh = scene_flag(30)
     print(f"\nsoft sampling on '{name}' ({len(sc.targets)} targets × {len(sc.lamps)} lamps): "
