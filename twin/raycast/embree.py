@@ -278,22 +278,23 @@ class EmbreeCaster(RayCaster):
 
         def work(a: int, b: int, bufs) -> None:
             m = b - a
-            o, d = bufs[0][:m], bufs[1][:m]
-            tf = np.empty(m)
-            t32 = np.empty(m, np.float32)
+            o, d, tf, t32 = bufs[0][:m], bufs[1][:m], bufs[2][:m], bufs[3][:m]
             C.segment_rays(p[a:b], None if nrm is None else nrm[a:b], q if one_end else q[a:b],
                            eps, c, o, d, tf, t32, far)
             C.blocked(run(o, d, dists=t32, query="OCCLUDED"), out[a:b], tf)
 
         self._chunks(len(p), work)
 
-    def _buffers(self) -> tuple[np.ndarray, np.ndarray]:
-        """This thread's (CHUNK_RAYS, 3) float32 origin and direction buffers, kept between
-        calls: memory that is already in the core's cache, not fresh pages each query."""
+    def _buffers(self) -> tuple[np.ndarray, ...]:
+        """This thread's ray buffers for one chunk, kept between calls: (CHUNK_RAYS, 3)
+        float32 origins and directions, (CHUNK_RAYS,) float64 and float32 tfar. Memory that
+        is already mapped and in the core's cache, not fresh pages each query (a page fault
+        costs ~2 µs on this VM: more than building the rays in it)."""
         bufs = getattr(self._local, "bufs", None)
         if bufs is None:
             bufs = self._local.bufs = (np.empty((CHUNK_RAYS, 3), np.float32),
-                                       np.empty((CHUNK_RAYS, 3), np.float32))
+                                       np.empty((CHUNK_RAYS, 3), np.float32),
+                                       np.empty(CHUNK_RAYS), np.empty(CHUNK_RAYS, np.float32))
         return bufs
 
     def _ones(self, n: int) -> np.ndarray:
