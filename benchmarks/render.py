@@ -3,11 +3,16 @@
 A 640×360 preview of configs/studio-set.toml (camera "main", 1 ray per pixel) at the
 shadows level: camera rays, rays continued through the glass and the gel, and one shadow ray
 per lit pixel–lamp pair (through the gel per RGB channel). The renderer's rate is all those
-rays divided by the whole render time (ray generation, Warn kernel, shading, tone mapping
-excluded). The baseline is embreex's own ``EmbreeScene.run`` on the same camera rays
-(INTERSECT, output=1) and on shadow rays from every first hit to every lamp (OCCLUDED), on
-the same two threads, on the same scene — nothing of ours in the loop. Goal: ≥ 60 % of the raw
-intersection rate.
+rays divided by the whole time of ``render()`` — ray generation, the Warn kernel, shading,
+the extra queries of gel pairs (not counted as rays) and the image's assembly are all inside
+it; only the 8-bit tone mapping (``RenderResult.image()``) is not part of a render. The
+baseline is embreex's own ``EmbreeScene.run`` on the same camera rays (INTERSECT, output=1)
+and on shadow rays from every first hit to every lamp (OCCLUDED), on the same two threads, on
+the same scene — nothing of ours in the loop. Goal: ≥ 60 % of the raw intersection rate.
+
+Both sides build their Embree scenes outside the timing: the baseline before its loop, the
+renderer once per set (it keeps a set's scenes and corner normals for the next render of the
+same mesh, e.g. a preview after a settings change); the first, cold render is printed too.
 
 For the reader of the ratio, two more rows in the same run: the Warn kernel alone
 (``unit_contributions`` at every first hit, as the renderer calls it, normal incidence) and
@@ -118,7 +123,7 @@ def main() -> None:
     mesh = cfg.sections["scene"].mesh
     cam = cfg.sections["cameras"][args.camera]
     opt = RenderOptions(level=args.level, threads=THREADS)
-    render(cfg.scene, mesh, cam, opt)  # warm-up: imports, Embree scene build
+    cold = render(cfg.scene, mesh, cam, opt)  # warm-up: imports, the set's Embree scenes
     best = None
     for _ in range(args.repeat):
         res = render(cfg.scene, mesh, cam, opt)
@@ -142,7 +147,8 @@ def main() -> None:
     print(f"scene {os.path.basename(args.config)}: {mesh.n_faces} triangles, "
           f"{len(cfg.scene.lamps)} lamps; camera {cam.name} {cam.width}x{cam.height}; "
           f"level {args.level}; {THREADS} threads; best of {args.repeat}")
-    print(f"rays: {best.rays}")
+    print(f"rays: {best.rays}; first (cold) render, building the set's Embree scenes: "
+          f"{cold.seconds:.3f} s")
     print(f"{'':34s} {'rays':>10s} {'seconds':>9s} {'M rays/s':>9s}")
     for name, n, s, r in rows:
         print(f"{name:34s} {n:10,d} {s:9.3f} {r / 1e6:9.2f}")

@@ -266,39 +266,62 @@ static inline double specular(const double *n, const double *l, const double *v,
     return lobe(n[0] * hx + n[1] * hy + n[2] * hz, ns);
 }
 
-/* does the segment o + t dir, 0 <= t <= tf, meet any of the nb boxes (lo, hi) (nb, 2, 3)?
- * inv = 1/dir per component (±inf for a zero component: the slab test then keeps the ray
- * iff it lies between the planes; 0 * inf = NaN cannot arise as lo - o is tested first) */
-static inline int crosses_box(const double *o, const double *inv, double tf, const double *box,
-                              Py_ssize_t nb)
+/* does the segment o + t dir, 0 <= t <= tf, meet the box (lo, hi)? inv = 1/dir per
+ * component (a zero component gives ±inf: the ray then stays in or out of that slab) */
+static inline int crosses_box(const double *o, const double *inv, double tf, const double *lo,
+                              const double *hi)
+{
+    double t0 = 0.0, t1 = tf;
+    for (int k = 0; k < 3; k++) {
+        if (isinf(inv[k])) {
+            if (!(o[k] >= lo[k] && o[k] <= hi[k]))
+                return 0;
+            continue;
+        }
+        double a = (lo[k] - o[k]) * inv[k], c = (hi[k] - o[k]) * inv[k];
+        if (a > c) {
+            double tmp = a;
+            a = c;
+            c = tmp;
+        }
+        t0 = a > t0 ? a : t0;
+        t1 = c < t1 ? c : t1;
+        if (!(t0 <= t1))
+            return 0;
+    }
+    return 1;
+}
+
+/* A box seen from a lamp q: the cone from q around the box's bounding sphere (centre c,
+ * radius r padded by 2 eps). A segment from x to q can meet the box only if x - q lies in
+ * the cone, (x - q).axis >= cos_half |x - q|, and |x - q| >= near; with q inside the
+ * sphere every segment is tested. */
+typedef struct {
+    double axis[3], cos_half, near;
+    int inside;
+} box_cone;
+
+static void box_cones(const double *q, const double *box, Py_ssize_t nb, double eps,
+                      box_cone *out)
 {
     for (Py_ssize_t b = 0; b < nb; b++) {
         const double *lo = box + 6 * b, *hi = lo + 3;
-        double t0 = 0.0, t1 = tf;
-        int k = 0;
-        for (; k < 3; k++) {
-            double a, c;
-            if (isinf(inv[k])) {
-                if (!(o[k] >= lo[k] && o[k] <= hi[k]))
-                    break;
-                continue;
-            }
-            a = (lo[k] - o[k]) * inv[k];
-            c = (hi[k] - o[k]) * inv[k];
-            if (a > c) {
-                double tmp = a;
-                a = c;
-                c = tmp;
-            }
-            t0 = a > t0 ? a : t0;
-            t1 = c < t1 ? c : t1;
-            if (!(t0 <= t1))
-                break;
+        double c[3], r2 = 0.0, d2 = 0.0;
+        for (int k = 0; k < 3; k++) {
+            c[k] = 0.5 * (lo[k] + hi[k]) - q[k];
+            double h = 0.5 * (hi[k] - lo[k]);
+            r2 += h * h;
+            d2 += c[k] * c[k];
         }
-        if (k == 3)
-            return 1;
+        double r = sqrt(r2) + 2.0 * eps, d = sqrt(d2);
+        out[b].inside = !(d > r) || !isfinite(d) || !isfinite(r);
+        if (out[b].inside)
+            continue;
+        for (int k = 0; k < 3; k++)
+            out[b].axis[k] = c[k] / d;
+        out[b].cos_half = sqrt((d - r) * (d + r)) / d; /* cos asin(r/d) */
+        out[b].near = d - r;
     }
-    return 0;
 }
 
 /* pairs(m, x, n, g, d, face, flags, packed, order, n_hard, output, ks, ns, phong, eps,
@@ -359,7 +382,13 @@ static PyObject *pairs(PyObject *self, PyObject *args)
     int64_t *lend = B[LEND].buf;
     Py_ssize_t np_ = 0;
     int bad = 0;
+    box_cone *cones = NULL;
     Py_BEGIN_ALLOW_THREADS
+    if (nbox > 0 && n_hard > 0) {
+        cones = malloc((size_t)nbox * sizeof(box_cone));
+        if (cones == NULL)
+            bad = 3;
+    }
     for (Py_ssize_t oi = 0; oi < nl && !bad; oi++) {
         int32_t l = order[oi];
         twin_warn_lamp lp;
@@ -370,6 +399,8 @@ static PyObject *pairs(PyObject *self, PyObject *args)
         const double *q = lp.pos;
         double out_l = output[l];
         int rays = oi < n_hard;
+        if (rays && cones != NULL)
+            box_cones(q, box, nbox, eps, cones);
         for (Py_ssize_t p = 0; p < m; p++) {
             if (!(fl[p] & H_OK))
                 continue;
@@ -418,19 +449,32 @@ static PyObject *pairs(PyObject *self, PyObject *args)
                 dd[1] = (float)(wy * inv);
                 dd[2] = (float)(wz * inv);
                 t32[np_] = (float)(tf < FAR ? tf : FAR);
-                if (nbox) {
-                    /* the segment as p0 + t w/|w|, 0 <= t <= tf; 1/(w/|w|) = |w|/w */
-                    double o64[3] = {x[0] + sx, x[1] + sy, x[2] + sz};
-                    double iw[3] = {len / wx, len / wy, len / wz};
-                    gel[np_] = (uint8_t)crosses_box(o64, iw, tf, box, nbox);
+                if (cones != NULL) {
+                    uint8_t cross = 0;
+                    for (Py_ssize_t b = 0; b < nbox && !cross; b++) {
+                        const box_cone *k = cones + b;
+                        if (!k->inside &&
+                            (-(v[0] * k->axis[0] + v[1] * k->axis[1] + v[2] * k->axis[2]) <
+                                 k->cos_half * dist ||
+                             dist < k->near))
+                            continue;
+                        /* the segment as p0 + t w/|w|, 0 <= t <= tf; 1/(w/|w|) = |w|/w */
+                        double o64[3] = {x[0] + sx, x[1] + sy, x[2] + sz};
+                        double iw[3] = {len / wx, len / wy, len / wz};
+                        cross = (uint8_t)crosses_box(o64, iw, tf, box + 6 * b, box + 6 * b + 3);
+                    }
+                    gel[np_] = cross;
                 }
             }
             np_++;
         }
         lend[oi] = np_;
     }
+    free(cones);
     Py_END_ALLOW_THREADS
     release(B, NB);
+    if (bad == 3)
+        return PyErr_NoMemory();
     if (bad) {
         PyErr_SetString(PyExc_ValueError, bad == 1 ? "pairs: bad lamp index or packed lamp row"
                                                    : "pairs: pair buffers too small");
