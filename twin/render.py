@@ -45,6 +45,21 @@ face (segments it finds blocked are asked again against the opaque faces, and on
 step through gels), and the diffuse and specular terms stored in (L, P) tables that one
 matrix product turns into RGB. Rays that pass glass or a gel are followed for all chunks
 together after the camera layer.
+
+Compiled path (twin/_native/shade.c, used when it is built and the caster is Embree; the
+numpy path above stays the reference and renders everything else): per chunk of 16384
+camera rays, one C pass makes the rays (float64, and the float32 copies re-centred on the
+set that Embree takes), embreex's ``run`` intersects them on the chunk's own thread, one
+pass turns the hits into points, viewer-side normals and face flags, and one pass over the
+lamps and hits finds every lit pair (N·L > 0 first, then E⊥ from the Warn kernel of
+twin/_native/warn_kernel.h), its diffuse term E⊥ max(N·L, 0), its specular term and its
+float32 shadow ray, built as :func:`twin.raycast.base.segment_rays` builds it. One OCCLUDED
+query answers every hard pair; a blocked ray whose segment meets a transmissive face's box
+(a cone test per lamp and box, then the slab test) steps through the set from hit to hit
+for its RGB transmission; disc lamps at the soft level go to
+:func:`twin.sampling.soft_transmission`; one pass adds ρ ⊙ (E_a + Σ w_l rgb_l) + Σ spec_l
+rgb_l (over π, times the ray's weight) into the image. The set's Embree scenes and corner
+normals are kept per mesh (its arrays are read-only) for the next render of the same set.
 """
 
 from __future__ import annotations
@@ -250,8 +265,6 @@ class _Native:
     hard-shadowed ones first (their pairs get float32 shadow rays in the same pass)."""
 
     run: Callable
-    opaque_run: Callable | None
-    clear_run: Callable | None
     center: np.ndarray
     fn: np.ndarray
     corners: np.ndarray
@@ -297,19 +310,13 @@ def _native_tables(ctx: _Context) -> _Native | None:
         return None
     occ = ctx.occ
     shadows = occ is not None and not occ.empty
-    opaque_run = clear_run = None  # the same float32 rays suit casters of the same centre
-    if shadows and occ.clear is not None:
-        if occ.opaque is not None and np.array_equal(occ.opaque.center, ctx.caster.center):
-            opaque_run = _embree_run(occ.opaque)
-        if np.array_equal(occ.clear.center, ctx.caster.center):
-            clear_run = _embree_run(occ.clear)
     soft = LEVELS.index(ctx.opt.level) >= 2
     hard = np.array([shadows and not (soft and r > 0) for r in ctx.radius], bool)
     order = np.concatenate([np.flatnonzero(hard), np.flatnonzero(~hard)]).astype(np.int32)
     kind = (ctx.smooth.astype(np.uint8) * F_SMOOTH | ctx.two.astype(np.uint8) * F_TWO
             | ctx.clear_face.astype(np.uint8) * F_CLEAR | (ctx.ks > 0).astype(np.uint8) * F_SHINY)
     f64 = np.float64
-    return _Native(run=run, opaque_run=opaque_run, clear_run=clear_run,
+    return _Native(run=run,
                    center=np.ascontiguousarray(ctx.caster.center, f64),
                    fn=np.ascontiguousarray(ctx.fn, f64),
                    corners=np.ascontiguousarray(ctx.corners, f64),
@@ -667,51 +674,31 @@ def _shade_native(ctx: _Context, x: np.ndarray, nv: np.ndarray, ngv: np.ndarray,
 def _through_gels(ctx: _Context, o32: np.ndarray, d32: np.ndarray, t32: np.ndarray,
                   gel: np.ndarray, grey: np.ndarray, nh: int) -> list[tuple]:
     """Pairs that the query against every face found blocked (grey 0) and whose segment
-    meets a gel's box: the same float32 rays are asked again against the opaque faces, and
-    those no opaque face blocks step through the gels (:func:`_gel_transmission`). Returns
+    meets a gel's box: their float32 rays step from hit to hit through the whole set (the
+    first opaque face met blocks; each transmissive face multiplies by its k_t, and the ray
+    goes on ε past it, as :func:`twin.shadows.transmission` does, in float64 from the
+    float32 rays; more than MAX_TRANSMISSIVE_HITS crossings count as blocked). Returns
     [(pair indices, RGB visibility (k, 3))] for the accumulation; blocked rays that meet no
     gel box stay 0."""
     b = np.flatnonzero((grey[:nh] == 0.0) & (gel[:nh] != 0))
-    nat = ctx.native
     if len(b) == 0:
         return []
-    o, d, t = np.take(o32, b, axis=0), np.take(d32, b, axis=0), np.take(t32, b)
-    if nat.opaque_run is not None:
-        open_ = nat.opaque_run(o, d, dists=t, query="OCCLUDED") != 0
-        b, o, d, t = b[open_], o[open_], d[open_], t[open_]
-    if len(b) == 0:
-        return []
-    return [(b, _gel_transmission(ctx, o, d, t))]
-
-
-def _gel_transmission(ctx: _Context, o32: np.ndarray, d32: np.ndarray, t32: np.ndarray,
-                      ) -> np.ndarray:
-    """(k, 3) RGB transmission [1] of the gels along float32 shadow rays (re-centred
-    origins, unit directions, tfar) that no opaque face blocks: the product of k_t of every
-    transmissive face met, stepping past each hit by ε as :func:`twin.shadows.transmission`
-    does (in the same float64 arithmetic, from the float32 rays); more than
-    MAX_TRANSMISSIVE_HITS crossings count as blocked."""
-    occ, nat = ctx.occ, ctx.native
-    n = len(o32)
-    if nat.clear_run is None:  # the transmissive faces' scene has another centre
-        c = nat.center
-        return transmission(occ, o32.astype(np.float64) + c, d32.astype(np.float64),
-                            t32.astype(np.float64), ctx.eps)
-    acc = np.ones((n, 3))
-    o = o32.astype(np.float64)
-    d = d32.astype(np.float64)
-    tf = t32.astype(np.float64)
-    live = np.flatnonzero(tf > 0)
+    run = ctx.native.run
+    acc = np.ones((len(b), 3))
+    o = np.take(o32, b, axis=0).astype(np.float64)
+    d32b = np.take(d32, b, axis=0)
+    d = d32b.astype(np.float64)
+    tf = np.take(t32, b).astype(np.float64)
+    live = np.arange(len(b))
     for _ in range(MAX_TRANSMISSIVE_HITS):
-        h = nat.clear_run(np.ascontiguousarray(o[live], np.float32), d32[live],
-                          dists=np.ascontiguousarray(tf[live], np.float32), query="INTERSECT",
-                          output=1)
+        h = run(np.ascontiguousarray(o[live], np.float32), np.ascontiguousarray(d32b[live]),
+                dists=np.ascontiguousarray(tf[live], np.float32), query="INTERSECT", output=1)
         f = h["primID"]
         hit = f >= 0
         if not hit.any():
             break
         a = live[hit]
-        acc[a] *= np.take(occ.clear_kt, f[hit], axis=0)
+        acc[a] *= np.take(ctx.kt, f[hit], axis=0)  # an opaque face: k_t = 0
         step = h["tfar"][hit].astype(np.float64) + ctx.eps
         o[a] += step[:, None] * d[a]
         tf[a] -= step
@@ -720,7 +707,7 @@ def _gel_transmission(ctx: _Context, o32: np.ndarray, d32: np.ndarray, t32: np.n
             break
     else:
         acc[live] = 0.0  # more crossings than we follow: treat as blocked
-    return acc
+    return [(b, acc)]
 
 
 def _scatter_add(a: np.ndarray, rows: np.ndarray, v: np.ndarray) -> None:

@@ -81,23 +81,27 @@ static PyObject *camera_rays(PyObject *self, PyObject *args)
     float oc[3];
     for (int k = 0; k < 3; k++)
         oc[k] = (float)(pos[k] - c[k]);
-    for (Py_ssize_t p = a; p < b; p++) {
+    Py_ssize_t p = a;
+    while (p < b) { /* row by row: x depends on the column only, y on the row */
         Py_ssize_t i = p / w, j = p % w;
-        /* the formulas of twin.camera.pixel_rays, in its order of operations */
-        double x = (2.0 * ((double)j + 0.5) / (double)w - 1.0) * t;
         double y = (1.0 - 2.0 * ((double)i + 0.5) / (double)h) * t * (double)h / (double)w;
-        double d[3];
-        for (int k = 0; k < 3; k++)
-            d[k] = (f[k] + y * u[k]) + x * r[k];
-        double s = sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
-        Py_ssize_t q = 3 * (p - a);
-        for (int k = 0; k < 3; k++) {
-            double v = d[k] / s;
-            d64[q + k] = v;
-            if (d32 != NULL)
-                d32[q + k] = (float)v;
-            if (o32 != NULL)
-                o32[q + k] = oc[k];
+        double fy[3] = {f[0] + y * u[0], f[1] + y * u[1], f[2] + y * u[2]};
+        for (; j < w && p < b; j++, p++) {
+            /* the formulas of twin.camera.pixel_rays, in its order of operations */
+            double x = (2.0 * ((double)j + 0.5) / (double)w - 1.0) * t;
+            double d[3];
+            for (int k = 0; k < 3; k++)
+                d[k] = fy[k] + x * r[k];
+            double s = sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+            Py_ssize_t q = 3 * (p - a);
+            for (int k = 0; k < 3; k++) {
+                double v = d[k] / s;
+                d64[q + k] = v;
+                if (d32 != NULL)
+                    d32[q + k] = (float)v;
+                if (o32 != NULL)
+                    o32[q + k] = oc[k];
+            }
         }
     }
     Py_END_ALLOW_THREADS
