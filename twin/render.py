@@ -603,8 +603,8 @@ def _shade_native(ctx: _Context, x: np.ndarray, nv: np.ndarray, ngv: np.ndarray,
     """:func:`_shade` on the compiled passes, adding the weighted luminance into ``out`` at
     ``rows``; returns the number of shadow rays cast. One pass makes every lit pair's
     E = E⊥ max(N·L, 0), specular term and float32 shadow ray; Embree answers the hard pairs
-    in one OCCLUDED query; pairs it finds blocked are asked again against the opaque faces
-    and only the rest step through the gels; disc lamps at the soft level are sampled by
+    in one OCCLUDED query; blocked pairs whose segment meets a gel's box step through the set
+    (:func:`_through_gels`); disc lamps at the soft level are sampled by
     :func:`twin.sampling.soft_transmission`; one pass accumulates the luminance."""
     nat, pk = ctx.native, ctx.pack
     m, nl = len(x), pk.n

@@ -405,6 +405,13 @@ static PyObject *pairs(PyObject *self, PyObject *args)
         int rays = oi < n_hard;
         if (rays && cones != NULL)
             box_cones(q, box, nbox, eps, cones);
+        /* a conservative early out for lamps with a cone: a pair clearly outside it (by a
+         * relative 1e-9, far above rounding) is one the Warn kernel rejects too, so it skips
+         * the kernel's square root */
+        const double cc = lp.cone_cos;
+        const int precone = (lp.flags & TWIN_WARN_CONE) && cc > 0.0;
+        const double cc2 = cc * cc * (1.0 - 1e-9);
+        const double *az = lp.fz;
         for (Py_ssize_t p = 0; p < m; p++) {
             if (!(fl[p] & H_OK))
                 continue;
@@ -413,6 +420,12 @@ static PyObject *pairs(PyObject *self, PyObject *args)
             double cs = nv[0] * v[0] + nv[1] * v[1] + nv[2] * v[2];
             if (!(cs > 0)) /* facing away; at the lamp itself v = 0: unlit */
                 continue;
+            double d2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
+            if (precone && d2 > 1e-20) {
+                double z = -(v[0] * az[0] + v[1] * az[1] + v[2] * az[2]); /* along the aim */
+                if (!(z > 0.0) || z * z < d2 * cc2)
+                    continue;
+            }
             double ep = twin_warn_unit(&lp, x, NULL) * out_l; /* E_perp [lx] */
             if (!(ep > 0))
                 continue;
@@ -420,7 +433,6 @@ static PyObject *pairs(PyObject *self, PyObject *args)
                 bad = 2;
                 break;
             }
-            double d2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
             double dist = sqrt(d2);
             cs = cs / dist;
             if (cs > 1.0)
