@@ -58,7 +58,8 @@ query answers every hard pair; a blocked ray whose segment meets a transmissive 
 (a cone test per lamp and box, then the slab test) steps through the set from hit to hit
 for its RGB transmission; disc lamps at the soft level go to
 :func:`twin.sampling.soft_transmission`; one pass adds ρ ⊙ (E_a + Σ w_l rgb_l) + Σ spec_l
-rgb_l (over π, times the ray's weight) into the image. The set's Embree scenes and corner
+rgb_l (over π, times the ray's weight) into the image; rays that pass glass or a gel go on
+in the same chunk (on its thread). The set's Embree scenes and corner
 normals are kept per mesh (its arrays are read-only) for the next render of the same set.
 """
 
@@ -368,14 +369,17 @@ def render(scene: Scene, mesh: Mesh, cam: Camera, options: RenderOptions | None 
     total = n + (n // max(1, opt.bounce_stride) ** 2 if opt.level == "bounce" else 0)
     done = [0]
 
-    going = []  # rays continuing through glass and gels, per chunk
+    going = []  # rays continuing through glass and gels, per chunk (numpy path)
 
     def work(a: int) -> tuple[dict, list[_Layer]]:
         b = min(n, a + chunk)
         if nat is None:
             c, lay, cont = _trace(ctx, o[a:b], d[a:b], a, None, range(1), out, depth)
-        else:
-            c, lay, cont = _trace_native(ctx, cam_rays(a, b), a, None, range(1), out, depth)
+        else:  # glass and gels followed in the chunk's thread too (its pixels only); rays
+            # still going after MAX_DEPTH surfaces stop, as on the numpy path
+            c, lay, _ = _trace_native(ctx, cam_rays(a, b), a, None, range(MAX_DEPTH), out,
+                                      depth)
+            cont = None
         if cont is not None:
             going.append(cont)
         return c, lay
@@ -399,11 +403,7 @@ def render(scene: Scene, mesh: Mesh, cam: Camera, options: RenderOptions | None 
     if going:  # the transmitted layers of every chunk together: few rays, one pass each
         going.sort(key=lambda g: g[0][0])
         rows, oc, dc, wc = (np.concatenate(z) for z in zip(*going, strict=True))
-        if nat is None:
-            c, lay, _ = _trace(ctx, oc, dc, rows, wc, range(1, MAX_DEPTH), out, depth)
-        else:
-            c, lay, _ = _trace_native(ctx, _rays32(nat, oc, dc), rows, wc,
-                                      range(1, MAX_DEPTH), out, depth)
+        c, lay, _ = _trace(ctx, oc, dc, rows, wc, range(1, MAX_DEPTH), out, depth)
         finished(c, lay, 0)
     why = [_level_text(ctx, counts)]
     if opt.level == "bounce" and mesh.n_faces and layers:
