@@ -139,10 +139,13 @@ def pack_lamps(lamps: tuple[Lamp, ...] | list[Lamp]) -> LampPack:
     atten = np.array([lp.attenuation if lp.attenuation else (np.nan,) * 3 for lp in lamps],
                      f64).reshape(n, 3)
     has_cone = np.array([lp.cone is not None and lp.cone < np.pi for lp in lamps], bool)
-    has_flaps = np.array([lp.flaps is not None and bool(np.isfinite(lp.flaps.limits()).any())
-                          for lp in lamps], bool)
-    has_doors = np.array([lp.doors is not None and bool((np.abs(lp.doors.limits()) < np.pi).any())
-                          for lp in lamps], bool)
+    # a feature cuts unless every limit is open: flaps' x/y at ∓inf (z is tested only with
+    # a finite z limit, as lamp.flap_factor does), doors at ∓π without a soft edge (a soft
+    # edge at ±π still dims where atan2 reaches ±π)
+    has_flaps = ((flaps[:, 0:4:2] > -inf) | (flaps[:, 1:4:2] < inf)).any(axis=1) \
+        | np.isfinite(flaps[:, 4:6]).any(axis=1)
+    has_doors = ((doors[:, 0::2] > -np.pi) | (doors[:, 1::2] < np.pi)).any(axis=1) \
+        | (door_soft > 0)
     hb = ~np.isnan(atten[:, 0])
     i0 = np.array([lp.intensity_cd for lp in lamps], f64)
     r2 = np.array([lp.radius_m for lp in lamps], f64) ** 2
@@ -162,7 +165,7 @@ def pack_lamps(lamps: tuple[Lamp, ...] | list[Lamp]) -> LampPack:
         z_min=np.where(c > 0, 0.0, -np.inf), is_hb=hb,
         has_flaps=has_flaps, has_doors=has_doors,
         any_warn=bool(np.any(c > 0)), any_cone=bool(has_cone.any()),
-        any_soft_cone=bool(np.any(has_cone & (cone_soft > 0))), any_hb=bool(hb.any()),
+        any_soft_cone=bool(np.any(cone_soft > 0)), any_hb=bool(hb.any()),
         packed=packed,
     )
 
