@@ -23,6 +23,12 @@
  *   void twin_warn_row(const twin_warn_lamp *lamps, size_t n_lamps, const double p[3],
  *                      const double *n, double *out)
  *       twin_warn_unit for every lamp, out[k] for lamp k (n_lamps contiguous values).
+ *   int twin_warn_front(const twin_warn_lamp *lp, const double p[3], const double *n,
+ *                       twin_warn_geom *g)
+ *   double twin_warn_tail(const twin_warn_lamp *lp, const twin_warn_geom *g, int has_n)
+ *       the two stages of twin_warn_unit (= front ? tail : 0): front fills the pair's
+ *       geometry and says whether the cheap culls (facing, behind, hard cone) keep it; tail
+ *       is the costly rest. For loops that gather the kept pairs first (twin_warn_row).
  *   double twin_warn_to_lamp(const twin_warn_lamp *lp, const double p[3], double dir[3])
  *       unit direction dir from p toward the lamp and returns the distance [m], with the
  *       same floor rule (a point at the lamp looks back along the aim: dir = −aim, distance
@@ -171,8 +177,17 @@ static inline double twin_warn_door_tan(double u, double z, double lo, double hi
     return twin_warn_window(atan2(u, z), lo, hi, w);
 }
 
-static inline double twin_warn_unit(const twin_warn_lamp *lp, const double p[3],
-                                    const double *n)
+/* the pair's geometry, from twin_warn_front: lamp → target d (floored), |d|², |d|, z = d·aim,
+ * N·d (0 without a normal) */
+typedef struct {
+    double dx, dy, dz, d2, d, z, facing;
+} twin_warn_geom;
+
+/* The cheap first stage of twin_warn_unit: the geometry, and 0 if the pair is culled
+ * (surface facing away, behind a lamp with c > 0, outside a hard cone), else 1. The culling
+ * tests are combined without branches so a loop over lamps does not mispredict them. */
+static inline int twin_warn_front(const twin_warn_lamp *lp, const double p[3],
+                                  const double *n, twin_warn_geom *g)
 {
     const unsigned fl = lp->flags;
     double dx = p[0] - lp->pos[0], dy = p[1] - lp->pos[1], dz = p[2] - lp->pos[2];
@@ -184,17 +199,32 @@ static inline double twin_warn_unit(const twin_warn_lamp *lp, const double p[3],
         d2 = TWIN_WARN_D2_FLOOR;
     }
     const double z = dx * lp->fz[0] + dy * lp->fz[1] + dz * lp->fz[2]; /* along the aim [m] */
-    double facing = 0.0;
-    if (n) { /* the surface faces the lamp: N·(lamp − p) > 0 */
-        facing = n[0] * dx + n[1] * dy + n[2] * dz;
-        if (!(facing < 0.0)) return 0.0;
-    }
-    if ((fl & TWIN_WARN_WARN) && !(z > 0.0)) return 0.0; /* c > 0: nothing behind */
     const double d = sqrt(d2);
-    if ((fl & TWIN_WARN_CONE) && !(z >= d * lp->cone_cos)) return 0.0;
+    /* the surface faces the lamp: N·(lamp − p) > 0 */
+    const double facing = n ? n[0] * dx + n[1] * dy + n[2] * dz : 0.0;
+    g->dx = dx;
+    g->dy = dy;
+    g->dz = dz;
+    g->d2 = d2;
+    g->d = d;
+    g->z = z;
+    g->facing = facing;
+    return ((n == NULL) | (facing < 0.0))
+           & (!(fl & TWIN_WARN_WARN) | (z > 0.0)) /* c > 0: nothing behind */
+           & (!(fl & TWIN_WARN_CONE) | (z >= d * lp->cone_cos));
+}
+
+/* The costly second stage for a pair twin_warn_front kept: illuminance [lx] per unit
+ * output; has_n whether the pair has a normal (n != NULL in twin_warn_front). */
+static inline double twin_warn_tail(const twin_warn_lamp *lp, const twin_warn_geom *g,
+                                    int has_n)
+{
+    const unsigned fl = lp->flags;
+    const double dx = g->dx, dy = g->dy, dz = g->dz, d2 = g->d2, d = g->d, z = g->z;
+    const double facing = g->facing;
     const double inv_d = 1.0 / d;
     double val = lp->i0;
-    if (n) {
+    if (has_n) {
         const double cos_i = -facing * inv_d;
         val *= cos_i > 1.0 ? 1.0 : cos_i;
     }
@@ -243,10 +273,32 @@ static inline double twin_warn_unit(const twin_warn_lamp *lp, const double p[3],
     return val;
 }
 
+static inline double twin_warn_unit(const twin_warn_lamp *lp, const double p[3],
+                                    const double *n)
+{
+    twin_warn_geom g;
+    return twin_warn_front(lp, p, n, &g) ? twin_warn_tail(lp, &g, n != NULL) : 0.0;
+}
+
+/* all lamps at one point: the cheap stage over every lamp, then the costly one over the
+ * pairs kept (gathered without branches, blocks of 64 lamps on the stack) */
 static inline void twin_warn_row(const twin_warn_lamp *lamps, size_t n_lamps,
                                  const double p[3], const double *n, double *out)
 {
-    for (size_t k = 0; k < n_lamps; k++) out[k] = twin_warn_unit(&lamps[k], p, n);
+    enum { BLOCK = 64 };
+    twin_warn_geom g[BLOCK];
+    unsigned idx[BLOCK];
+    for (size_t s = 0; s < n_lamps; s += BLOCK) {
+        const size_t m = n_lamps - s < BLOCK ? n_lamps - s : BLOCK;
+        unsigned kept = 0;
+        for (size_t k = 0; k < m; k++) {
+            idx[kept] = (unsigned)k;
+            kept += (unsigned)twin_warn_front(&lamps[s + k], p, n, &g[kept]);
+            out[s + k] = 0.0;
+        }
+        for (unsigned j = 0; j < kept; j++)
+            out[s + idx[j]] = twin_warn_tail(&lamps[s + idx[j]], &g[j], n != NULL);
+    }
 }
 
 static inline double twin_warn_to_lamp(const twin_warn_lamp *lp, const double p[3],
