@@ -100,6 +100,7 @@ _F32_EMPTY = np.zeros(0, np.float32)
 _F64_EMPTY = np.zeros(0)
 _I64_EMPTY = np.zeros(0, np.int64)
 _U8_EMPTY = np.zeros(0, np.uint8)
+_I32_EMPTY = np.zeros(0, np.int32)
 #: per-face flags of the compiled path (shade.c F_*) and per-hit flags (H_*)
 F_SMOOTH, F_TWO, F_CLEAR, F_SHINY, H_FRONT, H_OK = 1, 2, 4, 8, 16, 32
 #: Embree's "no limit" distance (float32)
@@ -612,8 +613,8 @@ def _shade_native(ctx: _Context, x: np.ndarray, nv: np.ndarray, ngv: np.ndarray,
     wbuf = _F64_EMPTY if wa is None else wa
     if nl == 0:
         _C.accumulate(m, rows, face, fl, wbuf, nat.rho, ctx.amb, np.zeros((0, 3)), 0,
-                      np.zeros(0, np.int32), np.zeros(0, np.int32), _F64_EMPTY, _F64_EMPTY,
-                      _F64_EMPTY, _I64_EMPTY, _F64_EMPTY, out)
+                      _I32_EMPTY, _I32_EMPTY, _F64_EMPTY, _F64_EMPTY, 0, _I32_EMPTY,
+                      _F32_EMPTY, _F64_EMPTY, _I64_EMPTY, _F64_EMPTY, out)
         return 0
     cap = m * nl
     ph = np.empty((cap,), np.int32)
@@ -632,17 +633,17 @@ def _shade_native(ctx: _Context, x: np.ndarray, nv: np.ndarray, ngv: np.ndarray,
     n_pairs = _C.pairs(m, x, nv, ngv, da, face, fl, nat.packed, nat.order, nh_l, pk.output,
                        nat.ks, nat.ns, int(ctx.opt.specular == "phong"), ctx.eps, nat.center,
                        nat.gel_boxes, ph, pl, pe, pg, o32, d32, t32, gel, lend)
-    grey = _F64_EMPTY
+    grey = _F64_EMPTY  # visibility of the pairs after the hard ones (none: 1)
     tints: list[tuple[np.ndarray, np.ndarray]] = []
-    n_rays = 0
-    if nat.shadows and n_pairs:
+    nh = int(lend[nh_l - 1]) if nh_l and n_pairs else 0
+    res = _I32_EMPTY
+    if nh:  # one OCCLUDED query for every hard pair; 0: blocked
+        res = _c(nat.run(o32[:nh], d32[:nh], dists=t32[:nh], query="OCCLUDED"), np.int32)
+        if len(gel):
+            tints += _through_gels(ctx, o32, d32, t32, gel, res, nh)
+    n_rays = nh
+    if n_pairs > nh and nat.shadows:
         grey = np.ones(n_pairs)
-        nh = int(lend[nh_l - 1]) if nh_l else 0
-        if nh:
-            n_rays += nh
-            res = nat.run(o32[:nh], d32[:nh], dists=t32[:nh], query="OCCLUDED")
-            if _C.visibility(nh, _c(res, np.int32), t32, grey) and len(gel):
-                tints += _through_gels(ctx, o32, d32, t32, gel, grey, nh)
         for oi in range(nh_l, nl):  # disc lamps at the soft level
             a = int(lend[oi - 1]) if oi else 0
             b = int(lend[oi])
@@ -667,20 +668,20 @@ def _shade_native(ctx: _Context, x: np.ndarray, nv: np.ndarray, ngv: np.ndarray,
     else:
         tp, tv = _I64_EMPTY, _F64_EMPTY
     _C.accumulate(m, rows, face, fl, wbuf, nat.rho, ctx.amb, pk.rgb, n_pairs, ph, pl, pe, pg,
-                  grey, tp, tv, out)
+                  nh, res, t32, grey, tp, tv, out)
     return n_rays
 
 
 def _through_gels(ctx: _Context, o32: np.ndarray, d32: np.ndarray, t32: np.ndarray,
-                  gel: np.ndarray, grey: np.ndarray, nh: int) -> list[tuple]:
-    """Pairs that the query against every face found blocked (grey 0) and whose segment
+                  gel: np.ndarray, res: np.ndarray, nh: int) -> list[tuple]:
+    """Pairs that the query against every face found blocked (``res`` 0) and whose segment
     meets a gel's box: their float32 rays step from hit to hit through the whole set (the
     first opaque face met blocks; each transmissive face multiplies by its k_t, and the ray
     goes on ε past it, as :func:`twin.shadows.transmission` does, in float64 from the
     float32 rays; more than MAX_TRANSMISSIVE_HITS crossings count as blocked). Returns
     [(pair indices, RGB visibility (k, 3))] for the accumulation; blocked rays that meet no
     gel box stay 0."""
-    b = np.flatnonzero((grey[:nh] == 0.0) & (gel[:nh] != 0))
+    b = np.flatnonzero((res == 0) & (gel[:nh] != 0) & (t32[:nh] > 0))
     if len(b) == 0:
         return []
     run = ctx.native.run

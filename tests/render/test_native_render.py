@@ -179,5 +179,16 @@ def test_kernels_refuse_short_buffers():
     with pytest.raises(ValueError, match="range"):
         NATIVE.camera_rays(0, 11, 5, 2, 0.5, np.eye(3), np.zeros(3), np.zeros(3), e32, e32,
                            np.empty((11, 3)))
-    with pytest.raises(ValueError, match="grey"):
-        NATIVE.visibility(4, np.zeros(4, np.int32), np.ones(4, np.float32), np.empty(3))
+    i32, f64 = np.zeros(4, np.int32), np.zeros(4)
+    one = np.zeros(1, np.int64)
+    with pytest.raises(ValueError, match="occluded"):  # 4 hard pairs, 3 answers
+        NATIVE.accumulate(1, one, np.zeros(1, np.int32), np.zeros(1, np.uint8), np.zeros(0),
+                          np.zeros((1, 3)), np.zeros(3), np.ones((1, 3)), 4, i32, i32, f64, f64,
+                          4, np.zeros(3, np.int32), np.ones(4, np.float32), np.zeros(0),
+                          np.zeros(0, np.int64), np.zeros(0), np.zeros((1, 3)))
+    with pytest.raises(ValueError, match="range"):  # a pair's pixel outside the hits
+        NATIVE.accumulate(1, one, np.zeros(1, np.int32), np.zeros(1, np.uint8), np.zeros(0),
+                          np.zeros((1, 3)), np.zeros(3), np.ones((1, 3)), 1,
+                          np.array([5], np.int32), np.zeros(1, np.int32), np.ones(1),
+                          np.ones(1), 0, np.zeros(0, np.int32), np.zeros(0, np.float32),
+                          np.zeros(0), np.zeros(0, np.int64), np.zeros(0), np.zeros((1, 3)))

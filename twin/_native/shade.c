@@ -11,8 +11,8 @@
  *   pairs        per lamp, the lit pixel-lamp pairs: E = E_perp max(N.L, 0), the specular
  *                term k_s s E_perp (Blinn (N.H)^n or Phong (V.R)^n, stable exp(n log x)),
  *                and the float32 shadow ray of each pair (twin.raycast.base.segment_rays)
- *   visibility   Embree's OCCLUDED answers -> grey visibility per pair
- *   accumulate   L = (rho (E_a + sum_l w_l rgb_l) + sum_l spec_l rgb_l + gel pairs)/pi,
+ *   accumulate   L = (rho (E_a + sum_l v_l w_l rgb_l) + sum_l v_l spec_l rgb_l)/pi with
+ *                v_l Embree's OCCLUDED answer (or a given visibility; RGB through gels),
  *                weighted and added into the image rows
  *
  * Arrays come through the buffer protocol (see common.h); the Python side (twin/render.py)
@@ -234,20 +234,6 @@ static inline double lobe(double x, double n)
     return exp(n * log(x > TINY ? x : TINY));
 }
 
-/* twin.vec.norm: overflow-safe length */
-static inline double safe_norm(const double *v)
-{
-    double s = fabs(v[0]);
-    if (fabs(v[1]) > s)
-        s = fabs(v[1]);
-    if (fabs(v[2]) > s)
-        s = fabs(v[2]);
-    if (!(s > 0))
-        return s;
-    double a = v[0] / s, b = v[1] / s, c = v[2] / s;
-    return s * sqrt(a * a + b * b + c * c);
-}
-
 /* twin.reflect.blinn_specular / phong_specular for unit n, l, v */
 static inline double specular(const double *n, const double *l, const double *v, double ns,
                               int phong)
@@ -263,11 +249,10 @@ static inline double specular(const double *n, const double *l, const double *v,
         return lobe(v[0] * r[0] + v[1] * r[1] + v[2] * r[2], ns);
     }
     double s[3] = {l[0] + v[0], l[1] + v[1], l[2] + v[2]};
-    double len = safe_norm(s);
+    double len = sqrt(s[0] * s[0] + s[1] * s[1] + s[2] * s[2]); /* |L + V| <= 2: no overflow */
     if (!(len > HALFWAY_EPS))
         return 0.0;
-    double hx = s[0] / len, hy = s[1] / len, hz = s[2] / len;
-    return lobe(n[0] * hx + n[1] * hy + n[2] * hz, ns);
+    return lobe((n[0] * s[0] + n[1] * s[1] + n[2] * s[2]) / len, ns);
 }
 
 /* does the segment o + t dir, 0 <= t <= tf, meet the box (lo, hi)? inv = 1/dir per
@@ -433,14 +418,14 @@ static PyObject *pairs(PyObject *self, PyObject *args)
                 bad = 2;
                 break;
             }
-            double dist = sqrt(d2);
-            cs = cs / dist;
+            double dist = sqrt(d2), inv_dist = 1.0 / dist;
+            cs = cs * inv_dist;
             if (cs > 1.0)
                 cs = 1.0;
             double spec = 0.0;
             int32_t f = face[p];
             if ((fl[p] & F_SHINY) && f >= 0 && f < nf && ks[f] > 0) {
-                double L[3] = {v[0] / dist, v[1] / dist, v[2] / dist};
+                double L[3] = {v[0] * inv_dist, v[1] * inv_dist, v[2] * inv_dist};
                 const double *dp = D_ + 3 * p;
                 double V[3] = {-dp[0], -dp[1], -dp[2]};
                 spec = ks[f] * specular(nv, L, V, nsb[f], phong) * ep;
@@ -499,138 +484,105 @@ static PyObject *pairs(PyObject *self, PyObject *args)
     return PyLong_FromSsize_t(np_);
 }
 
-/* ---------------------------------------------------------------- visibility */
-
-/* visibility(n, r, t32, grey) -> blocked count: grey = 0 where Embree's OCCLUDED answer r
- * is 0 (blocked) on a segment of positive length, else 1 */
-static PyObject *visibility(PyObject *self, PyObject *args)
-{
-    (void)self;
-    Py_ssize_t n;
-    Py_buffer B[3] = {{0}};
-    if (!PyArg_ParseTuple(args, "ny*y*w*", &n, &B[0], &B[1], &B[2]))
-        return NULL;
-    if (!(n >= 0 && twin_need(&B[0], n, 4, "r") && twin_need(&B[1], n, 4, "t32") &&
-          twin_need(&B[2], n, 8, "grey"))) {
-        if (!PyErr_Occurred())
-            PyErr_SetString(PyExc_ValueError, "visibility: n < 0");
-        release(B, 3);
-        return NULL;
-    }
-    const int32_t *r = B[0].buf;
-    const float *t = B[1].buf;
-    double *g = B[2].buf;
-    Py_ssize_t k = 0;
-    Py_BEGIN_ALLOW_THREADS
-    for (Py_ssize_t i = 0; i < n; i++) {
-        int blocked = r[i] == 0 && t[i] > 0;
-        g[i] = blocked ? 0.0 : 1.0;
-        k += blocked;
-    }
-    Py_END_ALLOW_THREADS
-    release(B, 3);
-    return PyLong_FromSsize_t(k);
-}
-
 /* ---------------------------------------------------------------- accumulate */
 
 /* accumulate(m, row, face, flags, weight, rho, amb, rgb, n_pairs, pair_hit, pair_lamp, e,
- *            spec, grey, tint_pair, tint_vis, out)
- * weight (m, 3) or empty (1); grey (n_pairs,) or empty (all 1); tint_pair int64 (k,) pairs
- * seen through a gel (their grey is ignored) with RGB visibility tint_vis (k, 3). */
+ *            spec, n_hard, occluded, t32, grey, tint_pair, tint_vis, out)
+ * out[row] += weight (rho (E_a + sum_l vis w_l rgb_l) + sum_l vis spec_l rgb_l) / pi, added
+ * term by term (no per-pixel table). weight (m, 3) or empty (1). The visibility of pair i is
+ * Embree's answer for i < n_hard (occluded int32: 0 blocked, on a segment of t32 > 0), else
+ * grey[i] (empty: 1). tint_pair int64 (k,) are pairs seen through a gel (their visibility
+ * above is 0) with RGB visibility tint_vis (k, 3). */
 static PyObject *accumulate(PyObject *self, PyObject *args)
 {
     (void)self;
-    Py_ssize_t m, np_;
-    enum { ROW, FACE, FL, W, RHO, AMB, RGB, PH, PL, PE, PG, GREY, TP, TV, OUTB, NB };
+    Py_ssize_t m, np_, nh;
+    enum { ROW, FACE, FL, W, RHO, AMB, RGB, PH, PL, PE, PG, OCC, T32, GREY, TP, TV, OUTB, NB };
     Py_buffer B[NB] = {{0}};
-    if (!PyArg_ParseTuple(args, "ny*y*y*y*y*y*y*ny*y*y*y*y*y*y*w*", &m, &B[ROW], &B[FACE],
+    if (!PyArg_ParseTuple(args, "ny*y*y*y*y*y*y*ny*y*y*y*ny*y*y*y*y*w*", &m, &B[ROW], &B[FACE],
                           &B[FL], &B[W], &B[RHO], &B[AMB], &B[RGB], &np_, &B[PH], &B[PL],
-                          &B[PE], &B[PG], &B[GREY], &B[TP], &B[TV], &B[OUTB]))
+                          &B[PE], &B[PG], &nh, &B[OCC], &B[T32], &B[GREY], &B[TP], &B[TV],
+                          &B[OUTB]))
         return NULL;
     Py_ssize_t nf = B[RHO].len / 24, nl = B[RGB].len / 24, nrow = B[OUTB].len / 24;
     Py_ssize_t nt = B[TP].len / 8;
     int has_w = B[W].len > 0, has_g = B[GREY].len > 0;
-    int good = m >= 0 && np_ >= 0 && twin_need(&B[ROW], m, 8, "rows") &&
-               twin_need(&B[FACE], m, 4, "face") && twin_need(&B[FL], m, 1, "flags") &&
+    int good = m >= 0 && np_ >= 0 && nh >= 0 && nh <= np_ &&
+               twin_need(&B[ROW], m, 8, "rows") && twin_need(&B[FACE], m, 4, "face") &&
+               twin_need(&B[FL], m, 1, "flags") &&
                (!has_w || twin_need(&B[W], 3 * m, 8, "weight")) &&
                twin_need(&B[AMB], 3, 8, "ambient") && twin_need(&B[PH], np_, 4, "pair hits") &&
                twin_need(&B[PL], np_, 4, "pair lamps") && twin_need(&B[PE], np_, 8, "pair E") &&
                twin_need(&B[PG], np_, 8, "pair spec") &&
+               twin_need(&B[OCC], nh, 4, "occluded") && twin_need(&B[T32], nh, 4, "t32") &&
                (!has_g || twin_need(&B[GREY], np_, 8, "grey")) &&
                twin_need(&B[TV], 3 * nt, 8, "tint vis");
     if (!good) {
         if (!PyErr_Occurred())
-            PyErr_SetString(PyExc_ValueError, "accumulate: negative sizes");
+            PyErr_SetString(PyExc_ValueError, "accumulate: bad sizes");
         release(B, NB);
         return NULL;
     }
     const int64_t *row = B[ROW].buf, *tp = B[TP].buf;
-    const int32_t *face = B[FACE].buf, *ph = B[PH].buf, *pl = B[PL].buf;
+    const int32_t *face = B[FACE].buf, *ph = B[PH].buf, *pl = B[PL].buf, *occ = B[OCC].buf;
     const uint8_t *fl = B[FL].buf;
+    const float *t32 = B[T32].buf;
     const double *w = B[W].buf, *rho = B[RHO].buf, *amb = B[AMB].buf, *rgb = B[RGB].buf;
     const double *pe = B[PE].buf, *pg = B[PG].buf, *grey = B[GREY].buf, *tv = B[TV].buf;
     double *out = B[OUTB].buf;
+    const double inv_pi = 1.0 / PI;
     int bad = 0;
-    double *acc = NULL;
     Py_BEGIN_ALLOW_THREADS
-    acc = calloc((size_t)(m > 0 ? m : 1) * 6, sizeof(double)); /* D (diffuse), S (direct) */
-    if (acc != NULL) {
-        for (Py_ssize_t i = 0; i < np_; i++) {
-            int32_t p = ph[i], l = pl[i];
-            if (p < 0 || p >= m || l < 0 || l >= nl) {
-                bad = 1;
-                break;
-            }
-            double v = has_g ? grey[i] : 1.0;
-            if (v == 0.0)
-                continue;
-            double a = pe[i] * v, s = pg[i] * v;
-            const double *c = rgb + 3 * l;
-            double *A = acc + 6 * p;
-            for (int k = 0; k < 3; k++) {
-                A[k] += a * c[k];
-                A[3 + k] += s * c[k];
-            }
+    for (Py_ssize_t p = 0; p < m; p++) { /* ambient; checks every hit's face and row */
+        int32_t f = face[p];
+        int64_t rr = row[p];
+        if (f < 0 || f >= nf || rr < 0 || rr >= nrow) {
+            bad = 1;
+            break;
         }
-        for (Py_ssize_t j = 0; j < nt && !bad; j++) { /* through a gel: RGB visibility */
-            int64_t i = tp[j];
-            if (i < 0 || i >= np_ || ph[i] < 0 || ph[i] >= m || pl[i] < 0 || pl[i] >= nl) {
-                bad = 1;
-                break;
-            }
-            int32_t p = ph[i], f = face[p];
-            if (f < 0 || f >= nf) {
-                bad = 1;
-                break;
-            }
-            const double *c = rgb + 3 * pl[i], *r = rho + 3 * f;
-            double *A = acc + 6 * p;
-            int ok = (fl[p] & H_OK) != 0;
-            for (int k = 0; k < 3; k++)
-                A[3 + k] += ((ok ? r[k] : 0.0) * pe[i] + pg[i]) * tv[3 * j + k] * c[k];
+        if (!(fl[p] & H_OK))
+            continue; /* a one-sided face seen from behind reflects nothing */
+        const double *r = rho + 3 * f;
+        double *o = out + 3 * rr;
+        for (int k = 0; k < 3; k++) {
+            double lum = r[k] * amb[k] * inv_pi;
+            o[k] += has_w ? w[3 * p + k] * lum : lum;
         }
-        for (Py_ssize_t p = 0; p < m && !bad; p++) {
-            int32_t f = face[p];
-            int64_t rr = row[p];
-            if (f < 0 || f >= nf || rr < 0 || rr >= nrow) {
-                bad = 1;
-                break;
-            }
-            const double *A = acc + 6 * p, *r = rho + 3 * f;
-            int ok = (fl[p] & H_OK) != 0;
-            double *o = out + 3 * rr;
-            for (int k = 0; k < 3; k++) {
-                double lum = ((ok ? r[k] : 0.0) * (amb[k] + A[k]) + A[3 + k]) / PI;
-                o[k] += has_w ? w[3 * p + k] * lum : lum;
-            }
+    }
+    for (Py_ssize_t i = 0; i < np_ && !bad; i++) {
+        double v = i < nh ? ((occ[i] == 0 && t32[i] > 0) ? 0.0 : 1.0)
+                          : (has_g ? grey[i] : 1.0);
+        if (v == 0.0)
+            continue;
+        int32_t p = ph[i], l = pl[i];
+        if (p < 0 || p >= m || l < 0 || l >= nl) {
+            bad = 1;
+            break;
         }
-        free(acc);
+        const double *c = rgb + 3 * l, *r = rho + 3 * face[p];
+        double a = pe[i] * v, s = pg[i] * v;
+        double *o = out + 3 * row[p];
+        for (int k = 0; k < 3; k++) {
+            double lum = (r[k] * a + s) * c[k] * inv_pi;
+            o[k] += has_w ? w[3 * p + k] * lum : lum;
+        }
+    }
+    for (Py_ssize_t j = 0; j < nt && !bad; j++) { /* through a gel: RGB visibility */
+        int64_t i = tp[j];
+        if (i < 0 || i >= np_ || ph[i] < 0 || ph[i] >= m || pl[i] < 0 || pl[i] >= nl) {
+            bad = 1;
+            break;
+        }
+        int32_t p = ph[i];
+        const double *c = rgb + 3 * pl[i], *r = rho + 3 * face[p];
+        double *o = out + 3 * row[p];
+        for (int k = 0; k < 3; k++) {
+            double lum = (r[k] * pe[i] + pg[i]) * tv[3 * j + k] * c[k] * inv_pi;
+            o[k] += has_w ? w[3 * p + k] * lum : lum;
+        }
     }
     Py_END_ALLOW_THREADS
     release(B, NB);
-    if (acc == NULL)
-        return PyErr_NoMemory();
     if (bad) {
         PyErr_SetString(PyExc_ValueError, "accumulate: index out of range");
         return NULL;
@@ -642,7 +594,6 @@ static PyMethodDef methods[] = {
     {"camera_rays", camera_rays, METH_VARARGS, "pinhole rays of pixels a..b (float64, float32)"},
     {"hits", hits, METH_VARARGS, "first hits -> points, normals, flags; writes depth"},
     {"pairs", pairs, METH_VARARGS, "lit pixel-lamp pairs: E, specular, float32 shadow rays"},
-    {"visibility", visibility, METH_VARARGS, "OCCLUDED answers -> grey visibility"},
     {"accumulate", accumulate, METH_VARARGS, "reflected luminance added into the image"},
     {NULL, NULL, 0, NULL}};
 
