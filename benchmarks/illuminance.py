@@ -1,10 +1,12 @@
 """Point-lamp evaluations per second: the full Warn model against a bare inverse-square floor.
 
 10^6 targets × 24 lamps, every lamp with a Warn concentration, a soft-edged cone and barn
-doors (half of them with soft doors). The floor is a bare numpy evaluation of the cos law and
+doors (half of them with soft doors). The model runs twice: through the compiled kernel
+(twin/_native/warn.c, one fused pass per pair) and through the numpy kernel it replaces
+(what LAMPRIG_NATIVE=off runs). The floor is a bare numpy evaluation of the cos law and
 inverse square alone, E = I max(N·L, 0)/d², on the same arrays, chunked and threaded the same
 way (the fair floor), and also as one whole-array numpy expression (what a first try looks
-like). Goal: the full model within 3× of the fair floor.
+like). Goal: the full model within 1.5× of the fair floor (it was 2.75–2.95× in numpy).
 
     python benchmarks/illuminance.py [--targets N] [--lamps L] [--repeat K]
 """
@@ -22,6 +24,7 @@ import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
+import twin.illuminance as kernel  # noqa: E402
 from twin.illuminance import CHUNK, illuminance, pack_lamps  # noqa: E402
 from twin.scene import Doors, Lamp  # noqa: E402
 
@@ -96,24 +99,42 @@ def main() -> None:
     i0 = pack.i0 * pack.output
     pairs = a.targets * a.lamps
 
+    compiled = kernel._C
+
     def full() -> np.ndarray:
         return illuminance(p, n, pack)
 
-    names = ["Warn model: concentration, soft cone, doors",
+    def full_numpy() -> np.ndarray:
+        kernel._C = None  # the numpy kernel, as with LAMPRIG_NATIVE=off
+        try:
+            return illuminance(p, n, pack)
+        finally:
+            kernel._C = compiled
+
+    names = ["Warn model, C kernel: concentration, soft cone, doors",
+             "Warn model, numpy kernel (LAMPRIG_NATIVE=off)",
              "floor: cos law / inverse square, chunked + threaded",
              "floor: cos law / inverse square, whole arrays"]
-    fns = [full, lambda: floor_chunked(p, n, pack.pos, i0),
+    fns = [full, full_numpy, lambda: floor_chunked(p, n, pack.pos, i0),
            lambda: floor_whole(p, n, pack.pos, i0)]
+    if compiled is None:
+        print("twin._native.warn is not built (or LAMPRIG_NATIVE=off): both Warn rows run numpy")
     full()  # warm-up: thread pool, page faults
+    full_numpy()
     rows = list(zip(names, best_interleaved(fns, a.repeat), strict=True))
-    fair = rows[1][1]
+    fair = rows[2][1]
+    # the two kernels agree (to rounding) on the benchmark's own rig
+    c_sum, np_sum = full(), full_numpy()
+    err = float(np.max(np.abs(c_sum - np_sum)) / max(float(np.max(np.abs(np_sum))), 1e-300))
     print(f"{a.targets:,} targets x {a.lamps} lamps = {pairs:,} lamp-target pairs, "
           f"{os.cpu_count()} cores, best of {a.repeat}")
-    print(f"{'evaluation':<52} {'seconds':>8} {'M pairs/s':>10} {'x fair floor':>13}")
+    print(f"{'evaluation':<54} {'seconds':>8} {'M pairs/s':>10} {'x fair floor':>13}")
     for name, t in rows:
-        print(f"{name:<52} {t:8.3f} {pairs / t / 1e6:10.1f} {t / fair:13.2f}")
-    print(f"goal: Warn model within 3x of the fair floor -> "
-          f"{'met' if rows[0][1] / fair <= 3 else 'NOT met'} ({rows[0][1] / fair:.2f}x)")
+        print(f"{name:<54} {t:8.3f} {pairs / t / 1e6:10.1f} {t / fair:13.2f}")
+    print(f"C kernel vs numpy kernel: {rows[1][1] / rows[0][1]:.2f}x faster; largest "
+          f"difference of the summed lux {err:.1e} of the largest value")
+    print(f"goal: Warn model within 1.5x of the fair floor -> "
+          f"{'met' if rows[0][1] / fair <= 1.5 else 'NOT met'} ({rows[0][1] / fair:.2f}x)")
 
 
 if __name__ == "__main__":
