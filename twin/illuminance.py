@@ -13,9 +13,16 @@ min(1, 1/(a0 + a1 d + a2 d²)). Illuminance is summed over lamps, plus the ambie
 Colour: each lamp's RGB tint is divided by its luminance Y = 0.2126 R + 0.7152 G + 0.0722 B
 (Rec. 709), so ``intensity_cd`` stays the luminous intensity and lux = Y(rgb).
 
-The work is done in chunks of targets (cache-sized), on a thread pool (numpy releases the
-GIL); each lamp feature (concentration, cone, flaps, doors, attenuation) is computed only
-for the lamps that have it.
+The work is done in chunks of targets (cache-sized), on a thread pool (numpy and the C
+kernel release the GIL); each lamp feature (concentration, cone, flaps, doors, attenuation)
+is computed only for the lamps that have it.
+
+Two kernels compute a chunk, with the same semantics: the compiled one (twin/_native/warn.c
+over the per-pair model of twin/_native/warn_kernel.h: one fused pass per target–lamp pair,
+targets outer, lamps inner, cheap culls first, feature flags per lamp in
+``LampPack.packed``) when it was built, else the multi-pass numpy one (:func:`_numpy_kernel`,
+the reference path; ``LAMPRIG_NATIVE=off`` forces it). benchmarks/illuminance.py measures
+both against the same floor; tests/twin runs every test on both.
 """
 
 from __future__ import annotations
