@@ -40,6 +40,8 @@ def warn_factor(cos_gamma: np.ndarray, c: np.ndarray | float) -> np.ndarray:
     with np.errstate(divide="ignore", invalid="ignore", over="ignore", under="ignore"):
         val = np.exp(c * np.log(np.maximum(cg, TINY_COS)))
     val = np.where(cg > 0.0, val, 0.0)
+    # on the axis cos^c = 1 for every c, c = inf too (where exp(inf · log 1) is NaN)
+    val = np.where(cg >= 1.0, 1.0, val)
     return np.where(c == 0.0, 1.0, val)
 
 

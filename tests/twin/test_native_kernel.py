@@ -76,8 +76,6 @@ def test_huge_concentration_keeps_its_tail():
 
 
 def test_infinite_concentration_is_a_needle(kernel_path):
-    if kernel_path == "numpy":  # exp(inf · log 1) = exp(nan) in twin.lamp.warn_factor
-        pytest.xfail("numpy warn_factor gives NaN for c = inf on the axis")
     lamp = down(concentration=math.inf)
     got = e([lamp], [(0.0, 0.0, -2.0), (0.0, 1e-6, -2.0)])[:, 0]
     assert got[0] == pytest.approx(I0 / 4.0, rel=1e-15)
