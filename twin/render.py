@@ -630,16 +630,18 @@ def _shade_native(ctx: _Context, x: np.ndarray, nv: np.ndarray, ngv: np.ndarray,
         o32 = d32 = t32 = _F32_EMPTY
     gel = np.empty((cap,), np.uint8) if nh_l and len(nat.gel_boxes) else _U8_EMPTY
     lend = np.empty(nl, np.int64)
-    n_pairs = _C.pairs(m, x, nv, ngv, da, face, fl, nat.packed, nat.order, nh_l, pk.output,
-                       nat.ks, nat.ns, int(ctx.opt.specular == "phong"), ctx.eps, nat.center,
-                       nat.gel_boxes, ph, pl, pe, pg, o32, d32, t32, gel, lend)
+    n_pairs, n_gel = _C.pairs(m, x, nv, ngv, da, face, fl, nat.packed, nat.order, nh_l,
+                              pk.output,
+                              nat.ks, nat.ns, int(ctx.opt.specular == "phong"), ctx.eps,
+                              nat.center, nat.gel_boxes, ph, pl, pe, pg, o32, d32, t32, gel,
+                              lend)
     grey = _F64_EMPTY  # visibility of the pairs after the hard ones (none: 1)
     tints: list[tuple[np.ndarray, np.ndarray]] = []
     nh = int(lend[nh_l - 1]) if nh_l and n_pairs else 0
     res = _I32_EMPTY
     if nh:  # one OCCLUDED query for every hard pair; 0: blocked
         res = _c(nat.run(o32[:nh], d32[:nh], dists=t32[:nh], query="OCCLUDED"), np.int32)
-        if len(gel):
+        if n_gel:  # some ray meets a gel's box
             tints += _through_gels(ctx, o32, d32, t32, gel, res, nh)
     n_rays = nh
     if n_pairs > nh and nat.shadows:

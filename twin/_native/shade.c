@@ -313,9 +313,70 @@ static void box_cones(const double *q, const double *box, Py_ssize_t nb, double 
     }
 }
 
+/* twin.raycast.base.segment_rays for pairs a..b (hit ph[i], lamp q), with the viewer-side
+ * geometric normal: origin x + s g (s = ±eps on the lamp's side), unit direction, tfar =
+ * |q - origin| - eps, stored as float32 re-centred on c. No branches but the sign. */
+static void shadow_rays(Py_ssize_t a, Py_ssize_t b, const int32_t *ph, const double *X,
+                        const double *G, const double *q, double eps, const double *c,
+                        float *o32, float *d32, float *t32)
+{
+    for (Py_ssize_t i = a; i < b; i++) {
+        const double *x = X + 3 * ph[i], *g = G + 3 * ph[i];
+        double vx = q[0] - x[0], vy = q[1] - x[1], vz = q[2] - x[2];
+        double s = (g[0] * vx + g[1] * vy + g[2] * vz) >= 0 ? eps : -eps;
+        double sx = s * g[0], sy = s * g[1], sz = s * g[2];
+        double wx = vx - sx, wy = vy - sy, wz = vz - sz;
+        double len = sqrt(wx * wx + wy * wy + wz * wz);
+        double inv = 1.0 / (len > 0 ? len : 1.0);
+        double tf = len - eps;
+        float *o = o32 + 3 * i, *d = d32 + 3 * i;
+        o[0] = (float)(x[0] + (sx - c[0]));
+        o[1] = (float)(x[1] + (sy - c[1]));
+        o[2] = (float)(x[2] + (sz - c[2]));
+        d[0] = (float)(wx * inv);
+        d[1] = (float)(wy * inv);
+        d[2] = (float)(wz * inv);
+        t32[i] = (float)(tf < FAR ? tf : FAR);
+    }
+}
+
+/* gel[i] = 1 where the shadow segment of pair i (as shadow_rays builds it) meets one of the
+ * boxes: the lamp's cone around each box first (squared, no root), then the slab test */
+static Py_ssize_t gel_flags(Py_ssize_t a, Py_ssize_t b, const int32_t *ph, const double *X,
+                            const double *G, const double *q, double eps, const double *box,
+                            Py_ssize_t nbox, const box_cone *cones, uint8_t *gel)
+{
+    Py_ssize_t flagged = 0;
+    for (Py_ssize_t i = a; i < b; i++) {
+        const double *x = X + 3 * ph[i], *g = G + 3 * ph[i];
+        double v[3] = {q[0] - x[0], q[1] - x[1], q[2] - x[2]};
+        double d2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
+        uint8_t cross = 0;
+        for (Py_ssize_t k = 0; k < nbox && !cross; k++) {
+            const box_cone *cn = cones + k;
+            if (!cn->inside) {
+                double along = -(v[0] * cn->axis[0] + v[1] * cn->axis[1] + v[2] * cn->axis[2]);
+                if (!(along >= 0.0) || along * along < cn->cos_half * cn->cos_half * d2 ||
+                    d2 < cn->near * cn->near)
+                    continue;
+            }
+            double s = (g[0] * v[0] + g[1] * v[1] + g[2] * v[2]) >= 0 ? eps : -eps;
+            double w[3] = {v[0] - s * g[0], v[1] - s * g[1], v[2] - s * g[2]};
+            double len = sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]);
+            /* the segment as p0 + t w/|w|, 0 <= t <= tf; 1/(w/|w|) = |w|/w */
+            double o64[3] = {x[0] + s * g[0], x[1] + s * g[1], x[2] + s * g[2]};
+            double iw[3] = {len / w[0], len / w[1], len / w[2]};
+            cross = (uint8_t)crosses_box(o64, iw, len - eps, box + 6 * k, box + 6 * k + 3);
+        }
+        gel[i] = cross;
+        flagged += cross;
+    }
+    return flagged;
+}
+
 /* pairs(m, x, n, g, d, face, flags, packed, order, n_hard, output, ks, ns, phong, eps,
  *       center, boxes, out_hit, out_lamp, out_e, out_g, o32, d32, t32, out_gel, lamp_end)
- *       -> n_pairs
+ *       -> (n_pairs, n_gel): n_gel of the shadow rays flagged in out_gel
  * packed (L, TWIN_WARN_K): the lamps (LampPack.packed), E_perp from warn_kernel.h at each
  * hit facing the lamp; order (L,) int32: the lamps in the order their pairs are written, the
  * first n_hard get float32 shadow rays (pair index = ray index). lamp_end (L,) int64: end of
@@ -369,7 +430,7 @@ static PyObject *pairs(PyObject *self, PyObject *args)
     const double *box = B[BOX].buf;
     uint8_t *gel = B[GEL].buf;
     int64_t *lend = B[LEND].buf;
-    Py_ssize_t np_ = 0;
+    Py_ssize_t np_ = 0, n_gel = 0;
     int bad = 0;
     box_cone *cones = NULL;
     Py_BEGIN_ALLOW_THREADS
@@ -397,6 +458,7 @@ static PyObject *pairs(PyObject *self, PyObject *args)
         const int precone = (lp.flags & TWIN_WARN_CONE) && cc > 0.0;
         const double cc2 = cc * cc * (1.0 - 1e-9);
         const double *az = lp.fz;
+        const Py_ssize_t start = np_;
         for (Py_ssize_t p = 0; p < m; p++) {
             if (!(fl[p] & H_OK))
                 continue;
@@ -434,41 +496,12 @@ static PyObject *pairs(PyObject *self, PyObject *args)
             plmp[np_] = l;
             pe[np_] = ep * cs;
             pg[np_] = spec;
-            if (rays) { /* twin.raycast.base.segment_rays with the geometric normal */
-                const double *g = G_ + 3 * p;
-                double s = (g[0] * v[0] + g[1] * v[1] + g[2] * v[2]) >= 0 ? eps : -eps;
-                double sx = s * g[0], sy = s * g[1], sz = s * g[2];
-                double wx = v[0] - sx, wy = v[1] - sy, wz = v[2] - sz;
-                double len = sqrt(wx * wx + wy * wy + wz * wz);
-                double inv = 1.0 / (len > 0 ? len : 1.0);
-                double tf = len - eps;
-                float *o = o32 + 3 * np_, *dd = d32 + 3 * np_;
-                o[0] = (float)(x[0] + (sx - c[0]));
-                o[1] = (float)(x[1] + (sy - c[1]));
-                o[2] = (float)(x[2] + (sz - c[2]));
-                dd[0] = (float)(wx * inv);
-                dd[1] = (float)(wy * inv);
-                dd[2] = (float)(wz * inv);
-                t32[np_] = (float)(tf < FAR ? tf : FAR);
-                if (cones != NULL) {
-                    uint8_t cross = 0;
-                    for (Py_ssize_t b = 0; b < nbox && !cross; b++) {
-                        const box_cone *k = cones + b;
-                        if (!k->inside &&
-                            (-(v[0] * k->axis[0] + v[1] * k->axis[1] + v[2] * k->axis[2]) <
-                                 k->cos_half * dist ||
-                             dist < k->near))
-                            continue;
-                        /* the segment as p0 + t w/|w|, 0 <= t <= tf; 1/(w/|w|) = |w|/w */
-                        double o64[3] = {x[0] + sx, x[1] + sy, x[2] + sz};
-                        double iw[3] = {len / wx, len / wy, len / wz};
-                        cross = (uint8_t)crosses_box(o64, iw, tf, box + 6 * b, box + 6 * b + 3);
-                    }
-                    gel[np_] = cross;
-                }
-            }
             np_++;
         }
+        if (rays) /* the float32 shadow rays of this lamp's pairs, in a loop of its own */
+            shadow_rays(start, np_, ph, X_, G_, q, eps, c, o32, d32, t32);
+        if (rays && cones != NULL)
+            n_gel += gel_flags(start, np_, ph, X_, G_, q, eps, box, nbox, cones, gel);
         lend[oi] = np_;
     }
     free(cones);
@@ -481,7 +514,7 @@ static PyObject *pairs(PyObject *self, PyObject *args)
                                                    : "pairs: pair buffers too small");
         return NULL;
     }
-    return PyLong_FromSsize_t(np_);
+    return Py_BuildValue("nn", np_, n_gel);
 }
 
 /* ---------------------------------------------------------------- accumulate */
