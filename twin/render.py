@@ -366,14 +366,13 @@ def render(scene: Scene, mesh: Mesh, cam: Camera, options: RenderOptions | None 
     depth = np.full(n, np.inf)
     counts = {"camera": 0, "transmitted": 0, "shadow": 0}
     layers: list[_Layer] = []
-    starts = list(range(0, n, chunk))
+    spans = _spans(n, chunk, opt.threads if nat is not None else 0)
     total = n + (n // max(1, opt.bounce_stride) ** 2 if opt.level == "bounce" else 0)
     done = [0]
 
     going = []  # rays continuing through glass and gels, per chunk (numpy path)
 
-    def work(a: int) -> tuple[dict, list[_Layer]]:
-        b = min(n, a + chunk)
+    def work(a: int, b: int) -> tuple[dict, list[_Layer]]:
         if nat is None:
             c, lay, cont = _trace(ctx, o[a:b], d[a:b], a, None, range(1), out, depth)
         else:  # glass and gels followed in the chunk's thread too (its pixels only); rays
@@ -393,14 +392,14 @@ def render(scene: Scene, mesh: Mesh, cam: Camera, options: RenderOptions | None 
         if progress is not None:
             progress(done[0], total)
 
-    if opt.threads > 1 and len(starts) > 1:
+    if opt.threads > 1 and len(spans) > 1:
         with ThreadPoolExecutor(opt.threads) as ex:
-            futs = [(ex.submit(work, a), min(chunk, n - a)) for a in starts]
+            futs = [(ex.submit(work, a, b), b - a) for a, b in spans]
             for f, k in futs:
                 finished(*f.result(), k)
     else:
-        for a in starts:
-            finished(*work(a), min(chunk, n - a))
+        for a, b in spans:
+            finished(*work(a, b), b - a)
     if going:  # the transmitted layers of every chunk together: few rays, one pass each
         going.sort(key=lambda g: g[0][0])
         rows, oc, dc, wc = (np.concatenate(z) for z in zip(*going, strict=True))
@@ -432,6 +431,22 @@ def render(scene: Scene, mesh: Mesh, cam: Camera, options: RenderOptions | None 
                                              if k != "bounce_gathered"},
                         seconds=time.perf_counter() - t0, level=opt.level,
                         explanation=tuple(why))
+
+
+#: the smallest work item of the compiled path's tail [camera rays]
+MIN_CHUNK = 2048
+
+
+def _spans(n: int, chunk: int, threads: int) -> list[tuple[int, int]]:
+    """Work items (a, b) over n camera rays: ``chunk`` rays each, or with ``threads`` > 0
+    guided (each item at most 1/(2·threads) of what is left, down to MIN_CHUNK) so the
+    threads finish together instead of one waiting for the other's last big item."""
+    out, a = [], 0
+    while a < n:
+        k = chunk if threads <= 0 else max(min(chunk, (n - a) // (2 * threads)), MIN_CHUNK)
+        out.append((a, min(n, a + k)))
+        a = out[-1][1]
+    return out
 
 
 def _level_text(ctx: _Context, counts: dict) -> str:
