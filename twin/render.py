@@ -296,7 +296,8 @@ def _gel_boxes(ctx: _Context) -> np.ndarray:
     occ = ctx.occ
     if occ is None or occ.clear is None:
         return np.zeros((0, 2, 3))
-    b = occluder_boxes(occ.clear.mesh).copy()
+    b = _for_set(ctx.mesh, ("gel boxes", ctx.opt.caster),
+                 lambda: occluder_boxes(occ.clear.mesh)).copy()
     b[:, 0] -= ctx.eps
     b[:, 1] += ctx.eps
     return np.ascontiguousarray(b, np.float64)
