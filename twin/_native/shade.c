@@ -41,6 +41,8 @@
 #define TINY 1e-300
 #define FAR 1e30
 #define PI 3.141592653589793
+/* hits per block of the pairs pass (gathered on the stack) */
+#define PAIR_BLOCK 64
 
 static void release(Py_buffer *b, int n)
 {
@@ -451,52 +453,56 @@ static PyObject *pairs(PyObject *self, PyObject *args)
         int rays = oi < n_hard;
         if (rays && cones != NULL)
             box_cones(q, box, nbox, eps, cones);
-        /* a conservative early out for lamps with a cone: a pair clearly outside it (by a
-         * relative 1e-9, far above rounding) is one the Warn kernel rejects too, so it skips
-         * the kernel's square root */
-        const double cc = lp.cone_cos;
-        const int precone = (lp.flags & TWIN_WARN_CONE) && cc > 0.0;
-        const double cc2 = cc * cc * (1.0 - 1e-9);
-        const double *az = lp.fz;
         const Py_ssize_t start = np_;
-        for (Py_ssize_t p = 0; p < m; p++) {
-            if (!(fl[p] & H_OK))
-                continue;
-            const double *x = X_ + 3 * p, *nv = N_ + 3 * p;
-            double v[3] = {q[0] - x[0], q[1] - x[1], q[2] - x[2]};
-            double cs = nv[0] * v[0] + nv[1] * v[1] + nv[2] * v[2];
-            if (!(cs > 0)) /* facing away; at the lamp itself v = 0: unlit */
-                continue;
-            double d2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
-            if (precone && d2 > 1e-20) {
-                double z = -(v[0] * az[0] + v[1] * az[1] + v[2] * az[2]); /* along the aim */
-                if (!(z > 0.0) || z * z < d2 * cc2)
+        for (Py_ssize_t p0 = 0; p0 < m && !bad; p0 += PAIR_BLOCK) {
+            /* a block of hits: the cheap tests without branches (reflecting side, N.L > 0,
+             * the Warn kernel's front stage: behind the lamp, outside a hard cone), the kept
+             * ones gathered, then the costly stage and the pair's terms on those only */
+            const Py_ssize_t nb = m - p0 < PAIR_BLOCK ? m - p0 : PAIR_BLOCK;
+            twin_warn_geom gm[PAIR_BLOCK];
+            int32_t kp[PAIR_BLOCK];
+            double kc[PAIR_BLOCK];
+            int kept = 0;
+            for (Py_ssize_t k = 0; k < nb; k++) {
+                const Py_ssize_t p = p0 + k;
+                const double *x = X_ + 3 * p, *nv = N_ + 3 * p;
+                double cs = nv[0] * (q[0] - x[0]) + nv[1] * (q[1] - x[1]) + nv[2] * (q[2] - x[2]);
+                kp[kept] = (int32_t)p;
+                kc[kept] = cs;
+                /* facing away; at the lamp itself v = 0: unlit */
+                kept += ((fl[p] & H_OK) != 0) & (cs > 0) & twin_warn_front(&lp, x, NULL, &gm[kept]);
+            }
+            for (int j = 0; j < kept; j++) {
+                const int32_t p = kp[j];
+                double ep = twin_warn_tail(&lp, &gm[j], 0) * out_l; /* E_perp [lx] */
+                if (!(ep > 0))
                     continue;
+                if (np_ >= cap) {
+                    bad = 2;
+                    break;
+                }
+                const double *x = X_ + 3 * p, *nv = N_ + 3 * p;
+                double v[3] = {q[0] - x[0], q[1] - x[1], q[2] - x[2]};
+                double d2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
+                /* |x - q| from the kernel's front stage, unless it floored d² at the lamp */
+                double dist = gm[j].d2 == d2 ? gm[j].d : sqrt(d2), inv_dist = 1.0 / dist;
+                double cs = kc[j] * inv_dist;
+                if (cs > 1.0)
+                    cs = 1.0;
+                double spec = 0.0;
+                int32_t f = face[p];
+                if ((fl[p] & F_SHINY) && f >= 0 && f < nf && ks[f] > 0) {
+                    double L[3] = {v[0] * inv_dist, v[1] * inv_dist, v[2] * inv_dist};
+                    const double *dp = D_ + 3 * p;
+                    double V[3] = {-dp[0], -dp[1], -dp[2]};
+                    spec = ks[f] * specular(nv, L, V, nsb[f], phong) * ep;
+                }
+                ph[np_] = p;
+                plmp[np_] = l;
+                pe[np_] = ep * cs;
+                pg[np_] = spec;
+                np_++;
             }
-            double ep = twin_warn_unit(&lp, x, NULL) * out_l; /* E_perp [lx] */
-            if (!(ep > 0))
-                continue;
-            if (np_ >= cap) {
-                bad = 2;
-                break;
-            }
-            double dist = sqrt(d2), inv_dist = 1.0 / dist;
-            cs = cs * inv_dist;
-            if (cs > 1.0)
-                cs = 1.0;
-            double spec = 0.0;
-            int32_t f = face[p];
-            if ((fl[p] & F_SHINY) && f >= 0 && f < nf && ks[f] > 0) {
-                double L[3] = {v[0] * inv_dist, v[1] * inv_dist, v[2] * inv_dist};
-                const double *dp = D_ + 3 * p;
-                double V[3] = {-dp[0], -dp[1], -dp[2]};
-                spec = ks[f] * specular(nv, L, V, nsb[f], phong) * ep;
-            }
-            ph[np_] = (int32_t)p;
-            plmp[np_] = l;
-            pe[np_] = ep * cs;
-            pg[np_] = spec;
-            np_++;
         }
         if (rays) /* the float32 shadow rays of this lamp's pairs, in a loop of its own */
             shadow_rays(start, np_, ph, X_, G_, q, eps, c, o32, d32, t32);
