@@ -278,6 +278,7 @@ class _Native:
     n_hard: int
     packed: np.ndarray
     gel_boxes: np.ndarray
+    lamp_pos: np.ndarray
     shadows: bool
 
 
@@ -327,7 +328,7 @@ def _native_tables(ctx: _Context) -> _Native | None:
                    rho=np.ascontiguousarray(ctx.rho, f64), ks=np.ascontiguousarray(ctx.ks, f64),
                    ns=np.ascontiguousarray(ctx.ns, f64), order=order,
                    packed=np.ascontiguousarray(ctx.pack.packed, f64),
-                   gel_boxes=_gel_boxes(ctx),
+                   gel_boxes=_gel_boxes(ctx), lamp_pos=np.ascontiguousarray(ctx.pack.pos, f64),
                    n_hard=int(hard.sum()), shadows=shadows)
 
 
@@ -644,21 +645,22 @@ def _shade_native(ctx: _Context, x: np.ndarray, nv: np.ndarray, ngv: np.ndarray,
         t32 = np.empty((cap,), np.float32)
     else:
         o32 = d32 = t32 = _F32_EMPTY
-    gel = np.empty((cap,), np.uint8) if nh_l and len(nat.gel_boxes) else _U8_EMPTY
     lend = np.empty(nl, np.int64)
-    n_pairs, n_gel = _C.pairs(m, x, nv, ngv, da, face, fl, nat.packed, nat.order, nh_l,
-                              pk.output,
-                              nat.ks, nat.ns, int(ctx.opt.specular == "phong"), ctx.eps,
-                              nat.center, nat.gel_boxes, ph, pl, pe, pg, o32, d32, t32, gel,
-                              lend)
+    n_pairs = _C.pairs(m, x, nv, ngv, da, face, fl, nat.packed, nat.order, nh_l, pk.output,
+                       nat.ks, nat.ns, int(ctx.opt.specular == "phong"), ctx.eps, nat.center,
+                       ph, pl, pe, pg, o32, d32, t32, lend)
     grey = _F64_EMPTY  # visibility of the pairs after the hard ones (none: 1)
     tints: list[tuple[np.ndarray, np.ndarray]] = []
     nh = int(lend[nh_l - 1]) if nh_l and n_pairs else 0
     res = _I32_EMPTY
     if nh:  # one OCCLUDED query for every hard pair; 0: blocked
         res = _c(nat.run(o32[:nh], d32[:nh], dists=t32[:nh], query="OCCLUDED"), np.int32)
-        if n_gel:  # some ray meets a gel's box
-            tints += _through_gels(ctx, o32, d32, t32, gel, res, nh)
+        if len(nat.gel_boxes):  # blocked rays that may be blocked by a gel only
+            b = np.empty(nh, np.int64)
+            k = _C.gel_blocked(nh, res, t32, ph, pl, x, ngv, nat.lamp_pos, ctx.eps,
+                               nat.gel_boxes, b)
+            if k:
+                tints += _through_gels(ctx, o32, d32, t32, b[:k])
     n_rays = nh
     if n_pairs > nh and nat.shadows:
         grey = np.ones(n_pairs)
@@ -691,17 +693,14 @@ def _shade_native(ctx: _Context, x: np.ndarray, nv: np.ndarray, ngv: np.ndarray,
 
 
 def _through_gels(ctx: _Context, o32: np.ndarray, d32: np.ndarray, t32: np.ndarray,
-                  gel: np.ndarray, res: np.ndarray, nh: int) -> list[tuple]:
-    """Pairs that the query against every face found blocked (``res`` 0) and whose segment
-    meets a gel's box: their float32 rays step from hit to hit through the whole set (the
-    first opaque face met blocks; each transmissive face multiplies by its k_t, and the ray
-    goes on ε past it, as :func:`twin.shadows.transmission` does, in float64 from the
-    float32 rays; more than MAX_TRANSMISSIVE_HITS crossings count as blocked). Returns
-    [(pair indices, RGB visibility (k, 3))] for the accumulation; blocked rays that meet no
-    gel box stay 0."""
-    b = np.flatnonzero((res == 0) & (gel[:nh] != 0) & (t32[:nh] > 0))
-    if len(b) == 0:
-        return []
+                  b: np.ndarray) -> list[tuple]:
+    """Pairs ``b`` that the query against every face found blocked and whose segment meets a
+    gel's box (``shade.gel_blocked``): their float32 rays step from hit to hit through the
+    whole set (the first opaque face met blocks; each transmissive face multiplies by its
+    k_t, and the ray goes on ε past it, as :func:`twin.shadows.transmission` does, in float64
+    from the float32 rays; more than MAX_TRANSMISSIVE_HITS crossings count as blocked).
+    Returns [(pair indices, RGB visibility (k, 3))] for the accumulation; blocked rays that
+    meet no gel box stay 0."""
     run = ctx.native.run
     acc = np.ones((len(b), 3))
     o = np.take(o32, b, axis=0).astype(np.float64)

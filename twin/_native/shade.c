@@ -342,20 +342,64 @@ static void shadow_rays(Py_ssize_t a, Py_ssize_t b, const int32_t *ph, const dou
     }
 }
 
-/* gel[i] = 1 where the shadow segment of pair i (as shadow_rays builds it) meets one of the
- * boxes: the lamp's cone around each box first (squared, no root), then the slab test */
-static Py_ssize_t gel_flags(Py_ssize_t a, Py_ssize_t b, const int32_t *ph, const double *X,
-                            const double *G, const double *q, double eps, const double *box,
-                            Py_ssize_t nbox, const box_cone *cones, uint8_t *gel)
+/* gel_blocked(nh, occluded, t32, pair_hit, pair_lamp, x, g, lamp_pos, eps, boxes, out)
+ *     -> k: the pairs i < nh that Embree found blocked (occluded 0 on a segment of t32 > 0)
+ * and whose shadow segment (as shadow_rays builds it) meets one of the boxes (B, 2, 3) [m]
+ * around the transmissive faces: out[0..k) (int64). Such a ray may be blocked by a gel
+ * only; every other blocked ray is blocked by an opaque face. Per lamp and box a cone test
+ * (squared, no root), then the slab test. */
+static PyObject *gel_blocked(PyObject *self, PyObject *args)
 {
-    Py_ssize_t flagged = 0;
-    for (Py_ssize_t i = a; i < b; i++) {
-        const double *x = X + 3 * ph[i], *g = G + 3 * ph[i];
+    (void)self;
+    Py_ssize_t nh;
+    double eps;
+    enum { OCC, T32, PH, PL, XB, GB, POS, BOX, OUTI, NB };
+    Py_buffer B[NB] = {{0}};
+    if (!PyArg_ParseTuple(args, "ny*y*y*y*y*y*y*dy*w*", &nh, &B[OCC], &B[T32], &B[PH], &B[PL],
+                          &B[XB], &B[GB], &B[POS], &eps, &B[BOX], &B[OUTI]))
+        return NULL;
+    Py_ssize_t m = B[XB].len / 24, nl = B[POS].len / 24, nbox = B[BOX].len / 48;
+    int good = nh >= 0 && twin_need(&B[OCC], nh, 4, "occluded") &&
+               twin_need(&B[T32], nh, 4, "t32") && twin_need(&B[PH], nh, 4, "pair hits") &&
+               twin_need(&B[PL], nh, 4, "pair lamps") && twin_need(&B[GB], 3 * m, 8, "g") &&
+               twin_need(&B[OUTI], nh, 8, "out");
+    if (!good) {
+        if (!PyErr_Occurred())
+            PyErr_SetString(PyExc_ValueError, "gel_blocked: nh < 0");
+        release(B, NB);
+        return NULL;
+    }
+    const int32_t *occ = B[OCC].buf, *ph = B[PH].buf, *pl = B[PL].buf;
+    const float *t32 = B[T32].buf;
+    const double *X = B[XB].buf, *G = B[GB].buf, *pos = B[POS].buf, *box = B[BOX].buf;
+    int64_t *out = B[OUTI].buf;
+    Py_ssize_t k = 0;
+    int bad = 0;
+    box_cone *cones = NULL;
+    Py_BEGIN_ALLOW_THREADS
+    if (nbox > 0 && nl > 0) {
+        cones = malloc((size_t)(nl * nbox) * sizeof(box_cone));
+        if (cones == NULL)
+            bad = 2;
+        else
+            for (Py_ssize_t l = 0; l < nl; l++)
+                box_cones(pos + 3 * l, box, nbox, eps, cones + l * nbox);
+    }
+    for (Py_ssize_t i = 0; i < nh && cones != NULL; i++) {
+        if (!(occ[i] == 0 && t32[i] > 0))
+            continue;
+        int32_t p = ph[i], l = pl[i];
+        if (p < 0 || p >= m || l < 0 || l >= nl) {
+            bad = 1;
+            break;
+        }
+        const double *x = X + 3 * p, *g = G + 3 * p, *q = pos + 3 * l;
+        const box_cone *cl = cones + l * nbox;
         double v[3] = {q[0] - x[0], q[1] - x[1], q[2] - x[2]};
         double d2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
-        uint8_t cross = 0;
-        for (Py_ssize_t k = 0; k < nbox && !cross; k++) {
-            const box_cone *cn = cones + k;
+        int cross = 0;
+        for (Py_ssize_t b = 0; b < nbox && !cross; b++) {
+            const box_cone *cn = cl + b;
             if (!cn->inside) {
                 double along = -(v[0] * cn->axis[0] + v[1] * cn->axis[1] + v[2] * cn->axis[2]);
                 if (!(along >= 0.0) || along * along < cn->cos_half * cn->cos_half * d2 ||
@@ -368,40 +412,45 @@ static Py_ssize_t gel_flags(Py_ssize_t a, Py_ssize_t b, const int32_t *ph, const
             /* the segment as p0 + t w/|w|, 0 <= t <= tf; 1/(w/|w|) = |w|/w */
             double o64[3] = {x[0] + s * g[0], x[1] + s * g[1], x[2] + s * g[2]};
             double iw[3] = {len / w[0], len / w[1], len / w[2]};
-            cross = (uint8_t)crosses_box(o64, iw, len - eps, box + 6 * k, box + 6 * k + 3);
+            cross = crosses_box(o64, iw, len - eps, box + 6 * b, box + 6 * b + 3);
         }
-        gel[i] = cross;
-        flagged += cross;
+        if (cross)
+            out[k++] = i;
     }
-    return flagged;
+    free(cones);
+    Py_END_ALLOW_THREADS
+    release(B, NB);
+    if (bad == 2)
+        return PyErr_NoMemory();
+    if (bad) {
+        PyErr_SetString(PyExc_ValueError, "gel_blocked: pair index out of range");
+        return NULL;
+    }
+    return PyLong_FromSsize_t(k);
 }
 
 /* pairs(m, x, n, g, d, face, flags, packed, order, n_hard, output, ks, ns, phong, eps,
- *       center, boxes, out_hit, out_lamp, out_e, out_g, o32, d32, t32, out_gel, lamp_end)
- *       -> (n_pairs, n_gel): n_gel of the shadow rays flagged in out_gel
+ *       center, out_hit, out_lamp, out_e, out_g, o32, d32, t32, lamp_end) -> n_pairs
  * packed (L, TWIN_WARN_K): the lamps (LampPack.packed), E_perp from warn_kernel.h at each
  * hit facing the lamp; order (L,) int32: the lamps in the order their pairs are written, the
  * first n_hard get float32 shadow rays (pair index = ray index). lamp_end (L,) int64: end of
- * each ordered lamp's pairs. boxes (B, 2, 3) [m] hold every transmissive face (padded by
- * the caller): out_gel (u8) is 1 for a shadow ray whose segment meets one of them (it may
- * pass a gel: blocked, it is asked again), else 0. */
+ * each ordered lamp's pairs. */
 static PyObject *pairs(PyObject *self, PyObject *args)
 {
     (void)self;
     Py_ssize_t m, n_hard;
     int phong;
     double eps;
-    enum { X, N, G, D, FACE, FL, PACK, ORD, OUT, KS, NS, CEN, BOX, PH, PL, PE, PG, O32, D32,
-           T32, GEL, LEND, NB };
+    enum { X, N, G, D, FACE, FL, PACK, ORD, OUT, KS, NS, CEN, PH, PL, PE, PG, O32, D32, T32,
+           LEND, NB };
     Py_buffer B[NB] = {{0}};
-    if (!PyArg_ParseTuple(args, "ny*y*y*y*y*y*y*y*ny*y*y*idy*y*w*w*w*w*w*w*w*w*w*", &m, &B[X],
+    if (!PyArg_ParseTuple(args, "ny*y*y*y*y*y*y*y*ny*y*y*idy*w*w*w*w*w*w*w*w*", &m, &B[X],
                           &B[N], &B[G], &B[D], &B[FACE], &B[FL], &B[PACK], &B[ORD], &n_hard,
-                          &B[OUT], &B[KS], &B[NS], &phong, &eps, &B[CEN], &B[BOX], &B[PH],
-                          &B[PL], &B[PE], &B[PG], &B[O32], &B[D32], &B[T32], &B[GEL],
-                          &B[LEND]))
+                          &B[OUT], &B[KS], &B[NS], &phong, &eps, &B[CEN], &B[PH], &B[PL],
+                          &B[PE], &B[PG], &B[O32], &B[D32], &B[T32], &B[LEND]))
         return NULL;
     Py_ssize_t nl = B[OUT].len / 8, nf = B[KS].len / 8;
-    Py_ssize_t cap = B[PH].len / 4, nbox = B[BOX].len / 48;
+    Py_ssize_t cap = B[PH].len / 4;
     int good = m >= 0 && n_hard >= 0 && n_hard <= nl && twin_need(&B[X], 3 * m, 8, "x") &&
                twin_need(&B[N], 3 * m, 8, "n") && twin_need(&B[G], 3 * m, 8, "g") &&
                twin_need(&B[D], 3 * m, 8, "d") && twin_need(&B[FACE], m, 4, "face") &&
@@ -413,8 +462,7 @@ static PyObject *pairs(PyObject *self, PyObject *args)
                twin_need(&B[PG], cap, 8, "pair spec") && twin_need(&B[LEND], nl, 8, "lamp_end");
     if (good && n_hard > 0)
         good = twin_need(&B[O32], 3 * cap, 4, "o32") && twin_need(&B[D32], 3 * cap, 4, "d32") &&
-               twin_need(&B[T32], cap, 4, "t32") &&
-               (nbox == 0 || twin_need(&B[GEL], cap, 1, "gel flags"));
+               twin_need(&B[T32], cap, 4, "t32");
     if (!good) {
         if (!PyErr_Occurred())
             PyErr_SetString(PyExc_ValueError, "pairs: bad sizes");
@@ -429,18 +477,10 @@ static PyObject *pairs(PyObject *self, PyObject *args)
     int32_t *ph = B[PH].buf, *plmp = B[PL].buf;
     double *pe = B[PE].buf, *pg = B[PG].buf;
     float *o32 = B[O32].buf, *d32 = B[D32].buf, *t32 = B[T32].buf;
-    const double *box = B[BOX].buf;
-    uint8_t *gel = B[GEL].buf;
     int64_t *lend = B[LEND].buf;
-    Py_ssize_t np_ = 0, n_gel = 0;
+    Py_ssize_t np_ = 0;
     int bad = 0;
-    box_cone *cones = NULL;
     Py_BEGIN_ALLOW_THREADS
-    if (nbox > 0 && n_hard > 0) {
-        cones = malloc((size_t)nbox * sizeof(box_cone));
-        if (cones == NULL)
-            bad = 3;
-    }
     for (Py_ssize_t oi = 0; oi < nl && !bad; oi++) {
         int32_t l = order[oi];
         twin_warn_lamp lp;
@@ -451,8 +491,6 @@ static PyObject *pairs(PyObject *self, PyObject *args)
         const double *q = lp.pos;
         double out_l = output[l];
         int rays = oi < n_hard;
-        if (rays && cones != NULL)
-            box_cones(q, box, nbox, eps, cones);
         const Py_ssize_t start = np_;
         for (Py_ssize_t p0 = 0; p0 < m && !bad; p0 += PAIR_BLOCK) {
             /* a block of hits: the cheap tests without branches (reflecting side, N.L > 0,
@@ -506,21 +544,16 @@ static PyObject *pairs(PyObject *self, PyObject *args)
         }
         if (rays) /* the float32 shadow rays of this lamp's pairs, in a loop of its own */
             shadow_rays(start, np_, ph, X_, G_, q, eps, c, o32, d32, t32);
-        if (rays && cones != NULL)
-            n_gel += gel_flags(start, np_, ph, X_, G_, q, eps, box, nbox, cones, gel);
         lend[oi] = np_;
     }
-    free(cones);
     Py_END_ALLOW_THREADS
     release(B, NB);
-    if (bad == 3)
-        return PyErr_NoMemory();
     if (bad) {
         PyErr_SetString(PyExc_ValueError, bad == 1 ? "pairs: bad lamp index or packed lamp row"
                                                    : "pairs: pair buffers too small");
         return NULL;
     }
-    return Py_BuildValue("nn", np_, n_gel);
+    return PyLong_FromSsize_t(np_);
 }
 
 /* ---------------------------------------------------------------- accumulate */
@@ -633,6 +666,7 @@ static PyMethodDef methods[] = {
     {"camera_rays", camera_rays, METH_VARARGS, "pinhole rays of pixels a..b (float64, float32)"},
     {"hits", hits, METH_VARARGS, "first hits -> points, normals, flags; writes depth"},
     {"pairs", pairs, METH_VARARGS, "lit pixel-lamp pairs: E, specular, float32 shadow rays"},
+    {"gel_blocked", gel_blocked, METH_VARARGS, "blocked shadow rays that may pass a gel"},
     {"accumulate", accumulate, METH_VARARGS, "reflected luminance added into the image"},
     {NULL, NULL, 0, NULL}};
 
