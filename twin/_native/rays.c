@@ -11,8 +11,8 @@
  * the adapter's worker threads build rays on both cores.
  *
  * Measured (benchmarks/fidelity.py --speed-only, 200k pairs, 16 triangles, one
- * thread): embreex traverses ~45 ns/ray; building costs ~2.5-4 ns/pair, about half of it
- * reading the (int64) pair indices and the targets from memory.
+ * thread): embreex traverses ~45 ns/ray; pair_rays costs ~2.5 ns/pair with its inputs in
+ * cache and ~4 in the benchmark's loop, where the int64 pair indices come from memory.
  *
  *   recenter(points, dirs, eps, center, out)
  *       points (N, 3) f64, dirs (N, 3) f64 or None, eps [m], center (3,) f64 [m], out (N, 3)
@@ -31,7 +31,8 @@
  *       f32 or None (tfar capped at `far`, as Embree takes it). With v = q - p: without
  *       normals the ray starts eps along the unit segment and stops eps short of q
  *       (t = |v| - 2 eps); with normals it starts at p + eps sign(n.v) n (sign + for
- *       n.v >= 0) and t = |v - eps sign n| - eps. A zero-length v keeps d = 0.
+ *       n.v >= 0) and t = |v - eps sign n| - eps. A zero-length segment gives t <= 0 (and
+ *       d = 0 without normals: no division by zero).
  *
  *   blocked(result, out, tfar)
  *       result (n,) int32 from embreex OCCLUDED (0 blocked, -1 clear), out (n,) bool,
