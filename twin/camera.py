@@ -76,7 +76,9 @@ class Camera:
 
 def pixel_rays(cam: Camera) -> tuple[np.ndarray, np.ndarray]:
     """Origins and unit directions (W·H, 3) of the rays through the pixel centres, row-major
-    from the top left (antialiasing: render a camera of s·W × s·H and average s × s blocks)."""
+    from the top left (antialiasing: render a camera of s·W × s·H and average s × s blocks).
+    One C pass when twin/_native/shade.c is built, else per-component numpy outer sums; both
+    evaluate the formulas of the module Notes in the same order (bit-identical results)."""
     w, h, t = cam.width, cam.height, cam.tan_half
     pos = np.asarray(cam.position, float)
     d = np.empty((h * w, 3))

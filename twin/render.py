@@ -99,7 +99,6 @@ _C = native.load("shade")
 _F32_EMPTY = np.zeros(0, np.float32)
 _F64_EMPTY = np.zeros(0)
 _I64_EMPTY = np.zeros(0, np.int64)
-_U8_EMPTY = np.zeros(0, np.uint8)
 _I32_EMPTY = np.zeros(0, np.int32)
 #: per-face flags of the compiled path (shade.c F_*) and per-hit flags (H_*)
 F_SMOOTH, F_TWO, F_CLEAR, F_SHINY, H_FRONT, H_OK = 1, 2, 4, 8, 16, 32

@@ -142,11 +142,11 @@ def test_compiled_path_matches_numpy_on_the_studio_set(monkeypatch, level):
 
     Tolerance: both paths evaluate the same float64 formulas and build bit-identical
     float32 rays (so Embree answers the same), differing only in summation order (a matrix
-    product vs a running sum per pixel): ~1e-15 relative, measured ≤ 1.1e-12 cd/m² on a
-    maximum of 110 cd/m². Allowed: 1e-9 relative (+1e-12 cd/m²) on every pixel but 0.05 %
-    of them — a float32 ray of a shadow edge rounded differently by a future change of
-    either ray builder flips a pixel without either path being wrong — and the image's mean
-    luminance within 1e-6 relative."""
+    product vs a running sum per pixel, x/π vs x·(1/π)): ~1e-15 relative, measured
+    ≤ 3e-12 cd/m² on a maximum of 110 cd/m². Allowed: 1e-9 relative (+1e-12 cd/m²) on
+    every pixel but 0.05 % of them — a float32 ray of a shadow edge rounded differently
+    by a future change of either ray builder flips a pixel without either path being
+    wrong — and the image's mean luminance within 1e-6 relative."""
     from rig.config import load_config
 
     cfg = load_config(os.path.join(os.path.dirname(__file__), "..", "..", "configs",

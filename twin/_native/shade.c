@@ -8,9 +8,12 @@
  *                re-centred copy Embree takes
  *   hits         Embree's first hits -> hit points, viewer-side geometric and smooth normals
  *                (barycentric interpolation of corner normals), face flags; writes depth
- *   pairs        per lamp, the lit pixel-lamp pairs: E = E_perp max(N.L, 0), the specular
- *                term k_s s E_perp (Blinn (N.H)^n or Phong (V.R)^n, stable exp(n log x)),
- *                and the float32 shadow ray of each pair (twin.raycast.base.segment_rays)
+ *   pairs        per lamp, the lit pixel-lamp pairs: E_perp from warn_kernel.h (its two
+ *                stages), E = E_perp max(N.L, 0), the specular term k_s s E_perp (Blinn
+ *                (N.H)^n or Phong (V.R)^n, stable exp(n log x)), and the float32 shadow ray
+ *                of each pair (as twin.raycast.base.segment_rays builds it)
+ *   gel_blocked  of the rays Embree found blocked, those whose segment meets a box around
+ *                the transmissive faces (they step through the gels in twin/render.py)
  *   accumulate   L = (rho (E_a + sum_l v_l w_l rgb_l) + sum_l v_l spec_l rgb_l)/pi with
  *                v_l Embree's OCCLUDED answer (or a given visibility; RGB through gels),
  *                weighted and added into the image rows
