@@ -141,8 +141,9 @@ def test_compiled_path_matches_numpy_on_the_studio_set(monkeypatch, level):
     640 × 360 on both paths: same ray counts, same depth, same luminance.
 
     Tolerance: both paths evaluate the same float64 formulas and build bit-identical
-    float32 rays (so Embree answers the same), differing only in summation order (a matrix
-    product vs a running sum per pixel, x/π vs x·(1/π)): ~1e-15 relative, measured
+    float32 shadow rays (so Embree answers the same), differing in summation order (a matrix
+    product vs a running sum per pixel) and a few divisions done as products with the
+    reciprocal (x/π vs x·(1/π), N·L/d): ~1e-15 relative, measured
     ≤ 3e-12 cd/m² on a maximum of 110 cd/m². Allowed: 1e-9 relative (+1e-12 cd/m²) on
     every pixel but 0.05 % of them — a float32 ray of a shadow edge rounded differently
     by a future change of either ray builder flips a pixel without either path being
