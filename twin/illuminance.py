@@ -147,12 +147,10 @@ def pack_lamps(lamps: tuple[Lamp, ...] | list[Lamp]) -> LampPack:
                      f64).reshape(n, 3)
     has_cone = np.array([lp.cone is not None and lp.cone < np.pi for lp in lamps], bool)
     # a feature cuts unless every limit is open: flaps' x/y at ∓inf (z is tested only with
-    # a finite z limit, as lamp.flap_factor does), doors at ∓π without a soft edge (a soft
-    # edge at ±π still dims where atan2 reaches ±π)
+    # a finite z limit, as lamp.flap_factor does), doors at ∓π (lamp.open_doors)
     has_flaps = ((flaps[:, 0:4:2] > -inf) | (flaps[:, 1:4:2] < inf)).any(axis=1) \
         | np.isfinite(flaps[:, 4:6]).any(axis=1)
-    has_doors = ((doors[:, 0::2] > -np.pi) | (doors[:, 1::2] < np.pi)).any(axis=1) \
-        | (door_soft > 0)
+    has_doors = ((doors[:, 0::2] > -np.pi) | (doors[:, 1::2] < np.pi)).any(axis=1)
     hb = ~np.isnan(atten[:, 0])
     i0 = np.array([lp.intensity_cd for lp in lamps], f64)
     r2 = np.array([lp.radius_m for lp in lamps], f64) ** 2
@@ -195,7 +193,7 @@ def _packed(pos, frame, i0, c, cone, cone_soft, flaps, flap_soft, doors, door_so
     cols = {"pos": pos, "fx": frame[:, 0], "fy": frame[:, 1], "fz": frame[:, 2], "i0": i0,
             "c": c, "cone_cos": np.cos(cone), "cone": cone, "cone_soft": cone_soft,
             "cone_in": np.cos(np.maximum(cone - cone_soft, 0.0)), "flaps": flaps,
-            "flap_soft": flap_soft, "doors": doors, "door_soft": door_soft,
+            "flap_soft": flap_soft, "doors": warn.open_doors(doors), "door_soft": door_soft,
             "door_tan": door_tan, "atten": atten, "r2": r2, "flags": flags}
     out = np.empty((n, PACKED_K))
     k = 0

@@ -133,6 +133,13 @@ def flap_factor(x: np.ndarray, y: np.ndarray, z: np.ndarray, limits: np.ndarray,
     return out
 
 
+def open_doors(limits: np.ndarray) -> np.ndarray:
+    """Door limits [rad] with a side opened to ±π (180°: no door there) as ±inf, so that a
+    soft edge does not dim behind the lamp, where atan2 reaches ±π."""
+    lim = np.asarray(limits, float)
+    return np.where(np.abs(lim) >= np.pi, np.copysign(np.inf, lim), lim)
+
+
 def door_tangents(limits: np.ndarray, soft: np.ndarray | float = 0.0) -> np.ndarray | None:
     """Tangents [1] of the door limits and of their soft edges' inner limits, (…, 8):
     x_min, x_max, y_min, y_max, then the same moved w inside (toward the middle, never past
@@ -158,12 +165,14 @@ def door_factor(x: np.ndarray, y: np.ndarray, z: np.ndarray, limits: np.ndarray,
     ``soft`` edge width [rad]; ``tangents`` the precomputed :func:`door_tangents`, if any.
     When every limit lies inside (−π/2, π/2) the tests run on z·tan(limit) (for z ≥ 0,
     atan2(u, z) ≤ θ ⟺ u ≤ z tan θ), and an arctangent is taken only on soft edges' bands.
+    A side opened to ±π has no door, hence no soft edge (:func:`open_doors`).
     """
     lim = np.asarray(limits, float)
     soft = np.asarray(soft, float)
     tg = door_tangents(lim, soft) if tangents is None else np.asarray(tangents, float)
     if tg is None:
         ax, ay = np.arctan2(x, z), np.arctan2(y, z)
+        lim = open_doors(lim)
         return inside(ax, lim[..., 0], lim[..., 1], soft) * inside(ay, lim[..., 2],
                                                                     lim[..., 3], soft)
     front = z >= 0.0

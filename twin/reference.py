@@ -42,7 +42,7 @@ def reference_contributions(points: np.ndarray, normals: np.ndarray | None,
             e = e * warn.flap_factor(x, y, z, np.array(lp.flaps.limits()), lp.flaps.soft_m)
         if lp.doors is not None:
             ax, ay = np.arctan2(x, z), np.arctan2(y, z)
-            lim, w = lp.doors.limits(), lp.doors.soft
+            lim, w = warn.open_doors(lp.doors.limits()), lp.doors.soft  # ±π: no door
             e = e * warn.inside(ax, lim[0], lim[1], w) * warn.inside(ay, lim[2], lim[3], w)
         out[:, k] = e
     return out

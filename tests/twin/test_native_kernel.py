@@ -167,10 +167,10 @@ def test_doors_open_past_90_degrees_light_behind_a_bare_bulb():
     np.testing.assert_allclose(got, I0 * np.array([1, 0, 1, 0, 1]), rtol=1e-12)
     soft = e([down(doors=Doors(x_min=-20 * DEG, x_max=120 * DEG, soft=40 * DEG))], pts,
              -pts)[:, 0]
-    # −10° is 1/4 into x_min's 40° band: smoothstep(0.25) = 0.15625; 0° half way. (Behind
-    # the lamp on its y = 0 plane atan2(y, z) = ±180° lies on the soft band of the open y
-    # limits, so the model gives 0 at 100° with soft doors, as twin/reference.py does.)
-    np.testing.assert_allclose(soft[1:], I0 * np.array([0, 0.15625, 0, 0.5]), rtol=1e-9)
+    # 100° is half way into x_max's 40° band: smoothstep(0.5) = 0.5 (behind the lamp
+    # atan2(y, z) = ±180°: the open y sides have no door, so no soft edge, to dim it);
+    # −10° is 1/4 into x_min's band: smoothstep(0.25) = 0.15625; 0° half way
+    np.testing.assert_allclose(soft, I0 * np.array([0.5, 0, 0.15625, 0, 0.5]), rtol=1e-9)
 
 
 def test_hearn_baker_attenuation_and_its_zero_denominator():
