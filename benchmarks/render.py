@@ -14,7 +14,9 @@ Both sides build their Embree scenes outside the timing: the baseline before its
 renderer once per set (it keeps a set's scenes and corner normals for the next render of the
 same mesh, e.g. a preview after a settings change); the first, cold render is printed too.
 
-For the reader of the ratio, two more rows in the same run: the Warn kernel alone
+For the reader of the ratio, more rows in the same run: the renderer's numpy path (the
+reference the compiled passes of twin/_native/shade.c replace; the Warn kernel under it is
+whichever twin.illuminance uses), the Warn kernel alone
 (``unit_contributions`` at every first hit, as the renderer calls it, normal incidence) and
 the "floor" — raw Embree for the same ray mix plus that kernel: the time a renderer that
 did nothing else would still take. The ratio cannot exceed the one of that floor.
@@ -37,6 +39,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 from embreex import rtcore_scene  # noqa: E402
 from embreex.mesh_construction import TriangleMesh  # noqa: E402
 
+import twin.render  # noqa: E402
 from rig.config import load_config  # noqa: E402
 from twin.camera import pixel_rays  # noqa: E402
 from twin.illuminance import pack_lamps, unit_contributions  # noqa: E402
@@ -129,6 +132,16 @@ def main() -> None:
         res = render(cfg.scene, mesh, cam, opt)
         if best is None or res.seconds < best.seconds:
             best = res
+    ref = None  # the numpy path (the reference), when the compiled one is what ran
+    handle = twin.render._C
+    if handle is not None:
+        twin.render._C = None
+        try:
+            for _ in range(max(1, args.repeat // 2)):
+                r = render(cfg.scene, mesh, cam, opt)
+                ref = r.seconds if ref is None else min(ref, r.seconds)
+        finally:
+            twin.render._C = handle
     n_cam = best.rays["camera"] + best.rays["transmitted"]
     n_sh = best.rays["shadow"]
     r_int, r_occ, hits = raw_rates(mesh, cam, cfg.scene.lamps, args.repeat)
@@ -136,22 +149,26 @@ def main() -> None:
     ours = best.rays_total / best.seconds
     raw_time = n_cam / r_int + n_sh / r_occ
     floor = raw_time + t_kernel
+    path = "C passes" if handle is not None else "numpy path"
     rows = [
-        ("rig render (all of it)", best.rays_total, best.seconds, ours),
+        (f"rig render (all of it, {path})", best.rays_total, best.seconds, ours),
         ("embreex INTERSECT, camera rays", n_cam, n_cam / r_int, r_int),
         ("embreex OCCLUDED, hits → lamps", n_sh, n_sh / r_occ, r_occ),
         ("embreex alone, same ray mix", best.rays_total, raw_time, best.rays_total / raw_time),
         ("Warn kernel alone, first hits", len(hits), t_kernel, len(hits) / t_kernel),
         ("floor: embreex mix + kernel", best.rays_total, floor, best.rays_total / floor),
     ]
+    if ref is not None:
+        rows.insert(1, ("rig render, numpy render path", best.rays_total, ref,
+                        best.rays_total / ref))
     print(f"scene {os.path.basename(args.config)}: {mesh.n_faces} triangles, "
           f"{len(cfg.scene.lamps)} lamps; camera {cam.name} {cam.width}x{cam.height}; "
           f"level {args.level}; {THREADS} threads; best of {args.repeat}")
     print(f"rays: {best.rays}; first (cold) render, building the set's Embree scenes: "
           f"{cold.seconds:.3f} s")
-    print(f"{'':34s} {'rays':>10s} {'seconds':>9s} {'M rays/s':>9s}")
+    print(f"{'':38s} {'rays':>10s} {'seconds':>9s} {'M rays/s':>9s}")
     for name, n, s, r in rows:
-        print(f"{name:34s} {n:10,d} {s:9.3f} {r / 1e6:9.2f}")
+        print(f"{name:38s} {n:10,d} {s:9.3f} {r / 1e6:9.2f}")
     print(f"ratio rig render / raw INTERSECT rate: {ours / r_int:.2f} (goal >= 0.60)")
     print(f"ratio rig render / raw same ray mix:   {ours / (best.rays_total / raw_time):.2f}")
     print(f"ratio of the floor / raw INTERSECT rate: {best.rays_total / floor / r_int:.2f} "
