@@ -19,7 +19,8 @@ reference the compiled passes of twin/_native/shade.c replace; the Warn kernel u
 whichever twin.illuminance uses), the Warn kernel alone
 (``unit_contributions`` at every first hit, as the renderer calls it, normal incidence) and
 the "floor" — raw Embree for the same ray mix plus that kernel: the time a renderer that
-did nothing else would still take. The ratio cannot exceed the one of that floor.
+evaluated the kernel at every hit and did nothing else would take (the compiled path skips
+the kernel on pairs facing away, so it is a yardstick, not a strict bound).
 
     python benchmarks/render.py [--repeat K] [--config F] [--camera NAME] [--level L]
 """
@@ -172,7 +173,7 @@ def main() -> None:
     print(f"ratio rig render / raw INTERSECT rate: {ours / r_int:.2f} (goal >= 0.60)")
     print(f"ratio rig render / raw same ray mix:   {ours / (best.rays_total / raw_time):.2f}")
     print(f"ratio of the floor / raw INTERSECT rate: {best.rays_total / floor / r_int:.2f} "
-          f"(the most the renderer could reach with this kernel)")
+          f"(Embree plus the Warn kernel at every hit, nothing else)")
 
 
 if __name__ == "__main__":
