@@ -73,13 +73,14 @@ import weakref
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
+from functools import lru_cache
 
 import numpy as np
 
 from twin import native
 from twin.camera import Camera, pixel_rays
 from twin.geometry import Mesh
-from twin.illuminance import ambient_rgb, pack_lamps, unit_contributions
+from twin.illuminance import LampPack, ambient_rgb, pack_lamps, unit_contributions
 from twin.raycast import make_caster
 from twin.raycast.base import segment_rays
 from twin.reflect import blinn_specular, phong_specular, refract
@@ -235,7 +236,7 @@ class _Context:
 
     def __init__(self, scene: Scene, mesh: Mesh, cam: Camera, opt: RenderOptions) -> None:
         self.scene, self.mesh, self.opt = scene, mesh, opt
-        self.pack = pack_lamps(scene.lamps)
+        self.pack = _lamp_pack(scene.lamps)
         self.amb = ambient_rgb(scene)
         self.caster = _for_set(mesh, ("caster", opt.caster),
                                lambda: make_caster(mesh, opt.caster))
@@ -364,7 +365,8 @@ def render(scene: Scene, mesh: Mesh, cam: Camera, options: RenderOptions | None 
     n = big.width * big.height
     chunk = CHUNK if nat is None else NATIVE_CHUNK
     out = np.zeros((n, 3))
-    depth = np.full(n, np.inf)
+    # the compiled camera pass writes every ray's depth (inf for a miss)
+    depth = np.full(n, np.inf) if nat is None else np.empty(n)
     counts = {"camera": 0, "transmitted": 0, "shadow": 0}
     layers: list[_Layer] = []
     spans = _spans(n, chunk, opt.threads if nat is not None else 0)
@@ -394,10 +396,10 @@ def render(scene: Scene, mesh: Mesh, cam: Camera, options: RenderOptions | None 
             progress(done[0], total)
 
     if opt.threads > 1 and len(spans) > 1:
-        with ThreadPoolExecutor(opt.threads) as ex:
-            futs = [(ex.submit(work, a, b), b - a) for a, b in spans]
-            for f, k in futs:
-                finished(*f.result(), k)
+        ex = _pool(opt.threads)
+        futs = [(ex.submit(work, a, b), b - a) for a, b in spans]
+        for f, k in futs:
+            finished(*f.result(), k)
     else:
         for a, b in spans:
             finished(*work(a, b), b - a)
@@ -432,6 +434,33 @@ def render(scene: Scene, mesh: Mesh, cam: Camera, options: RenderOptions | None 
                                              if k != "bounce_gathered"},
                         seconds=time.perf_counter() - t0, level=opt.level,
                         explanation=tuple(why))
+
+
+@lru_cache(maxsize=8)
+def _lamp_pack_of(lamps: tuple) -> LampPack:
+    return pack_lamps(lamps)
+
+
+def _lamp_pack(lamps) -> LampPack:
+    """pack_lamps, kept for the last few rigs (lamps are frozen dataclasses: equal lamps pack
+    to equal arrays, which nobody writes to), so re-renders of a rig skip it."""
+    try:
+        return _lamp_pack_of(tuple(lamps))
+    except TypeError:  # an unhashable field
+        return pack_lamps(lamps)
+
+
+_POOLS: dict[int, ThreadPoolExecutor] = {}
+
+
+def _pool(threads: int) -> ThreadPoolExecutor:
+    """The renderer's worker threads, made once per process and thread count (starting
+    threads costs about a millisecond per render). Work items never wait on each other, so
+    concurrent renders only queue."""
+    with _SETS_LOCK:
+        if threads not in _POOLS:
+            _POOLS[threads] = ThreadPoolExecutor(threads, thread_name_prefix="twin-render")
+        return _POOLS[threads]
 
 
 #: the smallest work item of the compiled path's tail [camera rays]

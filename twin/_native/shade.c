@@ -119,7 +119,8 @@ static PyObject *camera_rays(PyObject *self, PyObject *args)
 /* hits(n, row0, o64, o_stride, d64, prim, u, v, tfar, fn, corners, kind, depth,
  *      out_idx, out_face, out_x, out_n, out_g, out_d, out_t, out_flags) -> m hits
  * o64 (n, 3), or (1, 3) with o_stride 0 (a camera's rays); out_idx int64: the hits' ray
- * indices; depth: float64 image depth, written at row0 + ray index (empty: not written). */
+ * indices; depth: float64 image depth, written at row0 + ray index for every ray (inf for
+ * a miss; empty: not written). */
 static PyObject *hits(PyObject *self, PyObject *args)
 {
     (void)self;
@@ -163,15 +164,18 @@ static PyObject *hits(PyObject *self, PyObject *args)
     Py_BEGIN_ALLOW_THREADS
     for (Py_ssize_t i = 0; i < n; i++) {
         int32_t f = prim[i];
-        if (f < 0)
-            continue;
-        if (f >= nf) {
-            bad_face = 1;
-            break;
-        }
         int64_t row = (int64_t)(row0 + i);
         if (depth != NULL && (row < 0 || row >= nd)) {
             bad_row = 1;
+            break;
+        }
+        if (f < 0) { /* a miss: no surface, infinitely far */
+            if (depth != NULL)
+                depth[row] = INFINITY;
+            continue;
+        }
+        if (f >= nf) {
+            bad_face = 1;
             break;
         }
         const double *d = dd + 3 * i, *oi = o + ostride * i, *ng = fn + 3 * f;
