@@ -47,8 +47,9 @@ matrix product turns into RGB. Rays that pass glass or a gel are followed for al
 together after the camera layer.
 
 Compiled path (twin/_native/shade.c, used when it is built and the caster is Embree; the
-numpy path above stays the reference and renders everything else): per chunk of 16384
-camera rays, one C pass makes the rays (float64, and the float32 copies re-centred on the
+numpy path above stays the reference and renders everything else): per chunk of up to
+16384 camera rays (smaller toward the end, so both threads finish together), one C pass
+makes the rays (float64, and the float32 copies re-centred on the
 set that Embree takes), embreex's ``run`` intersects them on the chunk's own thread, one
 pass turns the hits into points, viewer-side normals and face flags, and one pass over the
 lamps and hits finds every lit pair (N·L > 0 first, then E⊥ from the Warn kernel of
@@ -59,8 +60,9 @@ query answers every hard pair; a blocked ray whose segment meets a transmissive 
 for its RGB transmission; disc lamps at the soft level go to
 :func:`twin.sampling.soft_transmission`; one pass adds ρ ⊙ (E_a + Σ w_l rgb_l) + Σ spec_l
 rgb_l (over π, times the ray's weight) into the image; rays that pass glass or a gel go on
-in the same chunk (on its thread). The set's Embree scenes and corner
-normals are kept per mesh (its arrays are read-only) for the next render of the same set.
+in the same chunk (on its thread). The set's Embree scenes and corner normals are kept per
+mesh (its arrays are read-only) for the next render of the same set, the lamp pack for the
+last few rigs, and the worker threads for the process.
 """
 
 from __future__ import annotations
