@@ -3,7 +3,8 @@ pictures (PNG images embedded as base64, no external file, script or style sheet
 
 Sections: the plan's verdict; each wish with what was asked and what the plan gives; the
 settings per lamp; each target's predicted lux; a false-colour map per [[grids]] entry and a
-preview per [[cameras]] entry, both at the planned settings and at the level the plan was predicted at.
+preview per [[cameras]] entry, both at the planned settings and at the level the plan was
+predicted at.
 """
 
 from __future__ import annotations
