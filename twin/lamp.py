@@ -212,7 +212,7 @@ def attenuation_factor(d2: np.ndarray, coeffs: np.ndarray | None = None,
         return 1.0 / (d2 + np.asarray(radius, float) ** 2)
     a = np.asarray(coeffs, float)
     denom = a[..., 0] + a[..., 1] * np.sqrt(d2) + a[..., 2] * d2
-    with np.errstate(divide="ignore"):
+    with np.errstate(divide="ignore", over="ignore"):  # a tiny denominator: factor 1
         return np.minimum(1.0, 1.0 / denom)
 
 
