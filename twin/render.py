@@ -288,8 +288,7 @@ def _embree_run(caster) -> Callable | None:
     """embreex's ``EmbreeScene.run`` behind an Embree caster (None: not Embree, or empty).
     The renderer's chunks already run on the threads, so the float32 rays built in C go to
     Embree directly instead of through the caster's own pool."""
-    scene = getattr(caster, "_scene", None)
-    return None if scene is None else scene.run
+    return getattr(caster, "raw_run", None)
 
 
 def _gel_boxes(ctx: _Context) -> np.ndarray:

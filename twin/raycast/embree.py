@@ -81,6 +81,14 @@ class EmbreeCaster(RayCaster):
                                                                          strict=False)]
         return [f.result() for f in futures]
 
+    @property
+    def raw_run(self):
+        """embreex's ``EmbreeScene.run`` on this caster's scene (rays re-centred on
+        :attr:`center`, float32), on the calling thread; None for an empty mesh. For callers
+        that already run on their own threads and build float32 rays themselves (the
+        renderer's compiled path)."""
+        return None if self._scene is None else self._scene.run
+
     def raw_occluded(self, o32: np.ndarray, d32: np.ndarray, t32: np.ndarray) -> np.ndarray:
         """embreex's own answer on float32 arrays (0 blocked, −1 clear), threaded."""
         def fn(a, b):
