@@ -6,7 +6,9 @@ doors (half of them with soft doors). The model runs twice: through the compiled
 (what LAMPRIG_NATIVE=off runs). The floor is a bare numpy evaluation of the cos law and
 inverse square alone, E = I max(N·L, 0)/d², on the same arrays, chunked and threaded the same
 way (the fair floor), and also as one whole-array numpy expression (what a first try looks
-like). Goal: the full model within 1.5× of the fair floor (it was 2.75–2.95× in numpy).
+like). Goal (issue 2): the full model within 3× of the fair floor; the numpy kernel alone
+measured 2.75–2.95×, the compiled one is below 1× (the floor is numpy: a fused C pass per pair
+does all the Warn terms in less time than numpy takes for the bare cos law's passes).
 
     python benchmarks/illuminance.py [--targets N] [--lamps L] [--repeat K]
 """
@@ -133,8 +135,9 @@ def main() -> None:
         print(f"{name:<54} {t:8.3f} {pairs / t / 1e6:10.1f} {t / fair:13.2f}")
     print(f"C kernel vs numpy kernel: {rows[1][1] / rows[0][1]:.2f}x faster; largest "
           f"difference of the summed lux {err:.1e} of the largest value")
-    print(f"goal: Warn model within 1.5x of the fair floor -> "
-          f"{'met' if rows[0][1] / fair <= 1.5 else 'NOT met'} ({rows[0][1] / fair:.2f}x)")
+    for name, t in rows[:2]:
+        print(f"goal (issue 2): within 3x of the fair floor -> {name.split(':')[0]}: "
+              f"{'met' if t / fair <= 3.0 else 'NOT met'} ({t / fair:.2f}x)")
 
 
 if __name__ == "__main__":
