@@ -91,7 +91,7 @@ def _soft_window(v: np.ndarray, lo: np.ndarray, hi: np.ndarray, w: np.ndarray) -
     """smoothstep((v − lo)/w) · smoothstep((hi − v)/w), an infinite limit counting as 1;
     a hard (w = 0) limit is a step."""
     ws = np.where(w > 0.0, w, 1.0)
-    with np.errstate(invalid="ignore"):
+    with np.errstate(invalid="ignore", over="ignore"):  # a tiny w: ±inf, clipped to 0 or 1
         a = np.where(w > 0.0, smoothstep((v - lo) / ws), (v >= lo).astype(float))
         b = np.where(w > 0.0, smoothstep((hi - v) / ws), (v <= hi).astype(float))
     return np.where(np.isfinite(lo), a, 1.0) * np.where(np.isfinite(hi), b, 1.0)

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 import twin.raycast.base as base
+from tests.native_paths import both_paths
 from twin import geometry as g
 from twin.raycast.base import segment_rays
 from twin.raycast.embree import THREADED_MIN, EmbreeCaster
@@ -17,14 +18,8 @@ from twin.raycast.embree import THREADED_MIN, EmbreeCaster
 COMPILED = base._C
 
 
-@pytest.fixture(scope="module", params=["c", "numpy"], autouse=True)
-def ray_builder(request):
-    """"c" or "numpy": which ray builder segment_rays and the Embree adapter use."""
-    if request.param == "c" and COMPILED is None:
-        pytest.skip("twin._native.rays is not built (or LAMPRIG_NATIVE=off)")
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(base, "_C", COMPILED if request.param == "c" else None)
-        yield request.param
+#: "c" or "numpy": which ray builder segment_rays and the Embree adapter use
+ray_builder = both_paths(base, "ray_builder", "twin._native.rays")
 
 
 F32 = np.float32
