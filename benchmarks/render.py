@@ -41,6 +41,7 @@ from embreex import rtcore_scene  # noqa: E402
 from embreex.mesh_construction import TriangleMesh  # noqa: E402
 
 import twin.render  # noqa: E402
+import twin.render_native  # noqa: E402
 from rig.config import load_config  # noqa: E402
 from twin.camera import pixel_rays  # noqa: E402
 from twin.illuminance import pack_lamps, unit_contributions  # noqa: E402
@@ -134,15 +135,15 @@ def main() -> None:
         if best is None or res.seconds < best.seconds:
             best = res
     ref = None  # the numpy path (the reference), when the compiled one is what ran
-    handle = twin.render._C
+    handle = twin.render_native._C
     if handle is not None:
-        twin.render._C = None
+        twin.render_native._C = None
         try:
             for _ in range(max(1, args.repeat // 2)):
                 r = render(cfg.scene, mesh, cam, opt)
                 ref = r.seconds if ref is None else min(ref, r.seconds)
         finally:
-            twin.render._C = handle
+            twin.render_native._C = handle
     n_cam = best.rays["camera"] + best.rays["transmitted"]
     n_sh = best.rays["shadow"]
     r_int, r_occ, hits = raw_rates(mesh, cam, cfg.scene.lamps, args.repeat)

@@ -9,10 +9,11 @@ import pytest
 
 import twin.camera
 import twin.render
+import twin.render_native
 from tests.render.test_images import *  # noqa: F401,F403  (collected again, numpy path)
 
 
 @pytest.fixture(autouse=True)
 def numpy_path(monkeypatch):
-    monkeypatch.setattr(twin.render, "_C", None)
+    monkeypatch.setattr(twin.render_native, "_C", None)
     monkeypatch.setattr(twin.camera, "_C", None)

@@ -14,6 +14,7 @@ import pytest
 
 import twin.camera
 import twin.render
+import twin.render_native
 from tests.render.pinhole import hit_plane, pixel_dirs, project
 from twin import geometry as geo
 from twin.camera import Camera
@@ -21,7 +22,7 @@ from twin.illuminance import luminance
 from twin.render import RenderOptions, render
 from twin.scene import Lamp, Scene
 
-NATIVE = twin.render._C
+NATIVE = twin.render_native._C
 needs_c = pytest.mark.skipif(NATIVE is None, reason="twin._native.shade not built")
 
 
@@ -32,7 +33,7 @@ def path(request, monkeypatch):
         if NATIVE is None:
             pytest.skip("twin._native.shade not built")
     else:
-        monkeypatch.setattr(twin.render, "_C", None)
+        monkeypatch.setattr(twin.render_native, "_C", None)
         monkeypatch.setattr(twin.camera, "_C", None)
     return request.param
 
@@ -156,7 +157,7 @@ def test_compiled_path_matches_numpy_on_the_studio_set(monkeypatch, level):
     camera = cfg.sections["cameras"]["main"]
     opt = RenderOptions(level=level)
     c = render(cfg.scene, mesh, camera, opt)
-    monkeypatch.setattr(twin.render, "_C", None)
+    monkeypatch.setattr(twin.render_native, "_C", None)
     ref = render(cfg.scene, mesh, camera, opt)
     assert c.rays == ref.rays
     np.testing.assert_array_equal(c.depth, ref.depth)
