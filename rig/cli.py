@@ -44,8 +44,20 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from twin import native
+
     argv = sys.argv[1:] if argv is None else argv
+    try:  # before any twin module loads its kernels
+        native.mode()
+    except ValueError as exc:
+        print(f"rig: error: {exc}", file=sys.stderr)
+        return 2
     args = build_parser(argv).parse_args(argv)
+    slow = native.missing()
+    if slow:
+        print(f"rig: note: compiled kernels not built ({', '.join(slow)}): running the numpy "
+              "fallback, several times slower; reinstall (pip install .) where a C compiler "
+              "is available", file=sys.stderr)
     try:
         return int(args._run(args) or 0)
     except ConfigError as exc:

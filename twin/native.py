@@ -14,12 +14,15 @@ import os
 from types import ModuleType
 
 MODES = ("auto", "off", "require")
+#: the compiled modules of twin/_native (setup.py builds them)
+MODULES = ("warn", "rays", "shade")
 
 
 def mode() -> str:
+    """The LAMPRIG_NATIVE setting; ValueError naming the variable for any other value."""
     m = os.environ.get("LAMPRIG_NATIVE", "auto").strip().lower() or "auto"
     if m not in MODES:
-        raise ValueError(f"LAMPRIG_NATIVE={m!r}: expected one of {', '.join(MODES)}")
+        raise ValueError(f"environment LAMPRIG_NATIVE={m!r}: expected one of {', '.join(MODES)}")
     return m
 
 
@@ -34,3 +37,17 @@ def load(name: str) -> ModuleType | None:
         if m == "require":
             raise
         return None
+
+
+def missing() -> list[str]:
+    """The compiled modules that the ``auto`` mode falls back from (not built, or built for
+    another Python): what runs slower than it could. Empty under ``off`` and ``require``."""
+    if mode() != "auto":
+        return []
+    out = []
+    for name in MODULES:
+        try:
+            importlib.import_module(f"twin._native.{name}")
+        except ImportError:
+            out.append(f"twin._native.{name}")
+    return out
