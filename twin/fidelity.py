@@ -174,11 +174,12 @@ def predict_at_fidelity(scene: Scene, geometry: SetGeometry | Mesh | None = None
                                                       eps)
         if disc.any():
             st, sl = ti[disc], li[disc]
-            m, s, n_used, text = _soft(occ, pts, nrm, pack, st, sl, radius, e, samples, eps,
-                                       method, seed, tolerance)
+            m, s, n_used, n_max, text = _soft(occ, pts, nrm, pack, st, sl, radius, e, samples,
+                                              eps, method, seed, tolerance)
             vis[st, sl], vis_se[st, sl] = m, s
             why.extend(text)
             choices["soft_pairs"] = n_used
+            choices["soft_samples"] = n_max
             if n_used:
                 used = "soft"
     elif rank >= 1:
@@ -267,7 +268,7 @@ def _soft(occ, pts, nrm, pack, ti, li, radius, e, samples, eps, method, seed, to
                     f"sampling; {int(todo.sum())} in a penumbra or close to a large disc")
     n = int(samples)
     lux_t = e.sum(axis=1)
-    rounds = 0
+    rounds = n_max = 0
     log: list[str] = []
     while todo.any():
         idx = np.flatnonzero(todo)
@@ -275,6 +276,7 @@ def _soft(occ, pts, nrm, pack, ti, li, radius, e, samples, eps, method, seed, to
                                  frame[idx], radius[li[idx]], n, eps, method, seed + rounds)
         mean[idx], se[idx] = m, s
         rounds += 1
+        n_max = n  # the most samples any pair took
         if tol is None:
             text.append(f"soft: {len(idx)} disc-lamp pairs sampled with {n} samples each "
                         f"({method})")
@@ -296,7 +298,7 @@ def _soft(occ, pts, nrm, pack, ti, li, radius, e, samples, eps, method, seed, to
                f"cap (their lux_err says so)" if todo.any() else "")
         text.append(f"soft: penumbra pairs meeting their share of the tolerance, by samples: "
                     f"{', '.join(log)}{cap}")
-    return mean, se, int(n_p if tol is None else (~skip).sum() if n_p else 0), text
+    return mean, se, int(n_p if tol is None else (~skip).sum() if n_p else 0), n_max, text
 
 
 def _bounce(mesh, occ, pts, nrm, pack, eps, rgb_dir, samples, bounces, tol, bounce_samples,

@@ -3,7 +3,8 @@
 Prints the lamps' settings and, per wish, what was asked and what the rig will produce;
 ``--out`` writes the settings JSON that `rig predict --settings` and `rig apply` read.
 An infeasible brief is not an error: the best compromise is shown with what is missed and why.
-``--fidelity`` plans with the set's shadows (default: the config's [scene] ``fidelity``).
+``--fidelity`` plans with the set's shadows (default: the config's [scene] ``fidelity``);
+``--tolerance REL`` plans at the cheapest level that meets REL for this set, and says why.
 """
 
 from __future__ import annotations
@@ -37,6 +38,31 @@ def plan_config(cfg: Config, fidelity: str | None = None, samples: int | None = 
                 seed=seed)
 
 
+def level_for_tolerance(cfg: Config, tolerance: float, highest: str = "bounce",
+                        samples: int | None = None, seed: int = 0,
+                        ) -> tuple[str, int | None, tuple[str, ...]]:
+    """The cheapest fidelity level (at most ``highest``) that meets the relative
+    ``tolerance`` for this config's set and targets, the disc samples per pair it needs at
+    the soft level (None: no disc sampled), and why: the chooser of
+    :func:`twin.fidelity.predict_at_fidelity` run on the rig with every lamp at full output
+    and its cone, doors and flaps open — every pair any plan could light — so the level holds
+    for whatever settings the planner then finds. "bounce" plans at "soft" (see plan)."""
+    from dataclasses import replace
+
+    from twin.fidelity import SetGeometry, predict_at_fidelity
+
+    if not 0.0 < tolerance < 1.0:
+        raise ConfigError(f"must lie in (0, 1), got {tolerance:g}", key="--tolerance")
+    geo = cfg.sections.get("scene")
+    geo = geo if isinstance(geo, SetGeometry) else SetGeometry()
+    wide = replace(cfg.scene, lamps=tuple(
+        replace(lp, level=1.0, cone=None, cone_soft=0.0, doors=None, flaps=None)
+        for lp in cfg.scene.lamps))
+    pred = predict_at_fidelity(wide, geo, highest, samples or geo.samples, None, tolerance,
+                               seed=seed)
+    return pred.fidelity, pred.choices.get("soft_samples") or None, pred.explanation
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("config", help="rig config (TOML) with targets' lux wishes and a [brief]")
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -44,6 +70,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--fidelity", choices=("direct", "shadows", "soft", "bounce"),
                    help="model level to plan at (default: the config's [scene] fidelity); "
                    "bounce plans at soft")
+    p.add_argument("--tolerance", type=float, metavar="REL", help="plan at the cheapest level "
+                   "that meets this relative tolerance for the set and targets (with "
+                   "--fidelity: the highest level allowed), and say why")
     p.add_argument("--samples", type=int, metavar="N", help="disc samples per probe-lamp pair "
                    "at the soft level (default: the config's [scene] samples)")
     p.add_argument("--seed", type=int, default=0, help="seed of the disc samples (the same "
@@ -100,8 +129,18 @@ def result_table(res: PlanResult, cfg: Config) -> str:
 
 def run(args: argparse.Namespace) -> int:
     cfg = load_config(args.config)
-    res = plan_config(cfg, getattr(args, "fidelity", None), getattr(args, "samples", None),
-                      getattr(args, "seed", 0))
+    level = getattr(args, "fidelity", None)
+    samples, seed = getattr(args, "samples", None), getattr(args, "seed", 0)
+    if samples is not None and samples < 1:
+        raise ConfigError(f"must be >= 1, got {samples}", key="--samples")
+    tol = getattr(args, "tolerance", None)
+    choice = None
+    if tol is not None:
+        chosen, need, why = level_for_tolerance(cfg, tol, level or "bounce", samples, seed)
+        choice = {"tolerance": tol, "level": chosen, "samples": need, "why": list(why)}
+        level = chosen
+        samples = samples if samples is not None else need  # --samples wins
+    res = plan_config(cfg, level, samples, seed)
     if args.out:
         try:
             Path(args.out).write_text(json.dumps(settings_to_json(res.settings), indent=2)
@@ -113,7 +152,13 @@ def run(args: argparse.Namespace) -> int:
         from rig.report_html import write_report
         write_report(args.report, cfg, res, progress=not args.json)
     if args.json:
-        print(json.dumps(result_json(res, cfg), indent=2))
+        obj = result_json(res, cfg)
+        if choice is not None:
+            obj["fidelity_choice"] = choice
+        print(json.dumps(obj, indent=2))
     else:
         print(result_table(res, cfg))
+        if choice is not None:
+            print(f"fidelity for a tolerance of {tol:g}: {choice['level']}\n  "
+                  + "\n  ".join(choice["why"]))
     return 0

@@ -1,4 +1,5 @@
-"""`rig plan --samples/--seed` reach the soft level, and a brief without wishes changes nothing."""
+"""`rig plan --samples/--seed/--tolerance` reach the fidelity levels, and a brief without wishes
+changes nothing."""
 
 from __future__ import annotations
 
@@ -74,3 +75,33 @@ def test_no_wishes_leaves_the_levels_where_they_are(tmp_path, capsys):
     assert d["settings"]["lamps"]["disc"]["level"] == pytest.approx(0.6)
     (t,) = d["targets"]
     assert t["lux"] == pytest.approx(0.6 * FULL, rel=1e-3)
+
+
+def test_tolerance_plans_at_the_soft_level_in_a_penumbra(tmp_path, capsys):
+    """Under the edge the chooser needs the disc: soft, with enough samples for 2 %."""
+    d = plan_json(tmp_path, capsys, "--tolerance", "0.02")
+    assert d["fidelity_choice"]["level"] == "soft" == d["fidelity"]
+    assert d["fidelity_choice"]["samples"] >= 64
+    (t,) = d["targets"]
+    assert t["lux"] == pytest.approx(FULL / 2, rel=0.02)
+
+
+def test_tolerance_plans_direct_where_nothing_can_shadow(tmp_path, capsys):
+    """The same plane moved below the target cannot lie between it and the lamp: the chooser
+    casts no ray and plans at the direct level, the full unshadowed value."""
+    cfg = tmp_path / "below.toml"
+    cfg.write_text(EDGE.format(level=1.0).replace("translate = [-10.0, 0.0, 1.0]",
+                                                  "translate = [-10.0, 0.0, -1.0]"))
+    assert main(["plan", str(cfg), "--json", "--tolerance", "0.02"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["fidelity_choice"]["level"] == "direct" == d["fidelity"]
+    assert d["targets"][0]["lux"] == pytest.approx(FULL, rel=1e-3)
+    assert any("need no rays" in line for line in d["fidelity_choice"]["why"])
+
+
+def test_bad_tolerance_is_one_line_naming_the_option(tmp_path, capsys):
+    cfg = tmp_path / "edge.toml"
+    cfg.write_text(EDGE.format(level=1.0))
+    assert main(["plan", str(cfg), "--tolerance", "1.5"]) == 2
+    err = capsys.readouterr().err
+    assert "--tolerance" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
