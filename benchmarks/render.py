@@ -57,51 +57,48 @@ def embree_scene(mesh):
     return scene, c
 
 
-def timed(scene, o32, d32, t32, query: str, repeat: int) -> float:
-    """Best seconds of embreex's ``run`` over the rays, split over THREADS threads."""
-    n = len(o32)
-    edges = np.linspace(0, n, THREADS + 1).astype(int)
+class Raw:
+    """embreex alone on the renderer's kinds of rays, built once here in numpy outside the
+    timing: INTERSECT on the camera rays, and OCCLUDED on shadow rays from every first hit to
+    every lamp (stopping short of it), each split over THREADS threads of one pool."""
 
-    def one(a: int, b: int) -> None:
-        if query == "INTERSECT":
-            scene.run(o32[a:b], d32[a:b], dists=t32[a:b], query="INTERSECT", output=1)
-        else:
-            scene.run(o32[a:b], d32[a:b], dists=t32[a:b], query="OCCLUDED")
+    def __init__(self, mesh, cam, lamps) -> None:
+        self.scene, c = embree_scene(mesh)
+        self.pool = ThreadPoolExecutor(THREADS)
+        o, d = pixel_rays(cam)
+        self.cam_rays = (np.ascontiguousarray(o - c, np.float32),
+                         np.ascontiguousarray(d, np.float32), np.full(len(o), 1e30, np.float32))
+        o32, d32, t32 = self.cam_rays
+        hit = self.scene.run(o32, d32, dists=t32, query="INTERSECT", output=1)
+        ok = hit["primID"] >= 0
+        x = o32[ok] + hit["tfar"][ok, None] * d32[ok]
+        so, sd, st = [], [], []
+        for lp in lamps:
+            v = (np.asarray(lp.position, float) - c).astype(np.float32) - x
+            dist = np.linalg.norm(v, axis=1)
+            so.append(x + 1e-4 * v / dist[:, None])
+            sd.append(v / dist[:, None])
+            st.append(dist - 2e-4)
+        self.shadow_rays = tuple(np.ascontiguousarray(a, np.float32) for a in
+                                 (np.vstack(so), np.vstack(sd), np.concatenate(st)))
+        self.hits = (x + c).astype(np.float64)
 
-    best = np.inf
-    with ThreadPoolExecutor(THREADS) as ex:
-        for _ in range(repeat):
-            t0 = time.perf_counter()
-            list(ex.map(lambda ab: one(*ab), zip(edges[:-1], edges[1:], strict=True)))
-            best = min(best, time.perf_counter() - t0)
-    return best
+    def seconds(self, query: str) -> float:
+        """One timed run of embreex's ``run`` over the camera ("INTERSECT") or shadow
+        ("OCCLUDED") rays."""
+        o32, d32, t32 = self.cam_rays if query == "INTERSECT" else self.shadow_rays
+        edges = np.linspace(0, len(o32), THREADS + 1).astype(int)
 
+        def one(ab: tuple[int, int]) -> None:
+            a, b = ab
+            if query == "INTERSECT":
+                self.scene.run(o32[a:b], d32[a:b], dists=t32[a:b], query="INTERSECT", output=1)
+            else:
+                self.scene.run(o32[a:b], d32[a:b], dists=t32[a:b], query="OCCLUDED")
 
-def raw_rates(mesh, cam, lamps, repeat: int) -> tuple[float, float, int, int]:
-    """embreex alone: INTERSECT rays/s on the camera rays, and OCCLUDED rays/s on shadow rays
-    from every first hit to every lamp (stopping short of it) — the renderer's kind of rays,
-    built here in numpy outside the timing."""
-    scene, c = embree_scene(mesh)
-    o, d = pixel_rays(cam)
-    o32 = np.ascontiguousarray(o - c, np.float32)
-    d32 = np.ascontiguousarray(d, np.float32)
-    t32 = np.full(len(o), 1e30, np.float32)
-    t_int = timed(scene, o32, d32, t32, "INTERSECT", repeat)
-    hit = scene.run(o32, d32, dists=t32, query="INTERSECT", output=1)
-    ok = hit["primID"] >= 0
-    x = o32[ok] + hit["tfar"][ok, None] * d32[ok]
-    so, sd, st = [], [], []
-    for lp in lamps:
-        v = (np.asarray(lp.position, float) - c).astype(np.float32) - x
-        dist = np.linalg.norm(v, axis=1)
-        so.append(x + 1e-4 * v / dist[:, None])
-        sd.append(v / dist[:, None])
-        st.append(dist - 2e-4)
-    so32 = np.ascontiguousarray(np.vstack(so), np.float32)
-    sd32 = np.ascontiguousarray(np.vstack(sd), np.float32)
-    st32 = np.ascontiguousarray(np.concatenate(st), np.float32)
-    t_occ = timed(scene, so32, sd32, st32, "OCCLUDED", repeat)
-    return len(o) / t_int, len(so32) / t_occ, (x + c).astype(np.float64)
+        t0 = time.perf_counter()
+        list(self.pool.map(one, zip(edges[:-1], edges[1:], strict=True)))
+        return time.perf_counter() - t0
 
 
 def kernel_seconds(points: np.ndarray, lamps, repeat: int) -> float:
@@ -118,7 +115,7 @@ def kernel_seconds(points: np.ndarray, lamps, repeat: int) -> float:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--repeat", type=int, default=10)
     ap.add_argument("--config", default=os.path.join(os.path.dirname(__file__), "..",
                                                      "configs", "studio-set.toml"))
     ap.add_argument("--camera", default="main")
@@ -129,11 +126,15 @@ def main() -> None:
     cam = cfg.sections["cameras"][args.camera]
     opt = RenderOptions(level=args.level, threads=THREADS)
     cold = render(cfg.scene, mesh, cam, opt)  # warm-up: imports, the set's Embree scenes
-    best = None
-    for _ in range(args.repeat):
+    raw = Raw(mesh, cam, cfg.scene.lamps)
+    raw.seconds("INTERSECT")  # warm-up: the pool's threads
+    best, t_int, t_occ = None, np.inf, np.inf
+    for _ in range(args.repeat):  # interleaved: the machine is shared, its load drifts
         res = render(cfg.scene, mesh, cam, opt)
         if best is None or res.seconds < best.seconds:
             best = res
+        t_int = min(t_int, raw.seconds("INTERSECT"))
+        t_occ = min(t_occ, raw.seconds("OCCLUDED"))
     ref = None  # the numpy path (the reference), when the compiled one is what ran
     handle = twin.render_native._C
     if handle is not None:
@@ -146,8 +147,8 @@ def main() -> None:
             twin.render_native._C = handle
     n_cam = best.rays["camera"] + best.rays["transmitted"]
     n_sh = best.rays["shadow"]
-    r_int, r_occ, hits = raw_rates(mesh, cam, cfg.scene.lamps, args.repeat)
-    t_kernel = kernel_seconds(hits, cfg.scene.lamps, args.repeat)
+    r_int, r_occ = len(raw.cam_rays[0]) / t_int, len(raw.shadow_rays[0]) / t_occ
+    t_kernel = kernel_seconds(raw.hits, cfg.scene.lamps, args.repeat)
     ours = best.rays_total / best.seconds
     raw_time = n_cam / r_int + n_sh / r_occ
     floor = raw_time + t_kernel
@@ -157,7 +158,7 @@ def main() -> None:
         ("embreex INTERSECT, camera rays", n_cam, n_cam / r_int, r_int),
         ("embreex OCCLUDED, hits → lamps", n_sh, n_sh / r_occ, r_occ),
         ("embreex alone, same ray mix", best.rays_total, raw_time, best.rays_total / raw_time),
-        ("Warn kernel alone, first hits", len(hits), t_kernel, len(hits) / t_kernel),
+        ("Warn kernel alone, first hits", len(raw.hits), t_kernel, len(raw.hits) / t_kernel),
         ("floor: embreex mix + kernel", best.rays_total, floor, best.rays_total / floor),
     ]
     if ref is not None:
@@ -165,7 +166,7 @@ def main() -> None:
                         best.rays_total / ref))
     print(f"scene {os.path.basename(args.config)}: {mesh.n_faces} triangles, "
           f"{len(cfg.scene.lamps)} lamps; camera {cam.name} {cam.width}x{cam.height}; "
-          f"level {args.level}; {THREADS} threads; best of {args.repeat}")
+          f"level {args.level}; {THREADS} threads; best of {args.repeat} interleaved repeats")
     print(f"rays: {best.rays}; first (cold) render, building the set's Embree scenes: "
           f"{cold.seconds:.3f} s")
     print(f"{'':38s} {'rays':>10s} {'seconds':>9s} {'M rays/s':>9s}")
