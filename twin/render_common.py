@@ -24,8 +24,6 @@ if TYPE_CHECKING:
 LEVELS = ("direct", "shadows", "soft", "bounce")
 #: per-face flags of the compiled path (shade.c F_*) and per-hit flags (H_*)
 F_SMOOTH, F_TWO, F_CLEAR, F_SHINY, H_FRONT, H_OK = 1, 2, 4, 8, 16, 32
-#: Embree's "no limit" distance (float32)
-FAR = np.float32(1e30)
 #: transparent surfaces followed per camera ray
 MAX_DEPTH = 8
 #: a ray whose remaining weight is below this stops [1]

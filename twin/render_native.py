@@ -14,12 +14,12 @@ import numpy as np
 
 from twin import native
 from twin.camera import Camera
+from twin.raycast.base import FAR
 from twin.render_common import (
     F_CLEAR,
     F_SHINY,
     F_SMOOTH,
     F_TWO,
-    FAR,
     H_FRONT,
     H_OK,
     LEVELS,

@@ -10,10 +10,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from twin.illuminance import unit_contributions
-from twin.raycast.base import segment_rays
+from twin.raycast.base import FAR, segment_rays
 from twin.reflect import blinn_specular, phong_specular
 from twin.render_common import (
-    FAR,
     LEVELS,
     _continued,
     _Layer,

@@ -143,13 +143,12 @@ def segment_rays(points: np.ndarray, normals: np.ndarray | None, ends: np.ndarra
     return o, d, tfar
 
 
-def segment_rays_f32(points: np.ndarray, normals: np.ndarray | None, ends: np.ndarray,
-                     eps: float, center: np.ndarray | None = None, t32: bool = False,
-                     ) -> tuple[np.ndarray, ...]:
-    """:func:`segment_rays` with float32 rays from the compiled kernel (``_C`` must be
-    set): origins, directions, tfar [m] (float64) and, with ``t32``, tfar capped at
-    :data:`FAR` as float32 (what Embree takes). ``ends`` may be one point broadcast to every
-    row (``np.broadcast_to``): it is not copied."""
+def segment_inputs(points: np.ndarray, normals: np.ndarray | None, ends: np.ndarray,
+                   ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
+    """``points`` (P, 3), ``normals`` (P, 3) or None and ``ends`` (P, 3) — or one point
+    broadcast to every row (``np.broadcast_to``), returned as (1, 3), not copied — as the
+    C-contiguous float64 arrays the compiled ray builder reads (ValueError naming the array
+    whose shape is wrong)."""
     p = np.ascontiguousarray(points, np.float64)
     if p.ndim != 2 or p.shape[1] != 3:
         raise ValueError(f"points of shape {p.shape}: expected (P, 3)")
@@ -164,6 +163,16 @@ def segment_rays_f32(points: np.ndarray, normals: np.ndarray | None, ends: np.nd
         nr = np.ascontiguousarray(normals, np.float64)
         if nr.shape != p.shape:
             raise ValueError(f"normals of shape {nr.shape} for points of shape {p.shape}")
+    return p, nr, q
+
+
+def segment_rays_f32(points: np.ndarray, normals: np.ndarray | None, ends: np.ndarray,
+                     eps: float, center: np.ndarray | None = None,
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`segment_rays` with float32 rays from the compiled kernel (``_C`` must be
+    set): origins, directions and tfar [m] (float64). ``ends`` may be one point broadcast
+    to every row (``np.broadcast_to``): it is not copied."""
+    p, nr, q = segment_inputs(points, normals, ends)
     c = np.zeros(3) if center is None else np.ascontiguousarray(center, np.float64)
     if c.shape != (3,):
         raise ValueError(f"center of shape {c.shape}: expected (3,)")
@@ -171,9 +180,8 @@ def segment_rays_f32(points: np.ndarray, normals: np.ndarray | None, ends: np.nd
     o = np.empty((n, 3), np.float32)
     d = np.empty((n, 3), np.float32)
     tf = np.empty(n)
-    tf32 = np.empty(n, np.float32) if t32 else None
-    _C.segment_rays(p, nr, q, float(eps), c, o, d, tf, tf32, float(FAR))
-    return (o, d, tf, tf32) if t32 else (o, d, tf)
+    _C.segment_rays(p, nr, q, float(eps), c, o, d, tf, None, float(FAR))
+    return o, d, tf
 
 
 def make_caster(mesh: Mesh, kind: str = "auto") -> RayCaster:

@@ -37,7 +37,15 @@ from embreex.mesh_construction import TriangleMesh
 
 from twin.geometry import Mesh
 from twin.raycast import base
-from twin.raycast.base import FAR, Hits, RayCaster, as_rays, no_hits, segment_rays
+from twin.raycast.base import (
+    FAR,
+    Hits,
+    RayCaster,
+    as_rays,
+    no_hits,
+    segment_inputs,
+    segment_rays,
+)
 
 #: rays below this count run on the calling thread (thread start-up costs more)
 THREADED_MIN = 8192
@@ -270,15 +278,7 @@ class EmbreeCaster(RayCaster):
     def _segments_c(self, p, nrm, q, eps: float, out: np.ndarray) -> None:
         """occluded_segments on the compiled ray builder (rays.c segment_rays)."""
         C = base._C
-        p = np.ascontiguousarray(p)
-        nrm = None if nrm is None else np.ascontiguousarray(nrm)
-        if q.ndim == 2 and len(q) > 1 and q.strides[0] == 0:
-            q = q[:1]  # one end broadcast to every point: not copied
-        q = np.ascontiguousarray(q)
-        if p.ndim != 2 or p.shape[1] != 3 or q.ndim != 2 or q.shape[1] != 3 or \
-                len(q) not in (1, len(p)) or (nrm is not None and nrm.shape != p.shape):
-            raise ValueError(f"points {p.shape}, normals {None if nrm is None else nrm.shape}, "
-                             f"ends {q.shape}: expected (P, 3) each (ends may be (1, 3))")
+        p, nrm, q = segment_inputs(p, nrm, q)
         c = np.ascontiguousarray(self.center, np.float64)
         far = float(FAR)
         run = self._scene.run
