@@ -12,12 +12,15 @@ import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from rig.errors import ConfigError
 from rig.section import Section
 from twin.lamp import concentration_for_beam
 from twin.scene import DimmerCurve, Doors, Flaps, Lamp, Material, Scene, Target
+
+if TYPE_CHECKING:
+    from twin.fidelity import SetGeometry
 
 #: top-level section → "module:function" taking (Section, Config) and returning its object.
 #: Parsers run after the scene is built, in this order.
@@ -40,6 +43,15 @@ class Config:
     scene: Scene
     sections: dict[str, Any] = field(default_factory=dict)
     raw: dict[str, Any] = field(default_factory=dict)
+
+
+def geometry_of(cfg: Config) -> SetGeometry:
+    """The config's set geometry and fidelity keys ([scene] meshes, fidelity, samples, ...):
+    its parsed :class:`twin.fidelity.SetGeometry`, or an empty one without them."""
+    from twin.fidelity import SetGeometry
+
+    g = cfg.sections.get("scene")
+    return g if isinstance(g, SetGeometry) else SetGeometry()
 
 
 def load_config(path: str | Path) -> Config:

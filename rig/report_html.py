@@ -64,7 +64,8 @@ def settings_rows(cfg: Config, res) -> list[list[str]]:
 def build_report(cfg: Config, res, progress: bool = True) -> str:
     """The report's HTML text for the plan ``res`` of the loaded config ``cfg``."""
     from rig.commands.map import map_config
-    from rig.commands.render import geometry_of, render_config
+    from rig.commands.render import render_config
+    from rig.config import geometry_of
     from rig.figures import figure_png, map_figure, png_bytes
 
     parts = [f"<h1>Lighting plan — {_e(cfg.path)}</h1>",

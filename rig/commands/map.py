@@ -13,8 +13,8 @@ import csv
 import io
 import json
 
-from rig.commands.render import LEVELS, geometry_of, load, scene_of
-from rig.config import Config
+from rig.commands.render import LEVELS, load, scene_of
+from rig.config import Config, geometry_of
 from rig.errors import ConfigError
 from rig.progress import Progress
 

@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from rig.brief import brief_of
-from rig.config import Config, load_config
+from rig.config import Config, geometry_of, load_config
 from rig.errors import ConfigError
 from rig.report import _r, lamp_setting_cells, lux_text, prediction_json, table
 from rig.settings import settings_to_json
@@ -28,12 +28,9 @@ def plan_config(cfg: Config, fidelity: str | None = None, samples: int | None = 
     level (None: the config's [scene] ``fidelity``, "direct" without one), through the
     config's set geometry, with ``samples`` disc samples per probe–lamp pair at the soft
     level (None: the config's [scene] ``samples``) drawn with ``seed``."""
-    from twin.fidelity import SetGeometry
-
     if samples is not None and samples < 1:
         raise ConfigError(f"must be >= 1, got {samples}", key="--samples")
-    geo = cfg.sections.get("scene")
-    geo = geo if isinstance(geo, SetGeometry) else SetGeometry()
+    geo = geometry_of(cfg)
     return plan(cfg.scene, brief_of(cfg), geo, fidelity or geo.fidelity, samples=samples,
                 seed=seed)
 
@@ -49,12 +46,11 @@ def level_for_tolerance(cfg: Config, tolerance: float, highest: str = "bounce",
     for whatever settings the planner then finds. "bounce" plans at "soft" (see plan)."""
     from dataclasses import replace
 
-    from twin.fidelity import SetGeometry, predict_at_fidelity
+    from twin.fidelity import predict_at_fidelity
 
     if not 0.0 < tolerance < 1.0:
         raise ConfigError(f"must lie in (0, 1), got {tolerance:g}", key="--tolerance")
-    geo = cfg.sections.get("scene")
-    geo = geo if isinstance(geo, SetGeometry) else SetGeometry()
+    geo = geometry_of(cfg)
     wide = replace(cfg.scene, lamps=tuple(
         replace(lp, level=1.0, cone=None, cone_soft=0.0, doors=None, flaps=None)
         for lp in cfg.scene.lamps))

@@ -15,7 +15,7 @@ import sys
 import warnings
 from dataclasses import replace
 
-from rig.config import Config, load_config
+from rig.config import Config, geometry_of, load_config
 from rig.errors import ConfigError, ConfigWarning
 from rig.progress import Progress
 from rig.settings import load_settings
@@ -58,13 +58,6 @@ def scene_of(cfg: Config, settings: str | None):
     if settings:
         scene = scene.with_settings(load_settings(settings, scene))
     return scene
-
-
-def geometry_of(cfg: Config):
-    from twin.fidelity import SetGeometry
-
-    g = cfg.sections.get("scene")
-    return g if isinstance(g, SetGeometry) else SetGeometry()
 
 
 def camera_of(cfg: Config, name: str, exposure: str | None = None,

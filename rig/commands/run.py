@@ -49,13 +49,13 @@ def predict_as_planned(cfg, scene, level: str):  # noqa: ANN001, ANN201
     """The prediction for ``scene`` at the level (and with the set geometry, samples and
     seed) the plan was predicted at, so the two columns of the report compare like with
     like."""
-    from twin.fidelity import SetGeometry, predict_at_fidelity
+    from rig.config import geometry_of
+    from twin.fidelity import predict_at_fidelity
     from twin.illuminance import predict
 
     if level == "direct":
         return predict(scene)
-    geo = cfg.sections.get("scene")
-    geo = geo if isinstance(geo, SetGeometry) else SetGeometry()
+    geo = geometry_of(cfg)
     return predict_at_fidelity(scene, geo, level, samples=geo.samples, seed=0)
 
 
