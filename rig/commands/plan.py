@@ -28,11 +28,15 @@ def plan_config(cfg: Config, fidelity: str | None = None, samples: int | None = 
     level (None: the config's [scene] ``fidelity``, "direct" without one), through the
     config's set geometry, with ``samples`` disc samples per probe–lamp pair at the soft
     level (None: the config's [scene] ``samples``) drawn with ``seed``."""
-    if samples is not None and samples < 1:
-        raise ConfigError(f"must be >= 1, got {samples}", key="--samples")
+    _check_samples(samples)
     geo = geometry_of(cfg)
     return plan(cfg.scene, brief_of(cfg), geo, fidelity or geo.fidelity, samples=samples,
                 seed=seed)
+
+
+def _check_samples(samples: int | None) -> None:
+    if samples is not None and samples < 1:
+        raise ConfigError(f"must be >= 1, got {samples}", key="--samples")
 
 
 def level_for_tolerance(cfg: Config, tolerance: float, highest: str = "bounce",
@@ -50,12 +54,13 @@ def level_for_tolerance(cfg: Config, tolerance: float, highest: str = "bounce",
 
     if not 0.0 < tolerance < 1.0:
         raise ConfigError(f"must lie in (0, 1), got {tolerance:g}", key="--tolerance")
+    _check_samples(samples)
     geo = geometry_of(cfg)
     wide = replace(cfg.scene, lamps=tuple(
         replace(lp, level=1.0, cone=None, cone_soft=0.0, doors=None, flaps=None)
         for lp in cfg.scene.lamps))
-    pred = predict_at_fidelity(wide, geo, highest, samples or geo.samples, None, tolerance,
-                               seed=seed)
+    n = geo.samples if samples is None else samples
+    pred = predict_at_fidelity(wide, geo, highest, n, None, tolerance, seed=seed)
     return pred.fidelity, pred.choices.get("soft_samples") or None, pred.explanation
 
 
@@ -127,8 +132,6 @@ def run(args: argparse.Namespace) -> int:
     cfg = load_config(args.config)
     level = getattr(args, "fidelity", None)
     samples, seed = getattr(args, "samples", None), getattr(args, "seed", 0)
-    if samples is not None and samples < 1:
-        raise ConfigError(f"must be >= 1, got {samples}", key="--samples")
     tol = getattr(args, "tolerance", None)
     choice = None
     if tol is not None:
