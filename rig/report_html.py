@@ -13,6 +13,7 @@ import base64
 import datetime as _dt
 import html
 import math
+from pathlib import Path
 from typing import Any
 
 from rig.config import Config
@@ -33,6 +34,17 @@ img{max-width:100%;border:1px solid #ddd}.small{font-size:.85em;color:#555}
 
 def _e(x: Any) -> str:
     return html.escape(str(x))
+
+
+def shown_path(path: str) -> str:
+    """A config path as the report shows it: relative to the current directory when the
+    file lies below it, else its file name (never the absolute path, which says nothing
+    to the reader and exposes the machine's directory layout)."""
+    p = Path(path).resolve()
+    try:
+        return p.relative_to(Path.cwd().resolve()).as_posix()
+    except ValueError:
+        return p.name
 
 
 def _img(png: bytes, alt: str) -> str:
@@ -68,7 +80,8 @@ def build_report(cfg: Config, res, progress: bool = True) -> str:
     from rig.config import geometry_of
     from rig.figures import figure_png, map_figure, png_bytes
 
-    parts = [f"<h1>Lighting plan — {_e(cfg.path)}</h1>",
+    title = f"Lighting plan — {_e(shown_path(cfg.path))}"
+    parts = [f"<h1>{title}</h1>",
              f'<p class="small">made by rig plan on '
              f'{_dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M UTC")}; '
              f"{res.nit} iterations, {res.nfev} light evaluations, {res.time:.2f} s</p>"]
@@ -140,13 +153,11 @@ def build_report(cfg: Config, res, progress: bool = True) -> str:
         parts.append('<p class="small">No [[grids]] or [[cameras]] in the config: no '
                      "pictures (docs/render.md).</p>")
     return ("<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\">"
-            f"<title>Lighting plan — {_e(cfg.path)}</title><style>{STYLE}</style></head>"
+            f"<title>{title}</title><style>{STYLE}</style></head>"
             f"<body>{''.join(parts)}</body></html>\n")
 
 
 def write_report(path: str, cfg: Config, res, progress: bool = True) -> None:
-    from pathlib import Path
-
     from rig.errors import ConfigError
     from rig.figures import write_file
 

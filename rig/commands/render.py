@@ -25,7 +25,8 @@ LEVELS = ("direct", "shadows", "soft", "bounce")
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("config", help="rig config (TOML) with [[cameras]] and [[scene.meshes]]")
-    p.add_argument("--camera", required=True, metavar="NAME", help="a [[cameras]] name")
+    p.add_argument("--camera", metavar="NAME",
+                   help="a [[cameras]] name (default: the config's first camera)")
     p.add_argument("--out", required=True, metavar="PNG", help="the preview to write")
     p.add_argument("--settings", metavar="FILE", help="settings JSON to apply first")
     p.add_argument("--fidelity", choices=LEVELS, help="shadow model (default: the config's)")
@@ -60,9 +61,12 @@ def scene_of(cfg: Config, settings: str | None):
     return scene
 
 
-def camera_of(cfg: Config, name: str, exposure: str | None = None,
+def camera_of(cfg: Config, name: str | None, exposure: str | None = None,
               resolution: str | None = None):
+    """The camera ``name`` (None: the config's first) with the command line's overrides."""
     cams = cfg.sections.get("cameras") or {}
+    if name is None and cams:
+        name = next(iter(cams))
     if name not in cams:
         known = ", ".join(cams) or "none: add a [[cameras]] table"
         raise ConfigError(f"no camera '{name}' (cameras: {known})", file=cfg.path,
@@ -92,7 +96,7 @@ def camera_of(cfg: Config, name: str, exposure: str | None = None,
     return cam
 
 
-def render_config(cfg: Config, camera: str, *, settings: str | None = None,
+def render_config(cfg: Config, camera: str | None, *, settings: str | None = None,
                   fidelity: str | None = None, samples: int | None = None,
                   exposure: str | None = None, resolution: str | None = None, aa: int = 1,
                   seed: int = 0, progress: bool = True, specular: str = "blinn"):
@@ -121,6 +125,10 @@ def run(args: argparse.Namespace) -> int:
     from rig.figures import png_bytes, preview_metadata, write_file
 
     cfg = load(args.config)
+    if args.camera is None and cfg.sections.get("cameras"):
+        cams = list(cfg.sections["cameras"])
+        print(f"rig: note: no --camera: using the first camera, '{cams[0]}' (cameras: "
+              f"{', '.join(cams)})", file=sys.stderr)
     res = render_config(cfg, args.camera, settings=args.settings, fidelity=args.fidelity,
                         samples=args.samples, exposure=args.exposure,
                         resolution=args.resolution, aa=args.aa, seed=args.seed,
