@@ -14,9 +14,19 @@ from rig.devices.base import DmxBus, RegisterBus
 from rig.errors import DeviceRefused, DeviceTimeout
 from rig.sim.node import LampNode, ModbusException
 
+
+class SimUniverse:
+    """What the simulated DMX receivers on one line got: the last frame's ``channels``
+    (512 values) and the number of ``frames`` sent to them (traffic, for tests)."""
+
+    def __init__(self) -> None:
+        self.channels = bytearray(512)
+        self.frames = 0
+
+
 #: line → {unit: node}; line → DMX universe (the simulated receivers' view)
 SIM_LINES: dict[str, dict[int, LampNode]] = {}
-SIM_UNIVERSES: dict[str, bytearray] = {}
+SIM_UNIVERSES: dict[str, SimUniverse] = {}
 
 
 def reset_sim() -> None:
@@ -89,10 +99,11 @@ class SimDmxBus(DmxBus):
     def __init__(self, url: BusUrl, line: str | None = None) -> None:
         super().__init__(url)
         self.line = line or url.text
-        self.received = SIM_UNIVERSES.setdefault(self.line, bytearray(512))
+        self.received = SIM_UNIVERSES.setdefault(self.line, SimUniverse())
 
     def flush(self) -> None:
-        self.received[:] = self.live
+        self.received.channels[:] = self.live
+        self.received.frames += 1
         self.stats.requests += 1
         self.stats.bytes_out += 518
 

@@ -83,6 +83,27 @@ def handle_pdu(node: LampNode, pdu: bytes) -> bytes:
         return bytes([fc | 0x80, exc.code])
 
 
+def serve_pdu(nodes: dict[int, LampNode], unit: int, pdu: bytes) -> bytes | None:
+    """One request PDU for ``unit`` on a line of ``nodes`` (RTU or TCP), with the node's
+    injected faults: the reply PDU, or None when nobody answers (a foreign unit id, a
+    broadcast — unit 0, writes acted on by every node — or a request lost on the way)."""
+    if unit == 0:
+        if pdu[0] in (6, 16):
+            for node in nodes.values():
+                handle_pdu(node, pdu)
+        return None
+    node = nodes.get(unit)
+    if node is None:
+        return None
+    verdict = node.faults.on_request(pdu[0])
+    if verdict == "silent":
+        return None
+    node.frame_received()
+    if verdict == "exception":
+        return bytes([pdu[0] | 0x80, node.faults.exception or 4])
+    return handle_pdu(node, pdu)
+
+
 class PtyRtuServer(PtyDevice):
     """Simulated lamp nodes sharing one RTU line on a pseudo-terminal.
 
@@ -141,20 +162,10 @@ class PtyRtuServer(PtyDevice):
             return
         self.frames += 1
         unit, pdu = frame[0], frame[1:-2]
-        if unit == 0:  # broadcast: writes act on every node, nobody answers
-            if pdu[0] in (6, 16):
-                for node in self.nodes.values():
-                    handle_pdu(node, pdu)
+        reply = serve_pdu(self.nodes, unit, pdu)
+        if reply is None:
             return
-        node = self.nodes.get(unit)
-        if node is None:
-            return
-        verdict = node.faults.on_request(pdu[0])
-        if verdict == "silent":
-            return
-        node.frame_received()
-        reply = (bytes([pdu[0] | 0x80, node.faults.exception or 4]) if verdict == "exception"
-                 else handle_pdu(node, pdu))
+        node = self.nodes[unit]
         out = with_crc(bytes([unit]) + reply)
         fate = node.faults.on_reply()
         if fate == "drop":

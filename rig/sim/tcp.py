@@ -1,156 +1,154 @@
-"""Simulated lamp nodes behind a real pymodbus TCP server on loopback.
+"""Simulated lamp nodes behind a Modbus TCP server, with our own MBAP framing.
 
-The pymodbus server does the protocol; our :class:`NodeContext` routes its datastore calls
-to the :class:`rig.sim.node.LampNode` objects (unknown unit ids stay silent, as on a real
-line) and applies their :class:`rig.sim.faults.Faults`: exceptions, delays, dropped replies
-(``trace_packet`` returns nothing to send) and disconnects (the server closes the client's
-connection). CRC faults do not exist on TCP.
+Each application data unit (Modbus Messaging on TCP/IP Implementation Guide v1.0b §3.1) is
+a 7-byte MBAP header — transaction id, protocol id (0 = Modbus), length (the bytes that
+follow it: unit id and PDU), unit id — then the PDU. TCP is a byte stream, so the server
+frames by the length field: one segment may carry several requests (pipelining: each is
+answered, in order) or a part of one (it waits for the rest). A header that cannot be
+trusted is handled as the guide allows:
+
+- protocol id ≠ 0 with a plausible length: not Modbus; that ADU is dropped, no reply, and
+  the connection goes on with the next one;
+- length outside 2..254 (a PDU of 1..253 bytes): nothing after it can be framed, so this
+  connection is closed; other connections and new ones are served as before.
+
+The PDU is answered by :func:`rig.sim.rtu.serve_pdu`, the code path of the RTU simulator:
+the two transports give the same answers (FC01/FC02: exception 01, the map has no coils;
+FC03 of 126 registers: exception 03). Unknown unit ids stay silent, as on a real line, and
+unit 0 is a broadcast (writes acted on, no reply). pymodbus 3.16's server is not used: it
+answered one request of three sent in one segment, never recovered from a bad header, and
+answered FC01/FC02 from the holding registers (measured; see docs/rig.md).
+
+Faults (:class:`rig.sim.faults.Faults`): exceptions, reply delays and dropped replies as on
+RTU; ``disconnect_after`` closes the connection of the request that found the node gone.
 """
 
 from __future__ import annotations
 
-import asyncio
-import logging
+import socket
+import socketserver
+import struct
 import threading
-from collections.abc import Sequence
+import time
 
-from pymodbus.constants import ExcCodes
-from pymodbus.datastore import ModbusServerContext
-from pymodbus.exceptions import NoSuchIdException
-from pymodbus.server import ModbusTcpServer
+from rig.sim.node import LampNode
+from rig.sim.rtu import serve_pdu
 
-from rig.sim.node import LampNode, ModbusException
-
-logging.getLogger("pymodbus").setLevel(logging.CRITICAL)
+MBAP = struct.Struct(">HHHB")  # transaction id, protocol id, length, unit id
+MIN_LENGTH, MAX_LENGTH = 2, 254  # unit id + PDU of 1..253 bytes
 
 
-class NodeContext(ModbusServerContext):
-    """A pymodbus server context whose devices are simulated lamp nodes.
+class _Connection(socketserver.BaseRequestHandler):
+    server: _Server
 
-    It takes the "own datastore" path of pymodbus 3.16's server (``old_simulator``), so no
-    deprecated data blocks are built.
-    """
-
-    def __init__(self, nodes: dict[int, LampNode]) -> None:  # noqa: D107 (no super init)
-        self.nodes = nodes
-        self.old_simulator = True
-        self.simdevices = []
-        self._devices = {}
-        self.pending: dict[int, str] = {}
-
-    def _node(self, device_id: int) -> LampNode:
-        node = self.nodes.get(device_id)
-        if node is None:
-            raise NoSuchIdException(f"no unit {device_id}")
-        return node
-
-    async def _pre(self, node: LampNode) -> ExcCodes | None:
-        verdict = self.pending.pop(node.unit, "ok")
-        if verdict == "silent":  # lost on the way: not acted on; the reply is suppressed
-            self.pending[node.unit] = "silent"
-            return ExcCodes.DEVICE_FAILURE
-        if delay := node.faults.reply_delay():
-            await asyncio.sleep(delay)
-        if verdict == "exception":
-            return ExcCodes(node.faults.exception or 4)
-        return None
-
-    async def async_getValues(self, device_id: int, func_code: int, address: int,
-                              count: int = 1) -> list[int] | ExcCodes:
-        node = self._node(device_id)
-        if (exc := await self._pre(node)) is not None:
-            return exc
+    def handle(self) -> None:
+        owner, sock = self.server.owner, self.request
+        owner.track(sock, True)
         try:
-            if func_code == 4:
-                return node.read_input(address, count)
-            return node.read_holding(address, count)
-        except ModbusException as e:
-            return ExcCodes(e.code)
+            buf = bytearray()
+            while (data := _recv(sock)) is not None:
+                buf += data
+                if not owner.serve_buffer(sock, buf):
+                    return
+        finally:
+            owner.track(sock, False)
 
-    async def async_setValues(self, device_id: int, func_code: int, address: int,
-                              values: Sequence[int] | Sequence[bool]) -> ExcCodes | None:
-        node = self._node(device_id)
-        if (exc := await self._pre(node)) is not None:
-            return exc
-        if func_code not in (6, 16):
-            return ExcCodes.ILLEGAL_FUNCTION
-        try:
-            node.write_holding(address, [int(v) for v in values])
-        except ModbusException as e:
-            return ExcCodes(e.code)
-        if func_code == 6:  # pymodbus reads the register back for the echo: no fault twice
-            self.pending[node.unit] = "ok"
+
+def _recv(sock: socket.socket) -> bytes | None:
+    try:
+        data = sock.recv(4096)
+    except OSError:
         return None
+    return data or None
 
-    def device_ids(self) -> list[int]:
-        return list(self.nodes)
+
+class _Server(socketserver.ThreadingTCPServer):
+    allow_reuse_address = True  # rebinding after TIME_WAIT; a live listener still refuses
+    daemon_threads = True
+    owner: TcpNodeServer
 
 
 class TcpNodeServer:
-    """Run the pymodbus TCP server for ``nodes`` in a background thread on host:port."""
+    """Serve ``nodes`` (unit id → :class:`LampNode`) on host:port (0: any free port) from a
+    background thread. Counters: ``frames`` answered or acted on, ``dropped`` (protocol id
+    ≠ 0), ``closed_bad`` (connections closed on a bad length)."""
 
     def __init__(self, nodes: dict[int, LampNode], host: str = "127.0.0.1", port: int = 0
                  ) -> None:
         self.nodes, self.host, self.port = nodes, host, port
-        self.context = NodeContext(nodes)
-        self.loop = asyncio.new_event_loop()
-        self.server: ModbusTcpServer | None = None
-        self._thread = threading.Thread(target=self.loop.run_forever, name="tcp-sim",
-                                        daemon=True)
-        self._current_unit = 0
+        self.frames = self.dropped = self.closed_bad = 0
+        self._server: _Server | None = None
+        self._thread: threading.Thread | None = None
+        self._socks: set[socket.socket] = set()
+        self._lock = threading.Lock()
 
-    # fault hooks -----------------------------------------------------------------------
-    def _trace_pdu(self, sending: bool, pdu):  # noqa: ANN001
-        if not sending:
-            node = self.nodes.get(pdu.dev_id)
-            self._current_unit = pdu.dev_id
-            if node is not None:
-                verdict = node.faults.on_request(pdu.function_code)
-                node.frame_received()
-                if verdict == "silent" and node.faults.disconnected:
-                    self.loop.call_soon(self._drop_connections)
-                self.context.pending[node.unit] = verdict
-        return pdu
+    # -- framing ------------------------------------------------------------------------
+    def serve_buffer(self, sock: socket.socket, buf: bytearray) -> bool:
+        """Answer every complete ADU at the start of ``buf`` (consumed); False = close."""
+        while len(buf) >= MBAP.size:
+            tid, pid, length, unit = MBAP.unpack_from(buf)
+            if not MIN_LENGTH <= length <= MAX_LENGTH:
+                self.closed_bad += 1
+                return False
+            if len(buf) < 6 + length:
+                return True
+            pdu = bytes(buf[MBAP.size:6 + length])
+            del buf[:6 + length]
+            if pid != 0:
+                self.dropped += 1
+                continue
+            if not self._answer(sock, tid, unit, pdu):
+                return False
+        return True
 
-    def _trace_packet(self, sending: bool, data: bytes) -> bytes:
-        if sending:
-            node = self.nodes.get(self._current_unit)
-            if node is not None:
-                verdict = self.context.pending.pop(node.unit, "ok")
-                if verdict == "silent" or node.faults.on_reply() == "drop":
-                    return b""
-        return data
+    def _answer(self, sock: socket.socket, tid: int, unit: int, pdu: bytes) -> bool:
+        """Act on one request and send its reply; False when the node has gone away."""
+        self.frames += 1
+        reply = serve_pdu(self.nodes, unit, pdu)
+        node = self.nodes.get(unit)
+        if reply is None:
+            return not (node is not None and node.faults.disconnected)
+        if node.faults.on_reply() == "drop":
+            return True
+        if delay := node.faults.reply_delay():
+            time.sleep(delay)
+        try:
+            sock.sendall(MBAP.pack(tid, 0, len(reply) + 1, unit) + reply)
+        except OSError:
+            return False
+        return True
 
-    def _drop_connections(self) -> None:
-        if self.server is not None:
-            for conn in list(self.server.active_connections.values()):
-                conn.close()
+    def track(self, sock: socket.socket, alive: bool) -> None:
+        with self._lock:
+            (self._socks.add if alive else self._socks.discard)(sock)
 
-    # lifecycle -------------------------------------------------------------------------
+    # -- lifecycle ----------------------------------------------------------------------
     def start(self) -> TcpNodeServer:
+        """Bind and listen (OSError when the address is unusable), then serve."""
+        self._server = _Server((self.host, self.port), _Connection)
+        self._server.owner = self
+        self.port = self._server.server_address[1]
+        self._thread = threading.Thread(target=self._server.serve_forever,
+                                        kwargs={"poll_interval": 0.05},
+                                        name=f"tcp-sim {self.host}:{self.port}", daemon=True)
         self._thread.start()
-        fut = asyncio.run_coroutine_threadsafe(self._start(), self.loop)
-        fut.result(5.0)
         return self
 
-    async def _start(self) -> None:
-        self.server = ModbusTcpServer(self.context, address=(self.host, self.port),
-                                      ignore_missing_devices=True,
-                                      trace_pdu=self._trace_pdu,
-                                      trace_packet=self._trace_packet)
-        await self.server.serve_forever(background=True)
-        if self.port == 0:
-            self.port = self.server.transport.sockets[0].getsockname()[1]
-
     def stop(self) -> None:
-        if self.server is not None:
-            fut = asyncio.run_coroutine_threadsafe(self.server.shutdown(), self.loop)
-            try:
-                fut.result(5.0)
-            except Exception:  # noqa: BLE001 - shutting down anyway
-                pass
-        self.loop.call_soon_threadsafe(self.loop.stop)
-        self._thread.join(5.0)
+        """Stop listening and close every open connection."""
+        if self._server is None:
+            return
+        self._server.shutdown()
+        self._server.server_close()
+        with self._lock:
+            for sock in self._socks:
+                try:
+                    sock.shutdown(socket.SHUT_RDWR)
+                except OSError:
+                    pass
+        if self._thread is not None:
+            self._thread.join(5.0)
+        self._server = None
 
     @property
     def url(self) -> str:

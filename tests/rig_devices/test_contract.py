@@ -6,6 +6,8 @@ universe) against hand-derived device values, not only what the controller belie
 
 from __future__ import annotations
 
+import time
+
 import pytest
 
 from rig.devices.sim import SIM_LINES, SIM_UNIVERSES
@@ -45,17 +47,16 @@ def rig(request, write_config, nodes):
                   lambda: sum(n.faults.requests_seen for n in nodes.values()))
     elif name == "sim-dmx":
         cfg = write_config("sim", kind="dmx")
-        yield Rig(cfg, "dmx", lambda: SIM_UNIVERSES.get("sim", bytearray(512)),
-                  lambda: 0)
+        yield Rig(cfg, "dmx", lambda: SIM_UNIVERSES["sim"].channels,
+                  lambda: SIM_UNIVERSES["sim"].frames if "sim" in SIM_UNIVERSES else 0)
     else:
         w = request.getfixturevalue("widget")
         cfg = write_config(f"dmx:{w.path}", kind="dmx")
 
         def universe():
-            import time
             time.sleep(0.1)  # let the widget thread parse the frame flushed at commit
             return w.universe
-        yield Rig(cfg, "dmx", universe, lambda: w.packets)
+        yield Rig(cfg, "dmx", universe, lambda: w.packets + w.bad)
 
 
 def expect(rig: Rig, state) -> None:  # noqa: ANN001
@@ -96,17 +97,29 @@ def test_second_cue_moves_on_and_commits_again(rig):
         assert st[0] == 0xFF and st[1] == 0xFF and st[4] == 178
 
 
+def assert_counter_counts(rig: Rig, before: int) -> None:
+    """The traffic counter is live: a real apply moves it (so "nothing sent" means it)."""
+    assert rig.apply(cue(rig)).success
+    deadline = time.monotonic() + 2.0
+    while rig.traffic() == before and time.monotonic() < deadline:
+        time.sleep(0.02)  # the pty widget's thread parses the frame
+    assert rig.traffic() > before
+
+
 def test_limits_refused_before_anything_is_sent(rig):
     before = rig.traffic()
     bad = {"key": {"level": 0.5, "cone_deg": 75.0}}
     with pytest.raises(LimitError, match="lamp 'key'.*cone_deg"):
         rig.apply(bad)
+    time.sleep(0.1)
     assert rig.traffic() == before
+    assert_counter_counts(rig, before)
 
 
 def test_dry_run_sends_nothing_and_lists_requests(rig):
     before = rig.traffic()
     res = apply_cue(rig.cfg, cue(rig), backends=rig.backends, dry_run=True)
+    time.sleep(0.1)
     assert rig.traffic() == before
     text = "\n".join(res.requests)
     if rig.kind == "modbus":
@@ -117,3 +130,4 @@ def test_dry_run_sends_nothing_and_lists_requests(rig):
         assert "FC06 write holding 9" in text
     else:
         assert "ch 1..4 = [128, 0, 128, 0] (key); ch 5..5 = [64] (back)" in text
+    assert_counter_counts(rig, before)
