@@ -24,20 +24,22 @@ set(LN_WARNINGS -Wall -Wextra -Wpedantic -Werror -Wshadow -Wconversion -Wcast-qu
 include(CheckCSourceCompiles)
 set(LN_TRIVIAL_MAIN "int main(void) { return 0; }")
 
+# Do the sanitizer runtimes link? (Debian's clang needs libclang-rt-14-dev for them;
+# gcc's come with libasan/libubsan.) The fuzz target needs them in every build type.
+set(CMAKE_REQUIRED_FLAGS -fsanitize=address,undefined)
+set(CMAKE_REQUIRED_LINK_OPTIONS -fsanitize=address,undefined)
+check_c_source_compiles("${LN_TRIVIAL_MAIN}" LN_HAVE_ASAN_UBSAN)
+unset(CMAKE_REQUIRED_FLAGS)
+unset(CMAKE_REQUIRED_LINK_OPTIONS)
+set(LN_SAN_FLAGS -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
+
 if(LN_SANITIZE)
-  # Fail early and clearly where the sanitizer runtimes are missing (Debian's clang
-  # needs libclang-rt-14-dev for them; gcc's come with libasan/libubsan).
-  set(CMAKE_REQUIRED_FLAGS -fsanitize=address,undefined)
-  set(CMAKE_REQUIRED_LINK_OPTIONS -fsanitize=address,undefined)
-  check_c_source_compiles("${LN_TRIVIAL_MAIN}" LN_HAVE_ASAN_UBSAN)
-  unset(CMAKE_REQUIRED_FLAGS)
-  unset(CMAKE_REQUIRED_LINK_OPTIONS)
+  # Fail early and clearly where the sanitizer runtimes are missing.
   if(NOT LN_HAVE_ASAN_UBSAN)
     message(FATAL_ERROR "ASan/UBSan do not link with ${CMAKE_C_COMPILER}: install the "
       "sanitizer runtimes (Debian clang: libclang-rt-14-dev), use gcc, or configure with "
       "-DLN_SANITIZE=OFF")
   endif()
-  set(LN_SAN_FLAGS -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
   add_compile_options(${LN_SAN_FLAGS})
   add_link_options(-fsanitize=address,undefined)
 endif()
@@ -105,14 +107,13 @@ add_test(NAME regmap_check_detects_difference
   COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/tools/check_regmap.py --self-test
           ${CMAKE_CURRENT_SOURCE_DIR}/../rig/registers.json $<TARGET_FILE:regmap-dump>)
 
-# --- fuzz target: libFuzzer with clang, a bounded random/mutation driver otherwise
-# The core is built once more for it, at -O1 (the Debug build is -O0, and the fuzz
-# run is time-bounded: speed is coverage), with libFuzzer's coverage hooks under clang.
-add_library(lampnode_core_fuzz STATIC ${LN_CORE_SOURCES})
-target_include_directories(lampnode_core_fuzz PUBLIC include)
-target_compile_options(lampnode_core_fuzz PRIVATE ${LN_WARNINGS} -O1)
+# --- fuzz target: libFuzzer with clang, a bounded mutation driver otherwise ---------
+# Always under ASan+UBSan, whatever the build type (a fuzz run without them finds
+# little), so it is left out where their runtimes do not link. The core is built once
+# more for it, at -O1 (speed is coverage in a time-bounded run), with libFuzzer's
+# coverage hooks under clang.
 set(LN_HAVE_LIBFUZZER OFF)
-if(CMAKE_C_COMPILER_ID MATCHES "Clang")
+if(LN_HAVE_ASAN_UBSAN AND CMAKE_C_COMPILER_ID MATCHES "Clang")
   set(CMAKE_REQUIRED_FLAGS -fsanitize=fuzzer)
   set(CMAKE_REQUIRED_LINK_OPTIONS -fsanitize=fuzzer)
   check_c_source_compiles(
@@ -122,25 +123,35 @@ if(CMAKE_C_COMPILER_ID MATCHES "Clang")
   unset(CMAKE_REQUIRED_LINK_OPTIONS)
   set(LN_HAVE_LIBFUZZER ${LN_LIBFUZZER_LINKS})
 endif()
-if(LN_HAVE_LIBFUZZER)
-  message(STATUS "fuzz_rtu: libFuzzer")
-  target_compile_options(lampnode_core_fuzz PRIVATE -fsanitize=fuzzer-no-link)
-  add_executable(fuzz_rtu fuzz/fuzz_rtu.c tests/fake_platform.c)
-  target_compile_options(fuzz_rtu PRIVATE -fsanitize=fuzzer)
-  target_link_options(fuzz_rtu PRIVATE -fsanitize=fuzzer)
-  # New inputs go to the first (build-tree) corpus; the committed seeds are read only.
-  file(MAKE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/fuzz-corpus)
-  set(LN_FUZZ_ARGS -max_total_time=${LN_FUZZ_SECONDS} -seed=1
-      -artifact_prefix=${CMAKE_CURRENT_BINARY_DIR}/
-      ${CMAKE_CURRENT_BINARY_DIR}/fuzz-corpus ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus)
+if(NOT LN_HAVE_ASAN_UBSAN)
+  message(STATUS "fuzz_rtu: left out, ASan/UBSan do not link with ${CMAKE_C_COMPILER}")
 else()
-  message(STATUS "fuzz_rtu: stand-alone mutation driver (no libFuzzer with this compiler)")
-  add_executable(fuzz_rtu fuzz/fuzz_rtu.c fuzz/standalone_driver.c tests/fake_platform.c)
-  set(LN_FUZZ_ARGS --seconds ${LN_FUZZ_SECONDS} --seed 1)
-  set_source_files_properties(fuzz/standalone_driver.c PROPERTIES COMPILE_DEFINITIONS _POSIX_C_SOURCE=200809L)
+  add_library(lampnode_core_fuzz STATIC ${LN_CORE_SOURCES})
+  target_include_directories(lampnode_core_fuzz PUBLIC include)
+  target_compile_options(lampnode_core_fuzz PRIVATE ${LN_WARNINGS} ${LN_SAN_FLAGS} -O1)
+  if(LN_HAVE_LIBFUZZER)
+    message(STATUS "fuzz_rtu: libFuzzer")
+    target_compile_options(lampnode_core_fuzz PRIVATE -fsanitize=fuzzer-no-link)
+    add_executable(fuzz_rtu fuzz/fuzz_rtu.c tests/fake_platform.c)
+    target_compile_options(fuzz_rtu PRIVATE -fsanitize=fuzzer)
+    target_link_options(fuzz_rtu PRIVATE -fsanitize=fuzzer)
+    # New inputs go to the first (build-tree) corpus; the committed seeds are read only.
+    file(MAKE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/fuzz-corpus)
+    set(LN_FUZZ_ARGS -max_total_time=${LN_FUZZ_SECONDS} -seed=1
+        -artifact_prefix=${CMAKE_CURRENT_BINARY_DIR}/
+        ${CMAKE_CURRENT_BINARY_DIR}/fuzz-corpus ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus)
+  else()
+    message(STATUS "fuzz_rtu: stand-alone mutation driver (no libFuzzer with this compiler)")
+    add_executable(fuzz_rtu fuzz/fuzz_rtu.c fuzz/standalone_driver.c tests/fake_platform.c)
+    set(LN_FUZZ_ARGS --seconds ${LN_FUZZ_SECONDS} --seed 1
+        --corpus ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus)
+    set_source_files_properties(fuzz/standalone_driver.c PROPERTIES
+      COMPILE_DEFINITIONS _POSIX_C_SOURCE=200809L)
+  endif()
+  target_include_directories(fuzz_rtu PRIVATE tests)
+  target_compile_options(fuzz_rtu PRIVATE ${LN_WARNINGS} ${LN_SAN_FLAGS} -O1)
+  target_link_options(fuzz_rtu PRIVATE -fsanitize=address,undefined)
+  target_link_libraries(fuzz_rtu PRIVATE lampnode_core_fuzz)
+  add_test(NAME fuzz_rtu_bounded COMMAND fuzz_rtu ${LN_FUZZ_ARGS})
+  set_tests_properties(fuzz_rtu_bounded PROPERTIES TIMEOUT 90)
 endif()
-target_include_directories(fuzz_rtu PRIVATE tests)
-target_compile_options(fuzz_rtu PRIVATE ${LN_WARNINGS} -O1)
-target_link_libraries(fuzz_rtu PRIVATE lampnode_core_fuzz)
-add_test(NAME fuzz_rtu_bounded COMMAND fuzz_rtu ${LN_FUZZ_ARGS})
-set_tests_properties(fuzz_rtu_bounded PROPERTIES TIMEOUT 90)

@@ -5,8 +5,10 @@
  * inputs. Runs for --seconds S (default 10) or --runs N, from --seed X;
  * any abort or sanitizer report ends the process non-zero, which fails
  * the ctest, and the input that did it is written to ./crash-fuzz_rtu
- * (replay it with --replay FILE). --write-corpus DIR writes the seeds as
- * files (for libFuzzer). */
+ * (replay it with --replay FILE). --corpus DIR adds DIR's files to the
+ * seeds (each is run once, then mutated). --write-corpus DIR writes the
+ * built-in seeds as files (for libFuzzer). */
+#include <dirent.h>
 #include <fcntl.h>
 #include <signal.h>
 #include <stdint.h>
@@ -46,9 +48,8 @@ static void on_abort(int sig)
     raise(sig);
 }
 
-#if defined(__SANITIZE_ADDRESS__) || defined(__has_feature)
+/* Weak: resolves to NULL where no sanitizer runtime is linked in. */
 void __sanitizer_set_death_callback(void (*callback)(void)) __attribute__((weak));
-#endif
 
 static int run_one(const uint8_t *d, size_t n)
 {
@@ -93,7 +94,7 @@ typedef struct seed {
     size_t n;
 } seed_t;
 
-#define MAX_SEEDS 32
+#define MAX_SEEDS 4096
 static seed_t seeds[MAX_SEEDS];
 static int n_seeds;
 
@@ -170,6 +171,37 @@ static void build_seeds(void)
                            (20u << 2) | 1u};
     memcpy(s->d, raw, sizeof raw);
     s->n = sizeof raw;
+}
+
+/* Adds every file of DIR (the committed, libFuzzer-minimised corpus) as a seed:
+ * mutation then starts from inputs that reach deep. Longer files are cut. */
+static int load_corpus(const char *dir)
+{
+    DIR *d = opendir(dir);
+    if (d == NULL) {
+        fprintf(stderr, "fuzz_rtu: cannot read corpus %s\n", dir);
+        return 1;
+    }
+    int loaded = 0;
+    const struct dirent *e;
+    while ((e = readdir(d)) != NULL && n_seeds < MAX_SEEDS) {
+        char path[4096];
+        snprintf(path, sizeof path, "%s/%s", dir, e->d_name);
+        FILE *f = e->d_name[0] == '.' ? NULL : fopen(path, "rb");
+        if (f == NULL) {
+            continue;
+        }
+        seed_t *s = &seeds[n_seeds];
+        s->n = fread(s->d, 1, MAX_INPUT, f);
+        fclose(f);
+        if (s->n > 0u) {
+            n_seeds++;
+            loaded++;
+        }
+    }
+    closedir(d);
+    printf("fuzz_rtu: %d corpus inputs from %s\n", loaded, dir);
+    return 0;
 }
 
 static void mutate(uint8_t *d, size_t *n)
@@ -275,6 +307,11 @@ int main(int argc, char **argv)
         }
     }
     build_seeds();
+    for (int i = 1; i + 1 < argc; i += 2) {
+        if (strcmp(argv[i], "--corpus") == 0 && load_corpus(argv[i + 1]) != 0) {
+            return 1;
+        }
+    }
     for (int k = 0; k < n_seeds; k++) {
         run_one(seeds[k].d, seeds[k].n);
     }
