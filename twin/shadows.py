@@ -25,6 +25,7 @@ import numpy as np
 from twin.geometry import Mesh
 from twin.raycast import RayCaster, make_caster
 from twin.raycast.base import segment_rays
+from twin.setcache import for_set
 from twin.tolerances import MAX_TRANSMISSIVE_HITS, RAY_OFFSET_REL
 
 
@@ -46,7 +47,13 @@ class Occluders:
 
 
 def prepare(mesh: Mesh, kind: str = "auto") -> Occluders:
-    """Build the casters for ``mesh`` ("embree", "numpy" or "auto")."""
+    """The casters for ``mesh`` ("embree", "numpy" or "auto"), built once per set and kept
+    for the next calls on the same mesh (:func:`twin.setcache.for_set`)."""
+    return for_set(mesh, ("occluders", kind), lambda: build_occluders(mesh, kind))
+
+
+def build_occluders(mesh: Mesh, kind: str = "auto") -> Occluders:
+    """Build the casters for ``mesh`` ("embree", "numpy" or "auto"), uncached."""
     tr = mesh.transmissive_faces
     opaque = clear = None
     kt = np.zeros((0, 3))

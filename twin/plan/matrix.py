@@ -4,7 +4,7 @@ A *probe* is a target measured one way: on its own surface ("normal") or cylindr
 ("cylindrical": the mean vertical illuminance over all horizontal directions). Illuminance is
 linear in each lamp's relative output o_l, E = A(θ) o + E_ambient, with A (P, L) [lx] per unit
 output depending on the lamps' geometry θ (cone, doors, flaps). All of the planner's light
-calculation goes through :func:`lamp_columns`.
+calculation goes through :func:`contribution_matrix`.
 
 Fidelity levels (``shadows``, ``soft``; see :mod:`twin.fidelity`): whether a probe sees a lamp
 does not depend on the lamp's cone, doors, flaps or level, only on where the lamp is, so for a
@@ -31,8 +31,6 @@ does not; that is not modelled.
 
 from __future__ import annotations
 
-import os
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -80,49 +78,57 @@ def lamp_columns(variants: list[Lamp], probes: Probes, fidelity: str | None = No
     (the direct light times the probes' cached visibility of the lamp, looked up by its
     name); None: the level the probes were prepared for (:func:`with_visibility`).
     """
-    level = probes.fidelity if fidelity is None else fidelity
-    if level not in PLAN_LEVELS:
-        raise ValueError(f"planner fidelity '{level}' is not available "
-                         f"({', '.join(PLAN_LEVELS)})")
-    vis = None
-    if level != "direct":
-        if probes.visibility is None or probes.fidelity != level:
-            raise ValueError(f"the probes carry no visibility at the '{level}' level "
-                             f"(prepare them with twin.plan.matrix.with_visibility)")
-        name = variants[0].name
-        if name not in probes.lamp_names:
-            raise ValueError(f"no visibility of lamp '{name}' at the probes")
-        vis = probes.visibility[:, probes.lamp_names.index(name)]
-    pack = pack_lamps(variants)
-    out = np.zeros((probes.n, len(variants)))
+    return contribution_matrix(variants, probes, fidelity)
+
+
+def contribution_matrix(lamps: list[Lamp] | tuple[Lamp, ...], probes: Probes,
+                        fidelity: str | None = None) -> np.ndarray:
+    """A (P, L): illuminance [lx] at each probe per unit output of each lamp (at the
+    ``fidelity`` level as in :func:`lamp_columns`). One kernel call for the normal probes of
+    every lamp; the cylindrical probes once per lamp position (their plane faces the lamp)."""
+    lamps = list(lamps)
+    vis = _visibility(probes, lamps, fidelity)
+    out = np.zeros((probes.n, len(lamps)))
+    if not lamps or probes.n == 0:
+        return out
+    pack = pack_lamps(lamps)
     cyl = probes.cylindrical
     flat = ~cyl
     if flat.any():
         out[flat] = unit_contributions(probes.points[flat], probes.normals[flat], pack)
     if cyl.any():
         pts = probes.points[cyl]
-        toward = np.asarray(variants[0].position, float) - pts
-        toward[:, 2] = 0.0
-        out[cyl] = unit_contributions(pts, unit(toward), pack) / np.pi
+        at = np.array([lp.position for lp in lamps], float)
+        for pos in np.unique(at, axis=0):
+            same = np.flatnonzero(np.all(at == pos, axis=1))
+            toward = pos - pts
+            toward[:, 2] = 0.0
+            sub = pack_lamps([lamps[j] for j in same])
+            out[np.ix_(cyl, same)] = unit_contributions(pts, unit(toward), sub) / np.pi
     if vis is not None:
-        out *= vis[:, None]
+        out *= vis
     return out
 
 
-def contribution_matrix(lamps: list[Lamp] | tuple[Lamp, ...], probes: Probes,
-                        fidelity: str | None = None) -> np.ndarray:
-    """A (P, L): illuminance [lx] at each probe per unit output of each lamp."""
-    cols = map_lamps(lambda lp: lamp_columns([lp], probes, fidelity)[:, 0], list(lamps))
-    return np.stack(cols, axis=1) if cols else np.zeros((probes.n, 0))
-
-
-def map_lamps(fn, items: list) -> list:
-    """``fn`` over ``items`` on both cores (numpy releases the GIL); order kept."""
-    workers = min(len(items), os.cpu_count() or 1, 4)
-    if workers <= 1:
-        return [fn(x) for x in items]
-    with ThreadPoolExecutor(workers) as ex:
-        return list(ex.map(fn, items))
+def _visibility(probes: Probes, lamps: list[Lamp], fidelity: str | None,
+                ) -> np.ndarray | None:
+    """(P, len(lamps)) the probes' cached visibility of each lamp at the level (None for
+    "direct"); ValueError for a level the probes were not prepared for."""
+    level = probes.fidelity if fidelity is None else fidelity
+    if level not in PLAN_LEVELS:
+        raise ValueError(f"planner fidelity '{level}' is not available "
+                         f"({', '.join(PLAN_LEVELS)})")
+    if level == "direct":
+        return None
+    if probes.visibility is None or probes.fidelity != level:
+        raise ValueError(f"the probes carry no visibility at the '{level}' level "
+                         f"(prepare them with twin.plan.matrix.with_visibility)")
+    cols = []
+    for lp in lamps:
+        if lp.name not in probes.lamp_names:
+            raise ValueError(f"no visibility of lamp '{lp.name}' at the probes")
+        cols.append(probes.lamp_names.index(lp.name))
+    return probes.visibility[:, cols]
 
 
 def with_visibility(probes: Probes, scene: Scene, mesh: Mesh, level: str, samples: int = 64,

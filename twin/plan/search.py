@@ -35,6 +35,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.optimize import minimize
 
+from twin.blas import one_blas_thread
 from twin.fidelity import LEVELS, SetGeometry, predict_at_fidelity
 from twin.geometry import Mesh, empty
 from twin.illuminance import predict
@@ -42,13 +43,11 @@ from twin.plan.brief import DOOR_FIELDS, FLAP_FIELDS, Brief
 from twin.plan.matrix import (
     Probes,
     contribution_matrix,
-    lamp_columns,
-    map_lamps,
     with_visibility,
 )
 from twin.plan.result import STATUS_MESSAGES, PlanResult, explain, outcome
 from twin.plan.rows import Rows, build_rows, make_probes
-from twin.plan.shape import ShapeStack, lamp_view
+from twin.plan.shape import ShapeStack, lamp_views
 from twin.plan.solve import (
     HARD_TOL,
     HARD_WEIGHT,
@@ -154,17 +153,17 @@ class Problem:
             self.by_lamp.setdefault(kn.lamp, []).append(k)
         self.theta0 = np.array([min(max(k.now, k.lo), k.hi) for k in self.knobs])
         self.moving = list(self.by_lamp)
-        views = map_lamps(lambda i: lamp_view(lamps[i], {self.knobs[k].field
-                                                         for k in self.by_lamp[i]},
-                                              self.probes), self.moving)
+        views = lamp_views([lamps[i] for i in self.moving],
+                           [{self.knobs[k].field for k in self.by_lamp[i]} for i in self.moving],
+                           self.probes)
         #: knob indices in the stack's order (lamp by lamp)
         self.order = np.array([k for i in self.moving for k in self.by_lamp[i]], int)
         self.stack = (ShapeStack([(lamps[i], [self.knobs[k] for k in self.by_lamp[i]], v)
                                   for i, v in zip(self.moving, views, strict=True)])
                       if self.moving else None)
         fixed = [i for i in range(len(lamps)) if i not in self.by_lamp]
-        cols = map_lamps(lambda i: lamp_columns([lamps[i]], self.probes)[:, 0], fixed)
-        self.fixed_cols = dict(zip(fixed, cols, strict=True))
+        cols = contribution_matrix([lamps[i] for i in fixed], self.probes)
+        self.fixed_cols = {i: cols[:, j] for j, i in enumerate(fixed)}
         self.mult = np.where(self.rows.hard, HARD_WEIGHT, 1.0)
         self.nfev = 0
         self.soften = brief.plan_soft
@@ -343,20 +342,41 @@ def plan(scene: Scene, brief: Brief, geometry: SetGeometry | Mesh | None = None,
         mesh=geometry if geometry is not None else empty())
     n_samples = int(samples if samples is not None else geo.samples)
     level = "soft" if fidelity == "bounce" else fidelity
+    with one_blas_thread():
+        pb = Problem(scene, brief, geo.mesh, level, n_samples, seed)
+        theta, nit = pb.search()
+        lamps, A = final_geometry(pb, theta)
+        o, settings, o_snap = final_outputs(pb, lamps, A)
+        final = scene.with_settings(settings)
+        pred = (predict(final) if level == "direct" else
+                predict_at_fidelity(final, geo, level, samples=n_samples, seed=seed))
+        res = judge(pb, lamps, A, o, o_snap, settings, pred)
     note = ("planned and predicted at the soft level, not bounce: indirect light depends on "
             "where doors and cones send the light, so it is not planned (see it with "
             "`rig predict --fidelity bounce --settings`)" if fidelity == "bounce" else "")
-    pb = Problem(scene, brief, geo.mesh, level, n_samples, seed)
-    theta, nit = pb.search()
+    return replace(res, message=res.message + (f"; {note}" if note else ""), nit=nit,
+                   nfev=pb.nfev, time=time.perf_counter() - t0, fidelity=level)
+
+
+def final_geometry(pb: Problem, theta: np.ndarray) -> tuple[list[Lamp], np.ndarray]:
+    """The searched knobs ``theta`` snapped to the motor steps: the lamps with those real
+    (hard-edged) limits, and their matrix A (P, L)."""
     steps = np.array([k.step for k in pb.knobs])
     theta = snap(theta, steps, np.array([k.lo for k in pb.knobs]),
                  np.array([k.hi for k in pb.knobs]))
     lamps = [_order_limits(lp) for lp in pb.lamps_at(theta, 0.0)]
-    A = contribution_matrix(lamps, pb.probes)  # the real (snapped, hard-edged) geometry
     pb.nfev += 1
+    return lamps, contribution_matrix(lamps, pb.probes)
+
+
+def final_outputs(pb: Problem, lamps: list[Lamp], A: np.ndarray,
+                  ) -> tuple[np.ndarray, dict[str, LampSetting], np.ndarray]:
+    """The exact outputs (L,) for the final geometry, and the settings with levels snapped
+    to the dimmer steps (nearest, unless rounding down or up keeps a limit that the nearest
+    breaks) with the outputs (L,) they give."""
     pb._x = np.clip(pb.o0[pb.free], pb.lb, pb.ub)
     o, _ = pb.solve_outputs(A, exact=True)
-    if not brief.wishes:  # nothing asked: the rig stays as it is (not dimmed to save energy)
+    if not pb.brief.wishes:  # nothing asked: the rig stays as it is (not dimmed to save energy)
         o = pb.o0.copy()
     M, d = pb.rows.system(A, pb.probes.ambient)
     hard = pb.rows.hard
@@ -365,16 +385,18 @@ def plan(scene: Scene, brief: Brief, geometry: SetGeometry | Mesh | None = None,
         r = hinge(M @ o_try - d, pb.rows.kind)
         return float(np.max(np.abs(r[hard]), initial=0.0)), float(r[~hard] @ r[~hard])
 
-    snaps = [_settings(scene, brief, lamps, o, mode) for mode in ("nearest", "down", "up")]
+    snaps = [_settings(pb.scene, pb.brief, lamps, o, mode) for mode in ("nearest", "down", "up")]
     costs = [cost(os_) for _, os_ in snaps]
-    # the nearest levels unless they break a limit (hard row) that rounding down or up keeps
     pick = min(range(3), key=lambda k: (max(costs[k][0], HARD_TOL), costs[k][1], k))
     settings, o_snap = snaps[pick]
-    final = scene.with_settings(settings)
-    if level == "direct":
-        pred = predict(final)
-    else:
-        pred = predict_at_fidelity(final, geo, level, samples=n_samples, seed=seed)
+    return o, settings, o_snap
+
+
+def judge(pb: Problem, lamps: list[Lamp], A: np.ndarray, o: np.ndarray, o_snap: np.ndarray,
+          settings: dict[str, LampSetting], pred) -> PlanResult:
+    """The plan's verdicts: each wish judged at the predicted values, what is missed and
+    what binds, the status and its message (nit, nfev, time left for the caller)."""
+    scene, brief = pb.scene, pb.brief
     E = A @ o_snap + pb.probes.ambient
     value = dict(zip(pb.probes.keys, E, strict=True))
     # a target's own illuminance is reported as the prediction has it (at "soft" the
@@ -384,6 +406,7 @@ def plan(scene: Scene, brief: Brief, geometry: SetGeometry | Mesh | None = None,
         if key[1] == "normal":
             value[key] = float(pred.lux[row[key[0]]])
     outs = tuple(outcome(w, value, brief.tolerance) for w in brief.wishes)
+    M, d = pb.rows.system(A, pb.probes.ambient)
     resid = hinge(M @ o_snap - d, pb.rows.kind)
     soft = ~pb.rows.hard
     missed, binding = _verdicts(pb, outs, A, o, lamps)  # limits judged before snapping
@@ -397,12 +420,10 @@ def plan(scene: Scene, brief: Brief, geometry: SetGeometry | Mesh | None = None,
     shown = missed[:MESSAGE_MISSES]
     more = f"; and {len(missed) - len(shown)} more missed" if len(missed) > len(shown) else ""
     msg = STATUS_MESSAGES[status] + ("; " + "; ".join(shown) if shown else "") + more
-    msg += f"; {note}" if note else ""
     return PlanResult(settings=settings, prediction=pred, outputs=o_snap, wishes=outs,
                       residuals=resid, fun=float(resid[soft] @ resid[soft]),
                       success=status in (0, 3), status=status, message=msg,
-                      missed=tuple(missed), binding=tuple(binding), nit=nit, nfev=pb.nfev,
-                      time=time.perf_counter() - t0, fidelity=level)
+                      missed=tuple(missed), binding=tuple(binding), nit=0, nfev=0, time=0.0)
 
 
 def _settings(scene: Scene, brief: Brief, lamps: list[Lamp], o: np.ndarray,

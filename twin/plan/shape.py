@@ -23,7 +23,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from twin.plan.matrix import Probes, lamp_columns
+from twin.plan.matrix import Probes, contribution_matrix, lamp_columns
 from twin.scene import Doors, Flaps, Lamp
 
 
@@ -42,15 +42,21 @@ class LampView:
     ay: np.ndarray
 
 
-def lamp_view(lamp: Lamp, fields: set[str], probes: Probes, fidelity: str | None = None,
-              ) -> LampView:
-    """The view of ``probes`` from ``lamp`` with the shaping ``fields`` ("cone", "doors",
-    "flaps") taken out of its base light."""
-    bare = replace(lamp, cone=None if "cone" in fields else lamp.cone,
+def bare(lamp: Lamp, fields: set[str]) -> Lamp:
+    """``lamp`` without the shaping ``fields`` ("cone", "doors", "flaps") the planner moves."""
+    return replace(lamp, cone=None if "cone" in fields else lamp.cone,
                    cone_soft=0.0 if "cone" in fields else lamp.cone_soft,
                    doors=None if "doors" in fields else lamp.doors,
                    flaps=None if "flaps" in fields else lamp.flaps)
-    base = lamp_columns([bare], probes, fidelity)[:, 0]
+
+
+def lamp_view(lamp: Lamp, fields: set[str], probes: Probes, fidelity: str | None = None,
+              base: np.ndarray | None = None) -> LampView:
+    """The view of ``probes`` from ``lamp`` with the shaping ``fields`` ("cone", "doors",
+    "flaps") taken out of its base light; ``base`` (P,) that light if already computed
+    (:func:`lamp_views` computes it for many lamps in one kernel call)."""
+    if base is None:
+        base = lamp_columns([bare(lamp, fields)], probes, fidelity)[:, 0]
     d = probes.points - np.asarray(lamp.position, float)
     fr = lamp.frame()
     x, y, z = d @ fr[0], d @ fr[1], d @ fr[2]
@@ -58,6 +64,16 @@ def lamp_view(lamp: Lamp, fields: set[str], probes: Probes, fidelity: str | None
     gamma = np.arccos(np.clip(z / np.where(r > 0, r, 1.0), -1.0, 1.0))
     return LampView(base=base, x=x, y=y, z=z, gamma=gamma, ax=np.arctan2(x, z),
                     ay=np.arctan2(y, z))
+
+
+def lamp_views(lamps: list[Lamp], fields: list[set[str]], probes: Probes,
+               fidelity: str | None = None) -> list[LampView]:
+    """:func:`lamp_view` of each lamp with its ``fields``, the base light of all of them
+    from one call of the kernel."""
+    base = contribution_matrix([bare(lp, f) for lp, f in zip(lamps, fields, strict=True)],
+                               probes, fidelity)
+    return [lamp_view(lp, f, probes, base=base[:, j])
+            for j, (lp, f) in enumerate(zip(lamps, fields, strict=True))]
 
 
 def _s(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
