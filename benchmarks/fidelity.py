@@ -31,8 +31,8 @@ import numpy as np
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
 from twin import geometry as g  # noqa: E402
+from twin.direct import pack_lamps, target_arrays, unit_contributions  # noqa: E402
 from twin.fidelity import predict_at_fidelity  # noqa: E402
-from twin.illuminance import pack_lamps, target_arrays, unit_contributions  # noqa: E402
 from twin.raycast.embree import EmbreeCaster  # noqa: E402
 from twin.scene import Lamp, Scene, Target  # noqa: E402
 from twin.shadows import lamp_visibility, prepare, ray_offset, scene_size  # noqa: E402

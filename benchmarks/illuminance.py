@@ -26,8 +26,8 @@ import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
-import twin.illuminance as kernel  # noqa: E402
-from twin.illuminance import CHUNK, illuminance, pack_lamps  # noqa: E402
+import twin.direct as kernel  # noqa: E402
+from twin.direct import CHUNK, illuminance, pack_lamps  # noqa: E402
 from twin.scene import Doors, Lamp  # noqa: E402
 
 

@@ -16,7 +16,7 @@ same mesh, e.g. a preview after a settings change); the first, cold render is pr
 
 For the reader of the ratio, more rows in the same run: the renderer's numpy path (the
 reference the compiled passes of twin/_native/shade.c replace; the Warn kernel under it is
-whichever twin.illuminance uses), the Warn kernel alone
+whichever twin.direct uses), the Warn kernel alone
 (``unit_contributions`` at every first hit, as the renderer calls it, normal incidence) and
 the "floor" — raw Embree for the same ray mix plus that kernel: the time a renderer that
 evaluated the kernel at every hit and did nothing else would take (the compiled path skips
@@ -41,11 +41,11 @@ from embreex import rtcore_scene  # noqa: E402
 from embreex.mesh_construction import TriangleMesh  # noqa: E402
 
 import twin.render  # noqa: E402
-import twin.render_native  # noqa: E402
+import twin.render.native_path  # noqa: E402
 from rig.config import load_config  # noqa: E402
-from twin.camera import pixel_rays  # noqa: E402
-from twin.illuminance import pack_lamps, unit_contributions  # noqa: E402
+from twin.direct import pack_lamps, unit_contributions  # noqa: E402
 from twin.render import RenderOptions, render  # noqa: E402
+from twin.render.camera import pixel_rays  # noqa: E402
 
 THREADS = 2
 
@@ -136,15 +136,15 @@ def main() -> None:
         t_int = min(t_int, raw.seconds("INTERSECT"))
         t_occ = min(t_occ, raw.seconds("OCCLUDED"))
     ref = None  # the numpy path (the reference), when the compiled one is what ran
-    handle = twin.render_native._C
+    handle = twin.render.native_path._C
     if handle is not None:
-        twin.render_native._C = None
+        twin.render.native_path._C = None
         try:
             for _ in range(max(1, args.repeat // 2)):
                 r = render(cfg.scene, mesh, cam, opt)
                 ref = r.seconds if ref is None else min(ref, r.seconds)
         finally:
-            twin.render_native._C = handle
+            twin.render.native_path._C = handle
     n_cam = best.rays["camera"] + best.rays["transmitted"]
     n_sh = best.rays["shadow"]
     r_int, r_occ = len(raw.cam_rays[0]) / t_int, len(raw.shadow_rays[0]) / t_occ

@@ -21,14 +21,14 @@ from typing import Any
 import numpy as np
 
 from rig.section import Section
-from twin.camera import Camera
-from twin.tonemap import DEFAULT_WHITE, TONES
+from twin.render.camera import Camera
+from twin.render.tonemap import DEFAULT_WHITE, TONES
 
 MAX_PIXELS = 40_000_000
 
 
 def parse_cameras(sec: Any, cfg: Any) -> dict[str, Camera]:
-    """The [[cameras]] array (a list of Sections) → {name: :class:`twin.camera.Camera`}."""
+    """The [[cameras]] array (a list of Sections) → {name: :class:`twin.render.camera.Camera`}."""
     out: dict[str, Camera] = {}
     for s in as_tables(sec, "cameras"):
         cam = parse_camera(s)

@@ -179,8 +179,8 @@ def parse_flaps(s: Section, raw: Any, soft: float) -> Flaps | None:
         v = t.raw(k, None)
         if v is not None:
             vals[k] = s.check_number(f"flaps.{k}", v)
-    _unknown(s, "flaps", t, FLAP_KEYS)
-    _ordered(s, "flaps", vals, ("x", "y", "z"))
+    check_known(s, "flaps", t, FLAP_KEYS)
+    check_ordered(s, "flaps", vals, ("x", "y", "z"))
     return Flaps(**vals, soft_m=soft)
 
 
@@ -195,18 +195,18 @@ def parse_doors(s: Section, raw: Any, soft_deg: float) -> Doors | None:
         v = t.raw(k, None)
         if v is not None:
             vals[k] = s.check_number(f"doors_deg.{k}", v, lo=-180.0, hi=180.0)
-    _unknown(s, "doors_deg", t, DOOR_KEYS)
-    _ordered(s, "doors_deg", vals, ("x", "y"))
+    check_known(s, "doors_deg", t, DOOR_KEYS)
+    check_ordered(s, "doors_deg", vals, ("x", "y"))
     return Doors(**{k: math.radians(v) for k, v in vals.items()}, soft=math.radians(soft_deg))
 
 
-def _unknown(s: Section, key: str, t: Section, allowed: tuple[str, ...]) -> None:
+def check_known(s: Section, key: str, t: Section, allowed: tuple[str, ...]) -> None:
     for k in t.keys():
         if k not in allowed:
             raise s.error(f"{key}.{k}", f"unknown key (allowed: {', '.join(allowed)})")
 
 
-def _ordered(s: Section, key: str, vals: dict[str, float], axes: tuple[str, ...]) -> None:
+def check_ordered(s: Section, key: str, vals: dict[str, float], axes: tuple[str, ...]) -> None:
     for ax in axes:
         lo, hi = vals.get(f"{ax}_min"), vals.get(f"{ax}_max")
         if lo is not None and hi is not None and lo > hi:

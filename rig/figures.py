@@ -129,7 +129,7 @@ def annotate_lamps(rgb: np.ndarray, cam, lamps) -> np.ndarray:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    from twin.camera import project
+    from twin.render.camera import project
 
     h, w = rgb.shape[:2]
     dpi = 100

@@ -7,14 +7,15 @@ from typing import Any
 
 import numpy as np
 
-from twin.illuminance import Prediction, luminance
+from twin.direct import luminance
+from twin.prediction import Prediction
 from twin.scene import Lamp, Scene
 
 #: a lamp is listed as contributing when it gives at least this share of a target's lux
 SHARE_SHOWN = 0.01
 
 
-def _r(x: float, digits: int = 4) -> float:
+def rounded(x: float, digits: int = 4) -> float:
     """Round for display/JSON to ``digits`` significant figures (0 stays 0)."""
     x = float(x)
     if x == 0.0 or not math.isfinite(x):
@@ -36,14 +37,14 @@ def prediction_json(pred: Prediction, scene: Scene) -> dict[str, Any]:
     for i, t in enumerate(scene.targets):
         d: dict[str, Any] = {
             "name": t.name,
-            "lux": _r(pred.lux[i], 6),
-            "rgb": [_r(v, 6) for v in pred.rgb[i]],
-            "lux_err": _r(pred.lux_err[i], 3),
+            "lux": rounded(pred.lux[i], 6),
+            "rgb": [rounded(v, 6) for v in pred.rgb[i]],
+            "lux_err": rounded(pred.lux_err[i], 3),
             "wish": t.lux,
-            "contributions": {n: _r(v, 6) for n, v in contributions(pred, i)},
+            "contributions": {n: rounded(v, 6) for n, v in contributions(pred, i)},
         }
         if t.viewer is not None:
-            d["luminance_cd_m2"] = [_r(v, 6) for v in pred.luminance[i]]
+            d["luminance_cd_m2"] = [rounded(v, 6) for v in pred.luminance[i]]
         targets.append(d)
     out = {"targets": targets, "ambient_lux": pred.ambient_lux, "fidelity": pred.fidelity}
     if hasattr(pred, "explanation"):  # twin.fidelity.FidelityPrediction

@@ -17,7 +17,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from rig.config import DOOR_KEYS, FLAP_KEYS, _ordered, _unknown, parse_cone
+from rig.config import DOOR_KEYS, FLAP_KEYS, check_known, check_ordered, parse_cone
 from rig.errors import ConfigError
 from rig.section import Section
 from twin.scene import Doors, Flaps, Lamp, LampSetting, Scene
@@ -64,22 +64,22 @@ def parse_lamp_setting(s: Section, lamp: Lamp) -> LampSetting:
     flaps = doors = None
     if s.has("flaps"):
         t = s.table("flaps")
-        _unknown(s, "flaps", t, FLAP_KEYS)
+        check_known(s, "flaps", t, FLAP_KEYS)
         vals = {k: s.check_number(f"flaps.{k}", t.raw(k), allow_inf=True)
                 for k in FLAP_KEYS if t.has(k)}
         base = lamp.flaps or Flaps()
-        _ordered(s, "flaps", {**dict(zip(FLAP_KEYS, base.limits(), strict=True)), **vals},
+        check_ordered(s, "flaps", {**dict(zip(FLAP_KEYS, base.limits(), strict=True)), **vals},
                  ("x", "y", "z"))
         flaps = replace(base, **vals)
     if s.has("doors_deg"):
         t = s.table("doors_deg")
-        _unknown(s, "doors_deg", t, DOOR_KEYS)
+        check_known(s, "doors_deg", t, DOOR_KEYS)
         vals = {k: s.check_number(f"doors_deg.{k}", t.raw(k), lo=-180.0, hi=180.0)
                 for k in DOOR_KEYS if t.has(k)}
         base = lamp.doors or Doors()
         merged = {**{k: math.degrees(v) for k, v in zip(DOOR_KEYS, base.limits(), strict=True)},
                   **vals}
-        _ordered(s, "doors_deg", merged, ("x", "y"))
+        check_ordered(s, "doors_deg", merged, ("x", "y"))
         doors = replace(base, **{k: math.radians(v) for k, v in vals.items()})
     s.finish()
     return LampSetting(level=level, cone=cone, flaps=flaps, doors=doors)

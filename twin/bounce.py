@@ -37,8 +37,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from twin.direct import LUMA, LampPack, unit_contributions
 from twin.geometry import Mesh
-from twin.illuminance import LUMA, LampPack, unit_contributions
 from twin.raycast import RayCaster
 from twin.sampling import concentric_disc, unit_square
 from twin.shadows import Occluders, pair_transmission

@@ -11,14 +11,33 @@ monotone curve), so a plateau in the table maps to its lowest level.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from functools import lru_cache
-from typing import TYPE_CHECKING
+from typing import Literal
 
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
-if TYPE_CHECKING:
-    from twin.scene import DimmerCurve
+
+@dataclass(frozen=True)
+class DimmerCurve:
+    """Map from dimmer level [0..1] to relative light output [0..1 of I0].
+
+    ``kind`` is "linear", "square" or "table"; a table gives strictly increasing
+    ``levels`` from 0 to 1 and non-decreasing ``outputs``, interpolated monotonically (PCHIP).
+    """
+
+    kind: Literal["linear", "square", "table"] = "linear"
+    levels: tuple[float, ...] = ()
+    outputs: tuple[float, ...] = ()
+
+    def output(self, level: float | np.ndarray) -> np.ndarray:
+        """Relative output [1] at ``level`` [1]."""
+        return output(self, level)
+
+    def level_for(self, output: float | np.ndarray) -> np.ndarray:
+        """The smallest level [1] whose output [1] reaches ``output`` (clipped to range)."""
+        return level_for(self, output)
 
 
 @lru_cache(maxsize=256)

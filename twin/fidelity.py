@@ -6,7 +6,7 @@ Notes
 Levels are cumulative:
 
 1. ``direct``: the twin core's Warn model, no occlusion, ambient a constant
-   (:func:`twin.illuminance.predict`).
+   (:func:`twin.prediction.predict`).
 2. ``shadows``: hard shadows, one ray per lamp–target pair from the lamp's centre, through
    gels per RGB channel (:mod:`twin.shadows`).
 3. ``soft``: lamps with ``radius_m`` > 0 are emitting discs sampled with ``samples`` points
@@ -49,17 +49,16 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from twin.geometry import Mesh, empty
-from twin.illuminance import (
+from twin.direct import (
     LUMA,
-    Prediction,
     ambient_rgb,
     pack_lamps,
     target_arrays,
     unit_contributions,
 )
+from twin.geometry import Mesh, empty
+from twin.prediction import Prediction, target_luminance
 from twin.raycast import make_caster
-from twin.reflect import target_luminance
 from twin.sampling import soft_transmission
 from twin.scene import Scene
 from twin.shadows import (
@@ -107,7 +106,7 @@ class SetGeometry:
 
 @dataclass(frozen=True, eq=False)
 class FidelityPrediction(Prediction):
-    """A :class:`twin.illuminance.Prediction` plus what was modelled: ``explanation`` (lines
+    """A :class:`twin.prediction.Prediction` plus what was modelled: ``explanation`` (lines
     for people) and ``choices`` (the same for programs: level, rays, samples, bounces)."""
 
     explanation: tuple[str, ...] = ()

@@ -1,7 +1,7 @@
 """A slow, obvious reference for the illuminance kernel (like trimesh's reference ray caster).
 
 Lamp by lamp, every lamp–target pair, every factor of the model written out as in the
-docstring of :mod:`twin.illuminance` with the pure functions of :mod:`twin.lamp`, with no
+docstring of :mod:`twin.direct` with the pure functions of :mod:`twin.lamp`, with no
 culling and no feature selection. Tests compare the fast kernel to it on random scenes.
 """
 
@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from twin import lamp as warn
-from twin.illuminance import D2_FLOOR
+from twin.direct import D2_FLOOR
 from twin.scene import Lamp
 from twin.vec import dot, unit
 
@@ -18,7 +18,7 @@ from twin.vec import dot, unit
 def reference_contributions(points: np.ndarray, normals: np.ndarray | None,
                             lamps: tuple[Lamp, ...] | list[Lamp]) -> np.ndarray:
     """(T, L) illuminance [lx] per unit output: the same quantity as
-    :func:`twin.illuminance.unit_contributions`, computed the obvious way."""
+    :func:`twin.direct.unit_contributions`, computed the obvious way."""
     p = np.asarray(points, float)
     out = np.zeros((len(p), len(lamps)))
     for k, lp in enumerate(lamps):

@@ -29,15 +29,9 @@ pictures", SIGGRAPH '77.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 
 from twin.vec import dot, norm, unit
-
-if TYPE_CHECKING:
-    from twin.illuminance import LampPack
-    from twin.scene import Scene
 
 #: |L + V| below this (relative) leaves the halfway vector undefined: no highlight
 HALFWAY_EPS = 1e-12
@@ -96,41 +90,3 @@ def refract(light: np.ndarray, normal: np.ndarray, eta_i: float | np.ndarray,
     t = (eta * cos_i - cos_t)[..., None] * N - eta[..., None] * L
     r = 2.0 * cos_i[..., None] * N - L
     return unit(np.where(tir[..., None], r, t)), tir
-
-
-def target_luminance(scene: Scene, pack: LampPack, per_lamp: np.ndarray,
-                     amb_rgb: np.ndarray) -> np.ndarray:
-    """Reflected luminance [cd/m²] (T, 3) toward each target's viewer; NaN where none.
-
-    ``per_lamp`` (T, L) illuminance of each lamp [lx]; ``amb_rgb`` ambient illuminance [lx].
-    Only targets with a viewer cost any work; a viewer behind the surface sees 0.
-    """
-    from twin.illuminance import target_arrays, unit_contributions
-
-    n_t = len(scene.targets)
-    out = np.full((n_t, 3), np.nan)
-    idx = [i for i, t in enumerate(scene.targets) if t.viewer is not None]
-    if not idx:
-        return out
-    targets = [scene.targets[i] for i in idx]
-    pts, nrm = target_arrays(targets)
-    view = unit(np.array([t.viewer for t in targets], float) - pts)
-    e_rgb = per_lamp[idx][:, :, None] * pack.rgb[None]  # (V, L, 3)
-    kd = np.array([t.material.k_d for t in targets])
-    ka = np.array([t.material.k_a for t in targets])
-    lum = ka * amb_rgb + np.einsum("vlc,vc->vc", e_rgb, kd)
-    ks = np.array([t.material.k_s for t in targets])
-    if np.any(ks > 0) and pack.n:
-        e_perp = unit_contributions(pts, None, pack) * pack.output  # (V, L)
-        to_lamp = unit(pack.pos[None] - pts[:, None], fallback=-pack.frame[None, :, 2, :])
-        ns = np.array([t.material.n_s for t in targets])[:, None]
-        n3, v3 = nrm[:, None, :], view[:, None, :]
-        blinn = blinn_specular(n3, to_lamp, v3, ns)
-        phong = phong_specular(n3, to_lamp, v3, ns)
-        use_phong = np.array([t.material.specular == "phong" for t in targets])[:, None]
-        spec = np.where(use_phong, phong, blinn) * ks[:, None]  # (V, L)
-        lum = lum + np.einsum("vl,vl,lc->vc", spec, e_perp, pack.rgb)
-    lum = lum / np.pi
-    lum = np.where((dot(nrm, view) > 0)[:, None], lum, 0.0)
-    out[idx] = lum
-    return out

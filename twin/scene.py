@@ -14,7 +14,7 @@ from typing import Literal
 
 import numpy as np
 
-from twin import dimmer as _dimmer
+from twin.dimmer import DimmerCurve  # noqa: F401 (a lamp field's type, re-exported)
 from twin.vec import lamp_frame
 
 Vec3 = tuple[float, float, float]
@@ -56,27 +56,6 @@ class Doors:
 
     def limits(self) -> tuple[float, float, float, float]:
         return (self.x_min, self.x_max, self.y_min, self.y_max)
-
-
-@dataclass(frozen=True)
-class DimmerCurve:
-    """Map from dimmer level [0..1] to relative light output [0..1 of I0].
-
-    ``kind`` is "linear", "square" or "table"; a table gives strictly increasing
-    ``levels`` from 0 to 1 and non-decreasing ``outputs``, interpolated monotonically (PCHIP).
-    """
-
-    kind: Literal["linear", "square", "table"] = "linear"
-    levels: tuple[float, ...] = ()
-    outputs: tuple[float, ...] = ()
-
-    def output(self, level: float | np.ndarray) -> np.ndarray:
-        """Relative output [1] at ``level`` [1]."""
-        return _dimmer.output(self, level)
-
-    def level_for(self, output: float | np.ndarray) -> np.ndarray:
-        """The smallest level [1] whose output [1] reaches ``output`` (clipped to range)."""
-        return _dimmer.level_for(self, output)
 
 
 @dataclass(frozen=True)

@@ -17,7 +17,7 @@ from typing import Any
 from rig.brief import brief_of
 from rig.config import Config, geometry_of, load_config
 from rig.errors import ConfigError
-from rig.report import _r, lamp_setting_cells, lux_text, prediction_json, table
+from rig.report import lamp_setting_cells, lux_text, prediction_json, rounded, table
 from rig.settings import settings_to_json
 from twin.plan import PlanResult, plan
 
@@ -90,7 +90,7 @@ def result_json(res: PlanResult, cfg: Config) -> dict[str, Any]:
     for o in res.wishes:
         d = {"kind": type(o.wish).__name__.lower(), "targets": list(o.targets),
              "wish": o.text, "measure": getattr(o.wish, "measure", "normal"),
-             "predicted": _r(o.predicted, 6), "error": _r(o.error, 6), "met": o.met,
+             "predicted": rounded(o.predicted, 6), "error": rounded(o.error, 6), "met": o.met,
              "hard": bool(getattr(o.wish, "hard", False)), "unit": o.unit}
         wishes.append(d)
         for t in o.targets:

@@ -30,7 +30,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from twin.illuminance import predict
+    from twin.prediction import predict
 
     with warnings.catch_warnings(record=True) as caught:  # e.g. a mesh's dropped faces
         warnings.simplefilter("always", ConfigWarning)

@@ -40,7 +40,7 @@ def plan_settings(cfg):  # noqa: ANN001, ANN201
     if plan_config is not None:
         res = plan_config(cfg)
         return res.settings, res.prediction, f"plan: {res.message}", res.fidelity
-    from twin.illuminance import predict
+    from twin.prediction import predict
     return (cfg.scene.settings(), predict(cfg.scene), "no planner: the config's settings",
             "direct")
 
@@ -51,7 +51,7 @@ def predict_as_planned(cfg, scene, level: str):  # noqa: ANN001, ANN201
     like."""
     from rig.config import geometry_of
     from twin.fidelity import predict_at_fidelity
-    from twin.illuminance import predict
+    from twin.prediction import predict
 
     if level == "direct":
         return predict(scene)

@@ -5,7 +5,7 @@ import pytest
 
 from twin import geometry as g
 from twin.fidelity import predict_at_fidelity
-from twin.illuminance import predict
+from twin.prediction import predict
 from twin.scene import Lamp, Scene, Target
 
 

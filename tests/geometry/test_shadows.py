@@ -6,8 +6,8 @@ import pytest
 # every test here on the compiled shadow-ray builder and on the numpy reference
 from tests.geometry.test_native_rays import ray_builder  # noqa: F401
 from twin import geometry as g
+from twin.direct import LUMA
 from twin.fidelity import predict_at_fidelity
-from twin.illuminance import LUMA
 from twin.scene import Lamp, Scene, Target
 from twin.shadows import segment_hits_boxes
 from twin.tolerances import EXACT_REL

@@ -14,8 +14,8 @@ from rig.commands.plan import plan_config
 from rig.config import load_config
 from rig.errors import ConfigError
 from rig.settings import load_settings
-from twin.illuminance import predict
 from twin.plan import Band, LuxWish, Ratio, Spill, Uniformity
+from twin.prediction import predict
 
 BASE = """
 [[lamps]]

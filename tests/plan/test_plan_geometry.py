@@ -56,7 +56,7 @@ def test_outer_gradient_is_the_envelope_derivative():
 
 
 def test_shaping_factors_match_the_core_kernel():
-    """The search's factorised columns and their derivatives against twin.illuminance."""
+    """The search's factorised columns and their derivatives against twin.direct."""
     from twin.plan.matrix import contribution_matrix
     from twin.scene import Flaps
 

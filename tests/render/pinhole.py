@@ -1,4 +1,4 @@
-"""Helpers of the render tests: a pinhole camera written out by hand (not twin.camera), and
+"""Helpers of the render tests: a pinhole camera written out by hand (not twin.render.camera), and
 ray–plane geometry, so the expected images come from geometry, not from the renderer."""
 
 from __future__ import annotations

@@ -112,7 +112,7 @@ def test_rig_render_writes_the_png_and_states_white(tmp_path, capsys):
     # the floor's brightest point is under the bulb: L = ρ I/(π h²) = 0.5·400/(4π) = 15.9
     # cd/m² < 20: not clipped, so the peak pixel is sRGB(15.9/20)
     peak = img[..., 1].max()
-    from twin.tonemap import srgb_encode
+    from twin.render.tonemap import srgb_encode
     want = float(srgb_encode(0.5 * 400 / (math.pi * 4) / 20.0))
     assert abs(peak - want) < 0.03  # the nearest pixel centre is within a few cm of the foot
     assert main(["render", str(p), "--camera", "top", "--out", str(out), "--exposure", "auto",
@@ -149,7 +149,7 @@ def test_lamp_markers_sit_on_the_projected_lamp():
 
     from rig.figures import annotate_lamps
     from tests.render.pinhole import project
-    from twin.camera import Camera
+    from twin.render.camera import Camera
     from twin.scene import Lamp
 
     cam = Camera("c", (0.0, -3.0, 1.0), (0.0, 0.0, 1.0), (0.0, 0.0, 1.0), math.radians(60),

@@ -12,10 +12,10 @@ from scipy.optimize import brentq
 
 from tests.render.pinhole import hit_plane, pixel_dirs, project
 from twin import geometry as geo
-from twin.camera import Camera
 from twin.render import RenderOptions, render
+from twin.render.camera import Camera
+from twin.render.tonemap import srgb_encode, to_8bit
 from twin.scene import Lamp, Scene
-from twin.tonemap import srgb_encode, to_8bit
 
 #: hit points come from Embree in float32
 F32 = 1e-5

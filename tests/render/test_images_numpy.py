@@ -7,13 +7,13 @@ from __future__ import annotations
 
 import pytest
 
-import twin.camera
 import twin.render
-import twin.render_native
+import twin.render.camera
+import twin.render.native_path
 from tests.render.test_images import *  # noqa: F401,F403  (collected again, numpy path)
 
 
 @pytest.fixture(autouse=True)
 def numpy_path(monkeypatch):
-    monkeypatch.setattr(twin.render_native, "_C", None)
-    monkeypatch.setattr(twin.camera, "_C", None)
+    monkeypatch.setattr(twin.render.native_path, "_C", None)
+    monkeypatch.setattr(twin.render.camera, "_C", None)

@@ -12,17 +12,17 @@ import os
 import numpy as np
 import pytest
 
-import twin.camera
 import twin.render
-import twin.render_native
+import twin.render.camera
+import twin.render.native_path
 from tests.render.pinhole import hit_plane, pixel_dirs, project
 from twin import geometry as geo
-from twin.camera import Camera
-from twin.illuminance import luminance
+from twin.direct import luminance
 from twin.render import RenderOptions, render
+from twin.render.camera import Camera
 from twin.scene import Lamp, Scene
 
-NATIVE = twin.render_native._C
+NATIVE = twin.render.native_path._C
 needs_c = pytest.mark.skipif(NATIVE is None, reason="twin._native.shade not built")
 
 
@@ -33,8 +33,8 @@ def path(request, monkeypatch):
         if NATIVE is None:
             pytest.skip("twin._native.shade not built")
     else:
-        monkeypatch.setattr(twin.render_native, "_C", None)
-        monkeypatch.setattr(twin.camera, "_C", None)
+        monkeypatch.setattr(twin.render.native_path, "_C", None)
+        monkeypatch.setattr(twin.render.camera, "_C", None)
     return request.param
 
 
@@ -54,9 +54,9 @@ def test_the_compiled_path_is_taken_when_built():
     if NATIVE is None:
         pytest.skip("twin._native.shade not built")
     lamp = Lamp("bulb", (0.0, 0.0, 2.0), (0.0, 0.0, -1.0), 100.0, concentration=0.0)
-    ctx = twin.render._Context(Scene((lamp,), ()), floor(geo.SurfaceMaterial()),
-                               cam((0, -3, 1), (0, 0, 0), 40, 8, 6), RenderOptions())
-    assert ctx.native is not None
+    res = render(Scene((lamp,), ()), floor(geo.SurfaceMaterial()),
+                 cam((0, -3, 1), (0, 0, 0), 40, 8, 6), RenderOptions())
+    assert res.path == "c"
 
 
 def test_lambert_floor_every_pixel_is_the_closed_form(path):
@@ -157,8 +157,9 @@ def test_compiled_path_matches_numpy_on_the_studio_set(monkeypatch, level):
     camera = cfg.sections["cameras"]["main"]
     opt = RenderOptions(level=level)
     c = render(cfg.scene, mesh, camera, opt)
-    monkeypatch.setattr(twin.render_native, "_C", None)
+    monkeypatch.setattr(twin.render.native_path, "_C", None)
     ref = render(cfg.scene, mesh, camera, opt)
+    assert (c.path, ref.path) == ("c", "numpy")  # two paths were compared
     assert c.rays == ref.rays
     np.testing.assert_array_equal(c.depth, ref.depth)
     lc, lr = luminance(c.luminance), luminance(ref.luminance)

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from twin.illuminance import predict
 from twin.lamp import cone_factor, flap_factor, warn_factor
+from twin.prediction import predict
 from twin.reflect import blinn_specular, halfway, lobe, phong_specular
 from twin.scene import Doors, Flaps, Lamp, Material, Scene, Target
 

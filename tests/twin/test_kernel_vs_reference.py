@@ -6,7 +6,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from twin.illuminance import pack_lamps, unit_contributions
+from twin.direct import pack_lamps, unit_contributions
 from twin.reference import reference_contributions
 from twin.scene import Doors, Flaps, Lamp
 

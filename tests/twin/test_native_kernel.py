@@ -8,8 +8,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-import twin.illuminance as kernel
-from twin.illuminance import illuminance, pack_lamps, unit_contributions
+import twin.direct as kernel
+from twin.direct import illuminance, pack_lamps, unit_contributions
 from twin.reference import reference_contributions
 from twin.scene import Doors, Flaps, Lamp
 

@@ -8,7 +8,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from twin.illuminance import predict
+from twin.prediction import predict
 from twin.scene import Doors, Flaps, Lamp, Scene, Target
 
 coord = st.floats(-5.0, 5.0)

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from twin.illuminance import predict
+from twin.prediction import predict
 from twin.scene import DimmerCurve, Doors, Flaps, Lamp, Scene, Target
 
 REL = 1e-12  # closed forms evaluated in float64: agreement to rounding

@@ -1,10 +1,10 @@
-/* Fused passes of the ray-traced preview (twin/render.py), one call per chunk of rays.
+/* Fused passes of the ray-traced preview (twin/render/native_path.py), one call per chunk of rays.
  *
- * The numpy path of twin/render.py is the reference; these passes compute the same
+ * The numpy path of twin/render/numpy_path.py is the reference; these passes compute the same
  * formulas in one sweep over the pixels (and the pixel-lamp pairs) instead of one numpy
  * pass per quantity:
  *
- *   camera_rays  pinhole rays of a range of pixels (twin/camera.py), float64 and the float32
+ *   camera_rays  pinhole rays of a range of pixels (twin/render/camera.py), float64 and the float32
  *                re-centred copy Embree takes
  *   hits         Embree's first hits -> hit points, viewer-side geometric and smooth normals
  *                (barycentric interpolation of corner normals), face flags; writes depth
@@ -13,12 +13,12 @@
  *                (N.H)^n or Phong (V.R)^n, stable exp(n log x)), and the float32 shadow ray
  *                of each pair (as twin.raycast.base.segment_rays builds it)
  *   gel_blocked  of the rays Embree found blocked, those whose segment meets a box around
- *                the transmissive faces (they step through the gels in twin/render.py)
+ *                the transmissive faces (they step through the gels in twin/render/native_path.py)
  *   accumulate   L = (rho (E_a + sum_l v_l w_l rgb_l) + sum_l v_l spec_l rgb_l)/pi with
  *                v_l Embree's OCCLUDED answer (or a given visibility; RGB through gels),
  *                weighted and added into the image rows
  *
- * Arrays come through the buffer protocol (see common.h); the Python side (twin/render.py)
+ * Arrays come through the buffer protocol (see common.h); the Python side (twin/render/native_path.py)
  * makes them contiguous with the right dtype, and every size is checked here again. The
  * GIL is released while computing so the renderer's chunks run on both cores.
  */
@@ -92,7 +92,7 @@ static PyObject *camera_rays(PyObject *self, PyObject *args)
         double y = (1.0 - 2.0 * ((double)i + 0.5) / (double)h) * t * (double)h / (double)w;
         double fy[3] = {f[0] + y * u[0], f[1] + y * u[1], f[2] + y * u[2]};
         for (; j < w && p < b; j++, p++) {
-            /* the formulas of twin.camera.pixel_rays, in its order of operations */
+            /* the formulas of twin.render.camera.pixel_rays, in its order of operations */
             double x = (2.0 * ((double)j + 0.5) / (double)w - 1.0) * t;
             double d[3];
             for (int k = 0; k < 3; k++)
@@ -678,7 +678,7 @@ static PyMethodDef methods[] = {
     {NULL, NULL, 0, NULL}};
 
 static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "shade",
-                                    "Fused passes of the ray-traced preview (twin/render.py).",
+                                    "Fused passes of the ray-traced preview (twin/render/native_path.py).",
                                     -1, methods, NULL, NULL, NULL, NULL};
 
 PyMODINIT_FUNC PyInit_shade(void) { return PyModule_Create(&module); }

@@ -2,8 +2,8 @@
  *
  * twin._native.warn.unit(points, normals, params, out) fills out (T, L) with the
  * illuminance [lx] per unit output of each lamp at each point, as the numpy kernel of
- * twin/illuminance.py does (the per-pair model is twin/_native/warn_kernel.h). The Python
- * wrapper (twin.illuminance._kernel) passes C-contiguous float64 arrays:
+ * twin/direct.py does (the per-pair model is twin/_native/warn_kernel.h). The Python
+ * wrapper (twin.direct._kernel) passes C-contiguous float64 arrays:
  *   points (T, 3) [m]; normals (T, 3) unit vectors or None (normal incidence);
  *   params (L, TWIN_WARN_K) = LampPack.packed; out (T, L), written row by row.
  * Targets outer, lamps inner, so each target's row of out is written contiguously and the

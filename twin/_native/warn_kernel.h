@@ -1,11 +1,11 @@
 /* The Warn lamp model for one (target, lamp) pair, in one fused pass.
  *
- * The same quantity as twin.illuminance.unit_contributions for one pair: illuminance [lx]
+ * The same quantity as twin.direct.unit_contributions for one pair: illuminance [lx]
  * per unit output of one lamp at one point,
  *
  *     E = I0 · cos_i · f(d) · cos^c γ · cone · flaps · doors
  *
- * with the semantics of twin/lamp.py and the numpy kernel of twin/illuminance.py (which stays
+ * with the semantics of twin/lamp.py and the numpy kernel of twin/direct.py (which stays
  * the reference path; twin/reference.py is the slow obvious oracle the tests compare with).
  * Pure C11 + <math.h>: no Python, no allocation, no global state, so any kernel (twin/_native/
  * warn.c, the renderer's shade.c) can include it and call it with the GIL released.
@@ -13,7 +13,7 @@
  * I/O contract (stable; owner: the Warn kernel, twin/_native/warn.c; do not edit elsewhere)
  * ---------------------------------------------------------------------------------------
  *   Lamp parameters come from Python as a C-contiguous float64 array (L, TWIN_WARN_K):
- *   LampPack.packed, built by twin.illuminance.pack_lamps; column TWIN_WARN_COL_* below.
+ *   LampPack.packed, built by twin.direct.pack_lamps; column TWIN_WARN_COL_* below.
  *   Unpack each row once with twin_warn_unpack (returns 0 on a malformed row), then:
  *
  *   double twin_warn_unit(const twin_warn_lamp *lp, const double p[3], const double *n)
@@ -34,7 +34,7 @@
  *       same floor rule (a point at the lamp looks back along the aim: dir = −aim, distance
  *       √TWIN_WARN_D2_FLOOR). For shadow rays and specular terms.
  *
- * Rules, as in twin/lamp.py + twin/illuminance.py (per lamp, by its flags):
+ * Rules, as in twin/lamp.py + twin/direct.py (per lamp, by its flags):
  *   d = p − lamp (lamp → target); |d|² < TWIN_WARN_D2_FLOOR: d = aim·√FLOOR, d² = FLOOR.
  *   normals: lit only where N·(lamp − p) > 0, cos_i = min(−N·d/|d|, 1); n == NULL: cos_i = 1.
  *   c > 0 (TWIN_WARN_WARN): nothing where z = d·aim ≤ 0; cos^c γ = exp(c·log max(cos γ,

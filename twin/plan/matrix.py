@@ -35,8 +35,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from twin.direct import LUMA, pack_lamps, unit_contributions
 from twin.geometry import Mesh
-from twin.illuminance import LUMA, pack_lamps, unit_contributions
 from twin.scene import Lamp, Scene
 from twin.vec import unit
 

@@ -12,8 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from twin.illuminance import Prediction
 from twin.plan.brief import Band, LuxWish, Ratio, Spill, Uniformity
+from twin.prediction import Prediction
 from twin.scene import LampSetting
 
 #: absolute slack [lx] added to relative tolerances (dimmer steps near darkness)

@@ -38,7 +38,6 @@ from scipy.optimize import minimize
 from twin.blas import one_blas_thread
 from twin.fidelity import LEVELS, SetGeometry, predict_at_fidelity
 from twin.geometry import Mesh, empty
-from twin.illuminance import predict
 from twin.plan.brief import DOOR_FIELDS, FLAP_FIELDS, Brief
 from twin.plan.matrix import (
     Probes,
@@ -56,6 +55,7 @@ from twin.plan.solve import (
     least_total,
     penalty_solve,
 )
+from twin.prediction import predict
 from twin.scene import Doors, Flaps, Lamp, LampSetting, Scene
 
 #: missed wishes spelled out in the message (all are in ``PlanResult.missed``)

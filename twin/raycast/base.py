@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
+from types import ModuleType
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -31,6 +32,13 @@ if TYPE_CHECKING:
 #: the compiled ray construction (twin/_native/rays.c), or None: numpy (the reference). The
 #: Embree adapter reads this handle at call time too, so setting it to None switches both.
 _C = native.load("rays")
+
+
+def compiled() -> ModuleType | None:
+    """The compiled ray builder (twin/_native/rays.c), or None: the numpy path builds rays."""
+    return _C
+
+
 #: Embree's "no limit" distance: tfar is capped here before the float32 cast
 FAR = np.float32(1e30)
 
@@ -182,20 +190,3 @@ def segment_rays_f32(points: np.ndarray, normals: np.ndarray | None, ends: np.nd
     tf = np.empty(n)
     _C.segment_rays(p, nr, q, float(eps), c, o, d, tf, None, float(FAR))
     return o, d, tf
-
-
-def make_caster(mesh: Mesh, kind: str = "auto") -> RayCaster:
-    """A caster for ``mesh``: "embree", "numpy" (the reference) or "auto" (Embree when
-    embreex imports, else numpy)."""
-    if kind in ("auto", "embree"):
-        try:
-            from twin.raycast.embree import EmbreeCaster
-        except ImportError:
-            if kind == "embree":
-                raise
-        else:
-            return EmbreeCaster(mesh)
-    if kind in ("auto", "numpy"):
-        from twin.raycast.numpy_ref import NumpyCaster
-        return NumpyCaster(mesh)
-    raise ValueError(f"unknown caster kind '{kind}' (embree, numpy, auto)")

@@ -22,7 +22,7 @@ each thread keeps) is still in the core's L2 cache when Embree reads it, and eve
 but embreex's own Python wrapper runs with the GIL released. The workers take chunks from
 a shared position, the chunks shrinking toward the end (guided), so a core that another
 process slows down simply takes fewer. Without the compiled module
-(``twin.raycast.base._C`` None) the numpy reference path runs.
+(:func:`twin.raycast.base.compiled` None) the numpy reference path runs.
 """
 
 from __future__ import annotations
@@ -121,7 +121,7 @@ class EmbreeCaster(RayCaster):
         out = np.zeros(n, bool)
         if self._scene is None or n == 0:
             return out
-        if base._C is not None:
+        if base.compiled() is not None:
             self._segments_c(p, nrm, q, float(eps), out)
             return out
 
@@ -175,7 +175,7 @@ class EmbreeCaster(RayCaster):
         ed = None if end_dirs is None else _points(end_dirs, "end_dirs", e.shape)
         if self._scene is None or n == 0:
             return np.zeros(n, bool) if kind is bool else np.ones(n)
-        C = base._C
+        C = base.compiled()
         if C is None:
             blocked = self._pairs_numpy(s if sd is None else s + eps * sd,
                                         e if ed is None else e + eps * ed, si, ei)
@@ -277,7 +277,7 @@ class EmbreeCaster(RayCaster):
 
     def _segments_c(self, p, nrm, q, eps: float, out: np.ndarray) -> None:
         """occluded_segments on the compiled ray builder (rays.c segment_rays)."""
-        C = base._C
+        C = base.compiled()
         p, nrm, q = segment_inputs(p, nrm, q)
         c = np.ascontiguousarray(self.center, np.float64)
         far = float(FAR)

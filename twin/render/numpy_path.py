@@ -1,51 +1,78 @@
-"""The renderer's numpy path: the reference for the compiled one (:mod:`twin.render_native`)
+"""The renderer's numpy path: the reference for the compiled one (:mod:`twin.render.native_path`)
 and what runs without it or on the numpy ray caster. See the Notes of :mod:`twin.render`.
 """
 
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
 
 import numpy as np
 
-from twin.illuminance import unit_contributions
+from twin.direct import unit_contributions
 from twin.raycast.base import FAR, segment_rays
 from twin.reflect import blinn_specular, phong_specular
-from twin.render_common import (
-    LEVELS,
-    _continued,
-    _Layer,
-    _scatter_add,
-    _scatter_set,
-    _split_grey,
+from twin.render.camera import Camera, pixel_rays
+from twin.render.context import Context
+from twin.render.trace import (
+    MAX_DEPTH,
+    Layer,
+    Onward,
+    Traced,
+    Tracer,
+    continued,
+    scatter_add,
+    scatter_set,
+    split_grey,
 )
 from twin.sampling import REPLICATES, soft_transmission
 from twin.shadows import segments, transmission
 
-if TYPE_CHECKING:
-    from twin.render import _Context
+#: camera rays per work item
+CHUNK = 65536
 
 
-def _trace(ctx: _Context, o: np.ndarray, d: np.ndarray, rows: int | np.ndarray,
+class NumpyTracer(Tracer):
+    """The numpy path: camera rays made at once (:func:`twin.render.camera.pixel_rays`), a
+    chunk traces its first surfaces; the rays that go on are traced together afterwards."""
+
+    name = "numpy"
+    chunk = CHUNK
+    guided = False
+
+    def __init__(self, ctx: Context, cam: Camera) -> None:
+        self.ctx = ctx
+        self.o, self.d = pixel_rays(cam)
+
+    def new_depth(self, n: int) -> np.ndarray:
+        return np.full(n, np.inf)
+
+    def camera(self, a: int, b: int, out: np.ndarray, depth: np.ndarray) -> Traced:
+        return _trace(self.ctx, self.o[a:b], self.d[a:b], a, None, range(1), out, depth)
+
+    def onward(self, rays: Onward, out: np.ndarray, depth: np.ndarray) -> Traced:
+        return _trace(self.ctx, rays.o, rays.d, rays.rows, rays.weight, range(1, MAX_DEPTH),
+                      out, depth)
+
+
+def _trace(ctx: Context, o: np.ndarray, d: np.ndarray, rows: int | np.ndarray,
            weight: np.ndarray | None, depths: range, out: np.ndarray, depth: np.ndarray,
-           ) -> tuple[dict, list[_Layer], tuple | None]:
+           ) -> Traced:
     """Follow rays (origins ``o``, directions ``d`` (n, 3)) through the layers ``depths``
     (0: the camera's), shading every surface met into ``out`` at the rays' pixel ``rows``
     (n,) — or ``rows + ray index`` for a chunk of camera rays — with RGB ``weight`` (n, 3)
     (None: 1). Returns ray counts, the layers kept for the bounce pass, and the rays that go
-    on through glass and gels (rows, o, d, weight), or None. The camera layer works on the
+    on through glass and gels. The camera layer works on the
     chunk's arrays as they are; only rays that pass a transmissive surface are copied."""
-    counts = {"camera": 0, "transmitted": 0, "shadow": 0}
-    layers = []
+    res = Traced()
+    counts, layers = res.counts, res.layers
     for k in depths:
         if len(o) == 0:
-            return counts, layers, None
+            return res
         h = ctx.caster.intersect(o, d)
         counts["camera" if k == 0 else "transmitted"] += len(o)
         hit = np.flatnonzero(h.hit)
         if len(hit) == 0:
-            return counts, layers, None
+            return res
         r = rows + hit if isinstance(rows, int) else rows[hit]
         face, t = h.face[hit], h.t[hit]
         da = np.take(d, hit, axis=0)
@@ -64,18 +91,18 @@ def _trace(ctx: _Context, o: np.ndarray, d: np.ndarray, rows: int | np.ndarray,
         if isinstance(rows, int) and len(hit) == len(o):  # every camera ray of the chunk hit
             out[rows:rows + len(o)] += lum
         else:
-            _scatter_add(out, r, lum if wa is None else wa * lum)
+            scatter_add(out, r, lum if wa is None else wa * lum)
         if ctx.opt.level == "bounce":  # kept for the indirect pass only
-            layers.append(_Layer(r, x, nv, rho if wa is None else wa * rho, t,
+            layers.append(Layer(r, x, nv, rho if wa is None else wa * rho, t,
                                  np.full(len(r), k == 0)))
         # continue through transmissive surfaces
         go = np.flatnonzero(ctx.clear_face[face])
         if len(go) == 0:
-            return counts, layers, None
-        rows, o, d, weight = _continued(ctx, go, r, face, x, da, ngv, front, wa)
-    if len(o) == 0:
-        return counts, layers, None
-    return counts, layers, (rows, o, d, weight)
+            return res
+        rows, o, d, weight = continued(ctx, go, r, face, x, da, ngv, front, wa)
+    if len(o) > 0:
+        res.onward = Onward(rows, o, d, weight)
+    return res
 
 
 def _normalised(v: np.ndarray) -> np.ndarray:
@@ -85,7 +112,7 @@ def _normalised(v: np.ndarray) -> np.ndarray:
     return v * (1.0 / np.sqrt(np.where(n2 > 0, n2, 1.0)))[:, None]
 
 
-def _normals(ctx: _Context, face: np.ndarray, bary: np.ndarray, d: np.ndarray,
+def _normals(ctx: Context, face: np.ndarray, bary: np.ndarray, d: np.ndarray,
              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Smooth and geometric unit normals on the viewer's side, and whether that side is the
     face's front (its winding normal's side). Hits on flat faces (corner normals equal to the
@@ -105,11 +132,11 @@ def _normals(ctx: _Context, face: np.ndarray, bary: np.ndarray, d: np.ndarray,
         bad = np.flatnonzero(np.einsum("ij,ij->i", nj, np.take(d, j, axis=0)) >= 0.0)
         if len(bad):
             nj[bad] = np.take(ngv, j[bad], axis=0)
-        _scatter_set(ns, j, nj)
+        scatter_set(ns, j, nj)
     return ns, ngv, front
 
 
-def _shade(ctx: _Context, x: np.ndarray, nv: np.ndarray, ngv: np.ndarray, view: np.ndarray,
+def _shade(ctx: Context, x: np.ndarray, nv: np.ndarray, ngv: np.ndarray, view: np.ndarray,
            face: np.ndarray, rho: np.ndarray, ok: np.ndarray) -> tuple[np.ndarray, int]:
     """Reflected luminance [cd/m²] (P, 3) toward ``view`` at points ``x``, and the number of
     shadow rays cast.
@@ -128,8 +155,7 @@ def _shade(ctx: _Context, x: np.ndarray, nv: np.ndarray, ngv: np.ndarray, view: 
         e_t[:, ~ok] = 0.0  # one-sided faces seen from behind reflect nothing
     ks = ctx.ks[face]
     shiny = bool(np.any(ks > 0))
-    shadows = ctx.occ is not None and not ctx.occ.empty
-    soft = LEVELS.index(ctx.opt.level) >= 2
+    shadows, soft = ctx.shadows, ctx.soft
     spec = blinn_specular if ctx.opt.specular == "blinn" else phong_specular
     x_t = np.ascontiguousarray(x.T)
     n_t = np.ascontiguousarray(nv.T)
@@ -163,7 +189,7 @@ def _shade(ctx: _Context, x: np.ndarray, nv: np.ndarray, ngv: np.ndarray, view: 
                                            "sobol", ctx.opt.seed + li)
                 reps = max(2, min(REPLICATES, n))  # as soft_transmission splits them
                 n_rays += len(idx) * reps * max(1, n // reps)
-                grey, tint = _split_grey(vis, np.arange(len(idx)))
+                grey, tint = split_grey(vis, np.arange(len(idx)))
             else:
                 n_rays += len(idx)
                 grey, tint = _hard_visibility(ctx, x_t, g_t, idx, pk.pos[li])
@@ -199,11 +225,11 @@ def _shade(ctx: _Context, x: np.ndarray, nv: np.ndarray, ngv: np.ndarray, view: 
     return lum / math.pi, n_rays
 
 
-def _hard_visibility(ctx: _Context, x_t: np.ndarray, g_t: np.ndarray, idx: np.ndarray,
+def _hard_visibility(ctx: Context, x_t: np.ndarray, g_t: np.ndarray, idx: np.ndarray,
                      q: np.ndarray) -> tuple[np.ndarray, tuple | None]:
     """Hard-shadow visibility [1] of the lamp point ``q`` [m] from the points ``idx`` of
     ``x_t`` (3, P) with viewer-side geometric normals ``g_t`` (3, P), as
-    :func:`_split_grey` gives it: (n,) where R, G and B agree (0 blocked, 1 clear), and the
+    :func:`split_grey` gives it: (n,) where R, G and B agree (0 blocked, 1 clear), and the
     pairs seen through a gel with their RGB transmission.
 
     On Embree the float32 rays go straight to the adapter: one OCCLUDED query against every
@@ -216,7 +242,7 @@ def _hard_visibility(ctx: _Context, x_t: np.ndarray, g_t: np.ndarray, idx: np.nd
     g = np.take(g_t, idx, axis=1).T
     ends = np.broadcast_to(q, p.shape)
     if getattr(everything, "raw_occluded", None) is None:  # the numpy reference caster
-        return _split_grey(_hard_transmission(ctx, p, g, ends), np.arange(len(idx)))
+        return split_grey(_hard_transmission(ctx, p, g, ends), np.arange(len(idx)))
     o32, d32, tf = segment_rays(p, g, ends, ctx.eps, everything.center, np.float32)
     t32 = np.minimum(tf, FAR).astype(np.float32)
     blocked = (everything.raw_occluded(o32, d32, t32) == 0) & (tf > 0)
@@ -233,12 +259,12 @@ def _hard_visibility(ctx: _Context, x_t: np.ndarray, g_t: np.ndarray, idx: np.nd
     if len(b) == 0:
         return grey, None
     o, dd, tfb = segments(p[b], g[b], ends[b], ctx.eps)
-    g_b, tint = _split_grey(transmission(occ, o, dd, tfb, ctx.eps), b)
+    g_b, tint = split_grey(transmission(occ, o, dd, tfb, ctx.eps), b)
     grey[b] = g_b
     return grey, tint
 
 
-def _hard_transmission(ctx: _Context, x: np.ndarray, n: np.ndarray, q: np.ndarray,
+def _hard_transmission(ctx: Context, x: np.ndarray, n: np.ndarray, q: np.ndarray,
                        ) -> np.ndarray:
     """(P, 3) RGB visibility of points q from x on a caster without raw float32 queries
     (the numpy reference): opaque faces first, then only the segments that meet a gel step

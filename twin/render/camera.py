@@ -38,7 +38,8 @@ class Camera:
     ``position`` and ``look_at`` [m]; ``up`` the world direction that is up in the image;
     ``fov`` horizontal field of view [rad] in (0, π); ``width``, ``height`` [px];
     ``white_cd_m2`` the luminance [cd/m²] shown as white (None: chosen from the image, see
-    :func:`twin.tonemap.auto_white`); ``tone`` "linear" or "reinhard" (:mod:`twin.tonemap`).
+    :func:`twin.render.tonemap.auto_white`); ``tone`` "linear" or "reinhard"
+    (:mod:`twin.render.tonemap`).
     """
 
     name: str

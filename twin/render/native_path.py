@@ -1,6 +1,6 @@
 """The renderer's compiled path: the per-pixel passes of :mod:`twin.render` in C
 (twin/_native/shade.c) around embreex's own ``run``, on the chunk's thread with the GIL
-released. It gives the same image as the numpy path of :mod:`twin.render_numpy` (the
+released. It gives the same image as the numpy path of :mod:`twin.render.numpy_path` (the
 reference; see the Notes of :mod:`twin.render` for the model and the pass list).
 """
 
@@ -8,44 +8,74 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from twin import native
-from twin.camera import Camera
 from twin.raycast.base import FAR
-from twin.render_common import (
+from twin.render.camera import Camera
+from twin.render.context import Context, for_set
+from twin.render.trace import (
     F_CLEAR,
     F_SHINY,
     F_SMOOTH,
     F_TWO,
     H_FRONT,
     H_OK,
-    LEVELS,
-    _continued,
-    _for_set,
-    _Layer,
-    _split_grey,
+    MAX_DEPTH,
+    Layer,
+    Onward,
+    Traced,
+    Tracer,
+    continued,
+    split_grey,
 )
 from twin.sampling import REPLICATES, soft_transmission
 from twin.shadows import occluder_boxes
 from twin.tolerances import MAX_TRANSMISSIVE_HITS
 
-if TYPE_CHECKING:
-    from twin.render import _Context
-
-
 #: the renderer's fused C passes (twin/_native/shade.c), or None: the numpy path
 _C = native.load("shade")
 _F32_EMPTY = np.zeros(0, np.float32)
-
-
 _F64_EMPTY = np.zeros(0)
 _I64_EMPTY = np.zeros(0, np.int64)
-
-
 _I32_EMPTY = np.zeros(0, np.int32)
+#: camera rays per work item (its per-hit arrays stay near the cache)
+CHUNK = 16384
+
+
+def tracer(ctx: Context, cam: Camera) -> NativeTracer | None:
+    """The compiled path for this render, or None when it does not apply (no C module, a
+    caster other than Embree, no faces): then the numpy path renders."""
+    tables = _native_tables(ctx)
+    return None if tables is None else NativeTracer(ctx, cam, tables)
+
+
+class NativeTracer(Tracer):
+    """The compiled path: a chunk makes its camera rays in C and follows them through glass
+    and gels itself (on its thread, its pixels only); rays still going after MAX_DEPTH
+    surfaces stop, as on the numpy path."""
+
+    name = "c"
+    chunk = CHUNK
+    guided = True
+
+    def __init__(self, ctx: Context, cam: Camera, tables: _Native) -> None:
+        self.ctx, self.nat = ctx, tables
+        self.rays = _CameraRays(cam, tables.center)
+
+    def new_depth(self, n: int) -> np.ndarray:
+        return np.empty(n)  # the camera pass writes every ray's depth (inf for a miss)
+
+    def camera(self, a: int, b: int, out: np.ndarray, depth: np.ndarray) -> Traced:
+        res = _trace_native(self.ctx, self.nat, self.rays(a, b), a, None, range(MAX_DEPTH),
+                            out, depth)
+        res.onward = None  # followed here already, through MAX_DEPTH surfaces
+        return res
+
+    def onward(self, rays: Onward, out: np.ndarray, depth: np.ndarray) -> Traced:
+        return _trace_native(self.ctx, self.nat, _rays32(self.nat, rays.o, rays.d), rays.rows,
+                             rays.weight, range(1, MAX_DEPTH), out, depth)
 
 
 @dataclass(frozen=True)
@@ -77,21 +107,21 @@ def _embree_run(caster) -> Callable | None:
     return getattr(caster, "raw_run", None)
 
 
-def _gel_boxes(ctx: _Context) -> np.ndarray:
+def _gel_boxes(ctx: Context) -> np.ndarray:
     """(B, 2, 3) boxes [m] around the transmissive faces, padded by the ray offset (far more
     than float32 rounding): a shadow ray that meets none of them is blocked by opaque faces
     only. Empty without shadows or gels."""
     occ = ctx.occ
     if occ is None or occ.clear is None:
         return np.zeros((0, 2, 3))
-    b = _for_set(ctx.mesh, ("gel boxes", ctx.opt.caster),
+    b = for_set(ctx.mesh, ("gel boxes", ctx.opt.caster),
                  lambda: occluder_boxes(occ.clear.mesh)).copy()
     b[:, 0] -= ctx.eps
     b[:, 1] += ctx.eps
     return np.ascontiguousarray(b, np.float64)
 
 
-def _native_tables(ctx: _Context) -> _Native | None:
+def _native_tables(ctx: Context) -> _Native | None:
     """The compiled path's tables, or None when it does not apply (no C module, no Embree,
     no faces): then the numpy path renders."""
     if _C is None:
@@ -99,9 +129,7 @@ def _native_tables(ctx: _Context) -> _Native | None:
     run = _embree_run(ctx.caster)
     if run is None or ctx.mesh.n_faces == 0:
         return None
-    occ = ctx.occ
-    shadows = occ is not None and not occ.empty
-    soft = LEVELS.index(ctx.opt.level) >= 2
+    shadows, soft = ctx.shadows, ctx.soft
     hard = np.array([shadows and not (soft and r > 0) for r in ctx.radius], bool)
     order = np.concatenate([np.flatnonzero(hard), np.flatnonzero(~hard)]).astype(np.int32)
     kind = (ctx.smooth.astype(np.uint8) * F_SMOOTH | ctx.two.astype(np.uint8) * F_TWO
@@ -148,20 +176,19 @@ def _rays32(nat: _Native, o: np.ndarray, d: np.ndarray) -> tuple:
             np.ascontiguousarray(d, np.float32))
 
 
-def _trace_native(ctx: _Context, rays: tuple, rows: int | np.ndarray,
+def _trace_native(ctx: Context, nat: _Native, rays: tuple, rows: int | np.ndarray,
                   weight: np.ndarray | None, depths: range, out: np.ndarray, depth: np.ndarray,
-                  ) -> tuple[dict, list[_Layer], tuple | None]:
-    """:func:`_trace` on the compiled passes (twin/_native/shade.c): ``rays`` as
+                  ) -> Traced:
+    """The numpy path's tracing on the compiled passes (twin/_native/shade.c): ``rays`` as
     :class:`_CameraRays` or :func:`_rays32` give them; the same results, layers and
     continued rays."""
-    nat = ctx.native
-    counts = {"camera": 0, "transmitted": 0, "shadow": 0}
-    layers = []
+    res = Traced()
+    counts, layers = res.counts, res.layers
     for k in depths:
         o64, ostride, d64, o32, d32 = rays
         n = len(d64)
         if n == 0:
-            return counts, layers, None
+            return res
         h = nat.run(o32, d32, dists=np.full(n, FAR, np.float32), query="INTERSECT", output=1)
         counts["camera" if k == 0 else "transmitted"] += n
         idx = np.empty((n,), np.int64)
@@ -174,43 +201,43 @@ def _trace_native(ctx: _Context, rays: tuple, rows: int | np.ndarray,
                     _c(h["v"]), _c(h["tfar"]), nat.fn, nat.corners, nat.kind,
                     depth if k == 0 else _F64_EMPTY, idx, face, x, nv, ngv, da, t, fl)
         if m == 0:
-            return counts, layers, None
+            return res
         idx, face, fl, t = idx[:m], face[:m], fl[:m], t[:m]
         x, nv, ngv, da = x[:m], nv[:m], ngv[:m], da[:m]
         r = idx + rows if isinstance(rows, int) else np.take(rows, idx)
         wa = None if weight is None else np.ascontiguousarray(np.take(weight, idx, axis=0))
-        counts["shadow"] += _shade_native(ctx, x, nv, ngv, da, face, fl, r, wa, out)
+        counts["shadow"] += _shade_native(ctx, nat, x, nv, ngv, da, face, fl, r, wa, out)
         if ctx.opt.level == "bounce":  # kept for the indirect pass only
             rho = np.take(ctx.rho, face, axis=0)
             rho[(fl & H_OK) == 0] = 0.0
-            layers.append(_Layer(r, x, nv, rho if wa is None else wa * rho, t,
+            layers.append(Layer(r, x, nv, rho if wa is None else wa * rho, t,
                                  np.full(len(r), k == 0)))
         go = np.flatnonzero(fl & F_CLEAR)
         if len(go) == 0:
-            return counts, layers, None
+            return res
         front = (fl & H_FRONT) != 0
-        rows, o, d, weight = _continued(ctx, go, r, face.astype(np.int64), x, da, ngv, front,
-                                        wa)
+        rows, o, d, weight = continued(ctx, go, r, face.astype(np.int64), x, da, ngv, front, wa)
         if len(o) == 0:
-            return counts, layers, None
+            return res
         rays = _rays32(nat, o, d)
-    return counts, layers, (rows, rays[0], rays[2], weight)
+    res.onward = Onward(rows, rays[0], rays[2], weight)
+    return res
 
 
 def _c(a: np.ndarray, dtype: type = np.float32) -> np.ndarray:
     return np.ascontiguousarray(a, dtype)
 
 
-def _shade_native(ctx: _Context, x: np.ndarray, nv: np.ndarray, ngv: np.ndarray,
+def _shade_native(ctx: Context, nat: _Native, x: np.ndarray, nv: np.ndarray, ngv: np.ndarray,
                   da: np.ndarray, face: np.ndarray, fl: np.ndarray, rows: np.ndarray,
                   wa: np.ndarray | None, out: np.ndarray) -> int:
-    """:func:`_shade` on the compiled passes, adding the weighted luminance into ``out`` at
-    ``rows``; returns the number of shadow rays cast. One pass makes every lit pair's
+    """The numpy path's shading on the compiled passes, adding the weighted luminance into
+    ``out`` at ``rows``; returns the number of shadow rays cast. One pass makes every lit pair's
     E = E⊥ max(N·L, 0), specular term and float32 shadow ray; Embree answers the hard pairs
     in one OCCLUDED query; blocked pairs whose segment meets a gel's box step through the set
     (:func:`_through_gels`); disc lamps at the soft level are sampled by
     :func:`twin.sampling.soft_transmission`; one pass accumulates the luminance."""
-    nat, pk = ctx.native, ctx.pack
+    pk = ctx.pack
     m, nl = len(x), pk.n
     rows = np.ascontiguousarray(rows, np.int64)
     wbuf = _F64_EMPTY if wa is None else wa
@@ -246,7 +273,7 @@ def _shade_native(ctx: _Context, x: np.ndarray, nv: np.ndarray, ngv: np.ndarray,
             k = _C.gel_blocked(nh, res, t32, ph, pl, x, ngv, nat.lamp_pos, ctx.eps,
                                nat.gel_boxes, b)
             if k:
-                tints += _through_gels(ctx, o32, d32, t32, b[:k])
+                tints += _through_gels(ctx, nat.run, o32, d32, t32, b[:k])
     n_rays = nh
     if n_pairs > nh and nat.shadows:
         grey = np.ones(n_pairs)
@@ -264,7 +291,7 @@ def _shade_native(ctx: _Context, x: np.ndarray, nv: np.ndarray, ngv: np.ndarray,
                                        ctx.eps, "sobol", ctx.opt.seed + li)
             reps = max(2, min(REPLICATES, ctx.opt.samples))  # as soft_transmission splits
             n_rays += (b - a) * reps * max(1, ctx.opt.samples // reps)
-            g, tint = _split_grey(vis, np.arange(a, b))
+            g, tint = split_grey(vis, np.arange(a, b))
             grey[a:b] = g
             if tint is not None:
                 tints.append(tint)
@@ -278,7 +305,7 @@ def _shade_native(ctx: _Context, x: np.ndarray, nv: np.ndarray, ngv: np.ndarray,
     return n_rays
 
 
-def _through_gels(ctx: _Context, o32: np.ndarray, d32: np.ndarray, t32: np.ndarray,
+def _through_gels(ctx: Context, run: Callable, o32: np.ndarray, d32: np.ndarray, t32: np.ndarray,
                   b: np.ndarray) -> list[tuple]:
     """Pairs ``b`` that the query against every face found blocked and whose segment meets a
     gel's box (``shade.gel_blocked``): their float32 rays step from hit to hit through the
@@ -287,7 +314,6 @@ def _through_gels(ctx: _Context, o32: np.ndarray, d32: np.ndarray, t32: np.ndarr
     from the float32 rays; more than MAX_TRANSMISSIVE_HITS crossings count as blocked).
     Returns [(pair indices, RGB visibility (k, 3))] for the accumulation; blocked rays that
     meet no gel box stay 0."""
-    run = ctx.native.run
     acc = np.ones((len(b), 3))
     o = np.take(o32, b, axis=0).astype(np.float64)
     d32b = np.take(d32, b, axis=0)

@@ -67,7 +67,7 @@ def _load_native():
     if mod is not None and getattr(mod, "K", None) != PACKED_K:
         if native.mode() == "require":
             raise ImportError(f"twin._native.warn takes {getattr(mod, 'K', '?')} parameters "
-                              f"per lamp, twin.illuminance packs {PACKED_K}: rebuild it")
+                              f"per lamp, twin.direct packs {PACKED_K}: rebuild it")
         return None
     return mod
 
@@ -384,28 +384,6 @@ def _pair_terms(pk: LampPack, flat: np.ndarray, li: np.ndarray, dx: np.ndarray,
     return val
 
 
-@dataclass(frozen=True)
-class Prediction:
-    """What the rig produces at the targets.
-
-    ``lux`` (T,) illuminance [lx]; ``rgb`` (T, 3) illuminance per linear RGB channel [lx];
-    ``per_lamp`` (T, L) each lamp's illuminance [lx] at its current output;
-    ``ambient_lux`` [lx]; ``luminance`` (T, 3) reflected luminance [cd/m²] seen from each
-    target's viewer (NaN rows for targets without one); ``lux_err`` (T,) standard error [lx]
-    of sampled estimates (0 for the deterministic direct model).
-    """
-
-    target_names: tuple[str, ...]
-    lamp_names: tuple[str, ...]
-    lux: np.ndarray
-    rgb: np.ndarray
-    per_lamp: np.ndarray
-    ambient_lux: float
-    luminance: np.ndarray
-    lux_err: np.ndarray
-    fidelity: str = "direct"
-
-
 def target_arrays(targets: tuple[Target, ...] | list[Target]) -> tuple[np.ndarray, np.ndarray]:
     """Positions (T, 3) [m] and unit normals (T, 3) of targets."""
     n = len(targets)
@@ -419,23 +397,3 @@ def ambient_rgb(scene: Scene) -> np.ndarray:
     col = np.asarray(scene.ambient_color, float)
     y = float(col @ LUMA)
     return scene.ambient_lux * col / (y if y > 0 else 1.0)
-
-
-def predict(scene: Scene) -> Prediction:
-    """Illuminance [lx] at every target of ``scene`` from the direct Warn model (no occlusion)."""
-    from twin.reflect import target_luminance
-
-    pack = pack_lamps(scene.lamps)
-    pts, nrm = target_arrays(scene.targets)
-    unit_e = unit_contributions(pts, nrm, pack)
-    per_lamp = unit_e * pack.output
-    amb = ambient_rgb(scene)
-    rgb = per_lamp @ pack.rgb + amb
-    lux = per_lamp.sum(axis=1) + scene.ambient_lux
-    lum = target_luminance(scene, pack, per_lamp, amb)
-    return Prediction(
-        target_names=tuple(t.name for t in scene.targets),
-        lamp_names=tuple(lp.name for lp in scene.lamps),
-        lux=lux, rgb=rgb, per_lamp=per_lamp, ambient_lux=scene.ambient_lux,
-        luminance=lum, lux_err=np.zeros(len(scene.targets)),
-    )
