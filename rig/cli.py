@@ -43,10 +43,11 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv: list[str] | None = None) -> int:
+def start(argv: list[str]) -> argparse.Namespace | int:
+    """Check LAMPRIG_NATIVE, import the command and parse ``argv``: the arguments, or an
+    exit status when there is nothing to run."""
     from twin import native
 
-    argv = sys.argv[1:] if argv is None else argv
     try:  # before any twin module loads its kernels
         native.mode()
     except ValueError as exc:
@@ -58,6 +59,19 @@ def main(argv: list[str] | None = None) -> int:
         print(f"rig: note: compiled kernels not built ({', '.join(slow)}): running the numpy "
               "fallback, several times slower; reinstall (pip install .) where a C compiler "
               "is available", file=sys.stderr)
+    return args
+
+
+def main(argv: list[str] | None = None) -> int:
+    from rig.interrupts import held
+
+    with held() as hits:  # an import cut short breaks later ones: hold Ctrl-C meanwhile
+        args = start(sys.argv[1:] if argv is None else argv)
+    if hits:
+        print("rig: error: interrupted during start-up; nothing was done", file=sys.stderr)
+        return 2
+    if isinstance(args, int):
+        return args
     try:
         return int(args._run(args) or 0)
     except ConfigError as exc:

@@ -1,19 +1,22 @@
 """Serve the simulated rig of a config for outside tools until interrupted.
 
-`--listen modbus-tcp:127.0.0.1:5020` serves every Modbus lamp node of the [rig] patch on a
-pymodbus TCP server; `--listen modbus-rtu:pty` on a pseudo-terminal (its path is printed as
-`PTY /dev/pts/N`); `--listen dmx:pty` opens a simulated DMX widget on a pty.
+`--listen modbus-tcp:127.0.0.1:5020` serves every Modbus lamp node of the [rig] patch over
+Modbus TCP (port 0: any free port, printed); `--listen modbus-rtu:pty` on a pseudo-terminal
+(its path is printed as `PTY /dev/pts/N`); `--listen dmx:pty` opens a simulated DMX widget
+on a pty. A host that is not a loopback address (e.g. 0.0.0.0, every interface) is refused
+unless `--allow-remote` is given: anyone who reaches it can drive the simulated rig.
 """
 
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
-import threading
+import time
+from typing import Any
 
 from rig.config import load_config
 from rig.errors import ConfigError
+from rig.interrupts import held
 from rig.patch import rig_patch
 
 
@@ -21,6 +24,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("config", help="rig config (TOML) with a [rig] patch")
     p.add_argument("--listen", action="append", required=True, metavar="URL",
                    help="modbus-tcp:HOST:PORT, modbus-rtu:pty or dmx:pty (repeatable)")
+    p.add_argument("--allow-remote", action="store_true",
+                   help="allow a modbus-tcp host that is not loopback (reachable from the "
+                        "network)")
     p.add_argument("--speed", type=float, default=1.0,
                    help="simulated time per wall-clock second (default 1)")
     p.add_argument("--baud", type=int, default=115200, help="RTU line speed for pacing")
@@ -41,43 +47,74 @@ def build_nodes(cfg, speed: float) -> dict:  # noqa: ANN001
     return nodes
 
 
-def run(args: argparse.Namespace) -> int:
-    cfg = load_config(args.config)
-    nodes = build_nodes(cfg, args.speed)
-    servers = []
+def start_tcp(url: str, nodes: dict, allow_remote: bool) -> tuple[Any, list[str]]:
+    """A started TCP server for ``url`` and the line that announces it; a one-line
+    ConfigError when it cannot listen."""
+    from rig.sim.tcp import TcpNodeServer, listen_address
+
     try:
-        for url in args.listen:
-            scheme, _, rest = url.partition(":")
-            if scheme == "modbus-tcp":
-                from rig.sim.tcp import TcpNodeServer
-                host, _, port = rest.rpartition(":")
-                if not host or not port.isdigit():
-                    raise ConfigError("must be modbus-tcp:HOST:PORT", where="--listen", key=url)
-                srv = TcpNodeServer(nodes, host, int(port)).start()
-                print(f"TCP {srv.url} units {sorted(nodes)}", flush=True)
-            elif scheme == "modbus-rtu" and rest == "pty":
-                from rig.sim.rtu import PtyRtuServer
-                srv = PtyRtuServer(nodes, baud=args.baud, pace=not args.no_pace).start()
-                print(f"PTY {srv.path}", flush=True)
-                print(f"RTU modbus-rtu:{srv.path}?baud={args.baud} units {sorted(nodes)}",
-                      flush=True)
-            elif scheme == "dmx" and rest == "pty":
-                from rig.sim.dmx import PtyDmxWidget
-                srv = PtyDmxWidget().start()
-                print(f"DMX dmx:{srv.path}", flush=True)
-            else:
-                raise ConfigError("must be modbus-tcp:HOST:PORT, modbus-rtu:pty or dmx:pty",
-                                  where="--listen", key=url)
-            servers.append(srv)
-        done = threading.Event()
-        signal.signal(signal.SIGTERM, lambda *_: done.set())
+        addr = listen_address(url.partition(":")[2])
+    except ValueError as exc:
+        raise ConfigError(str(exc), where="--listen", key=url) from None
+    if not addr.loopback:
+        if not allow_remote:
+            raise ConfigError(f"'{addr.host}' is not a loopback address: the simulated rig "
+                              "would be reachable from the network; pass --allow-remote "
+                              "to serve it there", where="--listen", key=url)
+        print(f"rig: warning: serving the simulated rig on {addr.host}:{addr.port}, "
+              "reachable from the network", file=sys.stderr)
+    try:
+        srv = TcpNodeServer(nodes, addr.host, addr.port).start()
+    except OSError as exc:
+        raise ConfigError(f"cannot listen on {addr.host}:{addr.port}: "
+                          f"{exc.strerror or exc}", where="--listen", key=url) from None
+    return srv, [f"TCP {srv.url} units {sorted(nodes)}"]
+
+
+def start_listener(url: str, nodes: dict, args: argparse.Namespace
+                   ) -> tuple[Any, list[str]]:
+    """A started simulator for one --listen URL and the lines that tell where it is."""
+    scheme, _, rest = url.partition(":")
+    if scheme == "modbus-tcp":
+        return start_tcp(url, nodes, args.allow_remote)
+    try:
+        if scheme == "modbus-rtu" and rest == "pty":
+            from rig.sim.rtu import PtyRtuServer
+            srv = PtyRtuServer(nodes, baud=args.baud, pace=not args.no_pace).start()
+            return srv, [f"PTY {srv.path}",
+                         f"RTU modbus-rtu:{srv.path}?baud={args.baud} units {sorted(nodes)}"]
+        if scheme == "dmx" and rest == "pty":
+            from rig.sim.dmx import PtyDmxWidget
+            srv = PtyDmxWidget().start()
+            return srv, [f"DMX dmx:{srv.path}"]
+    except OSError as exc:
+        raise ConfigError(f"cannot open a pseudo-terminal: {exc.strerror or exc}",
+                          where="--listen", key=url) from None
+    raise ConfigError("must be modbus-tcp:HOST:PORT, modbus-rtu:pty or dmx:pty",
+                      where="--listen", key=url)
+
+
+def run(args: argparse.Namespace) -> int:
+    servers: list[Any] = []
+    with held() as hits:  # Ctrl-C or SIGTERM: looked at only where it is safe
         try:
-            while not done.wait(0.5):
-                pass
-        except KeyboardInterrupt:
-            pass
-    finally:
-        for srv in servers:
-            srv.stop()
+            cfg = load_config(args.config)
+            nodes = build_nodes(cfg, args.speed)
+            lines: list[str] = []
+            for url in args.listen:
+                if hits:
+                    break
+                srv, told = start_listener(url, nodes, args)
+                servers.append(srv)
+                lines += told
+            if hits:
+                raise ConfigError("interrupted during start-up; nothing is served",
+                                  where="rig sim")
+            print("\n".join(lines), flush=True)  # only now: a client may connect
+            while not hits:
+                time.sleep(0.1)
+        finally:
+            for srv in servers:
+                srv.stop()
     print("simulated rig stopped", file=sys.stderr)
     return 0

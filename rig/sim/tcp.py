@@ -25,11 +25,13 @@ RTU; ``disconnect_after`` closes the connection of the request that found the no
 
 from __future__ import annotations
 
+import ipaddress
 import socket
 import socketserver
 import struct
 import threading
 import time
+from typing import NamedTuple
 
 from rig.sim.node import LampNode
 from rig.sim.rtu import serve_pdu
@@ -66,6 +68,35 @@ class _Server(socketserver.ThreadingTCPServer):
     allow_reuse_address = True  # rebinding after TIME_WAIT; a live listener still refuses
     daemon_threads = True
     owner: TcpNodeServer
+
+
+class _Server6(_Server):
+    address_family = socket.AF_INET6
+
+
+class ListenAddress(NamedTuple):
+    """Where to listen: ``host`` as written (brackets of an IPv6 literal removed), ``port``
+    (0: any free one) and whether every address the host resolves to is a loopback one."""
+
+    host: str
+    port: int
+    loopback: bool
+
+
+def listen_address(target: str) -> ListenAddress:
+    """Parse and resolve ``HOST:PORT``; ValueError with the reason when it is unusable."""
+    host, _, port = target.rpartition(":")
+    host = host[1:-1] if host.startswith("[") and host.endswith("]") else host
+    if not host or not port.isdigit() or int(port) > 65535:
+        raise ValueError("must be modbus-tcp:HOST:PORT with a port 0..65535 (0: any free "
+                         "port)")
+    try:
+        infos = socket.getaddrinfo(host, int(port), type=socket.SOCK_STREAM)
+    except (socket.gaierror, UnicodeError) as exc:
+        raise ValueError(f"cannot resolve host '{host}': "
+                         f"{getattr(exc, 'strerror', None) or exc}") from None
+    loop = all(ipaddress.ip_address(i[4][0].split("%")[0]).is_loopback for i in infos)
+    return ListenAddress(host, int(port), loop)
 
 
 class TcpNodeServer:
@@ -125,7 +156,8 @@ class TcpNodeServer:
     # -- lifecycle ----------------------------------------------------------------------
     def start(self) -> TcpNodeServer:
         """Bind and listen (OSError when the address is unusable), then serve."""
-        self._server = _Server((self.host, self.port), _Connection)
+        cls = _Server6 if ":" in self.host else _Server
+        self._server = cls((self.host, self.port), _Connection)
         self._server.owner = self
         self.port = self._server.server_address[1]
         self._thread = threading.Thread(target=self._server.serve_forever,
@@ -152,7 +184,8 @@ class TcpNodeServer:
 
     @property
     def url(self) -> str:
-        return f"modbus-tcp:{self.host}:{self.port}"
+        host = f"[{self.host}]" if ":" in self.host else self.host
+        return f"modbus-tcp:{host}:{self.port}"
 
     def __enter__(self) -> TcpNodeServer:
         return self.start()

@@ -1,5 +1,5 @@
-"""Fixtures for the rig-controller tests: simulated nodes on a pty (RTU), a pymodbus TCP
-server, a simulated DMX widget, and small configs patched onto them."""
+"""Fixtures for the rig-controller tests: simulated nodes on a pty (RTU), the TCP simulator
+(our MBAP framing), a simulated DMX widget, and small configs patched onto them."""
 
 from __future__ import annotations
 

@@ -1,5 +1,5 @@
 """One contract, every backend: the same cue over the in-process sim, Modbus RTU on a pty,
-Modbus TCP (pymodbus server), and DMX through a simulated Enttec widget on a pty.
+Modbus TCP (our simulator's server), and DMX through a simulated Enttec widget on a pty.
 
 Each test checks what the *receiving* side holds (simulated node registers, the widget's
 universe) against hand-derived device values, not only what the controller believes."""
