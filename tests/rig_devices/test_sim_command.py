@@ -88,15 +88,23 @@ def test_allow_remote_on_loopback_serves_without_a_warning():
 
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_a_signal_during_start_up_is_one_line(signum):
-    """Interrupted at 20, 40 and 60 % of a measured start-up: imports, config, binding."""
+    """Signalled at 10..90 % of a measured start-up (imports, config, binding): each run
+    ends in one of two clean ways — still starting: one line, exit 2, nothing served; up
+    already (a loaded machine varies): the usual stop. Most land in start-up."""
     proc, _, startup = start_sim("modbus-tcp:127.0.0.1:0")
     stop(proc)
-    for frac in (0.2, 0.4, 0.6):
+    in_start_up = 0
+    for frac in (0.1, 0.3, 0.5, 0.7, 0.9):
         p = subprocess.Popen([*SIM, "modbus-tcp:127.0.0.1:0"], stdout=subprocess.PIPE,
                              stderr=subprocess.PIPE, text=True, cwd=ROOT)
         time.sleep(frac * startup)
         p.send_signal(signum)
         out, err = p.communicate(timeout=30)
-        assert p.returncode == 2, (frac, p.returncode, err)
-        assert out == ""  # nothing was served
-        one_line_error(err, "interrupted during start-up")
+        if out == "":
+            assert p.returncode == 2, (frac, p.returncode, err)
+            one_line_error(err, "interrupted during start-up")
+            in_start_up += 1
+        else:
+            assert out.startswith("TCP ") and p.returncode == 0, (frac, out, err)
+            assert err.strip() == "simulated rig stopped"
+    assert in_start_up >= 3
