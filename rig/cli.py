@@ -23,6 +23,7 @@ COMMANDS: dict[str, str] = {
     "run": "rig.commands.run",
     "render": "rig.commands.render",
     "map": "rig.commands.map",
+    "calibrate": "rig.commands.calibrate",
 }
 
 

@@ -30,6 +30,7 @@ SECTION_PARSERS["brief"] = "rig.brief:parse_brief"
 SECTION_PARSERS["rig"] = "rig.patch:parse_rig_section"
 SECTION_PARSERS["cameras"] = "rig.cameras:parse_cameras"
 SECTION_PARSERS["grids"] = "rig.grids:parse_grids"
+SECTION_PARSERS["calibration"] = "rig.calibration:parse_calibration_section"
 
 DOOR_KEYS = ("x_min", "x_max", "y_min", "y_max")
 FLAP_KEYS = ("x_min", "x_max", "y_min", "y_max", "z_min", "z_max")
@@ -215,12 +216,13 @@ def check_ordered(s: Section, key: str, vals: dict[str, float], axes: tuple[str,
 
 def parse_dimmer(s: Section) -> DimmerCurve:
     raw = s.raw("dimmer_curve", "linear")
+    gamma = s.number("dimmer_exponent", 1.0, lo=0.0, lo_open=True)
     if isinstance(raw, str):
         if raw not in ("linear", "square"):
             raise s.error("dimmer_curve",
                           f"must be 'linear', 'square' or a table [[level, output], ...]; "
                           f"got '{raw}'")
-        return DimmerCurve(kind=raw)  # type: ignore[arg-type]
+        return DimmerCurve(kind=raw, exponent=gamma)  # type: ignore[arg-type]
     if not isinstance(raw, list) or len(raw) < 2:
         raise s.error("dimmer_curve", "a table needs at least 2 [level, output] points")
     pts = [s.check_vector("dimmer_curve", p, n=2, lo=0.0) for p in raw]
@@ -232,7 +234,7 @@ def parse_dimmer(s: Section) -> DimmerCurve:
         raise s.error("dimmer_curve", "levels must be strictly increasing")
     if any(b < a for a, b in zip(outputs, outputs[1:], strict=False)):
         raise s.error("dimmer_curve", "outputs must not decrease")
-    return DimmerCurve(kind="table", levels=levels, outputs=outputs)
+    return DimmerCurve(kind="table", levels=levels, outputs=outputs, exponent=gamma)
 
 
 def parse_material(s: Section) -> Material:

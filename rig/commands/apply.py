@@ -12,6 +12,7 @@ import sys
 from typing import Any
 
 from rig.apply import ApplyResult, Options, apply_settings, describe_twin, progress_stream
+from rig.calibration import add_calibration_argument, calibrated
 from rig.config import load_config
 from rig.errors import ApplyError
 from rig.patch import rig_patch
@@ -23,6 +24,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("settings", help="settings JSON (level, cone_deg, flaps, doors_deg per lamp)")
     p.add_argument("--config", required=True, help="rig config (TOML) with a [rig] patch")
     add_common(p)
+    add_calibration_argument(p)
 
 
 def add_common(p: argparse.ArgumentParser, default_backend: str | None = None) -> None:
@@ -85,7 +87,7 @@ def apply_and_report_interrupt(*a, **kw) -> ApplyResult:  # noqa: ANN002, ANN003
 
 
 def run(args: argparse.Namespace) -> int:
-    cfg = load_config(args.config)
+    cfg = calibrated(load_config(args.config), args.calibration)
     patch = rig_patch(cfg)
     settings = load_settings(args.settings, cfg.scene)
     res = apply_and_report_interrupt(patch, cfg.scene, settings, options(args))

@@ -13,6 +13,7 @@ import csv
 import io
 import json
 
+from rig.calibration import add_calibration_argument
 from rig.commands.render import LEVELS, load, scene_of
 from rig.config import Config, geometry_of
 from rig.errors import ConfigError
@@ -33,6 +34,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="grid spacing [m] for a mesh name without a [[grids]] entry")
     p.add_argument("--levels", metavar="LX,LX,...", help="contour levels [lx]")
     p.add_argument("--seed", type=int, default=0, help="seed of every random sample")
+    add_calibration_argument(p)
 
 
 def map_config(cfg: Config, surface: str, *, settings=None, fidelity: str | None = None,
@@ -114,7 +116,7 @@ def run(args: argparse.Namespace) -> int:
 
     if not (args.out or args.csv or args.json):
         raise ConfigError("nothing to write: give --out, --csv or --json", key="--out")
-    cfg = load(args.config)
+    cfg = load(args.config, args.calibration)
     levels = parse_levels(args.levels)
     with Progress(f"map {args.surface}", enabled=not args.json) as bar:
         res, cfg_levels = map_config(cfg, args.surface, settings=args.settings,

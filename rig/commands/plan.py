@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from rig.brief import brief_of
+from rig.calibration import add_calibration_argument, calibrated
 from rig.config import Config, geometry_of, load_config
 from rig.errors import ConfigError
 from rig.report import lamp_setting_cells, lux_text, prediction_json, rounded, table
@@ -80,6 +81,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    "seed gives the same plan)")
     p.add_argument("--report", metavar="HTML", help="write a self-contained HTML report: "
                    "wishes vs prediction, settings, maps, previews (rig/report_html.py)")
+    add_calibration_argument(p)
 
 
 def result_json(res: PlanResult, cfg: Config) -> dict[str, Any]:
@@ -129,7 +131,7 @@ def result_table(res: PlanResult, cfg: Config) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    cfg = load_config(args.config)
+    cfg = calibrated(load_config(args.config), args.calibration)
     level = getattr(args, "fidelity", None)
     samples, seed = getattr(args, "samples", None), getattr(args, "seed", 0)
     tol = getattr(args, "tolerance", None)

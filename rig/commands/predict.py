@@ -7,6 +7,7 @@ import json
 import sys
 import warnings
 
+from rig.calibration import add_calibration_argument, calibrated
 from rig.config import load_config
 from rig.errors import ConfigWarning
 from rig.report import prediction_json, prediction_table
@@ -27,6 +28,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="relative tolerance: model only what this scene requires to meet it")
     p.add_argument("--explain", action="store_true", help="say what was modelled and why")
     p.add_argument("--seed", type=int, default=0, help="seed of every random sample")
+    add_calibration_argument(p)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -34,7 +36,7 @@ def run(args: argparse.Namespace) -> int:
 
     with warnings.catch_warnings(record=True) as caught:  # e.g. a mesh's dropped faces
         warnings.simplefilter("always", ConfigWarning)
-        cfg = load_config(args.config)
+        cfg = calibrated(load_config(args.config), args.calibration)
     for w in caught:
         print(f"rig: warning: {w.message}", file=sys.stderr)
     scene = cfg.scene

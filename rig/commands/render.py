@@ -15,6 +15,7 @@ import sys
 import warnings
 from dataclasses import replace
 
+from rig.calibration import add_calibration_argument, calibrated
 from rig.config import Config, geometry_of, load_config
 from rig.errors import ConfigError, ConfigWarning
 from rig.progress import Progress
@@ -43,15 +44,16 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="mark the lamps in view (ring and name; an overlay, not light)")
     p.add_argument("--seed", type=int, default=0, help="seed of every random sample")
     p.add_argument("--json", action="store_true", help="print one JSON object (no progress)")
+    add_calibration_argument(p)
 
 
-def load(path: str) -> Config:
+def load(path: str, calibration: str | None = None) -> Config:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", ConfigWarning)
         cfg = load_config(path)
     for w in caught:
         print(f"rig: warning: {w.message}", file=sys.stderr)
-    return cfg
+    return calibrated(cfg, calibration)
 
 
 def scene_of(cfg: Config, settings: str | None):
@@ -124,7 +126,7 @@ def render_config(cfg: Config, camera: str | None, *, settings: str | None = Non
 def run(args: argparse.Namespace) -> int:
     from rig.figures import png_bytes, preview_metadata, write_file
 
-    cfg = load(args.config)
+    cfg = load(args.config, args.calibration)
     if args.camera is None and cfg.sections.get("cameras"):
         cams = list(cfg.sections["cameras"])
         print(f"rig: note: no --camera: using the first camera, '{cams[0]}' (cameras: "

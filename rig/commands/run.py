@@ -10,6 +10,7 @@ import argparse
 import json
 
 from rig.apply import reported_settings
+from rig.calibration import add_calibration_argument, calibrated
 from rig.commands.apply import (
     add_common,
     apply_and_report_interrupt,
@@ -28,6 +29,7 @@ DEFAULT_BACKEND = "sim"
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("config", help="rig config (TOML) with a brief and a [rig] patch")
     add_common(p, DEFAULT_BACKEND)
+    add_calibration_argument(p)
 
 
 def plan_settings(cfg):  # noqa: ANN001, ANN201
@@ -60,7 +62,7 @@ def predict_as_planned(cfg, scene, level: str):  # noqa: ANN001, ANN201
 
 
 def run(args: argparse.Namespace) -> int:
-    cfg = load_config(args.config)
+    cfg = calibrated(load_config(args.config), args.calibration)
     patch = rig_patch(cfg)
     settings, planned, note, level = plan_settings(cfg)
     res = apply_and_report_interrupt(patch, cfg.scene, settings, options(args, DEFAULT_BACKEND))

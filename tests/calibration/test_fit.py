@@ -1,0 +1,124 @@
+"""The fit against known answers: readings simulated from a truth built by hand."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rig.config import load_config, parse_config
+from tests.calibration.truth import STUDIO, readings_from_steps, truth_scene
+from twin.calibration import Measurement, Readings, fit
+from twin.scene import DimmerCurve, LampSetting
+from twin.sequence import design_sequence
+
+SMALL = {
+    "scene": {"ambient_lux": 15.0},
+    "lamps": [
+        {"name": "a", "position": [2.0, -2.0, 3.0], "aim_at": [0.0, 0.0, 1.0],
+         "intensity_cd": 9000.0, "beam_deg": 40.0, "dimmer_curve": "square"},
+        {"name": "b", "position": [-2.0, -1.0, 3.5], "aim_at": [0.0, 0.0, 1.0],
+         "intensity_cd": 5000.0, "concentration": 6.0},
+    ],
+    "targets": [{"name": "t1", "position": [0.0, 0.0, 1.0]},
+                {"name": "t2", "position": [0.5, 0.3, 1.0], "normal": [0.0, -1.0, 0.0]}],
+}
+
+
+def _params(res):
+    return {(p.lamp, p.name): p for p in res.parameters}
+
+
+def test_dimmer_exponent_by_hand():
+    sq = DimmerCurve(kind="square", exponent=1.2)
+    assert float(sq.output(0.5)) == pytest.approx(0.5 ** 2.4, rel=1e-12)  # 0.18946
+    assert float(sq.level_for(0.5 ** 2.4)) == pytest.approx(0.5, rel=1e-9)
+    tab = DimmerCurve(kind="table", levels=(0.0, 1.0), outputs=(0.0, 1.0), exponent=2.0)
+    assert float(tab.output(0.3)) == pytest.approx(0.09, rel=1e-9)
+
+
+def test_known_gains_come_back_within_their_std():
+    cfg = load_config(STUDIO)
+    gains = {"key": 0.72, "fill": 1.21, "back": 0.93, "cyc": 0.64}
+    truth = truth_scene(cfg.scene, gains=gains)
+    r = readings_from_steps(truth, design_sequence(cfg.scene), 0.05,
+                            np.random.default_rng(7))
+    res = fit(cfg.scene, r)
+    assert res.success, res.message
+    p = _params(res)
+    for lamp, g in gains.items():
+        got = p[(lamp, "gain")]
+        assert got.fitted and got.std > 0
+        assert abs(got.value - g) <= 2 * got.std, (lamp, got.value, got.std, g)
+        assert got.std < 0.05 * g  # 95 readings at 5 %: the gain is known to a few %
+    amb = p[(None, "ambient_lux")]
+    assert abs(amb.value - 20.0) <= 2 * amb.std
+    assert not res.outliers
+
+
+def test_reported_std_covers_the_truth_95_percent():
+    """Over many seeded noise draws the truth lies within 2σ about 95 % of the time, for
+    every fitted parameter (gains, dimmer exponents, aims, ambient) pooled."""
+    cfg = parse_config(SMALL, "small")
+    steps = design_sequence(cfg.scene)
+    truth = truth_scene(cfg.scene, gains={"a": 0.6, "b": 1.3})
+    true = {("a", "gain"): 0.6, ("b", "gain"): 1.3, (None, "ambient_lux"): 15.0}
+    inside = total = 0
+    for seed in range(120):
+        res = fit(cfg.scene, readings_from_steps(truth, steps, 0.05,
+                                                 np.random.default_rng(1000 + seed)))
+        assert res.success
+        for p in res.parameters:
+            if p.fitted:
+                want = true.get((p.lamp, p.name), 1.0 if p.name == "dimmer_exponent" else 0.0)
+                inside += abs(p.value - want) <= 2 * p.std
+                total += 1
+    assert total >= 120 * 9
+    assert 0.92 <= inside / total <= 0.985, inside / total
+
+
+def test_an_unlit_lamp_and_a_single_level_stay_nominal_with_reasons():
+    cfg = parse_config(SMALL, "small")
+    truth = truth_scene(cfg.scene, gains={"a": 0.8})
+    steps = [s for s in design_sequence(cfg.scene) if "'b'" not in s.title
+             and "0.25" not in s.title and "0.5" not in s.title]
+    # b is never on in what remains except the cue; keep only readings with b off
+    steps = [s for s in steps if s.settings.get("b", LampSetting()).level == 0.0]
+    res = fit(cfg.scene, readings_from_steps(truth, steps, 0.05, np.random.default_rng(2)))
+    p = _params(res)
+    assert res.success and p[("a", "gain")].fitted
+    assert abs(p[("a", "gain")].value - 0.8) <= 3 * p[("a", "gain")].std
+    b = p[("b", "gain")]
+    assert not b.fitted and b.value == 1.0 and "never on" in b.reason
+    d = p[("a", "dimmer_exponent")]
+    assert not d.fitted and d.value == 1.0 and "two non-zero levels" in d.reason
+
+
+def test_a_shadowed_reading_is_an_outlier_and_bends_nothing():
+    cfg = load_config(STUDIO)
+    gains = {"key": 0.8, "fill": 1.1, "back": 0.9, "cyc": 1.0}
+    truth = truth_scene(cfg.scene, gains=gains)
+    r = readings_from_steps(truth, design_sequence(cfg.scene), 0.05,
+                            np.random.default_rng(11))
+    ms = list(r.measurements)
+    k = next(i for i, m in enumerate(ms) if m.place == "key beam centre")
+    ms[k] = Measurement(**{**ms[k].__dict__, "lux": ms[k].lux * 0.35})  # the holder's shadow
+    res = fit(cfg.scene, Readings(r.states, tuple(ms)))
+    assert len(res.outliers) == 1 and "key beam centre" in res.outliers[0]
+    assert [x.outlier for x in res.residuals].count(True) == 1
+    p = _params(res)
+    for lamp, g in gains.items():
+        assert abs(p[(lamp, "gain")].value - g) <= 2.5 * p[(lamp, "gain")].std
+
+
+def test_a_dead_lamp_gets_gain_zero_and_its_other_parameters_say_why():
+    cfg = load_config(STUDIO)
+    truth = truth_scene(cfg.scene, gains={"key": 0.0})
+    res = fit(cfg.scene, readings_from_steps(truth, design_sequence(cfg.scene), 0.05,
+                                             np.random.default_rng(5)))
+    p = _params(res)
+    assert res.success
+    assert p[("key", "gain")].value < 0.01
+    for n in ("dimmer_exponent", "aim_x_deg", "aim_y_deg"):
+        assert not p[("key", n)].fitted and "no measurable light" in p[("key", n)].reason
+    assert p[("fill", "gain")].fitted
+    assert all(np.isfinite(x.predicted) for x in res.residuals)
