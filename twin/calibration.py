@@ -45,7 +45,7 @@ from functools import lru_cache
 import numpy as np
 from scipy.optimize import least_squares, lsq_linear
 
-from twin.illuminance import pack_lamps, unit_contributions
+from twin.direct import pack_lamps, unit_contributions
 from twin.scene import Lamp, LampSetting, Scene, Vec3
 from twin.vec import lamp_frame, unit
 

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from twin.illuminance import pack_lamps, target_arrays, unit_contributions
+from twin.direct import pack_lamps, target_arrays, unit_contributions
 from twin.scene import Lamp, LampSetting, Scene, Vec3
 
 #: levels of the lamp-alone readings

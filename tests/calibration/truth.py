@@ -16,7 +16,7 @@ import numpy as np
 
 from rig.settings import parse_settings
 from twin.calibration import Measurement, Readings
-from twin.illuminance import predict
+from twin.prediction import predict
 from twin.scene import Scene, Target
 
 ROOT = Path(__file__).resolve().parents[2]
