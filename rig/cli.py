@@ -40,21 +40,29 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
         p = sub.add_parser(name, help=(mod.__doc__ or "").strip().splitlines()[0],
                            description=mod.__doc__)
         mod.add_arguments(p)
+        p.add_argument("--threads", type=int, metavar="N", help="worker threads of the twin "
+                       "(default: LAMPRIG_THREADS, else every core)")
         p.set_defaults(_run=mod.run)
     return parser
 
 
 def start(argv: list[str]) -> argparse.Namespace | int:
-    """Check LAMPRIG_NATIVE, import the command and parse ``argv``: the arguments, or an
-    exit status when there is nothing to run."""
-    from twin import native
+    """Check LAMPRIG_NATIVE and LAMPRIG_THREADS, import the command and parse ``argv``: the
+    arguments, or an exit status when there is nothing to run."""
+    from twin import executor, native
 
     try:  # before any twin module loads its kernels
         native.mode()
+        executor.thread_count()
     except ValueError as exc:
         print(f"rig: error: {exc}", file=sys.stderr)
         return 2
     args = build_parser(argv).parse_args(argv)
+    if getattr(args, "threads", None) is not None:
+        if args.threads < 1:
+            print(f"rig: error: --threads: must be >= 1, got {args.threads}", file=sys.stderr)
+            return 2
+        executor.set_thread_count(args.threads)
     slow = native.missing()
     if slow:
         print(f"rig: note: compiled kernels not built ({', '.join(slow)}): running the numpy "

@@ -13,9 +13,9 @@ min(1, 1/(a0 + a1 d + a2 d²)). Illuminance is summed over lamps, plus the ambie
 Colour: each lamp's RGB tint is divided by its luminance Y = 0.2126 R + 0.7152 G + 0.0722 B
 (Rec. 709), so ``intensity_cd`` stays the luminous intensity and lux = Y(rgb).
 
-The work is done in chunks of targets (cache-sized), on a thread pool (numpy and the C
-kernel release the GIL); each lamp feature (concentration, cone, flaps, doors, attenuation)
-is computed only for the lamps that have it.
+The work is done in chunks of targets (cache-sized), on the shared worker threads of
+:mod:`twin.executor` (numpy and the C kernel release the GIL); each lamp feature
+(concentration, cone, flaps, doors, attenuation) is computed only for the lamps that have it.
 
 Two kernels compute a chunk, with the same semantics: the compiled one (twin/_native/warn.c
 over the per-pair model of twin/_native/warn_kernel.h: one fused pass per target–lamp pair,
@@ -27,15 +27,12 @@ both against the same floor; tests/twin runs every test on both.
 
 from __future__ import annotations
 
-import os
-import threading
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
 
+from twin import executor, native
 from twin import lamp as warn
-from twin import native
 from twin.scene import Lamp, Scene, Target
 from twin.vec import lamp_frame, unit
 
@@ -247,8 +244,8 @@ def illuminance(points: np.ndarray, normals: np.ndarray | None, pack: LampPack,
 
 def _over_chunks(points: np.ndarray, normals: np.ndarray | None, pack: LampPack,
                  store) -> None:
-    """Run the kernel over cache-sized chunks of points on a thread pool (numpy releases the
-    GIL), handing each (chunk, L) block to ``store(start, end, block)``."""
+    """Run the kernel over cache-sized chunks of points on the shared threads (numpy
+    releases the GIL), handing each (chunk, L) block to ``store(start, end, block)``."""
     p = np.asarray(points, float)
     n_t = len(p)
     if n_t == 0 or pack.n == 0:
@@ -261,26 +258,10 @@ def _over_chunks(points: np.ndarray, normals: np.ndarray | None, pack: LampPack,
         e = min(s + step, n_t)
         store(s, e, _kernel(p[s:e], None if nrm is None else nrm[s:e], pack))
 
-    # a caller already on a worker thread (the renderer's tiles, the planner's lamps) keeps
-    # the cores busy itself: nested pools would only add threads and hand-offs
-    on_main = threading.current_thread() is threading.main_thread()
-    if on_main and len(starts) > 1 and (os.cpu_count() or 1) > 1:
-        list(_pool().map(work, starts))
-    else:
-        for s in starts:
-            work(s)
-
-
-_POOL: ThreadPoolExecutor | None = None
-
-
-def _pool() -> ThreadPoolExecutor:
-    """The kernel's thread pool, one per process, made on first use (a pool per call would
-    cost its start-up every time)."""
-    global _POOL
-    if _POOL is None:
-        _POOL = ThreadPoolExecutor(os.cpu_count() or 1, thread_name_prefix="twin-kernel")
-    return _POOL
+    # a caller already on a worker thread (the renderer's chunks, the planner's lamps) keeps
+    # the cores busy itself: its chunks run inline there (twin.executor)
+    for _ in executor.map_ordered(work, starts):
+        pass
 
 
 def _kernel(p: np.ndarray, nrm: np.ndarray | None, pk: LampPack) -> np.ndarray:

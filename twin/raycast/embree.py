@@ -1,9 +1,10 @@
-"""Embree caster: embreex's ``EmbreeScene.run`` called directly, on two threads.
+"""Embree caster: embreex's ``EmbreeScene.run`` called directly, on the twin's threads.
 
 Notes
 -----
-embreex loops over rays in C with the GIL released, so the ray array is split across a
-thread pool (2 workers on this machine: about 1.6–1.7× one thread). Occlusion uses
+embreex loops over rays in C with the GIL released, so the ray array is split across the
+shared worker threads of :mod:`twin.executor` (2 on this machine: about 1.6–1.7× one
+thread). Occlusion uses
 ``query="OCCLUDED"`` with ``dists`` = tfar, which returns 0 for a blocked ray and −1 for a
 clear one (checked in tests/geometry/test_raycast.py). First hits use ``query="INTERSECT"``,
 ``output=1`` (primID, u, v, tfar). Embree's tnear is 0.
@@ -27,14 +28,13 @@ process slows down simply takes fewer. Without the compiled module
 
 from __future__ import annotations
 
-import os
 import threading
-from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 from embreex import rtcore_scene
 from embreex.mesh_construction import TriangleMesh
 
+from twin import executor
 from twin.geometry import Mesh
 from twin.raycast import base
 from twin.raycast.base import (
@@ -54,14 +54,14 @@ THREADED_MIN = 8192
 CHUNK_RAYS = 16384
 #: the smallest chunk the threaded queries hand out at the end of a query
 CHUNK_MIN = 2048
-#: worker threads (embreex releases the GIL)
-THREADS = max(1, min(2, os.cpu_count() or 1))
 
 
 class EmbreeCaster(RayCaster):
     name = "embree"
 
-    def __init__(self, mesh: Mesh, threads: int = THREADS) -> None:
+    def __init__(self, mesh: Mesh, threads: int | None = None) -> None:
+        """The set ``mesh`` in an Embree scene; queries run on up to ``threads`` of the
+        shared worker threads (None: all of them, :func:`twin.executor.thread_count`)."""
         self.mesh = mesh
         self.threads = threads
         b = mesh.bounds
@@ -71,7 +71,6 @@ class EmbreeCaster(RayCaster):
             self._scene = rtcore_scene.EmbreeScene()
             v = (mesh.vertices - self.center).astype(np.float32)
             TriangleMesh(self._scene, v, mesh.faces.astype(np.int32))
-        self._pool = ThreadPoolExecutor(threads) if threads > 1 else None
         self._local = threading.local()  # each thread's float32 ray buffers (_buffers)
 
     def _f32(self, origins, dirs, tfar):
@@ -81,13 +80,17 @@ class EmbreeCaster(RayCaster):
         t32 = np.ascontiguousarray(np.minimum(tf, FAR), np.float32)
         return o32, d32, t32
 
+    def _lanes(self, n: int) -> int:
+        """Threads for a query of n rays: 1 below THREADED_MIN."""
+        return 1 if n < THREADED_MIN else executor.lanes(self.threads)
+
     def _split(self, fn, n: int) -> list:
-        if self._pool is None or n < THREADED_MIN:
+        k = self._lanes(n)
+        if k <= 1:
             return [fn(0, n)]
-        edges = np.linspace(0, n, self.threads + 1).astype(int)
-        futures = [self._pool.submit(fn, int(a), int(b)) for a, b in zip(edges, edges[1:],
-                                                                         strict=False)]
-        return [f.result() for f in futures]
+        edges = np.linspace(0, n, k + 1).astype(int)
+        return list(executor.map_ordered(lambda ab: fn(int(ab[0]), int(ab[1])),
+                                         zip(edges, edges[1:], strict=False), k))
 
     @property
     def raw_run(self):
@@ -132,11 +135,12 @@ class EmbreeCaster(RayCaster):
                                 query="OCCLUDED")
             out[a:b] = (r == 0) & (tf > 0)
 
-        if self._pool is None or n < THREADED_MIN:
+        k = self._lanes(n)
+        if k <= 1:
             fn(0, n)
         else:
-            step = max(THREADED_MIN // 2, -(-n // (4 * self.threads)))
-            list(self._pool.map(lambda a: fn(a, min(n, a + step)), range(0, n, step)))
+            step = max(THREADED_MIN // 2, -(-n // (4 * k)))
+            list(executor.map_ordered(lambda a: fn(a, min(n, a + step)), range(0, n, step), k))
         return out
 
     def occluded_pairs(self, starts: np.ndarray, ends: np.ndarray, start_idx: np.ndarray,
@@ -231,11 +235,7 @@ class EmbreeCaster(RayCaster):
                 np.subtract(s32[k, c], o[:, c], out=d[:, c])
             res[a:b] = self._scene.run(o, d, dists=one[:b - a], query="OCCLUDED") == 0
 
-        if self._pool is None or n < THREADED_MIN:
-            for item in items:
-                fn(item)
-        else:
-            list(self._pool.map(fn, items))
+        list(executor.map_ordered(fn, items, self._lanes(n)))
         if order is None:
             return res
         out[order] = res
@@ -247,14 +247,15 @@ class EmbreeCaster(RayCaster):
         chunks from a shared position (guided: chunks shrink toward CHUNK_MIN as the rest
         shrinks, so both cores finish together even when another process slows one). Each
         thread keeps its float32 ray buffers from call to call (:meth:`_buffers`)."""
-        if self._pool is None or n < THREADED_MIN:
+        k = self._lanes(n)
+        if k <= 1:
             bufs = self._buffers()
             for a in range(0, n, CHUNK_RAYS):
                 work(a, min(n, a + CHUNK_RAYS), bufs)
             return
         lock = threading.Lock()
         pos = [0]
-        share = 2 * self.threads
+        share = 2 * k
 
         def take() -> tuple[int, int]:
             with lock:
@@ -271,9 +272,7 @@ class EmbreeCaster(RayCaster):
                     return
                 work(a, b, bufs)
 
-        futures = [self._pool.submit(worker) for _ in range(self.threads)]
-        for f in futures:
-            f.result()
+        executor.run_lanes(worker, k)
 
     def _segments_c(self, p, nrm, q, eps: float, out: np.ndarray) -> None:
         """occluded_segments on the compiled ray builder (rays.c segment_rays)."""

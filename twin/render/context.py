@@ -1,15 +1,11 @@
 """What every chunk of a render needs, made once per render (:class:`Context`), and what is
 kept between renders: per set (a mesh's arrays are read-only) its casters, corner normals and
-other tables (:func:`for_set`), per rig the lamp pack (:func:`lamp_pack`)."""
+other tables (:func:`twin.setcache.for_set`), per rig the lamp pack (:func:`lamp_pack`)."""
 
 from __future__ import annotations
 
 import math
-import threading
-import weakref
-from collections.abc import Callable
 from functools import lru_cache
-from typing import Any
 
 import numpy as np
 
@@ -19,29 +15,8 @@ from twin.raycast import make_caster
 from twin.render.camera import Camera
 from twin.render.options import LEVELS, RenderOptions
 from twin.scene import Lamp, Scene
+from twin.setcache import for_set
 from twin.shadows import prepare, ray_offset, scene_size
-
-#: sets whose casters and normal tables are kept (most recently used)
-SETS_KEPT = 4
-_SETS: dict[int, tuple[weakref.ref, dict]] = {}
-_SETS_LOCK = threading.Lock()
-
-
-def for_set(mesh: Mesh, key: tuple, build: Callable[[], Any]) -> Any:
-    """``build()`` for ``mesh``, made once per set and kept for the next renders of it: the
-    Embree scenes and the corner normals depend on the set only (a mesh's arrays are
-    read-only), so previews after a settings change re-use them. At most SETS_KEPT sets."""
-    with _SETS_LOCK:
-        entry = _SETS.pop(id(mesh), None)
-        if entry is None or entry[0]() is not mesh:
-            entry = (weakref.ref(mesh), {})
-        _SETS[id(mesh)] = entry  # most recent last
-        while len(_SETS) > SETS_KEPT:
-            del _SETS[next(iter(_SETS))]
-        tables = entry[1]
-        if key not in tables:
-            tables[key] = build()
-        return tables[key]
 
 
 def corner_normals(mesh: Mesh, crease_deg: float = 30.0) -> np.ndarray:
@@ -103,8 +78,7 @@ class Context:
         self.pack = lamp_pack(scene.lamps)
         self.amb = ambient_rgb(scene)
         self.caster = for_set(mesh, ("caster", opt.caster), lambda: make_caster(mesh, opt.caster))
-        self.occ = for_set(mesh, ("occluders", opt.caster), lambda: prepare(mesh, opt.caster)) \
-            if LEVELS.index(opt.level) >= 1 else None
+        self.occ = prepare(mesh, opt.caster) if LEVELS.index(opt.level) >= 1 else None
         self.eps = ray_offset(scene_size(mesh.vertices, self.pack.pos,
                                          np.asarray(cam.position, float)))
         self.fn = np.asarray(mesh.face_normals)

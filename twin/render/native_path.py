@@ -14,7 +14,7 @@ import numpy as np
 from twin import native
 from twin.raycast.base import FAR
 from twin.render.camera import Camera
-from twin.render.context import Context, for_set
+from twin.render.context import Context
 from twin.render.trace import (
     F_CLEAR,
     F_SHINY,
@@ -31,6 +31,7 @@ from twin.render.trace import (
     split_grey,
 )
 from twin.sampling import REPLICATES, soft_transmission
+from twin.setcache import for_set
 from twin.shadows import occluder_boxes
 from twin.tolerances import MAX_TRANSMISSIVE_HITS
 

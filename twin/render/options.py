@@ -3,7 +3,6 @@
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -23,7 +22,8 @@ class RenderOptions:
     ``bounce_samples`` paths per gathered pixel and ``bounces`` k (bounce); ``bounce_stride``
     [px] of the gather lattice; ``subpixels`` s (s × s rays per pixel, averaged);
     ``specular`` "blinn" | "phong"; ``crease_deg`` [°] of smooth normals; ``caster``
-    "embree" | "numpy" | "auto"; ``seed``; ``threads`` the worker threads."""
+    "embree" | "numpy" | "auto"; ``seed``; ``threads`` the most worker threads to use (None:
+    all of the shared executor's, :func:`twin.executor.thread_count`)."""
 
     level: str = "shadows"
     samples: int = 16
@@ -35,7 +35,7 @@ class RenderOptions:
     crease_deg: float = 30.0
     caster: str = "auto"
     seed: int = 0
-    threads: int = max(1, min(2, os.cpu_count() or 1))
+    threads: int | None = None
 
     def __post_init__(self) -> None:
         if self.level not in LEVELS:
@@ -44,6 +44,8 @@ class RenderOptions:
             raise ValueError("specular must be 'blinn' or 'phong'")
         if self.samples < 1 or self.subpixels < 1 or self.bounce_stride < 1:
             raise ValueError("samples, subpixels and bounce_stride must be >= 1")
+        if self.threads is not None and self.threads < 1:
+            raise ValueError("threads must be >= 1")
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,5 @@
-"""Rendering a preview: the work items over the camera's rays, on the render threads, through
+"""Rendering a preview: the work items over the camera's rays, on the shared worker threads
+(:mod:`twin.executor`), through
 whichever path applies (:class:`twin.render.trace.Tracer`), then the bounce pass and the
 image's assembly and exposure. The model and the passes are in the Notes of
 :mod:`twin.render`."""
@@ -6,14 +7,13 @@ image's assembly and exposure. The model and the passes are in the Notes of
 from __future__ import annotations
 
 import math
-import threading
 import time
 from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import replace
 
 import numpy as np
 
+from twin import executor
 from twin.geometry import Mesh
 from twin.render import native_path
 from twin.render.camera import Camera
@@ -87,7 +87,7 @@ def _trace_all(tracer: Tracer, n: int, out: np.ndarray, depth: np.ndarray,
                acc: _Progress) -> None:
     """Every camera ray, in work items on the render threads, then the rays that go on
     through glass and gels of every item together (few rays, one pass per surface)."""
-    threads = tracer.ctx.opt.threads
+    threads = executor.lanes(tracer.ctx.opt.threads)
     spans = _spans(n, tracer.chunk, threads if tracer.guided else 0)
     going: list[Onward] = []
 
@@ -97,11 +97,7 @@ def _trace_all(tracer: Tracer, n: int, out: np.ndarray, depth: np.ndarray,
             going.append(res.onward)
         return res
 
-    if threads > 1 and len(spans) > 1:
-        results = _pool(threads).map(work, spans)
-    else:
-        results = map(work, spans)
-    for (a, b), res in zip(spans, results, strict=True):
+    for (a, b), res in zip(spans, executor.map_ordered(work, spans, threads), strict=True):
         acc.add(res, b - a)
     if going:
         acc.add(tracer.onward(Onward.joined(going), out, depth), 0)
@@ -117,20 +113,6 @@ def _pixels(cam: Camera, s: int, out: np.ndarray, depth: np.ndarray,
         return out.reshape(h, w, 3), hit.reshape(h, w).astype(float), depth.reshape(h, w)
     return (out.reshape(h, s, w, s, 3).mean(axis=(1, 3)),
             hit.reshape(h, s, w, s).mean(axis=(1, 3)), depth.reshape(h, s, w, s).min(axis=(1, 3)))
-
-
-_POOLS: dict[int, ThreadPoolExecutor] = {}
-_POOLS_LOCK = threading.Lock()
-
-
-def _pool(threads: int) -> ThreadPoolExecutor:
-    """The renderer's worker threads, made once per process and thread count (starting
-    threads costs about a millisecond per render). Work items never wait on each other, so
-    concurrent renders only queue."""
-    with _POOLS_LOCK:
-        if threads not in _POOLS:
-            _POOLS[threads] = ThreadPoolExecutor(threads, thread_name_prefix="twin-render")
-        return _POOLS[threads]
 
 
 def _spans(n: int, chunk: int, threads: int) -> list[tuple[int, int]]:
