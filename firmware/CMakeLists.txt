@@ -100,6 +100,17 @@ foreach(t crc16 rtu_framing function_codes motion dimmer watchdog eeprom node)
   set_tests_properties(${t} PROPERTIES TIMEOUT 60)
 endforeach()
 
+# The harness fails an executable that ran no check, and a test function that made none:
+foreach(t no_checks empty_test_function)
+  add_executable(test_harness_${t} tests/test_harness_self.c)
+  target_compile_options(test_harness_${t} PRIVATE ${LN_WARNINGS})
+  target_link_libraries(test_harness_${t} PRIVATE ln_test_support)
+  # exits non-zero, and says why (a crash would not)
+  add_test(NAME harness_fails_on_${t}
+    COMMAND sh -c "! \"$0\" && \"$0\" | grep -q 'ran no check'" $<TARGET_FILE:test_harness_${t}>)
+endforeach()
+target_compile_definitions(test_harness_empty_test_function PRIVATE LN_SELFTEST_RUN_EMPTY)
+
 add_test(NAME regmap_matches_json
   COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/tools/check_regmap.py
           ${CMAKE_CURRENT_SOURCE_DIR}/../rig/registers.json $<TARGET_FILE:regmap-dump>)

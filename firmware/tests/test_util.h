@@ -1,5 +1,6 @@
-/* A minimal test harness: CHECK macros count failures, RUN runs a test,
- * test_result() is main's return value. */
+/* A minimal test harness: CHECK macros count checks and failures, RUN runs a
+ * test function, test_result() is main's return value. A test function that
+ * checked nothing, or an executable that ran no check, fails. */
 #ifndef LN_TEST_UTIL_H
 #define LN_TEST_UTIL_H
 
@@ -38,12 +39,11 @@ void test_fail(const char *file, int line, const char *what, long long a, long l
         }                                                                                  \
     } while (0)
 
-#define RUN(fn)                                                                            \
-    do {                                                                                   \
-        printf("-- %s\n", #fn);                                                            \
-        fn();                                                                              \
-    } while (0)
+/* Runs one test function; one that made no check counts as a failure. */
+void test_run(const char *name, void (*fn)(void));
+#define RUN(fn) test_run(#fn, fn)
 
+/* main's return value: 1 if any check failed or no check ran at all. */
 int test_result(void);
 
 #endif
