@@ -18,10 +18,19 @@
  *        handlers without having to guess CRCs
  * Finally the whole input is also handed to the PDU layer directly.
  *
- * Checked on every transmitted frame (abort() on violation, which the
- * fuzzer reports as a crash): length 5..256, good CRC, carrying our unit
- * id; the PDU layer never answers a broadcast; measured positions agree
- * with the plant. Sanitizers catch the rest. */
+ * Checked (abort() on violation, which the fuzzer reports as a crash):
+ * - every transmitted frame: length 5..256, good CRC, carrying our unit id;
+ * - the PDU layer never answers a broadcast;
+ * - after every step, every motor's travel limits have lo <= hi (inverted
+ *   limits are refused), and measured positions agree with the plant;
+ * - targets within limits: after every frame the node acted on, each motor
+ *   whose target changed (a commit) has target = clamp(setpoint, lo, hi) with
+ *   the limits in force before the frame (a commit precedes any limit written
+ *   in the same request) - unless the frame also stopped the motors
+ *   (control bit3: the target becomes the stop point) or ticks ran since
+ *   (the watchdog may stop them); commit_seq changing means every target
+ *   obeys it.
+ * Sanitizers catch the rest. */
 #include <stdlib.h>
 #include <string.h>
 
@@ -53,6 +62,106 @@ static ln_err_t checked_write(void *ctx, const uint8_t *frame, uint16_t len)
     return LN_OK;
 }
 
+/* ---- targets within limits ------------------------------------------- */
+
+typedef struct before_frame {
+    int pending;
+    int stops;          /* the frame writes control with the stop bit */
+    uint32_t ticks;     /* node.ticks when the frame was taken */
+    uint16_t commit_seq;
+    int32_t target[LN_MOTOR_COUNT];
+    int32_t lo[LN_MOTOR_COUNT];
+    int32_t hi[LN_MOTOR_COUNT];
+} before_frame_t;
+
+static before_frame_t before;
+
+static int32_t hr_s16(uint16_t a)
+{
+    return ln_reg_s16(node.hr[a]);
+}
+
+static void check_limits_ordered(void)
+{
+    for (int m = 0; m < LN_MOTOR_COUNT; m++) {
+        if (hr_s16(LN_HR_LO(m)) > hr_s16(LN_HR_HI(m))) {
+            abort();
+        }
+    }
+}
+
+/* Does this ADU (unit, PDU, CRC) write the control register with the stop bit? */
+static int writes_stop(const uint8_t *adu, uint16_t len)
+{
+    const uint8_t *p = adu + 1;
+    uint16_t n = (uint16_t)(len - 3u);
+    if (n >= 5u && p[0] == 0x06u) {
+        return ((p[1] << 8) | p[2]) == LN_HR_CONTROL && (p[4] & LN_CONTROL_STOP) != 0u;
+    }
+    if (n >= 6u && p[0] == 0x10u) {
+        uint16_t addr = (uint16_t)((p[1] << 8) | p[2]);
+        for (uint16_t k = 0; 6u + 2u * k + 1u < n; k++) {
+            if (addr + k == LN_HR_CONTROL && (p[6 + 2 * k + 1] & LN_CONTROL_STOP) != 0u) {
+                return 1;
+            }
+        }
+    }
+    return 0;
+}
+
+/* The previous frame's commit, if any, obeyed the limits of its time. */
+static void check_after_frame(void)
+{
+    check_limits_ordered();
+    if (!before.pending || before.stops || node.ticks != before.ticks) {
+        before.pending = 0;
+        return;
+    }
+    before.pending = 0;
+    int committed = node.commit_seq != before.commit_seq;
+    for (int m = 0; m < LN_MOTOR_COUNT; m++) {
+        int32_t t = node.motors[m].target;
+        if (!committed && t == before.target[m]) {
+            continue;
+        }
+        int32_t sp = hr_s16(LN_HR_SP(m));
+        int32_t want = sp < before.lo[m] ? before.lo[m] : (sp > before.hi[m] ? before.hi[m] : sp);
+        if (t != want || t < before.lo[m] || t > before.hi[m]) {
+            abort();
+        }
+    }
+}
+
+static bool on_request(void *ctx, const uint8_t *adu, uint16_t len)
+{
+    (void)ctx;
+    check_after_frame();
+    before.pending = 1;
+    before.stops = writes_stop(adu, len);
+    before.ticks = node.ticks;
+    before.commit_seq = node.commit_seq;
+    for (int m = 0; m < LN_MOTOR_COUNT; m++) {
+        before.target[m] = node.motors[m].target;
+        before.lo[m] = hr_s16(LN_HR_LO(m));
+        before.hi[m] = hr_s16(LN_HR_HI(m));
+    }
+    return true;
+}
+
+static void rx_checked(const uint8_t *d, size_t n)
+{
+    ln_node_rx(&node, d, n);
+    check_after_frame();
+}
+
+static void poll_checked(void)
+{
+    ln_node_poll(&node);
+    check_after_frame();
+}
+
+/* ---- the program ------------------------------------------------------- */
+
 static void send_pdu(const uint8_t *pdu, size_t n, uint8_t unit)
 {
     uint8_t adu[LN_RTU_ADU_MAX + 8];
@@ -61,10 +170,10 @@ static void send_pdu(const uint8_t *pdu, size_t n, uint8_t unit)
     }
     size_t len = fake_adu(unit, pdu, n, adu);
     fp.now_us += 4000u; /* silence first */
-    ln_node_poll(&node);
-    ln_node_rx(&node, adu, len);
+    poll_checked();
+    rx_checked(adu, len);
     fp.now_us += 4000u; /* and after: silence-framed PDUs complete too */
-    ln_node_poll(&node);
+    poll_checked();
 }
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
@@ -76,6 +185,8 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     size_t i = 1;
     fake_init(&fp, (flags & 1u) != 0u);
     fp.plat.uart_write = checked_write;
+    fp.plat.accept_request = on_request;
+    before.pending = 0;
     if (flags & 2u) {
         fp.plat.micros = NULL;
     }
@@ -103,16 +214,17 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         switch (h & 3u) {
         case 0: {
             size_t take = n + 1u < size - i ? n + 1u : size - i;
-            ln_node_rx(&node, data + i, take);
+            rx_checked(data + i, take);
             i += take;
             break;
         }
         case 1:
             fp.now_us += (uint32_t)n * 100u;
-            ln_node_poll(&node);
+            poll_checked();
             break;
         case 2:
             fake_run_ms(&fp, &node, (uint32_t)(n % 17u));
+            check_after_frame();
             break;
         default: {
             size_t take = n + 1u < size - i ? n + 1u : size - i;
@@ -122,8 +234,8 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         }
         }
     }
-    /* Motion invariants: positions are where the plant is, targets within
-     * their (possibly swapped) limits. */
+    /* Motion invariant: positions are where the plant is. */
+    check_after_frame();
     for (int m = 0; m < LN_MOTOR_COUNT; m++) {
         const ln_motor_t *mo = &node.motors[m];
         if (mo->measured != fp.raw_pos[m] - mo->offset) {

@@ -93,6 +93,10 @@ ln_err_t ln_settings_decode(const uint8_t image[LN_EEPROM_IMAGE_SIZE], ln_settin
     s->watchdog_ms = w[4];
     s->safe_level = w[5];
     for (int m = 0; m < LN_MOTOR_COUNT; m++) {
+        if (ln_reg_s16(w[6 + 2 * m]) > ln_reg_s16(w[7 + 2 * m])) {
+            ln_settings_defaults(s); /* inverted limits: the node never writes them */
+            return LN_ERR_EEPROM_CORRUPT;
+        }
         s->lo[m] = (int16_t)ln_reg_s16(w[6 + 2 * m]);
         s->hi[m] = (int16_t)ln_reg_s16(w[7 + 2 * m]);
     }

@@ -282,6 +282,28 @@ ln_err_t ln_node_read_input(ln_node_t *n, uint16_t addr, uint16_t count, uint16_
     return LN_OK;
 }
 
+/* Register a as it would read after writing values[0..count) from addr. */
+static int32_t s16_after(const ln_node_t *n, uint16_t a, uint16_t addr, uint16_t count,
+                         const uint16_t *values)
+{
+    uint16_t raw = (a >= addr && a - addr < count) ? values[a - addr] : n->hr[a];
+    return ln_reg_s16(raw);
+}
+
+/* Would every motor still have lo <= hi after this write? (Inverted limits are
+ * refused, exception 03, rather than guessed at.) */
+static int limits_stay_ordered(const ln_node_t *n, uint16_t addr, uint16_t count,
+                               const uint16_t *values)
+{
+    for (int m = 0; m < LN_MOTOR_COUNT; m++) {
+        if (s16_after(n, LN_HR_LO(m), addr, count, values) >
+            s16_after(n, LN_HR_HI(m), addr, count, values)) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
 ln_err_t ln_node_write_holding(ln_node_t *n, uint16_t addr, uint16_t count,
                                const uint16_t *values)
 {
@@ -293,6 +315,9 @@ ln_err_t ln_node_write_holding(ln_node_t *n, uint16_t addr, uint16_t count,
         if (!ln_holding_value_ok((uint16_t)(addr + i), values[i])) {
             return LN_ERR_ILLEGAL_VALUE;
         }
+    }
+    if (!limits_stay_ordered(n, addr, count, values)) {
+        return LN_ERR_ILLEGAL_VALUE;
     }
     ln_err_t result = LN_OK;
     for (uint16_t i = 0; i < count; i++) {

@@ -69,6 +69,16 @@ static void out_of_range_with_good_crc_is_corrupt(void)
     s.baud_code = 9;
     ln_settings_encode(&s, img);
     CHECK_EQ(ln_settings_decode(img, &t), LN_ERR_EEPROM_CORRUPT);
+    s = sample();
+    s.lo[LN_MOTOR_CONE] = 5000; /* lo > hi: inverted limits */
+    s.hi[LN_MOTOR_CONE] = 1000;
+    ln_settings_encode(&s, img);
+    CHECK_EQ(ln_settings_decode(img, &t), LN_ERR_EEPROM_CORRUPT);
+    CHECK_EQ(t.lo[LN_MOTOR_CONE], 0); /* defaults */
+    CHECK_EQ(t.hi[LN_MOTOR_CONE], 6000);
+    s.lo[LN_MOTOR_CONE] = 1000; /* lo == hi is a legal (fixed) travel */
+    ln_settings_encode(&s, img);
+    CHECK_EQ(ln_settings_decode(img, &t), LN_OK);
 }
 
 static void node_corrupt_image_falls_back(void)

@@ -165,6 +165,32 @@ static void fc16_exceptions(void)
     CHECK_EQ(node.hr[LN_HR_MOTOR_SPEED], 4000);
 }
 
+static void inverted_limits_refused(void)
+{
+    setup();
+    /* cone_hi = 1000 (0x03E8) is fine with cone_lo = 0; then cone_lo = 5000 would
+     * invert them: exception 03, nothing written. */
+    const uint8_t hi[5] = {0x06, 0x00, LN_HR_CONE_HI, 0x03, 0xE8};
+    CHECK_EQ(req(hi, 5), 8);
+    EXPECT_EXC(0x03, 0x06, 0x00, LN_HR_CONE_LO, 0x13, 0x88);
+    CHECK_EQ(node.hr[LN_HR_CONE_LO], 0);
+    /* Both in one FC16: judged on the values after the whole write. */
+    EXPECT_EXC(0x03, 0x10, 0x00, LN_HR_CONE_LO, 0x00, 0x02, 0x04, 0x13, 0x88, 0x03, 0xE8);
+    CHECK_EQ(node.hr[LN_HR_CONE_HI], 1000);
+    /* Moving the window past the old hi in one request is fine (lo 2000, hi 5000). */
+    const uint8_t both[10] = {0x10, 0x00, LN_HR_CONE_LO, 0x00, 0x02, 0x04, 0x07, 0xD0, 0x13, 0x88};
+    CHECK_EQ(req(both, 10), 8);
+    CHECK_EQ(node.hr[LN_HR_CONE_LO], 2000);
+    CHECK_EQ(node.hr[LN_HR_CONE_HI], 5000);
+    /* A setpoint of 3000 committed now lies inside: no clamp. */
+    const uint8_t sp[5] = {0x06, 0x00, LN_HR_CONE_SP, 0x0B, 0xB8};
+    const uint8_t commit[5] = {0x06, 0x00, LN_HR_COMMIT, 0x00, 0x01};
+    CHECK_EQ(req(sp, 5), 8);
+    CHECK_EQ(req(commit, 5), 8);
+    CHECK_EQ(ln_reg_s16(ln_node_input(&node, LN_IR_TARGET(LN_MOTOR_CONE))), 3000);
+    CHECK_EQ(ln_node_input(&node, LN_IR_FAULTS), 0);
+}
+
 static void fc08_echo(void)
 {
     setup();
@@ -208,6 +234,7 @@ int main(void)
     RUN(fc06_exceptions);
     RUN(fc16_write_multiple);
     RUN(fc16_exceptions);
+    RUN(inverted_limits_refused);
     RUN(fc08_echo);
     RUN(unsupported_function_codes);
     RUN(device_failure_on_save);

@@ -70,7 +70,8 @@ int32_t ln_stall_allowance(uint32_t vmax);
  * motor is then stopped where it really is (state LN_MOTOR_STALLED). */
 bool ln_motor_check_stall(ln_motor_t *m, int32_t measured, int32_t allowed);
 
-/* Clamp x to [lo, hi]; if lo > hi the two are swapped first. */
+/* Clamp x to [lo, hi]; if lo > hi the two are swapped first (the node itself
+ * refuses inverted limits, so it never relies on that). */
 int32_t ln_clamp_limits(int32_t x, int32_t lo, int32_t hi, bool *clamped);
 
 /* Integer square root, floor(sqrt(x)). */
