@@ -143,6 +143,12 @@ else()
   if(LN_HAVE_LIBFUZZER)
     message(STATUS "fuzz_rtu: libFuzzer")
     target_compile_options(lampnode_core_fuzz PRIVATE -fsanitize=fuzzer-no-link)
+    # The motion profile's 64-bit arithmetic (an integer square root per motor per tick)
+    # took most of the run time under comparison tracing, which helps with the parser's
+    # constants, not with it: edge coverage only there (a source property, so it holds
+    # for motion.c in every target of a clang build; only this one has coverage).
+    set_source_files_properties(src/motion.c TARGET_DIRECTORY lampnode_core_fuzz
+      PROPERTIES COMPILE_OPTIONS -fno-sanitize-coverage=trace-cmp)
     add_executable(fuzz_rtu fuzz/fuzz_rtu.c tests/fake_platform.c)
     target_compile_options(fuzz_rtu PRIVATE -fsanitize=fuzzer)
     target_link_options(fuzz_rtu PRIVATE -fsanitize=fuzzer)

@@ -16,6 +16,9 @@
  *     3  send the next n+1 bytes as a PDU with a correct CRC to unit 1
  *        (to unit 0, broadcast, when n is odd) - reaches deep into the
  *        handlers without having to guess CRCs
+ * The program ends early once FUZZ_MAX_TICKS control ticks have run: ticks
+ * are the costly part, and a bounded cost per input keeps the rate of
+ * inputs up (a stall needs 20 ticks, a watchdog trip watchdog_ms).
  * Finally the whole input is also handed to the PDU layer directly.
  *
  * Checked (abort() on violation, which the fuzzer reports as a crash):
@@ -39,6 +42,8 @@
 #include "lampnode/modbus_pdu.h"
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
+
+#define FUZZ_MAX_TICKS 400u
 
 static fake_platform_t fp;
 static ln_node_t node;
@@ -208,7 +213,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     if (ln_node_init(&node, &fp.plat, 0xC0FFEEu) != LN_OK) {
         abort();
     }
-    while (i < size) {
+    while (i < size && node.ticks < FUZZ_MAX_TICKS) {
         uint8_t h = data[i++];
         size_t n = (size_t)(h >> 2);
         switch (h & 3u) {
