@@ -8,8 +8,10 @@ sequence number is written to ``commit``. Time may run faster than the wall cloc
 (``time_scale``) so tests of long moves stay short.
 
 Semantics that the firmware shares (see docs/registers.md):
-- a write whose value lies outside a register's [min, max] answers exception 03 and changes
-  nothing (a write-multiple is all or nothing); addresses past the table answer 02;
+- a write whose value lies outside a register's [min, max], or that would leave a motor's
+  travel limits inverted (lo > hi), answers exception 03 and changes nothing (a
+  write-multiple is all or nothing, acted on in address order); addresses past the table
+  answer 02;
 - commit clamps each setpoint to its travel limits and latches ``setpoint_clamped`` if it had to;
 - a stalled motor stops where it is and latches its stall bit; its target stays, and status
   ``moving`` no longer counts it (as the firmware does);
@@ -183,19 +185,27 @@ class LampNode:
                 v = decode(w, r.type)
                 if not r.min <= v <= r.max:
                     raise ModbusException(3)
+            self._check_limits_ordered(address, words)
             self.update()
-            commit = None
-            for k, w in enumerate(words):
+            for k, w in enumerate(words):  # in address order, as the firmware acts on them
                 a = address + k
                 if a == self.rm.h("control"):
                     self._control(w)
                     continue
                 self.hold[a] = w & 0xFFFF
                 if a == self.rm.h("commit"):
-                    commit = w
+                    self._commit(w)
             self.writes += 1
-            if commit is not None:
-                self._commit(commit)
+
+    def _check_limits_ordered(self, address: int, words: list[int]) -> None:
+        """Exception 03 if the write would leave some motor with lo > hi (judged on the
+        values after the whole request, so a window can move in one write-multiple)."""
+        after = list(self.hold)
+        after[address:address + len(words)] = words
+        for m in self.motors:
+            lo, hi = (self.rm.holding[f"{m}_{end}"] for end in ("lo", "hi"))
+            if decode(after[lo.address], lo.type) > decode(after[hi.address], hi.type):
+                raise ModbusException(3)
 
     def _check(self, address: int, count: int, size: int, max_count: int) -> None:
         if not 1 <= count <= max_count:

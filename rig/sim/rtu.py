@@ -9,6 +9,13 @@ e = s + n τ; the reply of m bytes goes out after t3.5 and is written to the pty
 byte would have arrived, at e + t3.5 + m τ; the line is free again t3.5 later. So a client
 sees the response times of a real 115200-baud line, never faster.
 
+Framing is the firmware's (firmware/src/modbus_rtu.c, :class:`RtuFramer`), so both answer the
+same byte stream alike: after each byte, a request is complete when the bytes from some
+offset form a request of the length its function code implies with a good CRC (leading noise
+and the rest of a partial frame before it are dropped); a silence ends any other frame,
+which is acted on if its CRC holds. A run longer than the 256-byte RTU ADU (Modbus over
+Serial Line v1.02 §2.5.1.1) cannot be a frame: it is discarded at the next silence.
+
 A slave never answers a bad CRC, a foreign unit id or a broadcast (unit 0, writes acted on).
 """
 
@@ -47,40 +54,121 @@ def gap_time(baud: int) -> float:
     return 1.75e-3 if baud > 19200 else 3.5 * char_time(baud)
 
 
-def request_length(buf: bytes) -> int | None:
-    """Length [bytes] of the RTU request frame at the start of ``buf``; None = need more,
-    -1 = unknown function (frame extends to the end of what arrived)."""
-    if len(buf) < 2:
+ADU_MAX = 256  # [bytes] the longest RTU frame: unit, PDU of up to 253 bytes, CRC
+_FIXED_LENGTH = {0x07: 4, 0x0B: 4, 0x0C: 4, 0x11: 4, 0x01: 8, 0x02: 8, 0x03: 8, 0x04: 8,
+                 0x05: 8, 0x06: 8, 0x08: 8, 0x16: 10}
+_COUNTED_LENGTH = {0x0F: (6, 9), 0x10: (6, 9), 0x17: (10, 13)}  # byte-count offset, overhead
+
+
+def request_length(buf: bytes | bytearray, at: int = 0) -> int | None:
+    """Length [bytes] of the RTU request frame starting at ``buf[at]`` by its function code
+    (the firmware's table); None = need more bytes, 0 = unknown (ends at a silence).
+    FC08 is taken with one data word; a longer diagnostics request ends at a silence."""
+    if len(buf) - at < 2:
         return None
-    fc = buf[1]
-    if fc in (3, 4, 6):
-        return 8
-    if fc == 16:
-        return None if len(buf) < 7 else 9 + buf[6]
-    return -1
+    fc = buf[at + 1]
+    if fc in _FIXED_LENGTH:
+        return _FIXED_LENGTH[fc]
+    if fc in _COUNTED_LENGTH:
+        where, overhead = _COUNTED_LENGTH[fc]
+        return None if len(buf) - at <= where else overhead + buf[at + where]
+    return 0
 
 
-def handle_pdu(node: LampNode, pdu: bytes) -> bytes:
-    """Act on one request PDU (function code + data) and return the response PDU."""
+def crc_ok(frame: bytes | bytearray) -> bool:
+    """At least 4 bytes whose last two are the CRC of the rest, low byte first."""
+    return len(frame) >= 4 and crc16(frame[:-2]) == frame[-2] | frame[-1] << 8
+
+
+class RtuFramer:
+    """Request frames out of a byte stream, as the firmware frames them.
+
+    :meth:`feed` returns the requests completed by the bytes given (by the length rule);
+    :meth:`silence` is called after t3.5 without bytes and returns what it ended, if that
+    is a frame. The buffer keeps the last :data:`ADU_MAX` bytes; a run that overflowed it
+    is never a frame."""
+
+    def __init__(self) -> None:
+        self.buf = bytearray()
+        self.overrun = False
+
+    @property
+    def pending(self) -> bool:
+        return bool(self.buf)
+
+    def feed(self, data: bytes) -> list[bytes]:
+        frames = []
+        for b in data:
+            if len(self.buf) == ADU_MAX:
+                del self.buf[0]
+                self.overrun = True
+            self.buf.append(b)
+            if (frame := self._length_rule()) is not None:
+                frames.append(frame)
+        return frames
+
+    def _length_rule(self) -> bytes | None:
+        buf = self.buf
+        for k in range(len(buf) - 3):
+            if buf[k] > 247:
+                continue  # not a unit id
+            want = request_length(buf, k)
+            if want and k + want == len(buf) and crc_ok(buf[k:]):
+                return self._take(k)
+        return None
+
+    def silence(self) -> bytes | None:
+        """End the frame: the bytes so far if their CRC holds and none was lost, else None."""
+        good = not self.overrun and crc_ok(self.buf)
+        frame = self._take(0)
+        return frame if good else None
+
+    def _take(self, at: int) -> bytes:
+        frame = bytes(self.buf[at:])
+        self.buf.clear()
+        self.overrun = False
+        return frame
+
+
+def handle_pdu(node: LampNode, pdu: bytes) -> bytes | None:
+    """Act on one request PDU (function code + data) and return the response PDU, or None
+    for no reply (an exception response seen on the line is not a request). A request of
+    a supported function with the wrong length for it is refused with exception 03, an
+    unsupported function (or FC08 sub-function ≠ 0) with 01, as the firmware does."""
     fc = pdu[0]
+    if fc & 0x80:
+        return None
     try:
-        if fc in (3, 4) and len(pdu) == 5:
+        if fc in (3, 4, 6) and len(pdu) != 5 or fc == 16 and len(pdu) < 6:
+            raise ModbusException(3)
+        if fc in (3, 4):
             addr, count = struct.unpack(">HH", pdu[1:5])
             regs = (node.read_holding if fc == 3 else node.read_input)(addr, count)
             return bytes([fc, 2 * len(regs)]) + struct.pack(f">{len(regs)}H", *regs)
-        if fc == 6 and len(pdu) == 5:
+        if fc == 6:
             addr, value = struct.unpack(">HH", pdu[1:5])
             node.write_holding(addr, [value])
             return pdu
-        if fc == 16 and len(pdu) >= 6:
+        if fc == 16:
             addr, count, nbytes = struct.unpack(">HHB", pdu[1:6])
             if nbytes != 2 * count or len(pdu) != 6 + nbytes:
                 raise ModbusException(3)
             node.write_holding(addr, list(struct.unpack(f">{count}H", pdu[6:])))
             return pdu[:5]
+        if fc == 8:
+            return diagnostics(pdu)
         raise ModbusException(1)
     except ModbusException as exc:
         return bytes([fc | 0x80, exc.code])
+
+
+def diagnostics(pdu: bytes) -> bytes:
+    """FC08: sub-function 0 (return query data) echoes the request; others are refused."""
+    if len(pdu) < 3:
+        raise ModbusException(3)
+    if pdu[1:3] != b"\0\0":
+        raise ModbusException(1)
+    return pdu
 
 
 def serve_pdu(nodes: dict[int, LampNode], unit: int, pdu: bytes) -> bytes | None:
@@ -122,44 +210,42 @@ class PtyRtuServer(PtyDevice):
         self.line_free = 0.0
 
     def _run(self) -> None:
-        buf = b""
+        framer = RtuFramer()
         t_first = 0.0
         while not self._stop.is_set():
-            r, _, _ = select.select([self.master], [], [], 0.005 if buf else 0.05)
+            r, _, _ = select.select([self.master], [], [], 0.005 if framer.pending else 0.05)
             if not r:
-                if buf:  # silence ends the frame: act on it if its CRC holds, else drop it
-                    self._frame(buf, t_first)
-                    buf = b""
+                if framer.pending:  # silence ends the frame: acted on if its CRC holds
+                    n = len(framer.buf)
+                    frame = framer.silence()
+                    if frame is None:
+                        self._line_busy(n, t_first)
+                        self.bad_crc += 1
+                    else:
+                        self._frame(frame, t_first)
                 continue
             try:
                 data = os.read(self.master, 4096)
             except OSError:
                 time.sleep(0.01)
                 continue
-            if not buf:
+            if not framer.pending:
                 t_first = time.monotonic()
-            buf += data
             self.bytes_in += len(data)
-            while buf:
-                n = request_length(buf)
-                if n is None:
-                    break
-                if n == -1:
-                    n = len(buf)
-                if len(buf) < n:
-                    break
-                frame, buf = buf[:n], buf[n:]
+            for frame in framer.feed(data):
                 self._frame(frame, t_first)
                 t_first = time.monotonic()
 
+    def _line_busy(self, n: int, t_rx: float) -> float:
+        """n bytes received from t_rx occupy the line; returns when their last byte ended."""
+        start = max(t_rx, self.line_free) if self.pace else t_rx
+        end = start + n * char_time(self.baud)
+        self.line_free = end + gap_time(self.baud)
+        return end
+
     def _frame(self, frame: bytes, t_rx: float) -> None:
         tau, gap = char_time(self.baud), gap_time(self.baud)
-        start = max(t_rx, self.line_free) if self.pace else t_rx
-        end = start + len(frame) * tau
-        self.line_free = end + gap
-        if len(frame) < 4 or crc16(frame[:-2]) != struct.unpack("<H", frame[-2:])[0]:
-            self.bad_crc += 1
-            return
+        end = self._line_busy(len(frame), t_rx)
         self.frames += 1
         unit, pdu = frame[0], frame[1:-2]
         reply = serve_pdu(self.nodes, unit, pdu)

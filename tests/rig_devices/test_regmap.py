@@ -47,4 +47,5 @@ def test_request_length_by_function_code():
     assert request_length(bytes.fromhex("0103")) == 8
     assert request_length(bytes.fromhex("011000000002")) is None  # byte count not yet seen
     assert request_length(bytes.fromhex("01100000000204")) == 13
-    assert request_length(bytes.fromhex("012b")) == -1
+    assert request_length(bytes.fromhex("012b")) == 0  # unknown: ends at a silence
+    assert request_length(bytes.fromhex("ff0103"), 1) == 8  # from an offset (after noise)
