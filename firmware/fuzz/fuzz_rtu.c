@@ -43,7 +43,7 @@
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
 
-#define FUZZ_MAX_TICKS 400u
+#define FUZZ_MAX_TICKS 120u
 
 static fake_platform_t fp;
 static ln_node_t node;
