@@ -8,9 +8,12 @@
 3. Stage every lamp: one write-multiple of its contiguous setpoint block, read back and
    compared. Staged values do not act, so a failure here leaves the whole rig unchanged: the
    cue is abandoned and nothing is committed.
-4. Commit every lamp (one register write each; Ctrl-C is deferred until all are done) and
-   send the DMX universes, so the picture changes at once. A node acts on a commit all or
-   nothing: a lamp has the whole old cue or the whole new one, never half.
+4. Commit every lamp (one register write each; Ctrl-C and SIGTERM are held until all are
+   sent) and send the DMX universes, so the picture changes at once. A node acts on a
+   commit all or nothing: a lamp has the whole old cue or the whole new one, never half.
+   A lamp whose commit failed is then labelled from its commit sequence read back (new,
+   old), else from how its commit requests ended (acknowledged: new; every one refused
+   with an exception: old); "unknown" only when neither tells.
 5. Await motion and fades (bounded by ``timeout_s``; progress on a terminal), then read the
    final state of every lamp.
 
@@ -24,10 +27,8 @@ from __future__ import annotations
 import math
 import signal
 import sys
-import threading
 import time
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, TypeVar
 
@@ -35,6 +36,7 @@ from rig.devices import open_bus, parse_url
 from rig.devices.base import Bus, WireStats
 from rig.devices.lamps import STAGE_NAMES, DmxLamp, NodeLamp, Poll
 from rig.errors import ConfigError, DeviceError, DeviceRefused, LimitError
+from rig.interrupts import Interrupted, held, interrupt_on_term
 from rig.patch import MOTORS, LampPatch, RigPatch
 from rig.regmap import load_regmap
 from twin.scene import Lamp, LampSetting, Scene
@@ -160,22 +162,6 @@ class _Retrier:
         raise AssertionError("unreachable")
 
 
-@contextmanager
-def _deferred_sigint() -> Iterator[list[bool]]:
-    """Hold Ctrl-C until the block ends (main thread only), then raise KeyboardInterrupt."""
-    hit: list[bool] = []
-    if threading.current_thread() is not threading.main_thread():
-        yield hit
-        return
-    old = signal.signal(signal.SIGINT, lambda *_: hit.append(True))
-    try:
-        yield hit
-    finally:
-        signal.signal(signal.SIGINT, old)
-    if hit:
-        raise KeyboardInterrupt
-
-
 # -- the sequence ---------------------------------------------------------------------------
 def apply_settings(patch: RigPatch, scene: Scene, settings: dict[str, LampSetting],
                    options: Options | None = None) -> ApplyResult:
@@ -183,40 +169,29 @@ def apply_settings(patch: RigPatch, scene: Scene, settings: dict[str, LampSettin
 
     Raises LimitError/ConfigError before anything is sent; otherwise returns an
     :class:`ApplyResult` (``success`` False names the lamps that failed and what they failed
-    to do, and says what state the rig is in).
+    to do, and says what state the rig is in). Ctrl-C or SIGTERM raise
+    :class:`rig.interrupts.Interrupted` whose ``result`` says what each lamp holds; during
+    the commit phase they are held until every commit is sent.
     """
     opt = options or Options()
     t0 = time.monotonic()
     targets = lamp_targets(patch, scene, settings)
-    outcomes: dict[str, LampOutcome] = {}
-    for name, (lp, lamp) in targets.items():
-        cmd = lp.device_values(lamp)
-        addr = f"{effective_url(lp, opt.backends)} " + (
-            f"unit {lp.unit}" if lp.kind == "modbus" else f"dmx {lp.dmx}")
-        outcomes[name] = LampOutcome(name=name, kind=lp.kind, address=addr, commanded=cmd,
-                                     commanded_twin=lp.twin_values(cmd))
+    outcomes = {name: _outcome(name, lp, lamp, opt) for name, (lp, lamp) in targets.items()}
     result = ApplyResult(success=False, message="", lamps=outcomes)
     if opt.dry_run:
         result.requests = dry_run_requests(patch, targets, outcomes, opt)
         result.success, result.message = True, "dry run: nothing sent"
         return result
     buses: dict[tuple[str, str], Bus] = {}
-    devices: dict[str, NodeLamp | DmxLamp] = {}
     retry = _Retrier(patch)
     try:
-        for name, (lp, _) in targets.items():
-            url = effective_url(lp, opt.backends)
-            key = (url, lp.kind)
-            if key not in buses:
-                kw = {"line": lp.bus} if url.startswith("sim") else {}
-                buses[key] = open_bus(url, lp.kind, **kw)
-                if lp.kind == "dmx":
-                    _seed_universe(patch, scene, opt, key, buses[key])
-            bus = buses[key]
-            devices[name] = NodeLamp(lp, bus) if lp.kind == "modbus" else DmxLamp(lp, bus)
-        _run(patch, devices, outcomes, result, retry, opt, buses)
-    except KeyboardInterrupt:
-        raise KeyboardInterrupt(result.message or "interrupted") from None
+        with interrupt_on_term():
+            devices = _open_devices(patch, scene, targets, opt, buses)
+            _Sequence(patch, devices, outcomes, result, retry, opt, buses).run()
+    except Interrupted as exc:
+        exc.args = (result.message or "interrupted",)
+        exc.result = result
+        raise
     finally:
         for bus in buses.values():
             try:
@@ -227,6 +202,32 @@ def apply_settings(patch: RigPatch, scene: Scene, settings: dict[str, LampSettin
         result.elapsed_s = time.monotonic() - t0
         result.stats = {f"{u} ({k})": b.stats for (u, k), b in buses.items()}
     return result
+
+
+def _outcome(name: str, lp: LampPatch, lamp: Lamp, opt: Options) -> LampOutcome:
+    cmd = lp.device_values(lamp)
+    addr = f"{effective_url(lp, opt.backends)} " + (
+        f"unit {lp.unit}" if lp.kind == "modbus" else f"dmx {lp.dmx}")
+    return LampOutcome(name=name, kind=lp.kind, address=addr, commanded=cmd,
+                       commanded_twin=lp.twin_values(cmd))
+
+
+def _open_devices(patch: RigPatch, scene: Scene, targets: dict[str, tuple[LampPatch, Lamp]],
+                  opt: Options, buses: dict[tuple[str, str], Bus]
+                  ) -> dict[str, NodeLamp | DmxLamp]:
+    """Open each bus of the cue once (into ``buses``) and put the cue's lamps on them."""
+    devices: dict[str, NodeLamp | DmxLamp] = {}
+    for name, (lp, _) in targets.items():
+        url = effective_url(lp, opt.backends)
+        key = (url, lp.kind)
+        if key not in buses:
+            kw = {"line": lp.bus} if url.startswith("sim") else {}
+            buses[key] = open_bus(url, lp.kind, **kw)
+            if lp.kind == "dmx":
+                _seed_universe(patch, scene, opt, key, buses[key])
+        bus = buses[key]
+        devices[name] = NodeLamp(lp, bus) if lp.kind == "modbus" else DmxLamp(lp, bus)
+    return devices
 
 
 def _seed_universe(patch: RigPatch, scene: Scene, opt: Options, key: tuple[str, str],
@@ -241,87 +242,248 @@ def _seed_universe(patch: RigPatch, scene: Scene, opt: Options, key: tuple[str, 
             bus.commit(lp.dmx, len(data))
 
 
-def _run(patch: RigPatch, devices: dict[str, NodeLamp | DmxLamp],
-         outcomes: dict[str, LampOutcome], result: ApplyResult, retry: _Retrier,
-         opt: Options, buses: dict[tuple[str, str], Bus]) -> None:
-    phase = "identify"
-    tw = time.monotonic()
-    try:
-        for name, dev in devices.items():
-            o = outcomes[name]
+# what each lamp holds, as reported in LampOutcome.state
+UNCHANGED = "unchanged (cue abandoned before commit)"
+NEW = "new cue"
+NEW_COMMITTED = "new cue committed"
+OLD = "old cue (commit not taken)"
+UNKNOWN = "unknown: the whole old cue or the whole new one"
+
+
+@dataclass
+class _Sequence:
+    """One apply after the check: identify → stage → commit → settle → await → conclude.
+
+    ``tries`` records, per lamp, how each commit request ended ("acked", "refused" or
+    "lost"): with the commit sequence read back afterwards it tells each lamp's state."""
+
+    patch: RigPatch
+    devices: dict[str, NodeLamp | DmxLamp]
+    outcomes: dict[str, LampOutcome]
+    result: ApplyResult
+    retry: _Retrier
+    opt: Options
+    buses: dict[tuple[str, str], Bus]
+    phase: str = "identify"
+    tries: dict[str, list[str]] = field(default_factory=dict)
+    old_seq: dict[str, int] = field(default_factory=dict)
+
+    def run(self) -> None:
+        tw = time.monotonic()
+        try:
+            if not self.identify() or not self.stage():
+                return
+            self.phase = "commit"
+            with held() as hits:  # Ctrl-C / SIGTERM wait until every commit is sent
+                self.commit()
+            self.settle()
+            if hits:
+                raise Interrupted("", hits[0])
+            self.phase = "await"
+            _await(self.patch, self.devices, self.outcomes, self.retry, self.opt)
+            self.result.wire_s = time.monotonic() - tw
+        except Interrupted as exc:
+            self.interrupted(exc)
+            raise
+        self.conclude()
+
+    # -- stages -------------------------------------------------------------------------
+    def identify(self) -> bool:
+        """Read every node's identity, travel limits and commit sequence; clear faults."""
+        for name, dev in self.devices.items():
+            o = self.outcomes[name]
             try:
-                retry(dev.bus, dev.identify)
+                self.retry(dev.bus, dev.identify)
                 if dev.faults:
-                    retry(dev.bus, dev.clear_faults)
+                    self.retry(dev.bus, dev.clear_faults)
             except DeviceError as exc:
                 o.error = f"failed to identify: {exc}"
-                return _abandon(result, outcomes, name, "identify")
+                return self.abandon(name)
             if isinstance(dev, NodeLamp):
-                for m in MOTORS:
-                    lo, hi = dev.travel[m]
-                    v = o.commanded[m]
-                    if not lo <= v <= hi:
-                        raise LimitError(f"{m} needs {v} steps, outside the node's travel "
-                                         f"limits {lo}..{hi}; nothing was written",
-                                         where=f"lamp '{name}'", key=m)
+                _check_travel(dev, o)
             o.phase = "identified"
-        phase = "stage"
-        for name, dev in devices.items():
-            o = outcomes[name]
+        return True
+
+    def stage(self) -> bool:
+        """Write (and read back) every lamp's setpoints; nothing acts yet."""
+        self.phase = "stage"
+        p = self.patch
+        for name, dev in self.devices.items():
+            o = self.outcomes[name]
             try:
                 if isinstance(dev, NodeLamp):
-                    words = dev.stage_words(o.commanded, patch.fade_ms, patch.motor_speed,
-                                            patch.motor_accel)
-                    if opt.per_register:
-                        _stage_per_register(dev, words, retry)
+                    words = dev.stage_words(o.commanded, p.fade_ms, p.motor_speed,
+                                            p.motor_accel)
+                    if self.opt.per_register:
+                        _stage_per_register(dev, words, self.retry)
                     else:
-                        retry(dev.bus, lambda d=dev, w=words: d.stage(w))
+                        self.retry(dev.bus, lambda d=dev, w=words: d.stage(w))
                 else:
                     data = dev.channel_bytes(o.commanded)
-                    retry(dev.bus, lambda d=dev, b=data: d.stage(b))
+                    self.retry(dev.bus, lambda d=dev, b=data: d.stage(b))
             except DeviceError as exc:
                 o.error = f"failed to stage its setpoints: {exc}"
-                return _abandon(result, outcomes, name, "stage")
+                return self.abandon(name)
             o.phase = "staged"
-        phase = "commit"
-        with _deferred_sigint():
-            for name, dev in devices.items():
-                o = outcomes[name]
-                seq = dev.commit_seq % 65535 + 1
-                try:
-                    retry(dev.bus, lambda d=dev, s=seq: d.commit(s))
-                    dev.commit_seq = seq
-                    o.phase, o.state = "committed", "new cue committed"
-                except DeviceError as exc:
-                    o.error = f"failed to commit: {exc}"
-                    o.state = "unknown: the whole old cue or the whole new one"
-                result.committed = True
-            for bus in buses.values():
-                try:
-                    retry(bus, bus.flush)
-                except DeviceError as exc:
-                    for name, dev in devices.items():
-                        if dev.bus is bus:
-                            outcomes[name].error = f"failed to send the DMX frame: {exc}"
-                            outcomes[name].state = "unknown"
-        phase = "await"
-        _await(patch, devices, outcomes, retry, opt)
-        result.wire_s = time.monotonic() - tw
-    except KeyboardInterrupt:
-        if phase in ("identify", "stage"):
-            result.message = "interrupted before commit: nothing changed on the rig"
-        elif phase == "await":
-            result.message = ("interrupted while lamps were moving: every lamp has its whole "
-                              "new cue committed and goes on to it")
+        return True
+
+    def commit(self) -> None:
+        """Commit every lamp (sequence + 1) and send the DMX universes."""
+        for name, dev in self.devices.items():
+            o = self.outcomes[name]
+            self.old_seq[name] = dev.commit_seq
+            seq = dev.commit_seq % 65535 + 1
+            tries = self.tries.setdefault(name, [])
+            try:
+                self.retry(dev.bus, lambda d=dev, s=seq, t=tries: _commit_once(d, s, t))
+                o.phase, o.state = "committed", NEW_COMMITTED
+            except DeviceError as exc:
+                o.error = f"failed to commit: {exc}"
+                o.state = UNKNOWN
+            dev.commit_seq = seq
+            self.result.committed = True
+        for bus in self.buses.values():
+            try:
+                self.retry(bus, bus.flush)
+            except DeviceError as exc:
+                for name, dev in self.devices.items():
+                    if dev.bus is bus:
+                        self.outcomes[name].error = f"failed to send the DMX frame: {exc}"
+                        self.outcomes[name].state = "unknown"
+
+    def settle(self) -> None:
+        """Label each lamp whose commit failed by reading its commit sequence back."""
+        for name, dev in self.devices.items():
+            o = self.outcomes[name]
+            if isinstance(dev, NodeLamp) and o.phase == "staged":
+                _label_commit(o, dev, self.old_seq[name], self.tries.get(name, []),
+                              self._read_back(dev))
+
+    def _read_back(self, dev: NodeLamp) -> Poll | None:
+        try:
+            return self.retry(dev.bus, dev.poll)
+        except DeviceError:
+            return None
+
+    def interrupted(self, exc: Interrupted) -> None:
+        """Say what the rig holds after Ctrl-C / SIGTERM; read back lamps not yet reported."""
+        what = "Ctrl-C" if exc.signum == signal.SIGINT else signal.Signals(exc.signum).name
+        if self.phase in ("identify", "stage"):
+            for o in self.outcomes.values():
+                o.state = UNCHANGED
+            self.result.message = f"interrupted ({what}) before commit: nothing changed on " \
+                                  "the rig"
+            return
+        for name, dev in self.devices.items():
+            o = self.outcomes[name]
+            if o.reported is None and isinstance(dev, NodeLamp):
+                _report(o, dev, self._read_back(dev))
+            elif o.reported is None:  # DMX: the values being sent
+                _fill_report(o, dev, dev.poll())
+        if self.phase == "await":
+            self.result.message = (f"interrupted ({what}) while lamps were moving: every "
+                                   "lamp has its whole new cue committed and goes on to it")
         else:
-            result.message = "interrupted during commit: each lamp has its whole old or new cue"
+            self.result.message = (f"interrupted ({what}) during commit: every commit was "
+                                   "sent first; " + _summary(self.outcomes))
+
+    def abandon(self, name: str) -> bool:
+        for o in self.outcomes.values():
+            o.state = UNCHANGED
+        self.result.success = False
+        self.result.message = (f"lamp '{name}' {self.outcomes[name].error}; cue abandoned "
+                               "before commit: no lamp was changed")
+        return False
+
+    def conclude(self) -> None:
+        failed = [n for n, o in self.outcomes.items() if o.error]
+        self.result.success = not failed
+        if failed:
+            self.result.message = "; ".join(f"lamp '{n}' {self.outcomes[n].error}"
+                                            for n in failed)
+            if any(o.state != NEW for o in self.outcomes.values()):
+                self.result.message += "; " + _summary(self.outcomes)
+        else:
+            self.result.message = f"applied to {len(self.outcomes)} lamps"
+
+
+def _check_travel(dev: NodeLamp, o: LampOutcome) -> None:
+    """A setpoint outside the node's own travel limits is refused before any write."""
+    for m in MOTORS:
+        lo, hi = dev.travel[m]
+        v = o.commanded[m]
+        if not lo <= v <= hi:
+            raise LimitError(f"{m} needs {v} steps, outside the node's travel limits "
+                             f"{lo}..{hi}; nothing was written", where=f"lamp '{o.name}'",
+                             key=m)
+
+
+def _commit_once(dev: NodeLamp | DmxLamp, seq: int, tries: list[str]) -> None:
+    """One commit request, its fate recorded: acknowledged, refused (a Modbus exception:
+    the node did not act, all or nothing) or lost (no reply: it may or may not have)."""
+    try:
+        dev.commit(seq)
+    except DeviceRefused as exc:
+        tries.append(f"refused (exception {exc.code})")
         raise
-    failed = [n for n, o in outcomes.items() if o.error]
-    result.success = not failed
-    if failed:
-        result.message = "; ".join(f"lamp '{n}' {outcomes[n].error}" for n in failed)
+    except DeviceError:
+        tries.append("lost")
+        raise
+    tries.append("acked")
+
+
+def _label_commit(o: LampOutcome, dev: NodeLamp, old: int, tries: list[str], p: Poll | None
+                  ) -> None:
+    """The true state of a lamp whose commit failed: from its commit sequence read back
+    (``old`` before the commit), else from how its commit requests ended; "unknown" only
+    when neither tells."""
+    new = dev.commit_seq
+    if p is not None and p.commit_seq == new:
+        o.phase, o.state, o.error = "committed", NEW_COMMITTED, None  # only the reply was lost
+    elif p is not None and p.commit_seq == old:
+        o.state = "old cue (" + ("commit refused" if tries and all(
+            t.startswith("refused") for t in tries) else "commit not taken") + ")"
+    elif p is not None:
+        o.state = (f"unknown: commit sequence {p.commit_seq} is neither the old {old} nor "
+                   f"the new {new} (another controller?)")
+    elif "acked" in tries:
+        o.phase, o.state = "committed", "new cue committed (acknowledged); no read-back"
+    elif tries and all(t.startswith("refused") for t in tries):
+        o.state = "old cue (commit refused; no read-back)"
     else:
-        result.message = f"applied to {len(outcomes)} lamps"
+        o.state = UNKNOWN
+    if p is not None:
+        _fill_report(o, dev, p)
+
+
+def _fill_report(o: LampOutcome, dev: NodeLamp | DmxLamp, p: Poll) -> None:
+    o.reported = dict(p.values)
+    o.reported_twin = dev.patch.twin_values(p.values)
+    o.faults = p.faults
+
+
+def _report(o: LampOutcome, dev: NodeLamp, p: Poll | None) -> None:
+    """After an interruption: the lamp's state from one read-back."""
+    if p is None:
+        if o.phase != "committed":
+            o.state = UNKNOWN
+        return
+    _fill_report(o, dev, p)
+    if p.commit_seq == dev.commit_seq and o.phase in ("committed", "staged"):
+        o.phase, o.error = "committed", None
+        o.state = NEW_COMMITTED + ("; still moving" if p.busy else "")
+    elif o.phase == "staged":
+        o.state = OLD
+
+
+def _summary(outcomes: dict[str, LampOutcome]) -> str:
+    """Which lamps hold which cue, for the closing message."""
+    groups: dict[str, list[str]] = {}
+    for n, o in outcomes.items():
+        key = ("new cue" if o.state.startswith("new cue") else
+               "old cue" if o.state.startswith(("old cue", "unchanged")) else "unknown")
+        groups.setdefault(key, []).append(n)
+    return "; ".join(f"{k}: {', '.join(v)}" for k, v in groups.items())
 
 
 def _stage_per_register(dev: NodeLamp, words: list[int], retry: _Retrier) -> None:
@@ -334,79 +496,74 @@ def _stage_per_register(dev: NodeLamp, words: list[int], retry: _Retrier) -> Non
             raise DeviceError(f"register {a} read back {back}, wrote {w}", device=dev.name)
 
 
-def _abandon(result: ApplyResult, outcomes: dict[str, LampOutcome], name: str, what: str
-             ) -> None:
-    for o in outcomes.values():
-        o.state = "unchanged (cue abandoned before commit)"
-    result.success = False
-    result.message = (f"lamp '{name}' {outcomes[name].error}; cue abandoned before commit: "
-                      "no lamp was changed")
-
-
 def _await(patch: RigPatch, devices: dict[str, NodeLamp | DmxLamp],
            outcomes: dict[str, LampOutcome], retry: _Retrier, opt: Options) -> None:
-    live = {n: d for n, d in devices.items() if outcomes[n].phase == "committed"}
+    """Poll the committed lamps until motion and fades end (or ``timeout_s``), then fill
+    in what every lamp reports."""
+    pending = {n: d for n, d in devices.items() if outcomes[n].phase == "committed"}
     deadline = time.monotonic() + patch.timeout_s
     start: dict[str, Poll] = {}
     last: dict[str, Poll] = {}
-    pending = dict(live)
     try:
         while pending:
             for name, dev in list(pending.items()):
-                o = outcomes[name]
                 try:
                     p = retry(dev.bus, dev.poll)
                 except DeviceError as exc:
-                    o.error = f"failed to report its state after commit: {exc}"
-                    o.state = "unknown: the whole old cue or the whole new one"
+                    outcomes[name].error = f"failed to report its state after commit: {exc}"
+                    outcomes[name].state = NEW_COMMITTED + "; its state could not be read back"
                     del pending[name]
                     continue
                 start.setdefault(name, p)
                 last[name] = p
-                if p.commit_seq != dev.commit_seq:
-                    o.error = (f"did not act on commit {dev.commit_seq} "
-                               f"(reports {p.commit_seq})")
-                    o.state = "old cue (commit not taken)"
+                if _judge_poll(outcomes[name], dev, p) or not opt.wait or not p.busy:
                     del pending[name]
-                    continue
-                tgt = {k: o.commanded[k] for k in p.targets if k in o.commanded}
-                if any(p.targets[k] != v for k, v in tgt.items()):
-                    diff = ", ".join(f"{k} {p.targets[k]} (sent {v})" for k, v in tgt.items()
-                                     if p.targets[k] != v)
-                    o.error = f"took other targets than commanded: {diff}"
-                stalls = [f[len("stall_"):] for f in p.faults if f.startswith("stall_")]
-                if stalls:  # the node gave up that motor; the others go on to their targets
-                    o.error = "failed to move " + ", ".join(
-                        f"{m}: motor stalled at {p.values[m]} steps (target {o.commanded[m]})"
-                        for m in stalls)
-                    o.state = "new cue committed; stalled motor stopped short"
-                if not opt.wait or not p.busy:
-                    del pending[name]
+            if pending and time.monotonic() > deadline:
+                for name in pending:
+                    outcomes[name].error = (f"failed to finish moving/fading within "
+                                            f"{patch.timeout_s:g} s")
+                    outcomes[name].state = NEW_COMMITTED + "; still moving"
+                break
             if pending:
-                if time.monotonic() > deadline:
-                    for name in pending:
-                        outcomes[name].error = (f"failed to finish moving/fading within "
-                                                f"{patch.timeout_s:g} s")
-                        outcomes[name].state = "new cue committed; still moving"
-                    break
                 _progress(opt, start, last, pending, outcomes)
                 time.sleep(opt.poll_s)
     finally:
         if opt.progress is not None and start:
             opt.progress.write("\r\033[K")
             opt.progress.flush()
-        for name, p in last.items():
-            o = outcomes[name]
-            o.reported = dict(p.values)
-            o.reported_twin = devices[name].patch.twin_values(p.values)
-            o.faults = p.faults
-            if o.error is None:
-                o.phase, o.state = "done", "new cue"
-        for name, dev in devices.items():  # DMX lamps report what is being sent
-            if isinstance(dev, DmxLamp) and outcomes[name].reported is None:
-                p = dev.poll()
-                outcomes[name].reported = p.values
-                outcomes[name].reported_twin = dev.patch.twin_values(p.values)
+        _final_report(devices, outcomes, last)
+
+
+def _judge_poll(o: LampOutcome, dev: NodeLamp | DmxLamp, p: Poll) -> bool:
+    """Check one report against the cue; True when there is nothing more to wait for."""
+    if p.commit_seq != dev.commit_seq:
+        o.error = f"did not act on commit {dev.commit_seq} (reports {p.commit_seq})"
+        o.state = OLD
+        return True
+    tgt = {k: o.commanded[k] for k in p.targets if k in o.commanded}
+    if any(p.targets[k] != v for k, v in tgt.items()):
+        diff = ", ".join(f"{k} {p.targets[k]} (sent {v})" for k, v in tgt.items()
+                         if p.targets[k] != v)
+        o.error = f"took other targets than commanded: {diff}"
+    stalls = [f[len("stall_"):] for f in p.faults if f.startswith("stall_")]
+    if stalls:  # the node gave up that motor; the others go on to their targets
+        o.error = "failed to move " + ", ".join(
+            f"{m}: motor stalled at {p.values[m]} steps (target {o.commanded[m]})"
+            for m in stalls)
+        o.state = NEW_COMMITTED + "; stalled motor stopped short"
+    return False
+
+
+def _final_report(devices: dict[str, NodeLamp | DmxLamp], outcomes: dict[str, LampOutcome],
+                  last: dict[str, Poll]) -> None:
+    for name, p in last.items():
+        o = outcomes[name]
+        _fill_report(o, devices[name], p)
+        if o.error is None:
+            o.phase, o.state = "done", NEW
+    for name, dev in devices.items():  # DMX lamps report what is being sent
+        if isinstance(dev, DmxLamp) and outcomes[name].reported is None:
+            _fill_report(outcomes[name], dev, dev.poll())
 
 
 def _progress(opt: Options, start: dict[str, Poll], last: dict[str, Poll],

@@ -92,9 +92,9 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:  # output piped into head, less, ...: not an error
         sys.stderr.close()
         return 0
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:  # 130 for Ctrl-C, 143 for SIGTERM (128 + signal)
         print("rig: interrupted", file=sys.stderr)
-        return 130
+        return getattr(exc, "exit_status", 130)
 
 
 if __name__ == "__main__":

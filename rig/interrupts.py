@@ -25,11 +25,13 @@ HELD = (signal.SIGINT, signal.SIGTERM)
 
 
 class Interrupted(KeyboardInterrupt):
-    """Ctrl-C or SIGTERM; ``signum`` says which (exit status 128 + signum by convention)."""
+    """Ctrl-C or SIGTERM; ``signum`` says which (exit status 128 + signum by convention).
+    ``result``: what the interrupted work leaves behind, when it says (e.g. an ApplyResult)."""
 
     def __init__(self, message: str = "", signum: int = signal.SIGINT) -> None:
         super().__init__(message)
         self.signum = signum
+        self.result: object = None
 
     @property
     def exit_status(self) -> int:

@@ -15,6 +15,7 @@ from rig.apply import ApplyResult, Options, apply_settings, describe_twin, progr
 from rig.calibration import add_calibration_argument, calibrated
 from rig.config import load_config
 from rig.errors import ApplyError
+from rig.interrupts import Interrupted
 from rig.patch import rig_patch
 from rig.report import table
 from rig.settings import load_settings
@@ -76,11 +77,17 @@ def print_result(res: ApplyResult, as_json: bool) -> None:
         print(f"{res.message}; {res.retries} retries; {res.elapsed_s:.2f} s")
 
 
-def apply_and_report_interrupt(*a, **kw) -> ApplyResult:  # noqa: ANN002, ANN003
-    """apply_settings, telling on stderr what state Ctrl-C left the rig in."""
+def apply_and_report_interrupt(*a, as_json: bool = False, **kw) -> ApplyResult:  # noqa: ANN002, ANN003
+    """apply_settings; on Ctrl-C or SIGTERM, print what each lamp holds (the table, or the
+    JSON object) and say on stderr what state the rig is in, then re-raise."""
     try:
         return apply_settings(*a, **kw)
-    except KeyboardInterrupt as exc:
+    except Interrupted as exc:
+        if isinstance(exc.result, ApplyResult) and exc.result.lamps:
+            if not as_json and exc.result.committed:
+                print(outcome_table(exc.result))
+            elif as_json:
+                print(json.dumps(result_json(exc.result), indent=2))
         if str(exc):
             print(f"\nrig: {exc}", file=sys.stderr)
         raise
@@ -90,7 +97,8 @@ def run(args: argparse.Namespace) -> int:
     cfg = calibrated(load_config(args.config), args.calibration)
     patch = rig_patch(cfg)
     settings = load_settings(args.settings, cfg.scene)
-    res = apply_and_report_interrupt(patch, cfg.scene, settings, options(args))
+    res = apply_and_report_interrupt(patch, cfg.scene, settings, options(args),
+                                     as_json=args.json)
     print_result(res, args.json)
     if not res.success:
         raise ApplyError(res.message, result=res)

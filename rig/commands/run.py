@@ -65,7 +65,8 @@ def run(args: argparse.Namespace) -> int:
     cfg = calibrated(load_config(args.config), args.calibration)
     patch = rig_patch(cfg)
     settings, planned, note, level = plan_settings(cfg)
-    res = apply_and_report_interrupt(patch, cfg.scene, settings, options(args, DEFAULT_BACKEND))
+    res = apply_and_report_interrupt(patch, cfg.scene, settings, options(args, DEFAULT_BACKEND),
+                                     as_json=args.json)
     if res.requests:
         if args.json:
             print(json.dumps(result_json(res), indent=2))

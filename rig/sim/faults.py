@@ -16,7 +16,8 @@ from dataclasses import dataclass, field
 class Faults:
     """What goes wrong next.
 
-    ``drop_replies``: act on the next N requests but send no reply.
+    ``drop_replies``: act on the next N requests but send no reply (``drop_fc``: only
+    requests of that function code count).
     ``drop_requests``: ignore the next N requests entirely (lost on the line).
     ``delay_s`` [s]: add this to every reply (a slow node; beyond the client timeout = no reply),
     or to the next ``delay_count`` replies only.
@@ -31,6 +32,7 @@ class Faults:
     """
 
     drop_replies: int = 0
+    drop_fc: int | None = None
     drop_requests: int = 0
     delay_s: float = 0.0
     delay_count: int | None = None
@@ -42,12 +44,14 @@ class Faults:
     stall: set[str] = field(default_factory=set)
     disconnected: bool = False
     requests_seen: int = 0
+    last_fc: int = 0
     _lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
 
     def on_request(self, function_code: int) -> str:
         """Classify the next request: "ok", "silent" (no action, no reply), "exception"."""
         with self._lock:
             self.requests_seen += 1
+            self.last_fc = function_code
             if self.disconnected:
                 return "silent"
             if self.disconnect_after is not None:
@@ -67,7 +71,7 @@ class Faults:
     def on_reply(self) -> str:
         """What happens to a reply: "send", "drop" or "corrupt"."""
         with self._lock:
-            if self.drop_replies > 0:
+            if self.drop_replies > 0 and self.drop_fc in (None, self.last_fc):
                 self.drop_replies -= 1
                 return "drop"
             if self.corrupt_crc > 0:
@@ -96,6 +100,7 @@ class Faults:
         """No more faults (stalled motors are freed too)."""
         with self._lock:
             self.drop_replies = self.drop_requests = self.corrupt_crc = 0
+            self.drop_fc = None
             self.exception, self.exception_count, self.exception_fc = None, 0, None
             self.delay_s, self.delay_count = 0.0, None
             self.disconnect_after = None

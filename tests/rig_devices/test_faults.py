@@ -14,7 +14,7 @@ import time
 
 import pytest
 
-from rig.apply import _deferred_sigint
+from rig.interrupts import held
 from tests.rig_devices.helpers import CUE_NODES, EXPECT_NODES, apply_cue
 
 DEFAULT_TARGETS = {"level_target": 0, "door_x_min_target": -9000, "cone_target": 3000}
@@ -167,14 +167,14 @@ def test_ctrl_c_while_moving_leaves_the_whole_cue_committed(rtu, nodes, write_co
     assert_whole_new(nodes[2])
 
 
-def test_ctrl_c_is_held_until_every_commit_is_sent():
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_signals_are_held_until_the_block_ends(signum):
     done = []
-    with pytest.raises(KeyboardInterrupt):
-        with _deferred_sigint():
-            os.kill(os.getpid(), signal.SIGINT)
-            time.sleep(0.05)
-            done.append("commit of the last lamp")
-    assert done == ["commit of the last lamp"]
+    with held() as hits:
+        os.kill(os.getpid(), signum)
+        time.sleep(0.05)
+        done.append("commit of the last lamp")
+    assert done == ["commit of the last lamp"] and hits == [signum]
 
 
 def test_motion_timeout_is_reported(rtu, nodes, write_config):
@@ -188,3 +188,42 @@ def test_motion_timeout_is_reported(rtu, nodes, write_config):
     assert not res.success
     assert "lamp 'key' failed to finish moving/fading within 0.3 s" in res.message
     assert res.lamps["key"].state == "new cue committed; still moving"
+
+
+# -- a commit phase that fails halfway: each lamp labelled from its commit sequence read back
+def test_a_refused_commit_is_the_old_cue(server, nodes, write_config):
+    f = nodes[2].faults  # back refuses its commit (FC06) with exception 4, every try
+    f.exception, f.exception_count, f.exception_fc = 4, 100, 6
+    res = apply_cue(write_config(url_of(server)), CUE_NODES)
+    assert not res.success and res.committed
+    assert "lamp 'back' failed to commit" in res.message and "exception 4" in res.message
+    assert res.lamps["back"].state == "old cue (commit refused)"
+    assert res.lamps["key"].state == "new cue"
+    assert "new cue: key" in res.message and "old cue: back" in res.message
+    assert_whole_new(nodes[1])
+    assert_untouched(nodes[2])
+    # and what back reports is its real (old) state: power-up level 0, cone 3000 steps
+    assert res.lamps["back"].reported["level"] == 0
+    assert res.lamps["back"].reported["cone"] == 3000
+
+
+def test_a_commit_whose_replies_are_all_lost_but_acted_is_the_new_cue(server, nodes,
+                                                                       write_config):
+    f = nodes[2].faults  # back acts on its commit, but no reply to it ever arrives
+    f.drop_replies, f.drop_fc = 100, 6
+    res = apply_cue(write_config(url_of(server)), CUE_NODES)
+    assert f.drop_replies == 100 - 4  # 1 try + 3 retries, each acted on, none answered
+    assert res.success, res.message  # the read-back shows commit 1: its cue is the new one
+    assert res.lamps["back"].state == "new cue"
+    assert res.lamps["back"].reported == res.lamps["back"].commanded
+    assert_whole_new(nodes[2])
+
+
+def test_an_acknowledged_commit_then_silence_is_the_new_cue(server, nodes, write_config):
+    nodes[2].faults.disconnect_after = 5  # identify 2 + stage 2 + commit answered, then gone
+    res = apply_cue(write_config(url_of(server)), CUE_NODES)
+    assert not res.success
+    assert res.lamps["back"].state == "new cue committed; its state could not be read back"
+    assert "lamp 'back' failed to report its state after commit" in res.message
+    nodes[2].faults.reconnect()
+    assert_whole_new(nodes[2])
