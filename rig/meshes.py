@@ -41,7 +41,7 @@ def parse_scene_geometry(sec: Section, cfg: Any) -> SetGeometry:
     """The [scene] Section → :class:`twin.fidelity.SetGeometry` (mesh and fidelity defaults)."""
     level = sec.string("fidelity", "direct", choices=LEVELS)
     samples = sec.integer("samples", 64, lo=1, hi=1 << 20)
-    bounces = parse_bounces(sec, sec.raw("bounces", 3))
+    bounces = parse_bounces(sec, sec.raw("bounces", "auto"))
     tolerance = sec.number("tolerance", None, lo=0.0, hi=1.0, lo_open=True)
     if tolerance is not None and tolerance >= 1.0:
         raise sec.error("tolerance", f"must be < 1 (a relative tolerance), got {tolerance:g}")
@@ -56,7 +56,7 @@ def parse_scene_geometry(sec: Section, cfg: Any) -> SetGeometry:
 
 
 def parse_bounces(sec: Section, raw: Any) -> int | None:
-    """An integer ≥ 0, or "auto" (until the tolerance) → None."""
+    """An integer ≥ 0, or "auto" (unbiased: Russian roulette, see twin.bounce) → None."""
     if raw == "auto":
         return None
     if isinstance(raw, bool) or not isinstance(raw, int) or raw < 0 or raw > 1000:

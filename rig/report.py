@@ -40,6 +40,7 @@ def prediction_json(pred: Prediction, scene: Scene) -> dict[str, Any]:
             "lux": rounded(pred.lux[i], 6),
             "rgb": [rounded(v, 6) for v in pred.rgb[i]],
             "lux_err": rounded(pred.lux_err[i], 3),
+            **_err_parts(pred, i),
             "wish": t.lux,
             "contributions": {n: rounded(v, 6) for n, v in contributions(pred, i)},
         }
@@ -51,6 +52,16 @@ def prediction_json(pred: Prediction, scene: Scene) -> dict[str, Any]:
         out["explanation"] = list(pred.explanation)
         out["choices"] = dict(pred.choices)
     return out
+
+
+def _err_parts(pred: Prediction, i: int) -> dict[str, float]:
+    """``lux_err``'s two parts where the prediction has them (twin.fidelity): the standard
+    error of the sampled parts and the bound on the bounce light not gathered."""
+    stat = getattr(pred, "lux_err_stat", None)
+    trunc = getattr(pred, "lux_err_truncation", None)
+    if stat is None or trunc is None:
+        return {}
+    return {"lux_err_stat": rounded(stat[i], 3), "lux_err_truncation": rounded(trunc[i], 3)}
 
 
 def table(headers: list[str], rows: list[list[str]], align: str | None = None) -> str:

@@ -8,17 +8,22 @@ from types import ModuleType
 import pytest
 
 
-def both_paths(module: ModuleType, name: str, built: str, attr: str = "_C"):
+def both_paths(module: ModuleType, name: str, built: str, attr: str = "_C",
+               also: tuple[ModuleType, ...] = ()):
     """An autouse, module-scoped fixture called ``name``, parametrised "c" / "numpy": "c" runs
-    with ``module.<attr>`` as loaded (skipped when ``built`` is not built), "numpy" with None."""
-    compiled = getattr(module, attr)
+    with ``module.<attr>`` as loaded (skipped when ``built`` is not built), "numpy" with None.
+    ``also``: more modules whose ``<attr>`` switches with it (code that calls several
+    kernels)."""
+    modules = (module, *also)
+    compiled = [getattr(m, attr) for m in modules]
 
     @pytest.fixture(scope="module", params=["c", "numpy"], autouse=True, name=name)
     def path(request):
-        if request.param == "c" and compiled is None:
+        if request.param == "c" and any(c is None for c in compiled):
             pytest.skip(f"{built} is not built (or LAMPRIG_NATIVE=off)")
         with pytest.MonkeyPatch.context() as mp:
-            mp.setattr(module, attr, compiled if request.param == "c" else None)
+            for m, c in zip(modules, compiled, strict=True):
+                mp.setattr(m, attr, c if request.param == "c" else None)
             yield request.param
 
     return path

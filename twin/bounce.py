@@ -8,31 +8,53 @@ diffuse surface point x is L = ρ(x) E(x)/π, so with cosine-weighted directions
 (pdf cos θ/π) each path estimates E_ind = Σ_j β_j ρ_j E_dir(x_j), where x_j is the j-th
 surface the path meets, E_dir(x_j) its direct illuminance from the lamps (hard shadows,
 gels included) on the side the path arrived from, and β_j the product of the reflectances
-met before (β_1 = 1). k bounces keep j ≤ k. A one-sided surface is black behind.
-A surface with transmittance k_t lets the path through with probability
-P = k̄_t/(k̄_t + ρ̄) (weight k_t/P) or reflects it (weight ρ/(1 − P)), so gels pass and tint
-indirect light without bias.
+met before (β_1 = 1); T_j, the mean of the j-th terms over a receiver's paths, is the light
+of its j-th bounce. A one-sided surface is black behind. A surface with transmittance k_t
+lets the path through with probability P = k̄_t/(k̄_t + ρ̄) (weight k_t/P) or reflects it
+(weight ρ/(1 − P)), so gels pass and tint indirect light without bias.
+
+**The light not gathered, per RGB channel.** Every surface passes on at most
+q_c = max_faces (ρ_c + k_t,c) of what it receives in channel c (capped at ``DECAY_CAP``),
+and a surface point sees at most its whole hemisphere of other surfaces, so the transport
+operator K of one bounce has ‖K‖_∞ ≤ q_c and the bounce terms decay at least as fast as
+q_c^j once they have settled into the slowest mode: the remainder after k bounces is then
+R_k,c ≤ T_k,c q_c/(1 − q_c) (``rgb_tail``; exact in the integrating sphere, where
+T_j = E_d ρ^j, and an over-estimate where reflectances differ). It can be fooled only by
+light that has not settled: a receiver that sees only unlit surfaces (under a table) has
+T_1 = 0 and its light arrives from the second bounce on, so a bound after one bounce says
+0. Each channel decays with its own q_c: a set of ρ = (0.9, 0.1, 0.1) keeps 0.9^k of its red
+light after k bounces, however dark its luminance-weighted reflectance is.
+
+**Bounces.** ``bounces=k`` follows exactly k bounces (``rgb`` is the k-bounce sum, biased
+low by the remainder, which ``rgb_tail`` bounds). ``bounces=None`` is unbiased: every path
+is followed for at least ``MIN_BOUNCES`` bounces and until its receiver's remainder bound is
+below ``tolerance`` of the receiver's light (``direct`` plus what was gathered), then
+Russian roulette ends it without bias: at each further surface the path survives with
+probability p = min(1, max_c w_c) (w the surface's weight, ρ or k_t/P), and survivors carry
+w/p, so E[estimate] is the whole series (Arvo and Kirk 1990; PBRT 4th ed. §13.2). Only a
+path still alive after ``MAX_BOUNCES`` is cut, and ``rgb_tail`` bounds what it would have
+brought. (A stop rule on the last bounce's share fails for receivers that only see dark
+surfaces, whose light comes at the second bounce: measured in benchmarks/fidelity.py.)
+
+The standard error per receiver is the sample standard deviation of the path estimates
+over √S at its 95 % upper confidence bound (:func:`twin.sampling.se_upper_factor`: 1.08×
+at 256 paths), so that 2 standard errors cover the exact value at least 95 % of the time
+(tested for coverage on integrating spheres, grey and saturated, truncated or not).
 
 Reference (tests): an integrating sphere of uniform reflectance ρ with any lamp inside has
 E_ind = ρ E_d/(1 − ρ) on every inner point, E_d = Φ/(4πR²); after k bounces
-E_d Σ_{j=1..k} ρ^j. With ``bounces=None`` the gather follows k bounces with
-ρ_max^(k+1) ≤ ε (1 − ρ_max) (:func:`bounces_for`): the remainder is then below ε of the total
-in the sphere, and no more than that anywhere the reflectances are ≤ ρ_max. (A stop rule on
-the last bounce's share fails for receivers that only see dark surfaces, whose light comes
-at the second bounce: measured in benchmarks/fidelity.py.)
-
-The standard error per receiver is the sample standard deviation of the path estimates
-over √S (the first direction is scrambled Sobol, so it is a conservative estimate).
+E_d Σ_{j=1..k} ρ^j; per RGB channel with its own ρ_c.
 
 References
 ----------
-J. T. Kajiya, "The rendering equation", SIGGRAPH '86. M. Pharr, W. Jakob, G. Humphreys,
-"Physically Based Rendering", 4th ed., ch. 13 (path tracing, Russian roulette).
+J. T. Kajiya, "The rendering equation", SIGGRAPH '86. J. Arvo, D. Kirk, "Particle
+transport and image synthesis", SIGGRAPH '90 (Russian roulette). M. Pharr, W. Jakob,
+G. Humphreys, "Physically Based Rendering", 4th ed., ch. 13 (path tracing, Russian
+roulette).
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -40,19 +62,30 @@ import numpy as np
 from twin.direct import LUMA, LampPack, unit_contributions
 from twin.geometry import Mesh
 from twin.raycast import RayCaster
-from twin.sampling import concentric_disc, unit_square
+from twin.sampling import concentric_disc, se_upper_factor, unit_square
 from twin.shadows import Occluders, pair_transmission
 from twin.tolerances import PATH_CUTOFF
 
-#: most bounces followed when the count is left to the tolerance
-MAX_BOUNCES = 64
+#: most bounces any path is followed
+MAX_BOUNCES = 128
+#: bounces every path is followed before Russian roulette may end it (``bounces=None``):
+#: light under a table arrives at the second
+MIN_BOUNCES = 2
+#: ``bounces=None``: Russian roulette starts once a receiver's remainder bound is below this
+#: share of its light (a smaller share: fewer random path ends, more bounces for every path)
+ROULETTE_SHARE = 0.01
+#: the largest per-bounce decay q_c used in the remainder bound (a lossless surface, ρ + k_t
+#: = 1, gives no decay: the bound is then 1/(1 − DECAY_CAP) = 1000 times the last bounce)
+DECAY_CAP = 1.0 - 1e-3
 
 
 @dataclass(frozen=True)
 class BounceResult:
     """Indirect illuminance at N receivers: ``rgb`` (N, 3) [lx] and its standard error
-    ``rgb_err`` (N, 3) [lx]; ``lux``/``lux_err`` (N,) [lx]; ``bounces`` followed, ``samples``
-    per receiver, and ``last_share`` the last bounce's share of the total light [1]."""
+    ``rgb_err`` (N, 3) [lx]; ``lux``/``lux_err`` (N,) [lx]; ``bounces`` the most any path
+    followed, ``samples`` paths per receiver; ``rgb_tail`` (N, 3) [lx] a bound on the light
+    not gathered (0 where every path ended by itself or by Russian roulette);
+    ``roulette`` whether Russian roulette ended paths (``bounces=None``)."""
 
     rgb: np.ndarray
     rgb_err: np.ndarray
@@ -60,7 +93,13 @@ class BounceResult:
     lux_err: np.ndarray
     bounces: int
     samples: int
-    last_share: float
+    rgb_tail: np.ndarray
+    roulette: bool = False
+
+    @property
+    def lux_tail(self) -> np.ndarray:
+        """(N,) bound on the illuminance not gathered [lx]."""
+        return self.rgb_tail @ LUMA
 
 
 def direct_rgb(points: np.ndarray, normals: np.ndarray, pack: LampPack, occ: Occluders | None,
@@ -76,17 +115,19 @@ def direct_rgb(points: np.ndarray, normals: np.ndarray, pack: LampPack, occ: Occ
     return e @ pack.rgb
 
 
-def bounces_for(rho_max: float, tolerance: float) -> int:
-    """Bounces k after which the light not yet gathered is below ``tolerance`` [1] of the
-    total: ρ_max^(k+1) ≤ ε (1 − ρ_max) — exact for the integrating sphere, where the
-    remainder after k bounces is ρ^(k+1) of the total, and an upper bound for any set whose
-    reflectances are ≤ ρ_max [1]."""
-    if rho_max <= 0.0:
-        return 1
-    if rho_max >= 1.0 or tolerance <= 0.0:
-        return MAX_BOUNCES
-    k = math.ceil(math.log(tolerance * (1.0 - rho_max)) / math.log(rho_max)) - 1
-    return int(min(MAX_BOUNCES, max(1, k)))
+def decay_bound(mesh: Mesh) -> np.ndarray:
+    """(3,) q_c [1]: the largest share of a channel's light any face of ``mesh`` passes on,
+    max (ρ_c + k_t,c), capped at DECAY_CAP."""
+    if mesh.n_faces == 0:
+        return np.zeros(3)
+    q = np.max(mesh.face_reflectance + mesh.face_transmittance, axis=0)
+    return np.minimum(q, DECAY_CAP)
+
+
+def tail_bound(last: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Bound [lx] on the light after a bounce whose own light is ``last`` (N, 3) [lx], for
+    per-channel decays ``q`` (3,): T_k q/(1 − q) (see the module notes)."""
+    return np.asarray(last, float) * (q / (1.0 - q))
 
 
 def cosine_dirs(normals: np.ndarray, uv: np.ndarray) -> np.ndarray:
@@ -101,80 +142,148 @@ def cosine_dirs(normals: np.ndarray, uv: np.ndarray) -> np.ndarray:
     return xy[:, 0:1] * t + xy[:, 1:2] * b + z[:, None] * n
 
 
+@dataclass
+class _Paths:
+    """S paths per receiver: origins ``o``, directions ``d``, throughput ``beta`` and
+    estimate ``acc`` (P, 3), the indices still ``alive``, each path's receiver ``rcv``."""
+
+    o: np.ndarray
+    d: np.ndarray
+    beta: np.ndarray
+    acc: np.ndarray
+    alive: np.ndarray
+    rcv: np.ndarray
+    s: int
+
+
+@dataclass(frozen=True)
+class _Vertex:
+    """Where the alive paths ``idx`` meet a surface: point ``x``, incoming direction ``dd``,
+    the normal ``ns`` of the side met, reflectance ``rho`` and transmittance ``kt`` (M, 3)."""
+
+    idx: np.ndarray
+    x: np.ndarray
+    dd: np.ndarray
+    ns: np.ndarray
+    rho: np.ndarray
+    kt: np.ndarray
+
+
+def _start(p: np.ndarray, nr: np.ndarray, s: int, eps: float,
+           rng: np.random.Generator) -> _Paths:
+    """S cosine-weighted paths per receiver: one scrambled Sobol set, shifted per receiver by
+    a random vector modulo 1 (Cranley–Patterson rotation), so each receiver's set stays
+    stratified and unbiased."""
+    n_r = len(p)
+    n0 = np.repeat(nr, s, axis=0)
+    uv = (unit_square(s, "sobol", rng)[None] + rng.random((n_r, 1, 2))) % 1.0
+    d = cosine_dirs(n0, uv.reshape(-1, 2))
+    o = np.repeat(p, s, axis=0) + eps * n0
+    return _Paths(o, d, np.ones((len(o), 3)), np.zeros((len(o), 3)), np.arange(len(o)),
+                  np.repeat(np.arange(n_r), s), s)
+
+
+def _meet(paths: _Paths, mesh: Mesh, caster: RayCaster) -> _Vertex:
+    """Cast the alive paths; keep those that meet a surface (the others leave the set)."""
+    al = paths.alive
+    h = caster.intersect(paths.o[al], paths.d[al])
+    hit = h.hit
+    idx, face, t = al[hit], h.face[hit], h.t[hit]
+    dd = paths.d[idx]
+    x = paths.o[idx] + t[:, None] * dd
+    ng = mesh.face_normals[face]
+    front = np.einsum("ij,ij->i", ng, dd) < 0
+    ns = np.where(front[:, None], ng, -ng)  # the side the path came from
+    seen = front | mesh.face_two_sided[face]
+    rho = np.where(seen[:, None], mesh.face_reflectance[face], 0.0)
+    return _Vertex(idx, x, dd, ns, rho, mesh.face_transmittance[face])
+
+
+def _onward(paths: _Paths, v: _Vertex, roulette: np.ndarray, eps: float,
+            rng: np.random.Generator) -> None:
+    """Continue the paths at ``v`` through a transmissive face or reflected; where
+    ``roulette`` (per path of ``v``), Russian roulette on the surface's weight."""
+    kbar, rbar = v.kt.mean(axis=1), v.rho.mean(axis=1)
+    pt = np.where(kbar > 0, kbar / np.where(kbar + rbar > 0, kbar + rbar, 1.0), 0.0)
+    through = rng.random(len(v.idx)) < pt
+    w = np.where(through[:, None], v.kt / np.where(pt > 0, pt, 1.0)[:, None],
+                 v.rho / np.where(pt < 1, 1.0 - pt, 1.0)[:, None])
+    live = np.ones(len(v.idx), bool)
+    if roulette.any():
+        p = np.where(roulette, np.minimum(1.0, w.max(axis=1)), 1.0)
+        live = rng.random(len(v.idx)) < p
+        w = w / np.where(p > 0, p, 1.0)[:, None]
+    nd = cosine_dirs(v.ns, rng.random((len(v.idx), 2)))
+    paths.beta[v.idx] *= w
+    paths.d[v.idx] = np.where(through[:, None], v.dd, nd)
+    paths.o[v.idx] = v.x + eps * np.where(through[:, None], v.dd, v.ns)
+    keep = live & (np.max(paths.beta[v.idx], axis=1) > PATH_CUTOFF)
+    paths.alive = v.idx[keep]
+
+
+def _per_receiver(paths: _Paths, idx: np.ndarray, values: np.ndarray, n_r: int) -> np.ndarray:
+    """(n_r, 3) mean over each receiver's S paths of ``values`` (M, 3) of paths ``idx``."""
+    r = paths.rcv[idx]
+    return np.stack([np.bincount(r, values[:, c], minlength=n_r) for c in range(3)],
+                    axis=1) / paths.s
+
+
+def _result(paths: _Paths, n_r: int, bounces: int, tail: np.ndarray,
+            roulette: bool) -> BounceResult:
+    """Mean and standard error of the path estimates per receiver."""
+    s = paths.s
+    est = paths.acc.reshape(n_r, s, 3)
+    rgb = est.mean(axis=1)
+    if s > 1:
+        k = float(se_upper_factor(s)) / np.sqrt(s)
+        err = est.std(axis=1, ddof=1) * k
+        lux_err = (est @ LUMA).std(axis=1, ddof=1) * k
+    else:
+        err, lux_err = np.full((n_r, 3), np.inf), np.full(n_r, np.inf)
+    return BounceResult(rgb, err, rgb @ LUMA, lux_err, bounces, s, tail, roulette)
+
+
 def indirect(points: np.ndarray, normals: np.ndarray, pack: LampPack, mesh: Mesh,
              caster: RayCaster, occ: Occluders, eps: float, samples: int = 256,
-             bounces: int | None = 3, tolerance: float = 0.01, seed: int = 0,
-             ) -> BounceResult:
+             bounces: int | None = None, tolerance: float = ROULETTE_SHARE, seed: int = 0,
+             direct: np.ndarray | None = None) -> BounceResult:
     """Indirect illuminance [lx] at receivers ``points`` (N, 3) [m] of unit ``normals``.
 
     ``caster`` casts against all of ``mesh``; ``occ`` answers shadow rays; ``eps`` [m] the
-    ray offset; ``samples`` paths per receiver; ``bounces`` k (None: until the tail is below
-    ``tolerance`` [1]).
+    ray offset; ``samples`` paths per receiver; ``bounces`` k, or None: unbiased, Russian
+    roulette once a receiver's remainder bound is below ``tolerance`` [1] of its light,
+    ``direct`` (N,) [lx] plus what was gathered (see the module notes).
     """
     p = np.asarray(points, float)
     nr = np.asarray(normals, float)
     n_r, s = len(p), int(samples)
     zero = np.zeros((n_r, 3))
     if n_r == 0 or mesh.n_faces == 0 or s <= 0:
-        return BounceResult(zero, zero, np.zeros(n_r), np.zeros(n_r), 0, s, 0.0)
+        return BounceResult(zero, zero, np.zeros(n_r), np.zeros(n_r), 0, s, zero)
     rng = np.random.default_rng(seed)
-    rho_f = mesh.face_reflectance
-    kt_f = mesh.face_transmittance
-    two = mesh.face_two_sided
-    rho_max = float(np.max(rho_f @ LUMA)) if len(rho_f) else 0.0
-    kmax = int(bounces) if bounces is not None else bounces_for(rho_max, tolerance)
-
-    o = np.repeat(p, s, axis=0)
-    n0 = np.repeat(nr, s, axis=0)
-    # one scrambled Sobol set, shifted per receiver by a random vector modulo 1
-    # (Cranley–Patterson rotation): each receiver's set stays stratified and unbiased
-    uv = (unit_square(s, "sobol", rng)[None] + rng.random((n_r, 1, 2))) % 1.0
-    uv = uv.reshape(-1, 2)
-    d = cosine_dirs(n0, uv)
-    o = o + eps * n0
-    beta = np.ones((len(o), 3))
-    acc = np.zeros((len(o), 3))  # per-path estimate
-    alive = np.arange(len(o))
-    done = 0
-    last_share = 0.0
+    q = decay_bound(mesh)
+    auto = bounces is None
+    kmax = MAX_BOUNCES if auto else int(bounces)
+    light0 = np.zeros(n_r) if direct is None else np.asarray(direct, float)
+    paths = _start(p, nr, s, eps, rng)
+    switched = np.zeros(n_r, bool)
+    tail, done = zero, 0
     for j in range(1, kmax + 1):
-        if len(alive) == 0:
+        v = _meet(paths, mesh, caster)
+        if len(v.idx) == 0:
+            tail = zero
             break
-        h = caster.intersect(o[alive], d[alive])
-        hit = h.hit
-        alive, face, t = alive[hit], h.face[hit], h.t[hit]
-        if len(alive) == 0:
-            done = j
-            break
-        dd = d[alive]
-        x = o[alive] + t[:, None] * dd
-        ng = mesh.face_normals[face]
-        front = np.einsum("ij,ij->i", ng, dd) < 0
-        ns = np.where(front[:, None], ng, -ng)  # the side the path came from
-        rho = np.where((front | two[face])[:, None], rho_f[face], 0.0)
-        e_dir = direct_rgb(x, ns, pack, occ, eps)
-        add = beta[alive] * rho * e_dir
-        acc[alive] += add
+        add = paths.beta[v.idx] * v.rho * direct_rgb(v.x, v.ns, pack, occ, eps)
+        paths.acc[v.idx] += add
         done = j
-        total = float(np.mean(acc @ LUMA))
-        last_share = float(np.sum(add @ LUMA)) / len(o) / total if total > 0 else 0.0
+        tail = tail_bound(_per_receiver(paths, v.idx, add, n_r), q)
         if j == kmax:
             break
-        # continue the paths: through a transmissive face or reflected
-        kt = kt_f[face]
-        kbar, rbar = kt.mean(axis=1), rho.mean(axis=1)
-        pt = np.where(kbar > 0, kbar / np.where(kbar + rbar > 0, kbar + rbar, 1.0), 0.0)
-        through = rng.random(len(alive)) < pt
-        w = np.where(through[:, None], kt / np.where(pt > 0, pt, 1.0)[:, None],
-                     rho / np.where(pt < 1, 1.0 - pt, 1.0)[:, None])
-        beta[alive] *= w
-        nd = cosine_dirs(ns, rng.random((len(alive), 2)))
-        d[alive] = np.where(through[:, None], dd, nd)
-        o[alive] = x + eps * np.where(through[:, None], dd, ns)
-        alive = alive[np.max(beta[alive], axis=1) > PATH_CUTOFF]
-    est = acc.reshape(n_r, s, 3)
-    rgb = est.mean(axis=1)
-    err = est.std(axis=1, ddof=1) / np.sqrt(s) if s > 1 else np.full((n_r, 3), np.inf)
-    lum = est @ LUMA
-    lux_err = lum.std(axis=1, ddof=1) / np.sqrt(s) if s > 1 else np.full(n_r, np.inf)
-    return BounceResult(rgb, err, rgb @ LUMA, lux_err, done, s, last_share)
+        if auto and j >= MIN_BOUNCES:
+            light = light0 + paths.acc.reshape(n_r, s, 3).mean(axis=1) @ LUMA
+            switched |= tail @ LUMA <= tolerance * light
+        _onward(paths, v, switched[paths.rcv[v.idx]], eps, rng)
+        if len(paths.alive) == 0:
+            tail = zero
+            break
+    return _result(paths, n_r, done, tail, bool(switched.any()))

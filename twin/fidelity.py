@@ -11,14 +11,19 @@ Levels are cumulative:
    gels per RGB channel (:mod:`twin.shadows`).
 3. ``soft``: lamps with ``radius_m`` > 0 are emitting discs sampled with ``samples`` points
    per pair (:mod:`twin.sampling`); radius-0 lamps keep one ray.
-4. ``bounce``: plus diffuse interreflection from the set (:mod:`twin.bounce`), ``bounces``
-   k, or until the tail is below the tolerance.
+4. ``bounce``: plus diffuse interreflection from the set (:mod:`twin.bounce`): ``bounces``
+   k as asked, or by default unbiased (every path followed until Russian roulette ends it).
 
 The illuminance of lamp l at target t is E_tl · LUMA·(rgb_l ⊙ V_tl) with E_tl the direct
 model's value and V_tl the RGB visibility (1 direct, 0/1 or k_t products for hard shadows,
 the disc's weighted visible fraction for soft); the ambient stays a constant at every level;
-the indirect illuminance is added. ``lux_err`` [lx] is the standard error of the sampled
-parts, √(Σ_l (E_tl · LUMA·(rgb_l ⊙ σ_tl))² + σ_ind²) (lamps sampled independently).
+the indirect illuminance is added. ``lux_err`` [lx] = ``lux_err_stat`` +
+``lux_err_truncation``: the standard error of the sampled parts,
+√(Σ_l (E_tl · LUMA·(rgb_l ⊙ σ_tl))² + σ_ind²) (lamps sampled independently), plus a bound
+on the bounce light not gathered, LUMA · R with R per RGB channel (:func:`twin.bounce.
+tail_bound`: T_k q_c/(1 − q_c) after the last bounce k, q_c = max (ρ_c + k_t,c) over the
+set); the truncation part is 0 where Russian roulette ended every path, and with
+``bounces=k`` it is what the k bounces leave out (the value is the k-bounce sum).
 
 With a tolerance ε (relative), the chooser (:func:`predict_at_fidelity` with
 ``tolerance``) decides per lamp–target pair and per scene:
@@ -32,14 +37,19 @@ With a tolerance ε (relative), the chooser (:func:`predict_at_fidelity` with
   in a penumbra are sampled, doubling the samples until the pair's standard error is within
   its share of ε/(4√2) of the target's lux;
 - no bounce where the set is too dark to matter: a 16-path two-bounce pilot bounds the
-  indirect light by (E₂ + 4σ₂)/(1 − ρ_max); below ε of the direct light it is skipped, else
-  a first gather of 256 paths per target measures its own standard error and as many more
-  paths follow as σ ≤ ε/(4√2) of the lux needs (pooled, at most 4096); the bounces k from
-  ρ_max^(k+1) ≤ (ε/4)(1 − ρ_max) (:func:`twin.bounce.bounces_for`).
+  indirect light per RGB channel by (E₂,c + 4σ₂,c)/(1 − q_c), combined into lux; below ε of
+  every target's direct light it is skipped (a heuristic: light that arrives only after
+  three or more bounces from unlit corners can fool it), else a first unbiased gather of 256
+  paths per target measures its own standard error and as many more paths follow as
+  σ ≤ ε/(4√2) of the lux needs (pooled, at most 4096 per target, or more while all targets
+  together take at most 2^18 paths); Russian roulette starts once what is left is below
+  ε/4 (or 1 %) of the light, so its noise stays a small part of σ.
 
-The budget: the truncated bounce tail ≤ ε/4 and the standard error σ ≤ ε/4 (sampled disc
-pairs and paths together, ε/(4√2) each), so |error| ≤ ε holds at 3σ for every target, not
-just on average (with σ ≤ ε/2 the benchmark showed the worst of 68 targets beyond ε).
+The budget: the bounce light not gathered (only paths cut at ``twin.bounce.MAX_BOUNCES``)
+≤ ε/4, said in the explanation when it is more, and the standard error σ ≤ ε/4 (sampled
+disc pairs and paths together, ε/(4√2) each), so |error| ≤ ε holds at 3σ for every target,
+not just on average (with σ ≤ ε/2 the benchmark showed the worst of 68 targets beyond ε).
+Where a cap (4096 samples or paths) stops short, ``lux_err`` shows the real error.
 """
 
 from __future__ import annotations
@@ -49,8 +59,17 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from twin.bounce import (
+    MAX_BOUNCES,
+    MIN_BOUNCES,
+    ROULETTE_SHARE,
+    BounceResult,
+    decay_bound,
+    indirect,
+)
 from twin.direct import (
     LUMA,
+    LampPack,
     ambient_rgb,
     pack_lamps,
     target_arrays,
@@ -78,9 +97,11 @@ PROBE_MAX_RATIO = 0.1
 BOX_PIECES = 4
 #: rim points of the disc probe
 PROBE_RIM = 8
-#: most samples the chooser gives a penumbra pair / a bounce receiver
+#: most samples the chooser gives a penumbra pair / a bounce receiver (a receiver may get
+#: more while all of them together take at most MAX_BOUNCE_PATHS)
 MAX_SOFT_SAMPLES = 4096
 MAX_BOUNCE_SAMPLES = 4096
+MAX_BOUNCE_PATHS = 1 << 18
 #: shares of the tolerance ε: each sampled part (disc, bounce) has σ ≤ SIGMA_SHARE·ε, so
 #: together σ ≤ ε/4; the bounce tail ≤ TAIL_SHARE·ε; so |error| ≤ ε at 3σ
 SIGMA_SHARE = 0.25 / math.sqrt(2.0)
@@ -94,130 +115,184 @@ PILOT_SAMPLES = 16
 @dataclass(frozen=True)
 class SetGeometry:
     """The set for the higher fidelity levels: its ``mesh`` and the config's defaults
-    (``fidelity`` level, ``samples``, ``bounces`` (None: until the tolerance),
-    ``tolerance`` [1] or None)."""
+    (``fidelity`` level, ``samples``, ``bounces`` (None: unbiased, see
+    :mod:`twin.bounce`), ``tolerance`` [1] or None)."""
 
     mesh: Mesh = field(default_factory=empty)
     fidelity: str = "direct"
     samples: int = 64
-    bounces: int | None = 3
+    bounces: int | None = None
     tolerance: float | None = None
 
 
 @dataclass(frozen=True, eq=False)
 class FidelityPrediction(Prediction):
     """A :class:`twin.prediction.Prediction` plus what was modelled: ``explanation`` (lines
-    for people) and ``choices`` (the same for programs: level, rays, samples, bounces)."""
+    for people), ``choices`` (the same for programs: level, rays, samples, bounces), and
+    ``lux_err`` in its two parts (T,) [lx]: ``lux_err_stat`` the standard error of the
+    sampled parts and ``lux_err_truncation`` a bound on the bounce light not gathered
+    (``lux_err`` is their sum; None: not computed)."""
 
     explanation: tuple[str, ...] = ()
     choices: dict = field(default_factory=dict)
+    lux_err_stat: np.ndarray | None = None
+    lux_err_truncation: np.ndarray | None = None
 
 
 def predict_at_fidelity(scene: Scene, geometry: SetGeometry | Mesh | None = None,
-                        level: str = "direct", samples: int = 64, bounces: int | None = 3,
+                        level: str = "direct", samples: int = 64, bounces: int | None = None,
                         tolerance: float | None = None, *, seed: int = 0,
                         caster: str = "auto", method: str = "sobol",
                         bounce_samples: int | None = None) -> FidelityPrediction:
     """Illuminance [lx] at the targets of ``scene`` among the ``geometry`` at a fidelity level.
 
     ``level`` one of LEVELS (with ``tolerance``: the highest level the chooser may use);
-    ``samples`` disc samples per lamp–target pair (soft); ``bounces`` k (None: until the
-    remaining light is below 1 %; with ``tolerance`` the chooser picks k itself);
-    ``tolerance`` ε [1] switches on the chooser; ``bounce_samples``
-    paths per target (default 4 × samples); ``seed`` fixes every random choice; ``caster``
-    "embree" | "numpy" | "auto"; ``method`` "sobol" | "stratified" | "random".
+    ``samples`` disc samples per lamp–target pair (soft); ``bounces`` k (None: unbiased,
+    Russian roulette, see :mod:`twin.bounce`); ``tolerance`` ε [1] switches on the chooser;
+    ``bounce_samples`` paths per target (default 4 × samples); ``seed`` fixes every random
+    choice; ``caster`` "embree" | "numpy" | "auto"; ``method`` "sobol" | "stratified" |
+    "random". ``lux_err`` = ``lux_err_stat`` + ``lux_err_truncation`` (see the module notes).
     """
+    _check_arguments(level, samples, tolerance)
+    st = _setup(scene, geometry, level, samples, tolerance, seed, caster, method)
+    why: list[str] = []
+    choices: dict = {"level": level, "tolerance": tolerance}
+    vis, vis_se, occ, used = _visibility(st, why, choices)
+    rgb_dir = np.einsum("tl,tlc->tc", st.e, st.pack.rgb[None] * vis)
+    res = None
+    if st.rank >= 3 and st.mesh.n_faces and len(st.pts):
+        occ = occ or prepare(st.mesh, caster)
+        res, text = _bounce(st, occ, rgb_dir, bounces, bounce_samples)
+        why.extend(text)
+        if res is not None:
+            used = "bounce"
+            choices.update(bounces=res.bounces, bounce_samples=res.samples,
+                           roulette=res.roulette)
+    elif st.rank >= 3:
+        why.append("bounce: no set geometry: no interreflection")
+    if st.rank < 1:
+        why.append("direct: Warn model without occlusion; ambient a constant")
+    choices["used"] = used
+    if tolerance is not None:
+        why.append(f"chosen: {used} (the cheapest model for a relative tolerance of "
+                   f"{tolerance:g})")
+    return _assemble(scene, st, vis, vis_se, rgb_dir, res, used, why, choices)
+
+
+@dataclass(frozen=True, eq=False)
+class _Setup:
+    """What every stage reads: the set ``mesh``, the lamp ``pack``, the targets ``pts``,
+    ``nrm``, the direct model's (T, L) ``e`` [lx], the ray offset ``eps`` [m], the level's
+    ``rank`` in LEVELS and the caller's sampling choices."""
+
+    mesh: Mesh
+    pack: LampPack
+    pts: np.ndarray
+    nrm: np.ndarray
+    e: np.ndarray
+    eps: float
+    rank: int
+    tolerance: float | None
+    samples: int
+    seed: int
+    caster: str
+    method: str
+
+
+def _check_arguments(level: str, samples: int, tolerance: float | None) -> None:
     if level not in LEVELS:
         raise ValueError(f"unknown fidelity level '{level}' ({', '.join(LEVELS)})")
     if samples < 1:
         raise ValueError("samples must be >= 1")
     if tolerance is not None and not (0.0 < tolerance < 1.0):
         raise ValueError("tolerance must lie in (0, 1)")
+
+
+def _setup(scene, geometry, level, samples, tolerance, seed, caster, method) -> _Setup:
     mesh = geometry.mesh if isinstance(geometry, SetGeometry) else (geometry or empty())
-    rank = LEVELS.index(level)
-    auto = tolerance is not None
     pack = pack_lamps(scene.lamps)
     pts, nrm = target_arrays(scene.targets)
-    n_t, n_l = len(pts), pack.n
     e = unit_contributions(pts, nrm, pack) * pack.output  # (T, L) [lx]
+    eps = ray_offset(scene_size(mesh.vertices, pts, pack.pos))
+    return _Setup(mesh, pack, pts, nrm, e, eps, LEVELS.index(level), tolerance, int(samples),
+                  seed, caster, method)
+
+
+def _visibility(st: _Setup, why: list[str], choices: dict):
+    """The shadows and soft stages: RGB visibility (T, L, 3) of each lamp from each target,
+    its standard error, the occluders (None: not needed) and the level used so far."""
+    n_t, n_l = st.e.shape
     vis = np.ones((n_t, n_l, 3))
     vis_se = np.zeros((n_t, n_l, 3))
-    why: list[str] = []
-    choices: dict = {"level": level, "tolerance": tolerance}
-    used = "direct"
-    radius = np.sqrt(pack.r2)
-    lit = e > 0
-    eps = ray_offset(scene_size(mesh.vertices, pts, pack.pos))
-    occ: Occluders | None = None
-    if rank >= 1 and mesh.n_faces and lit.any():
-        occ = prepare(mesh, caster)
-        ti, li = np.nonzero(lit)
-        n_pairs = len(ti)
-        if auto:
-            r = radius[li] if rank >= 2 else np.zeros(len(li))
-            may = _may_block(pts[ti], nrm[ti], pack.pos[li], r, eps, occ.part_bounds)
-            why.append(f"shadows: {int(may.sum())} of {n_pairs} lit lamp–target pairs can have "
-                       f"an occluder between them (the segment meets a part's bounding box); "
-                       f"{n_pairs - int(may.sum())} need no rays")
-            ti, li = ti[may], li[may]
-        else:
-            why.append(f"shadows: one ray per lit lamp–target pair ({n_pairs} pairs)")
-        choices["shadow_pairs"] = int(len(ti))
-        if len(ti):
-            used = "shadows"
-        disc = radius[li] > 0 if rank >= 2 else np.zeros(len(ti), bool)
-        hard = ~disc
-        if hard.any():
-            vis[ti[hard], li[hard]] = lamp_visibility(occ, pts, nrm, pack.pos,
-                                                      pack.frame[:, 2, :], ti[hard], li[hard],
-                                                      eps)
-        if disc.any():
-            st, sl = ti[disc], li[disc]
-            m, s, n_used, n_max, text = _soft(occ, pts, nrm, pack, st, sl, radius, e, samples,
-                                              eps, method, seed, tolerance)
-            vis[st, sl], vis_se[st, sl] = m, s
-            why.extend(text)
-            choices["soft_pairs"] = n_used
-            choices["soft_samples"] = n_max
-            if n_used:
-                used = "soft"
-    elif rank >= 1:
+    lit = st.e > 0
+    if st.rank < 1:
+        return vis, vis_se, None, "direct"
+    if not (st.mesh.n_faces and lit.any()):
         why.append("shadows: no set geometry (or nothing lit): nothing can cast a shadow")
-    if rank < 1:
-        why.append("direct: Warn model without occlusion; ambient a constant")
-
-    amb = ambient_rgb(scene)
-    tinted = pack.rgb[None] * vis  # (T, L, 3)
-    rgb_dir = np.einsum("tl,tlc->tc", e, tinted)
-    per_lamp = e * (tinted @ LUMA)
-    err2 = np.sum((e * ((pack.rgb[None] * vis_se) @ LUMA)) ** 2, axis=1)
-    ind_rgb = np.zeros((n_t, 3))
-    if rank >= 3 and mesh.n_faces and n_t:
-        occ = occ or prepare(mesh, caster)
-        res, text = _bounce(mesh, occ, pts, nrm, pack, eps, rgb_dir, samples, bounces,
-                            tolerance, bounce_samples, caster, seed)
+        return vis, vis_se, None, "direct"
+    occ = prepare(st.mesh, st.caster)
+    ti, li = _shadow_pairs(st, occ, lit, why)
+    choices["shadow_pairs"] = int(len(ti))
+    used = "shadows" if len(ti) else "direct"
+    pack, radius = st.pack, np.sqrt(st.pack.r2)
+    disc = radius[li] > 0 if st.rank >= 2 else np.zeros(len(ti), bool)
+    hard = ~disc
+    if hard.any():
+        vis[ti[hard], li[hard]] = lamp_visibility(occ, st.pts, st.nrm, pack.pos,
+                                                  pack.frame[:, 2, :], ti[hard], li[hard],
+                                                  st.eps)
+    if disc.any():
+        sti, sli = ti[disc], li[disc]
+        m, s, n_used, n_max, text = _soft(occ, st.pts, st.nrm, pack, sti, sli, radius, st.e,
+                                          st.samples, st.eps, st.method, st.seed,
+                                          st.tolerance)
+        vis[sti, sli], vis_se[sti, sli] = m, s
         why.extend(text)
-        if res is not None:
-            ind_rgb = res.rgb
-            err2 = err2 + res.lux_err ** 2
-            used = "bounce"
-            choices["bounces"] = res.bounces
-            choices["bounce_samples"] = res.samples
-    elif rank >= 3:
-        why.append("bounce: no set geometry: no interreflection")
-    rgb = rgb_dir + amb + ind_rgb
-    lux = per_lamp.sum(axis=1) + scene.ambient_lux + ind_rgb @ LUMA
-    lum = _luminance(scene, pack, e, vis, amb + ind_rgb)
-    choices["used"] = used
-    if auto:
-        why.append(f"chosen: {used} (the cheapest model for a relative tolerance of "
-                   f"{tolerance:g})")
+        choices["soft_pairs"] = n_used
+        choices["soft_samples"] = n_max
+        if n_used:
+            used = "soft"
+    return vis, vis_se, occ, used
+
+
+def _shadow_pairs(st: _Setup, occ: Occluders, lit: np.ndarray, why: list[str]):
+    """The lit lamp–target pairs (ti, li) that get shadow rays: all of them, or with the
+    chooser those whose segment meets a part's bounding box."""
+    ti, li = np.nonzero(lit)
+    n_pairs = len(ti)
+    if st.tolerance is None:
+        why.append(f"shadows: one ray per lit lamp–target pair ({n_pairs} pairs)")
+        return ti, li
+    r = np.sqrt(st.pack.r2)[li] if st.rank >= 2 else np.zeros(len(li))
+    may = _may_block(st.pts[ti], st.nrm[ti], st.pack.pos[li], r, st.eps, occ.part_bounds)
+    why.append(f"shadows: {int(may.sum())} of {n_pairs} lit lamp–target pairs can have "
+               f"an occluder between them (the segment meets a part's bounding box); "
+               f"{n_pairs - int(may.sum())} need no rays")
+    return ti[may], li[may]
+
+
+def _assemble(scene: Scene, st: _Setup, vis, vis_se, rgb_dir, res, used, why, choices,
+              ) -> FidelityPrediction:
+    """The prediction: direct (per lamp) + ambient + indirect, and its error parts."""
+    pack, e = st.pack, st.e
+    amb = ambient_rgb(scene)
+    per_lamp = e * ((pack.rgb[None] * vis) @ LUMA)
+    err2 = np.sum((e * ((pack.rgb[None] * vis_se) @ LUMA)) ** 2, axis=1)
+    ind_rgb = np.zeros((len(st.pts), 3))
+    trunc = np.zeros(len(st.pts))
+    if res is not None:
+        ind_rgb = res.rgb
+        err2 = err2 + res.lux_err ** 2
+        trunc = res.lux_tail
+    stat = np.sqrt(err2)
     return FidelityPrediction(
         target_names=tuple(t.name for t in scene.targets),
         lamp_names=tuple(lp.name for lp in scene.lamps),
-        lux=lux, rgb=rgb, per_lamp=per_lamp, ambient_lux=scene.ambient_lux, luminance=lum,
-        lux_err=np.sqrt(err2), fidelity=used if auto else level,
-        explanation=tuple(why), choices=choices)
+        lux=per_lamp.sum(axis=1) + scene.ambient_lux + ind_rgb @ LUMA,
+        rgb=rgb_dir + amb + ind_rgb, per_lamp=per_lamp, ambient_lux=scene.ambient_lux,
+        luminance=_luminance(scene, pack, e, vis, amb + ind_rgb), lux_err=stat + trunc,
+        fidelity=used if st.tolerance is not None else LEVELS[st.rank],
+        explanation=tuple(why), choices=choices, lux_err_stat=stat, lux_err_truncation=trunc)
 
 
 def _may_block(p: np.ndarray, n: np.ndarray, b: np.ndarray, r: np.ndarray, eps: float,
@@ -300,67 +375,97 @@ def _soft(occ, pts, nrm, pack, ti, li, radius, e, samples, eps, method, seed, to
     return mean, se, int(n_p if tol is None else (~skip).sum() if n_p else 0), n_max, text
 
 
-def _bounce(mesh, occ, pts, nrm, pack, eps, rgb_dir, samples, bounces, tol, bounce_samples,
-            caster, seed):
-    from twin.bounce import indirect
-
-    rho = mesh.face_reflectance @ LUMA
-    rho_max = float(rho.max()) if len(rho) else 0.0
-    every = make_caster(mesh, caster)
-    text = []
-    if rho_max <= 0:
+def _bounce(st: _Setup, occ: Occluders, rgb_dir: np.ndarray, bounces: int | None,
+            bounce_samples: int | None):
+    """The bounce stage: (BounceResult or None, explanation lines)."""
+    q = decay_bound(st.mesh)
+    if q.max() <= 0:
         return None, ["bounce: every set surface is black (ρ = 0): no interreflection"]
-    if tol is None:
-        s = int(bounce_samples or 4 * samples)
-        res = indirect(pts, nrm, pack, mesh, every, occ, eps, s, bounces,
-                       0.01 if bounces is None else 0.0, seed)
-        text.append(f"bounce: {res.bounces} bounces, {s} paths per target "
-                    f"(set reflectance up to {rho_max:.2f})")
-        return res, text
+    every = make_caster(st.mesh, st.caster)
     direct = rgb_dir @ LUMA
-    # two bounces: a receiver that sees only unlit surfaces (under a desk) gets its light at
-    # the second bounce, which a one-bounce pilot would miss
-    pilot = indirect(pts, nrm, pack, mesh, every, occ, eps, PILOT_SAMPLES, 2, 0.0, seed + 11)
-    upper = (pilot.lux + 4 * pilot.lux_err) / max(1e-12, 1.0 - rho_max)
-    need = upper > tol * direct
+    q_text = "q = (" + ", ".join(f"{x:.2f}" for x in q) + ") per RGB channel"
+    if st.tolerance is None:
+        s = int(bounce_samples or 4 * st.samples)
+        res = indirect(st.pts, st.nrm, st.pack, st.mesh, every, occ, st.eps, s, bounces,
+                       ROULETTE_SHARE, st.seed, direct)
+        return res, [_bounce_text(res, bounces, direct, q_text)]
+    need, text = _bounce_pilot(st, occ, every, direct, q, q_text)
+    if not need:
+        return None, [text]
+    return _bounce_to_tolerance(st, occ, every, direct, bounce_samples, text)
+
+
+def _bounce_text(res, bounces: int | None, direct: np.ndarray, q_text: str) -> str:
+    """What the bounce stage did, and what it left out."""
+    light = np.maximum(direct + res.lux, 1e-300)
+    left = _pct(float(np.max(res.lux_tail / light)))
+    if bounces is None:
+        cap = (f"; paths still alive at {MAX_BOUNCES} bounces were cut: their light not "
+               f"gathered is up to {left} of a target's (lux_err_truncation)"
+               if np.any(res.lux_tail > 0) else "")
+        return (f"bounce: {res.samples} paths per target, unbiased: each followed for at "
+                f"least {MIN_BOUNCES} bounces and until what is left is below "
+                f"{_pct(ROULETTE_SHARE)} of the light, then ended by Russian roulette (the "
+                f"longest: {res.bounces} bounces; {q_text}){cap}")
+    return (f"bounce: {res.bounces} bounces (as asked), {res.samples} paths per target; the "
+            f"light of later bounces is not gathered: up to {left} of a target's light "
+            f"({q_text}), in lux_err_truncation")
+
+
+def _bounce_pilot(st: _Setup, occ, every, direct: np.ndarray, q: np.ndarray, q_text: str,
+                  ) -> tuple[bool, str]:
+    """The chooser's pilot: does indirect light reach ε of any target's direct light? Two
+    bounces (a receiver that sees only unlit surfaces gets its light at the second), the
+    series bounded per RGB channel by (E₂ + 4σ₂)/(1 − q_c)."""
+    pilot = indirect(st.pts, st.nrm, st.pack, st.mesh, every, occ, st.eps, PILOT_SAMPLES, 2,
+                     0.0, st.seed + 11)
+    upper = ((pilot.rgb + 4.0 * pilot.rgb_err) / (1.0 - q)) @ LUMA
     lit = direct > 0
     ratio = _pct(float(np.max(upper[lit] / direct[lit]))) if lit.any() else "-"
+    if not np.any(upper > st.tolerance * direct):
+        return False, (f"bounce: skipped — a {PILOT_SAMPLES}-path pilot bounds indirect light "
+                       f"by {ratio} of direct ({q_text}), below the tolerance")
     dark = int(np.sum(~lit & (upper > 0)))
-    if not need.any():
-        text.append(f"bounce: skipped — a {PILOT_SAMPLES}-path pilot bounds indirect light by "
-                    f"{ratio} of direct (ρ_max = {rho_max:.2f}), below the tolerance")
-        return None, text
-    # two stages: a first gather, then as many more paths as its own errors ask for
-    kw = dict(bounces=None, tolerance=TAIL_SHARE * tol)
+    only = f"; {dark} targets get light only by bounce" if dark else ""
+    return True, (f"bounce: needed — a {PILOT_SAMPLES}-path pilot bounds indirect light by up "
+                  f"to {ratio} of direct ({q_text}){only}")
+
+
+def _bounce_to_tolerance(st: _Setup, occ, every, direct: np.ndarray,
+                         bounce_samples: int | None, text: str):
+    """Two unbiased gathers: a first one, then as many more paths as its own errors ask."""
+    tol = st.tolerance
+    args = (st.pts, st.nrm, st.pack, st.mesh, every, occ, st.eps)
+    share = min(ROULETTE_SHARE, TAIL_SHARE * tol)  # roulette's noise: a small part of σ
     s1 = int(bounce_samples or FIRST_BOUNCE_SAMPLES)
-    res = indirect(pts, nrm, pack, mesh, every, occ, eps, s1, seed=seed, **kw)
+    res = indirect(*args, s1, None, share, st.seed, direct)
     goal = SIGMA_SHARE * tol * np.maximum(direct + res.lux, 1e-300)
     want = int(math.ceil(s1 * float(np.max((res.lux_err / goal) ** 2))))
+    cap = max(MAX_BOUNCE_SAMPLES, MAX_BOUNCE_PATHS // max(1, len(st.pts)))
     capped = ""
     if bounce_samples is None and want > s1:
-        s2 = min(MAX_BOUNCE_SAMPLES, want) - s1
-        if want > MAX_BOUNCE_SAMPLES:
-            capped = (f"; capped at {MAX_BOUNCE_SAMPLES} paths ({want} asked): lux_err may "
-                      f"exceed the tolerance's share")
-        more = indirect(pts, nrm, pack, mesh, every, occ, eps, s2, seed=seed + 1, **kw)
-        res = _pool(res, more)
-    only = f"; {dark} targets get light only by bounce" if dark else ""
-    text.append(f"bounce: needed — a {PILOT_SAMPLES}-path pilot bounds indirect light by up to "
-                f"{ratio} of direct (ρ_max = {rho_max:.2f}){only}; {res.samples} paths per "
-                f"target, {res.bounces} bounces (until the tail < {TAIL_SHARE * tol:g})"
-                + capped)
-    return res, text
+        s2 = min(cap, want) - s1
+        if want > cap:
+            capped = (f"; capped at {cap} paths ({want} asked): lux_err may exceed the "
+                      f"tolerance's share")
+        res = _pool(res, indirect(*args, s2, None, share, st.seed + 1, direct))
+    light = np.maximum(direct + res.lux, 1e-300)
+    if np.any(res.lux_tail > TAIL_SHARE * tol * light):
+        capped += (f"; paths cut at {MAX_BOUNCES} bounces leave up to "
+                   f"{_pct(float(np.max(res.lux_tail / light)))} of a target's light "
+                   f"(lux_err_truncation)")
+    return res, [f"{text}; {res.samples} paths per target, unbiased (Russian roulette, the "
+                 f"longest path {res.bounces} bounces){capped}"]
 
 
-def _pool(a, b):
+def _pool(a: BounceResult, b: BounceResult) -> BounceResult:
     """Two independent bounce estimates pooled by their path counts."""
-    from twin.bounce import BounceResult
-
     n = a.samples + b.samples
     wa, wb = a.samples / n, b.samples / n
     return BounceResult(wa * a.rgb + wb * b.rgb, np.hypot(wa * a.rgb_err, wb * b.rgb_err),
                         wa * a.lux + wb * b.lux, np.hypot(wa * a.lux_err, wb * b.lux_err),
-                        max(a.bounces, b.bounces), n, b.last_share)
+                        max(a.bounces, b.bounces), n, wa * a.rgb_tail + wb * b.rgb_tail,
+                        a.roulette or b.roulette)
 
 
 def _pct(x: float) -> str:

@@ -245,7 +245,7 @@ def grid_stats(lux: np.ndarray) -> dict:
 
 
 def grid_illuminance(scene: Scene, grid: Grid, geometry=None, level: str = "direct",
-                     samples: int = 64, bounces: int | None = 3, seed: int = 0,
+                     samples: int = 64, bounces: int | None = None, seed: int = 0,
                      caster: str = "auto", progress=None, chunk: int = 2048) -> MapResult:
     """The illuminance [lx] of ``scene``'s lamps (and ambient) at the grid's points on the
     surface, at a fidelity ``level`` among the set ``geometry`` (Mesh or SetGeometry).
