@@ -29,8 +29,8 @@ import twin.raycast.base as rays
 from rig.cli import main
 from tests.native_paths import both_paths
 from twin import geometry as g
-from twin.fidelity import predict_at_fidelity
 from twin.direct import LUMA
+from twin.fidelity import predict_at_fidelity
 from twin.scene import Lamp, Scene, Target
 
 R, I0 = 2.0, 1000.0
