@@ -656,24 +656,25 @@ def describe_twin(values: dict[str, Any] | None) -> str:
 
 def reported_settings(result: ApplyResult, scene: Scene) -> dict[str, LampSetting]:
     """The device-reported state as twin settings (for predicting what the rig really does)."""
+    return {name: setting_from_twin(scene.lamp(name), o.reported_twin)
+            for name, o in result.lamps.items() if o.reported_twin}
+
+
+def setting_from_twin(lamp: Lamp, tw: dict[str, Any]) -> LampSetting:
+    """Twin-unit device values (LampPatch.twin_values: level, cone_deg, doors_deg) of one
+    lamp as a LampSetting; a cone or doors the lamp does not have stay absent."""
     import dataclasses
 
     from twin.scene import Doors
-    out: dict[str, LampSetting] = {}
-    for name, o in result.lamps.items():
-        tw = o.reported_twin
-        if not tw:
-            continue
-        lamp = scene.lamp(name)
-        cone = math.radians(tw["cone_deg"]) if "cone_deg" in tw and lamp.cone is not None \
-            else None
-        doors = None
-        if "doors_deg" in tw and lamp.doors is not None:
-            base = lamp.doors or Doors()
-            doors = dataclasses.replace(base, **{k: math.radians(v)
-                                                 for k, v in tw["doors_deg"].items()})
-        out[name] = LampSetting(level=min(max(tw["level"], 0.0), 1.0), cone=cone, doors=doors)
-    return out
+
+    cone = math.radians(tw["cone_deg"]) if "cone_deg" in tw and lamp.cone is not None \
+        else None
+    doors = None
+    if "doors_deg" in tw and lamp.doors is not None:
+        base = lamp.doors or Doors()
+        doors = dataclasses.replace(base, **{k: math.radians(v)
+                                             for k, v in tw["doors_deg"].items()})
+    return LampSetting(level=min(max(tw["level"], 0.0), 1.0), cone=cone, doors=doors)
 
 
 def progress_stream() -> Any:

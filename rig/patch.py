@@ -164,6 +164,7 @@ class RigPatch:
     ``fade_ms`` [ms], ``motor_speed`` [steps/s], ``motor_accel`` [steps/s²] are written to
     every node with each cue; ``timeout_s`` [s] bounds the wait for motion and fades;
     ``retries`` and ``backoff_s`` [s] (doubling) bound the retry of a failed request.
+    ``sensors``: the lux sensors of ``[[rig.sensors]]`` (rig/sensors.py).
     """
 
     file: str
@@ -174,6 +175,7 @@ class RigPatch:
     timeout_s: float = 30.0
     retries: int = 3
     backoff_s: float = 0.05
+    sensors: tuple = ()
 
 
 def parse_rig_section(sec: Section, cfg: Any) -> RigPatch:
@@ -204,9 +206,13 @@ def parse_rig_section(sec: Section, cfg: Any) -> RigPatch:
                                   f"({a}..{b}) on '{lp.bus}'")
             channels.setdefault(lp.bus, []).append((lo, hi, lp.lamp))
         lamps[lp.lamp] = lp
+    from rig.sensors import parse_sensors
+
+    sensors = parse_sensors(sec, cfg, units)
     sec.finish()
     return RigPatch(file=sec.file, lamps=lamps, fade_ms=fade, motor_speed=speed,
-                    motor_accel=accel, timeout_s=timeout, retries=retries, backoff_s=backoff)
+                    motor_accel=accel, timeout_s=timeout, retries=retries, backoff_s=backoff,
+                    sensors=sensors)
 
 
 def _parse_lamp(s: Section, names: set[str]) -> LampPatch:

@@ -58,12 +58,16 @@ BOUNDS = {"gain": (0.0, np.inf), "dimmer_exponent": (0.2, 5.0), "aim_x_deg": (-1
 #: a parameter whose standard deviation exceeds this is not determined by the readings
 STD_LIMIT = {"gain": 0.2, "dimmer_exponent": 0.2, "aim_x_deg": 2.0, "aim_y_deg": 2.0,
              AMBIENT: 25.0}
+#: which loose parameter is given up first
+DROP_ORDER = ("aim_x_deg", "aim_y_deg", "dimmer_exponent", "gain", AMBIENT)
 #: a normalised residual |r| above this (in standard deviations) marks an outlier
 OUTLIER_SIGMA = 4.0
 #: scale of the robust (soft-ℓ1) loss, in standard deviations
 ROBUST_SCALE = 2.5
 #: σ floor: a reading of less than this is weighted as if it were this [lx]
 LUX_FLOOR = 1.0
+#: a gain below this (and within 3σ of 0) is a lamp that gives no measurable light
+DEAD_GAIN = 0.05
 #: aim derivative step [°]
 AIM_STEP_DEG = 1e-3
 
@@ -517,12 +521,13 @@ def _covariance(model: Model, x: np.ndarray, mask: np.ndarray) -> np.ndarray:
 
 def _dead_lamp_params(d: Design, free: list, values: dict, cov: np.ndarray
                       ) -> dict[tuple, str]:
-    """A lamp whose gain is indistinguishable from 0 (below 3σ, or 1 %) shows neither its
-    dimmer curve nor its aim."""
+    """A lamp whose gain is below :data:`DEAD_GAIN` and indistinguishable from 0 (within
+    3σ) shows neither its dimmer curve nor its aim."""
     out = {}
     std = np.sqrt(np.maximum(np.diag(cov), 0.0))
     for j, (li, name) in enumerate(free):
-        if li is None or name != "gain" or values[(li, name)] > max(3 * std[j], 0.01):
+        g = values[(li, name)] if li is not None else 1.0
+        if li is None or name != "gain" or g >= DEAD_GAIN or g > max(3 * std[j], 1e-3):
             continue
         for k in free:
             if k[0] == li and k[1] != "gain":
@@ -541,9 +546,12 @@ def _loose(d: Design, free: list, values: dict, cov: np.ndarray) -> dict[tuple, 
     limit = np.array([max(STD_LIMIT[n], 0.25 * abs(values.get((li, n), 0.0)))
                       if li is None else STD_LIMIT[n] for li, n in free])
     ratio = std / limit
-    j = int(np.argmax(ratio))
-    if ratio[j] <= 1.0:
+    if not np.any(ratio > 1.0):
         return {}
+    # an aim goes first, then a dimmer exponent, the gain last: the gain is what every rig
+    # gets wrong, and a loose aim or exponent lets the gain wander with it
+    rank = np.array([DROP_ORDER.index(n) for _, n in free]) - 10.0 * (ratio > 1.0)
+    j = int(np.lexsort((-ratio, rank))[0])
     with np.errstate(invalid="ignore", divide="ignore"):
         corr = cov[j] / (std[j] * std)
     corr[j] = 0.0

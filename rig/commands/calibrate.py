@@ -26,19 +26,35 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     what.add_argument("--sequence", action="store_true",
                       help="print the measurement sequence (--out: as a readings file)")
     what.add_argument("--readings", metavar="FILE", help="readings JSON to calibrate from")
+    what.add_argument("--measure", action="store_true",
+                      help="run the sequence through the rig and its [[rig.sensors]]")
     p.add_argument("--out", metavar="FILE",
                    help="where to write the sequence (readings template) or the calibration")
     p.add_argument("--meter", choices=tuple(METER_CLASSES), default="B",
                    help="meter class written into the sequence's readings template (default B)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--backend", action="append", metavar="URL",
+                   help="--measure: bus URL overriding the patch's (repeatable; default sim; "
+                   "'config': the patch's own buses)")
+    p.add_argument("--truth", metavar="TOML",
+                   help="--measure on the simulated rig: the physical truth its sensors read")
+    p.add_argument("--seed", type=int, default=0, help="--truth: seed of the sensors' noise")
 
 
 def run(args: argparse.Namespace) -> int:
     cfg = load_config(args.config)
     if args.sequence:
         return _sequence(cfg, args)
-    readings, meter = load_readings(args.readings, cfg.scene)
-    return _calibrate(cfg, readings, meter.to_json(), args.readings, args)
+    if args.readings:
+        readings, meter = load_readings(args.readings, cfg.scene)
+        return _calibrate(cfg, readings, meter.to_json(), args.readings, args)
+    from rig.measure import measure_sequence, simulated_truth
+
+    backends = tuple(args.backend or ["sim"])
+    backends = () if "config" in backends else backends
+    simulated_truth(cfg, args.truth, backends, args.seed)
+    readings, meter, notes = measure_sequence(cfg, backends)
+    return _calibrate(cfg, readings, meter, None, args, notes)
 
 
 # -- the sequence ---------------------------------------------------------------------------

@@ -11,6 +11,7 @@ import json
 
 from rig.apply import reported_settings
 from rig.calibration import add_calibration_argument, calibrated
+from rig.closed_loop import add_loop_arguments, run_closed_loop
 from rig.commands.apply import (
     add_common,
     apply_and_report_interrupt,
@@ -30,6 +31,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("config", help="rig config (TOML) with a brief and a [rig] patch")
     add_common(p, DEFAULT_BACKEND)
     add_calibration_argument(p)
+    add_loop_arguments(p)
 
 
 def plan_settings(cfg):  # noqa: ANN001, ANN201
@@ -64,6 +66,12 @@ def predict_as_planned(cfg, scene, level: str):  # noqa: ANN001, ANN201
 def run(args: argparse.Namespace) -> int:
     cfg = calibrated(load_config(args.config), args.calibration)
     patch = rig_patch(cfg)
+    if args.truth or args.closed_loop:
+        from rig.measure import simulated_truth
+
+        simulated_truth(cfg, args.truth, options(args, DEFAULT_BACKEND).backends, args.seed)
+        if args.closed_loop:
+            return run_closed_loop(cfg, args, options(args, DEFAULT_BACKEND).backends)
     settings, planned, note, level = plan_settings(cfg)
     res = apply_and_report_interrupt(patch, cfg.scene, settings, options(args, DEFAULT_BACKEND),
                                      as_json=args.json)

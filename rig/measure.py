@@ -1,0 +1,100 @@
+"""Measuring through the rig: set a state, let the fades settle, read every light sensor.
+
+:func:`measure_sequence` runs the calibration sequence (twin/sequence.py: dark, each lamp
+alone at three levels, the config's own cue) through the rig and its ``[[rig.sensors]]``
+(`rig calibrate --measure`). A sensor that does not answer, reads an impossible value or
+saturates is reported and left out; one that stops answering is not asked again in the same
+run (it is never chased). :func:`simulated_truth` makes the in-process simulated rig's
+sensors read a truth config (`--truth`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from rig.apply import Options, apply_settings
+from rig.errors import ApplyError, ConfigError
+from rig.patch import rig_patch
+from rig.sensors import Sensor, SensorBuses, SensorReading, need_sensors, sensor_place
+from twin.calibration import Measurement, Readings
+
+
+def simulated_truth(cfg: Any, truth_path: str | None, backends: tuple[str, ...],
+                    seed: int = 0) -> Any:
+    """With ``truth_path``: the :class:`rig.sim.world.World` installed in the in-process
+    simulated rig (the only backend a truth can drive), else None."""
+    if truth_path is None:
+        return None
+    if not backends or any(not b.startswith("sim") for b in backends):
+        raise ConfigError("needs the simulated rig (--backend sim): a truth file stands in "
+                          "for the real rig", key="--truth")
+    from rig.devices.sim import reset_sim
+    from rig.sim.world import World, load_truth
+
+    reset_sim()
+    return World(cfg, load_truth(truth_path, cfg), seed).install_in_process()
+
+
+@dataclass
+class SensorLog:
+    """What went wrong with sensors during a run: one sentence per sensor and problem."""
+
+    notes: list[str] = field(default_factory=list)
+    silent: set[str] = field(default_factory=set)
+    _seen: set[tuple[str, str]] = field(default_factory=set)
+
+    def add(self, r: SensorReading, when: str) -> None:
+        kind = (r.problem or "").split(" (")[0]
+        if (r.sensor.name, kind) not in self._seen:
+            self._seen.add((r.sensor.name, kind))
+            self.notes.append(f"sensor '{r.sensor.name}' {r.problem} {when}: left out")
+        if r.problem and r.problem.startswith(("did not answer", "refused")):
+            self.silent.add(r.sensor.name)
+
+
+def read_all(buses: SensorBuses, sensors: tuple[Sensor, ...], log: SensorLog, when: str,
+             retries: int) -> list[SensorReading]:
+    """One reading of every sensor not yet found silent; problems go to ``log``."""
+    out = []
+    for s in sensors:
+        if s.name in log.silent:
+            continue
+        r = buses.read(s, retries)
+        if not r.ok:
+            log.add(r, when)
+        out.append(r)
+    return out
+
+
+def apply_state(patch: Any, scene: Any, settings: dict, backends: tuple[str, ...]) -> Any:
+    """Apply ``settings`` and wait for the fades; a failed apply is an ApplyError."""
+    res = apply_settings(patch, scene, settings, Options(backends=backends))
+    if not res.success:
+        raise ApplyError(res.message, result=res)
+    return res
+
+
+def measure_sequence(cfg: Any, backends: tuple[str, ...]
+                     ) -> tuple[Readings, dict[str, Any], tuple[str, ...]]:
+    """Run the calibration sequence through the rig: (readings, meter description, notes)."""
+    from twin.sequence import design_sequence
+
+    sensors = need_sensors(cfg, "--measure")
+    patch = rig_patch(cfg)
+    steps = design_sequence(cfg.scene)
+    log = SensorLog()
+    states, ms = [], []
+    with SensorBuses(sensors, backends) as buses:
+        for k, st in enumerate(steps):
+            apply_state(patch, cfg.scene, st.settings, backends)
+            states.append(st.settings)
+            for r in read_all(buses, sensors, log, f"in reading #{k + 1} ({st.title})",
+                              patch.retries):
+                if r.ok:
+                    pos, nrm = sensor_place(r.sensor, cfg.scene)
+                    ms.append(Measurement(k, r.sensor.name, pos, nrm, float(r.lux),
+                                          r.sensor.uncertainty))
+    meter = {"sensors": {s.name: {"class": s.klass, "uncertainty": s.uncertainty}
+                         for s in sensors}}
+    return Readings(tuple(states), tuple(ms)), meter, tuple(log.notes)
