@@ -189,7 +189,7 @@ def check_value(sensor: Sensor, lux: float) -> str | None:
     if lux < 0:
         return f"reads an impossible value ({lux:.4g} lx < 0)"
     if lux >= sensor.max_lux * (1 - 1e-6) or lux >= sensor.full_scale * (1 - 1e-9):
-        return f"is saturated ({lux:.4g} lx, at or above its max_lux {sensor.max_lux:g})"
+        return f"is saturated ({lux:.6g} lx, at or above its max_lux {sensor.max_lux:g})"
     return None
 
 

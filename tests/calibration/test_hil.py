@@ -1,0 +1,178 @@
+"""Hardware in the loop without hardware (issue 13's "done when"): the simulated studio's
+truth (configs/studio-truth.toml: gains 0.6-1.3, the key's dimmer exponent 20 % off, +40 lx
+of ambient, the key aimed 4° off) against the twin (configs/studio.toml)."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from rig.cli import main
+from rig.closed_loop import closed_loop
+from rig.config import load_config
+from rig.devices.sim import SIM_LINES, reset_sim
+from rig.measure import simulated_truth
+from tests.calibration.truth import STUDIO, fill_template
+from twin.prediction import predict
+from twin.scene import LampSetting, Target
+
+TRUTH = STUDIO.with_name("studio-truth.toml")
+SIM = ("sim?speed=50",)
+#: places nobody measured, in the acting area: (position, normal)
+UNMEASURED = [((0.3, -0.2, 1.3), (0.3, -1.0, 0.0)), ((-0.3, 0.2, 1.1), (0.0, 0.0, 1.0)),
+              ((0.2, 0.3, 1.8), (0.0, 0.4, 1.0)), ((-0.2, -0.4, 0.9), (0.0, 0.0, 1.0)),
+              ((0.0, 0.0, 1.45), (-0.5, -1.0, 0.0)), ((0.4, 0.1, 1.6), (0.2, -1.0, 0.3))]
+
+
+@pytest.fixture(autouse=True)
+def _fresh():
+    reset_sim()
+    yield
+    reset_sim()
+
+
+def _at(scene, settings, places):
+    tg = tuple(Target(f"u{i}", p, n) for i, (p, n) in enumerate(places))
+    return predict(replace(scene.with_settings(settings), targets=tg)).lux
+
+
+def _other_settings(scene, rng):
+    return {lp.name: LampSetting(level=float(rng.uniform(0.35, 1.0))) for lp in scene.lamps}
+
+
+def test_calibration_from_its_own_sequence_predicts_unmeasured_places(tmp_path, capsys):
+    twin, truth = load_config(STUDIO), load_config(TRUTH)
+    seq = tmp_path / "seq.json"
+    assert main(["calibrate", str(STUDIO), "--sequence", "--out", str(seq)]) == 0
+    filled = fill_template(json.loads(seq.read_text()), twin.scene, truth.scene, 0.05,
+                           np.random.default_rng(13))  # class B: 10 % as 2 sigma
+    readings, cal = tmp_path / "readings.json", tmp_path / "cal.json"
+    readings.write_text(json.dumps(filled))
+    assert main(["calibrate", str(STUDIO), "--readings", str(readings), "--out",
+                 str(cal)]) == 0
+    capsys.readouterr()
+    main(["predict", str(STUDIO), "--calibration", str(cal), "--json"])
+    calibrated = load_config(STUDIO)
+    from rig.calibration import apply_calibration
+    calibrated = apply_calibration(calibrated, str(cal))
+    rng = np.random.default_rng(5)
+    before, after = [], []
+    for _ in range(6):
+        st = _other_settings(twin.scene, rng)
+        t = _at(truth.scene, st, UNMEASURED)
+        before += list(np.abs(_at(twin.scene, st, UNMEASURED) / t - 1))
+        after += list(np.abs(_at(calibrated.scene, st, UNMEASURED) / t - 1))
+    print(f"\nunmeasured places at other settings: max error before calibration "
+          f"{100 * max(before):.1f} %, after {100 * max(after):.1f} % (class B: 10 %)")
+    assert max(before) >= 0.20
+    assert max(after) <= 0.10
+
+
+def test_measure_through_the_simulated_sensors(tmp_path, capsys):
+    cal = tmp_path / "cal.json"
+    assert main(["calibrate", str(STUDIO), "--measure", "--truth", str(TRUTH), "--backend",
+                 SIM[0], "--out", str(cal), "--json"]) == 0
+    obj = json.loads(capsys.readouterr().out)
+    by = {(p["lamp"], p["name"]): p for p in obj["parameters"]}
+    # the truth's intensities over the twin's: 8400/12000, 5200/4000, 7200/8000, 1800/3000
+    for lamp, g in {"fill": 1.3, "back": 0.9, "cyc": 0.6}.items():
+        assert abs(by[(lamp, "gain")]["value"] - g) <= 3 * by[(lamp, "gain")]["std"]
+    # the key's gain absorbs its 4° aim error at the sensors, which cannot see the aim
+    assert 0.55 <= by[("key", "gain")]["value"] <= 0.8
+    assert abs(by[(None, "ambient_lux")]["value"] - 60.0) <= 3 * by[(None, "ambient_lux")]["std"]
+    assert by[("back", "aim_x_deg")]["fitted"] is False
+    assert "do not sample its beam" in by[("back", "aim_x_deg")]["reason"]
+
+
+def _feasible(tmp_path):
+    """The studio with wishes the truth can meet."""
+    text = STUDIO.read_text().replace("lux = 800.0", "lux = 520.0") \
+        .replace("lux = 500.0", "lux = 420.0").replace("lux = 600.0", "lux = 520.0")
+    p = tmp_path / "studio-feasible.toml"
+    p.write_text(text)
+    return load_config(p)
+
+
+def _truth_at_end(world, cfg):
+    places = [(t.name, t.position, t.normal) for t in cfg.scene.targets]
+    return dict(zip([p[0] for p in places], world.true_lux(places), strict=True))
+
+
+def test_closed_loop_meets_feasible_wishes_within_3_percent_of_the_truth(tmp_path):
+    cfg = _feasible(tmp_path)
+    world = simulated_truth(cfg, str(TRUTH), SIM)
+    res = closed_loop(cfg, SIM, iterations=5)
+    assert res.success, res.message
+    assert len(res.iterations) <= 3
+    true = _truth_at_end(world, cfg)
+    first = {r["target"]: r["measured"] for r in res.iterations[0].rows}
+    for t in cfg.scene.targets:
+        assert abs(true[t.name] / t.lux - 1) <= 0.03, (t.name, true[t.name], t.lux)
+    assert max(abs(first[t.name] / t.lux - 1) for t in cfg.scene.targets) > 0.1
+
+
+def test_closed_loop_says_which_wishes_are_infeasible():
+    cfg = load_config(STUDIO)  # face 800 lx needs more key than the truth's key has
+    simulated_truth(cfg, str(TRUTH), SIM)
+    res = closed_loop(cfg, SIM, iterations=5)
+    assert not res.success
+    assert any(s.startswith("'key' gives") and s.endswith("the wish on 'face' cannot be met")
+               for s in res.infeasible), res.infeasible
+    assert len(res.iterations) <= 5
+
+
+def test_a_dead_lamp_is_said_in_words(tmp_path):
+    cfg = _feasible(tmp_path)
+    dead = tmp_path / "dead.toml"
+    dead.write_text(TRUTH.read_text().replace("intensity_cd = 8400.0", "intensity_cd = 0.0"))
+    simulated_truth(cfg, str(dead), SIM)
+    res = closed_loop(cfg, SIM, iterations=5)
+    assert not res.success
+    import re
+    assert any(re.fullmatch(r"'key' gives [0-4] % of its nominal output: the wish on 'face' "
+                            r"cannot be met", s) for s in res.infeasible), res.infeasible
+    assert len(res.iterations) < 5 or "no longer improves" in res.message
+
+
+def test_a_sensor_that_stops_answering_is_left_out(tmp_path):
+    cfg = _feasible(tmp_path)
+    world = simulated_truth(cfg, str(TRUTH), SIM)
+    desk = next(s for s in world.sensors.values() if s.name == "desk")
+    SIM_LINES[desk.bus][desk.unit].faults.disconnect_after = 4  # answers 4 reads, then silent
+    res = closed_loop(cfg, SIM, iterations=5)
+    assert any(n.startswith("sensor 'desk' did not answer") for n in res.notes), res.notes
+    assert res.final["desk"] is None
+    true = _truth_at_end(world, cfg)
+    for t in ("face", "hair", "cyc-wall"):
+        assert abs(true[t] / {"face": 520, "hair": 520, "cyc-wall": 150}[t] - 1) <= 0.03
+
+
+def test_a_sensor_behind_a_flag_is_an_outlier_not_chased(tmp_path):
+    cal = tmp_path / "cal.json"
+    flag = tmp_path / "flag.toml"
+    # a 10 cm box on the key's line to the face sensor, 90 % of the way
+    flag.write_text(TRUTH.read_text().replace("[scene]", '[scene]\nfidelity = "shadows"', 1)
+                    + """
+[[scene.meshes]]
+name = "flag"
+primitive = "box"
+extents = [0.1, 0.1, 0.1]
+translate = [0.25, -0.2, 1.76]
+""")
+    cfg = _feasible(tmp_path)
+    assert main(["calibrate", str(cfg.path), "--measure", "--truth", str(TRUTH),
+                 "--backend", SIM[0], "--out", str(cal)]) == 0
+    from rig.calibration import apply_calibration
+    cal_cfg = apply_calibration(cfg, str(cal))
+    world = simulated_truth(cal_cfg, str(flag), SIM)
+    res = closed_loop(cal_cfg, SIM, iterations=5)
+    assert any(n.startswith("sensor 'face' reads") for n in res.notes), res.notes
+    true = _truth_at_end(world, cfg)
+    for t in ("desk", "hair", "cyc-wall"):
+        assert abs(true[t] / {"desk": 420, "hair": 520, "cyc-wall": 150}[t] - 1) <= 0.03
+    # not chased: the key was not driven up to light a sensor in its shadow
+    assert res.iterations[-1].settings["key"].level <= res.iterations[0].settings["key"].level \
+        + 0.05

@@ -1,0 +1,157 @@
+"""Lux sensors: the [[rig.sensors]] tables, their encodings (by hand), reading them through
+real protocol stacks (our TCP server and a pseudo-terminal RTU line, read by pymodbus), the
+simulated truth behind them, and the sensors' bad days."""
+
+from __future__ import annotations
+
+import math
+import struct
+
+import pytest
+
+from rig.config import parse_config
+from rig.devices import open_bus
+from rig.devices.sim import reset_sim
+from rig.errors import ConfigError
+from rig.sensors import Sensor, check_value, read_sensor, sensors_of
+from rig.sim.rtu import PtyRtuServer
+from rig.sim.sensor import SensorNode
+from rig.sim.tcp import TcpNodeServer
+from tests.calibration.truth import STUDIO
+
+LAMPS = {"lamps": [{"name": "key", "position": [0, 0, 3], "aim": [0, 0, -1],
+                    "intensity_cd": 1000.0}],
+         "targets": [{"name": "face", "position": [0, 0, 1]}]}
+
+
+def _cfg(sensor: dict, lamp_unit: int = 1):
+    rig = {"rig": {"lamps": [{"lamp": "key", "bus": "modbus-tcp:127.0.0.1:5020",
+                              "unit": lamp_unit}],
+                   "sensors": [sensor]}}
+    return parse_config({**LAMPS, **rig}, "rig.toml")
+
+
+BASE = {"name": "s", "target": "face", "bus": "modbus-tcp:127.0.0.1:5020", "unit": 10,
+        "class": "B", "max_lux": 20000.0}
+
+
+def test_a_sensor_table_is_read():
+    (s,) = sensors_of(_cfg(BASE))
+    assert (s.unit, s.register, s.format, s.word_order, s.uncertainty) == (10, 0, "float32",
+                                                                            "big", 0.05)
+
+
+@pytest.mark.parametrize("change, expect", [
+    ({"target": "nose"}, "key 'target': no target named 'nose'"),
+    ({"unit": 1}, "key 'unit': unit 1 on 'modbus-tcp:127.0.0.1:5020' is already 'key'"),
+    ({"bus": "dmx:/dev/ttyUSB1"}, "cannot carry Modbus"),
+    ({"format": "f32"}, "key 'format': must be one of float32, u32, u16"),
+    ({"format": "u16", "word_order": "little"}, "has no word order"),
+    ({"scale": 2.0}, "a float32 value is in lux already"),
+    ({"uncertainty": 0.1}, "give either 'class'"),
+    ({"max_lux": 0}, "key 'max_lux': must be > 0"),
+    ({"position": [0, 0, 1]}, "give either 'target' or 'position'"),
+    ({"regster": 3}, "unknown key (did you mean 'register'?)"),
+])
+def test_bad_sensor_tables_are_one_line_errors(change, expect):
+    with pytest.raises(ConfigError) as e:
+        _cfg({**BASE, **change})
+    assert expect in str(e.value) and "rig.toml: [rig] sensor 's'" in str(e.value)
+
+
+def test_encodings_by_hand():
+    # 812.5 lx as IEEE 754 single: 0x444B2000
+    f = Sensor("a", "x", 1, 0, "float32", 0.05, 1e4)
+    assert f.encode(812.5) == [0x444B, 0x2000] and f.decode([0x444B, 0x2000]) == 812.5
+    le = Sensor("a", "x", 1, 0, "float32", 0.05, 1e4, word_order="little")
+    assert le.decode([0x2000, 0x444B]) == 812.5
+    u32 = Sensor("a", "x", 1, 0, "u32", 0.05, 1e6, scale=0.01)  # 81250 = 0x00013D62
+    assert u32.decode([0x0001, 0x3D62]) == pytest.approx(812.5)
+    u16 = Sensor("a", "x", 1, 0, "u16", 0.05, 1e4)
+    assert u16.decode([812]) == 812.0
+    assert check_value(f, math.nan).startswith("reads an impossible value")
+    assert check_value(f, -1.0).startswith("reads an impossible value")
+    assert check_value(f, 1e4).startswith("is saturated")
+    assert check_value(u16, 65535.0).startswith("is saturated")
+
+
+def _sensor_on(srv_url: str, register: int, fmt: str, order: str = "big",
+               scale: float = 1.0) -> Sensor:
+    return Sensor("s", srv_url, 10, register, fmt, 0.05, 20000.0, word_order=order,
+                  scale=scale)
+
+
+@pytest.mark.parametrize("register, fmt, order, scale", [
+    (0, "float32", "big", 1.0), (2, "float32", "little", 1.0), (4, "u32", "big", 0.01),
+    (6, "u16", "big", 1.0)])
+def test_the_generic_map_over_modbus_tcp(register, fmt, order, scale):
+    node = SensorNode(10, lambda: 812.37, 20000.0)
+    with TcpNodeServer({10: node}) as srv:
+        bus = open_bus(srv.url, "modbus")
+        try:
+            r = read_sensor(bus, _sensor_on(srv.url, register, fmt, order, scale))
+        finally:
+            bus.close()
+    want = {"u16": 812.0, "u32": 812.37}.get(fmt, struct.unpack(">f", struct.pack(">f",
+                                                                                 812.37))[0])
+    assert r.ok and r.lux == pytest.approx(want, abs=1e-9)
+
+
+def test_a_sensor_shares_an_rtu_line_with_a_lamp_node_and_saturates():
+    from rig.sim.node import LampNode
+
+    nodes = {1: LampNode(1), 10: SensorNode(10, lambda: 25000.0, 20000.0)}
+    with PtyRtuServer(nodes, baud=115200) as srv:
+        bus = open_bus(f"modbus-rtu:{srv.path}?baud=115200", "modbus")
+        try:
+            r = read_sensor(bus, _sensor_on("x", 0, "float32"))
+            status = bus.read_input(10, 7, 3)
+            lamp = bus.read_input(1, 0, 1)
+        finally:
+            bus.close()
+    assert not r.ok and r.problem.startswith("is saturated (20000 lx")
+    assert status == [1, 0x4C58, 1]  # saturated bit, device id "LX", map version 1
+    assert lamp == [19534]  # the lamp node still answers on the same line
+
+
+def test_a_silent_sensor_is_reported_not_chased():
+    node = SensorNode(10, lambda: 100.0, 20000.0)
+    node.faults.drop_requests = 1000
+    with TcpNodeServer({10: node}) as srv:
+        bus = open_bus(srv.url + "?timeout=0.1", "modbus")
+        try:
+            r = read_sensor(bus, _sensor_on(srv.url, 0, "float32"), retries=1)
+        finally:
+            bus.close()
+    assert not r.ok and r.problem.startswith("did not answer")
+    assert node.faults.requests_seen == 2  # one try and one retry, no more
+
+
+def test_the_simulated_truth_reads_the_device_state(tmp_path):
+    """A sensor of the in-process sim reads the truth at the state the devices report."""
+    from rig.apply import Options, apply_settings
+    from rig.config import load_config
+    from rig.measure import simulated_truth
+    from rig.sensors import SensorBuses
+    from twin.prediction import predict
+    from twin.scene import LampSetting
+
+    reset_sim()
+    cfg = load_config(STUDIO)
+    world = simulated_truth(cfg, str(STUDIO.with_name("studio-truth.toml")), ("sim?speed=50",))
+    settings = {n: LampSetting(level=lv) for n, lv in
+                {"key": 0.6, "fill": 0.0, "back": 0.0, "cyc": 0.0}.items()}
+    assert apply_settings(cfg.sections["rig"], cfg.scene, settings,
+                          Options(backends=("sim?speed=50",))).success
+    truth = load_config(STUDIO.with_name("studio-truth.toml"))
+    # by the truth's own model: key at level 0.6 (16-bit: 39321/65535), ambient 60 lx
+    lv = round(0.6 * 65535) / 65535
+    want = predict(truth.scene.with_settings({**settings, "key": LampSetting(level=lv)})).lux
+    sensors = sensors_of(cfg)
+    with SensorBuses(sensors, ("sim",)) as buses:
+        got = [buses.read(s) for s in sensors]
+    for s, r in zip(sensors, got, strict=True):
+        i = [t.name for t in truth.scene.targets].index(s.target)
+        assert r.ok and abs(r.lux - want[i]) <= 4 * s.uncertainty * want[i] + 1.0
+    assert world.level == "direct"
+    reset_sim()
