@@ -1,9 +1,11 @@
 """The fidelity trade, measured: error against time for each level, sample count and Radiance.
 
-Three scenes — an open set, a set with furniture and a flag casting soft shadows, a white
-cyc room where bounce light matters — each run at every fidelity level and several sample
-counts, against a converged reference computed in the same run (soft with 4096 disc samples,
-bounce with 4096 paths and 20 bounces). Radiance's ``rtrace -I`` (the pyradiance package's
+Six scenes — an open set, a set with furniture and a flag casting soft shadows, a white
+cyc room where bounce light matters, and three integrating spheres (grey ρ = 0.7 and 0.5,
+saturated ρ = (0.9, 0.1, 0.1)) whose answer is exact — each run at every fidelity level and
+several sample counts, against a converged reference computed in the same run (4096 disc
+samples, 4096 unbiased bounce paths) and, for the spheres, against the exact answer (each
+tool's own RGB weights of lux). Radiance's ``rtrace -I`` (the pyradiance package's
 binaries) runs the same scenes at a few quality settings in the same table. All lamps are
 white Lambertian discs (Warn c = 1) and all surfaces grey plastic, so both tools model the
 same physics. Relative errors are |E − E_ref| / max(E_ref, 1 % of the median E_ref).
@@ -31,7 +33,7 @@ import numpy as np
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
 from twin import geometry as g  # noqa: E402
-from twin.direct import pack_lamps, target_arrays, unit_contributions  # noqa: E402
+from twin.direct import LUMA, pack_lamps, target_arrays, unit_contributions  # noqa: E402
 from twin.fidelity import predict_at_fidelity  # noqa: E402
 from twin.raycast.embree import EmbreeCaster  # noqa: E402
 from twin.scene import Lamp, Scene, Target  # noqa: E402
@@ -61,7 +63,7 @@ def scene_open(n):
              lamp("fill", (-2.8, -2.5, 2.6), (0, 0, 1.5), 4000.0, 0.3),
              lamp("back", (0.5, 3.0, 3.8), (0, 0, 1.7), 8000.0, 0.05))
     tg = grid(n, -2, 2, -2, 2, 0.0) + grid(max(2, n // 3), -1, 1, -1, 1, 1.6, (0, -1, 0), "v")
-    return "open set", Scene(lamps, tuple(tg)), mesh
+    return "open set", Scene(lamps, tuple(tg)), mesh, None
 
 
 def scene_flag(n):
@@ -79,7 +81,7 @@ def scene_flag(n):
              lamp("top", (0.0, 0.5, 3.8), (0, 0, 0), 5000.0, 0.2))
     tg = grid(n, -1.5, 1.5, -1.8, 1.2, 0.0) + grid(max(2, n // 3), -0.6, 0.6, -0.85, -0.35,
                                                    0.75, tag="d")
-    return "furniture + flag", Scene(lamps, tuple(tg)), g.combine(parts)
+    return "furniture + flag", Scene(lamps, tuple(tg)), g.combine(parts), None
 
 
 def scene_room(n):
@@ -92,7 +94,32 @@ def scene_room(n):
     tg = grid(n, -2.5, 2.5, -2.0, 2.0, 0.0) + [
         Target("face", (0.0, 0.0, 1.6), (0.0, -1.0, 0.0)),
         Target("back-wall", (0.0, 2.49, 1.5), (0.0, -1.0, 0.0))]
-    return "cyc room", Scene(lamps, tuple(tg)), g.combine(parts)
+    return "cyc room", Scene(lamps, tuple(tg)), g.combine(parts), None
+
+
+#: the spheres' radius [m] and their lamp's on-axis intensity [cd] (a Lambertian disc, Φ = π I0)
+SPHERE_R, SPHERE_I0 = 2.0, 1000.0
+#: RGB weights of lux: ours (twin.direct.LUMA) and Radiance's (179 lm/W times these)
+RADIANCE_RGB = np.array([0.265, 0.670, 0.065])
+
+
+def scene_sphere(rho, n):
+    """An integrating sphere (icosphere, 4 subdivisions) of reflectance ``rho`` per channel, a
+    small Lambertian disc lamp at the centre aimed up, receivers below it facing down: each
+    sees only wall that the lamp does not light, so it gets exactly ρ_c E_u,c =
+    ρ_c² Φ/(S(1 − ρ_c)) per channel (S the icosphere's area, GUIDE §2 and §4)."""
+    mesh = g.sphere(SPHERE_R, 4, g.SurfaceMaterial(reflectance=tuple(rho)), "sphere")
+    t = mesh.triangles
+    area = 0.5 * np.linalg.norm(np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]), axis=1).sum()
+    r = np.asarray(rho, float)
+    exact = r * r * math.pi * SPHERE_I0 / (area * (1.0 - r))
+    lamps = (lamp("disc", (0.0, 0.0, 0.0), (0.0, 0.0, 1.0), SPHERE_I0, 0.05),)
+    zs = np.linspace(-1.2, -0.1, n)
+    tg = tuple(Target(f"r{i}", (0.3 * math.cos(i), 0.3 * math.sin(i), float(z)), (0, 0, -1.0))
+               for i, z in enumerate(zs))
+    label = "grey" if len(set(rho)) == 1 else "saturated"
+    name = f"sphere {label} ρ={'/'.join(f'{x:g}' for x in rho)}"
+    return name, Scene(lamps, tg), mesh, np.tile(exact, (n, 1))
 
 
 def rel_errors(lux, ref):
@@ -159,64 +186,98 @@ def radiance_run(scene, mesh, params, tmp):
 
 
 _DIRECT = ["-ds", "0.05", "-dj", "0.9", "-dc", "1", "-dt", "0"]
-#: (label, rtrace parameters, only for the room) — Radiance's cost grows fast with -ab and -ad
+#: (label, rtrace parameters, the scenes it runs on: "all", "room" (the cyc room) or "sphere")
+#: — Radiance's cost grows fast with -ab and -ad
 RADIANCE = [
-    ("-ab 0", ["-ab", "0", *_DIRECT], False),
+    ("-ab 0", ["-ab", "0", *_DIRECT], "all"),
     ("-ab 1 -ad 512 -aa 0", ["-ab", "1", "-ad", "512", "-aa", "0", "-lw", "1e-4", *_DIRECT],
-     False),
+     "all"),
     ("-ab 2 -ad 256 -aa 0.1", ["-ab", "2", "-ad", "256", "-as", "64", "-aa", "0.1", "-ar", "64",
-                               "-lw", "1e-4", *_DIRECT], False),
+                               "-lw", "1e-4", *_DIRECT], "all"),
     ("-ab 4 -ad 256 -aa 0.1", ["-ab", "4", "-ad", "256", "-as", "64", "-aa", "0.1", "-ar", "64",
-                               "-lw", "1e-4", *_DIRECT], True),
+                               "-lw", "1e-4", *_DIRECT], "room"),
+    ("-ab 8 -ad 1024 -aa 0", ["-ab", "8", "-ad", "1024", "-aa", "0", "-lw", "1e-5", *_DIRECT],
+     "sphere"),
+    ("-ab 16 -ad 4096 -aa 0", ["-ab", "16", "-ad", "4096", "-aa", "0", "-lw", "1e-5",
+                               *_DIRECT], "sphere"),
 ]
 
 
+def radiance_runs(name: str, quick: bool):
+    """The Radiance settings run on scene ``name``."""
+    kind = "sphere" if name.startswith("sphere") else "room" if name == "cyc room" else "set"
+    out = []
+    for label, params, scope in (RADIANCE[:2] if quick else RADIANCE):
+        if scope == "all" or scope == kind:
+            out.append((label, params))
+    return out
+
+
 # -- the trade table ---------------------------------------------------------------------------
-def trade(scenes, quick, use_radiance):
-    rows, points = [], []
+def our_runs(quick: bool):
+    """(label, samples column, predict_at_fidelity options) of each row of ours."""
     soft_n = (16, 64, 256) if quick else (16, 64, 256, 1024)
     bounce_n = (64, 256) if quick else (64, 256, 1024)
-    for name, sc, mesh in scenes:
-        t_ref, ref = timed(predict_at_fidelity, sc, mesh, "bounce",
-                           samples=1024 if quick else 4096, bounces=20,
-                           bounce_samples=1024 if quick else 4096, seed=12345)
-        ref_lux = ref.lux
-        rows.append((name, "reference", "4096/4096" if not quick else "1024/1024", t_ref, 0.0,
-                     0.0, float(np.median(ref.lux_err / np.maximum(ref_lux, 1e-9)))))
-        runs = [("direct", "-", dict(level="direct")),
-                ("shadows", "1", dict(level="shadows"))]
-        runs += [("soft", str(n), dict(level="soft", samples=n)) for n in soft_n]
-        runs += [("bounce", f"64/{m}", dict(level="bounce", samples=64, bounces=None,
-                                             bounce_samples=m)) for m in bounce_n]
-        runs += [(f"auto tol={tol:g}", "auto", dict(level="bounce", tolerance=tol))
-                 for tol in (0.1, 0.03, 0.01)]
-        for label, samp, kw in runs:
+    runs = [("direct", "-", dict(level="direct")), ("shadows", "1", dict(level="shadows"))]
+    runs += [("soft", str(n), dict(level="soft", samples=n)) for n in soft_n]
+    runs += [("bounce", f"64/{m}", dict(level="bounce", samples=64, bounce_samples=m))
+             for m in bounce_n]
+    runs += [("bounce --bounces 3", "64/256", dict(level="bounce", samples=64, bounces=3,
+                                                    bounce_samples=256))]
+    runs += [(f"auto tol={tol:g}", "auto", dict(level="bounce", tolerance=tol))
+             for tol in (0.1, 0.03, 0.01)]
+    return runs
+
+
+def row(name, label, samp, sec, lux, ref, exact, err=None):
+    """One table row: errors against the converged reference and the exact answer."""
+    mean, mx = rel_errors(lux, ref)
+    ex = (float("nan"),) * 3
+    if exact is not None:
+        ex = rel_errors(lux, exact) + (
+            float("nan") if err is None else float(np.mean(np.abs(lux - exact) <= 2 * err)),)
+    se = float("nan") if err is None else float(np.median(err / np.maximum(ref, 1e-9)))
+    return (name, label, samp, sec, mean, mx, se) + ex
+
+
+def trade(scenes, quick, use_radiance):
+    rows, points = [], []
+    n_ref = 1024 if quick else 4096
+    for name, sc, mesh, exact_rgb in scenes:
+        exact = None if exact_rgb is None else exact_rgb @ LUMA
+        t_ref, ref = timed(predict_at_fidelity, sc, mesh, "bounce", samples=n_ref,
+                           bounce_samples=n_ref, seed=12345)
+        rows.append(row(name, "reference", f"{n_ref}/{n_ref}", t_ref, ref.lux, ref.lux, exact,
+                        ref.lux_err))
+        for label, samp, kw in our_runs(quick):
             sec, p = timed(predict_at_fidelity, sc, mesh, seed=7, **kw)
-            mean, mx = rel_errors(p.lux, ref_lux)
-            se = float(np.median(p.lux_err / np.maximum(ref_lux, 1e-9)))
-            rows.append((name, label if "auto" not in label else f"{label} → {p.fidelity}",
-                         samp, sec, mean, mx, se))
-            points.append((name, label.split()[0], sec, mean))
+            shown = label if "auto" not in label else f"{label} → {p.fidelity}"
+            rows.append(row(name, shown, samp, sec, p.lux, ref.lux, exact, p.lux_err))
+            points.append((name, label.split()[0], sec,
+                           rel_errors(p.lux, ref.lux if exact is None else exact)[0]))
         if use_radiance:
+            rad_exact = None if exact_rgb is None else exact_rgb @ RADIANCE_RGB
             with tempfile.TemporaryDirectory() as tmp:
-                for label, params, room_only in RADIANCE[:2] if quick else RADIANCE:
-                    if room_only and name != "cyc room":
-                        continue
+                for label, params in radiance_runs(name, quick):
                     sec, lux = radiance_run(sc, mesh, params, tmp)
-                    mean, mx = rel_errors(lux, ref_lux)
-                    rows.append((name, f"Radiance {label}", "-", sec, mean, mx, float("nan")))
-                    points.append((name, "radiance", sec, mean))
+                    rows.append(row(name, f"Radiance {label}", "-", sec, lux, ref.lux,
+                                    rad_exact))
+                    points.append((name, "radiance", sec,
+                                   rel_errors(lux, ref.lux if exact is None else rad_exact)[0]))
     return rows, points
 
 
+def _pct(x: float, digits: int = 2) -> str:
+    return "-" if not np.isfinite(x) else f"{100 * x:.{digits}f}%"
+
+
 def print_trade(rows):
-    print("| scene | level | samples (disc/paths) | seconds | mean rel. err | max rel. err "
-          "| median lux_err/lux |")
-    print("|---|---|---|---:|---:|---:|---:|")
-    for name, label, samp, sec, mean, mx, se in rows:
-        se_s = "-" if not np.isfinite(se) else f"{100 * se:.2f}%"
-        print(f"| {name} | {label} | {samp} | {sec:.3f} | {100 * mean:.2f}% | {100 * mx:.1f}% "
-              f"| {se_s} |")
+    print("| scene | level | samples (disc/paths) | seconds | mean rel. err vs reference | "
+          "max | median lux_err/lux | mean rel. err vs exact | max | exact within 2 lux_err |")
+    print("|---|---|---|---:|---:|---:|---:|---:|---:|---:|")
+    for name, label, samp, sec, mean, mx, se, emean, emx, cover in rows:
+        print(f"| {name} | {label} | {samp} | {sec:.3f} | {_pct(mean)} | {_pct(mx, 1)} "
+              f"| {_pct(se)} | {_pct(emean)} | {_pct(emx, 1)} | {_pct(cover, 0)} |")
 
 
 def plot(points, path):
@@ -236,7 +297,7 @@ def plot(points, path):
     for kind, m in markers.items():
         ax.plot([], [], m, color="k", linestyle="none", label=kind)
     ax.set_xlabel("seconds")
-    ax.set_ylabel("mean relative error vs converged reference")
+    ax.set_ylabel("mean relative error (vs exact where known, else vs reference)")
     ax.set_title("Fidelity trade: error falls with time")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8, ncol=2)
@@ -306,7 +367,7 @@ def speed(quick, repeats=None):
                   f"{b / a:.2f} | {np.median(r):.2f} [{r.min():.2f}–{r.max():.2f}] | "
                   f"{min(c_ours) / min(c_raw):.2f} |")
     # soft: time against samples on one scene (pairs fixed)
-    name, sc, mesh = scene_flag(30)
+    name, sc, mesh, _ = scene_flag(30)
     print(f"\nsoft sampling on '{name}' ({len(sc.targets)} targets × {len(sc.lamps)} lamps): "
           "seconds against samples")
     print("| samples | seconds | seconds per sample relative to 64 |")
@@ -341,8 +402,9 @@ def main():
             print("pyradiance is not installed (pip install pyradiance): Radiance rows skipped")
             use_rad = False
     n = 5 if args.quick else 8
-    scenes = [scene_open(n), scene_flag(n), scene_room(n - 3)]
-    for name, sc, mesh in scenes:
+    scenes = [scene_open(n), scene_flag(n), scene_room(n - 3), scene_sphere((0.7,) * 3, n),
+              scene_sphere((0.5,) * 3, n), scene_sphere((0.9, 0.1, 0.1), n)]
+    for name, sc, mesh, _ in scenes:
         print(f"scene '{name}': {len(sc.targets)} targets, {len(sc.lamps)} lamps, "
               f"{mesh.n_faces} triangles")
     print()

@@ -116,8 +116,10 @@ def render_config(cfg: Config, camera: str | None, *, settings: str | None = Non
         raise ConfigError(f"must be >= 1, got {samples}", key="--samples")
     if aa < 1 or aa > 8:
         raise ConfigError(f"must be 1..8, got {aa}", key="--aa")
+    # previews keep a fixed bounce count for "auto" (now the [scene] default): the 3 bounces
+    # a config without the key had before, not the unbiased gather of rig predict
     opt = RenderOptions(level=fidelity or geo.fidelity, samples=samples or 16,
-                        bounces=geo.bounces if geo.bounces is not None else 2,
+                        bounces=geo.bounces if geo.bounces is not None else 3,
                         subpixels=aa, seed=seed, specular=specular)
     with Progress(f"render {cam.name}", enabled=progress) as bar:
         return render(scene, geo.mesh, cam, opt, progress=bar.update)

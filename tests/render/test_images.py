@@ -307,7 +307,11 @@ def test_exposure_maps_the_stated_luminance_to_white():
 def test_bounce_inside_an_integrating_sphere():
     """Camera and bare bulb at the centre of a sphere of reflectance ρ: every wall point gets
     E_d = I/R² directly and E_d (ρ + ρ² + ρ³) after 3 bounces, so every pixel shows
-    L = ρ E_d (1 + ρ + ρ² + ρ³)/π — the gather lattice and its interpolation must keep that."""
+    L = ρ E_d (1 + ρ + ρ² + ρ³)/π — the gather lattice and its interpolation must keep that.
+    With the bulb at the centre every path meets E_d at every bounce, so the gather has no
+    noise: what is left is the icosphere's faceting (4 subdivisions: 0.2 % at worst,
+    measured), and each pixel is held to 1 % (it was 20 %, a bound for noise this scene does
+    not have)."""
     rho, radius, i0 = 0.5, 2.0, 400.0
     mat = geo.SurfaceMaterial(reflectance=(rho,) * 3)
     room = geo.sphere(radius, 4, mat, "sphere")
@@ -319,6 +323,6 @@ def test_bounce_inside_an_integrating_sphere():
     want = rho * e_d * (1 + rho + rho**2 + rho**3) / math.pi
     lum = res.luminance[..., 1]
     direct_only = rho * e_d / math.pi
-    assert lum.mean() == pytest.approx(want, rel=0.03)
+    assert lum.mean() == pytest.approx(want, rel=0.005)
     assert np.all(lum > direct_only * 1.5)  # every pixel got its indirect share
-    assert np.all(np.abs(lum / want - 1) < 0.2)
+    assert np.all(np.abs(lum / want - 1) < 0.01)
