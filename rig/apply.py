@@ -32,6 +32,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, TypeVar
 
+from rig.buslock import bus_locks
 from rig.devices import open_bus, parse_url
 from rig.devices.base import Bus, WireStats
 from rig.devices.lamps import STAGE_NAMES, DmxLamp, NodeLamp, Poll
@@ -184,8 +185,9 @@ def apply_settings(patch: RigPatch, scene: Scene, settings: dict[str, LampSettin
         return result
     buses: dict[tuple[str, str], Bus] = {}
     retry = _Retrier(patch)
+    urls = [effective_url(lp, opt.backends) for lp, _ in targets.values()]
     try:
-        with interrupt_on_term():
+        with interrupt_on_term(), bus_locks(urls):
             devices = _open_devices(patch, scene, targets, opt, buses)
             _Sequence(patch, devices, outcomes, result, retry, opt, buses).run()
     except Interrupted as exc:

@@ -27,6 +27,8 @@ class Faults:
     to one function code.
     ``disconnect_after``: after N more requests the node goes away (RTU: silent; TCP: the
     server closes the connection) until :meth:`reconnect`.
+    ``gate`` (TCP): an event a reply waits for after the request was acted on (``gate_fc``:
+    only replies to that function code), so a test holds a controller at a chosen request.
     ``stall``: names of motors (``door_x_min``, ..., ``cone``) that do not move when commanded
     and latch their stall fault.
     """
@@ -42,6 +44,8 @@ class Faults:
     exception_fc: int | None = None
     disconnect_after: int | None = None
     stall: set[str] = field(default_factory=set)
+    gate: threading.Event | None = None
+    gate_fc: int | None = None
     disconnected: bool = False
     requests_seen: int = 0
     last_fc: int = 0
@@ -90,6 +94,12 @@ class Faults:
                 self.delay_count -= 1
                 return self.delay_s
             return 0.0
+
+    def wait_gate(self, function_code: int, timeout: float = 60.0) -> None:
+        """Hold the reply to a request of ``function_code`` until the gate opens."""
+        gate = self.gate
+        if gate is not None and self.gate_fc in (None, function_code):
+            gate.wait(timeout)
 
     def reconnect(self) -> None:
         with self._lock:

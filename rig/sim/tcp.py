@@ -141,6 +141,7 @@ class TcpNodeServer:
             return not (node is not None and node.faults.disconnected)
         if node.faults.on_reply() == "drop":
             return True
+        node.faults.wait_gate(pdu[0])
         if delay := node.faults.reply_delay():
             time.sleep(delay)
         try:

@@ -91,7 +91,11 @@ def node_patch(bus: str, kind: str = "modbus", extra: str = "") -> str:
 
 
 @pytest.fixture(autouse=True)
-def _fresh_sim():
+def _fresh_sim(tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
+    """A power-cycled simulated rig, and bus locks and journals of this test only (the
+    environment is inherited by `rig` subprocesses, so they share them)."""
+    monkeypatch.setenv("LAMPRIG_LOCK_DIR", str(tmp_path / "locks"))
+    monkeypatch.setenv("LAMPRIG_STATE_DIR", str(tmp_path / "state"))
     reset_sim()
     yield
     reset_sim()

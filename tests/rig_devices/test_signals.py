@@ -1,7 +1,8 @@
 """SIGTERM (what a service manager sends) and Ctrl-C sent to a real `rig apply` process.
 
-The rig is the TCP simulator in this process with slow replies, so each phase lasts long
-enough to be hit; the signal is sent when the nodes themselves show the phase has begun."""
+The rig is the TCP simulator in this process; a gate holds one reply, so the apply waits at
+a chosen request however loaded the machine, and the signal is sent when the nodes
+themselves show that the phase has begun."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ import json
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -19,10 +21,8 @@ from tests.rig_devices.helpers import CUE_NODES
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def start_apply(tcp, nodes, write_config, tmp_path):  # noqa: ANN001, ANN201
-    for n in nodes.values():
-        n.faults.delay_s = 0.4  # every reply late (timeout 2 s): the commit phase lasts
-    cfg = write_config(tcp.url + "?timeout=2")
+def start_apply(tcp, write_config, tmp_path):  # noqa: ANN001, ANN201
+    cfg = write_config(tcp.url + "?timeout=60")
     cue = tmp_path / "cue.json"
     cue.write_text(json.dumps({"lamps": CUE_NODES}), encoding="utf-8")
     return subprocess.Popen([sys.executable, "-m", "rig.cli", "apply", str(cue), "--config",
@@ -30,21 +30,33 @@ def start_apply(tcp, nodes, write_config, tmp_path):  # noqa: ANN001, ANN201
                             stderr=subprocess.PIPE, text=True, cwd=ROOT)
 
 
-def wait_for(cond, what: str, timeout: float = 60.0) -> None:  # noqa: ANN001
+def wait_for(cond, what: str, timeout: float = 120.0) -> None:  # noqa: ANN001
     deadline = time.monotonic() + timeout
     while not cond():
         assert time.monotonic() < deadline, f"never saw {what}"
         time.sleep(0.002)
 
 
+def gate(node, fc: int) -> threading.Event:  # noqa: ANN001
+    """Hold ``node``'s replies to function ``fc`` (acted on, not answered) until set."""
+    g = threading.Event()
+    node.faults.gate, node.faults.gate_fc = g, fc
+    return g
+
+
 @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
 def test_a_signal_during_commit_is_held_until_every_commit_is_sent(tcp, nodes, write_config,
                                                                    tmp_path, signum):
-    proc = start_apply(tcp, nodes, write_config, tmp_path)
-    wait_for(lambda: nodes[1].commit_seq == 1, "key's commit")  # back's is not sent yet
-    assert nodes[2].commit_seq == 0
-    proc.send_signal(signum)
-    out, err = proc.communicate(timeout=60)
+    g = gate(nodes[1], 6)  # key's commit acts, its reply waits: back's commit is not sent
+    proc = start_apply(tcp, write_config, tmp_path)
+    try:
+        wait_for(lambda: nodes[1].commit_seq == 1, "key's commit")
+        proc.send_signal(signum)
+        time.sleep(0.3)  # the signal is in; the process is still waiting for key's reply
+        assert nodes[2].commit_seq == 0
+    finally:
+        g.set()
+    out, err = proc.communicate(timeout=120)
     assert proc.returncode == 128 + signum, err
     name = "SIGTERM" if signum == signal.SIGTERM else "Ctrl-C"
     assert f"interrupted ({name}) during commit: every commit was sent first; " \
@@ -58,14 +70,17 @@ def test_a_signal_during_commit_is_held_until_every_commit_is_sent(tcp, nodes, w
 
 
 def test_sigterm_while_staging_changes_nothing(tcp, nodes, write_config, tmp_path):
-    proc = start_apply(tcp, nodes, write_config, tmp_path)
-    wait_for(lambda: nodes[1].writes >= 1, "key's staging write")
-    proc.send_signal(signal.SIGTERM)
-    out, err = proc.communicate(timeout=60)
+    g = gate(nodes[1], 16)  # key's staging write is held
+    proc = start_apply(tcp, write_config, tmp_path)
+    try:
+        wait_for(lambda: nodes[1].writes >= 1, "key's staging write")
+        proc.send_signal(signal.SIGTERM)
+        out, err = proc.communicate(timeout=120)
+    finally:
+        g.set()
     assert proc.returncode == 143, err
     assert "interrupted (SIGTERM) before commit: nothing changed on the rig" in err
     assert "Traceback" not in err
-    time.sleep(0.5)  # a request already on the wire is answered: still no commit
     assert nodes[1].commit_seq == 0 and nodes[2].commit_seq == 0
     assert {o["state"] for o in json.loads(out)["lamps"].values()} == {
         "unchanged (cue abandoned before commit)"}
