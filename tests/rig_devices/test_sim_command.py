@@ -52,11 +52,35 @@ def test_a_port_in_use_is_one_line(capsys):
                    "in use")
 
 
-def start_sim(*listen: str) -> tuple[subprocess.Popen, str, float]:
-    """A `rig sim` subprocess serving TCP on a free port: (process, its URL, start-up [s])."""
+def holding_signals(pid: int) -> bool:
+    """Whether the process catches SIGTERM: Python itself does not, so it does once
+    rig.cli's start-up has begun holding signals (before that, the interpreter's own
+    start-up cannot be helped: a signal there ends it as Python does)."""
+    try:
+        status = Path(f"/proc/{pid}/status").read_text()
+    except OSError:
+        return False
+    caught = int(next(ln for ln in status.splitlines() if ln.startswith("SigCgt:")).split()[1],
+                 16)
+    return bool(caught >> (signal.SIGTERM - 1) & 1)
+
+
+def wait_holding(proc: subprocess.Popen) -> float:
+    """Wait until ``proc`` holds signals; the time it took [s]."""
     t0 = time.monotonic()
+    while not holding_signals(proc.pid):
+        assert proc.poll() is None and time.monotonic() - t0 < 120
+        time.sleep(0.002)
+    return time.monotonic() - t0
+
+
+def start_sim(*listen: str) -> tuple[subprocess.Popen, str, float]:
+    """A `rig sim` subprocess serving TCP on a free port: (process, its URL, the time from
+    holding signals to serving [s])."""
     proc = subprocess.Popen([*SIM, *listen], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, cwd=ROOT)
+    wait_holding(proc)
+    t0 = time.monotonic()
     line = proc.stdout.readline().split()
     assert line[:1] == ["TCP"], line
     return proc, line[1], time.monotonic() - t0
@@ -97,6 +121,7 @@ def test_a_signal_during_start_up_is_one_line(signum):
     for frac in (0.1, 0.3, 0.5, 0.7, 0.9):
         p = subprocess.Popen([*SIM, "modbus-tcp:127.0.0.1:0"], stdout=subprocess.PIPE,
                              stderr=subprocess.PIPE, text=True, cwd=ROOT)
+        wait_holding(p)
         time.sleep(frac * startup)
         p.send_signal(signum)
         out, err = p.communicate(timeout=30)
