@@ -103,7 +103,7 @@ def main() -> int:
                                        ("one write per register (FC06)", True)):
                     st = parse_settings({"lamps": cue(args.lamps, 2 * k + per_reg)}, "<cue>",
                                         cfg.scene)
-                    res = apply_settings(cfg.sections["rig"], cfg.scene, st,
+                    res = apply_settings(cfg.patch, cfg.scene, st,
                                          Options(backends=(url,), per_register=per_reg,
                                                  wait=False))
                     if not res.success:

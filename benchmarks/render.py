@@ -122,8 +122,8 @@ def main() -> None:
     ap.add_argument("--level", default="shadows")
     args = ap.parse_args()
     cfg = load_config(args.config)
-    mesh = cfg.sections["scene"].mesh
-    cam = cfg.sections["cameras"][args.camera]
+    mesh = cfg.geometry.mesh
+    cam = cfg.cameras[args.camera]
     opt = RenderOptions(level=args.level, threads=THREADS)
     cold = render(cfg.scene, mesh, cam, opt)  # warm-up: imports, the set's Embree scenes
     raw = Raw(mesh, cam, cfg.scene.lamps)

@@ -1,6 +1,6 @@
 """Reading the lighting brief: the config's [brief] section and the wish keys of [[targets]].
 
-Registered as ``SECTION_PARSERS["brief"]``; :func:`brief_of` also builds a brief for a
+Registered as ``SECTION_PARSERS["brief"]``; ``Config.brief`` also builds a brief for a
 config without a [brief] section (the targets' own ``lux`` keys are the simplest wishes).
 Angles are degrees here and radians in the returned :class:`twin.plan.brief.Brief`.
 Every mistake is a ConfigError naming the file, the object and the key. Keys: docs/config.md.
@@ -33,14 +33,6 @@ MEASURES = ("normal", "cylindrical")
 DEFAULT_DOORS_DEG = ((-90.0, 0.0), (0.0, 90.0), (-90.0, 0.0), (0.0, 90.0))
 DEFAULT_CONE_DEG = (1.0, 60.0)
 DEFAULT_LEVEL_STEP = 1.0 / 65535.0  # a 16-bit dimmer
-
-
-def brief_of(cfg: Any) -> Brief:
-    """The config's brief: its parsed [brief] section, or one from the targets' keys."""
-    got = cfg.sections.get("brief")
-    if isinstance(got, Brief):
-        return got
-    return parse_brief(Section({}, cfg.path, "[brief]"), cfg)
 
 
 def parse_brief(s: Section, cfg: Any) -> Brief:

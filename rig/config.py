@@ -20,7 +20,11 @@ from twin.lamp import concentration_for_beam
 from twin.scene import DimmerCurve, Doors, Flaps, Lamp, Material, Scene, Target
 
 if TYPE_CHECKING:
+    from rig.grids import GridSpec
+    from rig.patch import RigPatch
     from twin.fidelity import SetGeometry
+    from twin.plan.brief import Brief
+    from twin.render.camera import Camera
 
 #: top-level section → "module:function" taking (Section, Config) and returning its object.
 #: Parsers run after the scene is built, in this order.
@@ -38,21 +42,49 @@ FLAP_KEYS = ("x_min", "x_max", "y_min", "y_max", "z_min", "z_max")
 
 @dataclass
 class Config:
-    """A loaded config: the scene, the file it came from, and the registered sections."""
+    """A loaded config: the scene, the file it came from, and the registered sections
+    (``sections``: what each parser of :data:`SECTION_PARSERS` returned; read them through
+    the typed accessors below)."""
 
     path: str
     scene: Scene
     sections: dict[str, Any] = field(default_factory=dict)
     raw: dict[str, Any] = field(default_factory=dict)
 
+    @property
+    def geometry(self) -> SetGeometry:
+        """The set geometry and fidelity keys ([scene] meshes, fidelity, samples, ...): an
+        empty :class:`twin.fidelity.SetGeometry` without them."""
+        from twin.fidelity import SetGeometry
 
-def geometry_of(cfg: Config) -> SetGeometry:
-    """The config's set geometry and fidelity keys ([scene] meshes, fidelity, samples, ...):
-    its parsed :class:`twin.fidelity.SetGeometry`, or an empty one without them."""
-    from twin.fidelity import SetGeometry
+        g = self.sections.get("scene")
+        return g if isinstance(g, SetGeometry) else SetGeometry()
 
-    g = cfg.sections.get("scene")
-    return g if isinstance(g, SetGeometry) else SetGeometry()
+    @property
+    def cameras(self) -> dict[str, Camera]:
+        """The [[cameras]] by name, in the file's order (empty without any)."""
+        return self.sections.get("cameras") or {}
+
+    @property
+    def grids(self) -> dict[str, GridSpec]:
+        """The [[grids]] calculation surfaces by name, in the file's order."""
+        return self.sections.get("grids") or {}
+
+    @property
+    def patch(self) -> RigPatch | None:
+        """The [rig] patch: which device drives each lamp (None: no [rig] section)."""
+        return self.sections.get("rig")
+
+    @property
+    def brief(self) -> Brief:
+        """The lighting brief: [brief] with the targets' wish keys, or one from the
+        targets' own ``lux`` keys when there is no [brief] section."""
+        from rig.brief import parse_brief
+        from twin.plan.brief import Brief
+
+        got = self.sections.get("brief")
+        return got if isinstance(got, Brief) else parse_brief(Section({}, self.path, "[brief]"),
+                                                              self)
 
 
 def load_config(path: str | Path) -> Config:

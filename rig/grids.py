@@ -22,6 +22,7 @@ from typing import Any
 from rig.cameras import as_tables
 from rig.errors import ConfigError
 from rig.section import Section
+from twin.geometry import Mesh
 from twin.maps import Grid, face_group_grid, plane_grid, rectangle_grid
 
 KINDS = ("mesh", "rectangle", "plane")
@@ -47,12 +48,11 @@ def parse_grids(sec: Any, cfg: Any) -> dict[str, GridSpec]:
     return out
 
 
-def set_mesh(cfg: Any):
-    from twin.fidelity import SetGeometry
+def set_mesh(cfg: Any) -> Mesh:
+    """The config's set (an empty mesh without a config or a set)."""
     from twin.geometry import empty
 
-    geo = cfg.sections.get("scene") if cfg is not None else None
-    return geo.mesh if isinstance(geo, SetGeometry) else empty()
+    return empty() if cfg is None else cfg.geometry.mesh
 
 
 def parse_grid(s: Section, cfg: Any) -> GridSpec:
@@ -112,9 +112,8 @@ def parse_grid(s: Section, cfg: Any) -> GridSpec:
 def grid_for(cfg: Any, name: str, spacing: float | None = None) -> GridSpec:
     """The [[grids]] entry ``name``, or else a face-group grid on the mesh part of that name
     (default spacing). KeyError when neither exists."""
-    grids = cfg.sections.get("grids") or {}
-    if name in grids:
-        return grids[name]
+    if name in cfg.grids:
+        return cfg.grids[name]
     mesh = set_mesh(cfg)
     if name in mesh.parts:
         return GridSpec(face_group_grid(name, mesh, name, spacing))

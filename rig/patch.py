@@ -283,7 +283,7 @@ def _step_map(s: Section, key: str) -> StepMap | None:
 
 def rig_patch(cfg: Any) -> RigPatch:
     """The config's patch; a config without [rig] has no patched lamps."""
-    patch = cfg.sections.get("rig")
+    patch = cfg.patch
     if patch is None:
         raise ConfigError("has no [rig] section: no lamp is patched to a device",
                           file=cfg.path)
@@ -298,7 +298,7 @@ def device_limits(cfg: Any) -> dict[str, dict[str, Any]]:
     ``cone_step_deg`` [°] per step/DMX value; ``doors_deg`` {"x_min": (min, max), ...} [°] or
     None, and ``doors_step_deg`` [°]. Lamps not in the patch are absent (not controllable).
     """
-    patch = cfg.sections.get("rig")
+    patch = cfg.patch
     out: dict[str, dict[str, Any]] = {}
     if patch is None:
         return out

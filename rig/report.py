@@ -1,15 +1,19 @@
-"""Formatting of predictions for people (tables) and programs (JSON)."""
+"""Formatting of predictions and plans for people (tables) and programs (JSON)."""
 
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from rig.settings import settings_to_json
 from twin.direct import luminance
 from twin.prediction import Prediction
 from twin.scene import Lamp, Scene
+
+if TYPE_CHECKING:
+    from twin.plan import PlanResult, WishOutcome
 
 #: a lamp is listed as contributing when it gives at least this share of a target's lux
 SHARE_SHOWN = 0.01
@@ -121,3 +125,58 @@ def lamp_setting_cells(lamp: Lamp, deg: str = "", metre: str = "", pct: str = "%
         if math.isfinite(v)) or "-"
     cone = "-" if lamp.cone is None else f"{math.degrees(lamp.cone):.1f}{deg}"
     return [f"{100 * lamp.level:.1f}{pct}", cone, doors, flaps]
+
+
+def plan_json(res: PlanResult, scene: Scene) -> dict[str, Any]:
+    """The `rig plan --json` object: success, message, settings, targets (with wishes), and
+    more, for the plan ``res`` of ``scene``."""
+    pred = prediction_json(res.prediction, scene)
+    by_target: dict[str, list[dict[str, Any]]] = {}
+    wishes = []
+    for o in res.wishes:
+        d = {"kind": type(o.wish).__name__.lower(), "targets": list(o.targets),
+             "wish": o.text, "measure": getattr(o.wish, "measure", "normal"),
+             "predicted": rounded(o.predicted, 6), "error": rounded(o.error, 6), "met": o.met,
+             "hard": bool(getattr(o.wish, "hard", False)), "unit": o.unit}
+        wishes.append(d)
+        for t in o.targets:
+            by_target.setdefault(t, []).append(d)
+    for t in pred["targets"]:
+        t["wishes"] = by_target.get(t["name"], [])
+    return {"success": res.success, "status": res.status, "message": res.message,
+            "settings": settings_to_json(res.settings), "targets": pred["targets"],
+            "wishes": wishes, "missed": list(res.missed), "binding": list(res.binding),
+            "fun": res.fun, "nit": res.nit, "nfev": res.nfev, "time_s": round(res.time, 4),
+            "ambient_lux": pred["ambient_lux"], "fidelity": res.fidelity}
+
+
+def plan_table(res: PlanResult, scene: Scene) -> str:
+    """The table `rig plan` prints: the lamps' settings, the wishes, the verdict."""
+    rows = [[lp.name, *lamp_setting_cells(lp)]
+            for lp in scene.with_settings(res.settings).lamps]
+    out = [table(["lamp", "level", "cone °", "doors °", "flaps m"], rows, "lrrll")]
+    wrows = []
+    for o in res.wishes:
+        name = wish_name(o)
+        fmt = lux_text if o.unit == "lx" else (lambda x: f"{x:.3f}")
+        wrows.append([name, o.text + (" (hard)" if getattr(o.wish, "hard", False) else ""),
+                      fmt(o.predicted), "0" if o.met else fmt(o.error),
+                      "yes" if o.met else "NO"])
+    if wrows:
+        out.append(table(["target", "wish", "predicted", "error", "met"], wrows, "llrrl"))
+    out.append(("plan: " if res.success else "plan FAILED: ") + res.message)
+    if res.binding:
+        out.append("binding: " + "; ".join(res.binding))
+    out.append(f"{res.nit} iterations, {res.nfev} light evaluations, {res.time:.2f} s; "
+               f"ambient {lux_text(scene.ambient_lux)} lx included; fidelity: "
+               f"{res.fidelity}")
+    return "\n\n".join(out)
+
+
+def wish_name(o: WishOutcome) -> str:
+    """How a wish is named in tables: its targets (or its own name for more than two), with
+    "(cyl.)" for cylindrical illuminance."""
+    name = " : ".join(o.targets) if len(o.targets) <= 2 else getattr(o.wish, "name", "")
+    if getattr(o.wish, "measure", "normal") == "cylindrical":
+        name += " (cyl.)"
+    return name

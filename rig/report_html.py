@@ -14,11 +14,14 @@ import datetime as _dt
 import html
 import math
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from rig.config import Config
 from rig.progress import Progress
-from rig.report import lamp_setting_cells
+from rig.report import lamp_setting_cells, wish_name
+
+if TYPE_CHECKING:
+    from twin.plan import PlanResult
 
 STYLE = """
 body{font-family:system-ui,sans-serif;margin:2em auto;max-width:980px;color:#222}
@@ -68,96 +71,112 @@ def _num(x: float, unit: str = "") -> str:
     return f"{x:,.1f}{unit}" if abs(x) >= 1 or x == 0 else f"{x:.3g}{unit}"
 
 
-def settings_rows(cfg: Config, res) -> list[list[str]]:
+def settings_rows(cfg: Config, res: PlanResult) -> list[list[str]]:
     return [[_e(c) for c in (lp.name, *lamp_setting_cells(lp, deg="°", metre=" m", pct=" %"))]
             for lp in cfg.scene.with_settings(res.settings).lamps]
 
 
-def build_report(cfg: Config, res, progress: bool = True) -> str:
+def build_report(cfg: Config, res: PlanResult, progress: bool = True) -> str:
     """The report's HTML text for the plan ``res`` of the loaded config ``cfg``."""
-    from rig.commands.map import map_config
-    from rig.commands.render import render_config
-    from rig.config import geometry_of
-    from rig.figures import figure_png, map_figure, png_bytes
-
     title = f"Lighting plan — {_e(shown_path(cfg.path))}"
-    parts = [f"<h1>{title}</h1>",
-             f'<p class="small">made by rig plan on '
-             f'{_dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M UTC")}; '
-             f"{res.nit} iterations, {res.nfev} light evaluations, {res.time:.2f} s</p>"]
-    verdict = "ok" if res.success else "no"
-    parts.append(f'<p class="{verdict}">{"Plan" if res.success else "Plan FAILED"}: '
-                 f"{_e(res.message)}</p>")
-    for m in res.missed:
-        parts.append(f'<p class="no">missed: {_e(m)}</p>')
-    if res.binding:
-        parts.append(f"<p>binding: {_e('; '.join(res.binding))}</p>")
-    # wishes
-    rows = []
-    for o in res.wishes:
-        name = " : ".join(o.targets) if len(o.targets) <= 2 else getattr(o.wish, "name", "")
-        if getattr(o.wish, "measure", "normal") == "cylindrical":
-            name += " (cyl.)"
-        unit = " lx" if o.unit == "lx" else ""
-        fmt = (lambda x, u=unit: _num(x, u)) if o.unit == "lx" else (lambda x: f"{x:.3f}")
-        rows.append([_e(name), _e(o.text + (" (hard)" if getattr(o.wish, "hard", False)
-                                            else "")),
-                     fmt(o.predicted), "0" if o.met else fmt(o.error),
-                     '<span class="ok">yes</span>' if o.met else '<span class="no">NO</span>'])
-    parts.append("<h2>Wishes: what was asked, what the plan gives</h2>")
-    parts.append(_table(["target", "wish", "predicted", "error", "met"], rows, left=2)
-                 if rows else "<p>No wishes in the brief.</p>")
-    parts.append("<h2>Settings per lamp</h2>")
-    parts.append(_table(["lamp", "level", "cone", "doors", "flaps"], settings_rows(cfg, res)))
-    pred = res.prediction
-    trows = []
-    for i, t in enumerate(cfg.scene.targets):
-        rgb = pred.rgb[i]
-        m = max(float(rgb.max()), 1e-300)
-        trows.append([_e(t.name), _num(float(pred.lux[i]), " lx"),
-                      "-" if t.lux is None else _num(t.lux, " lx"),
-                      ":".join(f"{v / m:.2f}" for v in rgb) if rgb.max() > 0 else "-"])
-    parts.append("<h2>Targets at the planned settings</h2>")
-    parts.append(_table(["target", "predicted", "lux wish", "R:G:B"], trows))
-    parts.append(f'<p class="small">The planner predicts with the {_e(pred.fidelity)} model; '
-                 f"the maps and previews below use the same level, ambient "
-                 f"{_num(cfg.scene.ambient_lux, ' lx')} included.</p>")
-    settings = res.settings
-    grids = cfg.sections.get("grids") or {}
-    cams = cfg.sections.get("cameras") or {}
-    geo = geometry_of(cfg)
-    if grids:
-        parts.append("<h2>Illuminance maps</h2>")
-        for name in grids:
-            with Progress(f"report: map {name}", enabled=progress) as bar:
-                mres, levels = map_config(cfg, name, settings=settings, fidelity=pred.fidelity,
-                                          progress=bar.update)
-            st = mres.stats
-            png = figure_png(map_figure(mres, levels, targets=cfg.scene.targets))
-            parts.append(f"<figure>{_img(png, f'illuminance map {name}')}<figcaption>"
-                         f"{_e(name)}: E<sub>min</sub> {_num(st['e_min'], ' lx')}, "
-                         f"E<sub>avg</sub> {_num(st['e_avg'], ' lx')}, E<sub>max</sub> "
-                         f"{_num(st['e_max'], ' lx')}, U<sub>0</sub> = {st['u0']:.2f} "
-                         f"({st['n']} points)</figcaption></figure>")
-    if cams and geo.mesh.n_faces:
-        parts.append("<h2>Previews</h2>")
-        for name in cams:
-            r = render_config(cfg, name, settings=settings, fidelity=pred.fidelity,
-                              progress=progress)
-            png = png_bytes(r.image())
-            parts.append(f"<figure>{_img(png, f'preview {name}')}<figcaption>camera "
-                         f"{_e(name)}, {r.camera.width}×{r.camera.height}, fidelity "
-                         f"{_e(r.level)}; white = {r.white_cd_m2:.4g} cd/m² ({_e(r.tone)})"
-                         f"</figcaption></figure>")
-    if not grids and not (cams and geo.mesh.n_faces):
-        parts.append('<p class="small">No [[grids]] or [[cameras]] in the config: no '
-                     "pictures (docs/render.md).</p>")
+    parts = [f"<h1>{title}</h1>", *_verdict(res), *_wishes(res),
+             "<h2>Settings per lamp</h2>",
+             _table(["lamp", "level", "cone", "doors", "flaps"], settings_rows(cfg, res)),
+             *_targets(cfg, res)]
+    pictures = _maps(cfg, res, progress) + _previews(cfg, res, progress)
+    parts += pictures or ['<p class="small">No [[grids]] or [[cameras]] in the config: no '
+                          "pictures (docs/render.md).</p>"]
     return ("<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\">"
             f"<title>{title}</title><style>{STYLE}</style></head>"
             f"<body>{''.join(parts)}</body></html>\n")
 
 
-def write_report(path: str, cfg: Config, res, progress: bool = True) -> None:
+def _verdict(res: PlanResult) -> list[str]:
+    """When and how the plan was made, whether it meets the brief, what it misses."""
+    parts = [f'<p class="small">made by rig plan on '
+             f'{_dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M UTC")}; '
+             f"{res.nit} iterations, {res.nfev} light evaluations, {res.time:.2f} s</p>"]
+    verdict = "ok" if res.success else "no"
+    parts.append(f'<p class="{verdict}">{"Plan" if res.success else "Plan FAILED"}: '
+                 f"{_e(res.message)}</p>")
+    parts += [f'<p class="no">missed: {_e(m)}</p>' for m in res.missed]
+    if res.binding:
+        parts.append(f"<p>binding: {_e('; '.join(res.binding))}</p>")
+    return parts
+
+
+def _wishes(res: PlanResult) -> list[str]:
+    """Each wish: what was asked, what the plan gives, whether it is met."""
+    rows = []
+    for o in res.wishes:
+        unit = " lx" if o.unit == "lx" else ""
+        fmt = (lambda x, u=unit: _num(x, u)) if o.unit == "lx" else (lambda x: f"{x:.3f}")
+        rows.append([_e(wish_name(o)), _e(o.text + (" (hard)" if getattr(o.wish, "hard", False)
+                                                    else "")),
+                     fmt(o.predicted), "0" if o.met else fmt(o.error),
+                     '<span class="ok">yes</span>' if o.met else '<span class="no">NO</span>'])
+    return ["<h2>Wishes: what was asked, what the plan gives</h2>",
+            _table(["target", "wish", "predicted", "error", "met"], rows, left=2)
+            if rows else "<p>No wishes in the brief.</p>"]
+
+
+def _targets(cfg: Config, res: PlanResult) -> list[str]:
+    """Each target's predicted lux and colour at the planned settings."""
+    pred = res.prediction
+    rows = []
+    for i, t in enumerate(cfg.scene.targets):
+        rgb = pred.rgb[i]
+        m = max(float(rgb.max()), 1e-300)
+        rows.append([_e(t.name), _num(float(pred.lux[i]), " lx"),
+                     "-" if t.lux is None else _num(t.lux, " lx"),
+                     ":".join(f"{v / m:.2f}" for v in rgb) if rgb.max() > 0 else "-"])
+    return ["<h2>Targets at the planned settings</h2>",
+            _table(["target", "predicted", "lux wish", "R:G:B"], rows),
+            f'<p class="small">The planner predicts with the {_e(pred.fidelity)} model; '
+            f"the maps and previews below use the same level, ambient "
+            f"{_num(cfg.scene.ambient_lux, ' lx')} included.</p>"]
+
+
+def _maps(cfg: Config, res: PlanResult, progress: bool) -> list[str]:
+    """A false-colour map per [[grids]] entry at the planned settings and level."""
+    from rig.api import grid_map
+    from rig.figures import figure_png, map_figure
+
+    parts = ["<h2>Illuminance maps</h2>"] if cfg.grids else []
+    for name in cfg.grids:
+        with Progress(f"report: map {name}", enabled=progress) as bar:
+            m = grid_map(cfg, name, settings=res.settings, fidelity=res.prediction.fidelity,
+                         progress=bar.update)
+        st = m.stats
+        png = figure_png(map_figure(m.result, m.levels, targets=cfg.scene.targets))
+        parts.append(f"<figure>{_img(png, f'illuminance map {name}')}<figcaption>"
+                     f"{_e(name)}: E<sub>min</sub> {_num(st['e_min'], ' lx')}, "
+                     f"E<sub>avg</sub> {_num(st['e_avg'], ' lx')}, E<sub>max</sub> "
+                     f"{_num(st['e_max'], ' lx')}, U<sub>0</sub> = {st['u0']:.2f} "
+                     f"({st['n']} points)</figcaption></figure>")
+    return parts
+
+
+def _previews(cfg: Config, res: PlanResult, progress: bool) -> list[str]:
+    """A preview per [[cameras]] entry at the planned settings and level (with a set)."""
+    from rig.api import render
+    from rig.figures import png_bytes
+
+    if not (cfg.cameras and cfg.geometry.mesh.n_faces):
+        return []
+    parts = ["<h2>Previews</h2>"]
+    for name in cfg.cameras:
+        r = render(cfg, name, settings=res.settings, fidelity=res.prediction.fidelity,
+                   progress=progress).result
+        parts.append(f"<figure>{_img(png_bytes(r.image()), f'preview {name}')}<figcaption>"
+                     f"camera {_e(name)}, {r.camera.width}×{r.camera.height}, fidelity "
+                     f"{_e(r.level)}; white = {r.white_cd_m2:.4g} cd/m² ({_e(r.tone)})"
+                     f"</figcaption></figure>")
+    return parts
+
+
+def write_report(path: str, cfg: Config, res: PlanResult, progress: bool = True) -> None:
+    """Write the report of the plan ``res`` to ``path`` (checked before any work)."""
     from rig.errors import ConfigError
     from rig.figures import write_file
 

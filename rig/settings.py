@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Iterator, Mapping
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -25,7 +26,45 @@ from twin.scene import Doors, Flaps, Lamp, LampSetting, Scene
 SETTING_KEYS = ("level", "cone_deg", "flaps", "doors_deg")
 
 
-def load_settings(path: str | Path, scene: Scene) -> dict[str, LampSetting]:
+class Settings(Mapping[str, LampSetting]):
+    """Per lamp what the rig can change, lamp name → :class:`twin.scene.LampSetting`
+    (level [1], cone [rad], flaps [m], doors [rad]; None leaves a field as it is): a plan's
+    answer or a settings file's content. ``scene.with_settings(s)`` applies it."""
+
+    def __init__(self, lamps: Mapping[str, LampSetting] | None = None) -> None:
+        self._lamps = dict(lamps or {})
+
+    def __getitem__(self, name: str) -> LampSetting:
+        return self._lamps[name]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._lamps)
+
+    def __len__(self) -> int:
+        return len(self._lamps)
+
+    def __repr__(self) -> str:
+        return f"Settings({self._lamps!r})"
+
+    def as_dict(self) -> dict[str, Any]:
+        """The settings file's JSON object (degrees, metres)."""
+        return settings_to_json(self)
+
+    def save(self, path: str | Path) -> None:
+        """Write the settings file (what `rig plan --out` writes) to ``path``."""
+        try:
+            Path(path).write_text(json.dumps(self.as_dict(), indent=2) + "\n", encoding="utf-8")
+        except OSError as exc:
+            raise ConfigError(f"cannot write settings: {exc.strerror or exc}",
+                              file=str(path)) from None
+
+    @classmethod
+    def load(cls, path: str | Path, scene: Scene) -> Settings:
+        """Read and validate the settings file at ``path`` against the lamps of ``scene``."""
+        return load_settings(path, scene)
+
+
+def load_settings(path: str | Path, scene: Scene) -> Settings:
     """Read and validate a settings file against the lamps of ``scene``."""
     fname = str(path)
     try:
@@ -39,7 +78,7 @@ def load_settings(path: str | Path, scene: Scene) -> dict[str, LampSetting]:
     return parse_settings(data, fname, scene)
 
 
-def parse_settings(data: Any, fname: str, scene: Scene) -> dict[str, LampSetting]:
+def parse_settings(data: Any, fname: str, scene: Scene) -> Settings:
     top = Section(data, fname, "")
     lamps = top.table("lamps", where="lamps")
     top.finish(extra_allowed=("version", "comment"))
@@ -52,7 +91,7 @@ def parse_settings(data: Any, fname: str, scene: Scene) -> dict[str, LampSetting
                               where=f"lamp '{name}'")
         s = lamps.table(name, where=f"lamp '{name}'")
         out[name] = parse_lamp_setting(s, by_name[name])
-    return out
+    return Settings(out)
 
 
 def parse_lamp_setting(s: Section, lamp: Lamp) -> LampSetting:
@@ -85,7 +124,7 @@ def parse_lamp_setting(s: Section, lamp: Lamp) -> LampSetting:
     return LampSetting(level=level, cone=cone, flaps=flaps, doors=doors)
 
 
-def settings_to_json(settings: dict[str, LampSetting]) -> dict[str, Any]:
+def settings_to_json(settings: Mapping[str, LampSetting]) -> dict[str, Any]:
     """The JSON object of a settings file (degrees, metres; infinite flap limits left out)."""
     lamps: dict[str, Any] = {}
     for name, st in settings.items():

@@ -9,8 +9,9 @@ from __future__ import annotations
 import argparse
 import json
 
+from rig import api
 from rig.apply import reported_settings
-from rig.calibration import add_calibration_argument, calibrated
+from rig.calibration import add_calibration_argument
 from rig.closed_loop import add_loop_arguments, run_closed_loop
 from rig.commands.apply import (
     add_common,
@@ -19,7 +20,7 @@ from rig.commands.apply import (
     outcome_table,
     result_json,
 )
-from rig.config import load_config
+from rig.commands.common import load
 from rig.errors import ApplyError
 from rig.patch import rig_patch
 from rig.report import lux_text, table
@@ -34,37 +35,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_loop_arguments(p)
 
 
-def plan_settings(cfg):  # noqa: ANN001, ANN201
-    """(settings, prediction, note, level): the planner's answer at the config's fidelity
-    level, or the config's own settings."""
-    try:
-        from rig.commands.plan import plan_config
-    except ImportError:
-        plan_config = None
-    if plan_config is not None:
-        res = plan_config(cfg)
-        return res.settings, res.prediction, f"plan: {res.message}", res.fidelity
-    from twin.prediction import predict
-    return (cfg.scene.settings(), predict(cfg.scene), "no planner: the config's settings",
-            "direct")
-
-
-def predict_as_planned(cfg, scene, level: str):  # noqa: ANN001, ANN201
-    """The prediction for ``scene`` at the level (and with the set geometry, samples and
-    seed) the plan was predicted at, so the two columns of the report compare like with
-    like."""
-    from rig.config import geometry_of
-    from twin.fidelity import predict_at_fidelity
-    from twin.prediction import predict
-
-    if level == "direct":
-        return predict(scene)
-    geo = geometry_of(cfg)
-    return predict_at_fidelity(scene, geo, level, samples=geo.samples, seed=0)
-
-
 def run(args: argparse.Namespace) -> int:
-    cfg = calibrated(load_config(args.config), args.calibration)
+    cfg = load(args.config, args.calibration)
     patch = rig_patch(cfg)
     if args.truth or args.closed_loop:
         from rig.measure import simulated_truth
@@ -72,7 +44,8 @@ def run(args: argparse.Namespace) -> int:
         simulated_truth(cfg, args.truth, options(args, DEFAULT_BACKEND).backends, args.seed)
         if args.closed_loop:
             return run_closed_loop(cfg, args, options(args, DEFAULT_BACKEND).backends)
-    settings, planned, note, level = plan_settings(cfg)
+    plan = api.plan(cfg)
+    settings, planned, note = plan.settings, plan.prediction.prediction, f"plan: {plan.message}"
     res = apply_and_report_interrupt(patch, cfg.scene, settings, options(args, DEFAULT_BACKEND),
                                      as_json=args.json)
     if res.requests:
@@ -82,7 +55,7 @@ def run(args: argparse.Namespace) -> int:
             print("\n".join(res.requests))
         return 0
     scene = cfg.scene.with_settings(settings)
-    got = predict_as_planned(cfg, scene.with_settings(reported_settings(res, scene)), level)
+    got = api.predict_as_planned(plan, reported_settings(res, scene)).prediction
     rows = []
     for i, t in enumerate(cfg.scene.targets):
         rows.append([t.name, "-" if t.lux is None else lux_text(t.lux),

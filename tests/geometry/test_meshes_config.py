@@ -60,7 +60,7 @@ translate = [5.0, 0.0, 0.25]
 reflectance = [0.2, 0.3, 0.4]
 """
     cfg = load_config(write(tmp_path, 'fidelity = "shadows"\nsamples = 16', meshes))
-    geo = cfg.sections["scene"]
+    geo = cfg.geometry
     assert isinstance(geo, SetGeometry)
     assert geo.fidelity == "shadows" and geo.samples == 16
     assert geo.mesh.parts == ("flag", "cube") and geo.mesh.n_faces == 2 + 12
@@ -108,7 +108,7 @@ def test_nan_vertices_and_degenerate_faces_warn_naming_what_was_dropped(tmp_path
     assert len(msgs) == 1
     assert "part.obj" in msgs[0] and "1 faces with NaN/inf vertices" in msgs[0]
     assert "2 degenerate faces" in msgs[0] and "kept 2 faces" in msgs[0]
-    assert cfg.sections["scene"].mesh.n_faces == 2
+    assert cfg.geometry.mesh.n_faces == 2
 
 
 def test_bad_scene_fidelity_keys(tmp_path):

@@ -8,9 +8,8 @@ import textwrap
 
 import pytest
 
-from rig.brief import brief_of
+from rig.api import plan
 from rig.cli import main
-from rig.commands.plan import plan_config
 from rig.config import load_config
 from rig.errors import ConfigError
 from rig.settings import load_settings
@@ -74,7 +73,7 @@ def test_target_keys_and_brief_tables(tmp_path):
         doors_deg = { x_min = [-45, 0] }
         doors_step_deg = 0.5
         """))
-    br = brief_of(cfg)
+    br = cfg.brief
     kinds = [type(w) for w in br.wishes]
     assert kinds == [LuxWish, Band, Ratio, Uniformity, Spill]
     assert br.wishes[2].ratio == 2.0 and not br.wishes[2].hard
@@ -90,7 +89,7 @@ def test_target_keys_and_brief_tables(tmp_path):
 
 
 def test_doors_without_ranges_get_the_defaults(tmp_path):
-    br = brief_of(load_config(write(tmp_path, brief='[brief]\nmove = ["level", "doors"]\n')))
+    br = load_config(write(tmp_path, brief='[brief]\nmove = ["level", "doors"]\n')).brief
     key = br.freedom("key")
     got = [v for rng in key.doors for v in rng]
     assert got == pytest.approx([math.radians(a) for a in (-90, 0, 0, 90, -90, 0, 0, 90)])
@@ -115,13 +114,13 @@ def test_doors_without_ranges_get_the_defaults(tmp_path):
 def test_contradictions_name_the_key(tmp_path, face, cheek, brief, key, where):
     path = write(tmp_path, face=face, cheek=cheek, brief=brief)
     with pytest.raises(ConfigError) as exc:
-        brief_of(load_config(path))
+        load_config(path).brief  # noqa: B018 (the parse raises)
     assert exc.value.key == key
     assert where in str(exc.value) and str(path) in str(exc.value)
 
 
 def test_plan_config_without_a_brief_section(tmp_path):
-    res = plan_config(load_config(write(tmp_path, cheek="lux = 90.0")))
+    res = plan(load_config(write(tmp_path, cheek="lux = 90.0"))).result
     assert res.success
     assert res.prediction.lux[0] == pytest.approx(180.0, rel=0.005)
     assert res.prediction.lux[1] == pytest.approx(90.0, rel=0.005)

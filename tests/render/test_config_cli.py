@@ -171,12 +171,12 @@ def test_shipped_studio_set_renders_and_maps(tmp_path, capsys):
 
     cfg_path = Path(__file__).resolve().parents[2] / "configs" / "studio-set.toml"
     cfg = load_config(cfg_path)
-    assert set(cfg.sections["cameras"]) == {"main", "overview"}
-    for name in cfg.sections["cameras"]:
+    assert set(cfg.cameras) == {"main", "overview"}
+    for name in cfg.cameras:
         assert main(["render", str(cfg_path), "--camera", name, "--resolution", "64x36",
                      "--out", str(tmp_path / f"{name}.png")]) == 0
     capsys.readouterr()
-    for name in cfg.sections["grids"]:
+    for name in cfg.grids:
         assert main(["map", str(cfg_path), "--surface", name, "--json"]) == 0
         data = json.loads(capsys.readouterr().out)
         assert data["stats"]["n"] > 0 and 0 < data["stats"]["u0"] <= 1

@@ -153,8 +153,8 @@ def test_compiled_path_matches_numpy_on_the_studio_set(monkeypatch, level):
 
     cfg = load_config(os.path.join(os.path.dirname(__file__), "..", "..", "configs",
                                    "studio-set.toml"))
-    mesh = cfg.sections["scene"].mesh
-    camera = cfg.sections["cameras"]["main"]
+    mesh = cfg.geometry.mesh
+    camera = cfg.cameras["main"]
     opt = RenderOptions(level=level)
     c = render(cfg.scene, mesh, camera, opt)
     monkeypatch.setattr(twin.render.native_path, "_C", None)

@@ -21,4 +21,4 @@ EXPECT_DMX = {1: 0x80, 2: 0x00, 3: 0x80, 4: 0x00, 5: 64}
 
 def apply_cue(cfg, cue: dict, **opts) -> ApplyResult:  # noqa: ANN001
     settings = parse_settings({"lamps": cue}, "<cue>", cfg.scene)
-    return apply_settings(cfg.sections["rig"], cfg.scene, settings, Options(**opts))
+    return apply_settings(cfg.patch, cfg.scene, settings, Options(**opts))

@@ -182,7 +182,7 @@ def test_motion_timeout_is_reported(rtu, nodes, write_config):
         n.time_scale = 0.01  # far too slow for timeout_s = 0.3
         n.t = n.now()
     cfg = write_config(url_of(rtu), extra="")
-    patch = cfg.sections["rig"]
+    patch = cfg.patch
     object.__setattr__(patch, "timeout_s", 0.3)
     res = apply_cue(cfg, CUE_NODES)
     assert not res.success

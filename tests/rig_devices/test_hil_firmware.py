@@ -51,7 +51,7 @@ def two_line_config(write_config, paths):  # noqa: ANN001, ANN201
 def test_cue_applies_to_firmware_nodes(write_config, firmware_nodes):
     from rig.config import load_config
     cfg = load_config(two_line_config(write_config, firmware_nodes))
-    assert cfg.sections["rig"].lamps["back"].bus.startswith(f"modbus-rtu:{firmware_nodes[1]}")
+    assert cfg.patch.lamps["back"].bus.startswith(f"modbus-rtu:{firmware_nodes[1]}")
     res = apply_cue(cfg, CUE_NODES)
     assert res.success, res.message
     key, back = res.lamps["key"].reported, res.lamps["back"].reported
@@ -82,5 +82,5 @@ def test_firmware_stall_is_reported_without_waiting_out_the_timeout(write_config
     assert not res.success
     assert "failed to move door_x_min: motor stalled" in res.lamps["key"].error
     assert res.lamps["back"].error is None
-    assert res.elapsed_s < cfg.sections["rig"].timeout_s
+    assert res.elapsed_s < cfg.patch.timeout_s
     assert res.lamps["key"].reported["door_x_max"] == EXPECT_NODES[1]["door_x_max_pos"]

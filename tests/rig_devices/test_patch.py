@@ -14,13 +14,13 @@ from tests.rig_devices.conftest import LAMPS
 
 def test_modbus_maps_by_hand(write_config):
     cfg = write_config("modbus-rtu:/dev/null?baud=115200")
-    key = cfg.sections["rig"].lamps["key"]
+    key = cfg.patch.lamps["key"]
     lamp = cfg.scene.lamp("key")
     v = key.device_values(lamp)
     # level 0.8 * 65535 = 52428; doors -20° * 100 steps/° = -2000 ...; cone 25° -> 2500
     assert v == {"level": 52428, "door_x_min": -2000, "door_x_max": 2000,
                  "door_y_min": -1800, "door_y_max": 1500, "cone": 2500}
-    back = cfg.sections["rig"].lamps["back"]
+    back = cfg.patch.lamps["back"]
     vb = back.device_values(cfg.scene.lamp("back"))
     # back: no door map -> register defaults (open, ±9000); cone 500 + 50*18 = 1400
     assert vb["cone"] == 1400 and vb["door_x_min"] == -9000 and vb["door_y_max"] == 9000
@@ -30,17 +30,17 @@ def test_modbus_maps_by_hand(write_config):
 
 def test_dmx_maps_by_hand(write_config):
     cfg = write_config("dmx:/dev/null", kind="dmx")
-    key = cfg.sections["rig"].lamps["key"]
+    key = cfg.patch.lamps["key"]
     # 16-bit level 0.8 -> 52428; zoom 25° over [10, 50] -> 15/40 * 65535 = 24575.6 -> 24576
     assert key.device_values(cfg.scene.lamp("key")) == {"level": 52428, "zoom": 24576}
-    back = cfg.sections["rig"].lamps["back"]
+    back = cfg.patch.lamps["back"]
     assert back.device_values(cfg.scene.lamp("back")) == {"level": round(0.7 * 255)}
     assert back.footprint == 1 and key.footprint == 4
 
 
 def test_limits_refused_with_lamp_and_key(write_config):
     cfg = write_config("modbus-rtu:/dev/null?baud=115200")
-    key = cfg.sections["rig"].lamps["key"]
+    key = cfg.patch.lamps["key"]
     lamp = replace(cfg.scene.lamp("key"), cone=math.radians(70.0))
     with pytest.raises(LimitError) as e:
         key.device_values(lamp)
