@@ -32,6 +32,7 @@ from twin.fidelity import LEVELS, SetGeometry
 from twin.scene import LampSetting, Scene
 
 if TYPE_CHECKING:
+    from twin.prediction import Prediction
     from twin.render.camera import Camera
 
 SettingsLike = Mapping[str, LampSetting] | str | Path | None
@@ -125,17 +126,25 @@ def predict_as_planned(planned: Planned, settings: Mapping[str, LampSetting]) ->
     """The prediction with ``settings`` (e.g. what the devices report) changed from the
     plan's, at the level, samples and seed ``planned`` was predicted at, so the two compare
     like with like."""
+    cfg = planned.config
+    scene = cfg.scene.with_settings(planned.result.settings).with_settings(settings)
+    return Predicted(predict_at_level(cfg, scene, planned.result.fidelity,
+                                      samples=planned.samples, seed=planned.seed), scene)
+
+
+def predict_at_level(cfg: Config, scene: Scene, level: str, *, samples: int | None = None,
+                     seed: int = 0) -> Prediction:
+    """The twin's prediction for ``scene`` (the config's at other settings, or other targets)
+    among the config's set at the fidelity ``level``, with ``samples`` disc samples per pair
+    (None: the config's) drawn with ``seed``."""
     from twin.fidelity import predict_at_fidelity
     from twin.prediction import predict as direct
 
-    cfg, level = planned.config, planned.result.fidelity
-    scene = cfg.scene.with_settings(planned.result.settings).with_settings(settings)
     if level == "direct":
-        return Predicted(direct(scene), scene)
+        return direct(scene)
     geo = cfg.geometry
-    n = geo.samples if planned.samples is None else planned.samples
-    return Predicted(predict_at_fidelity(scene, geo, level, samples=n, seed=planned.seed),
-                     scene)
+    n = geo.samples if samples is None else samples
+    return predict_at_fidelity(scene, geo, level, samples=n, seed=seed)
 
 
 def level_for_tolerance(cfg: Config, tolerance: float, highest: str = "bounce",

@@ -71,17 +71,15 @@ def _plan(cfg: Any, scene: Any, relax: set[str]) -> tuple[dict[str, LampSetting]
     """Plan ``scene`` (the tracked twin) for the config's brief, with the lux wishes on the
     targets in ``relax`` (infeasible ones) weighted 1000 times less, so that the compromise
     they force does not spoil the feasible wishes."""
-    from rig.brief import brief_of
-    from rig.config import geometry_of
     from twin.plan import plan
     from twin.plan.brief import LuxWish
 
-    brief = brief_of(cfg)
+    brief = cfg.brief
     if relax:
         brief = replace(brief, wishes=tuple(
             replace(w, weight=w.weight * 1e-3) if isinstance(w, LuxWish) and w.target in relax
             else w for w in brief.wishes))
-    geo = geometry_of(cfg)
+    geo = cfg.geometry
     res = plan(scene, brief, geo, geo.fidelity)
     return res.settings, res
 
@@ -115,8 +113,7 @@ def _bounded(new: dict[str, LampSetting], old: dict[str, LampSetting], step: flo
 def closed_loop(cfg: Any, backends: tuple[str, ...], iterations: int = 5,
                 max_step: float = MAX_STEP, reads: int = READS) -> LoopResult:
     """Run the closed loop on the rig of ``cfg`` (see the module docstring)."""
-    from rig.commands.run import predict_as_planned
-    from rig.config import geometry_of
+    from rig.api import predict_at_level
 
     sensors = need_sensors(cfg, "--closed-loop")
     patch = rig_patch(cfg)
@@ -127,7 +124,7 @@ def closed_loop(cfg: Any, backends: tuple[str, ...], iterations: int = 5,
     log = SensorLog()
     its: list[Iteration] = []
     infeasible: list[str] = []
-    fid = geometry_of(cfg).fidelity
+    fid = cfg.geometry.fidelity
     level = "soft" if fid == "bounce" else fid
     settings, _ = _plan(cfg, cfg.scene, set())
     applied: dict[str, LampSetting] = {}
@@ -142,7 +139,7 @@ def closed_loop(cfg: Any, backends: tuple[str, ...], iterations: int = 5,
             scene = scene.with_settings(reported_settings(res, scene))
             probe = replace(scene, targets=tuple(Target(n, tuple(p), tuple(nm))
                                                  for n, p, nm in places))
-            H = predict_as_planned(cfg, probe, level).per_lamp  # (S, L) at unit gain
+            H = predict_at_level(cfg, probe, level).per_lamp  # (S, L) at unit gain
             z, r, ok = _mean_readings(buses, sensors, log, k, reads, patch.retries)
             pred = state.x[-1] + H @ state.x[:-1]
             upd = update(state, H[ok], z[ok], r[ok])

@@ -222,7 +222,7 @@ def read_sensor(bus: Any, sensor: Sensor, retries: int = 1, backoff_s: float = 0
 
 def sensors_of(cfg: Any) -> tuple[Sensor, ...]:
     """The config's sensors (none without a [rig] section or sensors in it)."""
-    patch = cfg.sections.get("rig")
+    patch = cfg.patch
     return tuple(getattr(patch, "sensors", ()) or ())
 
 

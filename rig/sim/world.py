@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from rig.apply import setting_from_twin
-from rig.config import Config, geometry_of, load_config
+from rig.config import Config, load_config
 from rig.errors import ConfigError
 from rig.patch import MOTORS, LampPatch, rig_patch
 from rig.sensors import Sensor, sensor_place, sensors_of
@@ -53,8 +53,8 @@ class World:
     def __init__(self, cfg: Config, truth: Config, seed: int = 0) -> None:
         self.cfg, self.truth = cfg, truth
         self.patch = rig_patch(cfg)
-        self.geometry = geometry_of(truth)
-        levels = (geometry_of(cfg).fidelity, self.geometry.fidelity)
+        self.geometry = truth.geometry
+        levels = (cfg.geometry.fidelity, self.geometry.fidelity)
         self.level = max(levels, key=LEVELS.index)
         self.sensors = {s.name: s for s in sensors_of(cfg)}
         self.rng = {n: np.random.default_rng([seed, zlib.crc32(n.encode())])

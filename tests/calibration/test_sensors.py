@@ -141,7 +141,7 @@ def test_the_simulated_truth_reads_the_device_state(tmp_path):
     world = simulated_truth(cfg, str(STUDIO.with_name("studio-truth.toml")), ("sim?speed=50",))
     settings = {n: LampSetting(level=lv) for n, lv in
                 {"key": 0.6, "fill": 0.0, "back": 0.0, "cyc": 0.0}.items()}
-    assert apply_settings(cfg.sections["rig"], cfg.scene, settings,
+    assert apply_settings(cfg.patch, cfg.scene, settings,
                           Options(backends=("sim?speed=50",))).success
     truth = load_config(STUDIO.with_name("studio-truth.toml"))
     # by the truth's own model: key at level 0.6 (16-bit: 39321/65535), ambient 60 lx
