@@ -2,23 +2,24 @@
 
 from __future__ import annotations
 
-import os
 from collections.abc import Callable, Iterator
 
 import pytest
 
-from tests.firmware.lampnode_hil import REPO, SIM, Sim
+from tests.firmware.lampnode_hil import KINDS, Sim, missing
 
 
-@pytest.fixture
-def start_sim() -> Iterator[Callable[..., Sim]]:
-    """Factory: start_sim(*args, unit=N, pass_unit=True) -> Sim; all are stopped, must exit 0."""
-    if not (SIM.is_file() and os.access(SIM, os.X_OK)):
-        pytest.skip(f"{SIM.relative_to(REPO)} is not built (scripts/test builds it with cmake)")
+@pytest.fixture(params=KINDS)
+def start_sim(request) -> Iterator[Callable[..., Sim]]:
+    """Factory: start_sim(*args, unit=N, pass_unit=True) -> Sim; all are stopped, must exit 0.
+    Every test using it runs twice: on the host simulator and on the emulated MCU."""
+    why = missing(request.param)
+    if why:
+        pytest.skip(why)
     sims: list[Sim] = []
 
     def start(*args: str, unit: int = 1, pass_unit: bool = True) -> Sim:
-        sim = Sim(*args, unit=unit, pass_unit=pass_unit)
+        sim = Sim(*args, unit=unit, pass_unit=pass_unit, kind=request.param)
         sims.append(sim)
         return sim
 

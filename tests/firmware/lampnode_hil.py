@@ -1,18 +1,31 @@
-"""Helpers for hardware-in-the-loop tests against the firmware simulator.
+"""Helpers for hardware-in-the-loop tests against the firmware, on the host or on the MCU.
 
-Each ``lampnode-sim`` process is the real firmware core (firmware/src) running on a
-pseudo-terminal; the tests talk to it with an independent Modbus RTU client (pymodbus),
-exactly as a controller would talk to a lamp node on an RS-485 line. The register names,
-bits and defaults come from rig/registers.json, not from the C code.
+Two kinds of node, one interface:
+  ``host``  firmware/build/lampnode-sim: the real firmware core (firmware/src) on a
+            pseudo-terminal, in real time;
+  ``mcu``   scripts/mcu-sim: the same core with the STM32F405 port (firmware/port/stm32f4),
+            cross-compiled (firmware/build-mcu/lampnode.elf) and run in qemu-system-arm,
+            its USART1 bridged to a pseudo-terminal, in QEMU's virtual time.
+The tests talk to either with an independent Modbus RTU client (pymodbus), exactly as a
+controller would talk to a lamp node on an RS-485 line. The register names, bits and defaults
+come from rig/registers.json, not from the C code.
+
+Time on the MCU is the emulator's virtual time, which a busy host slows down (QEMU gets less
+CPU, its guest runs fewer instructions per second). So on the MCU ``wait_until`` allows more
+wall time, ``sleep`` waits for the node's own clock, and timing is asserted exactly in node
+ticks (the console's ``move_ticks``/``fade_ticks``) rather than against a wall clock.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import re
 import select
+import shutil
 import signal
 import subprocess
+import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -24,6 +37,9 @@ from pymodbus.exceptions import ModbusIOException
 
 REPO = Path(__file__).resolve().parents[2]
 SIM = REPO / "firmware" / "build" / "lampnode-sim"
+MCU_ELF = REPO / "firmware" / "build-mcu" / "lampnode.elf"
+MCU_SIM = REPO / "scripts" / "mcu-sim"
+KINDS = ("host", "mcu")
 REGISTERS = json.loads((REPO / "rig" / "registers.json").read_text())
 
 HR = {r["name"]: r["address"] for r in REGISTERS["holding"]}
@@ -44,15 +60,37 @@ def u16(v: int) -> int:
     return v & 0xFFFF
 
 
+def missing(kind: str) -> str | None:
+    """Why nodes of this kind cannot run here, or None."""
+    if kind == "host" and not (SIM.is_file() and os.access(SIM, os.X_OK)):
+        return f"{SIM.relative_to(REPO)} is not built (scripts/test builds it with cmake)"
+    if kind == "mcu" and shutil.which("qemu-system-arm") is None:
+        return "qemu-system-arm is not installed (scripts/test installs it)"
+    if kind == "mcu" and not MCU_ELF.is_file():
+        return f"{MCU_ELF.relative_to(REPO)} is not built (scripts/mcu-build)"
+    return None
+
+
+def node_command(kind: str) -> list[str]:
+    """The program that runs one lamp node (or several on one line) of this kind."""
+    return [str(SIM)] if kind == "host" else [sys.executable, str(MCU_SIM)]
+
+
 class Sim:
     """One running simulator: its pty path, stdin control channel and a Modbus client."""
 
-    def __init__(self, *args: str, unit: int = 1, pass_unit: bool = True) -> None:
-        """Start ``lampnode-sim --unit UNIT ARGS``; with pass_unit=False no --unit is given
-        (the node then uses its persisted unit id) and ``unit`` is only whom we address."""
+    def __init__(self, *args: str, unit: int = 1, pass_unit: bool = True,
+                 kind: str = "host") -> None:
+        """Start ``lampnode-sim --unit UNIT ARGS`` (or ``mcu-sim``, kind "mcu"); with
+        pass_unit=False no --unit is given (the node then uses its persisted unit id) and
+        ``unit`` is only whom we address."""
         self.unit = unit
+        self.kind = kind
+        self.mcu = kind == "mcu"
+        # Virtual time runs slower than the wall clock on a loaded host (module docstring).
+        self.time_scale = 4.0 if self.mcu else 1.0
         self.exit_code: int | None = None
-        self.args = [str(SIM), *(["--unit", str(unit)] if pass_unit else []), *args]
+        self.args = [*node_command(kind), *(["--unit", str(unit)] if pass_unit else []), *args]
         # The Debug build has ASan; the firmware allocates nothing, and LeakSanitizer's exit-time
         # check can fail spuriously where ptrace is restricted, so it is off for the simulator.
         env = dict(os.environ)
@@ -61,13 +99,15 @@ class Sim:
             self.args, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
             text=True, bufsize=1, env=env,
         )
-        first = self._readline(5.0)
+        first = self._readline(20.0 if self.mcu else 5.0)
         if not first.startswith("PTY "):
             self.proc.kill()
             raise RuntimeError(f"lampnode-sim said {first!r}, stderr: {self.proc.stderr.read()}")
         self.path = first.split(maxsplit=1)[1].strip()
-        # A generous timeout: on a loaded CI machine a process can wait 200 ms for a CPU.
-        self.client = self.new_client(REPLY_TIMEOUT)
+        # A generous timeout: on a loaded CI machine a process can wait 200 ms for a CPU (and
+        # an emulator, which needs more CPU than the simulator, longer).
+        self.reply_timeout = REPLY_TIMEOUT * (3.0 if self.mcu else 1.0)
+        self.client = self.new_client(self.reply_timeout)
         assert self.client.connect(), f"cannot open {self.path}"
 
     def new_client(self, timeout: float) -> ModbusSerialClient:
@@ -98,7 +138,28 @@ class Sim:
         """Send one control command (drop/stall/unstall/push/status) and return the reply."""
         self.proc.stdin.write(line + "\n")
         self.proc.stdin.flush()
-        return self._readline(2.0).strip()
+        return self._readline(5.0).strip()
+
+    def status_fields(self) -> dict[str, str]:
+        """The console's ``status`` line as a dict (the first node's, on a shared line)."""
+        line = self.control("status").split(" | ")[0]
+        assert line.startswith("STATUS "), line
+        return dict(re.findall(r"(\w+)=(\S+)", line))
+
+    def node_ticks(self) -> int:
+        """Control ticks the node has run: its own milliseconds (MCU: virtual time)."""
+        return int(self.status_fields()["ticks"])
+
+    def sleep(self, seconds: float) -> None:
+        """Let ``seconds`` pass for the node: wall time on the host, node ticks on the MCU."""
+        if not self.mcu:
+            time.sleep(seconds)
+            return
+        t0 = self.node_ticks()
+        time.sleep(seconds)
+        deadline = time.monotonic() + seconds * self.time_scale
+        while self.node_ticks() - t0 < seconds * 1000 and time.monotonic() < deadline:
+            time.sleep(0.02)
 
     # --- register helpers (raise on a Modbus exception) -------------------------------------
     def hr(self, name: str, count: int = 1) -> list[int]:
@@ -127,6 +188,7 @@ class Sim:
 
     def wait_until(self, cond: Callable[[], bool], timeout: float, what: str) -> float:
         t0 = time.monotonic()
+        timeout *= self.time_scale
         while time.monotonic() - t0 < timeout:
             if cond():
                 return time.monotonic() - t0
@@ -153,7 +215,7 @@ class Sim:
             except subprocess.TimeoutExpired:
                 self.proc.kill()
                 self.proc.wait()
-                raise AssertionError("lampnode-sim did not exit on signal") from None
+                raise AssertionError(f"{self.args[0]} did not exit on signal") from None
         for f in (self.proc.stdin, self.proc.stdout, self.proc.stderr):
             f.close()
         self.exit_code = self.proc.returncode

@@ -55,7 +55,9 @@ def test_setpoints_commit_then_measured_positions(start_sim):
 def test_move_time_matches_trapezoid(start_sim):
     sim = start_sim()
     sim.fast_motion()
-    sim.wait_still(5.0)
+    sim.wait_until(lambda: sim.positions() == [-9000, 9000, -9000, 9000, 3000], 5.0,
+                   "the start-up moves to the default setpoints")
+    sim.wait_still(1.0)
     # cone 3000 -> 0 at 4000 steps/s, 20000 steps/s^2: 0.2 s ramp (400 steps) each end,
     # 2200 steps of cruise in 0.55 s: 0.95 s in all.
     sim.write("motor_speed", 4000, 20000)
@@ -64,6 +66,12 @@ def test_move_time_matches_trapezoid(start_sim):
     sim.write("commit", 1)
     sim.wait_until(lambda: s16(sim.ir("cone_pos")[0]) == 0, 3.0, "cone at 0")
     elapsed = time.monotonic() - t0
+    if sim.mcu:
+        # The emulated MCU's clock is QEMU's virtual time, which a loaded host slows, so the
+        # wall clock says little; the node times its own move between the edges of status bit
+        # `moving`, in control ticks, and that is exact: the trapezoid to a tick.
+        assert int(sim.status_fields()["move_ticks"]) in (950, 951)
+        return
     # It cannot arrive early; late only by the polling interval and scheduling delays (the
     # tick-exact timing is checked in firmware/tests/test_motion.c).
     assert 0.94 < elapsed < 1.5, elapsed
@@ -88,6 +96,21 @@ def test_level_fade_is_linear(start_sim):
     sim = start_sim()
     sim.write("fade_ms", 600)
     sim.write("level_sp", 60000)
+    if sim.mcu:
+        # Virtual time (see test_move_time_matches_trapezoid): the console's status line is
+        # one snapshot of the node, its level and its tick count together, so the fade is
+        # checked exactly in node time: 100 per tick between two samples, 600 ticks in all.
+        sim.write("commit", 3)
+        a = sim.status_fields()
+        sim.sleep(0.1)
+        b = sim.status_fields()
+        la, lb = int(a["level"]), int(b["level"])
+        assert 0 <= la < lb < 60000, (la, lb)
+        assert lb - la == 100 * (int(b["ticks"]) - int(a["ticks"]))
+        sim.wait_until(lambda: sim.ir("level_out")[0] == 60000, 1.0, "fade to finish")
+        assert int(sim.status_fields()["fade_ticks"]) in (600, 601)
+        assert sim.ir("level_target")[0] == 60000
+        return
     t0 = time.monotonic()
     sim.write("commit", 3)
     t1 = time.monotonic()  # the commit was acted on between t0 and t1
@@ -232,7 +255,7 @@ def test_watchdog_expiry_when_the_controller_goes_quiet(start_sim):
     sim.write("watchdog_ms", 500)
     sim.write("commit", 7)
     assert sim.ir("level_out")[0] == 50000
-    time.sleep(0.8)  # silence
+    sim.sleep(0.8)  # silence (on the MCU: 0.8 s of node time, not of wall time)
     st = sim.status()
     assert st & STATUS["watchdog_tripped"]
     assert sim.ir("level_out")[0] == 1000  # fade_ms 0: at once
@@ -273,7 +296,7 @@ def test_several_nodes_sharing_one_line(start_sim):
     assert bus.control("@3 stall cone") == "OK stall cone"
     for unit in (1, 2, 3):
         bus.client.write_registers(HR["motor_speed"], [30000, 60000], device_id=unit)
-    time.sleep(0.3)
+    bus.sleep(0.3)
     faults = [bus.client.read_input_registers(IR["faults"], count=1, device_id=u).registers[0]
               for u in (1, 2, 3)]
     assert faults[0] == faults[1] == 0

@@ -1,0 +1,134 @@
+#!/usr/bin/env python3
+"""Size report and budgets of the STM32F405 lamp-node images (run by scripts/mcu-build).
+
+    python3 mcu_report.py ELF... [--measure-stack]
+
+For each ELF: flash (vector table, code, constants, .data's initial values) and static RAM
+(.data, .bss) from the section headers, the stack left below the top of the 8 KiB RAM budget,
+checked against the budgets (flash <= 32 KiB, RAM <= 8 KiB, the stack >= 2 KiB). With
+--measure-stack the first ELF (the emulated board's) is run in QEMU through scripts/mcu-sim,
+driven with the requests that need the most stack (the longest reads, writes and echoes, an
+EEPROM save, noise), and the high-water mark of its painted stack is read from the console:
+it must stay within the stack the linker guarantees. Exit status 1 when a budget is exceeded.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import struct
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+FLASH_BUDGET = 32 * 1024
+RAM_BUDGET = 8 * 1024
+STACK_MIN = 2048  # stm32f405.ld
+REPO = Path(__file__).resolve().parents[3]
+
+
+def sections(elf: Path) -> dict[str, tuple[int, int]]:
+    """name -> (size, address) from arm-none-eabi-size -A."""
+    out = subprocess.run(["arm-none-eabi-size", "-A", str(elf)], check=True,
+                         capture_output=True, text=True).stdout
+    found = {}
+    for line in out.splitlines():
+        m = re.match(r"^(\.\S+)\s+(\d+)\s+(\d+)", line)
+        if m:
+            found[m.group(1)] = (int(m.group(2)), int(m.group(3)))
+    return found
+
+
+def usage(elf: Path) -> dict[str, int]:
+    s = sections(elf)
+    size = {k: v[0] for k, v in s.items()}
+    flash = sum(size.get(k, 0) for k in (".isr_vector", ".text", ".ARM.exidx", ".data"))
+    static_ram = size.get(".data", 0) + size.get(".bss", 0)
+    return {"flash": flash, "ram": static_ram, "stack": size.get(".stack", 0)}
+
+
+def crc16(data: bytes) -> bytes:
+    crc = 0xFFFF
+    for b in data:
+        crc ^= b
+        for _ in range(8):
+            crc = (crc >> 1) ^ 0xA001 if crc & 1 else crc >> 1
+    return struct.pack("<H", crc)
+
+
+def adu(pdu: bytes, unit: int = 1) -> bytes:
+    return bytes([unit]) + pdu + crc16(bytes([unit]) + pdu)
+
+
+def heavy_requests() -> list[bytes]:
+    """The requests with the deepest paths: longest read, longest write, echo, save, errors."""
+    hr = [0] * 26
+    hr[7], hr[8] = 4000, 20000
+    return [
+        adu(bytes([0x03, 0, 0, 0, 26])),
+        adu(bytes([0x04, 0, 0, 0, 20])),
+        adu(bytes([0x03, 0, 0, 0, 125])),  # exception 02: past the end
+        adu(bytes([0x10, 0, 16, 0, 10, 20]) + struct.pack(">10h", *[-9000, 9000] * 5)),
+        adu(bytes([0x10, 0, 0, 0, 123, 246]) + bytes(246)),  # exception 02
+        adu(bytes([0x08, 0, 0]) + bytes(range(250))),  # longest echo
+        adu(bytes([0x06, 0, 12, 0, 4])),  # control bit2: save settings
+        adu(bytes([0x2B, 0x0E, 1, 0])),  # unknown function: exception 01 after the silence
+        b"\xff\x00noise\x01\x03",
+    ]
+
+
+def measure_stack(elf: Path) -> int:
+    """Run the ELF in QEMU, send heavy_requests(), return the stack high-water mark [bytes]."""
+    import serial  # pyserial: a test dependency
+
+    with tempfile.TemporaryDirectory() as tmp:
+        sim = subprocess.Popen(
+            [sys.executable, str(REPO / "scripts" / "mcu-sim"), "--elf", str(elf),
+             "--eeprom", str(Path(tmp) / "ee.bin")],
+            stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+        try:
+            path = sim.stdout.readline().split()[1]
+            with serial.Serial(path, 115200, timeout=1.0) as line:
+                for req in heavy_requests():
+                    line.reset_input_buffer()
+                    line.write(req)
+                    time.sleep(0.1)
+            sim.stdin.write("status\n")
+            sim.stdin.flush()
+            status = sim.stdout.readline()
+        finally:
+            sim.terminate()
+            sim.wait(10)
+    m = re.search(r"requests=(\d+).* stack_used=(\d+)", status)
+    if not m or int(m.group(1)) < 7:
+        raise SystemExit(f"mcu_report: the node did not take the requests: {status!r}")
+    return int(m.group(2))
+
+
+def main(argv: list[str]) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("elf", nargs="+", type=Path)
+    p.add_argument("--measure-stack", action="store_true")
+    a = p.parse_args(argv)
+    ok = True
+    print(f"{'image':<22} {'flash':>14} {'static RAM':>14} {'stack space':>12}")
+    for elf in a.elf:
+        u = usage(elf)
+        ram_total = u["ram"] + u["stack"]
+        print(f"{elf.name:<22} {u['flash']:>7} / {FLASH_BUDGET} {u['ram']:>7} / {RAM_BUDGET}"
+              f" {u['stack']:>12}")
+        ok &= u["flash"] <= FLASH_BUDGET and ram_total <= RAM_BUDGET and u["stack"] >= STACK_MIN
+    if a.measure_stack:
+        used = measure_stack(a.elf[0])
+        fits = used <= STACK_MIN
+        print(f"stack high-water mark ({a.elf[0].name} in QEMU, heaviest requests): {used} bytes"
+              f" of the {STACK_MIN} guaranteed: {'ok' if fits else 'OVER'}")
+        ok &= fits
+    print("budgets: " + ("met" if ok else "EXCEEDED"))
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
