@@ -1,5 +1,6 @@
-"""Hardware-in-the-loop on the host: the controller against two firmware simulators
-(firmware/build/lampnode-sim, one lamp node per pseudo-terminal), same register map."""
+"""Hardware-in-the-loop: the controller against two firmware nodes, one per pseudo-terminal,
+same register map; each test runs against the host simulator (firmware/build/lampnode-sim)
+and against the firmware built for the STM32F405 running in QEMU (scripts/mcu-sim)."""
 
 from __future__ import annotations
 
@@ -10,21 +11,27 @@ from pathlib import Path
 
 import pytest
 
+from tests.firmware.lampnode_hil import KINDS, REPO, missing, node_command
 from tests.rig_devices.helpers import CUE_NODES, EXPECT_NODES, apply_cue
 
-SIM = Path(__file__).resolve().parents[2] / "firmware" / "build" / "lampnode-sim"
-pytestmark = pytest.mark.skipif(not SIM.exists(),
-                                reason="firmware/build/lampnode-sim not built (cmake firmware)")
+
+@pytest.fixture(params=KINDS)
+def node_kind(request) -> str:
+    """host: lampnode-sim; mcu: the STM32F405 build in QEMU."""
+    why = missing(request.param)
+    if why:
+        pytest.skip(why)
+    return request.param
 
 
 @pytest.fixture
-def firmware_nodes(request):
+def firmware_nodes(request, node_kind):
     procs, paths = [], []
     extra = getattr(request, "param", {})
     try:
         for unit in (1, 2):
-            p = subprocess.Popen([str(SIM), "--unit", str(unit), "--baud", "115200",
-                                  *extra.get(unit, ())],
+            p = subprocess.Popen([*node_command(node_kind), "--unit", str(unit), "--baud",
+                                  "115200", *extra.get(unit, ())],
                                  stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                                  stderr=subprocess.DEVNULL, text=True)
             procs.append(p)
@@ -65,7 +72,7 @@ def test_rig_run_on_firmware_nodes(write_config, firmware_nodes):
     path = two_line_config(write_config, firmware_nodes)
     run = subprocess.run([sys.executable, "-m", "rig.cli", "run", path, "--backend", "config",
                           "--json"], capture_output=True, text=True, timeout=60,
-                         cwd=SIM.parents[2])
+                         cwd=REPO)
     assert run.returncode == 0, run.stderr
     out = json.loads(run.stdout)
     assert out["success"]

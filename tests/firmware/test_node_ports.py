@@ -1,0 +1,194 @@
+"""The firmware's ports, host and STM32F405 (in QEMU), through their own peripherals: an
+independent RTU master (mbpoll), the PWM register, the fuzz corpus replayed over the line
+(so the port's byte path, not only the core, gets the fuzz inputs), and the MCU's budgets."""
+
+from __future__ import annotations
+
+import re
+import shutil
+import struct
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import serial
+
+from tests.firmware.lampnode_hil import MCU_ELF, REGISTERS, REPO, missing
+
+CORPUS = REPO / "firmware" / "fuzz" / "corpus"
+MAX_CORPUS_FILES = 40  # keeps the replay bounded (a few seconds) however the corpus grows
+EEPROM_IMAGE_SIZE = 38  # include/lampnode/eeprom.h
+
+
+def crc16(data: bytes) -> int:
+    """CRC-16/MODBUS, bit by bit (an implementation of its own, not the firmware's)."""
+    crc = 0xFFFF
+    for b in data:
+        crc ^= b
+        for _ in range(8):
+            crc = (crc >> 1) ^ 0xA001 if crc & 1 else crc >> 1
+    return crc
+
+
+def mbpoll(path: str, unit: int, *args: str, write: tuple[str, ...] = ()
+           ) -> subprocess.CompletedProcess:
+    return subprocess.run(["mbpoll", "-m", "rtu", "-b", "115200", "-P", "none", "-a", str(unit),
+                           "-o", "2", "-1", *args, path, *write],
+                          capture_output=True, text=True, timeout=20)
+
+
+needs_mbpoll = pytest.mark.skipif(shutil.which("mbpoll") is None,
+                                  reason="mbpoll is not installed (scripts/test installs it)")
+
+
+@needs_mbpoll
+def test_mbpoll_reads_and_writes_the_node(start_sim):
+    sim = start_sim("--serial", str(0x12345678), unit=5)
+    sim.client.close()  # the pty is one line: one master at a time
+    out = mbpoll(sim.path, 5, "-t", "3", "-r", "1", "-c", "5")  # input registers 0..4
+    assert out.returncode == 0, out.stderr
+    got = [int(v) for v in re.findall(r"^\[\d+\]:\s+(-?\d+)", out.stdout, re.M)]
+    assert got == [0x4C4E, 0x0100, REGISTERS["regmap_version"], 0x1234, 0x5678]
+    wrote = mbpoll(sim.path, 5, "-t", "4", "-r", "7", write=("321",))  # holding 6 = fade_ms
+    assert wrote.returncode == 0, wrote.stderr
+    assert sim.client.connect()
+    assert sim.hr("fade_ms") == [321]
+    sim.client.close()
+    silent = mbpoll(sim.path, 6, "-t", "3", "-r", "1", "-c", "1", "-o", "0.3")
+    assert not re.search(r"^\[1\]:", silent.stdout, re.M)  # another unit id: no answer
+    assert sim.client.connect()
+
+
+def test_pwm_duty_follows_the_square_law(start_sim):
+    """The duty the port puts out (on the MCU read back from TIM3's compare register) is
+    level^2 / 65535 (firmware/README.md, dimmer)."""
+    sim = start_sim()
+    for level in (30000, 65535, 1):
+        sim.write("level_sp", level)
+        sim.write("commit", level)
+        sim.wait_until(lambda lv=level: sim.ir("level_out")[0] == lv, 2.0, "the level")
+        expected = level * level // 65535  # 13733, 65535, 0
+        sim.wait_until(lambda ex=expected: int(sim.status_fields()["duty"]) == ex, 1.0,
+                       f"duty {expected}")
+
+
+def corpus_ops(data: bytes) -> tuple[bytes | None, list[tuple[str, bytes | float]]]:
+    """A fuzz input (format: firmware/fuzz/fuzz_rtu.c) as (EEPROM image or None, ops):
+    ("feed", bytes), ("wait", seconds) or ("adu", bytes with unit and CRC)."""
+    flags, i, ops = data[0], 1, []
+    image = None
+    if flags & 4 and len(data) >= 1 + EEPROM_IMAGE_SIZE:
+        image = data[1:1 + EEPROM_IMAGE_SIZE]
+        i += EEPROM_IMAGE_SIZE + (20 if len(data) >= 1 + EEPROM_IMAGE_SIZE + 20 else 0)
+    while i < len(data):
+        h = data[i]
+        i += 1
+        n, op = h >> 2, h & 3
+        if op in (0, 3):
+            chunk = data[i:i + n + 1]
+            i += len(chunk)
+            if op == 0:
+                ops.append(("feed", chunk))
+            else:
+                unit = 0 if n & 1 else 1
+                adu = bytes([unit]) + chunk[:253]
+                ops.append(("adu", adu + struct.pack("<H", crc16(adu))))
+        else:
+            ops.append(("wait", n * 100e-6 if op == 1 else (n % 17) * 1e-3))
+    return image, ops
+
+
+def split_frames(stream: bytes) -> list[bytes]:
+    """Cut what the node sent into frames: each must be 5..256 bytes, carry unit 1 and a good
+    CRC (the fuzz target's invariants), or the stream is not a sequence of frames."""
+    frames, k = [], 0
+    while k < len(stream):
+        for n in range(5, min(256, len(stream) - k) + 1):
+            if stream[k] == 1 and crc16(stream[k:k + n]) == 0:
+                frames.append(stream[k:k + n])
+                k += n
+                break
+        else:
+            raise AssertionError(f"not a reply frame at byte {k}: {stream[k:].hex()}")
+    return frames
+
+
+def replay(sim, ops) -> bytes:  # noqa: ANN001
+    """Send a corpus program down the node's line (silence around each ADU, as the fuzz
+    target does: longer than the widest frame silence of either port); return the replies."""
+    sim.client.close()
+    got = b""
+    with serial.Serial(sim.path, 115200, timeout=0) as line:
+        for kind, arg in ops:
+            if kind == "wait":
+                time.sleep(arg)
+                continue
+            if kind == "adu":
+                time.sleep(0.03)
+            line.write(arg)
+            line.flush()
+            if kind == "adu":
+                time.sleep(0.03)
+            got += line.read(4096)
+        time.sleep(0.1)
+        got += line.read(4096)
+    assert sim.client.connect()
+    return got
+
+
+@pytest.mark.skipif(not CORPUS.is_dir(), reason="no fuzz corpus")
+def test_fuzz_corpus_replayed_over_the_line(start_sim, tmp_path):
+    files = sorted(p for p in CORPUS.iterdir() if p.is_file())[:MAX_CORPUS_FILES]
+    assert files, "the corpus is empty"
+    plain = start_sim()
+    replies = 0
+    for f in files:
+        image, ops = corpus_ops(f.read_bytes())
+        sim = plain
+        if image is not None:  # the input's EEPROM image, loaded by the port at start-up
+            ee = tmp_path / f"{f.name}.eeprom"
+            ee.write_bytes(image)
+            sim = start_sim("--eeprom", str(ee))
+        replies += len(split_frames(replay(sim, ops)))
+        # Still alive and listening: a request right after the program is answered.
+        assert sim.ir("device_id") == [REGISTERS["device_id"]], f.name
+        if sim.mcu:
+            fields = sim.status_fields()
+            assert fields["rx_dropped"] == "0", (f.name, fields)  # no byte lost in the port
+    assert replies > 0  # the corpus reached the request handlers
+
+
+@pytest.mark.skipif(missing("mcu") is not None, reason=str(missing("mcu")))
+def test_mcu_budgets_and_stack_high_water_mark():
+    """scripts/mcu-build's checks, here too: flash <= 32 KiB, RAM <= 8 KiB, and the painted
+    stack's high-water mark after the heaviest requests within the 2 KiB the linker keeps."""
+    report = REPO / "firmware" / "port" / "stm32f4" / "mcu_report.py"
+    board = MCU_ELF.with_name("lampnode-board.elf")
+    out = subprocess.run([sys.executable, str(report), str(MCU_ELF), str(board),
+                          "--measure-stack"], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert "budgets: met" in out.stdout
+    used = int(re.search(r"stack high-water mark .*: (\d+) bytes", out.stdout).group(1))
+    assert 256 < used <= 2048, out.stdout  # it did run requests (a bare loop uses ~300)
+    for line in out.stdout.splitlines()[1:3]:
+        name, flash, _, flash_budget, ram, _, ram_budget, stack = line.split()
+        assert int(flash) <= int(flash_budget) == 32768 and int(ram) + int(stack) <= 8192
+
+
+def test_mcu_report_fails_an_image_over_budget(tmp_path):
+    """The budget check can fail: an ELF whose code is over 32 KiB is refused."""
+    if shutil.which("arm-none-eabi-gcc") is None:
+        pytest.skip("arm-none-eabi-gcc is not installed (scripts/test installs it)")
+    src = tmp_path / "big.c"
+    src.write_text("const unsigned char blob[40000] = {1};\n"
+                   "void Reset_Handler(void); void Reset_Handler(void) { for (;;) {} }\n")
+    elf = tmp_path / "big.elf"
+    subprocess.run(["arm-none-eabi-gcc", "-mcpu=cortex-m4", "-mthumb", "-nostdlib",
+                    "-Wl,--section-start=.text=0x08000000", "-o", str(elf), str(src)],
+                   check=True, capture_output=True)
+    report = Path(REPO / "firmware" / "port" / "stm32f4" / "mcu_report.py")
+    out = subprocess.run([sys.executable, str(report), str(elf)], capture_output=True,
+                         text=True, timeout=60)
+    assert out.returncode == 1 and "EXCEEDED" in out.stdout, out.stdout
