@@ -31,7 +31,7 @@ from pymodbus.framer.rtu import FramerRTU
 
 from rig.sim.node import LampNode
 from rig.sim.rtu import PtyRtuServer
-from tests.rig_devices.test_hil_firmware import SIM
+from tests.firmware.lampnode_hil import SIM
 
 # (what, request, expected reply; "" = silence), in order: each row sees the state the
 # rows before it left. Default holding registers: level 0, doors -9000/9000 (dcd8/2328),
