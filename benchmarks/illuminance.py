@@ -6,7 +6,7 @@ doors (half of them with soft doors). The model runs twice: through the compiled
 (what LAMPRIG_NATIVE=off runs). The floor is a bare numpy evaluation of the cos law and
 inverse square alone, E = I max(N·L, 0)/d², on the same arrays, chunked and threaded the same
 way (the fair floor), and also as one whole-array numpy expression (what a first try looks
-like). Goal (issue 2): the full model within 3× of the fair floor; the numpy kernel alone
+like). Goal: the full model within 3× of the fair floor; the numpy kernel alone
 measured 2.75–2.95×, the compiled one is below 1× (the floor is numpy: a fused C pass per pair
 does all the Warn terms in less time than numpy takes for the bare cos law's passes).
 
@@ -136,7 +136,7 @@ def main() -> None:
     print(f"C kernel vs numpy kernel: {rows[1][1] / rows[0][1]:.2f}x faster; largest "
           f"difference of the summed lux {err:.1e} of the largest value")
     for name, t in rows[:2]:
-        print(f"goal (issue 2): within 3x of the fair floor -> {name.split(':')[0]}: "
+        print(f"goal: within 3x of the fair floor -> {name.split(':')[0]}: "
               f"{'met' if t / fair <= 3.0 else 'NOT met'} ({t / fair:.2f}x)")
 
 

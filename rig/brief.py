@@ -178,15 +178,10 @@ def _range(s: Section, key: str, v: Any, lo: float | None = None, hi: float | No
 
 
 def _device_limits(cfg: Any) -> dict[str, dict]:
-    """Per-lamp device limits from the [rig] patch (issue 5), when that exists."""
-    if "rig" not in (cfg.raw or {}):
-        return {}
-    try:
-        from rig.patch import device_limits  # type: ignore[attr-defined]
-    except ImportError:
-        return {}
-    got = device_limits(cfg)
-    return got if isinstance(got, dict) else {}
+    """Per-lamp device limits from the [rig] patch (empty without one)."""
+    from rig.patch import device_limits
+
+    return device_limits(cfg)
 
 
 def _lim(limits: dict, *keys: str) -> Any:

@@ -27,11 +27,11 @@ if TYPE_CHECKING:
     from twin.render.camera import Camera
 
 #: top-level section → "module:function" taking (Section, Config) and returning its object.
-#: Parsers run after the scene is built, in this order.
+#: Parsers run after the scene is built, in this order (the brief reads the patch's limits).
 SECTION_PARSERS: dict[str, str] = {}
 SECTION_PARSERS["scene"] = "rig.meshes:parse_scene_geometry"
-SECTION_PARSERS["brief"] = "rig.brief:parse_brief"
 SECTION_PARSERS["rig"] = "rig.patch:parse_rig_section"
+SECTION_PARSERS["brief"] = "rig.brief:parse_brief"
 SECTION_PARSERS["cameras"] = "rig.cameras:parse_cameras"
 SECTION_PARSERS["grids"] = "rig.grids:parse_grids"
 SECTION_PARSERS["calibration"] = "rig.calibration:parse_calibration_section"

@@ -65,9 +65,6 @@ class RegisterMap:
     def holding_at(self, address: int) -> Register:
         return _by_address(self.holding)[address]
 
-    def input_at(self, address: int) -> Register:
-        return _by_address(self.input)[address]
-
     def fault_names(self, bits: int) -> list[str]:
         return [n for n, b in self.fault_bits.items() if bits >> b & 1]
 
@@ -138,14 +135,6 @@ def blocks(values: dict[int, int], max_count: int = MAX_WRITE) -> list[tuple[int
         else:
             out.append((a, [values[a]]))
     return out
-
-
-def encode_block(rm: RegisterMap, start: int, named: dict[str, int]) -> list[int]:
-    """Words for holding registers ``start..`` from ``{name: value}`` (all must be given)."""
-    regs = sorted((rm.holding[n] for n in named), key=lambda r: r.address)
-    if [r.address for r in regs] != list(range(start, start + len(regs))):
-        raise ValueError("registers are not one contiguous block from start")
-    return [encode(named[r.name], r.type) for r in regs]
 
 
 def markdown_tables(rm: RegisterMap | None = None) -> str:

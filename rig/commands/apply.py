@@ -77,7 +77,7 @@ def print_result(res: ApplyResult, as_json: bool) -> None:
         print(f"{res.message}; {res.retries} retries; {res.elapsed_s:.2f} s")
 
 
-def apply_and_report_interrupt(*a, as_json: bool = False, **kw) -> ApplyResult:  # noqa: ANN002, ANN003
+def apply_and_report_interrupt(*a: Any, as_json: bool = False, **kw: Any) -> ApplyResult:
     """apply_settings; on Ctrl-C or SIGTERM, print what each lamp holds (the table, or the
     JSON object) and say on stderr what state the rig is in, then re-raise."""
     try:

@@ -12,12 +12,16 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from rig.config import load_config
 from rig.errors import ConfigError
 from rig.interrupts import held
 from rig.patch import rig_patch
+
+if TYPE_CHECKING:
+    from rig.config import Config
+    from rig.sim.node import LampNode
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -33,7 +37,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-pace", action="store_true", help="answer RTU at once (no line model)")
 
 
-def build_nodes(cfg, speed: float) -> dict:  # noqa: ANN001
+def build_nodes(cfg: Config, speed: float) -> dict[int, LampNode]:
     from rig.sim.node import LampNode
 
     nodes: dict[int, LampNode] = {}

@@ -11,9 +11,13 @@ from __future__ import annotations
 
 import importlib
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 from urllib.parse import parse_qsl
 
 from rig.errors import ConfigError
+
+if TYPE_CHECKING:
+    from rig.devices.base import Bus
 
 #: scheme → "module:class"; each class takes (BusUrl) and is a rig.devices.base bus
 BACKENDS: dict[str, dict[str, str]] = {
@@ -93,7 +97,7 @@ def bus_class(url: BusUrl, kind: str) -> type:
     return getattr(importlib.import_module(modname), cls)
 
 
-def open_bus(url: str | BusUrl, kind: str, **kwargs: object):  # noqa: ANN201
+def open_bus(url: str | BusUrl, kind: str, **kwargs: object) -> Bus:
     """Open the bus at ``url`` for ``kind`` traffic ("modbus" → RegisterBus, "dmx" → DmxBus)."""
     u = parse_url(url) if isinstance(url, str) else url
     return bus_class(u, kind)(u, **kwargs)

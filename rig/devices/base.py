@@ -28,9 +28,6 @@ class WireStats:
     bytes_in: int = 0
     failures: int = 0
 
-    def reset(self) -> None:
-        self.requests = self.bytes_out = self.bytes_in = self.failures = 0
-
 
 class Bus(ABC):
     """A bus opened from a URL; a context manager that closes it."""

@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import logging
 import time
+from collections.abc import Callable
+from typing import Any
 
 from pymodbus.client import ModbusSerialClient, ModbusTcpClient
 from pymodbus.exceptions import ConnectionException, ModbusException, ModbusIOException
@@ -69,7 +71,8 @@ class _PymodbusBus(RegisterBus):
     def _after(self) -> None:
         """Hook after each request."""
 
-    def _call(self, what: str, unit: int, fc: int, fn, *args, **kw):  # noqa: ANN001, ANN202
+    def _call(self, what: str, unit: int, fc: int, fn: Callable[..., Any], *args: Any,
+              **kw: Any) -> Any:
         self._before()
         try:
             resp = fn(*args, device_id=unit, **kw)
@@ -123,7 +126,7 @@ class _PymodbusBus(RegisterBus):
         self.client.close()
 
 
-def _words(resp, count: int, bus: str, unit: int) -> list[int]:  # noqa: ANN001
+def _words(resp: Any, count: int, bus: str, unit: int) -> list[int]:
     regs = list(resp.registers)
     if len(regs) != count:
         raise DeviceTimeout(f"unit {unit}: reply carries {len(regs)} registers, asked {count}",

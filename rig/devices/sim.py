@@ -9,6 +9,9 @@ stands in for), so a later bus on the same line in the same process finds the sa
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import Any
+
 from rig.devices import BusUrl
 from rig.devices.base import DmxBus, RegisterBus
 from rig.errors import DeviceRefused, DeviceTimeout
@@ -49,7 +52,7 @@ class SimModbusBus(RegisterBus):
             self.nodes[unit] = LampNode(unit, time_scale=self.speed)
         return self.nodes[unit]
 
-    def _do(self, unit: int, fc: int, what: str, fn, *args):  # noqa: ANN001, ANN202
+    def _do(self, unit: int, fc: int, what: str, fn: Callable[..., Any], *args: Any) -> Any:
         node = self.node(unit)
         self.stats.requests += 1
         verdict = node.faults.on_request(fc)

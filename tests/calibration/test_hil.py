@@ -1,4 +1,4 @@
-"""Hardware in the loop without hardware (issue 13's "done when"): the simulated studio's
+"""Hardware in the loop without hardware: the simulated studio's
 truth (configs/studio-truth.toml: gains 0.6-1.3, the key's dimmer exponent 20 % off, +40 lx
 of ambient, the key aimed 4° off) against the twin (configs/studio.toml)."""
 

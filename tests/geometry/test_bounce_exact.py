@@ -1,4 +1,4 @@
-"""Bounce light and its error bar against integrating spheres with exact answers (issue 11 §1).
+"""Bounce light and its error bar against integrating spheres with exact answers.
 
 A sphere of radius R and reflectance ρ_c per RGB channel, a lamp of flux Φ inside: every wall
 point gets E_u,c = ρ_c Φ/(A(1 − ρ_c)) of interreflected light (A = 4πR²), whatever the

@@ -1,4 +1,4 @@
-"""What a new user meets first (issue 11 §3): `rig render` without --camera, and the plan
+"""What a new user meets first: `rig render` without --camera, and the plan
 report's title."""
 
 from __future__ import annotations

@@ -154,3 +154,20 @@ def test_cli_contradiction_is_one_line_exit_2(tmp_path, capsys):
     assert main(["plan", str(path)]) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "lux_min" in err and "Traceback" not in err
+
+
+def test_a_brief_section_reads_the_patch_limits():
+    """[brief] is parsed after [rig], so the planner sees what the devices can do: the 8-bit
+    DMX dimmer's step and the lamp node's cone travel (0..6000 steps at 100 steps/°)."""
+    import tomllib
+    from pathlib import Path
+
+    from rig.config import parse_config
+
+    path = Path(__file__).resolve().parents[2] / "configs" / "studio.toml"
+    data = tomllib.loads(path.read_text(encoding="utf-8"))
+    data["brief"] = {"move": ["level", "cone"]}
+    by = {f.lamp: f for f in parse_config(data, str(path)).brief.lamps}
+    assert by["cyc"].level_step == pytest.approx(1.0 / 255.0)
+    assert by["key"].cone == pytest.approx((0.0, math.radians(60.0)))
+    assert by["key"].level_step == pytest.approx(1.0 / 65535.0)

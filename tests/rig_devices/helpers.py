@@ -19,6 +19,6 @@ CUE_DMX = {"key": {"level": 0.5, "cone_deg": 30.0}, "back": {"level": 0.25}}
 EXPECT_DMX = {1: 0x80, 2: 0x00, 3: 0x80, 4: 0x00, 5: 64}
 
 
-def apply_cue(cfg, cue: dict, **opts) -> ApplyResult:  # noqa: ANN001
+def apply_cue(cfg, cue: dict, **opts) -> ApplyResult:
     settings = parse_settings({"lamps": cue}, "<cue>", cfg.scene)
     return apply_settings(cfg.patch, cfg.scene, settings, Options(**opts))

@@ -21,11 +21,11 @@ BACKENDS = ["sim", "modbus-rtu", "modbus-tcp", "sim-dmx", "dmx"]
 class Rig:
     """A config patched onto one backend and a view of what the receivers hold."""
 
-    def __init__(self, cfg, kind, read, traffic, backends=()):  # noqa: ANN001
+    def __init__(self, cfg, kind, read, traffic, backends=()):
         self.cfg, self.kind, self.read, self.traffic = cfg, kind, read, traffic
         self.backends = backends
 
-    def apply(self, cue: dict):  # noqa: ANN201
+    def apply(self, cue: dict):
         return apply_cue(self.cfg, cue, backends=self.backends)
 
 
@@ -59,7 +59,7 @@ def rig(request, write_config, nodes):
         yield Rig(cfg, "dmx", universe, lambda: w.packets + w.bad)
 
 
-def expect(rig: Rig, state) -> None:  # noqa: ANN001
+def expect(rig: Rig, state) -> None:
     if rig.kind == "modbus":
         for unit, exp in EXPECT_NODES.items():
             got = {k: state[unit][k] for k in exp}

@@ -20,11 +20,11 @@ from tests.rig_devices.helpers import CUE_NODES, EXPECT_NODES, apply_cue
 DEFAULT_TARGETS = {"level_target": 0, "door_x_min_target": -9000, "cone_target": 3000}
 
 
-def url_of(srv) -> str:  # noqa: ANN001
+def url_of(srv) -> str:
     return getattr(srv, "url", None) or f"modbus-rtu:{srv.path}?baud=115200"
 
 
-def assert_whole_new(node) -> None:  # noqa: ANN001
+def assert_whole_new(node) -> None:
     s = node.state()
     exp = EXPECT_NODES[node.unit]
     assert s["commit_seq"] == 1
@@ -34,7 +34,7 @@ def assert_whole_new(node) -> None:  # noqa: ANN001
         for k, v in exp.items()}
 
 
-def assert_untouched(node) -> None:  # noqa: ANN001
+def assert_untouched(node) -> None:
     s = node.state()
     assert s["commit_seq"] == 0
     assert {k: s[k] for k in DEFAULT_TARGETS} == DEFAULT_TARGETS

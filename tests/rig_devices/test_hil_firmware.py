@@ -45,7 +45,7 @@ def firmware_nodes(request, node_kind):
             p.wait(5)
 
 
-def two_line_config(write_config, paths):  # noqa: ANN001, ANN201
+def two_line_config(write_config, paths):
     cfg = write_config(f"modbus-rtu:{paths[0]}?baud=115200")
     text = Path(cfg.path).read_text().replace(
         'unit = 2', 'unit = 2\n').replace(

@@ -20,7 +20,7 @@ ROOT = Path(__file__).resolve().parents[2]
 CUE_B = {"key": {"level": 1.0}, "back": {"level": 1.0}}
 
 
-def apply_proc(cfg, tmp_path: Path, cue: dict, tag: str) -> subprocess.Popen:  # noqa: ANN001
+def apply_proc(cfg, tmp_path: Path, cue: dict, tag: str) -> subprocess.Popen:
     f = tmp_path / f"cue-{tag}.json"
     f.write_text(json.dumps({"lamps": cue}), encoding="utf-8")
     return subprocess.Popen([sys.executable, "-m", "rig.cli", "apply", str(f), "--config",
@@ -28,7 +28,7 @@ def apply_proc(cfg, tmp_path: Path, cue: dict, tag: str) -> subprocess.Popen:  #
                             stderr=subprocess.PIPE, text=True, cwd=ROOT)
 
 
-def hold_first_reply(nodes) -> threading.Event:  # noqa: ANN001
+def hold_first_reply(nodes) -> threading.Event:
     """The first apply is held at its first request (key's identify) until the gate opens,
     however slow the machine: it holds its lock meanwhile."""
     gate = threading.Event()

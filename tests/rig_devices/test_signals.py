@@ -21,7 +21,7 @@ from tests.rig_devices.helpers import CUE_NODES
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def start_apply(tcp, write_config, tmp_path):  # noqa: ANN001, ANN201
+def start_apply(tcp, write_config, tmp_path):
     cfg = write_config(tcp.url + "?timeout=60")
     cue = tmp_path / "cue.json"
     cue.write_text(json.dumps({"lamps": CUE_NODES}), encoding="utf-8")
@@ -30,14 +30,14 @@ def start_apply(tcp, write_config, tmp_path):  # noqa: ANN001, ANN201
                             stderr=subprocess.PIPE, text=True, cwd=ROOT)
 
 
-def wait_for(cond, what: str, timeout: float = 120.0) -> None:  # noqa: ANN001
+def wait_for(cond, what: str, timeout: float = 120.0) -> None:
     deadline = time.monotonic() + timeout
     while not cond():
         assert time.monotonic() < deadline, f"never saw {what}"
         time.sleep(0.002)
 
 
-def gate(node, fc: int) -> threading.Event:  # noqa: ANN001
+def gate(node, fc: int) -> threading.Event:
     """Hold ``node``'s replies to function ``fc`` (acted on, not answered) until set."""
     g = threading.Event()
     node.faults.gate, node.faults.gate_fc = g, fc

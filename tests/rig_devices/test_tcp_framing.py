@@ -15,7 +15,7 @@ READ_ID = bytes.fromhex("0001 0000 0006 01 04 0000 0001")          # tid 1: FC04
 READ_ID_REPLY = bytes.fromhex("0001 0000 0005 01 04 02 4c4e")
 
 
-def connect(tcp) -> socket.socket:  # noqa: ANN001
+def connect(tcp) -> socket.socket:
     s = socket.create_connection(("127.0.0.1", tcp.port), timeout=2.0)
     s.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
     return s
