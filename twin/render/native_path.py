@@ -233,77 +233,115 @@ def _shade_native(ctx: Context, nat: _Native, x: np.ndarray, nv: np.ndarray, ngv
                   da: np.ndarray, face: np.ndarray, fl: np.ndarray, rows: np.ndarray,
                   wa: np.ndarray | None, out: np.ndarray) -> int:
     """The numpy path's shading on the compiled passes, adding the weighted luminance into
-    ``out`` at ``rows``; returns the number of shadow rays cast. One pass makes every lit pair's
-    E = E⊥ max(N·L, 0), specular term and float32 shadow ray; Embree answers the hard pairs
-    in one OCCLUDED query; blocked pairs whose segment meets a gel's box step through the set
-    (:func:`_through_gels`); disc lamps at the soft level are sampled by
-    :func:`twin.sampling.soft_transmission`; one pass accumulates the luminance."""
+    ``out`` at ``rows``; returns the number of shadow rays cast. One pass makes every lit
+    pair's E = E⊥ max(N·L, 0), specular term and float32 shadow ray (:func:`_pairs`); Embree
+    answers the hard pairs in one OCCLUDED query (:func:`_hard_pairs`); disc lamps at the soft
+    level are sampled (:func:`_soft_pairs`); one pass accumulates the luminance."""
     pk = ctx.pack
-    m, nl = len(x), pk.n
     rows = np.ascontiguousarray(rows, np.int64)
     wbuf = _F64_EMPTY if wa is None else wa
-    if nl == 0:
-        _C.accumulate(m, rows, face, fl, wbuf, nat.rho, ctx.amb, np.zeros((0, 3)), 0,
+    if pk.n == 0:
+        _C.accumulate(len(x), rows, face, fl, wbuf, nat.rho, ctx.amb, np.zeros((0, 3)), 0,
                       _I32_EMPTY, _I32_EMPTY, _F64_EMPTY, _F64_EMPTY, 0, _I32_EMPTY,
                       _F32_EMPTY, _F64_EMPTY, _I64_EMPTY, _F64_EMPTY, out)
         return 0
-    cap = m * nl
-    ph = np.empty((cap,), np.int32)
-    pl = np.empty((cap,), np.int32)
-    pe = np.empty((cap,), np.float64)
-    pg = np.empty((cap,), np.float64)
-    nh_l = nat.n_hard
-    if nh_l:
-        o32 = np.empty((cap, 3), np.float32)
-        d32 = np.empty((cap, 3), np.float32)
-        t32 = np.empty((cap,), np.float32)
-    else:
-        o32 = d32 = t32 = _F32_EMPTY
-    lend = np.empty(nl, np.int64)
-    n_pairs = _C.pairs(m, x, nv, ngv, da, face, fl, nat.packed, nat.order, nh_l, pk.output,
-                       nat.ks, nat.ns, int(ctx.opt.specular == "phong"), ctx.eps, nat.center,
-                       ph, pl, pe, pg, o32, d32, t32, lend)
-    grey = _F64_EMPTY  # visibility of the pairs after the hard ones (none: 1)
-    tints: list[tuple[np.ndarray, np.ndarray]] = []
-    nh = int(lend[nh_l - 1]) if nh_l and n_pairs else 0
-    res = _I32_EMPTY
-    if nh:  # one OCCLUDED query for every hard pair; 0: blocked
-        res = _c(nat.run(o32[:nh], d32[:nh], dists=t32[:nh], query="OCCLUDED"), np.int32)
-        if len(nat.gel_boxes):  # blocked rays that may be blocked by a gel only
-            b = np.empty(nh, np.int64)
-            k = _C.gel_blocked(nh, res, t32, ph, pl, x, ngv, nat.lamp_pos, ctx.eps,
-                               nat.gel_boxes, b)
-            if k:
-                tints += _through_gels(ctx, nat.run, o32, d32, t32, b[:k])
-    n_rays = nh
-    if n_pairs > nh and nat.shadows:
-        grey = np.ones(n_pairs)
-        for oi in range(nh_l, nl):  # disc lamps at the soft level
-            a = int(lend[oi - 1]) if oi else 0
-            b = int(lend[oi])
-            if b == a:
-                continue
-            li = int(nat.order[oi])
-            j = ph[a:b]
-            q = np.broadcast_to(pk.pos[li], (b - a, 3))
-            vis, _ = soft_transmission(ctx.occ, np.take(x, j, axis=0), np.take(ngv, j, axis=0),
-                                       q, np.broadcast_to(pk.frame[li], (b - a, 3, 3)),
-                                       np.full(b - a, ctx.radius[li]), ctx.opt.samples,
-                                       ctx.eps, "sobol", ctx.opt.seed + li)
-            reps = max(2, min(REPLICATES, ctx.opt.samples))  # as soft_transmission splits
-            n_rays += (b - a) * reps * max(1, ctx.opt.samples // reps)
-            g, tint = split_grey(vis, np.arange(a, b))
-            grey[a:b] = g
-            if tint is not None:
-                tints.append(tint)
+    pr = _pairs(ctx, nat, x, nv, ngv, da, face, fl)
+    res, tints = _hard_pairs(ctx, nat, pr, x, ngv)
+    grey, n_soft = _soft_pairs(ctx, nat, pr, x, ngv, tints)
     if tints:
         tp = np.concatenate([t[0] for t in tints]).astype(np.int64)
         tv = np.ascontiguousarray(np.concatenate([t[1] for t in tints]), np.float64)
     else:
         tp, tv = _I64_EMPTY, _F64_EMPTY
-    _C.accumulate(m, rows, face, fl, wbuf, nat.rho, ctx.amb, pk.rgb, n_pairs, ph, pl, pe, pg,
-                  nh, res, t32, grey, tp, tv, out)
-    return n_rays
+    _C.accumulate(len(x), rows, face, fl, wbuf, nat.rho, ctx.amb, pk.rgb, pr.n, pr.hit,
+                  pr.lamp, pr.e, pr.spec, pr.n_hard, res, pr.t32, grey, tp, tv, out)
+    return pr.n_hard + n_soft
+
+
+@dataclass
+class _Pairs:
+    """The lit pixel–lamp pairs of a batch (shade.c ``pairs``), the hard-shadowed lamps'
+    first: hit and lamp per pair, E [lx] and specular term [lx], the float32 shadow rays of
+    the hard pairs, each ordered lamp's end, the pair count ``n`` and the hard ones'."""
+
+    hit: np.ndarray
+    lamp: np.ndarray
+    e: np.ndarray
+    spec: np.ndarray
+    o32: np.ndarray
+    d32: np.ndarray
+    t32: np.ndarray
+    lamp_end: np.ndarray
+    n: int
+    n_hard: int
+
+
+def _pairs(ctx: Context, nat: _Native, x: np.ndarray, nv: np.ndarray, ngv: np.ndarray,
+           da: np.ndarray, face: np.ndarray, fl: np.ndarray) -> _Pairs:
+    """Every lit pair of the batch, in one compiled pass."""
+    pk = ctx.pack
+    cap = len(x) * pk.n
+    ph, pl = np.empty((cap,), np.int32), np.empty((cap,), np.int32)
+    pe, pg = np.empty((cap,), np.float64), np.empty((cap,), np.float64)
+    nh_l = nat.n_hard
+    if nh_l:
+        o32, d32 = np.empty((cap, 3), np.float32), np.empty((cap, 3), np.float32)
+        t32 = np.empty((cap,), np.float32)
+    else:
+        o32 = d32 = t32 = _F32_EMPTY
+    lend = np.empty(pk.n, np.int64)
+    n = _C.pairs(len(x), x, nv, ngv, da, face, fl, nat.packed, nat.order, nh_l, pk.output,
+                 nat.ks, nat.ns, int(ctx.opt.specular == "phong"), ctx.eps, nat.center,
+                 ph, pl, pe, pg, o32, d32, t32, lend)
+    nh = int(lend[nh_l - 1]) if nh_l and n else 0
+    return _Pairs(ph, pl, pe, pg, o32, d32, t32, lend, n, nh)
+
+
+def _hard_pairs(ctx: Context, nat: _Native, pr: _Pairs, x: np.ndarray, ngv: np.ndarray,
+                ) -> tuple[np.ndarray, list[tuple]]:
+    """Embree's OCCLUDED answer for every hard pair (0: blocked), and the RGB visibility of
+    the blocked pairs whose segment meets a gel's box (:func:`_through_gels`)."""
+    nh = pr.n_hard
+    if not nh:
+        return _I32_EMPTY, []
+    res = _c(nat.run(pr.o32[:nh], pr.d32[:nh], dists=pr.t32[:nh], query="OCCLUDED"), np.int32)
+    if not len(nat.gel_boxes):
+        return res, []
+    b = np.empty(nh, np.int64)
+    k = _C.gel_blocked(nh, res, pr.t32, pr.hit, pr.lamp, x, ngv, nat.lamp_pos, ctx.eps,
+                       nat.gel_boxes, b)
+    return res, (_through_gels(ctx, nat.run, pr.o32, pr.d32, pr.t32, b[:k]) if k else [])
+
+
+def _soft_pairs(ctx: Context, nat: _Native, pr: _Pairs, x: np.ndarray, ngv: np.ndarray,
+                tints: list[tuple]) -> tuple[np.ndarray, int]:
+    """The visibility [1] of the pairs after the hard ones (empty: 1): disc lamps at the soft
+    level sampled by :func:`twin.sampling.soft_transmission` (pairs through a gel appended to
+    ``tints``), and the shadow rays cast."""
+    if not (pr.n > pr.n_hard and nat.shadows):
+        return _F64_EMPTY, 0
+    pk, opt = ctx.pack, ctx.opt
+    grey = np.ones(pr.n)
+    n_rays = 0
+    for oi in range(nat.n_hard, pk.n):
+        a = int(pr.lamp_end[oi - 1]) if oi else 0
+        b = int(pr.lamp_end[oi])
+        if b == a:
+            continue
+        li = int(nat.order[oi])
+        j = pr.hit[a:b]
+        q = np.broadcast_to(pk.pos[li], (b - a, 3))
+        vis, _ = soft_transmission(ctx.occ, np.take(x, j, axis=0), np.take(ngv, j, axis=0), q,
+                                   np.broadcast_to(pk.frame[li], (b - a, 3, 3)),
+                                   np.full(b - a, ctx.radius[li]), opt.samples, ctx.eps,
+                                   "sobol", opt.seed + li)
+        reps = max(2, min(REPLICATES, opt.samples))  # as soft_transmission splits
+        n_rays += (b - a) * reps * max(1, opt.samples // reps)
+        g, tint = split_grey(vis, np.arange(a, b))
+        grey[a:b] = g
+        if tint is not None:
+            tints.append(tint)
+    return grey, n_rays
 
 
 def _through_gels(ctx: Context, run: Callable, o32: np.ndarray, d32: np.ndarray, t32: np.ndarray,

@@ -136,6 +136,21 @@ def _normals(ctx: Context, face: np.ndarray, bary: np.ndarray, d: np.ndarray,
     return ns, ngv, front
 
 
+class _Surface:
+    """The points a batch shades: positions ``x`` (P, 3) [m], smooth and geometric normals on
+    the viewer's side, the direction ``view`` to the eye, faces, ρ (P, 3), and the same
+    arrays transposed (3, P) for the per-lamp 1-D passes."""
+
+    def __init__(self, ctx: Context, x: np.ndarray, nv: np.ndarray, ngv: np.ndarray,
+                 view: np.ndarray, face: np.ndarray, rho: np.ndarray) -> None:
+        self.x, self.nv, self.ngv, self.view, self.face, self.rho = x, nv, ngv, view, face, rho
+        self.ks = ctx.ks[face]
+        self.shiny = bool(np.any(self.ks > 0))
+        self.x_t = np.ascontiguousarray(x.T)
+        self.n_t = np.ascontiguousarray(nv.T)
+        self.g_t = np.ascontiguousarray(ngv.T) if ctx.shadows else None
+
+
 def _shade(ctx: Context, x: np.ndarray, nv: np.ndarray, ngv: np.ndarray, view: np.ndarray,
            face: np.ndarray, rho: np.ndarray, ok: np.ndarray) -> tuple[np.ndarray, int]:
     """Reflected luminance [cd/m²] (P, 3) toward ``view`` at points ``x``, and the number of
@@ -153,76 +168,100 @@ def _shade(ctx: Context, x: np.ndarray, nv: np.ndarray, ngv: np.ndarray, view: n
     e_t = np.ascontiguousarray((unit_contributions(x, None, pk) * pk.output).T)  # (L, P) [lx]
     if not ok.all():
         e_t[:, ~ok] = 0.0  # one-sided faces seen from behind reflect nothing
-    ks = ctx.ks[face]
-    shiny = bool(np.any(ks > 0))
-    shadows, soft = ctx.shadows, ctx.soft
-    spec = blinn_specular if ctx.opt.specular == "blinn" else phong_specular
-    x_t = np.ascontiguousarray(x.T)
-    n_t = np.ascontiguousarray(nv.T)
-    g_t = np.ascontiguousarray(ngv.T) if shadows else None
+    srf = _Surface(ctx, x, nv, ngv, view, face, rho)
     diffuse = np.zeros((pk.n, len(x)))  # w_l [lx]
-    glossy = np.zeros((pk.n, len(x))) if shiny else None  # k_s s_l T_l E⊥_l [lx]
+    glossy = np.zeros((pk.n, len(x))) if srf.shiny else None  # k_s s_l T_l E⊥_l [lx]
     tinted = np.zeros((len(x), 3))  # pairs seen through a gel, RGB [lx]
     n_rays = 0
     for li in range(pk.n):
-        idx = np.flatnonzero(e_t[li] > 0)
-        if len(idx) == 0:
-            continue
-        v = pk.pos[li][:, None] - np.take(x_t, idx, axis=1)  # (3, n) toward the lamp [m]
-        cos = np.einsum("ij,ij->j", np.take(n_t, idx, axis=1), v)
-        d2 = np.einsum("ij,ij->j", v, v)
-        front = np.flatnonzero(cos > 0)  # at the lamp itself v = 0: unlit
-        if len(front) == 0:
-            continue
-        if len(front) < len(idx):
-            idx, cos, d2 = idx[front], cos[front], d2[front]
-        cos = np.minimum(cos / np.sqrt(d2), 1.0)
-        ep = np.take(e_t[li], idx)
-        grey, tint = None, None  # visibility [1]: (n,) where equal in R, G, B; the rest RGB
-        if shadows:
-            if soft and ctx.radius[li] > 0:
-                n = ctx.opt.samples
-                q = np.broadcast_to(pk.pos[li], (len(idx), 3))
-                vis, _ = soft_transmission(ctx.occ, x[idx], ngv[idx], q,
-                                           np.broadcast_to(pk.frame[li], (len(idx), 3, 3)),
-                                           np.full(len(idx), ctx.radius[li]), n, ctx.eps,
-                                           "sobol", ctx.opt.seed + li)
-                reps = max(2, min(REPLICATES, n))  # as soft_transmission splits them
-                n_rays += len(idx) * reps * max(1, n // reps)
-                grey, tint = split_grey(vis, np.arange(len(idx)))
-            else:
-                n_rays += len(idx)
-                grey, tint = _hard_visibility(ctx, x_t, g_t, idx, pk.pos[li])
-        e = ep * cos  # E [lx] unoccluded
-        w = e if grey is None else e * grey
-        gl = None
-        if shiny:
-            sh = np.flatnonzero(np.take(ks, idx) > 0)
-            if len(sh):
-                j = idx[sh]
-                lv = pk.pos[li] - np.take(x, j, axis=0)
-                light = lv / np.sqrt(np.einsum("ij,ij->i", lv, lv))[:, None]
-                lobe = spec(np.take(nv, j, axis=0), light, np.take(view, j, axis=0),
-                            ctx.ns[face[j]])
-                gl = (sh, ks[j] * lobe * ep[sh])
-        if tint is not None:  # through a gel: RGB visibility (grey is 0 there)
-            c, vis = tint
-            f = rho[idx[c]] * e[c, None]
-            if gl is not None:
-                gs = np.zeros(len(idx))
-                gs[gl[0]] = gl[1]
-                f += gs[c, None]
-            tinted[idx[c]] += f * vis * pk.rgb[li]
-        if gl is not None and grey is not None:
-            gl = (gl[0], gl[1] * grey[gl[0]])
-        diffuse[li, idx] = w
-        if gl is not None:
-            glossy[li, idx[gl[0]]] = gl[1]
+        n_rays += _lamp_terms(ctx, srf, li, e_t[li], diffuse, glossy, tinted)
     lum = rho * (ctx.amb + diffuse.T @ pk.rgb)
     if glossy is not None:
         lum += glossy.T @ pk.rgb
     lum += tinted
     return lum / math.pi, n_rays
+
+
+def _lit(ctx: Context, srf: _Surface, li: int, e_l: np.ndarray,
+         ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """The points lamp ``li`` lights (E⊥ > 0, facing it), their cos θ = N·L and E⊥ [lx]."""
+    idx = np.flatnonzero(e_l > 0)
+    if len(idx) == 0:
+        return None
+    v = ctx.pack.pos[li][:, None] - np.take(srf.x_t, idx, axis=1)  # (3, n) toward the lamp [m]
+    cos = np.einsum("ij,ij->j", np.take(srf.n_t, idx, axis=1), v)
+    d2 = np.einsum("ij,ij->j", v, v)
+    front = np.flatnonzero(cos > 0)  # at the lamp itself v = 0: unlit
+    if len(front) == 0:
+        return None
+    if len(front) < len(idx):
+        idx, cos, d2 = idx[front], cos[front], d2[front]
+    return idx, np.minimum(cos / np.sqrt(d2), 1.0), np.take(e_l, idx)
+
+
+def _visibility(ctx: Context, srf: _Surface, li: int, idx: np.ndarray,
+                ) -> tuple[np.ndarray | None, tuple | None, int]:
+    """Lamp ``li``'s visibility [1] from the points ``idx`` as :func:`split_grey` gives it
+    (None, None: no shadows), and the shadow rays cast."""
+    if not ctx.shadows:
+        return None, None, 0
+    pk = ctx.pack
+    if ctx.soft and ctx.radius[li] > 0:
+        n = ctx.opt.samples
+        q = np.broadcast_to(pk.pos[li], (len(idx), 3))
+        vis, _ = soft_transmission(ctx.occ, srf.x[idx], srf.ngv[idx], q,
+                                   np.broadcast_to(pk.frame[li], (len(idx), 3, 3)),
+                                   np.full(len(idx), ctx.radius[li]), n, ctx.eps, "sobol",
+                                   ctx.opt.seed + li)
+        reps = max(2, min(REPLICATES, n))  # as soft_transmission splits them
+        return (*split_grey(vis, np.arange(len(idx))), len(idx) * reps * max(1, n // reps))
+    return (*_hard_visibility(ctx, srf.x_t, srf.g_t, idx, pk.pos[li]), len(idx))
+
+
+def _glossy(ctx: Context, srf: _Surface, li: int, idx: np.ndarray, ep: np.ndarray,
+            ) -> tuple[np.ndarray, np.ndarray] | None:
+    """The specular terms k_s s_l E⊥_l [lx] of lamp ``li`` at the shiny points of ``idx``:
+    (positions in ``idx``, terms), or None."""
+    if not srf.shiny:
+        return None
+    sh = np.flatnonzero(np.take(srf.ks, idx) > 0)
+    if len(sh) == 0:
+        return None
+    j = idx[sh]
+    lv = ctx.pack.pos[li] - np.take(srf.x, j, axis=0)
+    light = lv / np.sqrt(np.einsum("ij,ij->i", lv, lv))[:, None]
+    spec = blinn_specular if ctx.opt.specular == "blinn" else phong_specular
+    lobe = spec(np.take(srf.nv, j, axis=0), light, np.take(srf.view, j, axis=0),
+                ctx.ns[srf.face[j]])
+    return sh, srf.ks[j] * lobe * ep[sh]
+
+
+def _lamp_terms(ctx: Context, srf: _Surface, li: int, e_l: np.ndarray, diffuse: np.ndarray,
+                glossy: np.ndarray | None, tinted: np.ndarray) -> int:
+    """Lamp ``li``'s row of the diffuse and specular tables and its light through gels (added
+    into ``tinted``); returns the shadow rays cast."""
+    lit = _lit(ctx, srf, li, e_l)
+    if lit is None:
+        return 0
+    idx, cos, ep = lit
+    grey, tint, n_rays = _visibility(ctx, srf, li, idx)
+    e = ep * cos  # E [lx] unoccluded
+    w = e if grey is None else e * grey
+    gl = _glossy(ctx, srf, li, idx, ep)
+    if tint is not None:  # through a gel: RGB visibility (grey is 0 there)
+        c, vis = tint
+        f = srf.rho[idx[c]] * e[c, None]
+        if gl is not None:
+            gs = np.zeros(len(idx))
+            gs[gl[0]] = gl[1]
+            f += gs[c, None]
+        tinted[idx[c]] += f * vis * ctx.pack.rgb[li]
+    if gl is not None and grey is not None:
+        gl = (gl[0], gl[1] * grey[gl[0]])
+    diffuse[li, idx] = w
+    if gl is not None:
+        glossy[li, idx[gl[0]]] = gl[1]
+    return n_rays
 
 
 def _hard_visibility(ctx: Context, x_t: np.ndarray, g_t: np.ndarray, idx: np.ndarray,
