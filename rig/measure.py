@@ -22,18 +22,25 @@ from twin.calibration import Measurement, Readings
 
 def simulated_truth(cfg: Any, truth_path: str | None, backends: tuple[str, ...],
                     seed: int = 0) -> Any:
-    """With ``truth_path``: the :class:`rig.sim.world.World` installed in the in-process
-    simulated rig (the only backend a truth can drive), else None."""
-    if truth_path is None:
+    """On the in-process simulated rig: a fresh one whose sensors read the truth at
+    ``truth_path`` (default: the config itself), its :class:`rig.sim.world.World`; on any
+    other backend None (a truth is refused there: it stands in for the real rig)."""
+    sim = bool(backends) and all(b.startswith("sim") for b in backends)
+    if not sim:
+        if truth_path is not None:
+            raise ConfigError("needs the simulated rig (--backend sim): a truth file stands "
+                              "in for the real rig", key="--truth")
         return None
-    if not backends or any(not b.startswith("sim") for b in backends):
-        raise ConfigError("needs the simulated rig (--backend sim): a truth file stands in "
-                          "for the real rig", key="--truth")
     from rig.devices.sim import reset_sim
+    from rig.sensors import sensors_of
     from rig.sim.world import World, load_truth
 
-    reset_sim()
-    return World(cfg, load_truth(truth_path, cfg), seed).install_in_process()
+    if truth_path is None and not sensors_of(cfg):
+        return None
+    if truth_path is not None:
+        reset_sim()  # a fresh simulated rig for the truth
+    truth = load_truth(truth_path, cfg) if truth_path is not None else cfg
+    return World(cfg, truth, seed).install_in_process()
 
 
 @dataclass

@@ -210,27 +210,55 @@ class Design:
         self.sigma = np.array([m.uncertainty for m in ms], float) * np.maximum(self.lux,
                                                                                LUX_FLOOR)
         states = [scene.with_settings(dict(s)) for s in readings.states]
-        self.O = np.zeros((self.n, self.n_l))
-        self.levels = np.zeros((self.n, self.n_l))
+        rows = np.array([m.reading for m in ms], int)
+        # per state, not per reading: the outputs and the beam-shaping key of every lamp
+        out_k = np.array([[lp.output for lp in st.lamps] for st in states]).reshape(
+            len(states), self.n_l)
+        self.O = out_k[rows] if self.n else np.zeros((0, self.n_l))
+        self.levels = np.array([[lp.level for lp in st.lamps] for st in states]).reshape(
+            len(states), self.n_l)[rows] if self.n else np.zeros((0, self.n_l))
         #: per lamp: list of (row indices, lamp state) groups where its output is > 0
         self.groups: list[list[tuple[np.ndarray, Lamp]]] = []
-        rows_of = [m.reading for m in ms]
         for li in range(self.n_l):
             by_key: dict[tuple, tuple[list[int], Lamp]] = {}
-            for i, k in enumerate(rows_of):
-                lamp = states[k].lamps[li]
-                self.levels[i, li] = lamp.level
-                self.O[i, li] = lamp.output
-                if self.O[i, li] > 0:
-                    by_key.setdefault(_state_key(lamp), ([], lamp))[0].append(i)
-            self.groups.append([(np.array(ix), lp) for ix, lp in by_key.values()])
-        self.U0 = np.column_stack([self.unit_column(li, 0.0, 0.0) for li in range(self.n_l)]) \
+            for k, st in enumerate(states):
+                if out_k[k, li] > 0:
+                    lamp = st.lamps[li]
+                    by_key.setdefault(_state_key(lamp), ([], lamp))[0].append(k)
+            self.groups.append([(np.flatnonzero(np.isin(rows, ks)), lp)
+                                for ks, lp in by_key.values()])
+        with np.errstate(divide="ignore"):
+            self.logO = np.where(self.O > 0, np.log(np.where(self.O > 0, self.O, 1.0)), 0.0)
+        cols = self.columns({li: [(0.0, 0.0)] for li in range(self.n_l)})
+        self.U0 = np.column_stack([cols[li][:, 0] for li in range(self.n_l)]) \
             if self.n_l else np.zeros((self.n, 0))
 
     def unit_column(self, li: int, ax: float, ay: float) -> np.ndarray:
         """U_l [lx per unit output] at every reading (0 where the lamp is off), aim tilted
         by (ax, ay) [°]."""
         return self.unit_columns(li, [(ax, ay)])[:, 0]
+
+    def columns(self, wanted: dict[int, list[tuple[float, float]]]
+                ) -> dict[int, np.ndarray]:
+        """:meth:`unit_columns` for several lamps at once: every (lamp, state, aim) variant in
+        one pack and one kernel call over all readings (each kept on its own rows)."""
+        variants, where = [], []
+        for li, aims in wanted.items():
+            for g, (_rows, lamp) in enumerate(self.groups[li]):
+                for a, (ax, ay) in enumerate(aims):
+                    variants.append(replace(lamp, aim=tilted_aim(lamp, ax, ay)))
+                    where.append((li, g, a))
+        out = {li: np.zeros((self.n, len(aims))) for li, aims in wanted.items()}
+        if not variants:
+            return out
+        rows = np.unique(np.concatenate([self.groups[li][g][0] for li, g, _ in where]))
+        block = unit_contributions(self.pts[rows], self.nrm[rows], pack_lamps(variants))
+        pos = np.full(self.n, -1)
+        pos[rows] = np.arange(len(rows))
+        for v, (li, g, a) in enumerate(where):
+            ix = self.groups[li][g][0]
+            out[li][ix, a] = block[pos[ix], v]
+        return out
 
     def unit_columns(self, li: int, aims: list[tuple[float, float]]) -> np.ndarray:
         """(N, k): :meth:`unit_column` for each of k aim tilts [°], in one kernel call per
@@ -251,8 +279,8 @@ class Model:
         self.d, self.free = design, free
         self.values = dict(fixed)
         self.aim_lamps = sorted({li for li, n in free if n.startswith("aim")})
-        self._cache: dict[int, tuple[tuple[float, float], np.ndarray]] = {}
-        self._dcache: dict[tuple, tuple] = {}
+        self._cache: dict[int, tuple] = {}
+        self._dcache: dict[int, tuple] = {}
 
     def set(self, x: np.ndarray) -> None:
         for k, v in zip(self.free, x, strict=True):
@@ -261,24 +289,39 @@ class Model:
     def get(self, li: int | None, name: str) -> float:
         return self.values.get((li, name), NOMINAL.get(name, 0.0))
 
+    def _aims(self) -> tuple:
+        return tuple((li, self.get(li, "aim_x_deg"), self.get(li, "aim_y_deg"))
+                     for li in self.aim_lamps)
+
     def U(self, li: int) -> np.ndarray:
         ax, ay = self.get(li, "aim_x_deg"), self.get(li, "aim_y_deg")
         if ax == 0.0 and ay == 0.0:
             return self.d.U0[:, li]
-        hit = self._cache.get(li)
-        if hit is None or hit[0] != (ax, ay):
-            hit = ((ax, ay), self.d.unit_column(li, ax, ay))
-            self._cache[li] = hit
-        return hit[1]
+        key = self._aims()
+        hit = self._cache.get(0)
+        if hit is None or hit[0] != key:  # every tilted lamp in one kernel call
+            cols = self.d.columns({a[0]: [(a[1], a[2])] for a in key
+                                   if (a[1], a[2]) != (0.0, 0.0)})
+            hit = (key, {k: v[:, 0] for k, v in cols.items()})
+            self._cache[0] = hit
+        return hit[1][li]
+
+    def _arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Gains g (L,), exponents γ (L,), O^γ (N, L) and U (N, L) at the current values."""
+        d = self.d
+        g = np.array([self.get(li, "gain") for li in range(d.n_l)])
+        gamma = np.array([self.get(li, "dimmer_exponent") for li in range(d.n_l)])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            opow = np.where(d.O > 0, np.power(np.where(d.O > 0, d.O, 1.0), gamma), 0.0)
+        U = d.U0.copy()
+        for li in self.aim_lamps:
+            U[:, li] = self.U(li)
+        return g, gamma, opow, U
 
     def terms(self) -> np.ndarray:
         """(N, L) each lamp's illuminance [lx] at every reading."""
-        d = self.d
-        out = np.zeros((d.n, d.n_l))
-        for li in range(d.n_l):
-            g, gamma = self.get(li, "gain"), self.get(li, "dimmer_exponent")
-            out[:, li] = g * _pow(d.O[:, li], gamma) * self.U(li)
-        return out
+        g, _, opow, U = self._arrays()
+        return g * opow * U
 
     def predicted(self, x: np.ndarray | None = None) -> np.ndarray:
         if x is not None:
@@ -291,42 +334,32 @@ class Model:
     def jacobian(self, x: np.ndarray) -> np.ndarray:
         self.set(x)
         d = self.d
+        g, _, opow, U = self._arrays()
         J = np.zeros((d.n, len(self.free)))
         for j, (li, name) in enumerate(self.free):
             if li is None:
                 J[:, j] = 1.0
-                continue
-            g, gamma = self.get(li, "gain"), self.get(li, "dimmer_exponent")
-            o = _pow(d.O[:, li], gamma)
-            if name == "gain":
-                J[:, j] = o * self.U(li)
+            elif name == "gain":
+                J[:, j] = opow[:, li] * U[:, li]
             elif name == "dimmer_exponent":
-                with np.errstate(divide="ignore"):
-                    lo = np.where(d.O[:, li] > 0, np.log(np.where(d.O[:, li] > 0,
-                                                                  d.O[:, li], 1.0)), 0.0)
-                J[:, j] = g * o * lo * self.U(li)
+                J[:, j] = g[li] * opow[:, li] * d.logO[:, li] * U[:, li]
             else:
-                J[:, j] = g * o * self._aim_derivative(li, name)
+                J[:, j] = g[li] * opow[:, li] * self._aim_derivative(li, name)
         return J / d.sigma[:, None]
-
 
     def _aim_derivative(self, li: int, name: str) -> np.ndarray:
         """∂U_l/∂a [lx per unit output per °] by central differences, both angles of the
         lamp from one kernel call (cached for the current aim)."""
-        ax, ay = self.get(li, "aim_x_deg"), self.get(li, "aim_y_deg")
-        key = ("d", li)
-        hit = self._dcache.get(key)
-        if hit is None or hit[0] != (ax, ay):
+        key = self._aims()
+        hit = self._dcache.get(0)
+        if hit is None or hit[0] != key:  # every aim lamp's four variants in one call
             h = AIM_STEP_DEG
-            c = self.d.unit_columns(li, [(ax + h, ay), (ax - h, ay), (ax, ay + h),
-                                         (ax, ay - h)])
-            hit = ((ax, ay), ((c[:, 0] - c[:, 1]) / (2 * h), (c[:, 2] - c[:, 3]) / (2 * h)))
-            self._dcache[key] = hit
-        return hit[1][0] if name == "aim_x_deg" else hit[1][1]
-
-
-def _pow(o: np.ndarray, gamma: float) -> np.ndarray:
-    return o if gamma == 1.0 else np.power(o, gamma)
+            cols = self.d.columns({a[0]: [(a[1] + h, a[2]), (a[1] - h, a[2]), (a[1], a[2] + h),
+                                          (a[1], a[2] - h)] for a in key})
+            hit = (key, {k: ((c[:, 0] - c[:, 1]) / (2 * h), (c[:, 2] - c[:, 3]) / (2 * h))
+                         for k, c in cols.items()})
+            self._dcache[0] = hit
+        return hit[1][li][0] if name == "aim_x_deg" else hit[1][li][1]
 
 
 # -- which parameters the readings can determine -----------------------------------------------
@@ -422,7 +455,16 @@ def fit(scene: Scene, readings: Readings, *, outlier_sigma: float = OUTLIER_SIGM
         max_rounds: int = 12) -> CalibrationFit:
     """Calibrate ``scene`` to ``readings`` (see the module Notes): the parameters the
     readings determine, their standard deviations, a residual per reading and the
-    outliers left out."""
+    outliers left out. The small dense algebra runs on one BLAS thread (twin/blas.py:
+    on a busy machine OpenBLAS's hand-offs cost more than the arithmetic)."""
+    from twin.blas import one_blas_thread
+
+    with one_blas_thread():
+        return _fit(scene, readings, outlier_sigma, max_rounds)
+
+
+def _fit(scene: Scene, readings: Readings, outlier_sigma: float, max_rounds: int
+         ) -> CalibrationFit:
     t0 = time.perf_counter()
     d = Design(scene, readings)
     if d.n == 0:

@@ -6,13 +6,14 @@ Notes
 -----
 Light-sensor practice (GUIDE §7): a dark reading first (every lamp off: the ambient alone),
 then each lamp alone at full and at lower levels, then a typical cue (the scene's own
-settings). A lamp alone at full gives its gain; two lower levels give its dimmer exponent
-(o^γ at o < 1); places on both sides of its axis, in both lamp-frame directions, give its
-aim: U changes fastest with the aim near the beam's 50 % angle θ50 = arccos(0.5^(1/c)), so
-the places sit at θ = min(0.7 θ50, 0.6 θ_clear) off the axis, with θ_clear the nearest cone
-or door edge, on the plane normal to the aim through the lamp's aim point, the meter facing
-the lamp. The lamp's aim point is the point of its axis nearest to the target closest to
-the axis (or the axis 3 m out when no target is in its beam).
+settings). In a lamp's steps the targets it lights (at least 10 % of what it gives its
+brightest target) are read too. A lamp alone at full gives its gain; two lower levels give
+its dimmer exponent (o^γ at o < 1); places on both sides of its axis, in both lamp-frame
+directions, give its aim: U changes fastest with the aim near the beam's 50 % angle θ50 =
+arccos(0.5^(1/c)), so the places sit at θ = min(0.7 θ50, 0.6 θ_clear) off the axis, with
+θ_clear the nearest cone or door edge, on the plane normal to the aim through the lamp's aim
+point, the meter facing the lamp. The lamp's aim point is the point of its axis nearest to
+the target closest to the axis (or the axis 3 m out when no target is in its beam).
 """
 
 from __future__ import annotations
@@ -27,6 +28,9 @@ from twin.scene import Lamp, LampSetting, Scene, Vec3
 
 #: levels of the lamp-alone readings
 LEVELS = (1.0, 0.5, 0.25)
+#: a target counts as lit by a lamp (and is read in its lamp-alone steps) when it gets at
+#: least this share of the most the lamp gives any target
+LIT_SHARE = 0.1
 #: rough time by hand [s]: setting the rig to a new state, and one meter reading
 STATE_S = 20.0
 PLACE_S = 15.0
@@ -63,7 +67,9 @@ def design_sequence(scene: Scene, levels: tuple[float, ...] = LEVELS) -> tuple[S
     U = unit_contributions(pts, nrm, pack_lamps(full)) if len(pts) else \
         np.zeros((0, len(full)))
     for li, lamp in enumerate(full):
-        lit = [targets[i] for i in np.flatnonzero(U[:, li] > 0)]
+        col = U[:, li]
+        lit = [targets[i] for i in np.flatnonzero((col > 0) & (col >= LIT_SHARE * col.max(
+            initial=0.0)))]
         beam = beam_places(lamp, scene)
         for lv in levels:
             st = dict(off)

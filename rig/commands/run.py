@@ -38,12 +38,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     cfg = load(args.config, args.calibration)
     patch = rig_patch(cfg)
-    if args.truth or args.closed_loop:
-        from rig.measure import simulated_truth
+    from rig.measure import simulated_truth
 
-        simulated_truth(cfg, args.truth, options(args, DEFAULT_BACKEND).backends, args.seed)
-        if args.closed_loop:
-            return run_closed_loop(cfg, args, options(args, DEFAULT_BACKEND).backends)
+    simulated_truth(cfg, args.truth, options(args, DEFAULT_BACKEND).backends, args.seed)
+    if args.closed_loop:
+        return run_closed_loop(cfg, args, options(args, DEFAULT_BACKEND).backends)
     plan = api.plan(cfg)
     settings, planned, note = plan.settings, plan.prediction.prediction, f"plan: {plan.message}"
     res = apply_and_report_interrupt(patch, cfg.scene, settings, options(args, DEFAULT_BACKEND),

@@ -35,6 +35,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="simulated time per wall-clock second (default 1)")
     p.add_argument("--baud", type=int, default=115200, help="RTU line speed for pacing")
     p.add_argument("--no-pace", action="store_true", help="answer RTU at once (no line model)")
+    p.add_argument("--truth", metavar="TOML", help="the physical truth the simulated "
+                   "[[rig.sensors]] read (default: the config itself)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the sensors' noise")
 
 
 def build_nodes(cfg: Config, speed: float) -> dict[int, LampNode]:
@@ -98,12 +101,35 @@ def start_listener(url: str, nodes: dict, args: argparse.Namespace
                       where="--listen", key=url)
 
 
+def _add_sensors(cfg: Any, nodes: dict, servers: list, args: argparse.Namespace) -> None:
+    """The [[rig.sensors]] as simulated sensors on the same line as the lamp nodes, reading
+    the truth (--truth, else the config itself) at the state the served devices report."""
+    from rig.sensors import sensors_of
+    from rig.sim.world import World, load_truth
+
+    if not sensors_of(cfg):
+        if args.truth:
+            raise ConfigError("has no [[rig.sensors]]: nothing would read the truth",
+                              file=cfg.path, key="--truth")
+        return
+    truth = load_truth(args.truth, cfg) if args.truth else cfg
+    world = World(cfg, truth, args.seed).bind(
+        lambda lp: nodes.get(lp.unit),
+        lambda lp: next((s.universe for s in servers if hasattr(s, "universe")), None))
+    for unit, node in world.sensor_nodes().items():
+        if unit in nodes:
+            raise ConfigError(f"unit {unit} is both a lamp node and a sensor; one simulated "
+                              "line needs distinct unit ids", file=cfg.path, where="[rig]")
+        nodes[unit] = node
+
+
 def run(args: argparse.Namespace) -> int:
     servers: list[Any] = []
     with held() as hits:  # Ctrl-C or SIGTERM: looked at only where it is safe
         try:
             cfg = load_config(args.config)
             nodes = build_nodes(cfg, args.speed)
+            _add_sensors(cfg, nodes, servers, args)
             lines: list[str] = []
             for url in args.listen:
                 if hits:

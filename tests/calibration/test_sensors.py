@@ -155,3 +155,44 @@ def test_the_simulated_truth_reads_the_device_state(tmp_path):
         assert r.ok and abs(r.lux - want[i]) <= 4 * s.uncertainty * want[i] + 1.0
     assert world.level == "direct"
     reset_sim()
+
+
+def test_rig_sim_serves_sensors_reading_the_truth():
+    """`rig sim --truth` serves the sensors beside the lamp nodes over Modbus TCP."""
+    import subprocess
+    import sys
+
+    from rig.config import load_config
+    from tests.calibration.truth import ROOT
+    from twin.prediction import predict
+    from twin.scene import LampSetting
+
+    truth_file = STUDIO.with_name("studio-truth.toml")
+    p = subprocess.Popen([sys.executable, "-m", "rig.cli", "sim", str(STUDIO), "--truth",
+                          str(truth_file), "--listen", "modbus-tcp:127.0.0.1:0"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+    try:
+        line = p.stdout.readline()
+        assert line.startswith("TCP modbus-tcp:127.0.0.1:"), line + p.stderr.read()
+        url = line.split()[1]
+        assert "units [1, 2, 10, 11, 12, 13]" in line
+        bus = open_bus(url, "modbus")
+        try:
+            (s,) = [x for x in sensors_of(load_config(STUDIO)) if x.name == "cyc-wall"]
+            r = read_sensor(bus, replace_bus(s, url))
+        finally:
+            bus.close()
+    finally:
+        p.terminate()
+        p.wait(10)
+    truth = load_config(truth_file)
+    # fresh lamp nodes are at level 0; the DMX lamps (no DMX listener) keep the truth's state
+    want = predict(truth.scene.with_settings({"key": LampSetting(level=0.0),
+                                              "back": LampSetting(level=0.0)})).lux[3]
+    assert r.ok and abs(r.lux - want) <= 4 * s.uncertainty * want + 1.0, (r, want)
+
+
+def replace_bus(s: Sensor, url: str) -> Sensor:
+    from dataclasses import replace
+
+    return replace(s, bus=url)
