@@ -78,7 +78,9 @@ def test_rig_sim_serves_a_config_to_another_process():
     try:
         lines = [proc.stdout.readline().strip() for _ in range(3)]
         assert lines[0].startswith("PTY /dev/")
-        assert lines[1].startswith("RTU modbus-rtu:/dev/") and lines[1].endswith("units [1, 2]")
+        # lamp nodes 1 and 2, and the studio's four lux sensors (units 10-13) on the same line
+        assert lines[1].startswith("RTU modbus-rtu:/dev/") and lines[1].endswith(
+            "units [1, 2, 10, 11, 12, 13]")
         assert lines[2].startswith("DMX dmx:/dev/")
         rtu, dmx = lines[1].split()[1], lines[2].split()[1]
         run = subprocess.run([sys.executable, "-m", "rig.cli", "run", STUDIO, "--json",
