@@ -255,15 +255,16 @@ def trade(scenes, quick, use_radiance):
             rows.append(row(name, shown, samp, sec, p.lux, ref.lux, exact, p.lux_err))
             points.append((name, label.split()[0], sec,
                            rel_errors(p.lux, ref.lux if exact is None else exact)[0]))
-        if use_radiance:
+        if use_radiance:  # against the same light in Radiance's own RGB weights of lux
             rad_exact = None if exact_rgb is None else exact_rgb @ RADIANCE_RGB
+            rad_ref = ref.rgb @ RADIANCE_RGB
             with tempfile.TemporaryDirectory() as tmp:
                 for label, params in radiance_runs(name, quick):
                     sec, lux = radiance_run(sc, mesh, params, tmp)
-                    rows.append(row(name, f"Radiance {label}", "-", sec, lux, ref.lux,
+                    rows.append(row(name, f"Radiance {label}", "-", sec, lux, rad_ref,
                                     rad_exact))
                     points.append((name, "radiance", sec,
-                                   rel_errors(lux, ref.lux if exact is None else rad_exact)[0]))
+                                   rel_errors(lux, rad_ref if exact is None else rad_exact)[0]))
     return rows, points
 
 

@@ -42,7 +42,7 @@ With a tolerance ε (relative), the chooser (:func:`predict_at_fidelity` with
   three or more bounces from unlit corners can fool it), else a first unbiased gather of 256
   paths per target measures its own standard error and as many more paths follow as
   σ ≤ ε/(4√2) of the lux needs (pooled, at most 4096 per target, or more while all targets
-  together take at most 2^18 paths); Russian roulette starts once what is left is below
+  together take at most 2^17 paths); Russian roulette starts once what is left is below
   ε/4 (or 1 %) of the light, so its noise stays a small part of σ.
 
 The budget: the bounce light not gathered (only paths cut at ``twin.bounce.MAX_BOUNCES``)
@@ -101,7 +101,7 @@ PROBE_RIM = 8
 #: more while all of them together take at most MAX_BOUNCE_PATHS)
 MAX_SOFT_SAMPLES = 4096
 MAX_BOUNCE_SAMPLES = 4096
-MAX_BOUNCE_PATHS = 1 << 18
+MAX_BOUNCE_PATHS = 1 << 17
 #: shares of the tolerance ε: each sampled part (disc, bounce) has σ ≤ SIGMA_SHARE·ε, so
 #: together σ ≤ ε/4; the bounce tail ≤ TAIL_SHARE·ε; so |error| ≤ ε at 3σ
 SIGMA_SHARE = 0.25 / math.sqrt(2.0)
