@@ -30,6 +30,7 @@ import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, TypeVar
 
 from rig.buslock import bus_locks
@@ -38,6 +39,7 @@ from rig.devices.base import Bus, WireStats
 from rig.devices.lamps import STAGE_NAMES, DmxLamp, NodeLamp, Poll
 from rig.errors import ConfigError, DeviceError, DeviceRefused, LimitError
 from rig.interrupts import Interrupted, held, interrupt_on_term
+from rig.journal import journal_path, read_journal, write_journal
 from rig.patch import MOTORS, LampPatch, RigPatch
 from rig.regmap import load_regmap
 from twin.scene import Lamp, LampSetting, Scene
@@ -168,28 +170,68 @@ def apply_settings(patch: RigPatch, scene: Scene, settings: dict[str, LampSettin
                    options: Options | None = None) -> ApplyResult:
     """Apply ``settings`` (lamp → LampSetting, twin units) to the patched rig of ``scene``.
 
-    Raises LimitError/ConfigError before anything is sent; otherwise returns an
-    :class:`ApplyResult` (``success`` False names the lamps that failed and what they failed
-    to do, and says what state the rig is in). Ctrl-C or SIGTERM raise
-    :class:`rig.interrupts.Interrupted` whose ``result`` says what each lamp holds; during
-    the commit phase they are held until every commit is sent.
+    Raises LimitError/ConfigError before anything is sent, BusBusy when another controller
+    holds a bus; otherwise returns an :class:`ApplyResult` (``success`` False names the
+    lamps that failed and what they failed to do, and says what state the rig is in).
+    Ctrl-C or SIGTERM raise :class:`rig.interrupts.Interrupted` whose ``result`` says what
+    each lamp holds; during the commit phase they are held until every commit is sent.
     """
     opt = options or Options()
-    t0 = time.monotonic()
     targets = lamp_targets(patch, scene, settings)
-    outcomes = {name: _outcome(name, lp, lamp, opt) for name, (lp, lamp) in targets.items()}
-    result = ApplyResult(success=False, message="", lamps=outcomes)
+    outcomes = {name: _outcome(name, lp, lp.device_values(lamp), opt)
+                for name, (lp, lamp) in targets.items()}
     if opt.dry_run:
+        result = ApplyResult(success=True, message="dry run: nothing sent", lamps=outcomes)
         result.requests = dry_run_requests(patch, targets, outcomes, opt)
-        result.success, result.message = True, "dry run: nothing sent"
         return result
+    return _execute(patch, scene, outcomes, opt, recovering=False)
+
+
+def recover_cue(patch: RigPatch, scene: Scene, options: Options | None = None
+                ) -> ApplyResult:
+    """Roll the rig forward to the cue its journal holds (:mod:`rig.journal`): every lamp
+    an unfinished apply left on the old cue or in an unknown state is staged and committed
+    again; a lamp whose committed targets already are the cue's is only verified."""
+    opt = options or Options()
+    path = journal_path(_rig_urls(patch, opt))
+    try:
+        lamps = read_journal(path) if path is not None else {}
+    except ValueError as exc:
+        raise ConfigError(str(exc), file=str(path)) from None
+    if not lamps:
+        return ApplyResult(success=True, lamps={}, message="nothing to recover: every lamp "
+                           "of the last apply on this rig reported its cue")
+    outcomes: dict[str, LampOutcome] = {}
+    for name, rec in lamps.items():
+        lp = patch.lamps.get(name)
+        o = _outcome(name, lp, dict(rec.get("commanded", {})), opt) if lp else None
+        if o is None or o.address != rec.get("address"):
+            raise ConfigError(f"is patched differently now ({o.address if o else 'not at all'}"
+                              f", journal: {rec.get('address')}); apply a cue instead",
+                              file=str(path), where=f"lamp '{name}'")
+        outcomes[name] = o
+    return _execute(patch, scene, outcomes, opt, recovering=True)
+
+
+def _rig_urls(patch: RigPatch, opt: Options) -> list[str]:
+    """The effective bus of every patched lamp: what names the rig's journal."""
+    return [effective_url(lp, opt.backends) for lp in patch.lamps.values()]
+
+
+def _execute(patch: RigPatch, scene: Scene, outcomes: dict[str, LampOutcome], opt: Options,
+             recovering: bool) -> ApplyResult:
+    """Lock the buses, open them, run the sequence, close them."""
+    t0 = time.monotonic()
+    result = ApplyResult(success=False, message="", lamps=outcomes)
     buses: dict[tuple[str, str], Bus] = {}
     retry = _Retrier(patch)
-    urls = [effective_url(lp, opt.backends) for lp, _ in targets.values()]
+    urls = [effective_url(patch.lamps[n], opt.backends) for n in outcomes]
     try:
         with interrupt_on_term(), bus_locks(urls):
-            devices = _open_devices(patch, scene, targets, opt, buses)
-            _Sequence(patch, devices, outcomes, result, retry, opt, buses).run()
+            devices = _open_devices(patch, scene, list(outcomes), opt, buses)
+            seq = _Sequence(patch, devices, outcomes, result, retry, opt, buses)
+            seq.journal, seq.recovering = journal_path(_rig_urls(patch, opt)), recovering
+            seq.run()
     except Interrupted as exc:
         exc.args = (result.message or "interrupted",)
         exc.result = result
@@ -206,20 +248,19 @@ def apply_settings(patch: RigPatch, scene: Scene, settings: dict[str, LampSettin
     return result
 
 
-def _outcome(name: str, lp: LampPatch, lamp: Lamp, opt: Options) -> LampOutcome:
-    cmd = lp.device_values(lamp)
+def _outcome(name: str, lp: LampPatch, cmd: dict[str, int], opt: Options) -> LampOutcome:
     addr = f"{effective_url(lp, opt.backends)} " + (
         f"unit {lp.unit}" if lp.kind == "modbus" else f"dmx {lp.dmx}")
     return LampOutcome(name=name, kind=lp.kind, address=addr, commanded=cmd,
                        commanded_twin=lp.twin_values(cmd))
 
 
-def _open_devices(patch: RigPatch, scene: Scene, targets: dict[str, tuple[LampPatch, Lamp]],
-                  opt: Options, buses: dict[tuple[str, str], Bus]
-                  ) -> dict[str, NodeLamp | DmxLamp]:
+def _open_devices(patch: RigPatch, scene: Scene, names: list[str], opt: Options,
+                  buses: dict[tuple[str, str], Bus]) -> dict[str, NodeLamp | DmxLamp]:
     """Open each bus of the cue once (into ``buses``) and put the cue's lamps on them."""
     devices: dict[str, NodeLamp | DmxLamp] = {}
-    for name, (lp, _) in targets.items():
+    for name in names:
+        lp = patch.lamps[name]
         url = effective_url(lp, opt.backends)
         key = (url, lp.kind)
         if key not in buses:
@@ -269,6 +310,9 @@ class _Sequence:
     phase: str = "identify"
     tries: dict[str, list[str]] = field(default_factory=dict)
     old_seq: dict[str, int] = field(default_factory=dict)
+    journal: Path | None = None  # the rig's journal (rig.journal); None: keep none
+    recovering: bool = False  # rig apply --recover: lamps already on the cue are left alone
+    already: list[str] = field(default_factory=list)
 
     def run(self) -> None:
         tw = time.monotonic()
@@ -276,6 +320,7 @@ class _Sequence:
             if not self.identify() or not self.stage():
                 return
             self.phase = "commit"
+            self.record()
             with held() as hits:  # Ctrl-C / SIGTERM wait until every commit is sent
                 self.commit()
             self.settle()
@@ -286,8 +331,10 @@ class _Sequence:
             self.result.wire_s = time.monotonic() - tw
         except Interrupted as exc:
             self.interrupted(exc)
+            self.confirm()
             raise
         self.conclude()
+        self.confirm()
 
     # -- stages -------------------------------------------------------------------------
     def identify(self) -> bool:
@@ -304,6 +351,10 @@ class _Sequence:
             if isinstance(dev, NodeLamp):
                 _check_travel(dev, o)
             o.phase = "identified"
+            if self.recovering and isinstance(dev, NodeLamp) and all(
+                    dev.active.get(k) == v for k, v in o.commanded.items()):
+                o.phase, o.state = "committed", NEW_COMMITTED  # only verified, not resent
+                self.already.append(name)
         return True
 
     def stage(self) -> bool:
@@ -312,6 +363,8 @@ class _Sequence:
         p = self.patch
         for name, dev in self.devices.items():
             o = self.outcomes[name]
+            if o.phase == "committed":
+                continue
             try:
                 if isinstance(dev, NodeLamp):
                     words = dev.stage_words(o.commanded, p.fade_ms, p.motor_speed,
@@ -333,6 +386,8 @@ class _Sequence:
         """Commit every lamp (sequence + 1) and send the DMX universes."""
         for name, dev in self.devices.items():
             o = self.outcomes[name]
+            if o.phase == "committed":
+                continue
             self.old_seq[name] = dev.commit_seq
             seq = dev.commit_seq % 65535 + 1
             tries = self.tries.setdefault(name, [])
@@ -405,8 +460,50 @@ class _Sequence:
                                             for n in failed)
             if any(o.state != NEW for o in self.outcomes.values()):
                 self.result.message += "; " + _summary(self.outcomes)
+        elif self.recovering:
+            rolled = [n for n in self.outcomes if n not in self.already]
+            self.result.message = "recovered: " + "; ".join(
+                f"{what}: {', '.join(names)}" for what, names in (
+                    ("rolled forward", rolled), ("already on the cue", self.already)) if names)
         else:
             self.result.message = f"applied to {len(self.outcomes)} lamps"
+
+    # -- the journal (rig.journal) ------------------------------------------------------
+    def _journaled(self) -> dict[str, dict[str, Any]]:
+        try:
+            return read_journal(self.journal) if self.journal is not None else {}
+        except ValueError:
+            return {}  # unreadable: this cue's record replaces it
+
+    def record(self) -> None:
+        """Before the commit phase: this cue's lamps join the rig's journal."""
+        lamps = self._journaled()
+        for name, o in self.outcomes.items():
+            lamps[name] = {"address": o.address, "commanded": o.commanded}
+        self._write(lamps)
+
+    def confirm(self) -> None:
+        """After it: lamps that report the new cue leave the journal; say what is left."""
+        if not self.result.committed and not self.recovering:
+            return
+        lamps = self._journaled()
+        for name, o in self.outcomes.items():
+            if o.state.startswith("new cue"):
+                lamps.pop(name, None)
+        self._write(lamps)
+        if lamps and self.journal is not None:
+            self.result.message += (f"; `rig apply --recover` (same --config and --backend) "
+                                    f"rolls {', '.join(lamps)} forward to the cue")
+
+    def _write(self, lamps: dict[str, dict[str, Any]]) -> None:
+        if self.journal is None:
+            return
+        try:
+            write_journal(self.journal, lamps, self.patch.file)
+        except OSError as exc:
+            self.result.message += f" (the journal {self.journal} could not be written: " \
+                                   f"{exc.strerror or exc}; no recovery record)"
+            self.journal = None
 
 
 def _check_travel(dev: NodeLamp, o: LampOutcome) -> None:

@@ -11,19 +11,31 @@ import json
 import sys
 from typing import Any
 
-from rig.apply import ApplyResult, Options, apply_settings, describe_twin, progress_stream
+from rig.apply import (
+    ApplyResult,
+    Options,
+    apply_settings,
+    describe_twin,
+    progress_stream,
+    recover_cue,
+)
 from rig.calibration import add_calibration_argument, calibrated
 from rig.config import load_config
-from rig.errors import ApplyError
+from rig.errors import ApplyError, ConfigError
 from rig.interrupts import Interrupted
-from rig.patch import rig_patch
+from rig.patch import RigPatch, rig_patch
 from rig.report import table
 from rig.settings import load_settings
+from twin.scene import LampSetting, Scene
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("settings", help="settings JSON (level, cone_deg, flaps, doors_deg per lamp)")
+    p.add_argument("settings", nargs="?",
+                   help="settings JSON (level, cone_deg, flaps, doors_deg per lamp)")
     p.add_argument("--config", required=True, help="rig config (TOML) with a [rig] patch")
+    p.add_argument("--recover", action="store_true",
+                   help="instead of a settings file: roll every lamp that an unfinished "
+                        "apply left behind forward to that apply's cue")
     add_common(p)
     add_calibration_argument(p)
 
@@ -77,11 +89,16 @@ def print_result(res: ApplyResult, as_json: bool) -> None:
         print(f"{res.message}; {res.retries} retries; {res.elapsed_s:.2f} s")
 
 
-def apply_and_report_interrupt(*a: Any, as_json: bool = False, **kw: Any) -> ApplyResult:
-    """apply_settings; on Ctrl-C or SIGTERM, print what each lamp holds (the table, or the
-    JSON object) and say on stderr what state the rig is in, then re-raise."""
+def apply_and_report_interrupt(patch: RigPatch, scene: Scene,
+                               settings: dict[str, LampSetting] | None, opt: Options,
+                               as_json: bool = False) -> ApplyResult:
+    """apply_settings (``settings`` None: recover_cue); on Ctrl-C or SIGTERM, print what
+    each lamp holds (the table, or the JSON object) and say on stderr what state the rig
+    is in, then re-raise."""
     try:
-        return apply_settings(*a, **kw)
+        if settings is None:
+            return recover_cue(patch, scene, opt)
+        return apply_settings(patch, scene, settings, opt)
     except Interrupted as exc:
         if isinstance(exc.result, ApplyResult) and exc.result.lamps:
             if not as_json and exc.result.committed:
@@ -94,9 +111,12 @@ def apply_and_report_interrupt(*a: Any, as_json: bool = False, **kw: Any) -> App
 
 
 def run(args: argparse.Namespace) -> int:
+    if bool(args.settings) == args.recover or args.recover and args.dry_run:
+        raise ConfigError("give a settings file, or --recover (without --dry-run)",
+                          where="rig apply")
     cfg = calibrated(load_config(args.config), args.calibration)
     patch = rig_patch(cfg)
-    settings = load_settings(args.settings, cfg.scene)
+    settings = None if args.recover else load_settings(args.settings, cfg.scene)
     res = apply_and_report_interrupt(patch, cfg.scene, settings, options(args),
                                      as_json=args.json)
     print_result(res, args.json)

@@ -42,6 +42,7 @@ class NodeLamp:
         self.unit = int(patch.unit)
         self.name = patch.lamp
         self.travel: dict[str, tuple[int, int]] = {}
+        self.active: dict[str, int] = {}  # the committed targets found at identify
         self.commit_seq = 0
         self.faults: tuple[str, ...] = ()
         a = [self.rm.h(n) for n in STAGE_NAMES]
@@ -60,6 +61,7 @@ class NodeLamp:
                               f"v{iv['regmap_version']})", device=self.name)
         self.commit_seq = iv["commit_seq"]
         self.faults = tuple(rm.fault_names(iv["faults"]))
+        self.active = {"level": iv["level_target"], **{m: iv[f"{m}_target"] for m in MOTORS}}
         lo = rm.h("door_x_min_lo")
         hw = self.bus.read_holding(self.unit, lo, rm.h("cone_hi") - lo + 1)
         for m in MOTORS:
