@@ -21,11 +21,11 @@ def server(request):
     return request.getfixturevalue("rtu" if request.param == "modbus-rtu" else "tcp")
 
 
-def recover(cfg):  # noqa: ANN001, ANN201
+def recover(cfg):
     return recover_cue(cfg.sections["rig"], cfg.scene, Options())
 
 
-def journal_of(cfg) -> dict:  # noqa: ANN001
+def journal_of(cfg) -> dict:
     return read_journal(journal_path([lp.bus for lp in cfg.sections["rig"].lamps.values()]))
 
 
