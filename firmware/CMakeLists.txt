@@ -73,7 +73,8 @@ if(LN_HAVE_GENERAL_REGS_ONLY)
 endif()
 
 # --- host port: the pseudo-terminal simulator --------------------------------
-add_executable(lampnode-sim port/host/main.c port/host/host_platform.c port/host/control.c)
+add_executable(lampnode-sim port/host/main.c port/host/host_platform.c port/host/control.c
+  port/host/eeprom_file.c)
 target_compile_options(lampnode-sim PRIVATE ${LN_WARNINGS})
 target_compile_definitions(lampnode-sim PRIVATE _XOPEN_SOURCE=700 _DEFAULT_SOURCE)
 target_link_libraries(lampnode-sim PRIVATE lampnode_core)

@@ -153,7 +153,9 @@ def test_exception_responses(start_sim):
 
 
 def test_device_failure_when_eeprom_save_fails(start_sim, tmp_path):
-    sim = start_sim("--eeprom", str(tmp_path / "no-such-dir" / "eeprom.bin"))
+    (tmp_path / "dir").mkdir()
+    sim = start_sim("--eeprom", str(tmp_path / "dir" / "eeprom.bin"))
+    (tmp_path / "dir").rmdir()  # nowhere to save now
     resp = sim.client.write_register(HR["control"], 0b100, device_id=sim.unit)  # save
     assert resp.isError() and resp.exception_code == 4
 

@@ -1,5 +1,7 @@
 #include "host_platform.h"
 
+#include "eeprom_file.h"
+
 #include <errno.h>
 #include <fcntl.h>
 #include <stdio.h>
@@ -95,25 +97,8 @@ static ln_err_t h_eeprom_write(void *ctx, uint16_t addr, const uint8_t *data, ui
         return LN_ERR_IO;
     }
     memcpy(h->eeprom + addr, data, len);
-    if (h->eeprom_path == NULL) {
-        return LN_OK;
-    }
-    char tmp[4096];
-    int n = snprintf(tmp, sizeof tmp, "%s.tmp", h->eeprom_path);
-    if (n < 0 || (size_t)n >= sizeof tmp) {
-        return LN_ERR_IO;
-    }
-    FILE *f = fopen(tmp, "wb");
-    if (f == NULL) {
-        return LN_ERR_IO;
-    }
-    size_t w = fwrite(h->eeprom, 1, HOST_EEPROM_SIZE, f);
-    int bad = w != HOST_EEPROM_SIZE;
-    bad |= fflush(f) != 0;
-    bad |= fsync(fileno(f)) != 0;
-    bad |= fclose(f) != 0;
-    if (bad || rename(tmp, h->eeprom_path) != 0) {
-        unlink(tmp);
+    if (h->eeprom_path != NULL &&
+        host_eeprom_save(h->eeprom_path, h->eeprom, HOST_EEPROM_SIZE) != 0) {
         return LN_ERR_IO;
     }
     return LN_OK;
@@ -132,7 +117,7 @@ static bool h_accept(void *ctx, const uint8_t *adu, uint16_t len)
     return true;
 }
 
-int host_platform_init(host_platform_t *h, const char *eeprom_path)
+int host_platform_init(host_platform_t *h, const char *eeprom_path, char *why, size_t why_len)
 {
     memset(h, 0, sizeof(*h));
     h->master_fd = -1;
@@ -150,16 +135,10 @@ int host_platform_init(host_platform_t *h, const char *eeprom_path)
     h->plat.eeprom_read = h_eeprom_read;
     h->plat.eeprom_write = h_eeprom_write;
     h->plat.accept_request = h_accept;
-    if (eeprom_path != NULL) {
-        FILE *f = fopen(eeprom_path, "rb");
-        if (f == NULL) {
-            return errno == ENOENT ? 0 : -1; /* missing file: blank EEPROM */
-        }
-        size_t got = fread(h->eeprom, 1, HOST_EEPROM_SIZE, f);
-        (void)got; /* a short file leaves the rest blank (0xFF) */
-        fclose(f);
+    if (eeprom_path == NULL) {
+        return 0;
     }
-    return 0;
+    return host_eeprom_load(eeprom_path, h->eeprom, HOST_EEPROM_SIZE, why, why_len);
 }
 
 static speed_t speed_of(uint32_t baud)

@@ -8,13 +8,14 @@
  * motors an ideal plant: the measured position follows the command at once
  *        unless the motor is stalled; home switch closed at raw position
  *        <= 0; motors power up parked on their switches (raw 0).
- * EEPROM an in-memory image, optionally backed by a file (written through
- *        on every save, atomically via rename).
+ * EEPROM an in-memory image, optionally backed by a file (eeprom_file.h:
+ *        a regular file only, written through on every save, atomically).
  */
 #ifndef LAMPNODE_HOST_PLATFORM_H
 #define LAMPNODE_HOST_PLATFORM_H
 
 #include <stdbool.h>
+#include <stddef.h>
 #include <stdint.h>
 
 #include "lampnode/node.h"
@@ -37,9 +38,10 @@ typedef struct host_platform {
     uint32_t loop_max_us; /* longest gap between main-loop passes (scheduling health) */
 } host_platform_t;
 
-/* Fill the callbacks; load the EEPROM file if given (a missing file is a
- * blank EEPROM). Returns 0, or -1 with errno set if the file is unreadable. */
-int host_platform_init(host_platform_t *h, const char *eeprom_path);
+/* Fill the callbacks; load the EEPROM file if given (see eeprom_file.h: a
+ * missing file is a blank EEPROM). Returns 0, or -1 with a one-line reason in
+ * why if the path is refused or unreadable. */
+int host_platform_init(host_platform_t *h, const char *eeprom_path, char *why, size_t why_len);
 
 /* Open the pseudo-terminal (raw, no echo, at `baud` nominally). Writes the
  * slave path into path (size len). Returns 0 or -1 with errno set. */
