@@ -108,12 +108,21 @@ class RtuFramer:
         return frames
 
     def _length_rule(self) -> bytes | None:
-        buf = self.buf
-        for k in range(len(buf) - 3):
-            if buf[k] > 247:
-                continue  # not a unit id
+        """The first offset k from which the buffer is one whole request (the firmware
+        tries every k; only these can be: a fixed length ending here, or a counted
+        function code at k + 1)."""
+        buf, n = self.buf, len(self.buf)
+        starts = {n - w for w in set(_FIXED_LENGTH.values()) if n >= w}
+        for fc in _COUNTED_LENGTH:
+            at = buf.find(fc, 1)
+            while at != -1:
+                starts.add(at - 1)
+                at = buf.find(fc, at + 1)
+        for k in sorted(starts):
+            if k + 4 > n or buf[k] > 247:  # too short, or not a unit id
+                continue
             want = request_length(buf, k)
-            if want and k + want == len(buf) and crc_ok(buf[k:]):
+            if want and k + want == n and crc_ok(buf[k:]):
                 return self._take(k)
         return None
 
