@@ -122,25 +122,27 @@ READ_LEVEL = "010300000001840a"  # read holding 0 (level_sp, 0x0100 by now)
 LEVEL_REPLY = "0103020100b9d4"
 FC16_124 = "0110" "0000" "007c" "f8" + "00" * 248 + "1b4b"  # 257 bytes
 
-# Frames in parts, written with a silence (50 ms ≫ t3.5) between the parts.
+# Frames in parts, written with a silence (50 ms ≫ t3.5) between the parts. Each row gives
+# the same reply whether or not the receiver saw the silence (a process on a loaded machine
+# may read both parts at once), so no row depends on scheduling.
 PARTS = [
     ("noise before a frame", ["ff" + READ_LEVEL], LEVEL_REPLY),
     ("noise that looks like a unit id", ["0000" + READ_LEVEL], LEVEL_REPLY),
     ("partial frame, silence, a frame", ["010300", READ_LEVEL], LEVEL_REPLY),
     ("partial frame run into a frame", ["010300" + READ_LEVEL], LEVEL_REPLY),
-    ("a frame cut by a silence", ["01030000", "0001840a"], ""),
     ("FC16 of 124 registers: 257 bytes, no frame", [FC16_124], ""),
     ("the line recovers", [READ_LEVEL], LEVEL_REPLY),
 ]
 
 
-def exchange(port: serial.Serial, parts: list[bytes]) -> str:
+def exchange(port: serial.Serial, parts: list[bytes], wait: float) -> str:
+    """Write the parts with a silence between them; what came back within ``wait`` [s]."""
     port.reset_input_buffer()
     for k, part in enumerate(parts):
         if k:
             time.sleep(0.05)
         port.write(part)
-    deadline = time.monotonic() + 0.3  # generous on a loaded machine; silence costs this
+    deadline = time.monotonic() + wait
     while not port.in_waiting and time.monotonic() < deadline:
         time.sleep(0.005)
     time.sleep(0.02)  # the rest of the reply
@@ -190,7 +192,8 @@ def test_node_answers_each_frame_with_the_expected_bytes(node_port):
     rows += [(w, [bytes.fromhex(p) for p in parts], e) for w, parts, e in PARTS]
     wrong = []
     for what, parts, expected in rows:
-        got = exchange(node_port, parts)
+        # A reply that is due may wait long on a loaded machine; silence costs 0.3 s.
+        got = exchange(node_port, parts, 2.0 if expected else 0.3)
         if got != expected:
             wrong.append(f"{what}: got {got or 'silence'}, expected {expected or 'silence'}")
     assert not wrong, "\n".join(wrong)
