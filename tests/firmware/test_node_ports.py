@@ -74,6 +74,26 @@ def test_pwm_duty_follows_the_square_law(start_sim):
                        f"duty {expected}")
 
 
+def test_a_silence_inside_a_request_splits_it(start_sim):
+    """A request cut by a silence longer than the one that ends a frame (t3.5 = 1.75 ms on the
+    host, 20 ms on the emulated line) is two pieces of noise: no answer; whole, it is."""
+    sim = start_sim()
+    pdu = bytes([1, 0x04, 0, 0, 0, 1])  # unit 1: read input register 0 (device_id)
+    req = pdu + struct.pack("<H", crc16(pdu))
+    sim.client.close()
+    with serial.Serial(sim.path, 115200, timeout=0.4) as line:
+        line.write(req[:4])
+        line.flush()
+        time.sleep(0.1)
+        line.write(req[4:])
+        assert line.read(16) == b""
+        line.write(req)
+        reply = line.read(7)
+    assert reply[:3] == bytes([1, 0x04, 2]) and reply[3:5] == bytes([0x4C, 0x4E])
+    assert crc16(reply) == 0
+    assert sim.client.connect()
+
+
 def corpus_ops(data: bytes) -> tuple[bytes | None, list[tuple[str, bytes | float]]]:
     """A fuzz input (format: firmware/fuzz/fuzz_rtu.c) as (EEPROM image or None, ops):
     ("feed", bytes), ("wait", seconds) or ("adu", bytes with unit and CRC)."""
