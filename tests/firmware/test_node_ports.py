@@ -193,22 +193,27 @@ def test_mcu_budgets_and_stack_high_water_mark():
     used = int(re.search(r"stack high-water mark .*: (\d+) bytes", out.stdout).group(1))
     assert 256 < used <= 2048, out.stdout  # it did run requests (a bare loop uses ~300)
     for line in out.stdout.splitlines()[1:3]:
-        name, flash, _, flash_budget, ram, _, ram_budget, stack = line.split()
+        name, flash, _, flash_budget, ram, _, ram_budget, stack, fp = line.split()
         assert int(flash) <= int(flash_budget) == 32768 and int(ram) + int(stack) <= 8192
+        assert fp == "0", name
 
 
 def test_mcu_report_fails_an_image_over_budget(tmp_path):
-    """The budget check can fail: an ELF whose code is over 32 KiB is refused."""
+    """The budget check can fail: an ELF over 32 KiB, with floating point, is refused."""
     if shutil.which("arm-none-eabi-gcc") is None:
         pytest.skip("arm-none-eabi-gcc is not installed (scripts/test installs it)")
     src = tmp_path / "big.c"
     src.write_text("const unsigned char blob[40000] = {1};\n"
+                   "float f(float a, float b); float f(float a, float b) { return a * b; }\n"
                    "void Reset_Handler(void); void Reset_Handler(void) { for (;;) {} }\n")
     elf = tmp_path / "big.elf"
-    subprocess.run(["arm-none-eabi-gcc", "-mcpu=cortex-m4", "-mthumb", "-nostdlib",
+    subprocess.run(["arm-none-eabi-gcc", "-mcpu=cortex-m4", "-mthumb", "-nostdlib", "-O1",
+                    "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16",
                     "-Wl,--section-start=.text=0x08000000", "-o", str(elf), str(src)],
                    check=True, capture_output=True)
     report = Path(REPO / "firmware" / "port" / "stm32f4" / "mcu_report.py")
     out = subprocess.run([sys.executable, str(report), str(elf)], capture_output=True,
                          text=True, timeout=60)
     assert out.returncode == 1 and "EXCEEDED" in out.stdout, out.stdout
+    row = out.stdout.splitlines()[1].split()
+    assert int(row[1]) > 32768 and int(row[-1]) >= 1, out.stdout  # over size, and has a vmul

@@ -5,7 +5,8 @@
 
 For each ELF: flash (vector table, code, constants, .data's initial values) and static RAM
 (.data, .bss) from the section headers, the stack left below the top of the 8 KiB RAM budget,
-checked against the budgets (flash <= 32 KiB, RAM <= 8 KiB, the stack >= 2 KiB). With
+checked against the budgets (flash <= 32 KiB, RAM <= 8 KiB, the stack >= 2 KiB, and not one
+floating-point instruction in the disassembly). With
 --measure-stack the first ELF (the emulated board's) is run in QEMU through scripts/mcu-sim,
 driven with the requests that need the most stack (the longest reads, writes and echoes, an
 EEPROM save, noise), and the high-water mark of its painted stack is read from the console:
@@ -41,12 +42,22 @@ def sections(elf: Path) -> dict[str, tuple[int, int]]:
     return found
 
 
+def fp_instructions(elf: Path) -> int:
+    """Floating-point (VFP) instructions in the image: their mnemonics all begin with 'v'."""
+    dis = subprocess.run(["arm-none-eabi-objdump", "-d", str(elf)], check=True,
+                         capture_output=True, text=True).stdout
+    return len(re.findall(r"^\s+[0-9a-f]+:\s+(?:[0-9a-f]{4} ?){1,2}\s+v[a-z]", dis, re.M))
+
+
 def usage(elf: Path) -> dict[str, int]:
     s = sections(elf)
     size = {k: v[0] for k, v in s.items()}
-    flash = sum(size.get(k, 0) for k in (".isr_vector", ".text", ".ARM.exidx", ".data"))
+    # Flash: every section placed in it, and the initial values of .data, copied from it.
+    in_flash = sum(n for n, addr in s.values() if 0x08000000 <= addr < 0x08100000)
+    flash = in_flash + size.get(".data", 0)
     static_ram = size.get(".data", 0) + size.get(".bss", 0)
-    return {"flash": flash, "ram": static_ram, "stack": size.get(".stack", 0)}
+    return {"flash": flash, "ram": static_ram, "stack": size.get(".stack", 0),
+            "fp": fp_instructions(elf)}
 
 
 def crc16(data: bytes) -> bytes:
@@ -113,13 +124,14 @@ def main(argv: list[str]) -> int:
     p.add_argument("--measure-stack", action="store_true")
     a = p.parse_args(argv)
     ok = True
-    print(f"{'image':<22} {'flash':>14} {'static RAM':>14} {'stack space':>12}")
+    print(f"{'image':<22} {'flash':>14} {'static RAM':>14} {'stack space':>12} {'FP instr':>9}")
     for elf in a.elf:
         u = usage(elf)
         ram_total = u["ram"] + u["stack"]
         print(f"{elf.name:<22} {u['flash']:>7} / {FLASH_BUDGET} {u['ram']:>7} / {RAM_BUDGET}"
-              f" {u['stack']:>12}")
+              f" {u['stack']:>12} {u['fp']:>9}")
         ok &= u["flash"] <= FLASH_BUDGET and ram_total <= RAM_BUDGET and u["stack"] >= STACK_MIN
+        ok &= u["fp"] == 0  # no floating point anywhere in the image, core or port
     if a.measure_stack:
         used = measure_stack(a.elf[0])
         fits = used <= STACK_MIN
