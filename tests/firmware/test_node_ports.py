@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import re
 import shutil
-import struct
 import subprocess
 import sys
 import time
@@ -15,21 +14,12 @@ from pathlib import Path
 import pytest
 import serial
 
+from rig.sim.rtu import crc16, with_crc  # the Python simulator's, not the firmware's
 from tests.firmware.lampnode_hil import MCU_ELF, REGISTERS, REPO, missing
 
 CORPUS = REPO / "firmware" / "fuzz" / "corpus"
 MAX_CORPUS_FILES = 40  # keeps the replay bounded (a few seconds) however the corpus grows
 EEPROM_IMAGE_SIZE = 38  # include/lampnode/eeprom.h
-
-
-def crc16(data: bytes) -> int:
-    """CRC-16/MODBUS, bit by bit (an implementation of its own, not the firmware's)."""
-    crc = 0xFFFF
-    for b in data:
-        crc ^= b
-        for _ in range(8):
-            crc = (crc >> 1) ^ 0xA001 if crc & 1 else crc >> 1
-    return crc
 
 
 def mbpoll(path: str, unit: int, *args: str, write: tuple[str, ...] = ()
@@ -78,8 +68,7 @@ def test_a_silence_inside_a_request_splits_it(start_sim):
     """A request cut by a silence longer than the one that ends a frame (t3.5 = 1.75 ms on the
     host, 20 ms on the emulated line) is two pieces of noise: no answer; whole, it is."""
     sim = start_sim()
-    pdu = bytes([1, 0x04, 0, 0, 0, 1])  # unit 1: read input register 0 (device_id)
-    req = pdu + struct.pack("<H", crc16(pdu))
+    req = with_crc(bytes([1, 0x04, 0, 0, 0, 1]))  # unit 1: read input register 0 (device_id)
     sim.client.close()
     with serial.Serial(sim.path, 115200, timeout=0.4) as line:
         line.write(req[:4])
@@ -113,8 +102,7 @@ def corpus_ops(data: bytes) -> tuple[bytes | None, list[tuple[str, bytes | float
                 ops.append(("feed", chunk))
             else:
                 unit = 0 if n & 1 else 1
-                adu = bytes([unit]) + chunk[:253]
-                ops.append(("adu", adu + struct.pack("<H", crc16(adu))))
+                ops.append(("adu", with_crc(bytes([unit]) + chunk[:253])))
         else:
             ops.append(("wait", n * 100e-6 if op == 1 else (n % 17) * 1e-3))
     return image, ops

@@ -61,6 +61,7 @@ def usage(elf: Path) -> dict[str, int]:
 
 
 def crc16(data: bytes) -> bytes:
+    """CRC-16/MODBUS, low byte first (this tool runs without the rig package)."""
     crc = 0xFFFF
     for b in data:
         crc ^= b
