@@ -45,19 +45,25 @@ def firmware_nodes(request, node_kind):
             p.wait(5)
 
 
-def two_line_config(write_config, paths):
-    cfg = write_config(f"modbus-rtu:{paths[0]}?baud=115200")
+# The emulated MCU answers within a few ms, but on a loaded host QEMU can wait longer than the
+# controller's default 0.2 s reply timeout for a CPU: a slower device, configured as one.
+BUS_OPTIONS = {"host": "baud=115200", "mcu": "baud=115200&timeout=1.0"}
+
+
+def two_line_config(write_config, paths, kind="host"):
+    opts = BUS_OPTIONS[kind]
+    cfg = write_config(f"modbus-rtu:{paths[0]}?{opts}")
     text = Path(cfg.path).read_text().replace(
         'unit = 2', 'unit = 2\n').replace(
-        f'lamp = "back"\nbus = "modbus-rtu:{paths[0]}?baud=115200"',
-        f'lamp = "back"\nbus = "modbus-rtu:{paths[1]}?baud=115200"')
+        f'lamp = "back"\nbus = "modbus-rtu:{paths[0]}?{opts}"',
+        f'lamp = "back"\nbus = "modbus-rtu:{paths[1]}?{opts}"')
     Path(cfg.path).write_text(text)
     return cfg.path
 
 
-def test_cue_applies_to_firmware_nodes(write_config, firmware_nodes):
+def test_cue_applies_to_firmware_nodes(write_config, firmware_nodes, node_kind):
     from rig.config import load_config
-    cfg = load_config(two_line_config(write_config, firmware_nodes))
+    cfg = load_config(two_line_config(write_config, firmware_nodes, node_kind))
     assert cfg.patch.lamps["back"].bus.startswith(f"modbus-rtu:{firmware_nodes[1]}")
     res = apply_cue(cfg, CUE_NODES)
     assert res.success, res.message
@@ -68,8 +74,8 @@ def test_cue_applies_to_firmware_nodes(write_config, firmware_nodes):
     assert back["level"] == exp2["level_out"] and back["cone"] == exp2["cone_pos"]
 
 
-def test_rig_run_on_firmware_nodes(write_config, firmware_nodes):
-    path = two_line_config(write_config, firmware_nodes)
+def test_rig_run_on_firmware_nodes(write_config, firmware_nodes, node_kind):
+    path = two_line_config(write_config, firmware_nodes, node_kind)
     run = subprocess.run([sys.executable, "-m", "rig.cli", "run", path, "--backend", "config",
                           "--json"], capture_output=True, text=True, timeout=60,
                          cwd=REPO)
@@ -82,9 +88,9 @@ def test_rig_run_on_firmware_nodes(write_config, firmware_nodes):
 
 @pytest.mark.parametrize("firmware_nodes", [{1: ("--stall", "door_x_min")}], indirect=True)
 def test_firmware_stall_is_reported_without_waiting_out_the_timeout(write_config,
-                                                                     firmware_nodes):
+                                                                     firmware_nodes, node_kind):
     from rig.config import load_config
-    cfg = load_config(two_line_config(write_config, firmware_nodes))
+    cfg = load_config(two_line_config(write_config, firmware_nodes, node_kind))
     res = apply_cue(cfg, CUE_NODES)
     assert not res.success
     assert "failed to move door_x_min: motor stalled" in res.lamps["key"].error
