@@ -105,3 +105,18 @@ def measure_sequence(cfg: Any, backends: tuple[str, ...]
     meter = {"sensors": {s.name: {"class": s.klass, "uncertainty": s.uncertainty}
                          for s in sensors}}
     return Readings(tuple(states), tuple(ms)), meter, tuple(log.notes)
+
+
+def sensor_lux(cfg: Any, backends: tuple[str, ...]) -> tuple[dict[str, float | None],
+                                                            list[str]]:
+    """One reading of every sensor that sits at a target, by target name [lx] (None when
+    left out), and the sentences about the sensors left out; empty without sensors."""
+    from rig.sensors import sensors_of
+
+    sensors = tuple(s for s in sensors_of(cfg) if s.target)
+    if not sensors:
+        return {}, []
+    log = SensorLog()
+    with SensorBuses(sensors, backends) as buses:
+        got = read_all(buses, sensors, log, "after the cue", rig_patch(cfg).retries)
+    return {r.sensor.target: r.lux for r in got}, log.notes

@@ -249,28 +249,38 @@ def sensor_url(sensor: Sensor, backends: tuple[str, ...]) -> str:
 
 
 class SensorBuses:
-    """The open buses of a set of sensors (one per effective URL), closed on exit."""
+    """The open buses of a set of sensors (one per effective URL), closed on exit. A bus
+    that cannot be opened makes its sensors' readings "could not be reached", not an
+    error: the others are read."""
 
     def __init__(self, sensors: tuple[Sensor, ...], backends: tuple[str, ...] = ()) -> None:
         from rig.devices import open_bus
 
         self.buses: dict[str, Any] = {}
         self.of: dict[str, Any] = {}
-        try:
-            for s in sensors:
-                url = sensor_url(s, backends)
-                key = url if not url.startswith("sim") else f"{url}|{s.bus}"
-                if key not in self.buses:
-                    kw = {"line": s.bus} if url.startswith("sim") else {}
+        self.unreachable: dict[str, str] = {}
+        for s in sensors:
+            url = sensor_url(s, backends)
+            key = url if not url.startswith("sim") else f"{url}|{s.bus}"
+            if key not in self.buses and key not in self.unreachable:
+                kw = {"line": s.bus} if url.startswith("sim") else {}
+                try:
                     self.buses[key] = open_bus(url, "modbus", **kw)
+                except DeviceError as exc:
+                    self.unreachable[key] = str(exc)
+            if key in self.buses:
                 self.of[s.name] = self.buses[key]
-        except Exception:
-            self.close()
-            raise
+            else:
+                self.of[s.name] = None
+                self.unreachable[s.name] = self.unreachable[key]
 
     def read(self, sensor: Sensor, retries: int = 1, backoff_s: float = 0.02
              ) -> SensorReading:
-        return read_sensor(self.of[sensor.name], sensor, retries, backoff_s)
+        bus = self.of[sensor.name]
+        if bus is None:
+            return SensorReading(sensor, None, "did not answer (its bus could not be "
+                                 f"opened: {self.unreachable[sensor.name]})")
+        return read_sensor(bus, sensor, retries, backoff_s)
 
     def close(self) -> None:
         for b in self.buses.values():

@@ -22,6 +22,7 @@ from rig.commands.apply import (
 )
 from rig.commands.common import load
 from rig.errors import ApplyError
+from rig.measure import sensor_lux
 from rig.patch import rig_patch
 from rig.report import lux_text, table
 
@@ -60,19 +61,30 @@ def run(args: argparse.Namespace) -> int:
         rows.append([t.name, "-" if t.lux is None else lux_text(t.lux),
                      lux_text(planned.lux[i]), lux_text(got.lux[i]),
                      f"{100 * (got.lux[i] - planned.lux[i]) / max(planned.lux[i], 1e-12):+.2f}%"])
+    measured, notes = sensor_lux(cfg, options(args, DEFAULT_BACKEND).backends)
     if args.json:
         out = result_json(res)
         out["plan"] = note
         out["targets"] = {r[0]: {"wish": t.lux, "lux_planned": float(planned.lux[i]),
                                  "lux_from_devices": float(got.lux[i])}
                           for i, (r, t) in enumerate(zip(rows, cfg.scene.targets, strict=True))}
+        for name, lux in measured.items():
+            out["targets"][name]["lux_measured"] = lux
+        if notes:
+            out["sensor_notes"] = notes
         print(json.dumps(out, indent=2))
     else:
         print(note)
         print(outcome_table(res))
         print()
-        print(table(["target", "wish lx", "predicted lx", "from device state lx", "diff"],
-                    rows))
+        head = ["target", "wish lx", "predicted lx", "from device state lx", "diff"]
+        if measured:
+            head.append("measured lx")
+            rows = [r + ["-" if measured.get(r[0]) is None else lux_text(measured[r[0]])]
+                    for r in rows]
+        print(table(head, rows))
+        for n in notes:
+            print(f"note: {n}")
         print(f"{res.message}; {res.retries} retries; {res.elapsed_s:.2f} s")
     if not res.success:
         raise ApplyError(res.message, result=res)

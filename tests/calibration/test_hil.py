@@ -176,3 +176,13 @@ translate = [0.25, -0.2, 1.76]
     # not chased: the key was not driven up to light a sensor in its shadow
     assert res.iterations[-1].settings["key"].level <= res.iterations[0].settings["key"].level \
         + 0.05
+
+
+def test_rig_run_with_a_truth_shows_what_the_sensors_measure(capsys):
+    assert main(["run", str(STUDIO), "--truth", str(TRUTH), "--backend", SIM[0],
+                 "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    face = out["targets"]["face"]
+    # the truth's key gives 70 % and hangs 4° off: the face gets far less than the twin says
+    assert face["lux_measured"] < 0.85 * face["lux_from_devices"]
+    assert all(t["lux_measured"] is not None for t in out["targets"].values())

@@ -196,3 +196,37 @@ def replace_bus(s: Sensor, url: str) -> Sensor:
     from dataclasses import replace
 
     return replace(s, bus=url)
+
+
+def test_the_truth_is_read_mid_fade():
+    """While a lamp node fades, the simulated world lights the truth at the level the node
+    reports at that moment, not at the cue's target."""
+    import time
+
+    from rig.apply import Options, apply_settings
+    from rig.config import load_config
+    from rig.devices.sim import SIM_LINES
+    from rig.measure import simulated_truth
+    from twin.prediction import predict
+    from twin.scene import LampSetting
+
+    cfg = load_config(STUDIO)  # fade_ms = 500
+    world = simulated_truth(cfg, str(STUDIO.with_name("studio-truth.toml")), ("sim",))
+    truth = load_config(STUDIO.with_name("studio-truth.toml"))
+    off = {n: LampSetting(level=0.0) for n in ("key", "fill", "back", "cyc")}
+    assert apply_settings(cfg.patch, cfg.scene, off, Options(backends=("sim",))).success
+    up = {**off, "back": LampSetting(level=1.0)}
+    assert apply_settings(cfg.patch, cfg.scene, up, Options(backends=("sim",),
+                                                            wait=False)).success
+    time.sleep(0.1)
+    node = SIM_LINES[cfg.patch.lamps["back"].bus][cfg.patch.lamps["back"].unit]
+    hair = next(t for t in truth.scene.targets if t.name == "hair")
+    before = node.state()["level_out"] / 65535
+    got = float(world.true_lux([("hair", hair.position, hair.normal)])[0])
+    after = node.state()["level_out"] / 65535
+    assert 0.05 < before <= after < 0.95  # mid-fade
+    lo, hi = (predict(truth.scene.with_settings({**off, "back": LampSetting(level=lv)})).lux[2]
+              for lv in (before, after))
+    full = predict(truth.scene.with_settings(up)).lux[2]
+    assert lo - 1e-9 <= got <= hi + 1e-9 < full
+    reset_sim()
