@@ -407,6 +407,9 @@ def _bounce_text(res, bounces: int | None, direct: np.ndarray, q_text: str) -> s
                 f"least {MIN_BOUNCES} bounces and until what is left is below "
                 f"{_pct(ROULETTE_SHARE)} of the light, then ended by Russian roulette (the "
                 f"longest: {res.bounces} bounces; {q_text}){cap}")
+    if bounces == 0:
+        return ("bounce: 0 bounces (as asked): no indirect light is gathered, and lux_err does "
+                "not bound it (ask for 1 or more, or auto)")
     return (f"bounce: {res.bounces} bounces (as asked), {res.samples} paths per target; the "
             f"light of later bounces is not gathered: up to {left} of a target's light "
             f"({q_text}), in lux_err_truncation")

@@ -211,3 +211,11 @@ def test_error_bar_coverage_over_many_seeds():
         assert k >= 0.9 * n, (name, options, f"{k}/{n}")
         inside, total = inside + k, total + n
     assert inside >= 0.95 * total, f"{inside}/{total} within 2 lux_err"
+
+
+def test_zero_bounces_says_its_error_bar_leaves_the_bounce_light_out():
+    rho, kind = SPHERES["grey-0.5"]
+    sc = Scene((lamp_of(kind),), receivers(kind, 2, np.random.default_rng(0)))
+    p = predict_at_fidelity(sc, sphere_mesh(rho, 3), "bounce", bounces=0)
+    assert np.all(p.lux == 0.0) and np.all(p.lux_err == 0.0)
+    assert any("lux_err does not bound it" in line for line in p.explanation)
