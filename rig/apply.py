@@ -40,31 +40,24 @@ from rig.devices.lamps import STAGE_NAMES, DmxLamp, NodeLamp, Poll
 from rig.errors import ConfigError, DeviceError, DeviceRefused, LimitError
 from rig.interrupts import Interrupted, held, interrupt_on_term
 from rig.journal import journal_path, read_journal, write_journal
+from rig.outcome import (
+    NEW,
+    NEW_COMMITTED,
+    UNCHANGED,
+    UNKNOWN,
+    LampOutcome,
+    cue_summary,
+    fill_report,
+    judge_poll,
+    label_commit,
+    report_after_interrupt,
+)
 from rig.patch import MOTORS, LampPatch, RigPatch
 from rig.regmap import load_regmap
 from twin.scene import Lamp, LampSetting, Scene
 
 T = TypeVar("T")
 RETRYABLE_CODES = (4, 5, 6)  # device failure, acknowledge (busy working), busy
-
-
-@dataclass
-class LampOutcome:
-    """What happened to one lamp. ``phase``: how far it got ("checked", "identified",
-    "staged", "committed", "done"); ``error`` what it failed to do, if anything;
-    ``commanded``/``reported`` device units; ``reported_twin`` the report in twin units."""
-
-    name: str
-    kind: str
-    address: str
-    commanded: dict[str, int]
-    commanded_twin: dict[str, Any]
-    phase: str = "checked"
-    error: str | None = None
-    reported: dict[str, int] | None = None
-    reported_twin: dict[str, Any] | None = None
-    faults: tuple[str, ...] = ()
-    state: str = "unchanged"
 
 
 @dataclass
@@ -285,14 +278,6 @@ def _seed_universe(patch: RigPatch, scene: Scene, opt: Options, key: tuple[str, 
             bus.commit(lp.dmx, len(data))
 
 
-# what each lamp holds, as reported in LampOutcome.state
-UNCHANGED = "unchanged (cue abandoned before commit)"
-NEW = "new cue"
-NEW_COMMITTED = "new cue committed"
-OLD = "old cue (commit not taken)"
-UNKNOWN = "unknown: the whole old cue or the whole new one"
-
-
 @dataclass
 class _Sequence:
     """One apply after the check: identify → stage → commit → settle → await → conclude.
@@ -413,7 +398,7 @@ class _Sequence:
         for name, dev in self.devices.items():
             o = self.outcomes[name]
             if isinstance(dev, NodeLamp) and o.phase == "staged":
-                _label_commit(o, dev, self.old_seq[name], self.tries.get(name, []),
+                label_commit(o, dev, self.old_seq[name], self.tries.get(name, []),
                               self._read_back(dev))
 
     def _read_back(self, dev: NodeLamp) -> Poll | None:
@@ -434,15 +419,15 @@ class _Sequence:
         for name, dev in self.devices.items():
             o = self.outcomes[name]
             if o.reported is None and isinstance(dev, NodeLamp):
-                _report(o, dev, self._read_back(dev))
+                report_after_interrupt(o, dev, self._read_back(dev))
             elif o.reported is None:  # DMX: the values being sent
-                _fill_report(o, dev, dev.poll())
+                fill_report(o, dev, dev.poll())
         if self.phase == "await":
             self.result.message = (f"interrupted ({what}) while lamps were moving: every "
                                    "lamp has its whole new cue committed and goes on to it")
         else:
             self.result.message = (f"interrupted ({what}) during commit: every commit was "
-                                   "sent first; " + _summary(self.outcomes))
+                                   "sent first; " + cue_summary(self.outcomes))
 
     def abandon(self, name: str) -> bool:
         for o in self.outcomes.values():
@@ -459,7 +444,7 @@ class _Sequence:
             self.result.message = "; ".join(f"lamp '{n}' {self.outcomes[n].error}"
                                             for n in failed)
             if any(o.state != NEW for o in self.outcomes.values()):
-                self.result.message += "; " + _summary(self.outcomes)
+                self.result.message += "; " + cue_summary(self.outcomes)
         elif self.recovering:
             rolled = [n for n in self.outcomes if n not in self.already]
             self.result.message = "recovered: " + "; ".join(
@@ -531,60 +516,6 @@ def _commit_once(dev: NodeLamp | DmxLamp, seq: int, tries: list[str]) -> None:
     tries.append("acked")
 
 
-def _label_commit(o: LampOutcome, dev: NodeLamp, old: int, tries: list[str], p: Poll | None
-                  ) -> None:
-    """The true state of a lamp whose commit failed: from its commit sequence read back
-    (``old`` before the commit), else from how its commit requests ended; "unknown" only
-    when neither tells."""
-    new = dev.commit_seq
-    if p is not None and p.commit_seq == new:
-        o.phase, o.state, o.error = "committed", NEW_COMMITTED, None  # only the reply was lost
-    elif p is not None and p.commit_seq == old:
-        o.state = "old cue (" + ("commit refused" if tries and all(
-            t.startswith("refused") for t in tries) else "commit not taken") + ")"
-    elif p is not None:
-        o.state = (f"unknown: commit sequence {p.commit_seq} is neither the old {old} nor "
-                   f"the new {new} (another controller?)")
-    elif "acked" in tries:
-        o.phase, o.state = "committed", "new cue committed (acknowledged); no read-back"
-    elif tries and all(t.startswith("refused") for t in tries):
-        o.state = "old cue (commit refused; no read-back)"
-    else:
-        o.state = UNKNOWN
-    if p is not None:
-        _fill_report(o, dev, p)
-
-
-def _fill_report(o: LampOutcome, dev: NodeLamp | DmxLamp, p: Poll) -> None:
-    o.reported = dict(p.values)
-    o.reported_twin = dev.patch.twin_values(p.values)
-    o.faults = p.faults
-
-
-def _report(o: LampOutcome, dev: NodeLamp, p: Poll | None) -> None:
-    """After an interruption: the lamp's state from one read-back."""
-    if p is None:
-        if o.phase != "committed":
-            o.state = UNKNOWN
-        return
-    _fill_report(o, dev, p)
-    if p.commit_seq == dev.commit_seq and o.phase in ("committed", "staged"):
-        o.phase, o.error = "committed", None
-        o.state = NEW_COMMITTED + ("; still moving" if p.busy else "")
-    elif o.phase == "staged":
-        o.state = OLD
-
-
-def _summary(outcomes: dict[str, LampOutcome]) -> str:
-    """Which lamps hold which cue, for the closing message."""
-    groups: dict[str, list[str]] = {}
-    for n, o in outcomes.items():
-        key = ("new cue" if o.state.startswith("new cue") else
-               "old cue" if o.state.startswith(("old cue", "unchanged")) else "unknown")
-        groups.setdefault(key, []).append(n)
-    return "; ".join(f"{k}: {', '.join(v)}" for k, v in groups.items())
-
-
 def _stage_per_register(dev: NodeLamp, words: list[int], retry: _Retrier) -> None:
     """Baseline: one FC06 per register, each read back by its own FC03."""
     for k, w in enumerate(words):
@@ -615,7 +546,7 @@ def _await(patch: RigPatch, devices: dict[str, NodeLamp | DmxLamp],
                     continue
                 start.setdefault(name, p)
                 last[name] = p
-                if _judge_poll(outcomes[name], dev, p) or not opt.wait or not p.busy:
+                if judge_poll(outcomes[name], dev, p) or not opt.wait or not p.busy:
                     del pending[name]
             if pending and time.monotonic() > deadline:
                 for name in pending:
@@ -633,36 +564,16 @@ def _await(patch: RigPatch, devices: dict[str, NodeLamp | DmxLamp],
         _final_report(devices, outcomes, last)
 
 
-def _judge_poll(o: LampOutcome, dev: NodeLamp | DmxLamp, p: Poll) -> bool:
-    """Check one report against the cue; True when there is nothing more to wait for."""
-    if p.commit_seq != dev.commit_seq:
-        o.error = f"did not act on commit {dev.commit_seq} (reports {p.commit_seq})"
-        o.state = OLD
-        return True
-    tgt = {k: o.commanded[k] for k in p.targets if k in o.commanded}
-    if any(p.targets[k] != v for k, v in tgt.items()):
-        diff = ", ".join(f"{k} {p.targets[k]} (sent {v})" for k, v in tgt.items()
-                         if p.targets[k] != v)
-        o.error = f"took other targets than commanded: {diff}"
-    stalls = [f[len("stall_"):] for f in p.faults if f.startswith("stall_")]
-    if stalls:  # the node gave up that motor; the others go on to their targets
-        o.error = "failed to move " + ", ".join(
-            f"{m}: motor stalled at {p.values[m]} steps (target {o.commanded[m]})"
-            for m in stalls)
-        o.state = NEW_COMMITTED + "; stalled motor stopped short"
-    return False
-
-
 def _final_report(devices: dict[str, NodeLamp | DmxLamp], outcomes: dict[str, LampOutcome],
                   last: dict[str, Poll]) -> None:
     for name, p in last.items():
         o = outcomes[name]
-        _fill_report(o, devices[name], p)
+        fill_report(o, devices[name], p)
         if o.error is None:
             o.phase, o.state = "done", NEW
     for name, dev in devices.items():  # DMX lamps report what is being sent
         if isinstance(dev, DmxLamp) and outcomes[name].reported is None:
-            _fill_report(outcomes[name], dev, dev.poll())
+            fill_report(outcomes[name], dev, dev.poll())
 
 
 def _progress(opt: Options, start: dict[str, Poll], last: dict[str, Poll],

@@ -10,6 +10,8 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 from rig.buslock import bus_identity, bus_locks
@@ -28,25 +30,26 @@ def apply_proc(cfg, tmp_path: Path, cue: dict, tag: str) -> subprocess.Popen:
                             stderr=subprocess.PIPE, text=True, cwd=ROOT)
 
 
-def hold_first_reply(nodes) -> threading.Event:
-    """The first apply is held at its first request (key's identify) until the gate opens,
-    however slow the machine: it holds its lock meanwhile."""
+@contextmanager
+def first_apply_held(tcp, nodes, write_config, tmp_path) -> Iterator[tuple]:
+    """A first apply, held at its first request (key's identify) until the block ends,
+    however slow the machine: it holds its lock meanwhile. Yields (config, process)."""
     gate = threading.Event()
     nodes[1].faults.gate, nodes[1].faults.gate_fc = gate, 4
-    return gate
-
-
-def test_a_second_controller_is_refused_and_sends_nothing(tcp, nodes, write_config, tmp_path):
-    gate = hold_first_reply(nodes)
     cfg = write_config(tcp.url + "?timeout=60")
     a = apply_proc(cfg, tmp_path, CUE_NODES, "a")
     try:
         wait_for(lambda: nodes[1].faults.requests_seen >= 1, "the first apply's identify")
+        yield cfg, a
+    finally:
+        gate.set()
+
+
+def test_a_second_controller_is_refused_and_sends_nothing(tcp, nodes, write_config, tmp_path):
+    with first_apply_held(tcp, nodes, write_config, tmp_path) as (cfg, a):
         b = apply_proc(cfg, tmp_path, CUE_B, "b")
         out_b, err_b = b.communicate(timeout=120)
         seen = [n.faults.requests_seen for n in nodes.values()]
-    finally:
-        gate.set()
     assert seen == [1, 0]  # b sent nothing: only a's first request reached the rig
     assert b.returncode == 1 and out_b == "", err_b
     err_b = err_b.strip()
@@ -67,15 +70,9 @@ def test_a_second_controller_is_refused_and_sends_nothing(tcp, nodes, write_conf
 
 
 def test_the_lock_goes_with_a_killed_holder(tcp, nodes, write_config, tmp_path):
-    gate = hold_first_reply(nodes)
-    cfg = write_config(tcp.url + "?timeout=60")
-    a = apply_proc(cfg, tmp_path, CUE_NODES, "a")
-    try:
-        wait_for(lambda: nodes[1].faults.requests_seen >= 1, "the first apply's identify")
+    with first_apply_held(tcp, nodes, write_config, tmp_path) as (cfg, a):
         os.kill(a.pid, signal.SIGKILL)
         a.communicate(timeout=60)
-    finally:
-        gate.set()
     b = apply_proc(cfg, tmp_path, CUE_B, "b")
     _, err_b = b.communicate(timeout=120)
     assert b.returncode == 0, err_b
