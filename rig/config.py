@@ -9,13 +9,12 @@ from __future__ import annotations
 
 import importlib
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from rig.errors import ConfigError
 from rig.section import Section
+from rig.userfile import load_toml
 from twin.lamp import concentration_for_beam
 from twin.scene import DimmerCurve, Doors, Flaps, Lamp, Material, Scene, Target
 
@@ -88,19 +87,9 @@ class Config:
 
 
 def load_config(path: str | Path) -> Config:
-    """Read and validate the TOML config at ``path``."""
-    fname = str(path)
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ConfigError("no such file", file=fname) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"cannot read: {exc}", file=fname) from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"not valid TOML: {exc}", file=fname) from None
-    return parse_config(data, fname)
+    """Read and validate the TOML config at ``path`` (read by :func:`rig.userfile.load_toml`:
+    one checked path for every command)."""
+    return parse_config(load_toml(path), str(path))
 
 
 def parse_config(data: dict[str, Any], fname: str = "<config>") -> Config:
@@ -154,6 +143,9 @@ def parse_lamp(s: Section) -> Lamp:
         aim = tuple(a - p for a, p in zip(at, position, strict=True))
         if math.fsum(x * x for x in aim) == 0.0:
             raise s.error("aim_at", "is the lamp's own position: the aim is undefined")
+    elif not s.has("aim"):
+        raise s.missing("aim", "give 'aim' (a direction) or 'aim_at' (a point)",
+                        alternatives=("aim_at",))
     else:
         aim = s.vector("aim", nonzero=True)
     up = s.vector("up", (0.0, 0.0, 1.0), nonzero=True)

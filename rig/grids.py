@@ -60,6 +60,9 @@ def parse_grid(s: Section, cfg: Any) -> GridSpec:
     if not name.strip():
         raise s.error("name", "must not be empty")
     given = [k for k in KINDS if s.has(k)]
+    if not given:
+        raise s.missing("mesh", "give exactly one of 'mesh' (a [[scene.meshes]] name), "
+                        "'rectangle' or 'plane'", alternatives=KINDS)
     if len(given) != 1:
         raise s.error(given[1] if len(given) > 1 else "mesh",
                       "give exactly one of 'mesh' (a [[scene.meshes]] name), 'rectangle' or "

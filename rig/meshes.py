@@ -98,7 +98,8 @@ def parse_mesh(s: Section, base: Path) -> geo.Mesh:
     if s.has("file") and s.has("primitive"):
         raise s.error("primitive", "give either 'file' or 'primitive', not both")
     if not s.has("file") and not s.has("primitive"):
-        raise s.error("file", f"a mesh needs 'file' or 'primitive' ({', '.join(PRIMITIVES)})")
+        raise s.missing("file", f"a mesh needs 'file' or 'primitive' ({', '.join(PRIMITIVES)})",
+                        alternatives=("primitive",))
     material = parse_material(s)
     if s.has("file"):
         mesh = load_mesh_file(s, base, material, name)

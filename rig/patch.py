@@ -225,6 +225,9 @@ def _parse_lamp(s: Section, names: set[str]) -> LampPatch:
         url = parse_url(bus)
     except ValueError as exc:
         raise s.error("bus", str(exc)) from None
+    if not s.has("unit") and not s.has("dmx"):
+        raise s.missing("unit", "give either 'unit' (a Modbus lamp node) or 'dmx' (a DMX "
+                        "start channel)", alternatives=("dmx",))
     if s.has("unit") == s.has("dmx"):
         raise s.error("unit", "give either 'unit' (a Modbus lamp node) or 'dmx' (a DMX start "
                       "channel), not both or neither")

@@ -10,12 +10,16 @@ from __future__ import annotations
 
 import difflib
 import math
+import sys
 from collections.abc import Iterable
 from typing import Any
 
 from rig.errors import ConfigError
 
 _MISSING: Any = object()
+#: the largest integer that converts to a float (≈ 1.8e308) and the largest signed 64-bit one
+FLOAT_MAX_INT = int(sys.float_info.max)
+INT64_MAX = 2**63 - 1
 
 
 class Section:
@@ -39,9 +43,26 @@ class Section:
         self._used.add(key)
         if key not in self.data:
             if default is _MISSING:
-                raise self.error(key, "is required but missing")
+                raise self.missing(key)
             return default
         return self.data[key]
+
+    def missing(self, key: str, message: str = "is required but missing",
+                alternatives: Iterable[str] = ()) -> ConfigError:
+        """The error for a required ``key`` (or one of its ``alternatives``) that is absent.
+
+        Unknown keys are checked first: a key of the table nobody has read that is a close
+        misspelling of the wanted one (``intensty_cd``) is the cause, and is reported as
+        the unknown key with its did-you-mean, not as the required key's absence.
+        """
+        wanted = [key, *alternatives]
+        for k in self.data:
+            if k in self._used or k in wanted:
+                continue
+            close = difflib.get_close_matches(k, wanted, n=1)
+            if close:
+                return self.error(k, f"unknown key (did you mean '{close[0]}'?)")
+        return self.error(key, message)
 
     def finish(self, extra_allowed: Iterable[str] = ()) -> None:
         """Refuse every key that was not read (typos, keys of another version)."""
@@ -66,6 +87,8 @@ class Section:
                      allow_inf: bool = False, what: str = "") -> float:
         if isinstance(v, bool) or not isinstance(v, int | float):
             raise self.error(key, f"{what}must be a number, got {_kind(v)}")
+        if isinstance(v, int) and abs(v) > FLOAT_MAX_INT:
+            raise self.error(key, f"{what}must be a number within ±1.8e308, got {_kind(v)}")
         v = float(v)
         if math.isnan(v):
             raise self.error(key, f"{what}must be a number, got NaN")
@@ -86,9 +109,11 @@ class Section:
         if isinstance(v, bool) or not isinstance(v, int):
             raise self.error(key, f"must be an integer, got {_kind(v)}")
         if lo is not None and v < lo:
-            raise self.error(key, f"must be >= {lo}, got {v}")
+            raise self.error(key, f"must be >= {lo}, got {_int(v)}")
         if hi is not None and v > hi:
-            raise self.error(key, f"must be <= {hi}, got {v}")
+            raise self.error(key, f"must be <= {hi}, got {_int(v)}")
+        if abs(v) > INT64_MAX:
+            raise self.error(key, f"must fit in 64 bits (±9.2e18), got {_int(v)}")
         return v
 
     def string(self, key: str, default: Any = _MISSING, *,
@@ -166,10 +191,22 @@ class Section:
         return out
 
 
+def _int(v: int) -> str:
+    """An integer as an error message shows it: in full up to 20 digits, else its size."""
+    if abs(v) < 10**20:
+        return str(v)
+    digits = int(math.log10(2) * abs(v).bit_length()) + 1  # or one more than it has
+    if abs(v) < 10 ** (digits - 1):
+        digits -= 1
+    return f"an integer of {digits} digits"
+
+
 def _kind(v: Any) -> str:
     if isinstance(v, bool):
         return f"boolean {str(v).lower()}"
-    if isinstance(v, int | float):
+    if isinstance(v, int):
+        return f"number {_int(v)}" if abs(v) < 10**20 else _int(v)
+    if isinstance(v, float):
         return f"number {_fmt(float(v))}"
     if isinstance(v, str):
         return f"string '{v}'"

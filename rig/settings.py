@@ -21,6 +21,7 @@ from typing import Any
 from rig.config import DOOR_KEYS, FLAP_KEYS, check_known, check_ordered, parse_cone
 from rig.errors import ConfigError
 from rig.section import Section
+from rig.userfile import load_json
 from twin.scene import Doors, Flaps, Lamp, LampSetting, Scene
 
 SETTING_KEYS = ("level", "cone_deg", "flaps", "doors_deg")
@@ -65,17 +66,9 @@ class Settings(Mapping[str, LampSetting]):
 
 
 def load_settings(path: str | Path, scene: Scene) -> Settings:
-    """Read and validate a settings file against the lamps of ``scene``."""
-    fname = str(path)
-    try:
-        data = json.loads(Path(path).read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ConfigError("no such file", file=fname) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"cannot read: {exc}", file=fname) from None
-    except json.JSONDecodeError as exc:
-        raise ConfigError(f"not valid JSON: {exc}", file=fname) from None
-    return parse_settings(data, fname, scene)
+    """Read and validate a settings file against the lamps of ``scene`` (read by
+    :func:`rig.userfile.load_json`, the same checked path as a config)."""
+    return parse_settings(load_json(path), str(path), scene)
 
 
 def parse_settings(data: Any, fname: str, scene: Scene) -> Settings:

@@ -42,14 +42,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     cfg = load(args.config, args.calibration)
-    if args.camera is None and cfg.cameras:
-        cams = list(cfg.cameras)
-        print(f"rig: note: no --camera: using the first camera, '{cams[0]}' (cameras: "
-              f"{', '.join(cams)})", file=sys.stderr)
     img = api.render(cfg, args.camera, settings=args.settings, fidelity=args.fidelity,
                      samples=args.samples, exposure=args.exposure, resolution=args.resolution,
                      aa=args.aa, specular=args.specular, seed=args.seed,
                      progress=not args.json)
+    if args.camera is None:  # after the checks, so that an error stays one line
+        print(f"rig: note: no --camera: used the first camera, '{img.result.camera.name}' "
+              f"(cameras: {', '.join(cfg.cameras)})", file=sys.stderr)
     img.save(args.out, lamps=args.lamps)
     res = img.result
     cam = res.camera
