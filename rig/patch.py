@@ -30,6 +30,8 @@ DOORS = ("x_min", "x_max", "y_min", "y_max")
 MOTORS = tuple(f"door_{d}" for d in DOORS) + ("cone",)
 S16 = (-32768, 32767)
 TOL = 1e-9
+#: the coarsest motor step accepted [°]: a setting reaches the device within half a step
+MAX_STEP_DEG = 1.0
 
 
 def _deg(rad: float) -> float:
@@ -75,6 +77,7 @@ class LampPatch:
     doors: StepMap | None = None
     cone: StepMap | None = None
     zoom_deg: tuple[float, float] | None = None
+    file: str | None = None  # the config holding this patch, named by limit errors
 
     @property
     def level_full(self) -> int:
@@ -154,7 +157,8 @@ class LampPatch:
         return out
 
     def _limit(self, key: str, msg: str) -> LimitError:
-        return LimitError(msg, where=f"lamp '{self.lamp}'", key=key)
+        return LimitError(f"{msg}; nothing was sent", file=self.file,
+                          where=f"lamp '{self.lamp}'", key=key)
 
 
 @dataclass(frozen=True)
@@ -248,7 +252,7 @@ def _parse_lamp(s: Section, names: set[str]) -> LampPatch:
             if s.has(key):
                 raise s.error(key, "is a DMX key; this lamp is a Modbus node ('unit')")
         s.finish()
-        return LampPatch(lamp=name, bus=bus, kind=kind, unit=unit, level_min=lmin,
+        return LampPatch(lamp=name, bus=bus, kind=kind, unit=unit, file=s.file, level_min=lmin,
                          level_max=lmax, doors=doors, cone=cone)
     bits = s.integer("bits", 8)
     if bits not in (8, 16):
@@ -260,7 +264,8 @@ def _parse_lamp(s: Section, names: set[str]) -> LampPatch:
     for key in ("doors", "cone"):
         if s.has(key):
             raise s.error(key, "needs a Modbus lamp node ('unit'); a DMX dimmer has no motors")
-    lp = LampPatch(lamp=name, bus=bus, kind=kind, dmx=start, bits=bits, level_min=lmin,
+    lp = LampPatch(lamp=name, bus=bus, kind=kind, dmx=start, bits=bits, file=s.file,
+                   level_min=lmin,
                    level_max=lmax, zoom_deg=zoom)
     if start + lp.footprint - 1 > 512:
         raise s.error("dmx", f"channels {start}..{start + lp.footprint - 1} run past 512")
@@ -273,15 +278,26 @@ def _step_map(s: Section, key: str) -> StepMap | None:
     if t is None:
         return None
     spd = t.number("steps_per_deg")
-    if spd == 0:
-        raise t.error("steps_per_deg", "must not be 0")
+    if not abs(spd) >= 1.0 / MAX_STEP_DEG:
+        raise t.error("steps_per_deg", f"must resolve {MAX_STEP_DEG:g}° (|steps_per_deg| >= "
+                      f"{1.0 / MAX_STEP_DEG:g}), got {spd:g}: one step would be {_step(spd)}, "
+                      "so a setting would be lost in the rounding to whole steps")
     offset = t.number("offset", 0.0)
     lo = t.integer("min", lo=S16[0], hi=S16[1])
     hi = t.integer("max", lo=S16[0], hi=S16[1])
     if lo >= hi:
         raise t.error("min", f"must be < max ({hi}), got {lo}")
     t.finish()
-    return StepMap(steps_per_deg=spd, offset=offset, min=lo, max=hi)
+    m = StepMap(steps_per_deg=spd, offset=offset, min=lo, max=hi)
+    a, b = m.deg_range()
+    if b < -180.0 or a > 180.0:
+        raise t.error("offset", f"the travel {lo}..{hi} steps reaches {a:g}..{b:g}°, no "
+                      "angle a door or cone can have (-180..180°)")
+    return m
+
+
+def _step(spd: float) -> str:
+    return "infinitely many degrees" if spd == 0 else f"{1.0 / abs(spd):g}°"
 
 
 def rig_patch(cfg: Any) -> RigPatch:
