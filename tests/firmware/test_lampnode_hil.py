@@ -69,7 +69,9 @@ def test_move_time_matches_trapezoid(start_sim):
     if sim.mcu:
         # The emulated MCU's clock is QEMU's virtual time, which a loaded host slows, so the
         # wall clock says little; the node times its own move between the edges of status bit
-        # `moving`, in control ticks, and that is exact: the trapezoid to a tick.
+        # `moving`, in control ticks, and that is exact: the trapezoid to a tick. (Read once
+        # the bit has fallen: the position can be read at 0 a pass before the edge is seen.)
+        sim.wait_still(1.0)
         assert int(sim.status_fields()["move_ticks"]) in (950, 951)
         return
     # It cannot arrive early; late only by the polling interval and scheduling delays (the
@@ -107,7 +109,8 @@ def test_level_fade_is_linear(start_sim):
         la, lb = int(a["level"]), int(b["level"])
         assert 0 <= la < lb < 60000, (la, lb)
         assert lb - la == 100 * (int(b["ticks"]) - int(a["ticks"]))
-        sim.wait_until(lambda: sim.ir("level_out")[0] == 60000, 1.0, "fade to finish")
+        sim.wait_until(lambda: not sim.status() & STATUS["fading"], 1.0, "fade to finish")
+        assert sim.ir("level_out")[0] == 60000
         assert int(sim.status_fields()["fade_ticks"]) in (600, 601)
         assert sim.ir("level_target")[0] == 60000
         return

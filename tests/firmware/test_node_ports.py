@@ -205,3 +205,24 @@ def test_mcu_report_fails_an_image_over_budget(tmp_path):
     assert out.returncode == 1 and "EXCEEDED" in out.stdout, out.stdout
     row = out.stdout.splitlines()[1].split()
     assert int(row[1]) > 32768 and int(row[-1]) >= 1, out.stdout  # over size, and has a vmul
+
+
+@pytest.mark.skipif(missing("mcu") is not None, reason=str(missing("mcu")))
+@pytest.mark.parametrize("what", ["symlink", "directory", "no such directory"])
+def test_mcu_sim_refuses_an_eeprom_path_that_is_not_a_file(tmp_path, what):
+    """As lampnode-sim (tests/firmware/test_eeprom_path.py): one line, exit 2, PATH untouched."""
+    target = tmp_path / "real.eeprom"
+    target.write_bytes(b"precious")
+    path = tmp_path / "ee"
+    if what == "symlink":
+        path.symlink_to(target)
+    elif what == "directory":
+        path.mkdir()
+    else:
+        path = tmp_path / "missing" / "ee"
+    p = subprocess.run([sys.executable, str(REPO / "scripts" / "mcu-sim"), "--eeprom", str(path)],
+                       stdin=subprocess.DEVNULL, capture_output=True, text=True, timeout=30)
+    assert p.returncode == 2 and not p.stdout
+    assert len(p.stderr.strip().splitlines()) == 1 and str(path) in p.stderr, p.stderr
+    assert target.read_bytes() == b"precious"
+    assert path.is_symlink() if what == "symlink" else True

@@ -7,8 +7,11 @@
  * image that is unchanged is not rewritten.)
  * Emulated board (nvstore_semihost.c): QEMU models the STM32's flash as ROM
  * and its flash interface not at all, so the image lives in RAM and, given a
- * path, in a host file through semihosting (read at start, written to
- * PATH.tmp and renamed over PATH on every save, as lampnode-sim does). */
+ * path, in a host file through semihosting (lampnode-sim's 256-byte file
+ * format; read at start, written to PATH.tmp and renamed over PATH on every
+ * save). mcu-sim refuses a PATH that is not a regular file at start; a link
+ * planted at PATH later is replaced by the save, not followed (semihosting has
+ * no lstat to refuse it as lampnode-sim does). */
 #ifndef LN_STM32F4_NVSTORE_H
 #define LN_STM32F4_NVSTORE_H
 

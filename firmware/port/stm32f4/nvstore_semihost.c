@@ -4,13 +4,15 @@
 
 #include "semihost.h"
 
-static uint8_t image[NV_SIZE];
+/* The file is lampnode-sim's: 256 bytes, the image at 0 (either simulator reads the other's). */
+#define NV_FILE_SIZE 256u
+static uint8_t image[NV_FILE_SIZE];
 static const char *file;
 static char tmp[160];
 
 void nv_init(const char *path)
 {
-    for (uint32_t i = 0; i < NV_SIZE; i++) {
+    for (uint32_t i = 0; i < NV_FILE_SIZE; i++) {
         image[i] = 0xFFu;
     }
     file = path;
@@ -19,7 +21,7 @@ void nv_init(const char *path)
     }
     int32_t fd = sh_open(path, SH_MODE_RB);
     if (fd >= 0) { /* missing: blank; a short file leaves the rest blank */
-        (void)sh_read(fd, image, NV_SIZE);
+        (void)sh_read(fd, image, NV_FILE_SIZE);
         (void)sh_close(fd);
     }
 }
@@ -50,7 +52,7 @@ static ln_err_t save_file(void)
     if (fd < 0) {
         return LN_ERR_IO;
     }
-    int32_t left = sh_write(fd, image, NV_SIZE);
+    int32_t left = sh_write(fd, image, NV_FILE_SIZE);
     if (sh_close(fd) != 0 || left != 0 || sh_rename(tmp, file) != 0) {
         (void)sh_remove(tmp);
         return LN_ERR_IO;
