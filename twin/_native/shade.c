@@ -116,6 +116,58 @@ static PyObject *camera_rays(PyObject *self, PyObject *args)
 
 /* ---------------------------------------------------------------- first hits */
 
+/* the viewer-side geometric normal gv and shading normal ns of a hit on face f (normal
+ * ng, flags kf, corner normals c) at barycentrics (u, v) seen along d; returns whether the
+ * eye is on the winding normal's side */
+static inline int hit_normals(const double *ng, uint8_t kf, const double *c, double u, double v,
+                              const double *d, double *gv, double *ns)
+{
+    int front = ng[0] * d[0] + ng[1] * d[1] + ng[2] * d[2] <= 0.0;
+    double sgn = front ? 1.0 : -1.0;
+    for (int k = 0; k < 3; k++) {
+        gv[k] = ng[k] * sgn;
+        ns[k] = gv[k];
+    }
+    if (!(kf & F_SMOOTH))
+        return front;
+    double w0 = 1.0 - u - v;
+    double s[3];
+    for (int k = 0; k < 3; k++)
+        s[k] = w0 * c[k] + u * c[3 + k] + v * c[6 + k];
+    double n2 = s[0] * s[0] + s[1] * s[1] + s[2] * s[2];
+    double inv = 1.0 / sqrt(n2 > 0 ? n2 : 1.0);
+    for (int k = 0; k < 3; k++)
+        s[k] = s[k] * inv * sgn;
+    /* at silhouettes an interpolated normal can face away from the eye: keep the face's */
+    if (s[0] * d[0] + s[1] * d[1] + s[2] * d[2] < 0.0)
+        for (int k = 0; k < 3; k++)
+            ns[k] = s[k];
+    return front;
+}
+
+enum { HO, HD, HPRIM, HU, HV, HTF, HFN, HCORN, HKIND, HDEPTH, HROW, HFACE, HX, HN, HG, HDIR,
+       HT, HFL, HNB };
+
+/* the sizes of hits()'s buffers, checked against n rays and the faces (a Python error set
+ * and 0 when one is wrong) */
+static int hits_sizes_ok(Py_buffer *B, Py_ssize_t n, Py_ssize_t ostride)
+{
+    Py_ssize_t nf = B[HKIND].len;
+    int good = (ostride == 0 || ostride == 3) && n >= 0 &&
+               twin_need(&B[HO], ostride ? 3 * n : 3, 8, "origins") &&
+               twin_need(&B[HD], 3 * n, 8, "dirs") && twin_need(&B[HPRIM], n, 4, "primID") &&
+               twin_need(&B[HU], n, 4, "u") && twin_need(&B[HV], n, 4, "v") &&
+               twin_need(&B[HTF], n, 4, "tfar") && twin_need(&B[HFN], 3 * nf, 8, "face normals") &&
+               twin_need(&B[HCORN], 9 * nf, 8, "corner normals") &&
+               twin_need(&B[HROW], n, 8, "out rows") && twin_need(&B[HFACE], n, 4, "out faces") &&
+               twin_need(&B[HX], 3 * n, 8, "out x") && twin_need(&B[HN], 3 * n, 8, "out n") &&
+               twin_need(&B[HG], 3 * n, 8, "out g") && twin_need(&B[HDIR], 3 * n, 8, "out d") &&
+               twin_need(&B[HT], n, 8, "out t") && twin_need(&B[HFL], n, 1, "out flags");
+    if (!good && !PyErr_Occurred())
+        PyErr_SetString(PyExc_ValueError, "hits: o_stride must be 0 or 3, n >= 0");
+    return good;
+}
+
 /* hits(n, row0, o64, o_stride, d64, prim, u, v, tfar, fn, corners, kind, depth,
  *      out_idx, out_face, out_x, out_n, out_g, out_d, out_t, out_flags) -> m hits
  * o64 (n, 3), or (1, 3) with o_stride 0 (a camera's rays); out_idx int64: the hits' ray
@@ -125,40 +177,26 @@ static PyObject *hits(PyObject *self, PyObject *args)
 {
     (void)self;
     Py_ssize_t n, row0, ostride;
-    enum { O, D, PRIM, U, V, TF, FN, CORN, KIND, DEPTH, RROW, RFACE, RX, RN, RG, RD, RT, RFL,
-           NB };
-    Py_buffer B[NB] = {{0}};
+    Py_buffer B[HNB] = {{0}};
     if (!PyArg_ParseTuple(args, "nny*ny*y*y*y*y*y*y*y*w*w*w*w*w*w*w*w*w*", &n, &row0,
-                          &B[O], &ostride, &B[D], &B[PRIM], &B[U], &B[V], &B[TF],
-                          &B[FN], &B[CORN], &B[KIND], &B[DEPTH], &B[RROW], &B[RFACE], &B[RX],
-                          &B[RN], &B[RG], &B[RD], &B[RT], &B[RFL]))
+                          &B[HO], &ostride, &B[HD], &B[HPRIM], &B[HU], &B[HV], &B[HTF],
+                          &B[HFN], &B[HCORN], &B[HKIND], &B[HDEPTH], &B[HROW], &B[HFACE],
+                          &B[HX], &B[HN], &B[HG], &B[HDIR], &B[HT], &B[HFL]))
         return NULL;
-    Py_ssize_t nf = B[KIND].len;
-    Py_ssize_t nd = B[DEPTH].len / 8;
-    int good = (ostride == 0 || ostride == 3) && n >= 0 && twin_need(&B[O], ostride ? 3 * n : 3, 8, "origins") &&
-               twin_need(&B[D], 3 * n, 8, "dirs") && twin_need(&B[PRIM], n, 4, "primID") &&
-               twin_need(&B[U], n, 4, "u") && twin_need(&B[V], n, 4, "v") &&
-               twin_need(&B[TF], n, 4, "tfar") && twin_need(&B[FN], 3 * nf, 8, "face normals") &&
-               twin_need(&B[CORN], 9 * nf, 8, "corner normals") &&
-               twin_need(&B[RROW], n, 8, "out rows") && twin_need(&B[RFACE], n, 4, "out faces") &&
-               twin_need(&B[RX], 3 * n, 8, "out x") && twin_need(&B[RN], 3 * n, 8, "out n") &&
-               twin_need(&B[RG], 3 * n, 8, "out g") && twin_need(&B[RD], 3 * n, 8, "out d") &&
-               twin_need(&B[RT], n, 8, "out t") && twin_need(&B[RFL], n, 1, "out flags");
-    if (!good) {
-        if (!PyErr_Occurred())
-            PyErr_SetString(PyExc_ValueError, "hits: o_stride must be 0 or 3, n >= 0");
-        release(B, NB);
+    if (!hits_sizes_ok(B, n, ostride)) {
+        release(B, HNB);
         return NULL;
     }
-    const double *o = B[O].buf, *dd = B[D].buf, *fn = B[FN].buf, *cn = B[CORN].buf;
-    const int32_t *prim = B[PRIM].buf;
-    const float *ub = B[U].buf, *vb = B[V].buf, *tb = B[TF].buf;
-    const uint8_t *kind = B[KIND].buf;
-    double *depth = B[DEPTH].len ? B[DEPTH].buf : NULL;
-    int64_t *rrow = B[RROW].buf;
-    int32_t *rface = B[RFACE].buf;
-    double *rx = B[RX].buf, *rn = B[RN].buf, *rg = B[RG].buf, *rd = B[RD].buf, *rt = B[RT].buf;
-    uint8_t *rfl = B[RFL].buf;
+    Py_ssize_t nf = B[HKIND].len, nd = B[HDEPTH].len / 8;
+    const double *o = B[HO].buf, *dd = B[HD].buf, *fn = B[HFN].buf, *cn = B[HCORN].buf;
+    const int32_t *prim = B[HPRIM].buf;
+    const float *ub = B[HU].buf, *vb = B[HV].buf, *tb = B[HTF].buf;
+    const uint8_t *kind = B[HKIND].buf;
+    double *depth = B[HDEPTH].len ? B[HDEPTH].buf : NULL;
+    int64_t *rrow = B[HROW].buf;
+    int32_t *rface = B[HFACE].buf;
+    double *rx = B[HX].buf, *rn = B[HN].buf, *rg = B[HG].buf, *rd = B[HDIR].buf, *rt = B[HT].buf;
+    uint8_t *rfl = B[HFL].buf;
     Py_ssize_t m = 0;
     int bad_face = 0, bad_row = 0;
     Py_BEGIN_ALLOW_THREADS
@@ -178,37 +216,15 @@ static PyObject *hits(PyObject *self, PyObject *args)
             bad_face = 1;
             break;
         }
-        const double *d = dd + 3 * i, *oi = o + ostride * i, *ng = fn + 3 * f;
+        const double *d = dd + 3 * i, *oi = o + ostride * i;
         double t = (double)tb[i];
-        double *x = rx + 3 * m, *ns = rn + 3 * m, *gv = rg + 3 * m;
         for (int k = 0; k < 3; k++) {
-            x[k] = oi[k] + t * d[k];
+            rx[3 * m + k] = oi[k] + t * d[k];
             rd[3 * m + k] = d[k];
         }
-        int front = ng[0] * d[0] + ng[1] * d[1] + ng[2] * d[2] <= 0.0;
-        double sgn = front ? 1.0 : -1.0;
-        for (int k = 0; k < 3; k++) {
-            gv[k] = ng[k] * sgn;
-            ns[k] = gv[k];
-        }
         uint8_t kf = kind[f];
-        if (kf & F_SMOOTH) {
-            double u = (double)ub[i], v = (double)vb[i];
-            double w0 = 1.0 - u - v;
-            const double *c = cn + 9 * f;
-            double s[3];
-            for (int k = 0; k < 3; k++)
-                s[k] = w0 * c[k] + u * c[3 + k] + v * c[6 + k];
-            double n2 = s[0] * s[0] + s[1] * s[1] + s[2] * s[2];
-            double inv = 1.0 / sqrt(n2 > 0 ? n2 : 1.0);
-            for (int k = 0; k < 3; k++)
-                s[k] = s[k] * inv * sgn;
-            /* at silhouettes an interpolated normal can face away from the eye: keep the
-             * face's */
-            if (s[0] * d[0] + s[1] * d[1] + s[2] * d[2] < 0.0)
-                for (int k = 0; k < 3; k++)
-                    ns[k] = s[k];
-        }
+        int front = hit_normals(fn + 3 * f, kf, cn + 9 * f, (double)ub[i], (double)vb[i], d,
+                                rg + 3 * m, rn + 3 * m);
         rrow[m] = (int64_t)i;
         rface[m] = f;
         rt[m] = t;
@@ -219,7 +235,7 @@ static PyObject *hits(PyObject *self, PyObject *args)
         m++;
     }
     Py_END_ALLOW_THREADS
-    release(B, NB);
+    release(B, HNB);
     if (bad_face || bad_row) {
         PyErr_SetString(PyExc_ValueError, bad_face ? "hits: face index out of range"
                                                    : "hits: row out of range");
@@ -436,6 +452,114 @@ static PyObject *gel_blocked(PyObject *self, PyObject *args)
     return PyLong_FromSsize_t(k);
 }
 
+/* what the pairs pass reads of a batch of hits, and writes per pair */
+typedef struct {
+    Py_ssize_t m, nf, cap;
+    const double *x, *n, *g, *d, *ks, *ns, *c;
+    const int32_t *face;
+    const uint8_t *fl;
+    int phong;
+    double eps;
+    int32_t *ph, *pl;
+    double *pe, *pg;
+} pair_batch;
+
+/* hits p0 .. p0 + nb that may be lit by lamp lp, the cheap tests without branches
+ * (reflecting side, N.L > 0, the Warn kernel's front stage: behind the lamp, outside a hard
+ * cone): their indices kp, N.(q - x) in kc and the kernel's geometry gm; returns how many */
+static int front_block(const pair_batch *J, const twin_warn_lamp *lp, Py_ssize_t p0,
+                       Py_ssize_t nb, twin_warn_geom *gm, int32_t *kp, double *kc)
+{
+    const double *q = lp->pos;
+    int kept = 0;
+    for (Py_ssize_t k = 0; k < nb; k++) {
+        const Py_ssize_t p = p0 + k;
+        const double *x = J->x + 3 * p, *nv = J->n + 3 * p;
+        double cs = nv[0] * (q[0] - x[0]) + nv[1] * (q[1] - x[1]) + nv[2] * (q[2] - x[2]);
+        kp[kept] = (int32_t)p;
+        kc[kept] = cs;
+        /* facing away; at the lamp itself v = 0: unlit */
+        kept += ((J->fl[p] & H_OK) != 0) & (cs > 0) & twin_warn_front(lp, x, NULL, &gm[kept]);
+    }
+    return kept;
+}
+
+/* the pair of hit p (N.(q - x) = nq, front-stage geometry gm) and lamp l at E_perp = ep
+ * [lx]: E = E_perp cos, and the specular term k_s s E_perp, written at pair index i */
+static void store_pair(const pair_batch *J, const twin_warn_lamp *lp, const twin_warn_geom *gm,
+                       int32_t p, double nq, int32_t l, double ep, Py_ssize_t i)
+{
+    const double *q = lp->pos, *x = J->x + 3 * p, *nv = J->n + 3 * p;
+    double v[3] = {q[0] - x[0], q[1] - x[1], q[2] - x[2]};
+    double d2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
+    /* |x - q| from the kernel's front stage, unless it floored d² at the lamp */
+    double dist = gm->d2 == d2 ? gm->d : sqrt(d2), inv_dist = 1.0 / dist;
+    double cs = nq * inv_dist;
+    if (cs > 1.0)
+        cs = 1.0;
+    double spec = 0.0;
+    int32_t f = J->face[p];
+    if ((J->fl[p] & F_SHINY) && f >= 0 && f < J->nf && J->ks[f] > 0) {
+        double L[3] = {v[0] * inv_dist, v[1] * inv_dist, v[2] * inv_dist};
+        const double *dp = J->d + 3 * p;
+        double V[3] = {-dp[0], -dp[1], -dp[2]};
+        spec = J->ks[f] * specular(nv, L, V, J->ns[f], J->phong) * ep;
+    }
+    J->ph[i] = p;
+    J->pl[i] = l;
+    J->pe[i] = ep * cs;
+    J->pg[i] = spec;
+}
+
+/* every lit pair of lamp l (output out_l) over the batch, appended at *np_, block by block:
+ * the front tests gathered, then the Warn kernel's costly stage and the pair's terms on the
+ * kept hits only; returns 0, or 2 when the pair buffers are full */
+static int lamp_pairs(const pair_batch *J, const twin_warn_lamp *lp, int32_t l, double out_l,
+                      Py_ssize_t *np_)
+{
+    for (Py_ssize_t p0 = 0; p0 < J->m; p0 += PAIR_BLOCK) {
+        const Py_ssize_t nb = J->m - p0 < PAIR_BLOCK ? J->m - p0 : PAIR_BLOCK;
+        twin_warn_geom gm[PAIR_BLOCK];
+        int32_t kp[PAIR_BLOCK];
+        double kc[PAIR_BLOCK];
+        int kept = front_block(J, lp, p0, nb, gm, kp, kc);
+        for (int j = 0; j < kept; j++) {
+            double ep = twin_warn_tail(lp, &gm[j], 0) * out_l; /* E_perp [lx] */
+            if (!(ep > 0))
+                continue;
+            if (*np_ >= J->cap)
+                return 2;
+            store_pair(J, lp, &gm[j], kp[j], kc[j], l, ep, (*np_)++);
+        }
+    }
+    return 0;
+}
+
+enum { PX, PN, PG_, PD, PFACE, PFL, PPACK, PORD, POUT, PKS, PNS, PCEN, PPH, PPL, PPE, PPG,
+       PO32, PD32, PT32, PLEND, PNB };
+
+/* the sizes of pairs()'s buffers, checked against m hits, the lamps and the faces (a
+ * Python error set and 0 when one is wrong) */
+static int pairs_sizes_ok(Py_buffer *B, Py_ssize_t m, Py_ssize_t n_hard)
+{
+    Py_ssize_t nl = B[POUT].len / 8, nf = B[PKS].len / 8, cap = B[PPH].len / 4;
+    int good = m >= 0 && n_hard >= 0 && n_hard <= nl && twin_need(&B[PX], 3 * m, 8, "x") &&
+               twin_need(&B[PN], 3 * m, 8, "n") && twin_need(&B[PG_], 3 * m, 8, "g") &&
+               twin_need(&B[PD], 3 * m, 8, "d") && twin_need(&B[PFACE], m, 4, "face") &&
+               twin_need(&B[PFL], m, 1, "flags") &&
+               twin_need(&B[PPACK], nl * TWIN_WARN_K, 8, "packed lamps") &&
+               twin_need(&B[PORD], nl, 4, "order") &&
+               twin_need(&B[PNS], nf, 8, "n_s") && twin_need(&B[PCEN], 3, 8, "center") &&
+               twin_need(&B[PPL], cap, 4, "pair lamps") && twin_need(&B[PPE], cap, 8, "pair E") &&
+               twin_need(&B[PPG], cap, 8, "pair spec") && twin_need(&B[PLEND], nl, 8, "lamp_end");
+    if (good && n_hard > 0)
+        good = twin_need(&B[PO32], 3 * cap, 4, "o32") && twin_need(&B[PD32], 3 * cap, 4, "d32") &&
+               twin_need(&B[PT32], cap, 4, "t32");
+    if (!good && !PyErr_Occurred())
+        PyErr_SetString(PyExc_ValueError, "pairs: bad sizes");
+    return good;
+}
+
 /* pairs(m, x, n, g, d, face, flags, packed, order, n_hard, output, ks, ns, phong, eps,
  *       center, out_hit, out_lamp, out_e, out_g, o32, d32, t32, lamp_end) -> n_pairs
  * packed (L, TWIN_WARN_K): the lamps (LampPack.packed), E_perp from warn_kernel.h at each
@@ -448,43 +572,25 @@ static PyObject *pairs(PyObject *self, PyObject *args)
     Py_ssize_t m, n_hard;
     int phong;
     double eps;
-    enum { X, N, G, D, FACE, FL, PACK, ORD, OUT, KS, NS, CEN, PH, PL, PE, PG, O32, D32, T32,
-           LEND, NB };
-    Py_buffer B[NB] = {{0}};
-    if (!PyArg_ParseTuple(args, "ny*y*y*y*y*y*y*y*ny*y*y*idy*w*w*w*w*w*w*w*w*", &m, &B[X],
-                          &B[N], &B[G], &B[D], &B[FACE], &B[FL], &B[PACK], &B[ORD], &n_hard,
-                          &B[OUT], &B[KS], &B[NS], &phong, &eps, &B[CEN], &B[PH], &B[PL],
-                          &B[PE], &B[PG], &B[O32], &B[D32], &B[T32], &B[LEND]))
+    Py_buffer B[PNB] = {{0}};
+    if (!PyArg_ParseTuple(args, "ny*y*y*y*y*y*y*y*ny*y*y*idy*w*w*w*w*w*w*w*w*", &m, &B[PX],
+                          &B[PN], &B[PG_], &B[PD], &B[PFACE], &B[PFL], &B[PPACK], &B[PORD],
+                          &n_hard, &B[POUT], &B[PKS], &B[PNS], &phong, &eps, &B[PCEN], &B[PPH],
+                          &B[PPL], &B[PPE], &B[PPG], &B[PO32], &B[PD32], &B[PT32], &B[PLEND]))
         return NULL;
-    Py_ssize_t nl = B[OUT].len / 8, nf = B[KS].len / 8;
-    Py_ssize_t cap = B[PH].len / 4;
-    int good = m >= 0 && n_hard >= 0 && n_hard <= nl && twin_need(&B[X], 3 * m, 8, "x") &&
-               twin_need(&B[N], 3 * m, 8, "n") && twin_need(&B[G], 3 * m, 8, "g") &&
-               twin_need(&B[D], 3 * m, 8, "d") && twin_need(&B[FACE], m, 4, "face") &&
-               twin_need(&B[FL], m, 1, "flags") &&
-               twin_need(&B[PACK], nl * TWIN_WARN_K, 8, "packed lamps") &&
-               twin_need(&B[ORD], nl, 4, "order") &&
-               twin_need(&B[NS], nf, 8, "n_s") && twin_need(&B[CEN], 3, 8, "center") &&
-               twin_need(&B[PL], cap, 4, "pair lamps") && twin_need(&B[PE], cap, 8, "pair E") &&
-               twin_need(&B[PG], cap, 8, "pair spec") && twin_need(&B[LEND], nl, 8, "lamp_end");
-    if (good && n_hard > 0)
-        good = twin_need(&B[O32], 3 * cap, 4, "o32") && twin_need(&B[D32], 3 * cap, 4, "d32") &&
-               twin_need(&B[T32], cap, 4, "t32");
-    if (!good) {
-        if (!PyErr_Occurred())
-            PyErr_SetString(PyExc_ValueError, "pairs: bad sizes");
-        release(B, NB);
+    if (!pairs_sizes_ok(B, m, n_hard)) {
+        release(B, PNB);
         return NULL;
     }
-    const double *X_ = B[X].buf, *N_ = B[N].buf, *G_ = B[G].buf, *D_ = B[D].buf;
-    const int32_t *face = B[FACE].buf, *order = B[ORD].buf;
-    const uint8_t *fl = B[FL].buf;
-    const double *packed = B[PACK].buf, *output = B[OUT].buf;
-    const double *ks = B[KS].buf, *nsb = B[NS].buf, *c = B[CEN].buf;
-    int32_t *ph = B[PH].buf, *plmp = B[PL].buf;
-    double *pe = B[PE].buf, *pg = B[PG].buf;
-    float *o32 = B[O32].buf, *d32 = B[D32].buf, *t32 = B[T32].buf;
-    int64_t *lend = B[LEND].buf;
+    Py_ssize_t nl = B[POUT].len / 8;
+    const pair_batch J = {m, B[PKS].len / 8, B[PPH].len / 4, B[PX].buf, B[PN].buf, B[PG_].buf,
+                          B[PD].buf, B[PKS].buf, B[PNS].buf, B[PCEN].buf, B[PFACE].buf,
+                          B[PFL].buf, phong, eps, B[PPH].buf, B[PPL].buf, B[PPE].buf,
+                          B[PPG].buf};
+    const int32_t *order = B[PORD].buf;
+    const double *packed = B[PPACK].buf, *output = B[POUT].buf;
+    float *o32 = B[PO32].buf, *d32 = B[PD32].buf, *t32 = B[PT32].buf;
+    int64_t *lend = B[PLEND].buf;
     Py_ssize_t np_ = 0;
     int bad = 0;
     Py_BEGIN_ALLOW_THREADS
@@ -495,66 +601,14 @@ static PyObject *pairs(PyObject *self, PyObject *args)
             bad = 1;
             break;
         }
-        const double *q = lp.pos;
-        double out_l = output[l];
-        int rays = oi < n_hard;
         const Py_ssize_t start = np_;
-        for (Py_ssize_t p0 = 0; p0 < m && !bad; p0 += PAIR_BLOCK) {
-            /* a block of hits: the cheap tests without branches (reflecting side, N.L > 0,
-             * the Warn kernel's front stage: behind the lamp, outside a hard cone), the kept
-             * ones gathered, then the costly stage and the pair's terms on those only */
-            const Py_ssize_t nb = m - p0 < PAIR_BLOCK ? m - p0 : PAIR_BLOCK;
-            twin_warn_geom gm[PAIR_BLOCK];
-            int32_t kp[PAIR_BLOCK];
-            double kc[PAIR_BLOCK];
-            int kept = 0;
-            for (Py_ssize_t k = 0; k < nb; k++) {
-                const Py_ssize_t p = p0 + k;
-                const double *x = X_ + 3 * p, *nv = N_ + 3 * p;
-                double cs = nv[0] * (q[0] - x[0]) + nv[1] * (q[1] - x[1]) + nv[2] * (q[2] - x[2]);
-                kp[kept] = (int32_t)p;
-                kc[kept] = cs;
-                /* facing away; at the lamp itself v = 0: unlit */
-                kept += ((fl[p] & H_OK) != 0) & (cs > 0) & twin_warn_front(&lp, x, NULL, &gm[kept]);
-            }
-            for (int j = 0; j < kept; j++) {
-                const int32_t p = kp[j];
-                double ep = twin_warn_tail(&lp, &gm[j], 0) * out_l; /* E_perp [lx] */
-                if (!(ep > 0))
-                    continue;
-                if (np_ >= cap) {
-                    bad = 2;
-                    break;
-                }
-                const double *x = X_ + 3 * p, *nv = N_ + 3 * p;
-                double v[3] = {q[0] - x[0], q[1] - x[1], q[2] - x[2]};
-                double d2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
-                /* |x - q| from the kernel's front stage, unless it floored d² at the lamp */
-                double dist = gm[j].d2 == d2 ? gm[j].d : sqrt(d2), inv_dist = 1.0 / dist;
-                double cs = kc[j] * inv_dist;
-                if (cs > 1.0)
-                    cs = 1.0;
-                double spec = 0.0;
-                int32_t f = face[p];
-                if ((fl[p] & F_SHINY) && f >= 0 && f < nf && ks[f] > 0) {
-                    double L[3] = {v[0] * inv_dist, v[1] * inv_dist, v[2] * inv_dist};
-                    const double *dp = D_ + 3 * p;
-                    double V[3] = {-dp[0], -dp[1], -dp[2]};
-                    spec = ks[f] * specular(nv, L, V, nsb[f], phong) * ep;
-                }
-                ph[np_] = p;
-                plmp[np_] = l;
-                pe[np_] = ep * cs;
-                pg[np_] = spec;
-                np_++;
-            }
-        }
-        if (rays) /* the float32 shadow rays of this lamp's pairs, in a loop of its own */
-            shadow_rays(start, np_, ph, X_, G_, q, eps, c, o32, d32, t32);
+        bad = lamp_pairs(&J, &lp, l, output[l], &np_);
+        if (oi < n_hard) /* the float32 shadow rays of this lamp's pairs, in a loop of its own */
+            shadow_rays(start, np_, J.ph, J.x, J.g, lp.pos, eps, J.c, o32, d32, t32);
         lend[oi] = np_;
     }
     Py_END_ALLOW_THREADS
-    release(B, NB);
+    release(B, PNB);
     if (bad) {
         PyErr_SetString(PyExc_ValueError, bad == 1 ? "pairs: bad lamp index or packed lamp row"
                                                    : "pairs: pair buffers too small");
