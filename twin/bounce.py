@@ -22,8 +22,10 @@ R_k,c ≤ T_k,c q_c/(1 − q_c) (``rgb_tail``; exact in the integrating sphere, 
 T_j = E_d ρ^j, and an over-estimate where reflectances differ). It can be fooled only by
 light that has not settled: a receiver that sees only unlit surfaces (under a table) has
 T_1 = 0 and its light arrives from the second bounce on, so a bound after one bounce says
-0. Each channel decays with its own q_c: a set of ρ = (0.9, 0.1, 0.1) keeps 0.9^k of its red
-light after k bounces, however dark its luminance-weighted reflectance is.
+0. With ``lookahead`` the bound comes from one more bounce, traced but not gathered:
+R_k,c ≤ T_k+1,c/(1 − q_c), which sees the table's second bounce (one bounce more of
+cost). Each channel decays with its own q_c: a set of ρ = (0.9, 0.1, 0.1) keeps 0.9^k of
+its red light after k bounces, however dark its luminance-weighted reflectance is.
 
 **Bounces.** ``bounces=k`` follows exactly k bounces (``rgb`` is the k-bounce sum, biased
 low by the remainder, which ``rgb_tail`` bounds). ``bounces=None`` is unbiased: every path
@@ -246,13 +248,14 @@ def _result(paths: _Paths, n_r: int, bounces: int, tail: np.ndarray,
 def indirect(points: np.ndarray, normals: np.ndarray, pack: LampPack, mesh: Mesh,
              caster: RayCaster, occ: Occluders, eps: float, samples: int = 256,
              bounces: int | None = None, tolerance: float = ROULETTE_SHARE, seed: int = 0,
-             direct: np.ndarray | None = None) -> BounceResult:
+             direct: np.ndarray | None = None, lookahead: bool = False) -> BounceResult:
     """Indirect illuminance [lx] at receivers ``points`` (N, 3) [m] of unit ``normals``.
 
     ``caster`` casts against all of ``mesh``; ``occ`` answers shadow rays; ``eps`` [m] the
     ray offset; ``samples`` paths per receiver; ``bounces`` k, or None: unbiased, Russian
     roulette once a receiver's remainder bound is below ``tolerance`` [1] of its light,
-    ``direct`` (N,) [lx] plus what was gathered (see the module notes).
+    ``direct`` (N,) [lx] plus what was gathered (see the module notes); ``lookahead``: with
+    ``bounces`` k, bound the rest from one more bounce, traced but not gathered.
     """
     p = np.asarray(points, float)
     nr = np.asarray(normals, float)
@@ -286,4 +289,21 @@ def indirect(points: np.ndarray, normals: np.ndarray, pack: LampPack, mesh: Mesh
         if len(paths.alive) == 0:
             tail = zero
             break
+    if lookahead and not auto and done == kmax > 0:
+        tail = _lookahead_tail(paths, v, mesh, caster, pack, occ, eps, rng, q)
     return _result(paths, n_r, done, tail, bool(switched.any()))
+
+
+def _lookahead_tail(paths: _Paths, v: _Vertex, mesh: Mesh, caster: RayCaster, pack: LampPack,
+                    occ: Occluders, eps: float, rng: np.random.Generator,
+                    q: np.ndarray) -> np.ndarray:
+    """(n_r, 3) bound [lx] on the light after the last bounce, from the next one's light
+    T_{k+1} (traced, not gathered): T_{k+1}/(1 − q)."""
+    n_r = len(paths.rcv) // paths.s
+    _onward(paths, v, np.zeros(len(v.idx), bool), eps, rng)
+    if len(paths.alive) == 0:
+        return np.zeros((n_r, 3))
+    w = _meet(paths, mesh, caster)
+    nxt = paths.beta[w.idx] * w.rho * direct_rgb(w.x, w.ns, pack, occ, eps)
+    t = _per_receiver(paths, w.idx, nxt, n_r)
+    return t + tail_bound(t, q)

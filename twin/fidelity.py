@@ -23,7 +23,8 @@ the indirect illuminance is added. ``lux_err`` [lx] = ``lux_err_stat`` +
 on the bounce light not gathered, LUMA · R with R per RGB channel (:func:`twin.bounce.
 tail_bound`: T_k q_c/(1 − q_c) after the last bounce k, q_c = max (ρ_c + k_t,c) over the
 set); the truncation part is 0 where Russian roulette ended every path, and with
-``bounces=k`` it is what the k bounces leave out (the value is the k-bounce sum).
+``bounces=k`` it is what the k bounces leave out (the value is the k-bounce sum), bounded
+from one more bounce traced for it, T_k+1/(1 − q_c).
 
 With a tolerance ε (relative), the chooser (:func:`predict_at_fidelity` with
 ``tolerance``) decides per lamp–target pair and per scene:
@@ -387,7 +388,7 @@ def _bounce(st: _Setup, occ: Occluders, rgb_dir: np.ndarray, bounces: int | None
     if st.tolerance is None:
         s = int(bounce_samples or 4 * st.samples)
         res = indirect(st.pts, st.nrm, st.pack, st.mesh, every, occ, st.eps, s, bounces,
-                       ROULETTE_SHARE, st.seed, direct)
+                       ROULETTE_SHARE, st.seed, direct, lookahead=True)
         return res, [_bounce_text(res, bounces, direct, q_text)]
     need, text = _bounce_pilot(st, occ, every, direct, q, q_text)
     if not need:

@@ -18,7 +18,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--fidelity", choices=("direct", "shadows", "soft", "bounce"),
                    help="model level (with --tolerance: the highest level allowed)")
     p.add_argument("--samples", type=int, metavar="N", help="disc samples per lamp-target pair")
-    p.add_argument("--bounces", metavar="K", help="diffuse bounces (an integer, or 'auto')")
+    p.add_argument("--bounces", metavar="K",
+                   help="diffuse bounces: an integer k (exactly k; lux_err_truncation bounds "
+                        "the rest) or 'auto' (unbiased; the default)")
     p.add_argument("--tolerance", type=float, metavar="REL",
                    help="relative tolerance: model only what this scene requires to meet it")
     p.add_argument("--explain", action="store_true", help="say what was modelled and why")

@@ -80,3 +80,20 @@ def test_light_under_a_table_arrives_at_the_second_bounce():
     assert auto.choices["bounces"] >= 2 and auto.lux[0] > 4 * auto.lux_err[0] > 0
     assert abs(auto.lux[0] - many.lux[0]) <= 4 * np.hypot(auto.lux_err[0], many.lux_err[0]) \
         + 0.02 * many.lux[0]
+
+
+def test_one_bounce_under_a_table_shows_what_it_leaves_out():
+    """--bounces 1 under the table gathers 0 lx: its light starts at the second bounce. The
+    error bar must still hold the rest (the bound comes from one more bounce, traced for it),
+    not claim 0 from the first bounce's 0."""
+    grey = g.SurfaceMaterial(reflectance=(0.5,) * 3)
+    floor = g.quad((40.0, 40.0), grey)
+    top = g.transformed(g.box((2.0, 2.0, 0.05), grey), g.transform_matrix((0.0, 0.0, 0.75)))
+    mesh = g.combine([floor, top])
+    lamp = Lamp("l", (0.0, 0.0, 3.0), (0.0, 0.0, -1.0), 1000.0, concentration=0.0)
+    sc = Scene((lamp,), (Target("under", (0.0, 0.0, 0.0)),))
+    one = predict_at_fidelity(sc, mesh, "bounce", bounces=1, bounce_samples=256)
+    many = predict_at_fidelity(sc, mesh, "bounce", bounces=12, bounce_samples=1024, seed=5)
+    assert one.lux[0] == 0.0 and many.lux[0] > 0
+    assert one.lux_err_truncation[0] >= many.lux[0] - 3.0 * many.lux_err[0]
+    assert abs(many.lux[0] - one.lux[0]) <= 3.0 * one.lux_err[0]

@@ -147,12 +147,13 @@ def test_rig_predict_meets_the_exact_answer(tmp_path, capsys, name, options):
 @pytest.mark.parametrize("k", [3, 30])
 def test_asked_bounces_show_their_truncation_in_the_error_bar(tmp_path, capsys, name, k):
     """--bounces k: the value is the k-bounce sum and lux_err_truncation bounds the rest —
-    in the sphere it *is* the rest (T_k q/(1 − q) with q = ρ per channel), so it is checked
+    in the sphere it *is* the rest (T_k+1/(1 − q) with q = ρ per channel), so it is checked
     against the exact remainder (the saturated set is still 4 % short after 30 bounces)."""
     rho, kind = SPHERES[name]
     scale = area_ratio(sphere_mesh(rho))
     exact = exact_lux(rho, kind) * scale
-    t = predict_json(tmp_path, capsys, rho, kind, "--bounces", str(k))
+    # 1024 paths: the bound comes from bounce k + 1's light, itself sampled
+    t = predict_json(tmp_path, capsys, rho, kind, "--bounces", str(k), "--samples", "256")
     gathered = exact_lux(rho, kind, last=k) * scale
     remainder = exact - gathered
     assert t["lux"] == pytest.approx(gathered, rel=0.01, abs=3 * t["lux_err_stat"])
