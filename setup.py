@@ -16,6 +16,7 @@ NATIVE = {
     "twin._native.warn": ["twin/_native/warn.c"],
     "twin._native.rays": ["twin/_native/rays.c"],
     "twin._native.shade": ["twin/_native/shade.c"],
+    "twin._native.plan": ["twin/_native/plan.c"],
 }
 
 setup(

@@ -1,42 +1,60 @@
-"""Benchmark of the planner: variable projection vs. a naive all-parameter search.
+"""Benchmark of the planner: today's planner against the one it replaced, in the same run.
 
 A rig of L lamps (a grid 5 m up, Warn beams, hard-edged cones and four barn doors each, all
 movable) over T targets: 80% on the acting area (500 lx wished, a uniformity group), 20% on
-the cyc wall behind (spill ≤ 30 lx, hard). Reported: time to solution and the objective
-reached (Σ soft φ² + 1e6 Σ hard φ², same soft-edge model for both), for
+the cyc wall behind (spill ≤ 30 lx, hard); and configs/studio-set.toml as a live console
+plans it (the config loaded once, then one library call per plan, with its set's shadows).
 
-* plan      — twin.plan.plan: exact output solve inside L-BFGS-B over the geometry
-              (analytic envelope gradient), 3 deterministic starts × 3 softness stages,
-              then snapping and the exact final solve;
-* baseline  — scipy.optimize.minimize (L-BFGS-B) over outputs and geometry at once with
-              numeric (2-point) gradients, from the same start, until it converges or
-              has run --baseline-factor times the planner's time; the time at which it
-              first reaches the planner's objective is reported;
+* new       — twin.plan.plan as it is in this tree;
+* before    — the planner of commit --before (default 681ccb1, the last one before the
+              speed-up), extracted from git into a temporary package and run on the same
+              kernels, interleaved with the new one (before, new, new, before, ...);
 
-in the same run, and how the planner's time grows with lamps and with targets.
+Reported per case: the median time of each over --repeat runs and their ratio; the objective
+each reached (``fun``: Σ soft φ² at the final, snapped settings with the real edges, and
+``search``: Σ (m φ)² at the final geometry with the search's soft edges and the best
+outputs, the same function for both); outer iterations and light evaluations; and the cost of
+one light evaluation (the matrix A(θ) and its knob derivatives) against the Warn kernel's
+time for the same (probe, lamp) pairs.
 
-    python benchmarks/plan.py            # full table (about 10 minutes on 2 busy cores)
-    python benchmarks/plan.py --quick    # smaller sizes
+``--naive`` adds the old comparison: scipy.optimize.minimize (L-BFGS-B) over outputs and
+geometry at once with numeric gradients, from the same start, for up to --naive-factor times
+the planner's time (minutes).
+
+    python benchmarks/plan.py            # 24 × 2000, 12 × 500, studio-set (a few minutes)
+    python benchmarks/plan.py --quick    # 12 × 500 and studio-set only
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import math
+import statistics
+import subprocess
+import sys
+import tempfile
 import time
+from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 from scipy.optimize import minimize
 
+from twin.blas import one_blas_thread
+from twin.illuminance import pack_lamps, unit_contributions
 from twin.plan import Brief, LampFreedom, LuxWish, Spill, Uniformity, plan
 from twin.plan.matrix import contribution_matrix
 from twin.plan.search import Problem
 from twin.plan.solve import hinge
 from twin.scene import Doors, Lamp, Scene, Target
+from twin.setcache import forget
 
+ROOT = Path(__file__).resolve().parent.parent
 DOORS = tuple((math.radians(a), math.radians(b)) for a, b in
               ((-50, 0), (0, 50), (-50, 0), (0, 50)))
 CONE = (math.radians(8.0), math.radians(40.0))
+BEFORE = "681ccb1"
 
 
 def rig(n_lamps: int, n_targets: int) -> tuple[Scene, Brief]:
@@ -72,38 +90,152 @@ def rig(n_lamps: int, n_targets: int) -> tuple[Scene, Brief]:
     return Scene(tuple(lamps), tuple(targets)), brief
 
 
-def objective(pb: Problem, theta: np.ndarray, o: np.ndarray) -> float:
-    """Σ (mult φ)² at (θ, o) with the planning soft edges (the search's model)."""
+def load_before(commit: str):
+    """The planner package twin.plan of ``commit``, imported as its own package (its brief
+    module is today's, so that both planners read the same Brief objects)."""
+    files = subprocess.run(["git", "-C", str(ROOT), "ls-tree", "--name-only", commit,
+                            "twin/plan/"], check=True, capture_output=True, text=True).stdout
+    name = f"twin_plan_{commit[:7]}"
+    pkg = Path(tempfile.mkdtemp(prefix="plan-before-")) / name
+    pkg.mkdir()
+    for path in files.split():
+        text = subprocess.run(["git", "-C", str(ROOT), "show", f"{commit}:{path}"],
+                              check=True, capture_output=True, text=True).stdout
+        text = text.replace("twin.plan.brief", "TWIN_PLAN_BRIEF").replace("twin.plan.", f"{name}.")
+        (pkg / Path(path).name).write_text(text.replace("TWIN_PLAN_BRIEF", "twin.plan.brief"))
+    sys.path.insert(0, str(pkg.parent))
+    return importlib.import_module(name)
+
+
+def search_objective(pb: Problem, settings: dict) -> float:
+    """Σ (mult φ)² at the settings' geometry with the search's soft edges and the best
+    (penalised) outputs there: the function both planners' searches minimise."""
+    theta = np.array([settings[pb.scene.lamps[k.lamp].name].cone if k.field == "cone" else
+                      settings[pb.scene.lamps[k.lamp].name].doors.limits()[k.index]
+                      for k in pb.knobs])
     A = contribution_matrix(pb.lamps_at(theta, pb.brief.plan_soft), pb.probes)
+    pb._x = np.clip(pb.o0[pb.free], pb.lb, pb.ub)
+    o, _ = pb.solve_outputs(A, exact=False)
     M, d = pb.rows.system(A, pb.probes.ambient)
     ph = pb.mult * hinge(M @ o - d, pb.rows.kind)
     return float(ph @ ph)
 
 
-def run_plan(scene: Scene, brief: Brief) -> tuple[float, float, object]:
-    t0 = time.perf_counter()
-    res = plan(scene, brief)
-    dt = time.perf_counter() - t0
+def best_of(fn: Callable[[], object], n: int = 20) -> float:
+    """The shortest of ``n`` timed calls of ``fn`` [s]."""
+    out = math.inf
+    for _ in range(n):
+        t0 = time.perf_counter()
+        fn()
+        out = min(out, time.perf_counter() - t0)
+    return out
+
+
+def light_cost(scene: Scene, brief: Brief) -> tuple[float, float, int]:
+    """One light evaluation of the search (A(θ) and its knob derivatives) [s], the Warn
+    kernel's time for the same (probe, lamp) pairs [s], and the number of pairs."""
     pb = Problem(scene, brief)
-    theta = theta_of(pb, res.settings)
-    A = contribution_matrix(pb.lamps_at(theta, brief.plan_soft), pb.probes)
-    o, _ = pb.solve_outputs(A, exact=False)
-    return dt, objective(pb, theta, o), res
+    theta = pb.theta0
+    pack = pack_lamps(pb.lamps_at(theta, brief.plan_soft))
+    with one_blas_thread():
+        t_eval = best_of(lambda: pb.matrix(theta, brief.plan_soft, grad=True))
+    t_kernel = best_of(lambda: unit_contributions(pb.probes.points, pb.probes.normals, pack))
+    return t_eval, t_kernel, pb.probes.n * len(scene.lamps)
 
 
-def theta_of(pb: Problem, settings: dict) -> np.ndarray:
-    out = []
-    for k in pb.knobs:
-        st = settings[pb.scene.lamps[k.lamp].name]
-        out.append(st.cone if k.field == "cone" else st.doors.limits()[k.index])
-    return np.array(out)
+def studio_case() -> tuple[Callable, Callable, Callable]:
+    """configs/studio-set.toml: (new planner, old planner, cold new planner) calls."""
+    from rig.brief import brief_of
+    from rig.config import geometry_of, load_config
+
+    cfg = load_config(ROOT / "configs" / "studio-set.toml")
+    geo = geometry_of(cfg)
+    brief = brief_of(cfg)
+
+    def new():
+        try:
+            import rig
+
+            if hasattr(rig, "plan"):
+                return rig.plan(cfg)
+        except ImportError:
+            pass
+        return plan(cfg.scene, brief, geo, geo.fidelity)
+
+    def cold():
+        forget()
+        return new()
+
+    def make_old(before):
+        def old():
+            forget()  # the planner before built the set's occluders on every call
+            return before.plan(cfg.scene, brief, geo, geo.fidelity)
+        return old
+
+    return new, make_old, cold
 
 
-def run_baseline(scene: Scene, brief: Brief, seconds: float, target: float,
-                 ) -> tuple[float, float, float | None, int, str]:
+def interleaved(new: Callable, old: Callable, repeat: int) -> tuple[list, list, object, object]:
+    """Times [s] of ``repeat`` runs each, in the order old, new, new, old, ...; the last
+    results."""
+    t_new, t_old, r_new, r_old = [], [], None, None
+    for i in range(repeat):
+        order = (("old", old), ("new", new)) if i % 2 == 0 else (("new", new), ("old", old))
+        for which, fn in order:
+            t0 = time.perf_counter()
+            res = fn()
+            dt = time.perf_counter() - t0
+            if which == "new":
+                t_new.append(dt)
+                r_new = res
+            else:
+                t_old.append(dt)
+                r_old = res
+    return t_new, t_old, r_new, r_old
+
+
+def rig_case(before, n_l: int, n_t: int, repeat: int) -> dict:
+    scene, brief = rig(n_l, n_t)
+    t_new, t_old, r_new, r_old = interleaved(lambda: plan(scene, brief),
+                                             lambda: before.plan(scene, brief), repeat)
+    pb = Problem(scene, brief)
+    t_eval, t_kernel, pairs = light_cost(scene, brief)
+    return {"case": f"{n_l} lamps x {n_t} targets", "new": t_new, "old": t_old,
+            "r_new": r_new, "r_old": r_old, "s_new": search_objective(pb, r_new.settings),
+            "s_old": search_objective(pb, r_old.settings), "eval": t_eval,
+            "kernel": t_kernel, "pairs": pairs}
+
+
+def print_table(rows: list[dict], repeat: int) -> None:
+    print(f"\nmedian of {repeat} interleaved runs each (shared 2-core machine)")
+    print(f"{'case':<26} {'before s':>9} {'new s':>8} {'ratio':>6}   "
+          f"{'fun before':>11} {'fun new':>11}   {'search before':>13} {'search new':>11}   "
+          f"{'nit/nfev before':>15} {'nit/nfev new':>12}")
+    for r in rows:
+        mo, mn = statistics.median(r["old"]), statistics.median(r["new"])
+        ro, rn = r["r_old"], r["r_new"]
+        s_old = f"{r['s_old']:.6g}" if "s_old" in r else "-"
+        s_new = f"{r['s_new']:.6g}" if "s_new" in r else "-"
+        print(f"{r['case']:<26} {mo:>9.3f} {mn:>8.3f} {mo / mn:>5.1f}x   {ro.fun:>11.6g} "
+              f"{rn.fun:>11.6g}   {s_old:>13} {s_new:>11}   "
+              f"{f'{ro.nit}/{ro.nfev}':>15} {f'{rn.nit}/{rn.nfev}':>12}")
+    print("\none light evaluation of the search (A(θ) and ∂A/∂θ) against the Warn kernel for the "
+          "same pairs (best of 20)")
+    print(f"{'case':<26} {'pairs':>7} {'eval ms':>8} {'kernel ms':>10} {'eval/kernel':>11} "
+          f"{'plan ms/nfev':>12}")
+    for r in rows:
+        if "eval" not in r:
+            continue
+        per = 1e3 * statistics.median(r["new"]) / max(r["r_new"].nfev, 1)
+        print(f"{r['case']:<26} {r['pairs']:>7} {1e3 * r['eval']:>8.3f} "
+              f"{1e3 * r['kernel']:>10.3f} {r['eval'] / r['kernel']:>10.2f}x {per:>12.2f}")
+
+
+def run_naive(scene: Scene, brief: Brief, seconds: float, target: float,
+              ) -> tuple[float, float, float | None, str]:
     """minimize over (outputs, geometry) with 2-point numeric gradients, from the planner's
-    first start. Returns total time, best objective, time at which it first reached
-    ``target`` (None if never), iterations and scipy's message."""
+    first start: total time, best objective, time it first reached ``target`` (None if
+    never), scipy's message."""
     pb = Problem(scene, brief)
     n_o = int(pb.free.sum())
     x0 = np.concatenate([np.clip(pb.o0[pb.free], pb.lb, pb.ub), pb.theta0])
@@ -117,7 +249,10 @@ def run_baseline(scene: Scene, brief: Brief, seconds: float, target: float,
     def f(x: np.ndarray) -> float:
         o = pb.o0.copy()
         o[pb.free] = x[:n_o]
-        val = objective(pb, x[n_o:], o)
+        A = contribution_matrix(pb.lamps_at(x[n_o:], pb.brief.plan_soft), pb.probes)
+        M, d = pb.rows.system(A, pb.probes.ambient)
+        ph = pb.mult * hinge(M @ o - d, pb.rows.kind)
+        val = float(ph @ ph)
         now = time.perf_counter() - t0
         best["f"] = min(best["f"], val)
         if best["hit"] is None and val <= target * (1 + 1e-6):
@@ -129,48 +264,43 @@ def run_baseline(scene: Scene, brief: Brief, seconds: float, target: float,
     try:
         res = minimize(f, x0, method="L-BFGS-B", bounds=bounds,
                        options={"maxiter": 100000, "maxfun": 10**8})
-        msg, nit = str(res.message), int(res.nit)
+        msg = str(res.message)
     except Out:
-        msg, nit = f"stopped at the time cap {seconds:.0f} s", -1
-    return time.perf_counter() - t0, best["f"], best["hit"], nit, msg
+        msg = f"stopped at the time cap {seconds:.0f} s"
+    return time.perf_counter() - t0, best["f"], best["hit"], msg
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="smaller sizes")
-    ap.add_argument("--baseline-factor", type=float, default=12.0,
-                    help="stop the baseline after this many times the planner's time")
+    ap.add_argument("--quick", action="store_true", help="12 x 500 and studio-set only")
+    ap.add_argument("--repeat", type=int, default=3, help="interleaved runs per planner")
+    ap.add_argument("--before", default=BEFORE, help="git commit of the planner to compare")
+    ap.add_argument("--naive", action="store_true", help="also the all-parameter baseline")
+    ap.add_argument("--naive-factor", type=float, default=12.0,
+                    help="stop the naive baseline after this many times the planner's time")
     args = ap.parse_args()
-    n_l, n_t = (12, 500) if args.quick else (24, 2000)
-    scene, brief = rig(n_l, n_t)
-    print(f"rig: {n_l} lamps (cone + 4 doors + level each: {6 * n_l} parameters), "
-          f"{n_t} targets ({len(brief.wishes)} wishes)")
-    t_p, f_p, res = run_plan(scene, brief)
-    cap = args.baseline_factor * t_p
-    t_b, f_b, hit, nit_b, msg_b = run_baseline(scene, brief, cap, f_p)
-    print()
-    print(f"{'method':<10} {'time s':>9} {'objective':>12}  notes")
-    print(f"{'plan':<10} {t_p:>9.2f} {f_p:>12.6g}  {res.nit} outer iterations, "
-          f"{res.nfev} light evaluations")
-    print(f"{'baseline':<10} {t_b:>9.2f} {f_b:>12.6g}  {msg_b[:70]}")
-    reach = (f"reached the plan's objective after {hit:.1f} s: speed-up {hit / t_p:.1f}x"
-             if hit is not None else
-             f"never reached the plan's objective within {t_b:.0f} s: speed-up > "
-             f"{t_b / t_p:.1f}x at an equal objective")
-    print(f"baseline {reach}; objective plan/baseline {f_p / f_b if f_b else math.inf:.3g}")
-    print()
-    print("growth of the planner's time")
-    print(f"{'lamps':>6} {'targets':>8} {'time s':>8} {'ms/eval':>11} {'outer its':>9} "
-          f"{'objective':>12}")
-    sizes = ([(6, n_t), (12, n_t), (n_l, n_t)] +
-             [(n_l, t) for t in ((250, 1000) if args.quick else (500, 1000, 4000))])
-    for lamps, targets in sizes:
-        if (lamps, targets) == (n_l, n_t):
-            t, fv, r = t_p, f_p, res
-        else:
-            t, fv, r = run_plan(*rig(lamps, targets))
-        print(f"{lamps:>6} {targets:>8} {t:>8.2f} {1e3 * t / max(r.nfev, 1):>11.2f} "
-              f"{r.nit:>9} {fv:>12.6g}")
+    before = load_before(args.before)
+    print(f"before: twin.plan of commit {args.before}; new: this tree")
+    sizes = [(12, 500)] if args.quick else [(24, 2000), (12, 500)]
+    rows = [rig_case(before, n_l, n_t, args.repeat) for n_l, n_t in sizes]
+    new, make_old, cold = studio_case()
+    new()  # the console has loaded the set once
+    t_new, t_old, r_new, r_old = interleaved(new, make_old(before), 5 * args.repeat)
+    rows.append({"case": "studio-set (warm set)", "new": t_new, "old": t_old,
+                 "r_new": r_new, "r_old": r_old})
+    t_cold, t_old2, r_cold, r_old2 = interleaved(cold, make_old(before), 5 * args.repeat)
+    rows.append({"case": "studio-set (cold set)", "new": t_cold, "old": t_old2,
+                 "r_new": r_cold, "r_old": r_old2})
+    print_table(rows, args.repeat)
+    if args.naive:
+        n_l, n_t = sizes[0]
+        scene, brief = rig(n_l, n_t)
+        t_p = statistics.median(rows[0]["new"])
+        t_b, f_b, hit, msg = run_naive(scene, brief, args.naive_factor * t_p, rows[0]["s_new"])
+        reach = (f"reached the plan's search objective after {hit:.1f} s ({hit / t_p:.1f}x)"
+                 if hit is not None else f"never reached the plan's search objective within "
+                 f"{t_b:.0f} s (> {t_b / t_p:.1f}x)")
+        print(f"\nnaive all-parameter L-BFGS-B on {n_l} x {n_t}: best {f_b:.6g}; {reach}; {msg}")
 
 
 if __name__ == "__main__":

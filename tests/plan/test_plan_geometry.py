@@ -1,4 +1,6 @@
-"""The geometric search: a barn door must close on the monitor but not on the face."""
+"""The geometric search: a barn door must close on the monitor but not on the face. Every
+test runs on both paths of the shaping factors: the compiled one (twin/_native/plan.c) and
+the numpy one (the reference)."""
 
 from __future__ import annotations
 
@@ -7,6 +9,8 @@ import math
 import numpy as np
 import pytest
 
+import twin.plan.shape as shape
+from tests.native_paths import both_paths
 from tests.plan.plan_analytic import point_lux
 from twin.plan import Band, Brief, LampFreedom, LuxWish, plan
 from twin.plan.search import Problem
@@ -18,6 +22,9 @@ KEY = Lamp(name="key", position=(0.0, -3.0, 1.5), aim=(0.0, 1.0, 0.0), up=(0.0, 
 FACE = Target("face", (0.0, 0.0, 1.5), normal=(0.0, -1.0, 0.0))
 MONITOR = Target("monitor", (1.5, 0.0, 1.5), normal=(0.0, -1.0, 0.0))  # at −26.57° in x
 DOOR_RANGES = ((math.radians(-60), 0.0), None, None, None)
+
+#: "c" or "numpy": which path computes the shaped columns for this module's tests
+shape_path = both_paths(shape, "shape_path", "twin._native.plan")
 
 
 def brief(**kw):

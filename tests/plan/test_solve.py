@@ -37,3 +37,33 @@ def test_ldp_infeasible_is_none():
     # z ≥ 1 and −z ≥ 0 cannot both hold
     assert ldp(np.array([[1.0], [-1.0]]), np.array([1.0, 0.0])) is None
     assert ldp(np.array([[1.0]]), np.array([2.0])) == pytest.approx([2.0])
+
+
+def test_line_search_is_the_exact_minimiser_along_the_step():
+    """Against a dense grid of Σ φ(r + t dr)² on [0, 1] refined by golden section (an
+    independent minimiser of the same convex function), over mixed EQ/GE/LE rows."""
+    from scipy.optimize import minimize_scalar
+
+    from twin.plan.solve import EQ, GE, LE, _line_search, hinge
+
+    rng = np.random.default_rng(5)
+    interior = 0
+    for _ in range(300):
+        n = int(rng.integers(1, 30))
+        kind = rng.choice([EQ, GE, LE], n)
+        r, dr = rng.normal(size=n), rng.normal(size=n) * rng.uniform(0.1, 3)
+        dr[rng.random(n) < 0.1] = 0.0
+
+        def f(t: float, r=r, dr=dr, kind=kind) -> float:
+            return float(np.sum(hinge(r + t * dr, kind) ** 2))
+
+        grid = np.linspace(0.0, 1.0, 2001)
+        i = int(np.argmin([f(t) for t in grid]))
+        lo, hi = grid[max(i - 1, 0)], grid[min(i + 1, len(grid) - 1)]
+        ref = minimize_scalar(f, bounds=(lo, hi), method="bounded",
+                              options={"xatol": 1e-12}).x if hi > lo else lo
+        t = _line_search(r, dr, kind)
+        assert 0.0 <= t <= 1.0
+        assert f(t) <= min(f(ref), f(0.0), f(1.0)) + 1e-12 * max(1.0, f(0.0))
+        interior += 0.0 < t < 1.0
+    assert interior > 50  # most cases stop inside the step, where it matters

@@ -186,7 +186,7 @@ class Problem:
             A[:, i] = c
         if self.stack is None:
             return A, None
-        cols, dA = self.stack(theta[self.order], soften, grad)
+        cols, dA = self.stack.columns(theta[self.order], soften, grad)
         A[:, self.moving] = cols
         if dA is not None:
             dA = dA[:, np.argsort(self.order)]

@@ -23,8 +23,15 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from twin import native
 from twin.plan.matrix import Probes, contribution_matrix, lamp_columns
 from twin.scene import Doors, Flaps, Lamp
+
+#: the compiled shaping kernel (twin/_native/plan.c) or None for numpy (tests set it to None)
+_C = native.load("plan")
+#: knob slots of the compiled kernel: the cone, the door limits, the flap limits
+SLOT = {("cone", 0): 0, **{("doors", i): 1 + i for i in range(4)},
+        **{("flaps", i): 5 + i for i in range(6)}}
 
 
 @dataclass(frozen=True)
@@ -126,6 +133,45 @@ class ShapeStack:
         self.flap_soft = np.array([lp.flaps.soft_m if lp.flaps else 0.0 for lp in lamps])
         #: per knob (in the order of the items' knobs): column, field, index
         self.knobs = [(j, k.field, k.index) for j, (_, ks, _) in enumerate(items) for k in ks]
+        self.knob_lamp = np.array([j for j, _, _ in self.knobs], float)
+        self.knob_slot = np.array([SLOT[(f, i)] for _, f, i in self.knobs], float)
+        #: (7, m, P) base, gamma, ax, ay, x, y, z lamp by lamp, for the compiled kernel
+        self.views = np.ascontiguousarray(np.stack(
+            [a.T for a in (self.base, self.gamma, self.ax, self.ay, self.x, self.y, self.z)]))
+        self._cone = [k for k, (_, f, _) in enumerate(self.knobs) if f == "cone"]
+        self._door = [k for k, (_, f, _) in enumerate(self.knobs) if f == "doors"]
+        self._flap = [k for k, (_, f, _) in enumerate(self.knobs) if f == "flaps"]
+
+    def limits(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Cone (m,) [rad], doors (m, 4) [rad] and flaps (m, 6) [m] at knob values ``theta``."""
+        cone, doors, flaps = self.cone0.copy(), self.doors0.copy(), self.flaps0.copy()
+        j = self.knob_lamp.astype(int)
+        cone[j[self._cone]] = theta[self._cone]
+        doors[j[self._door], [self.knobs[k][2] for k in self._door]] = theta[self._door]
+        flaps[j[self._flap], [self.knobs[k][2] for k in self._flap]] = theta[self._flap]
+        return cone, doors, flaps
+
+    def params(self, theta: np.ndarray, soften: float) -> np.ndarray:
+        """The compiled kernel's rows (m, 18): has cone/doors/flaps, δ, the cone's edge width
+        before and after the cap at δ, door and flap widths, door and flap limits."""
+        cone, doors, flaps = self.limits(theta)
+        w0 = np.maximum(self.cone_soft, soften)
+        dw = np.where(self.has["doors"], np.maximum(self.door_soft, soften), 0.0)
+        return np.ascontiguousarray(np.column_stack([
+            self.has["cone"], self.has["doors"], self.has["flaps"], cone, w0,
+            np.minimum(w0, cone), dw, self.flap_soft, doors, flaps]), np.float64)
+
+    def columns(self, theta: np.ndarray, soften: float, grad: bool = True,
+                ) -> tuple[np.ndarray, np.ndarray | None]:
+        """As :meth:`__call__` (the numpy reference), from the compiled kernel when built."""
+        if _C is None:
+            return self(theta, soften, grad)
+        n_p, k = self.base.shape[0], len(self.knobs)
+        col = np.empty((self.m, n_p))
+        out = np.empty((k, n_p)) if grad else np.empty((0, n_p))
+        _C.shape(self.views, self.params(theta, soften), self.knob_lamp, self.knob_slot,
+                 col, out, self.m, n_p, k if grad else 0)
+        return col.T, (out.T if grad else None)
 
     def __call__(self, theta: np.ndarray, soften: float, grad: bool = True,
                  ) -> tuple[np.ndarray, np.ndarray | None]:

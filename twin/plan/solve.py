@@ -145,21 +145,38 @@ def box_qp(G: np.ndarray, c: np.ndarray, lb: np.ndarray, ub: np.ndarray, x0: np.
 
 
 def _line_search(r: np.ndarray, dr: np.ndarray, kind: np.ndarray) -> float:
-    """argmin over t in [0, 1] of Σ φ(r + t dr)²: convex in t, so the root of its
-    non-decreasing derivative Σ 2 φ(r + t dr) dr, by bisection."""
-    def slope(t: float) -> float:
-        return float(hinge(r + t * dr, kind) @ dr)
+    """argmin over t in [0, 1] of Σ φ(r + t dr)², exactly.
 
-    if slope(1.0) <= 0.0:
+    The derivative h(t) = Σ 2 φ(r_i + t dr_i) dr_i is continuous, non-decreasing and linear
+    between the breakpoints t_i = −r_i/dr_i of the hinge rows, where a row enters or leaves
+    its active side. Sweeping the breakpoints in (0, 1) in order with running sums
+    a = Σ r_i dr_i, b = Σ dr_i² over the active rows gives h = a + b t on every piece; the
+    minimiser is the root of the first piece that reaches h ≥ 0 (t = 1 if none does)."""
+    eq = kind == EQ
+    hinge_ = ~eq & (dr != 0.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tb = np.where(hinge_, -r / dr, np.inf)
+    # active just after t = 0: EQ rows always; GE rows below zero, LE rows above (at t = 0+)
+    side = np.where(kind == GE, -1.0, 1.0)
+    val0 = side * r
+    act = eq | (val0 > 0.0) | ((val0 == 0.0) & (side * dr > 0.0))
+    a = float(r[act] @ dr[act])
+    b = float(dr[act] @ dr[act])
+    cut = np.flatnonzero((tb > 0.0) & (tb < 1.0))
+    cut = cut[np.argsort(tb[cut], kind="stable")]
+    # at its breakpoint a row toggles: leaving (−) if it was active at 0+, entering (+) else
+    sign = np.where(act[cut], -1.0, 1.0)
+    a_k = a + np.concatenate([[0.0], np.cumsum(sign * r[cut] * dr[cut])])
+    b_k = b + np.concatenate([[0.0], np.cumsum(sign * dr[cut] ** 2)])
+    ends = np.concatenate([tb[cut], [1.0]])
+    h_end = a_k + b_k * ends  # h at the right end of each piece
+    k = int(np.argmax(h_end > 0.0)) if (h_end > 0.0).any() else -1
+    if k < 0:
         return 1.0
-    lo, hi = 0.0, 1.0
-    for _ in range(40):  # 1e-12 of the Newton step
-        mid = 0.5 * (lo + hi)
-        if slope(mid) > 0.0:
-            hi = mid
-        else:
-            lo = mid
-    return lo
+    start = 0.0 if k == 0 else float(ends[k - 1])
+    if b_k[k] <= 0.0:
+        return start
+    return float(min(max(-a_k[k] / b_k[k], start), ends[k]))
 
 
 def ldp(G: np.ndarray, h: np.ndarray) -> np.ndarray | None:
