@@ -17,6 +17,7 @@ subject to the hard rows. Every wish, including ratio and uniformity, is linear 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from scipy import sparse
@@ -46,6 +47,11 @@ class Rows:
     kind: np.ndarray
     hard: np.ndarray
     owner: np.ndarray
+
+    @cached_property
+    def CT(self) -> sparse.csr_matrix:
+        """Cᵀ (P, R), made once (the search's gradient applies it at every evaluation)."""
+        return self.C.T.tocsr()
 
     def system(self, A: np.ndarray, ambient: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """M (R, L) and d_eff (R,) with r = M o − d_eff for the probe matrix ``A``."""

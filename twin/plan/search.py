@@ -158,6 +158,8 @@ class Problem:
                            self.probes)
         #: knob indices in the stack's order (lamp by lamp)
         self.order = np.array([k for i in self.moving for k in self.by_lamp[i]], int)
+        self.in_order = bool(np.array_equal(self.order, np.arange(len(self.knobs))))
+        self.knob_lamp = np.array([k.lamp for k in self.knobs], int)
         self.stack = (ShapeStack([(lamps[i], [self.knobs[k] for k in self.by_lamp[i]], v)
                                   for i, v in zip(self.moving, views, strict=True)])
                       if self.moving else None)
@@ -186,15 +188,19 @@ class Problem:
             A[:, i] = c
         if self.stack is None:
             return A, None
-        cols, dA = self.stack.columns(theta[self.order], soften, grad)
+        in_order = self.in_order
+        cols, dA = self.stack.columns(theta if in_order else theta[self.order], soften, grad)
         A[:, self.moving] = cols
-        if dA is not None:
+        if dA is not None and not in_order:
             dA = dA[:, np.argsort(self.order)]
         return A, dA
 
-    def solve_outputs(self, A: np.ndarray, exact: bool) -> tuple[np.ndarray, bool]:
-        """Outputs (L,) for the matrix A; exact (hard rows as constraints) or penalised."""
-        M, d = self.rows.system(A, self.probes.ambient)
+    def solve_outputs(self, A: np.ndarray, exact: bool,
+                      system: tuple[np.ndarray, np.ndarray] | None = None,
+                      ) -> tuple[np.ndarray, bool]:
+        """Outputs (L,) for the matrix A; exact (hard rows as constraints) or penalised;
+        ``system`` (M, d) of A if already formed."""
+        M, d = system if system is not None else self.rows.system(A, self.probes.ambient)
         fr = self.free
         d_f = d - M[:, ~fr] @ self.o0[~fr]
         Mf = M[:, fr]
@@ -212,12 +218,12 @@ class Problem:
     def objective(self, theta: np.ndarray) -> tuple[float, np.ndarray]:
         """F(θ) (penalised inner minimum + motion cost) and ∇F(θ)."""
         A, dA = self.matrix(theta, self.soften, grad=True)
-        o, _ = self.solve_outputs(A, exact=False)
         M, d = self.rows.system(A, self.probes.ambient)
+        o, _ = self.solve_outputs(A, exact=False, system=(M, d))
         ph = self.mult * hinge(M @ o - d, self.rows.kind)
         f = float(ph @ ph)
-        u = self.rows.C.T @ (2.0 * self.mult * ph)  # ∂f/∂E at the probes
-        g = (u @ dA) * o[[k.lamp for k in self.knobs]] if self.knobs else np.zeros(0)
+        u = self.rows.CT @ (2.0 * self.mult * ph)  # ∂f/∂E at the probes
+        g = (u @ dA) * o[self.knob_lamp] if self.knobs else np.zeros(0)
         mu = self.brief.least_motion
         if mu > 0:
             dt = theta - self.theta0

@@ -30,7 +30,11 @@ import numpy as np
 from scipy.linalg import solve_triangular
 from scipy.optimize import linprog, lsq_linear, nnls
 
+from twin import native
 from twin.plan.rows import EQ, GE, LE, RIDGE, Rows
+
+#: the compiled box QP (twin/_native/plan.c) or None for numpy (tests set it to None)
+_C = native.load("plan")
 
 #: multiplier of hard rows when they are handled as penalties
 HARD_WEIGHT = 1e3
@@ -100,7 +104,16 @@ def box_qp(G: np.ndarray, c: np.ndarray, lb: np.ndarray, ub: np.ndarray, x0: np.
            max_iter: int = 500) -> np.ndarray | None:
     """argmin over lb ≤ x ≤ ub of ½ xᵀG x − cᵀx for positive definite G (a primal active-set
     method: solve on the free variables, step back to the first bound crossed, free the bound
-    variable whose multiplier has the wrong sign). None if it does not converge."""
+    variable whose multiplier has the wrong sign). None if it does not converge.
+
+    The compiled kernel runs the same steps when it was built; this numpy code is the
+    reference path."""
+    if _C is not None:
+        x = np.ascontiguousarray(np.clip(np.asarray(x0, float), lb, ub), np.float64)
+        ok = _C.box_qp(np.ascontiguousarray(G, np.float64), np.ascontiguousarray(c, np.float64),
+                       np.ascontiguousarray(lb, np.float64),
+                       np.ascontiguousarray(ub, np.float64), x, len(c), int(max_iter))
+        return x if ok else None
     n = len(c)
     x = np.clip(np.asarray(x0, float), lb, ub)
     lo, hi = x <= lb, x >= ub
@@ -152,6 +165,8 @@ def _line_search(r: np.ndarray, dr: np.ndarray, kind: np.ndarray) -> float:
     its active side. Sweeping the breakpoints in (0, 1) in order with running sums
     a = Σ r_i dr_i, b = Σ dr_i² over the active rows gives h = a + b t on every piece; the
     minimiser is the root of the first piece that reaches h ≥ 0 (t = 1 if none does)."""
+    if float(hinge(r + dr, kind) @ dr) <= 0.0:  # still descending at the full step
+        return 1.0
     eq = kind == EQ
     hinge_ = ~eq & (dr != 0.0)
     with np.errstate(divide="ignore", invalid="ignore"):
