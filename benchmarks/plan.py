@@ -231,6 +231,77 @@ def print_table(rows: list[dict], repeat: int) -> None:
               f"{1e3 * r['kernel']:>10.3f} {r['eval'] / r['kernel']:>10.2f}x {per:>12.2f}")
 
 
+#: the stages the profile times: (label, attribute path in a planner package)
+STAGES = (("problem set-up", "search.Problem.__init__"),
+          ("search (L-BFGS-B + evaluations)", "search.Problem.search"),
+          ("  evaluations F(θ), ∇F(θ)", "search.Problem.objective"),
+          ("    light A(θ), ∂A/∂θ", "search.Problem.matrix"),
+          ("    output solve", "search.Problem.solve_outputs"),
+          ("  idle knobs put back", "search.Problem._rest_idle"),
+          ("final prediction", "search.predict"),
+          ("verdicts", "search._verdicts"))
+
+
+def profile(pkg, scene: Scene, brief: Brief) -> dict[str, tuple[float, float, int]]:
+    """Wall [s], CPU [s] and calls of each stage of one plan by the planner package ``pkg``
+    (its functions wrapped in place for the run, then restored); "L-BFGS-B steps" is scipy's
+    setulb, "total" the whole call."""
+    import scipy.optimize._lbfgsb_py as lbfgsb
+
+    acc: dict[str, list] = {}
+    undo = []
+
+    def wrap(owner, name: str, label: str) -> None:
+        fn = getattr(owner, name)
+        acc[label] = [0.0, 0.0, 0]
+
+        def timed(*a, **k):
+            t, c = time.perf_counter(), time.process_time()
+            try:
+                return fn(*a, **k)
+            finally:
+                e = acc[label]
+                e[0] += time.perf_counter() - t
+                e[1] += time.process_time() - c
+                e[2] += 1
+
+        setattr(owner, name, timed)
+        undo.append((owner, name, fn))
+
+    search = importlib.import_module(f"{pkg.__name__}.search")
+    for label, path in STAGES:
+        parts = path.split(".")[1:]
+        owner = search
+        for part in parts[:-1]:
+            owner = getattr(owner, part)
+        wrap(owner, parts[-1], label)
+    wrap(lbfgsb._lbfgsb, "setulb", "  L-BFGS-B steps (setulb)")
+    try:
+        t, c = time.perf_counter(), time.process_time()
+        pkg.plan(scene, brief)
+        acc["total"] = [time.perf_counter() - t, time.process_time() - c, 1]
+    finally:
+        for owner, name, fn in reversed(undo):
+            setattr(owner, name, fn)
+    return {k: tuple(v) for k, v in acc.items()}
+
+
+def print_profile(before, n_l: int, n_t: int) -> None:
+    import twin.plan as new_pkg
+
+    scene, brief = rig(n_l, n_t)
+    old, new = profile(before, scene, brief), profile(new_pkg, scene, brief)
+    print(f"\nwhere the time goes: {n_l} lamps x {n_t} targets, one plan each "
+          f"(wall and CPU seconds; calls)")
+    print(f"{'stage':<34} {'before wall':>11} {'CPU':>7} {'calls':>6}   "
+          f"{'new wall':>8} {'CPU':>7} {'calls':>6}")
+    for label in [lb for lb, _ in STAGES[:2]] + ["  L-BFGS-B steps (setulb)"] + \
+            [lb for lb, _ in STAGES[2:]] + ["total"]:
+        o, n = old[label], new[label]
+        print(f"{label:<34} {o[0]:>11.3f} {o[1]:>7.3f} {o[2]:>6}   "
+              f"{n[0]:>8.3f} {n[1]:>7.3f} {n[2]:>6}")
+
+
 def run_naive(scene: Scene, brief: Brief, seconds: float, target: float,
               ) -> tuple[float, float, float | None, str]:
     """minimize over (outputs, geometry) with 2-point numeric gradients, from the planner's
@@ -276,11 +347,17 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3, help="interleaved runs per planner")
     ap.add_argument("--before", default=BEFORE, help="git commit of the planner to compare")
     ap.add_argument("--naive", action="store_true", help="also the all-parameter baseline")
+    ap.add_argument("--profile", action="store_true",
+                    help="only the table of where the time goes, before and new")
     ap.add_argument("--naive-factor", type=float, default=12.0,
                     help="stop the naive baseline after this many times the planner's time")
     args = ap.parse_args()
     before = load_before(args.before)
     print(f"before: twin.plan of commit {args.before}; new: this tree")
+    if args.profile:
+        for n_l, n_t in ([(12, 500)] if args.quick else [(24, 2000), (12, 500)]):
+            print_profile(before, n_l, n_t)
+        return
     sizes = [(12, 500)] if args.quick else [(24, 2000), (12, 500)]
     rows = [rig_case(before, n_l, n_t, args.repeat) for n_l, n_t in sizes]
     new, make_old, cold = studio_case()

@@ -93,46 +93,72 @@ def reference_lux(brief: Brief) -> float:
     return float(np.median(vals)) if vals else 100.0
 
 
+class _RowBuilder:
+    """Rows collected one by one: sparse C entries, right-hand sides, kinds, hardness,
+    owners and D rows (L,)."""
+
+    def __init__(self, n_lamps: int) -> None:
+        self.n_l = n_lamps
+        self.ci: list[int] = []
+        self.cj: list[int] = []
+        self.cv: list[float] = []
+        self.d: list[float] = []
+        self.kind: list[int] = []
+        self.hard: list[bool] = []
+        self.owner: list[int] = []
+        self.dmat: list[np.ndarray] = []
+
+    def row(self, entries: list[tuple[int, float]], rhs: float, kind: int, hard: bool,
+            owner: int, drow: np.ndarray | None = None) -> None:
+        r = len(self.d)
+        for j, v in entries:
+            self.ci.append(r)
+            self.cj.append(j)
+            self.cv.append(v)
+        self.d.append(rhs)
+        self.kind.append(kind)
+        self.hard.append(hard)
+        self.owner.append(owner)
+        self.dmat.append(np.zeros(self.n_l) if drow is None else drow)
+
+    def build(self, n_probes: int) -> Rows:
+        n_r = len(self.d)
+        C = sparse.csr_matrix((self.cv, (self.ci, self.cj)), shape=(n_r, n_probes))
+        return Rows(C=C, D=np.array(self.dmat).reshape(n_r, self.n_l),
+                    d=np.array(self.d, float), kind=np.array(self.kind, int),
+                    hard=np.array(self.hard, bool), owner=np.array(self.owner, int))
+
+
 def build_rows(scene: Scene, brief: Brief, probes: Probes, outputs0: np.ndarray,
                moving: np.ndarray, watts: np.ndarray) -> Rows:
     """Rows of ``brief``; ``outputs0`` (L,) current outputs, ``moving`` (L,) bool lamps whose
     level may change, ``watts`` (L,) [W] at full output."""
-    n_l = len(scene.lamps)
+    b = _RowBuilder(len(scene.lamps))
+    _wish_rows(b, brief, probes)
+    _budget_rows(b, brief, moving, watts)
+    _change_rows(b, brief, outputs0, moving)
+    return b.build(probes.n)
+
+
+def _wish_rows(b: _RowBuilder, brief: Brief, probes: Probes) -> None:
+    """The rows of every wish, in the brief's order (see the module's table)."""
     ref = reference_lux(brief)
     lux_of = {w.target: w.lux for w in brief.wishes if isinstance(w, LuxWish)}
-    ci, cj, cv = [], [], []  # sparse C entries
-    d_rows, kinds, hards, owners, dmat = [], [], [], [], []
-
-    def row(entries: list[tuple[int, float]], rhs: float, kind: int, hard: bool, owner: int,
-            drow: np.ndarray | None = None) -> None:
-        r = len(d_rows)
-        for j, v in entries:
-            ci.append(r)
-            cj.append(j)
-            cv.append(v)
-        d_rows.append(rhs)
-        kinds.append(kind)
-        hards.append(hard)
-        owners.append(owner)
-        dmat.append(np.zeros(n_l) if drow is None else drow)
-
     for k, w in enumerate(brief.wishes):
         sw = float(np.sqrt(w.weight))
         if isinstance(w, LuxWish):
             s = max(w.lux, LUX_FLOOR)
-            row([(probes.index(w.target, w.measure), sw / s)], sw * w.lux / s, EQ, w.hard, k)
+            b.row([(probes.index(w.target, w.measure), sw / s)], sw * w.lux / s, EQ, w.hard, k)
         elif isinstance(w, Band):
             p = probes.index(w.target, w.measure)
-            if w.lux_min is not None:
-                s = max(w.lux_min, LUX_FLOOR)
-                row([(p, sw / s)], sw * w.lux_min / s, GE, w.hard, k)
-            if w.lux_max is not None:
-                s = max(w.lux_max, LUX_FLOOR)
-                row([(p, sw / s)], sw * w.lux_max / s, LE, w.hard, k)
+            for lux, kind in ((w.lux_min, GE), (w.lux_max, LE)):
+                if lux is not None:
+                    s = max(lux, LUX_FLOOR)
+                    b.row([(p, sw / s)], sw * lux / s, kind, w.hard, k)
         elif isinstance(w, Ratio):
             s = max(lux_of.get(w.a) or w.ratio * (lux_of.get(w.b) or 0.0) or ref, LUX_FLOOR)
             pa, pb = probes.index(w.a, w.measure), probes.index(w.b, w.measure)
-            row([(pa, sw / s), (pb, -w.ratio * sw / s)], 0.0, EQ, w.hard, k)
+            b.row([(pa, sw / s), (pb, -w.ratio * sw / s)], 0.0, EQ, w.hard, k)
         elif isinstance(w, Uniformity):
             idx = [probes.index(t, w.measure) for t in w.targets]
             wl = [lux_of[t] for t in w.targets if lux_of.get(t)]
@@ -141,30 +167,36 @@ def build_rows(scene: Scene, brief: Brief, probes: Probes, outputs0: np.ndarray,
             for i in idx:
                 ent = {j: -w.u0 / g for j in idx}
                 ent[i] += 1.0
-                row([(j, sw * v / s) for j, v in ent.items()], 0.0, GE, w.hard, k)
+                b.row([(j, sw * v / s) for j, v in ent.items()], 0.0, GE, w.hard, k)
         elif isinstance(w, Spill):
             s = max(w.lux_max, LUX_FLOOR)
             for t in w.targets:
-                row([(probes.index(t, w.measure), sw / s)], sw * w.lux_max / s, LE, w.hard, k)
+                b.row([(probes.index(t, w.measure), sw / s)], sw * w.lux_max / s, LE, w.hard,
+                      k)
         else:  # pragma: no cover - the brief's types are closed
             raise TypeError(f"unknown wish {w!r}")
-    b = brief.budget
-    if b.max_output is not None:
-        s = max(b.max_output, 1e-6)
-        row([], b.max_output / s, LE, True, BUDGET_OUTPUT, moving.astype(float) / s)
-    if b.max_power_w is not None:
-        s = max(b.max_power_w, 1e-6)
-        row([], b.max_power_w / s, LE, True, BUDGET_POWER, np.where(moving, watts, 0.0) / s)
+
+
+def _budget_rows(b: _RowBuilder, brief: Brief, moving: np.ndarray, watts: np.ndarray) -> None:
+    """The output and power budgets (hard LE rows on the lamps whose level may change)."""
+    bud = brief.budget
+    if bud.max_output is not None:
+        s = max(bud.max_output, 1e-6)
+        b.row([], bud.max_output / s, LE, True, BUDGET_OUTPUT, moving.astype(float) / s)
+    if bud.max_power_w is not None:
+        s = max(bud.max_power_w, 1e-6)
+        b.row([], bud.max_power_w / s, LE, True, BUDGET_POWER,
+              np.where(moving, watts, 0.0) / s)
+
+
+def _change_rows(b: _RowBuilder, brief: Brief, outputs0: np.ndarray, moving: np.ndarray,
+                 ) -> None:
+    """Least change from the current outputs, and the tie-breaking ridge, per moving lamp."""
     lam = np.sqrt(brief.least_change) if brief.least_change > 0 else 0.0
     for j in np.flatnonzero(moving):
-        e = np.zeros(n_l)
+        e = np.zeros(b.n_l)
         if lam > 0:
             e[j] = lam
-            row([], lam * outputs0[j], EQ, False, CHANGE, e.copy())
+            b.row([], lam * outputs0[j], EQ, False, CHANGE, e.copy())
         e[j] = np.sqrt(RIDGE_WEIGHT)
-        row([], 0.0, EQ, False, RIDGE, e)
-    n_r = len(d_rows)
-    C = sparse.csr_matrix((cv, (ci, cj)), shape=(n_r, probes.n))
-    return Rows(C=C, D=np.array(dmat).reshape(n_r, n_l), d=np.array(d_rows, float),
-                kind=np.array(kinds, int), hard=np.array(hards, bool),
-                owner=np.array(owners, int))
+        b.row([], 0.0, EQ, False, RIDGE, e)

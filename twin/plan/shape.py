@@ -176,7 +176,36 @@ class ShapeStack:
     def __call__(self, theta: np.ndarray, soften: float, grad: bool = True,
                  ) -> tuple[np.ndarray, np.ndarray | None]:
         """Columns (P, m) at knob values ``theta`` (K,), and with ``grad`` their derivative
-        (P, K) with respect to each knob (each knob moves one column)."""
+        (P, K) with respect to each knob (each knob moves one column). The numpy reference
+        path of :meth:`columns`."""
+        factors, derivs = self._factors(theta, soften)
+        col = self.base * np.ones(self.m)
+        for f in factors.values():
+            col = col * f
+        if not grad:
+            return col, None
+        group = {("cone", 0): "cone"}
+        for i in range(4):
+            group[("doors", i)] = f"d{i // 2}"
+        for i in range(6):
+            group[("flaps", i)] = f"f{i // 2}"
+        others: dict[str, np.ndarray] = {}
+        for name in factors:
+            o = self.base.copy()
+            for other, f in factors.items():
+                if other != name:
+                    o *= f
+            others[name] = o
+        out = np.empty((self.base.shape[0], len(self.knobs)))
+        for k, (j, f, i) in enumerate(self.knobs):
+            g = group[(f, i)]
+            out[:, k] = others[g][:, j] * derivs[(f, i)][:, j]
+        return col, out
+
+    def _factors(self, theta: np.ndarray, soften: float,
+                 ) -> tuple[dict[str, np.ndarray], dict[tuple[str, int], np.ndarray]]:
+        """The shaping factors (P, m) by group ("cone", "d0", "d1", "f0", "f1", "f2") and the
+        derivative (P, m) of each knob's own factor by (field, index)."""
         cone, doors, flaps = self.cone0.copy(), self.doors0.copy(), self.flaps0.copy()
         for (j, f, i), v in zip(self.knobs, theta, strict=True):
             if f == "cone":
@@ -187,7 +216,6 @@ class ShapeStack:
                 flaps[j, i] = v
         factors: dict[str, np.ndarray] = {}
         derivs: dict[tuple[str, int], np.ndarray] = {}
-        one = np.ones(self.m)
         if self.has["cone"].any():
             w0 = np.maximum(self.cone_soft, soften)
             w = np.minimum(w0, cone)
@@ -214,25 +242,4 @@ class ShapeStack:
                 f, dlo, dhi = _window(v, lo, hi, w)
                 factors[f"f{axis}"] = f
                 derivs[("flaps", 2 * axis)], derivs[("flaps", 2 * axis + 1)] = dlo, dhi
-        col = self.base * one
-        for f in factors.values():
-            col = col * f
-        if not grad:
-            return col, None
-        group = {("cone", 0): "cone"}
-        for i in range(4):
-            group[("doors", i)] = f"d{i // 2}"
-        for i in range(6):
-            group[("flaps", i)] = f"f{i // 2}"
-        others: dict[str, np.ndarray] = {}
-        for name in factors:
-            o = self.base.copy()
-            for other, f in factors.items():
-                if other != name:
-                    o *= f
-            others[name] = o
-        out = np.empty((self.base.shape[0], len(self.knobs)))
-        for k, (j, f, i) in enumerate(self.knobs):
-            g = group[(f, i)]
-            out[:, k] = others[g][:, j] * derivs[(f, i)][:, j]
-        return col, out
+        return factors, derivs

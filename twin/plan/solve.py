@@ -114,6 +114,12 @@ def box_qp(G: np.ndarray, c: np.ndarray, lb: np.ndarray, ub: np.ndarray, x0: np.
                        np.ascontiguousarray(lb, np.float64),
                        np.ascontiguousarray(ub, np.float64), x, len(c), int(max_iter))
         return x if ok else None
+    return _box_qp_numpy(G, c, lb, ub, x0, max_iter)
+
+
+def _box_qp_numpy(G: np.ndarray, c: np.ndarray, lb: np.ndarray, ub: np.ndarray,
+                  x0: np.ndarray, max_iter: int) -> np.ndarray | None:
+    """:func:`box_qp` in numpy (the reference path)."""
     n = len(c)
     x = np.clip(np.asarray(x0, float), lb, ub)
     lo, hi = x <= lb, x >= ub
