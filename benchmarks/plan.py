@@ -42,7 +42,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from twin.blas import one_blas_thread
-from twin.illuminance import pack_lamps, unit_contributions
+from twin.direct import pack_lamps, unit_contributions
 from twin.plan import Brief, LampFreedom, LuxWish, Spill, Uniformity, plan
 from twin.plan.matrix import contribution_matrix
 from twin.plan.search import Problem
@@ -90,9 +90,41 @@ def rig(n_lamps: int, n_targets: int) -> tuple[Scene, Brief]:
     return Scene(tuple(lamps), tuple(targets)), brief
 
 
+#: where names the planner before imported from twin modules live now (tried in order)
+HOMES = ("twin.direct", "twin.prediction", "twin.illuminance")
+
+
+def rehome(line: str) -> str:
+    """``from twin.illuminance import a, b`` of an older tree, pointed at the modules that
+    hold those names in this one (the twin has been split since)."""
+    head, _, names = line.partition(" import ")
+    if not head.startswith("from twin.") or head.startswith("from twin.plan") or \
+            names.strip().startswith("("):
+        return line
+    module = head[len("from "):]
+    try:
+        if all(hasattr(importlib.import_module(module), n.strip()) for n in names.split(",")):
+            return line
+    except ImportError:
+        pass
+    out = []
+    for n in (x.strip() for x in names.split(",")):
+        for home in HOMES:
+            try:
+                if hasattr(importlib.import_module(home), n):
+                    out.append(f"from {home} import {n}")
+                    break
+            except ImportError:
+                continue
+        else:
+            raise ImportError(f"the planner before imports {n} from {module}: not found now")
+    return "; ".join(out)
+
+
 def load_before(commit: str):
     """The planner package twin.plan of ``commit``, imported as its own package (its brief
-    module is today's, so that both planners read the same Brief objects)."""
+    module is today's, so that both planners read the same Brief objects; names that have
+    moved between twin modules since are imported from where they are now)."""
     files = subprocess.run(["git", "-C", str(ROOT), "ls-tree", "--name-only", commit,
                             "twin/plan/"], check=True, capture_output=True, text=True).stdout
     name = f"twin_plan_{commit[:7]}"
@@ -101,6 +133,7 @@ def load_before(commit: str):
     for path in files.split():
         text = subprocess.run(["git", "-C", str(ROOT), "show", f"{commit}:{path}"],
                               check=True, capture_output=True, text=True).stdout
+        text = "\n".join(rehome(ln) for ln in text.splitlines()) + "\n"
         text = text.replace("twin.plan.brief", "TWIN_PLAN_BRIEF").replace("twin.plan.", f"{name}.")
         (pkg / Path(path).name).write_text(text.replace("TWIN_PLAN_BRIEF", "twin.plan.brief"))
     sys.path.insert(0, str(pkg.parent))
@@ -176,15 +209,15 @@ def studio_case() -> tuple[Callable, Callable, Callable]:
 
 
 def interleaved(new: Callable, old: Callable, repeat: int) -> tuple[list, list, object, object]:
-    """Times [s] of ``repeat`` runs each, in the order old, new, new, old, ...; the last
-    results."""
+    """(wall, CPU) times [s] of ``repeat`` runs each, in the order old, new, new, old, ...;
+    the last results. CPU is the process's (every thread's) time."""
     t_new, t_old, r_new, r_old = [], [], None, None
     for i in range(repeat):
         order = (("old", old), ("new", new)) if i % 2 == 0 else (("new", new), ("old", old))
         for which, fn in order:
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             res = fn()
-            dt = time.perf_counter() - t0
+            dt = (time.perf_counter() - t0, time.process_time() - c0)
             if which == "new":
                 t_new.append(dt)
                 r_new = res
@@ -208,17 +241,18 @@ def rig_case(before, n_l: int, n_t: int, repeat: int) -> dict:
 
 def print_table(rows: list[dict], repeat: int) -> None:
     print(f"\nmedian of {repeat} interleaved runs each (shared 2-core machine)")
-    print(f"{'case':<26} {'before s':>9} {'new s':>8} {'ratio':>6}   "
-          f"{'fun before':>11} {'fun new':>11}   {'search before':>13} {'search new':>11}   "
-          f"{'nit/nfev before':>15} {'nit/nfev new':>12}")
+    print(f"{'case':<24} {'wall s: before':>14} {'new':>7} {'ratio':>6}  "
+          f"{'CPU s: before':>13} {'new':>7} {'ratio':>6}  {'fun: before':>11} {'new':>9}  "
+          f"{'search: before':>14} {'new':>9}  {'nit/nfev: before':>16} {'new':>8}")
     for r in rows:
-        mo, mn = statistics.median(r["old"]), statistics.median(r["new"])
+        (wo, co), (wn, cn) = (tuple(statistics.median(t[i] for t in r[k]) for i in (0, 1))
+                              for k in ("old", "new"))
         ro, rn = r["r_old"], r["r_new"]
         s_old = f"{r['s_old']:.6g}" if "s_old" in r else "-"
         s_new = f"{r['s_new']:.6g}" if "s_new" in r else "-"
-        print(f"{r['case']:<26} {mo:>9.3f} {mn:>8.3f} {mo / mn:>5.1f}x   {ro.fun:>11.6g} "
-              f"{rn.fun:>11.6g}   {s_old:>13} {s_new:>11}   "
-              f"{f'{ro.nit}/{ro.nfev}':>15} {f'{rn.nit}/{rn.nfev}':>12}")
+        print(f"{r['case']:<24} {wo:>14.3f} {wn:>7.3f} {wo / wn:>5.1f}x  {co:>13.3f} "
+              f"{cn:>7.3f} {co / cn:>5.1f}x  {ro.fun:>11.5g} {rn.fun:>9.5g}  {s_old:>14} "
+              f"{s_new:>9}  {f'{ro.nit}/{ro.nfev}':>16} {f'{rn.nit}/{rn.nfev}':>8}")
     print("\none light evaluation of the search (A(θ) and ∂A/∂θ) against the Warn kernel for the "
           "same pairs (best of 20)")
     print(f"{'case':<26} {'pairs':>7} {'eval ms':>8} {'kernel ms':>10} {'eval/kernel':>11} "
@@ -226,7 +260,7 @@ def print_table(rows: list[dict], repeat: int) -> None:
     for r in rows:
         if "eval" not in r:
             continue
-        per = 1e3 * statistics.median(r["new"]) / max(r["r_new"].nfev, 1)
+        per = 1e3 * statistics.median(t[0] for t in r["new"]) / max(r["r_new"].nfev, 1)
         print(f"{r['case']:<26} {r['pairs']:>7} {1e3 * r['eval']:>8.3f} "
               f"{1e3 * r['kernel']:>10.3f} {r['eval'] / r['kernel']:>10.2f}x {per:>12.2f}")
 
@@ -372,7 +406,7 @@ def main() -> None:
     if args.naive:
         n_l, n_t = sizes[0]
         scene, brief = rig(n_l, n_t)
-        t_p = statistics.median(rows[0]["new"])
+        t_p = statistics.median(t[0] for t in rows[0]["new"])
         t_b, f_b, hit, msg = run_naive(scene, brief, args.naive_factor * t_p, rows[0]["s_new"])
         reach = (f"reached the plan's search objective after {hit:.1f} s ({hit / t_p:.1f}x)"
                  if hit is not None else f"never reached the plan's search objective within "

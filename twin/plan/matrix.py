@@ -31,13 +31,18 @@ does not; that is not modelled.
 
 from __future__ import annotations
 
+import hashlib
+import threading
+from collections import OrderedDict
 from dataclasses import dataclass, replace
+from functools import cached_property
 
 import numpy as np
 
 from twin.direct import LUMA, pack_lamps, unit_contributions
 from twin.geometry import Mesh
 from twin.scene import Lamp, Scene
+from twin.setcache import for_set
 from twin.vec import unit
 
 #: the levels the planner plans at (bounce is predicted, not planned: see the module notes)
@@ -66,7 +71,16 @@ class Probes:
         return len(self.keys)
 
     def index(self, target: str, measure: str) -> int:
-        return self.keys.index((target, measure))
+        """The row of probe (target, measure); ValueError if there is none."""
+        try:
+            return self.rows_of[(target, measure)]
+        except KeyError:
+            raise ValueError(f"no probe {(target, measure)!r}") from None
+
+    @cached_property
+    def rows_of(self) -> dict[tuple[str, str], int]:
+        """(target, measure) → row, made once."""
+        return {k: i for i, k in enumerate(self.keys)}
 
 
 def lamp_columns(variants: list[Lamp], probes: Probes, fidelity: str | None = None,
@@ -144,8 +158,46 @@ def with_visibility(probes: Probes, scene: Scene, mesh: Mesh, level: str, sample
     names = tuple(lp.name for lp in scene.lamps)
     if level == "direct":
         return replace(probes, visibility=None, lamp_names=names, fidelity="direct")
-    vis = probe_visibility(probes, scene, mesh, level, samples, seed, caster)
+    vis = kept_visibility(probes, scene, mesh, level, samples, seed, caster)
     return replace(probes, visibility=vis, lamp_names=names, fidelity=level)
+
+
+#: visibility tables kept per set for re-plans (the most recent ones)
+VISIBILITY_KEPT = 8
+
+
+def kept_visibility(probes: Probes, scene: Scene, mesh: Mesh, level: str, samples: int = 64,
+                    seed: int = 0, caster: str = "auto") -> np.ndarray:
+    """:func:`probe_visibility`, kept per set (:func:`twin.setcache.for_set`) for the next
+    plans of the same probes and lamp placements: it depends only on where the probes, the
+    targets and the lamps are (positions, aims, radii, tints), the set and the sampling, not
+    on levels, cones, doors or flaps, so a console that re-plans after a settings change
+    does not cast its rays again. A read-only array."""
+    if mesh.n_faces == 0:
+        return probe_visibility(probes, scene, mesh, level, samples, seed, caster)
+    pack = pack_lamps(scene.lamps)
+    tpts = np.array([t.position for t in scene.targets], float)
+    parts = (probes.points, probes.normals, probes.cylindrical, pack.pos, pack.frame, pack.r2,
+             pack.rgb, tpts)
+    digest = hashlib.blake2b(b"".join(np.ascontiguousarray(a).tobytes() for a in parts) +
+                             repr((len(probes.keys), pack.n, level, int(samples), int(seed),
+                                   caster)).encode(), digest_size=16).digest()
+    table: OrderedDict = for_set(mesh, ("plan-visibility",), OrderedDict)
+    with _KEPT_LOCK:
+        vis = table.get(digest)
+        if vis is not None:
+            table.move_to_end(digest)
+            return vis
+    vis = probe_visibility(probes, scene, mesh, level, samples, seed, caster)
+    vis.setflags(write=False)
+    with _KEPT_LOCK:
+        table[digest] = vis
+        while len(table) > VISIBILITY_KEPT:
+            table.popitem(last=False)
+    return vis
+
+
+_KEPT_LOCK = threading.Lock()
 
 
 def probe_visibility(probes: Probes, scene: Scene, mesh: Mesh, level: str, samples: int = 64,

@@ -60,14 +60,13 @@ class Rows:
 
 def wished_targets(brief: Brief) -> list[tuple[str, str]]:
     """Every (target, measure) the brief looks at, in first-mention order."""
-    keys: list[tuple[str, str]] = []
+    keys: dict[tuple[str, str], None] = {}  # insertion-ordered set
     for w in brief.wishes:
         names = (w.a, w.b) if isinstance(w, Ratio) else (
             w.targets if isinstance(w, Uniformity | Spill) else (w.target,))
         for n in names:
-            if (n, w.measure) not in keys:
-                keys.append((n, w.measure))
-    return keys
+            keys.setdefault((n, w.measure))
+    return list(keys)
 
 
 def make_probes(scene: Scene, brief: Brief) -> Probes:
@@ -106,7 +105,7 @@ class _RowBuilder:
         self.kind: list[int] = []
         self.hard: list[bool] = []
         self.owner: list[int] = []
-        self.dmat: list[np.ndarray] = []
+        self.drows: dict[int, np.ndarray] = {}  # the rows with lamp terms, by row number
 
     def row(self, entries: list[tuple[int, float]], rhs: float, kind: int, hard: bool,
             owner: int, drow: np.ndarray | None = None) -> None:
@@ -119,12 +118,16 @@ class _RowBuilder:
         self.kind.append(kind)
         self.hard.append(hard)
         self.owner.append(owner)
-        self.dmat.append(np.zeros(self.n_l) if drow is None else drow)
+        if drow is not None:
+            self.drows[r] = drow
 
     def build(self, n_probes: int) -> Rows:
         n_r = len(self.d)
         C = sparse.csr_matrix((self.cv, (self.ci, self.cj)), shape=(n_r, n_probes))
-        return Rows(C=C, D=np.array(self.dmat).reshape(n_r, self.n_l),
+        D = np.zeros((n_r, self.n_l))
+        for r, drow in self.drows.items():
+            D[r] = drow
+        return Rows(C=C, D=D,
                     d=np.array(self.d, float), kind=np.array(self.kind, int),
                     hard=np.array(self.hard, bool), owner=np.array(self.owner, int))
 

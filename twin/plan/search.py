@@ -14,7 +14,8 @@ searched with edges softened to ``brief.plan_soft`` so that F has a gradient; th
 geometry is then snapped to the motor steps, the outputs are solved again exactly with the
 real edges, snapped to the dimmer steps, and the scene is predicted at exactly those settings.
 The outer problem is solved by L-BFGS-B within the device ranges from a few deterministic
-starts (current, fully open, mid-range); the best is kept (first on ties).
+starts (current, fully open, mid-range) with the widest edges; the best two are followed
+through the narrower edges (continuation) and the better is kept (first on ties).
 
 At the ``shadows`` and ``soft`` fidelity levels the probes' visibility of every lamp is
 computed once (:func:`twin.plan.matrix.with_visibility`; it does not depend on the knobs or
@@ -61,7 +62,9 @@ from twin.scene import Doors, Flaps, Lamp, LampSetting, Scene
 #: missed wishes spelled out in the message (all are in ``PlanResult.missed``)
 MESSAGE_MISSES = 5
 #: the geometric search runs with edges these many times ``plan_soft`` wide, in turn
-CONTINUATION = (10.0, 3.0, 1.0)
+CONTINUATION = (10.0, 4.0, 2.0, 1.0)
+#: the best starts (after the widest edges) refined through the narrower edges
+REFINED = 2
 
 
 @dataclass(frozen=True)
@@ -246,23 +249,27 @@ class Problem:
     def search(self) -> tuple[np.ndarray, int]:
         """The best θ, and the total number of outer iterations.
 
-        Every start is first run with the widest edges (loosely converged); the best of them
-        is then refined through the narrower edges to ``plan_soft`` (tightly converged).
-        Ties go to the earlier start, so the answer is reproducible."""
+        Every start is first run with the widest edges (loosely converged); the best
+        :data:`REFINED` of them are then refined through the narrower edges to ``plan_soft``
+        (the last stage tightly converged) and the best result is kept. Ties go to the
+        earlier start, so the answer is reproducible."""
         if not self.knobs:
             return self.theta0, 0
         final = self.brief.plan_soft
         softs = [c * final for c in CONTINUATION]
-        best, best_f, nit = self.theta0, math.inf, 0
-        for th in self.starts():
+        found, nit = [], 0
+        for i, th in enumerate(self.starts()):
             self._x = np.clip(self.o0[self.free], self.lb, self.ub)
             x, f, n = self._minimize(th, softs[0], loose=len(softs) > 1)
             nit += n
+            found.append((f, i, x))
+        best, best_f = self.theta0, math.inf
+        for f, _, x in sorted(found, key=lambda c: (c[0], c[1]))[:REFINED]:
+            for k, soft in enumerate(softs[1:], start=2):
+                x, f, n = self._minimize(x, soft, loose=k < len(softs))
+                nit += n
             if not best_f < math.inf or f < best_f - 1e-12 * max(1.0, abs(best_f)):
                 best, best_f = x, f
-        for k, soft in enumerate(softs[1:], start=2):
-            best, _, n = self._minimize(best, soft, loose=k < len(softs))
-            nit += n
         return self._rest_idle(best), nit
 
     def _rest_idle(self, theta: np.ndarray) -> np.ndarray:
@@ -475,10 +482,15 @@ def _verdicts(pb: Problem, outs: tuple, A: np.ndarray, o: np.ndarray, lamps: lis
         bottom = o[i] <= lo[i] + 1e-6 * span[i]
         at_max[lp.name] = fx or (f"at {100 * brief_level[1]:.0f}%" if top else None)
         at_min[lp.name] = fx or (f"at {100 * brief_level[0]:.0f}%" if bottom else None)
+    # what each lamp can give on the target of a missed one-target wish (its first probe)
+    first: dict[str, int] = {}
+    for r, (t, _m) in enumerate(pb.probes.keys):
+        first.setdefault(t, r)
+    top = np.maximum(hi, 1e-12)
     contrib: dict[str, dict[str, float]] = {}
-    for (t, _m), row in zip(pb.probes.keys, A, strict=True):
-        contrib.setdefault(t, {n: float(row[i] * max(hi[i], 1e-12)) for i, n in enumerate(names)
-                               if row[i] * max(hi[i], 1e-12) > 1e-3})
+    for t in {x.targets[0] for x in outs if not x.met and len(x.targets) == 1} & first.keys():
+        row = A[first[t]] * top
+        contrib[t] = {n: float(row[i]) for i, n in enumerate(names) if row[i] > 1e-3}
     missed, binding = [], []
     for x in outs:
         if x.met:
