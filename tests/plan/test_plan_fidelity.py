@@ -191,3 +191,31 @@ def test_knob_search_sees_the_shadow_in_columns_and_derivatives():
     assert np.count_nonzero(da_d[hidden]) > 0  # the cone's edge does reach the hidden probes
     np.testing.assert_allclose(a_s, a_d * keep, rtol=1e-12, atol=0.0)
     np.testing.assert_allclose(da_s, da_d * keep, rtol=1e-12, atol=0.0)
+
+
+def test_visibility_is_kept_for_a_re_plan_and_recast_when_a_lamp_moves(monkeypatch):
+    """A re-plan of the same rig casts no rays again (and gives the same plan); moving a
+    lamp, or planning at another level, casts them afresh (and the box is still seen)."""
+    import twin.plan.matrix as matrix
+    from twin.setcache import forget
+
+    forget()
+    calls = []
+    real = matrix.probe_visibility
+
+    def counted(*a, **k):
+        calls.append(a[3])
+        return real(*a, **k)
+
+    monkeypatch.setattr(matrix, "probe_visibility", counted)
+    scene, brief = two_lamps()
+    first = plan(scene, brief, BOX, "shadows")
+    again = plan(scene, brief, BOX, "shadows")
+    assert calls == ["shadows"]
+    assert again.settings == first.settings
+    assert first.outputs[0] == pytest.approx(0.0, abs=1e-9)  # A behind the box, as above
+    moved = Scene((lamp("A", (0.0, 0.0, 3.0), 1000.0), lamp("B", (3.0, 0.5, 4.0), 2000.0)),
+                  scene.targets)
+    plan(moved, brief, BOX, "shadows")
+    plan(scene, brief, BOX, "soft")
+    assert calls == ["shadows", "shadows", "soft"]
