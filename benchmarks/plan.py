@@ -239,9 +239,22 @@ def rig_case(before, n_l: int, n_t: int, repeat: int) -> dict:
             "kernel": t_kernel, "pairs": pairs}
 
 
+def replan_case(before, n_l: int, n_t: int, repeat: int) -> dict:
+    """A console's re-plan: the rig stands at the new planner's plan and is planned again,
+    by the planner before (its one, cold, search) and by the new one with ``warm=True``."""
+    scene, brief = rig(n_l, n_t)
+    settled = scene.with_settings(plan(scene, brief).settings)
+    t_new, t_old, r_new, r_old = interleaved(lambda: plan(settled, brief, warm=True),
+                                             lambda: before.plan(settled, brief), repeat)
+    pb = Problem(settled, brief)
+    return {"case": f"{n_l} x {n_t} re-plan (warm)", "new": t_new, "old": t_old,
+            "r_new": r_new, "r_old": r_old, "s_new": search_objective(pb, r_new.settings),
+            "s_old": search_objective(pb, r_old.settings)}
+
+
 def print_table(rows: list[dict], repeat: int) -> None:
     print(f"\nmedian of {repeat} interleaved runs each (shared 2-core machine)")
-    print(f"{'case':<24} {'wall s: before':>14} {'new':>7} {'ratio':>6}  "
+    print(f"{'case':<26} {'wall s: before':>14} {'new':>7} {'ratio':>6}  "
           f"{'CPU s: before':>13} {'new':>7} {'ratio':>6}  {'fun: before':>11} {'new':>9}  "
           f"{'search: before':>14} {'new':>9}  {'nit/nfev: before':>16} {'new':>8}")
     for r in rows:
@@ -250,7 +263,7 @@ def print_table(rows: list[dict], repeat: int) -> None:
         ro, rn = r["r_old"], r["r_new"]
         s_old = f"{r['s_old']:.6g}" if "s_old" in r else "-"
         s_new = f"{r['s_new']:.6g}" if "s_new" in r else "-"
-        print(f"{r['case']:<24} {wo:>14.3f} {wn:>7.3f} {wo / wn:>5.1f}x  {co:>13.3f} "
+        print(f"{r['case']:<26} {wo:>14.3f} {wn:>7.3f} {wo / wn:>5.1f}x  {co:>13.3f} "
               f"{cn:>7.3f} {co / cn:>5.1f}x  {ro.fun:>11.5g} {rn.fun:>9.5g}  {s_old:>14} "
               f"{s_new:>9}  {f'{ro.nit}/{ro.nfev}':>16} {f'{rn.nit}/{rn.nfev}':>8}")
     print("\none light evaluation of the search (A(θ) and ∂A/∂θ) against the Warn kernel for the "
@@ -394,6 +407,7 @@ def main() -> None:
         return
     sizes = [(12, 500)] if args.quick else [(24, 2000), (12, 500)]
     rows = [rig_case(before, n_l, n_t, args.repeat) for n_l, n_t in sizes]
+    rows.append(replan_case(before, *sizes[0], args.repeat))
     new, make_old, cold = studio_case()
     new()  # the console has loaded the set once
     t_new, t_old, r_new, r_old = interleaved(new, make_old(before), 5 * args.repeat)

@@ -99,3 +99,19 @@ def test_geometry_plan_is_reproducible():
     a, b = plan(scene, brief()), plan(scene, brief())
     assert a.settings == b.settings
     np.testing.assert_array_equal(a.prediction.lux, b.prediction.lux)
+
+
+def test_warm_re_plan_from_a_plan_keeps_it_and_costs_less():
+    """Re-planning from the rig as the plan left it: the door stays between the monitor's and
+    the face's angle, the face keeps its 300 lx, in fewer light evaluations."""
+    scene = Scene((KEY,), (FACE, MONITOR))
+    cold = plan(scene, brief())
+    assert cold.success, cold.message
+    warm = plan(scene.with_settings(cold.settings), brief(), warm=True)
+    assert warm.success, warm.message
+    assert warm.nfev < cold.nfev
+    assert -26.57 < math.degrees(warm.settings["key"].doors.x_min) < 0.0
+    lux = dict(zip(warm.prediction.target_names, warm.prediction.lux, strict=True))
+    assert lux["face"] == pytest.approx(300.0, rel=0.005)
+    assert lux["monitor"] <= 5.0
+    assert warm.fun <= cold.fun + 1e-9

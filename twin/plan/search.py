@@ -246,8 +246,9 @@ class Problem:
                 out.append(c)
         return out[: max(1, self.brief.starts)]
 
-    def search(self) -> tuple[np.ndarray, int]:
-        """The best θ, and the total number of outer iterations.
+    def search(self, warm: bool = False) -> tuple[np.ndarray, int]:
+        """The best θ, and the total number of outer iterations; ``warm``: one tightly
+        converged run from the current geometry at the final edge width only.
 
         Every start is first run with the widest edges (loosely converged); the best
         :data:`REFINED` of them are then refined through the narrower edges to ``plan_soft``
@@ -256,6 +257,9 @@ class Problem:
         if not self.knobs:
             return self.theta0, 0
         final = self.brief.plan_soft
+        if warm:  # the rig's geometry is a plan already: refine it where it is
+            x, _, n = self._minimize(self.theta0, final, loose=False)
+            return self._rest_idle(x), n
         softs = [c * final for c in CONTINUATION]
         found, nit = [], 0
         for i, th in enumerate(self.starts()):
@@ -341,13 +345,17 @@ def _order_limits(lamp: Lamp) -> Lamp:
 
 def plan(scene: Scene, brief: Brief, geometry: SetGeometry | Mesh | None = None,
          fidelity: str = "direct", *, samples: int | None = None, seed: int = 0,
-         ) -> PlanResult:
+         warm: bool = False) -> PlanResult:
     """Settings for ``scene`` that meet ``brief`` as well as the rig allows (see module).
 
     ``geometry`` the set (a :class:`twin.fidelity.SetGeometry` or a mesh) for the
     ``fidelity`` level "direct" | "shadows" | "soft" | "bounce" (planned at "soft");
     ``samples`` disc samples per probe–lamp pair at "soft" (default: the geometry's, else
-    64); ``seed`` fixes the disc samples, so the same brief gives the same settings."""
+    64); ``seed`` fixes the disc samples, so the same brief gives the same settings.
+    ``warm``: the scene's cones, doors and flaps are already a plan (the previous one, or the
+    rig as it stands after it): the search refines them from there, with no other starts and
+    no wider edges (a re-plan after a small change, in a fraction of the time; a local
+    answer, where the cold search looks further afield)."""
     t0 = time.perf_counter()
     if fidelity not in LEVELS:
         raise ValueError(f"unknown fidelity level '{fidelity}' ({', '.join(LEVELS)})")
@@ -357,7 +365,7 @@ def plan(scene: Scene, brief: Brief, geometry: SetGeometry | Mesh | None = None,
     level = "soft" if fidelity == "bounce" else fidelity
     with one_blas_thread():
         pb = Problem(scene, brief, geo.mesh, level, n_samples, seed)
-        theta, nit = pb.search()
+        theta, nit = pb.search(warm)
         lamps, A = final_geometry(pb, theta)
         o, settings, o_snap = final_outputs(pb, lamps, A)
         final = scene.with_settings(settings)
