@@ -9,19 +9,42 @@ from scipy.optimize import lsq_linear
 from twin.plan.solve import _bounded_lsq, ldp, lsi
 
 
-def test_box_qp_matches_scipy_bvls():
-    rng = np.random.default_rng(0)
-    for _ in range(200):
-        m, n = int(rng.integers(3, 40)), int(rng.integers(1, 20))
-        M = rng.normal(size=(m + n, n))
-        d = 3 * rng.normal(size=m + n)
+def box_problems(seed: int, count: int = 200):
+    """Random bounded least-squares problems (M, d, lb, ub, x0)."""
+    rng = np.random.default_rng(seed)
+    for _ in range(count):
+        m, n = int(rng.integers(3, 40)), int(rng.integers(1, 30))
         lb = rng.uniform(-1, 0, n)
         ub = lb + rng.uniform(0.1, 2, n)
-        a = _bounded_lsq(M, d, lb, ub, rng.uniform(lb, ub))
+        yield rng.normal(size=(m + n, n)), 3 * rng.normal(size=m + n), lb, ub, \
+            rng.uniform(lb, ub)
+
+
+@pytest.mark.parametrize("path", ["c", "numpy"])
+def test_box_qp_matches_scipy_bvls(path, monkeypatch):
+    """Both paths of the box QP against BVLS (independent); the compiled one also against
+    the numpy reference, step for step."""
+    import twin.plan.solve as solve
+
+    compiled = solve._C
+    if path == "c" and compiled is None:
+        pytest.skip("twin._native.plan is not built")
+    monkeypatch.setattr(solve, "_C", compiled if path == "c" else None)
+    bound = 0
+    for M, d, lb, ub, x0 in box_problems(0):
+        a = _bounded_lsq(M, d, lb, ub, x0)
         b = lsq_linear(M, d, bounds=(lb, ub), method="bvls", tol=1e-14).x
         fa, fb = np.sum((M @ a - d) ** 2), np.sum((M @ b - d) ** 2)
         assert fa <= fb * (1 + 1e-10) + 1e-12
         assert np.all(a >= lb) and np.all(a <= ub)
+        bound += int(np.sum((a <= lb) | (a >= ub)))
+        if path == "c":
+            G, c = M.T @ M, M.T @ d
+            fast = solve.box_qp(G, c, lb, ub, x0)
+            monkeypatch.setattr(solve, "_C", None)
+            np.testing.assert_allclose(fast, solve.box_qp(G, c, lb, ub, x0), atol=1e-9)
+            monkeypatch.setattr(solve, "_C", compiled)
+    assert bound > 100  # the bounds were active, not just an unconstrained solve
 
 
 def test_lsi_by_hand():
@@ -67,31 +90,3 @@ def test_line_search_is_the_exact_minimiser_along_the_step():
         assert f(t) <= min(f(ref), f(0.0), f(1.0)) + 1e-12 * max(1.0, f(0.0))
         interior += 0.0 < t < 1.0
     assert interior > 50  # most cases stop inside the step, where it matters
-
-
-def test_box_qp_paths_agree():
-    """The compiled box QP against its numpy reference and against BVLS (independent)."""
-    import twin.plan.solve as solve
-
-    if solve._C is None:
-        pytest.skip("twin._native.plan is not built")
-    rng = np.random.default_rng(8)
-    bound = 0
-    for _ in range(200):
-        m, n = int(rng.integers(3, 40)), int(rng.integers(1, 30))
-        M = rng.normal(size=(m + n, n))
-        d = 3 * rng.normal(size=m + n)
-        lb = rng.uniform(-1, 0, n)
-        ub = lb + rng.uniform(0.1, 2, n)
-        x0 = rng.uniform(lb, ub)
-        G, c = M.T @ M, M.T @ d
-        fast = solve.box_qp(G, c, lb, ub, x0)
-        with pytest.MonkeyPatch.context() as mp:
-            mp.setattr(solve, "_C", None)
-            ref = solve.box_qp(G, c, lb, ub, x0)
-        bv = lsq_linear(M, d, bounds=(lb, ub), method="bvls", tol=1e-14).x
-        np.testing.assert_allclose(fast, ref, atol=1e-9)
-        f_fast, f_bv = np.sum((M @ fast - d) ** 2), np.sum((M @ bv - d) ** 2)
-        assert f_fast <= f_bv * (1 + 1e-10) + 1e-12
-        bound += int(np.sum((fast <= lb) | (fast >= ub)))
-    assert bound > 100  # the bounds were active, not just an unconstrained solve
