@@ -177,23 +177,14 @@ def light_cost(scene: Scene, brief: Brief) -> tuple[float, float, int]:
 
 
 def studio_case() -> tuple[Callable, Callable, Callable]:
-    """configs/studio-set.toml: (new planner, old planner, cold new planner) calls."""
-    from rig.brief import brief_of
-    from rig.config import geometry_of, load_config
+    """configs/studio-set.toml: (new planner, old planner, cold new planner) calls; the new
+    one through the front door ``rig.plan(cfg)``, as the console calls it."""
+    import rig
 
-    cfg = load_config(ROOT / "configs" / "studio-set.toml")
-    geo = geometry_of(cfg)
-    brief = brief_of(cfg)
+    cfg = rig.load(ROOT / "configs" / "studio-set.toml")
 
     def new():
-        try:
-            import rig
-
-            if hasattr(rig, "plan"):
-                return rig.plan(cfg)
-        except ImportError:
-            pass
-        return plan(cfg.scene, brief, geo, geo.fidelity)
+        return rig.plan(cfg).result
 
     def cold():
         forget()
@@ -202,7 +193,8 @@ def studio_case() -> tuple[Callable, Callable, Callable]:
     def make_old(before):
         def old():
             forget()  # the planner before built the set's occluders on every call
-            return before.plan(cfg.scene, brief, geo, geo.fidelity)
+            geo = cfg.geometry
+            return before.plan(cfg.scene, cfg.brief, geo, geo.fidelity)
         return old
 
     return new, make_old, cold
