@@ -46,14 +46,19 @@ def firmware_nodes(request, node_kind):
 
 
 # The emulated MCU answers within a few ms, but on a loaded host QEMU can wait longer than the
-# controller's default 0.2 s reply timeout for a CPU: a slower device, configured as one.
+# controller's default 0.2 s reply timeout for a CPU, and its virtual time (its moves) runs
+# slower than the wall clock: a slower device, configured as one (reply timeout, and the
+# apply's timeout_s for moves).
 BUS_OPTIONS = {"host": "baud=115200", "mcu": "baud=115200&timeout=1.0"}
+APPLY_TIMEOUT_S = {"host": 5.0, "mcu": 20.0}
 
 
 def two_line_config(write_config, paths, kind="host"):
     opts = BUS_OPTIONS[kind]
     cfg = write_config(f"modbus-rtu:{paths[0]}?{opts}")
-    text = Path(cfg.path).read_text().replace(
+    text = Path(cfg.path).read_text()
+    assert "timeout_s = 5.0" in text
+    text = text.replace("timeout_s = 5.0", f"timeout_s = {APPLY_TIMEOUT_S[kind]}").replace(
         'unit = 2', 'unit = 2\n').replace(
         f'lamp = "back"\nbus = "modbus-rtu:{paths[0]}?{opts}"',
         f'lamp = "back"\nbus = "modbus-rtu:{paths[1]}?{opts}"')
