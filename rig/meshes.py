@@ -15,17 +15,23 @@ file that is partly usable (NaN vertices, degenerate faces) loads with a
 
 from __future__ import annotations
 
+import io
 import warnings
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from rig.errors import ConfigWarning
+from rig.errors import ConfigError, ConfigWarning
 from rig.section import Section
+from rig.userfile import regular_file_problem
 from twin import geometry as geo
 from twin.fidelity import LEVELS, SetGeometry
 
+#: mesh formats that are always text, decoded here rather than by trimesh
+TEXT_FORMATS = ("obj", "off")
+#: the control bytes a text file may hold: tab, newline, vertical tab, form feed, return
+TEXT_CONTROLS = frozenset(b"\t\n\v\f\r")
 PRIMITIVES = ("box", "quad", "plane", "disc", "sphere", "cylinder")
 #: size keys each primitive reads (besides the transform and the material)
 PRIMITIVE_KEYS = {
@@ -147,10 +153,22 @@ def load_mesh_file(s: Section, base: Path, material: geo.SurfaceMaterial,
     fname = s.string("file")
     path = Path(fname) if Path(fname).is_absolute() else base / fname
     shown = str(path)
-    if not path.is_file():
-        raise s.error("file", f"mesh file '{shown}' does not exist")
+    problem = regular_file_problem(path)  # a stat only: a FIFO or device is never opened
+    if problem is not None:
+        raise s.error("file", f"mesh file '{shown}' {problem}")
+    ext = path.suffix.lower().lstrip(".")
     try:
-        tm = trimesh.load(str(path), force="mesh", process=False)
+        if ext in TEXT_FORMATS:  # decoded here: trimesh would need charset_normalizer
+            data = io.BytesIO(mesh_text(s, path, shown).encode("utf-8"))
+            tm = trimesh.load(data, file_type=ext, force="mesh", process=False,
+                              resolver=trimesh.resolvers.FilePathResolver(str(path)))
+        else:
+            tm = trimesh.load(str(path), force="mesh", process=False)
+    except ConfigError:
+        raise
+    except ImportError as exc:
+        raise s.error("file", f"mesh file '{shown}': reading it needs the optional module "
+                      f"'{exc.name}' (pip install {exc.name})") from None
     except Exception as exc:  # trimesh raises many kinds for a file it cannot parse
         raise s.error("file", f"mesh file '{shown}' could not be read: "
                       f"{type(exc).__name__}: {exc}") from None
@@ -171,6 +189,25 @@ def load_mesh_file(s: Section, base: Path, material: geo.SurfaceMaterial,
     remap = np.full(len(v), -1, np.int64)
     remap[used] = np.arange(len(used))
     return geo.from_arrays(v[used], remap[f], material, name)
+
+
+def mesh_text(s: Section, path: Path, shown: str) -> str:
+    """The text of a text-format mesh file (OBJ, OFF): UTF-8, else legacy 8-bit text read as
+    Latin-1; bytes no text file holds (NUL and other controls) are refused as binary."""
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise s.error("file", f"mesh file '{shown}' cannot be read: "
+                      f"{exc.strerror or exc}") from None
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError:
+        pass
+    bad = next((i for i, b in enumerate(data) if b < 32 and b not in TEXT_CONTROLS), None)
+    if bad is not None:
+        raise s.error("file", f"mesh file '{shown}' is not text (byte 0x{data[bad]:02x} at "
+                      f"offset {bad}): a .{path.suffix.lower().lstrip('.')} file is text")
+    return data.decode("latin-1")
 
 
 def _dropped(rep: geo.CleanReport) -> str:
