@@ -11,7 +11,8 @@ an unknown state — and ``--recover`` rolls them forward.
 One journal per rig, named by the identities of the rig's buses (every patched lamp's
 effective bus, as :func:`rig.buslock.bus_identity` names them), in ``$LAMPRIG_STATE_DIR``
 (default ``$XDG_STATE_HOME/lamprig``, i.e. ``~/.local/state/lamprig``). Written through a
-temporary file and a rename, so a crash leaves the old journal or the new one. The
+temporary file and a rename, so a crashed process leaves the old journal or the new one
+(not fsynced: a power cut may lose the last write). The
 in-process ``sim`` rig keeps none.
 """
 
