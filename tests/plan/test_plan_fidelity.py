@@ -69,8 +69,7 @@ def test_blue_gel_scales_the_column_by_its_luminous_transmittance():
     color = (1.0, 0.8, 0.6)
     # unit-luminance tint: rgb = color / (0.2126·1 + 0.7152·0.8 + 0.0722·0.6) = color / 0.82808
     rgb = np.array(color) / (0.2126 * 1.0 + 0.7152 * 0.8 + 0.0722 * 0.6)
-    factor = float(REC709 @ (rgb * np.array([0.0, 0.0, 0.8])))  # 0.0722 · 0.8 · 0.72457
-    assert factor == pytest.approx(0.0722 * 0.8 * 0.6 / 0.82808, rel=1e-12)
+    factor = 0.0722 * 0.8 * 0.6 / 0.82808  # luminance of the blue that passes, by hand
     gel = g.transformed(g.quad((1.0, 1.0), g.SurfaceMaterial(reflectance=(0.0, 0.0, 0.1),
                                                              transmittance=(0.0, 0.0, 0.8))),
                         g.transform_matrix((0.0, 0.0, 2.0)))
@@ -85,7 +84,10 @@ def test_blue_gel_scales_the_column_by_its_luminous_transmittance():
         assert col[0] == pytest.approx(E_A * factor, rel=1e-9)
     d, s = plan(scene, brief, gel, "direct"), plan(scene, brief, gel, "shadows")
     assert d.outputs[0] == pytest.approx(3.0 / E_A, rel=1e-9)
-    assert s.outputs[0] == pytest.approx(d.outputs[0] / factor, rel=1e-9)  # 0.6457
+    # what the planner commands (a continuous linear dimmer: level = output), by hand
+    assert d.settings["A"].level == pytest.approx(3.0 / E_A, rel=1e-9)  # 0.027
+    assert s.settings["A"].level == pytest.approx(3.0 / (E_A * factor), rel=1e-9)  # 0.6457
+    assert s.outputs[0] == pytest.approx(s.settings["A"].level, rel=1e-12)
     assert s.prediction.lux[0] == pytest.approx(3.0, rel=1e-9)
     # only blue passes: the target's light is (0, 0, 0.8 · rgb_b · E_A · o)
     assert s.prediction.rgb[0] == pytest.approx([0.0, 0.0, 0.8 * rgb[2] * E_A * s.outputs[0]],

@@ -176,7 +176,12 @@ def test_snapping_keeps_a_hard_limit():
     res = plan(Scene(lamps, targets),
                Brief(wishes=(LuxWish("T1", 200.0), Band("T2", lux_max=150.0)),
                      lamps=(LampFreedom("key", level_step=0.1),)))
-    assert res.settings["key"].level == pytest.approx(0.7)
     e2 = point_lux(2000.0, (0, 0, 3), (1, 0, 0))
-    assert by_target(res, "T2") == pytest.approx(0.7 * e2, rel=1e-9)
-    assert by_target(res, "T1") == pytest.approx(0.7 * A_DOWN, rel=1e-9)
+    exact = 150.0 / e2  # T2's band binds before T1's wish (200/222.2 = 0.9) is met
+    assert exact == pytest.approx(0.7906, abs=1e-4)
+    nearest, below = round(exact, 1), math.floor(exact * 10) / 10
+    assert nearest * e2 > 150.0 >= below * e2  # so the expected level is the step below
+    assert res.settings["key"].level == pytest.approx(below, abs=1e-12)  # what is commanded
+    assert by_target(res, "T2") == pytest.approx(below * e2, rel=1e-9)
+    assert by_target(res, "T2") <= 150.0
+    assert by_target(res, "T1") == pytest.approx(below * A_DOWN, rel=1e-9)

@@ -111,9 +111,23 @@ def test_specular_highlight_where_the_halfway_vector_says():
     lum = res.luminance[..., 1]
     ii, jj = np.unravel_index(np.argmax(lum), lum.shape)
     assert math.hypot(jj - j, ii - i) <= 1.5
-    # the peak is k_s E⊥/π (N·H = 1 there), E⊥ = I/d²
+    # the peak is k_s E⊥/π at N·H = 1, E⊥ = I/d²; the brightest pixel's centre misses that
+    # point by up to half a pixel diagonal, where the lobe (N·H)^400 has already fallen by
+    # several per cent (here 2 %): so the pixel is checked against the model on its own ray
+    # through the true sphere, which only the mesh's facets (smooth-shaded) can move
     e_perp = 500.0 / np.sum((lp - p) ** 2)
-    assert lum.max() == pytest.approx(e_perp / math.pi, rel=0.05)
+    assert 0.9 * e_perp / math.pi < lum.max() <= e_perp / math.pi * 1.001
+    ray = pixel_dirs(cpos, cat, fov, w, h)[ii, jj]
+    oc = cpos - centre
+    t = -(ray @ oc) - math.sqrt((ray @ oc) ** 2 - (oc @ oc - radius**2))  # the near hit
+    q = cpos + t * ray
+    n = (q - centre) / radius
+    hq = (lp - q) / np.linalg.norm(lp - q) - ray
+    want = 500.0 / np.sum((lp - q) ** 2) * (n @ hq / np.linalg.norm(hq)) ** 400.0 / math.pi
+    # 0.2 %: the smooth-shaded normals of the icosphere (faces θ ≈ 2°) deviate from the
+    # sphere's by ~θ²/8 ≈ 1.5e-4 rad, which moves (N·H)^400 by ~400 · 0.01 · 1.5e-4 = 0.06 %
+    # this close to the peak; float32 ray hits add less (measured: 0.06 %)
+    assert lum.max() == pytest.approx(want, rel=2e-3)
 
 
 # -- 3. a red gel -----------------------------------------------------------------------------

@@ -1,7 +1,6 @@
 """`rig run` compares the plan with the device-reported state at the plan's fidelity level."""
 
 import json
-import math
 
 import pytest
 
@@ -67,13 +66,26 @@ def test_run_reports_device_state_at_the_plans_level(tmp_path, capsys):
     # E_B(t1) = 2000 · (3/5) / 25 = 48 lx per unit output; E_A(t2) = 1000 · 3 / 13^1.5,
     # E_B(t2) = 2000 · 3 / 45^1.5. Both wishes are met exactly with outputs in (0, 1).
     e_b1 = 2000 * 0.6 / 25
+    e_a1 = 1000 / 9  # A on t1 without the block (the direct model)
     e_a2, e_b2 = 1000 * 3 / 13 ** 1.5, 2000 * 3 / 45 ** 1.5
     b = 24.0 / e_b1
     a = (41.0 - e_b2 * b) / e_a2
-    assert 0 < a < 1 and 0 < b < 1
-    assert t["t1"]["lux_planned"] == pytest.approx(24.0, rel=1e-3)
-    assert t["t2"]["lux_planned"] == pytest.approx(41.0, rel=1e-3)
+    assert 0 < a < 1 and 0 < b < 1  # the wishes are reachable: the plan must meet them
+    # what the program commanded: 16-bit DMX levels within one step of the exact outputs
+    # (linear dimmers: level = output)
+    sent = {n: out["lamps"][n]["commanded"]["level"] for n in ("A", "B")}
+    assert abs(sent["A"] / 65535 - a) <= 1 / 65535 and abs(sent["B"] / 65535 - b) <= 1 / 65535
+    assert out["lamps"]["A"]["state"] == out["lamps"]["B"]["state"] == "new cue"
+    got = {n: out["lamps"][n]["reported"]["level"] / 65535 for n in ("A", "B")}
+    assert got == {n: sent[n] / 65535 for n in sent}  # the simulated dimmers hold the cue
+    # the device-state column is the shadows model at the reported levels, by hand
+    assert t["t1"]["lux_from_devices"] == pytest.approx(e_b1 * got["B"], rel=1e-9)
+    assert t["t2"]["lux_from_devices"] == pytest.approx(e_a2 * got["A"] + e_b2 * got["B"],
+                                                        rel=1e-9)
+    assert t["t1"]["lux_planned"] == pytest.approx(24.0, abs=e_b1 / 65535)
+    assert t["t2"]["lux_planned"] == pytest.approx(41.0, abs=(e_a2 + e_b2) / 65535)
     for name in ("t1", "t2"):  # the same model on both sides: no phantom difference
-        assert t[name]["lux_from_devices"] == pytest.approx(t[name]["lux_planned"], rel=1e-6)
-    # the direct model would have put A's unshadowed light on t1
-    assert a * 1000 / 9 > 1.0 and not math.isclose(24.0 + a * 1000 / 9, 24.0, rel_tol=0.01)
+        assert t[name]["lux_from_devices"] == pytest.approx(t[name]["lux_planned"], rel=1e-9)
+    # the direct model would have put A's unshadowed light on t1: far from what was reported
+    direct_t1 = e_b1 * got["B"] + e_a1 * got["A"]
+    assert direct_t1 - t["t1"]["lux_from_devices"] > 50.0
