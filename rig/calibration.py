@@ -31,6 +31,7 @@ import numpy as np
 from rig.config import Config
 from rig.errors import ConfigError
 from rig.section import Section
+from rig.userfile import load_json
 from twin.calibration import AMBIENT, LAMP_PARAMS, CalibrationFit, Parameter, calibrated_scene
 from twin.scene import Lamp
 
@@ -115,14 +116,7 @@ def write_json(path: str, obj: dict[str, Any], what: str) -> None:
 def load_calibration(path: str | Path) -> Calibration:
     """Read and check the calibration file at ``path``."""
     fname = str(path)
-    try:
-        data = json.loads(Path(path).read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ConfigError("no such file", file=fname) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"cannot read: {exc}", file=fname) from None
-    except json.JSONDecodeError as exc:
-        raise ConfigError(f"not valid JSON: {exc}", file=fname) from None
+    data = load_json(path)
     top = Section(data, fname, "")
     if top.string("kind", KIND) != KIND:
         raise top.error("kind", f"is not a calibration file (kind must be '{KIND}')")

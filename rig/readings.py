@@ -20,7 +20,6 @@ the reading and the key, before anything is used (docs/calibration.md).
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -28,6 +27,7 @@ from typing import Any
 from rig.errors import ConfigError
 from rig.section import Section
 from rig.settings import parse_settings
+from rig.userfile import load_json
 from twin.calibration import Measurement, Readings
 from twin.scene import Scene
 
@@ -73,14 +73,7 @@ def parse_meter(s: Section, key: str = "meter") -> Meter:
 def load_readings(path: str | Path, scene: Scene) -> tuple[Readings, Meter]:
     """Read and validate the readings file at ``path`` against ``scene``."""
     fname = str(path)
-    try:
-        data = json.loads(Path(path).read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ConfigError("no such file", file=fname) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"cannot read: {exc}", file=fname) from None
-    except json.JSONDecodeError as exc:
-        raise ConfigError(f"not valid JSON: {exc}", file=fname) from None
+    data = load_json(path)
     return parse_readings(data, fname, scene)
 
 

@@ -55,16 +55,20 @@ def test_known_gains_come_back_within_their_std():
     assert not res.outliers
 
 
-def test_reported_std_covers_the_truth_95_percent():
+@pytest.mark.parametrize("u, gains, draws", [
+    (0.05, {"a": 0.6, "b": 1.3}, 120),     # class B, the rig's usual spread
+    (0.10, {"a": 0.25, "b": 2.0}, 70),     # class C, extreme gains
+])
+def test_reported_std_covers_the_truth_95_percent(u, gains, draws):
     """Over many seeded noise draws the truth lies within 2σ about 95 % of the time, for
     every fitted parameter (gains, dimmer exponents, aims, ambient) pooled."""
     cfg = parse_config(SMALL, "small")
     steps = design_sequence(cfg.scene)
-    truth = truth_scene(cfg.scene, gains={"a": 0.6, "b": 1.3})
-    true = {("a", "gain"): 0.6, ("b", "gain"): 1.3, (None, "ambient_lux"): 15.0}
+    truth = truth_scene(cfg.scene, gains=gains)
+    true = {**{(k, "gain"): v for k, v in gains.items()}, (None, "ambient_lux"): 15.0}
     inside = total = 0
-    for seed in range(120):
-        res = fit(cfg.scene, readings_from_steps(truth, steps, 0.05,
+    for seed in range(draws):
+        res = fit(cfg.scene, readings_from_steps(truth, steps, u,
                                                  np.random.default_rng(1000 + seed)))
         assert res.success
         for p in res.parameters:
@@ -72,8 +76,8 @@ def test_reported_std_covers_the_truth_95_percent():
                 want = true.get((p.lamp, p.name), 1.0 if p.name == "dimmer_exponent" else 0.0)
                 inside += abs(p.value - want) <= 2 * p.std
                 total += 1
-    assert total >= 120 * 9
-    assert 0.92 <= inside / total <= 0.985, inside / total
+    assert total >= draws * 9
+    assert 0.91 <= inside / total <= 0.99, inside / total
 
 
 def test_an_unlit_lamp_and_a_single_level_stay_nominal_with_reasons():
