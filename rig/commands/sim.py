@@ -5,6 +5,10 @@ Modbus TCP (port 0: any free port, printed); `--listen modbus-rtu:pty` on a pseu
 (its path is printed as `PTY /dev/pts/N`); `--listen dmx:pty` opens a simulated DMX widget
 on a pty. A host that is not a loopback address (e.g. 0.0.0.0, every interface) is refused
 unless `--allow-remote` is given: anyone who reaches it can drive the simulated rig.
+
+`--fault "unit=1 drop_replies=3"` (repeatable) sets faults on a served node before it
+serves (the fields of rig/sim/fault_spec.py; `drop_rate` is seeded by `--seed`);
+`--log traffic.jsonl` writes every request and reply as JSON lines (rig/sim/traffic.py).
 """
 
 from __future__ import annotations
@@ -37,7 +41,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-pace", action="store_true", help="answer RTU at once (no line model)")
     p.add_argument("--truth", metavar="TOML", help="the physical truth the simulated "
                    "[[rig.sensors]] read (default: the config itself)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the sensors' noise")
+    p.add_argument("--seed", type=int, default=0,
+                   help="seed of the sensors' noise and of every --fault drop_rate")
+    p.add_argument("--fault", action="append", default=[], metavar="SPEC",
+                   help='faults of one unit, e.g. "unit=1 drop_replies=3" or "unit=2 '
+                        'stall=cone" (repeatable; fields: docs/hil.md)')
+    p.add_argument("--log", metavar="JSONL", help="write every request and reply as JSON "
+                   "lines to this file")
 
 
 def build_nodes(cfg: Config, speed: float) -> dict[int, LampNode]:
@@ -54,7 +64,38 @@ def build_nodes(cfg: Config, speed: float) -> dict[int, LampNode]:
     return nodes
 
 
-def start_tcp(url: str, nodes: dict, allow_remote: bool) -> tuple[Any, list[str]]:
+def apply_faults(specs: list[str], nodes: dict, seed: int) -> None:
+    """Parse every --fault (all before any is set) and set them on the served nodes;
+    a one-line ConfigError naming the spec when one is unusable."""
+    from rig.sim.fault_spec import FaultSpecError, apply_spec, check_unit, parse_fault
+
+    parsed = []
+    for text in specs:
+        try:
+            spec = parse_fault(text)
+            check_unit(spec.unit, nodes)
+        except FaultSpecError as exc:
+            raise ConfigError(str(exc), where="--fault", key=text) from None
+        parsed.append(spec)
+    for spec in parsed:
+        apply_spec(nodes[spec.unit].faults, spec.fields, seed=seed, unit=spec.unit)
+
+
+def open_log(path: str | None) -> Any:
+    """The --log TrafficLog (None without --log); one line when it cannot be written."""
+    if path is None:
+        return None
+    from rig.sim.traffic import TrafficLog
+
+    try:
+        return TrafficLog(path)
+    except OSError as exc:
+        raise ConfigError(f"cannot write the traffic log: {exc.strerror or exc}",
+                          where="--log", key=path) from None
+
+
+def start_tcp(url: str, nodes: dict, allow_remote: bool, log: Any = None
+              ) -> tuple[Any, list[str]]:
     """A started TCP server for ``url`` and the line that announces it; a one-line
     ConfigError when it cannot listen."""
     from rig.sim.tcp import TcpNodeServer, listen_address
@@ -71,23 +112,24 @@ def start_tcp(url: str, nodes: dict, allow_remote: bool) -> tuple[Any, list[str]
         print(f"rig: warning: serving the simulated rig on {addr.host}:{addr.port}, "
               "reachable from the network", file=sys.stderr)
     try:
-        srv = TcpNodeServer(nodes, addr.host, addr.port).start()
+        srv = TcpNodeServer(nodes, addr.host, addr.port, log=log).start()
     except OSError as exc:
         raise ConfigError(f"cannot listen on {addr.host}:{addr.port}: "
                           f"{exc.strerror or exc}", where="--listen", key=url) from None
     return srv, [f"TCP {srv.url} units {sorted(nodes)}"]
 
 
-def start_listener(url: str, nodes: dict, args: argparse.Namespace
+def start_listener(url: str, nodes: dict, args: argparse.Namespace, log: Any = None
                    ) -> tuple[Any, list[str]]:
     """A started simulator for one --listen URL and the lines that tell where it is."""
     scheme, _, rest = url.partition(":")
     if scheme == "modbus-tcp":
-        return start_tcp(url, nodes, args.allow_remote)
+        return start_tcp(url, nodes, args.allow_remote, log)
     try:
         if scheme == "modbus-rtu" and rest == "pty":
             from rig.sim.rtu import PtyRtuServer
-            srv = PtyRtuServer(nodes, baud=args.baud, pace=not args.no_pace).start()
+            srv = PtyRtuServer(nodes, baud=args.baud, pace=not args.no_pace,
+                               log=log).start()
             return srv, [f"PTY {srv.path}",
                          f"RTU modbus-rtu:{srv.path}?baud={args.baud} units {sorted(nodes)}"]
         if scheme == "dmx" and rest == "pty":
@@ -125,16 +167,19 @@ def _add_sensors(cfg: Any, nodes: dict, servers: list, args: argparse.Namespace)
 
 def run(args: argparse.Namespace) -> int:
     servers: list[Any] = []
+    log = None
     with held() as hits:  # Ctrl-C or SIGTERM: looked at only where it is safe
         try:
             cfg = load_config(args.config)
             nodes = build_nodes(cfg, args.speed)
             _add_sensors(cfg, nodes, servers, args)
+            apply_faults(args.fault, nodes, args.seed)
+            log = open_log(args.log)
             lines: list[str] = []
             for url in args.listen:
                 if hits:
                     break
-                srv, told = start_listener(url, nodes, args)
+                srv, told = start_listener(url, nodes, args, log)
                 servers.append(srv)
                 lines += told
             if hits:
@@ -146,5 +191,7 @@ def run(args: argparse.Namespace) -> int:
         finally:
             for srv in servers:
                 srv.stop()
+            if log is not None:
+                log.close()
     print("simulated rig stopped", file=sys.stderr)
     return 0

@@ -8,6 +8,7 @@ reply is lost on the line).
 
 from __future__ import annotations
 
+import random
 import threading
 from dataclasses import dataclass, field
 
@@ -31,6 +32,11 @@ class Faults:
     only replies to that function code), so a test holds a controller at a chosen request.
     ``stall``: names of motors (``door_x_min``, ..., ``cone``) that do not move when commanded
     and latch their stall fault.
+    ``drop_rate``: each reply is lost with this probability (after the counted faults), drawn
+    from ``rng`` (seeded by :func:`rig.sim.fault_spec.apply_spec`) for soak tests.
+
+    :meth:`classify` and :meth:`reply_fate` also say which fault acted (the traffic log's
+    ``injected``); :meth:`on_request` and :meth:`on_reply` give the verdict alone.
     """
 
     drop_replies: int = 0
@@ -44,6 +50,8 @@ class Faults:
     exception_fc: int | None = None
     disconnect_after: int | None = None
     stall: set[str] = field(default_factory=set)
+    drop_rate: float = 0.0
+    rng: random.Random = field(default_factory=random.Random, repr=False)
     gate: threading.Event | None = None
     gate_fc: int | None = None
     disconnected: bool = False
@@ -53,35 +61,53 @@ class Faults:
 
     def on_request(self, function_code: int) -> str:
         """Classify the next request: "ok", "silent" (no action, no reply), "exception"."""
+        return self.classify(function_code)[0]
+
+    def classify(self, function_code: int) -> tuple[str, str | None]:
+        """The verdict of :meth:`on_request` and the fault that made it (None: none):
+        "disconnected", "disconnect_after", "drop_requests" or "exception"."""
         with self._lock:
             self.requests_seen += 1
             self.last_fc = function_code
             if self.disconnected:
-                return "silent"
+                return "silent", "disconnected"
             if self.disconnect_after is not None:
                 if self.disconnect_after <= 0:
                     self.disconnected = True
-                    return "silent"
+                    return "silent", "disconnect_after"
                 self.disconnect_after -= 1
             if self.drop_requests > 0:
                 self.drop_requests -= 1
-                return "silent"
+                return "silent", "drop_requests"
             if self.exception is not None and self.exception_count > 0 and (
                     self.exception_fc is None or self.exception_fc == function_code):
                 self.exception_count -= 1
-                return "exception"
-            return "ok"
+                return "exception", "exception"
+            return "ok", None
 
     def on_reply(self) -> str:
         """What happens to a reply: "send", "drop" or "corrupt"."""
+        return self.reply_fate()[0]
+
+    def reply_fate(self) -> tuple[str, str | None]:
+        """The fate of :meth:`on_reply` and the fault behind it: "drop_replies",
+        "drop_rate", "corrupt_crc" (None: sent as it is)."""
         with self._lock:
             if self.drop_replies > 0 and self.drop_fc in (None, self.last_fc):
                 self.drop_replies -= 1
-                return "drop"
+                return "drop", "drop_replies"
+            if self.drop_rate > 0 and self.rng.random() < self.drop_rate:
+                return "drop", "drop_rate"
             if self.corrupt_crc > 0:
                 self.corrupt_crc -= 1
-                return "corrupt"
-            return "send"
+                return "corrupt", "corrupt_crc"
+            return "send", None
+
+    def update(self, values: dict[str, object]) -> None:
+        """Set the given fields at once (a fault spec, already checked)."""
+        with self._lock:
+            for name, value in values.items():
+                setattr(self, name, value)
 
     def reply_delay(self) -> float:
         """Delay [s] to add to the reply being sent now."""
@@ -116,3 +142,4 @@ class Faults:
             self.disconnect_after = None
             self.disconnected = False
             self.stall = set()
+            self.drop_rate = 0.0

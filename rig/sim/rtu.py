@@ -25,9 +25,13 @@ import os
 import select
 import struct
 import time
+from typing import TYPE_CHECKING
 
 from rig.sim.node import LampNode, ModbusException
 from rig.sim.pty import PtyDevice
+
+if TYPE_CHECKING:
+    from rig.sim.traffic import TrafficLog
 
 
 def crc16(data: bytes) -> int:
@@ -184,21 +188,28 @@ def serve_pdu(nodes: dict[int, LampNode], unit: int, pdu: bytes) -> bytes | None
     """One request PDU for ``unit`` on a line of ``nodes`` (RTU or TCP), with the node's
     injected faults: the reply PDU, or None when nobody answers (a foreign unit id, a
     broadcast — unit 0, writes acted on by every node — or a request lost on the way)."""
+    return serve_request(nodes, unit, pdu)[0]
+
+
+def serve_request(nodes: dict[int, LampNode], unit: int, pdu: bytes
+                  ) -> tuple[bytes | None, list[str]]:
+    """:func:`serve_pdu` and the faults that acted on the request (for the traffic log)."""
     if unit == 0:
         if pdu[0] in (6, 16):
             for node in nodes.values():
                 handle_pdu(node, pdu)
-        return None
+        return None, []
     node = nodes.get(unit)
     if node is None:
-        return None
-    verdict = node.faults.on_request(pdu[0])
+        return None, []
+    verdict, why = node.faults.classify(pdu[0])
+    injected = [why] if why else []
     if verdict == "silent":
-        return None
+        return None, injected
     node.frame_received()
     if verdict == "exception":
-        return bytes([pdu[0] | 0x80, node.faults.exception or 4])
-    return handle_pdu(node, pdu)
+        return bytes([pdu[0] | 0x80, node.faults.exception or 4]), injected
+    return handle_pdu(node, pdu), injected
 
 
 class PtyRtuServer(PtyDevice):
@@ -206,14 +217,15 @@ class PtyRtuServer(PtyDevice):
 
     ``nodes`` maps unit id → :class:`LampNode`. Clients open :attr:`path` (e.g. with pyserial).
     ``pace=False`` answers at once (no line model). Statistics: ``frames``, ``bytes_in``,
-    ``bytes_out``, ``bad_crc``.
+    ``bytes_out``, ``bad_crc``. ``log``: a :class:`rig.sim.traffic.TrafficLog` that gets
+    every request and reply.
     """
 
     thread_name = "rtu-sim"
 
-    def __init__(self, nodes: dict[int, LampNode], baud: int = 115200, pace: bool = True
-                 ) -> None:
-        self.nodes, self.baud, self.pace = nodes, baud, pace
+    def __init__(self, nodes: dict[int, LampNode], baud: int = 115200, pace: bool = True,
+                 log: TrafficLog | None = None) -> None:
+        self.nodes, self.baud, self.pace, self.log = nodes, baud, pace, log
         super().__init__()
         self.frames = self.bytes_in = self.bytes_out = self.bad_crc = 0
         self.line_free = 0.0
@@ -257,13 +269,15 @@ class PtyRtuServer(PtyDevice):
         end = self._line_busy(len(frame), t_rx)
         self.frames += 1
         unit, pdu = frame[0], frame[1:-2]
-        reply = serve_pdu(self.nodes, unit, pdu)
+        reply, injected = serve_request(self.nodes, unit, pdu)
+        self._record("request", unit, frame, injected)
         if reply is None:
             return
         node = self.nodes[unit]
         out = with_crc(bytes([unit]) + reply)
-        fate = node.faults.on_reply()
+        fate, why = node.faults.reply_fate()
         if fate == "drop":
+            self._record("reply", unit, out, [why], sent=False)
             return
         if fate == "corrupt":
             out = out[:-1] + bytes([out[-1] ^ 0x5A])
@@ -274,8 +288,15 @@ class PtyRtuServer(PtyDevice):
             if wait > 0:
                 time.sleep(wait)
         self.line_free = max(self.line_free, due + gap)
+        self._record("reply", unit, out, [why] * bool(why) + ["delay_s"] * bool(delay))
         try:
             os.write(self.master, out)
             self.bytes_out += len(out)
         except OSError:
             pass
+
+    def _record(self, direction: str, unit: int, frame: bytes, injected: list[str],
+                sent: bool = True) -> None:
+        if self.log is not None:
+            self.log.record(f"modbus-rtu:{self.path}", direction, unit, frame, frame[1],
+                            injected, sent=sent)

@@ -12,7 +12,7 @@ trusted is handled as the guide allows:
 - length outside 2..254 (a PDU of 1..253 bytes): nothing after it can be framed, so this
   connection is closed; other connections and new ones are served as before.
 
-The PDU is answered by :func:`rig.sim.rtu.serve_pdu`, the code path of the RTU simulator:
+The PDU is answered by :func:`rig.sim.rtu.serve_request`, the code path of the RTU simulator:
 the two transports give the same answers (FC01/FC02: exception 01, the map has no coils;
 FC03 of 126 registers: exception 03). Unknown unit ids stay silent, as on a real line, and
 unit 0 is a broadcast (writes acted on, no reply). pymodbus 3.16's server is not used: it
@@ -31,10 +31,13 @@ import socketserver
 import struct
 import threading
 import time
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 from rig.sim.node import LampNode
-from rig.sim.rtu import serve_pdu
+from rig.sim.rtu import serve_request
+
+if TYPE_CHECKING:
+    from rig.sim.traffic import TrafficLog
 
 MBAP = struct.Struct(">HHHB")  # transaction id, protocol id, length, unit id
 MIN_LENGTH, MAX_LENGTH = 2, 254  # unit id + PDU of 1..253 bytes
@@ -102,11 +105,12 @@ def listen_address(target: str) -> ListenAddress:
 class TcpNodeServer:
     """Serve ``nodes`` (unit id → :class:`LampNode`) on host:port (0: any free port) from a
     background thread. Counters: ``frames`` answered or acted on, ``dropped`` (protocol id
-    ≠ 0), ``closed_bad`` (connections closed on a bad length)."""
+    ≠ 0), ``closed_bad`` (connections closed on a bad length). ``log``: a
+    :class:`rig.sim.traffic.TrafficLog` that gets every request and reply."""
 
-    def __init__(self, nodes: dict[int, LampNode], host: str = "127.0.0.1", port: int = 0
-                 ) -> None:
-        self.nodes, self.host, self.port = nodes, host, port
+    def __init__(self, nodes: dict[int, LampNode], host: str = "127.0.0.1", port: int = 0,
+                 log: TrafficLog | None = None) -> None:
+        self.nodes, self.host, self.port, self.log = nodes, host, port, log
         self.frames = self.dropped = self.closed_bad = 0
         self._server: _Server | None = None
         self._thread: threading.Thread | None = None
@@ -123,32 +127,45 @@ class TcpNodeServer:
                 return False
             if len(buf) < 6 + length:
                 return True
-            pdu = bytes(buf[MBAP.size:6 + length])
+            adu = bytes(buf[:6 + length])
             del buf[:6 + length]
             if pid != 0:
                 self.dropped += 1
                 continue
-            if not self._answer(sock, tid, unit, pdu):
+            if not self._answer(sock, adu):
                 return False
         return True
 
-    def _answer(self, sock: socket.socket, tid: int, unit: int, pdu: bytes) -> bool:
+    def _answer(self, sock: socket.socket, adu: bytes) -> bool:
         """Act on one request and send its reply; False when the node has gone away."""
+        tid, _, _, unit = MBAP.unpack_from(adu)
+        pdu, t_rx = adu[MBAP.size:], time.time()
         self.frames += 1
-        reply = serve_pdu(self.nodes, unit, pdu)
+        reply, injected = serve_request(self.nodes, unit, pdu)
+        self._record("request", unit, adu, injected, t=t_rx)
         node = self.nodes.get(unit)
         if reply is None:
             return not (node is not None and node.faults.disconnected)
-        if node.faults.on_reply() == "drop":
+        out = MBAP.pack(tid, 0, len(reply) + 1, unit) + reply
+        fate, why = node.faults.reply_fate()
+        if fate == "drop":
+            self._record("reply", unit, out, [why], sent=False)
             return True
         node.faults.wait_gate(pdu[0])
         if delay := node.faults.reply_delay():
             time.sleep(delay)
-        try:
-            sock.sendall(MBAP.pack(tid, 0, len(reply) + 1, unit) + reply)
+        self._record("reply", unit, out, ["delay_s"] if delay else [])  # before the client
+        try:                                                              # may read it
+            sock.sendall(out)
         except OSError:
             return False
         return True
+
+    def _record(self, direction: str, unit: int, adu: bytes, injected: list[str],
+                sent: bool = True, t: float | None = None) -> None:
+        if self.log is not None:
+            self.log.record(self.url, direction, unit, adu, adu[MBAP.size], injected,
+                            sent=sent, t=t)
 
     def track(self, sock: socket.socket, alive: bool) -> None:
         with self._lock:

@@ -1,0 +1,253 @@
+"""`rig sim --fault ... --log ...`: each fault class set by the flag, seen by an outside
+client over TCP (a raw socket speaking MBAP) or on the RTU pty, and in the traffic log.
+
+One `rig sim` process serves the studio (lamp units 1, 2; sensors 10..13) with a different
+fault on each unit, so the module costs one start-up. Register addresses are those of
+docs/registers.md (cone_sp 5, commit 9; inputs: faults 6, stall_cone bit 4, cone_pos 12)."""
+
+from __future__ import annotations
+
+import json
+import os
+import select
+import signal
+import socket
+import struct
+import subprocess
+import termios
+import time
+import tty
+from pathlib import Path
+
+import pytest
+
+from rig.cli import main
+from rig.sim.fault_spec import FaultSpecError, apply_spec, check_fields, parse_fault
+from rig.sim.node import LampNode
+from rig.sim.rtu import crc16
+from rig.sim.tcp import TcpNodeServer
+from rig.sim.traffic import TrafficLog
+from tests.rig_devices.test_sim_command import SIM, STUDIO, one_line_error
+
+ROOT = Path(__file__).resolve().parents[2]
+FAULTS = ["unit=1 drop_replies=2 drop_fc=3", "unit=2 stall=cone corrupt_crc=1",
+          "unit=10 exception=6 exception_count=2 exception_fc=4", "unit=11 drop_requests=1",
+          "unit=12 delay_s=0.4 delay_count=1", "unit=13 disconnect_after=1"]
+
+
+class Sim:
+    def __init__(self, tmp: Path) -> None:
+        self.log = tmp / "traffic.jsonl"
+        args = [*SIM, "modbus-tcp:127.0.0.1:0", "--listen", "modbus-rtu:pty", "--no-pace",
+                "--log", str(self.log)]
+        for f in FAULTS:
+            args += ["--fault", f]
+        self.proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                     text=True, cwd=ROOT)
+        lines = {}
+        while len(lines) < 3:
+            line = self.proc.stdout.readline().split()
+            assert line, self.proc.stderr.read()
+            lines[line[0]] = line[1]
+        self.port = int(lines["TCP"].rpartition(":")[2])
+        self.pty = lines["PTY"]
+
+    def records(self, unit: int) -> list[dict]:
+        return [r for r in map(json.loads, self.log.read_text().splitlines())
+                if r["unit"] == unit]
+
+
+@pytest.fixture(scope="module")
+def sim(tmp_path_factory):
+    s = Sim(tmp_path_factory.mktemp("hil"))
+    yield s
+    s.proc.send_signal(signal.SIGINT)
+    s.proc.communicate(timeout=10)
+    assert s.proc.returncode == 0
+
+
+class Client:
+    """A Modbus TCP client written from the spec: MBAP header, PDU, one reply per request."""
+
+    def __init__(self, port: int, timeout: float = 0.3) -> None:
+        self.sock = socket.create_connection(("127.0.0.1", port), timeout=timeout)
+        self.tid = 0
+
+    def ask(self, unit: int, pdu: bytes) -> bytes | None:
+        """The reply PDU, or None when none came within the timeout."""
+        self.tid += 1
+        self.sock.sendall(struct.pack(">HHHB", self.tid, 0, len(pdu) + 1, unit) + pdu)
+        try:
+            head = self.sock.recv(7)
+        except TimeoutError:
+            return None
+        if not head:
+            raise ConnectionError("closed by the server")
+        tid, _, length, _ = struct.unpack(">HHHB", head)
+        assert tid == self.tid
+        return self.sock.recv(length - 1)
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+def read(fc: int, address: int, count: int) -> bytes:
+    return struct.pack(">BHH", fc, address, count)
+
+
+def write(address: int, *words: int) -> bytes:
+    return struct.pack(f">BHHB{len(words)}H", 16, address, len(words), 2 * len(words), *words)
+
+
+def test_drop_replies_of_one_function_code_are_acted_on_not_answered(sim):
+    c = Client(sim.port)
+    assert c.ask(1, read(4, 0, 1))[:2] == b"\x04\x02"  # FC04: not counted
+    assert c.ask(1, write(0, 1000)) == write(0, 1000)[:5]  # FC16 neither
+    assert c.ask(1, read(3, 0, 1)) is None
+    assert c.ask(1, read(3, 0, 1)) is None
+    c.close()
+    c = Client(sim.port)  # a late reply must not be taken for the next one
+    assert c.ask(1, read(3, 0, 1)) == b"\x03\x02" + struct.pack(">H", 1000)
+    c.close()
+    replies = [r for r in sim.records(1) if r["dir"] == "reply"]
+    assert [(r["fc"], r["sent"], r["injected"]) for r in replies] == [
+        (4, True, []), (16, True, []), (3, False, ["drop_replies"]),
+        (3, False, ["drop_replies"]), (3, True, [])]
+
+
+def rtu_ask(path: str, unit: int, pdu: bytes) -> bytes:
+    fd = os.open(path, os.O_RDWR | os.O_NOCTTY)
+    try:
+        tty.setraw(fd)
+        termios.tcflush(fd, termios.TCIOFLUSH)
+        frame = bytes([unit]) + pdu
+        os.write(fd, frame + struct.pack("<H", crc16(frame)))
+        out = b""
+        while select.select([fd], [], [], 0.5)[0]:
+            out += os.read(fd, 256)
+        return out
+    finally:
+        os.close(fd)
+
+
+def test_corrupt_crc_on_rtu_then_a_stalled_cone_over_tcp(sim):
+    bad = rtu_ask(sim.pty, 2, read(4, 6, 1))
+    assert len(bad) == 7 and bad[:3] == b"\x02\x04\x02"
+    assert crc16(bad[:-2]) != bad[-2] | bad[-1] << 8  # the client must discard it
+    good = rtu_ask(sim.pty, 2, read(4, 6, 1))
+    assert crc16(good[:-2]) == good[-2] | good[-1] << 8
+    c = Client(sim.port)
+    for unit in (1, 2):
+        assert c.ask(unit, write(5, 5000)) is not None and c.ask(unit, write(9, 7))
+    time.sleep(0.3)
+    stalled, moving = c.ask(2, read(4, 6, 7)), c.ask(1, read(4, 6, 7))
+    faults2, cone2 = struct.unpack(">H", stalled[2:4])[0], struct.unpack(">h", stalled[14:16])
+    faults1, cone1 = struct.unpack(">H", moving[2:4])[0], struct.unpack(">h", moving[14:16])
+    assert faults2 & 1 << 4 and cone2 == (3000,)  # stall_cone latched, never moved
+    assert not faults1 & 1 << 4 and cone1 != (3000,)  # unit 1 moves the same command
+    c.close()
+    rtu = [r for r in sim.records(2) if r["bus"].startswith("modbus-rtu:")]
+    assert [(r["dir"], r["injected"]) for r in rtu] == [
+        ("request", []), ("reply", ["corrupt_crc"]), ("request", []), ("reply", [])]
+    assert rtu[1]["bytes"] == bad.hex() and rtu[0]["bytes"][:6] == "020400"
+
+
+def test_exception_count_and_function_code(sim):
+    c = Client(sim.port)
+    assert c.ask(10, read(3, 0, 1)) == b"\x83\x02"  # FC03: a sensor's own refusal
+    assert c.ask(10, read(4, 0, 2)) == b"\x84\x06"
+    assert c.ask(10, read(4, 0, 2)) == b"\x84\x06"
+    assert c.ask(10, read(4, 0, 2))[:2] == b"\x04\x04"
+    c.close()
+    requests = [r["injected"] for r in sim.records(10) if r["dir"] == "request"]
+    assert requests == [[], ["exception"], ["exception"], []]
+
+
+def test_drop_requests_then_delay(sim):
+    c = Client(sim.port)
+    assert c.ask(11, read(4, 0, 1)) is None
+    assert c.ask(11, read(4, 0, 1))[:2] == b"\x04\x02"
+    c.close()
+    assert [(r["dir"], r["injected"]) for r in sim.records(11)] == [
+        ("request", ["drop_requests"]), ("request", []), ("reply", [])]
+    c = Client(sim.port, timeout=2.0)
+    t0 = time.monotonic()
+    assert c.ask(12, read(4, 0, 1))[:2] == b"\x04\x02"
+    slow, t1 = time.monotonic() - t0, time.monotonic()
+    assert c.ask(12, read(4, 0, 1))[:2] == b"\x04\x02"
+    fast = time.monotonic() - t1
+    assert slow >= 0.4 and fast < 0.35, (slow, fast)
+    c.close()
+    assert [r["injected"] for r in sim.records(12) if r["dir"] == "reply"] == [["delay_s"],
+                                                                                []]
+
+
+def test_disconnect_after_closes_and_stays_silent(sim):
+    c = Client(sim.port)
+    assert c.ask(13, read(4, 0, 1))[:2] == b"\x04\x02"
+    with pytest.raises(ConnectionError):
+        c.ask(13, read(4, 0, 1))
+    c.close()
+    c = Client(sim.port)
+    with pytest.raises(ConnectionError):  # still gone on a new connection
+        c.ask(13, read(4, 0, 1))
+    c.close()
+    assert [r["injected"] for r in sim.records(13) if r["dir"] == "request"] == [
+        [], ["disconnect_after"], ["disconnected"]]
+
+
+@pytest.mark.parametrize("spec,words", [
+    ("unit=1 drop_replys=3", ("unknown fault 'drop_replys' (did you mean 'drop_replies'?)",)),
+    ("unit=1 stall=con", ("stall: unknown motor 'con' (did you mean 'cone'?)",)),
+    ("unit=1 delay_s=-1", ("delay_s: must be a delay 0..60 [s], not '-1'",)),
+    ("unit=1 drop_rate=1.5", ("drop_rate: must be a rate 0..1",)),
+    ("unit=1 exception=x", ("exception: must be an exception code 1..255, not 'x'",)),
+    ("unit=1 drop_replies=2.5", ("drop_replies: must be a count >= 0",)),
+    ("unit=9 drop_replies=1", ("unit 9 is not served (units [1, 2, 10, 11, 12, 13])",)),
+    ("drop_replies=1", ("names no unit",)),
+    ("unit=1 drop_replies", ("'drop_replies' is not field=value",)),
+    ("unit=1", ("sets no fault",)),
+])
+def test_bad_fault_specs_are_one_line(capsys, spec, words):
+    assert main(["sim", STUDIO, "--listen", "modbus-tcp:127.0.0.1:0", "--fault", spec]) == 2
+    one_line_error(capsys.readouterr().err, f"--fault: key '{spec}'", *words)
+
+
+def test_fields_as_text_or_json_values_alike():
+    assert parse_fault("unit=2 stall=cone,door_x_min delay_s=0.25 exception=6").fields == \
+        check_fields({"stall": ["door_x_min", "cone"], "delay_s": 0.25, "exception": 6}) == {
+            "stall": {"cone", "door_x_min"}, "delay_s": 0.25, "exception": 6,
+            "exception_count": 1}
+    with pytest.raises(FaultSpecError, match="drop_replies: must be a count"):
+        check_fields({"drop_replies": True})
+
+
+def pipelined_drops(seed: int, rate: float, n: int, log: TrafficLog) -> set[int]:
+    """The transaction ids of ``n`` pipelined reads that got no reply from a node with
+    ``drop_rate``; the log must list exactly those as dropped."""
+    node = LampNode(1)
+    apply_spec(node.faults, check_fields({"drop_rate": rate}), seed=seed, unit=1)
+    with TcpNodeServer({1: node}, log=log) as srv:
+        with socket.create_connection(("127.0.0.1", srv.port), timeout=0.3) as s:
+            s.sendall(b"".join(struct.pack(">HHHB", t, 0, 6, 1) + read(3, 0, 1)
+                               for t in range(n)))
+            got = b""
+            try:
+                while len(got) < 11 * n and (data := s.recv(4096)):
+                    got += data
+            except TimeoutError:
+                pass
+    answered = {struct.unpack_from(">H", got, i)[0] for i in range(0, len(got), 11)}
+    return set(range(n)) - answered
+
+
+def test_drop_rate_is_seeded_and_near_its_rate(tmp_path):
+    log = TrafficLog(tmp_path / "t.jsonl")
+    a, b, other = (pipelined_drops(s, 0.3, 200, log) for s in (7, 7, 8))
+    log.close()
+    assert a == b != other
+    assert 35 <= len(a) <= 85 and 35 <= len(other) <= 85  # 60 ± 3.5 σ of Binomial(200, 0.3)
+    dropped = [r for r in map(json.loads, (tmp_path / "t.jsonl").read_text().splitlines())
+               if r["dir"] == "reply" and not r["sent"]]
+    assert all(r["injected"] == ["drop_rate"] for r in dropped)
+    assert len(dropped) == len(a) + len(b) + len(other)
