@@ -61,18 +61,22 @@ def test_open_set_bounce_below_direct_and_finite():
     assert extra[0] > extra[1] > extra[2] > 0
 
 
+def table_scene():
+    """A receiver on a 40 m grey floor under a 2 m × 2 m opaque table top, a point lamp above."""
+    grey = g.SurfaceMaterial(reflectance=(0.5,) * 3)
+    floor = g.quad((40.0, 40.0), grey)
+    top = g.transformed(g.box((2.0, 2.0, 0.05), grey), g.transform_matrix((0.0, 0.0, 0.75)))
+    lamp = Lamp("l", (0.0, 0.0, 3.0), (0.0, 0.0, -1.0), 1000.0, concentration=0.0)
+    return Scene((lamp,), (Target("under", (0.0, 0.0, 0.0)),)), g.combine([floor, top])
+
+
 def test_light_under_a_table_arrives_at_the_second_bounce():
     """A receiver on the floor under a 2 m × 2 m opaque table top, a point lamp above it: the
     receiver is in the umbra and sees only the top's unlit underside (the floor is in its own
     plane, past the edge is open sky), so one bounce gives exactly 0; floor → underside brings
     light at the second. The automatic bounce count must not stop after the first (a stop
     rule on the last bounce's share did)."""
-    grey = g.SurfaceMaterial(reflectance=(0.5,) * 3)
-    floor = g.quad((40.0, 40.0), grey)
-    top = g.transformed(g.box((2.0, 2.0, 0.05), grey), g.transform_matrix((0.0, 0.0, 0.75)))
-    mesh = g.combine([floor, top])
-    lamp = Lamp("l", (0.0, 0.0, 3.0), (0.0, 0.0, -1.0), 1000.0, concentration=0.0)
-    sc = Scene((lamp,), (Target("under", (0.0, 0.0, 0.0)),))
+    sc, mesh = table_scene()
     one = predict_at_fidelity(sc, mesh, "bounce", bounces=1, bounce_samples=256)
     auto = predict_at_fidelity(sc, mesh, "bounce", bounces=None, bounce_samples=256)
     many = predict_at_fidelity(sc, mesh, "bounce", bounces=12, bounce_samples=256, seed=5)
@@ -86,12 +90,7 @@ def test_one_bounce_under_a_table_shows_what_it_leaves_out():
     """--bounces 1 under the table gathers 0 lx: its light starts at the second bounce. The
     error bar must still hold the rest (the bound comes from one more bounce, traced for it),
     not claim 0 from the first bounce's 0."""
-    grey = g.SurfaceMaterial(reflectance=(0.5,) * 3)
-    floor = g.quad((40.0, 40.0), grey)
-    top = g.transformed(g.box((2.0, 2.0, 0.05), grey), g.transform_matrix((0.0, 0.0, 0.75)))
-    mesh = g.combine([floor, top])
-    lamp = Lamp("l", (0.0, 0.0, 3.0), (0.0, 0.0, -1.0), 1000.0, concentration=0.0)
-    sc = Scene((lamp,), (Target("under", (0.0, 0.0, 0.0)),))
+    sc, mesh = table_scene()
     one = predict_at_fidelity(sc, mesh, "bounce", bounces=1, bounce_samples=256)
     many = predict_at_fidelity(sc, mesh, "bounce", bounces=12, bounce_samples=1024, seed=5)
     assert one.lux[0] == 0.0 and many.lux[0] > 0
