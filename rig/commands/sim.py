@@ -8,6 +8,8 @@ unless `--allow-remote` is given: anyone who reaches it can drive the simulated 
 
 `--fault "unit=1 drop_replies=3"` (repeatable) sets faults on a served node before it
 serves (the fields of rig/sim/fault_spec.py; `drop_rate` is seeded by `--seed`);
+`--control 127.0.0.1:5021` serves a JSON API on loopback (rig/sim/control.py) that reads
+every unit's state and sets faults at run time through the same parser;
 `--log traffic.jsonl` writes every request and reply as JSON lines (rig/sim/traffic.py).
 """
 
@@ -46,6 +48,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--fault", action="append", default=[], metavar="SPEC",
                    help='faults of one unit, e.g. "unit=1 drop_replies=3" or "unit=2 '
                         'stall=cone" (repeatable; fields: docs/hil.md)')
+    p.add_argument("--control", metavar="HOST:PORT", help="serve the JSON control API "
+                   "(GET /units, POST /units/ID/faults, POST /units/ID/reconnect) on this "
+                   "loopback address (port 0: any free port)")
     p.add_argument("--log", metavar="JSONL", help="write every request and reply as JSON "
                    "lines to this file")
 
@@ -92,6 +97,28 @@ def open_log(path: str | None) -> Any:
     except OSError as exc:
         raise ConfigError(f"cannot write the traffic log: {exc.strerror or exc}",
                           where="--log", key=path) from None
+
+
+def start_control(target: str, nodes: dict, seed: int) -> tuple[Any, list[str]]:
+    """The started --control server and its line; loopback only (one line otherwise)."""
+    from rig.sim.control import ControlServer
+    from rig.sim.tcp import listen_address
+
+    try:
+        addr = listen_address(target)
+    except ValueError as exc:
+        raise ConfigError(str(exc).replace("modbus-tcp:", ""), where="--control",
+                          key=target) from None
+    if not addr.loopback:
+        raise ConfigError(f"'{addr.host}' is not a loopback address: the control API sets "
+                          "faults on every node and serves loopback only", where="--control",
+                          key=target)
+    try:
+        srv = ControlServer(nodes, addr.host, addr.port, seed).start()
+    except OSError as exc:
+        raise ConfigError(f"cannot listen on {addr.host}:{addr.port}: "
+                          f"{exc.strerror or exc}", where="--control", key=target) from None
+    return srv, [f"CONTROL {srv.url}"]
 
 
 def start_tcp(url: str, nodes: dict, allow_remote: bool, log: Any = None
@@ -180,6 +207,10 @@ def run(args: argparse.Namespace) -> int:
                 if hits:
                     break
                 srv, told = start_listener(url, nodes, args, log)
+                servers.append(srv)
+                lines += told
+            if args.control and not hits:
+                srv, told = start_control(args.control, nodes, args.seed)
                 servers.append(srv)
                 lines += told
             if hits:

@@ -1,5 +1,6 @@
-"""`rig sim --fault ... --log ...`: each fault class set by the flag, seen by an outside
-client over TCP (a raw socket speaking MBAP) or on the RTU pty, and in the traffic log.
+"""`rig sim --fault ... --log ... --control ...`: each fault class set by the flag, seen by
+an outside client over TCP (a raw socket speaking MBAP) or on the RTU pty, and in the traffic
+log; the control API reads the state and sets faults at run time by the same parser.
 
 One `rig sim` process serves the studio (lamp units 1, 2; sensors 10..13) with a different
 fault on each unit, so the module costs one start-up. Register addresses are those of
@@ -17,6 +18,8 @@ import subprocess
 import termios
 import time
 import tty
+import urllib.error
+import urllib.request
 from pathlib import Path
 
 import pytest
@@ -39,18 +42,28 @@ class Sim:
     def __init__(self, tmp: Path) -> None:
         self.log = tmp / "traffic.jsonl"
         args = [*SIM, "modbus-tcp:127.0.0.1:0", "--listen", "modbus-rtu:pty", "--no-pace",
-                "--log", str(self.log)]
+                "--log", str(self.log), "--control", "127.0.0.1:0"]
         for f in FAULTS:
             args += ["--fault", f]
         self.proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                      text=True, cwd=ROOT)
         lines = {}
-        while len(lines) < 3:
+        while len(lines) < 4:
             line = self.proc.stdout.readline().split()
             assert line, self.proc.stderr.read()
             lines[line[0]] = line[1]
         self.port = int(lines["TCP"].rpartition(":")[2])
-        self.pty = lines["PTY"]
+        self.pty, self.control = lines["PTY"], lines["CONTROL"]
+
+    def call(self, method: str, path: str, body: object = None) -> tuple[int, dict]:
+        """(status, JSON answer) of the control API."""
+        data = None if body is None else json.dumps(body).encode()
+        req = urllib.request.Request(self.control + path, data=data, method=method)
+        try:
+            with urllib.request.urlopen(req, timeout=5) as r:
+                return r.status, json.load(r)
+        except urllib.error.HTTPError as exc:
+            return exc.code, json.load(exc)
 
     def records(self, unit: int) -> list[dict]:
         return [r for r in map(json.loads, self.log.read_text().splitlines())
@@ -251,3 +264,40 @@ def test_drop_rate_is_seeded_and_near_its_rate(tmp_path):
                if r["dir"] == "reply" and not r["sent"]]
     assert all(r["injected"] == ["drop_rate"] for r in dropped)
     assert len(dropped) == len(a) + len(b) + len(other)
+
+
+def test_control_api_state_faults_and_reconnect(sim):
+    status, units = sim.call("GET", "/units")
+    assert status == 200 and sorted(units["units"], key=int) == ["1", "2", "10", "11", "12",
+                                                                  "13"]
+    u2 = units["units"]["2"]
+    assert u2["kind"] == "lamp" and u2["faults"]["stall"] == ["cone"]
+    assert u2["state"]["faults"] & 1 << 4 and u2["state"]["targets"]["cone"] == 5000
+    assert units["units"]["10"]["kind"] == "sensor"
+    assert units["units"]["13"]["faults"]["disconnected"] is True
+    status, ans = sim.call("POST", "/units/2/faults", {"drop_requests": 1, "stall": []})
+    assert status == 200 and ans["faults"]["drop_requests"] == 1 and ans["faults"]["stall"] == []
+    c = Client(sim.port)
+    assert c.ask(2, read(4, 6, 1)) is None
+    assert c.ask(2, read(4, 6, 1))[:2] == b"\x04\x02"
+    assert sim.call("POST", "/units/13/reconnect") == (200, {"unit": 13, "faults": {
+        **units["units"]["13"]["faults"], "disconnect_after": None, "disconnected": False}})
+    assert c.ask(13, read(4, 0, 1))[:2] == b"\x04\x02"
+    c.close()
+    assert [r["injected"] for r in sim.records(2) if r["dir"] == "request"][-2:] == [
+        ["drop_requests"], []]
+
+
+@pytest.mark.parametrize("method,path,body,status,words", [
+    ("POST", "/units/1/faults", {"drop_replys": 1}, 400,
+     "unknown fault 'drop_replys' (did you mean 'drop_replies'?)"),
+    ("POST", "/units/1/faults", {"delay_s": "x"}, 400, "delay_s: must be a delay 0..60 [s]"),
+    ("POST", "/units/1/faults", [1], 400, "must be a JSON object of fault fields"),
+    ("POST", "/units/9/faults", {"drop_replies": 1}, 404, "unit 9 is not served"),
+    ("POST", "/units/1/nothing", {}, 404, "no such path"),
+    ("GET", "/nodes", None, 404, "no such path"),
+])
+def test_control_api_refuses_bad_requests_in_one_line(sim, method, path, body, status, words):
+    got, ans = sim.call(method, path, body)
+    assert got == status and words in ans["error"] and "\n" not in ans["error"]
+    assert sim.call("GET", "/units")[1]["units"]["1"]["faults"]["delay_s"] == 0.0  # unchanged

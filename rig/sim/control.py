@@ -1,0 +1,134 @@
+"""The simulated rig's control API: a small JSON server on loopback (`rig sim --control`).
+
+- ``GET /units``: every served unit with its kind, state (the input registers by name, the
+  motor targets and the watchdog for a lamp node) and its faults now.
+- ``POST /units/{id}/faults``: set faults from a JSON object of fault fields, checked and
+  applied by :mod:`rig.sim.fault_spec` as `--fault` does; the unit's faults are returned.
+- ``POST /units/{id}/reconnect``: a node gone by ``disconnect_after`` answers again.
+
+Bad requests get a 4xx and ``{"error": "<one line>"}``: 400 for a bad body or fault (the
+message `--fault` would print), 404 for an unknown unit or path.
+"""
+
+from __future__ import annotations
+
+import json
+import socket
+import threading
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from typing import Any
+
+from rig.sim.fault_spec import FIELDS, FaultSpecError, apply_spec, check_fields
+from rig.sim.faults import Faults
+
+
+def faults_json(faults: Faults) -> dict[str, Any]:
+    """The fault fields of ``faults`` as JSON values (``stall`` sorted), and ``disconnected``."""
+    out = {name: getattr(faults, name) for name in FIELDS}
+    out["stall"] = sorted(faults.stall)
+    out["disconnected"] = faults.disconnected
+    return out
+
+
+def unit_json(node: Any) -> dict[str, Any]:
+    """One unit for ``GET /units``: kind, state and faults."""
+    if hasattr(node, "state"):  # a lamp node
+        with node.lock:
+            state: dict[str, Any] = dict(node.state())
+            state["targets"] = dict(node.target)
+            state["watchdog_tripped"] = node.watchdog_tripped
+        kind = "lamp"
+    else:
+        state, kind = {"reads": node.reads, "max_lux": node.max_lux}, "sensor"
+    return {"kind": kind, "state": state, "faults": faults_json(node.faults)}
+
+
+class _Handler(BaseHTTPRequestHandler):
+    server: _Server
+
+    def log_message(self, format: str, *args: Any) -> None:  # quiet: the traffic log talks
+        pass
+
+    def _send(self, status: int, body: dict[str, Any]) -> None:
+        data = json.dumps(body).encode()
+        self.send_response(status)
+        self.send_header("Content-Type", "application/json")
+        self.send_header("Content-Length", str(len(data)))
+        self.end_headers()
+        self.wfile.write(data)
+
+    def do_GET(self) -> None:
+        if self.path.rstrip("/") != "/units":
+            return self._send(404, {"error": f"no such path '{self.path}' (GET /units)"})
+        nodes = self.server.owner.nodes
+        self._send(200, {"units": {str(u): unit_json(nodes[u]) for u in sorted(nodes)}})
+
+    def do_POST(self) -> None:
+        parts = self.path.strip("/").split("/")
+        if len(parts) != 3 or parts[0] != "units" or parts[2] not in ("faults", "reconnect"):
+            return self._send(404, {"error": f"no such path '{self.path}' (POST "
+                                             "/units/ID/faults or /units/ID/reconnect)"})
+        owner = self.server.owner
+        node = owner.nodes.get(int(parts[1])) if parts[1].isdigit() else None
+        if node is None:
+            return self._send(404, {"error": f"unit {parts[1]} is not served (units "
+                                             f"{sorted(owner.nodes)})"})
+        try:
+            body = self._body()
+            if parts[2] == "faults":
+                apply_spec(node.faults, check_fields(body), seed=owner.seed, unit=node.unit)
+            else:
+                node.faults.reconnect()
+        except FaultSpecError as exc:
+            return self._send(400, {"error": str(exc)})
+        self._send(200, {"unit": node.unit, "faults": faults_json(node.faults)})
+
+    def _body(self) -> dict[str, Any]:
+        length = int(self.headers.get("Content-Length") or 0)
+        raw = self.rfile.read(length) if length else b"{}"
+        try:
+            body = json.loads(raw)
+        except (ValueError, UnicodeDecodeError) as exc:
+            raise FaultSpecError(f"the body is not JSON: {exc}") from None
+        if not isinstance(body, dict):
+            raise FaultSpecError("the body must be a JSON object of fault fields")
+        return body
+
+
+class _Server(ThreadingHTTPServer):
+    daemon_threads = True
+    owner: ControlServer
+
+
+class _Server6(_Server):
+    address_family = socket.AF_INET6
+
+
+class ControlServer:
+    """Serve the control API for ``nodes`` (unit id → node) on host:port (0: a free port)."""
+
+    def __init__(self, nodes: dict[int, Any], host: str = "127.0.0.1", port: int = 0,
+                 seed: int = 0) -> None:
+        self.nodes, self.host, self.port, self.seed = nodes, host, port, seed
+        self._server: _Server | None = None
+
+    def start(self) -> ControlServer:
+        """Bind (OSError when the address is unusable) and serve from a thread."""
+        cls = _Server6 if ":" in self.host else _Server
+        self._server = cls((self.host, self.port), _Handler)
+        self._server.owner = self
+        self.port = self._server.server_address[1]
+        threading.Thread(target=self._server.serve_forever, kwargs={"poll_interval": 0.05},
+                         name=f"sim-control {self.port}", daemon=True).start()
+        return self
+
+    def stop(self) -> None:
+        if self._server is not None:
+            self._server.shutdown()
+            self._server.server_close()
+            self._server = None
+
+    @property
+    def url(self) -> str:
+        host = f"[{self.host}]" if ":" in self.host else self.host
+        return f"http://{host}:{self.port}"
