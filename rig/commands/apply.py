@@ -22,7 +22,7 @@ from rig.apply import (
 from rig.calibration import add_calibration_argument, calibrated
 from rig.config import load_config
 from rig.errors import ApplyError, ConfigError
-from rig.interrupts import Interrupted
+from rig.interrupts import Interrupted, held
 from rig.patch import RigPatch, rig_patch
 from rig.report import table
 from rig.settings import load_settings
@@ -114,9 +114,13 @@ def run(args: argparse.Namespace) -> int:
     if bool(args.settings) == args.recover or args.recover and args.dry_run:
         raise ConfigError("give a settings file, or --recover (without --dry-run)",
                           where="rig apply")
-    cfg = calibrated(load_config(args.config), args.calibration)
-    patch = rig_patch(cfg)
-    settings = None if args.recover else load_settings(args.settings, cfg.scene)
+    with held() as hits:  # reading (and importing) is cut short only where it is safe
+        cfg = calibrated(load_config(args.config), args.calibration)
+        patch = rig_patch(cfg)
+        settings = None if args.recover else load_settings(args.settings, cfg.scene)
+    if hits:
+        raise ConfigError("interrupted while reading the config; nothing was sent",
+                          where="rig apply")
     res = apply_and_report_interrupt(patch, cfg.scene, settings, options(args),
                                      as_json=args.json)
     print_result(res, args.json)

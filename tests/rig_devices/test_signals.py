@@ -84,3 +84,22 @@ def test_sigterm_while_staging_changes_nothing(tcp, nodes, write_config, tmp_pat
     assert nodes[1].commit_seq == 0 and nodes[2].commit_seq == 0
     assert {o["state"] for o in json.loads(out)["lamps"].values()} == {
         "unchanged (cue abandoned before commit)"}
+
+
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
+def test_a_signal_while_reading_the_config_is_one_line(tcp, write_config, tmp_path, signum):
+    """rig.cli holds signals from its start; `rig apply` goes on holding them while it
+    imports and reads the config: the signal ends it there, one line, exit 2."""
+    from tests.rig_devices.test_sim_command import wait_holding
+
+    proc = start_apply(tcp, write_config, tmp_path)
+    wait_holding(proc)
+    proc.send_signal(signum)
+    out, err = proc.communicate(timeout=120)
+    if proc.returncode == 2:
+        assert out == "" and "Traceback" not in err
+        assert err.strip() in ("rig: error: interrupted during start-up; nothing was done",
+                               "rig: error: rig apply: interrupted while reading the config; "
+                               "nothing was sent")
+    else:  # a very fast machine: already applying, the signal handled there
+        assert proc.returncode == 128 + signum and "Traceback" not in err
