@@ -9,8 +9,9 @@ unless `--allow-remote` is given: anyone who reaches it can drive the simulated 
 `--fault "unit=1 drop_replies=3"` (repeatable) sets faults on a served node before it
 serves (the fields of rig/sim/fault_spec.py; `drop_rate` is seeded by `--seed`);
 `--control 127.0.0.1:5021` serves a JSON API on loopback (rig/sim/control.py) that reads
-every unit's state and sets faults at run time through the same parser;
-`--log traffic.jsonl` writes every request and reply as JSON lines (rig/sim/traffic.py).
+every unit's state and sets faults at run time through the same parser, as do commands on
+stdin (rig/sim/stdin.py); `--log traffic.jsonl` writes every request and reply as JSON
+lines (rig/sim/traffic.py).
 """
 
 from __future__ import annotations
@@ -217,6 +218,8 @@ def run(args: argparse.Namespace) -> int:
                 raise ConfigError("interrupted during start-up; nothing is served",
                                   where="rig sim")
             print("\n".join(lines), flush=True)  # only now: a client may connect
+            from rig.sim.stdin import serve
+            serve(nodes, args.seed)  # fault / reconnect / state commands on stdin
             while not hits:
                 time.sleep(0.1)
         finally:

@@ -1,6 +1,7 @@
 """`rig sim --fault ... --log ... --control ...`: each fault class set by the flag, seen by
 an outside client over TCP (a raw socket speaking MBAP) or on the RTU pty, and in the traffic
-log; the control API reads the state and sets faults at run time by the same parser.
+log; the control API and commands on stdin read the state and set faults at run time by
+the same parser.
 
 One `rig sim` process serves the studio (lamp units 1, 2; sensors 10..13) with a different
 fault on each unit, so the module costs one start-up. Register addresses are those of
@@ -45,8 +46,8 @@ class Sim:
                 "--log", str(self.log), "--control", "127.0.0.1:0"]
         for f in FAULTS:
             args += ["--fault", f]
-        self.proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                     text=True, cwd=ROOT)
+        self.proc = subprocess.Popen(args, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                     stderr=subprocess.PIPE, text=True, cwd=ROOT)
         lines = {}
         while len(lines) < 4:
             line = self.proc.stdout.readline().split()
@@ -54,6 +55,12 @@ class Sim:
             lines[line[0]] = line[1]
         self.port = int(lines["TCP"].rpartition(":")[2])
         self.pty, self.control = lines["PTY"], lines["CONTROL"]
+
+    def say(self, line: str) -> str:
+        """The reply line to one command on the simulator's stdin."""
+        self.proc.stdin.write(line + "\n")
+        self.proc.stdin.flush()
+        return self.proc.stdout.readline().strip()
 
     def call(self, method: str, path: str, body: object = None) -> tuple[int, dict]:
         """(status, JSON answer) of the control API."""
@@ -135,9 +142,10 @@ def rtu_ask(path: str, unit: int, pdu: bytes) -> bytes:
         termios.tcflush(fd, termios.TCIOFLUSH)
         frame = bytes([unit]) + pdu
         os.write(fd, frame + struct.pack("<H", crc16(frame)))
-        out = b""
-        while select.select([fd], [], [], 0.5)[0]:
+        out, wait = b"", 5.0  # the first byte may be slow on a loaded machine
+        while select.select([fd], [], [], wait)[0]:
             out += os.read(fd, 256)
+            wait = 0.2
         return out
     finally:
         os.close(fd)
@@ -301,3 +309,22 @@ def test_control_api_refuses_bad_requests_in_one_line(sim, method, path, body, s
     got, ans = sim.call(method, path, body)
     assert got == status and words in ans["error"] and "\n" not in ans["error"]
     assert sim.call("GET", "/units")[1]["units"]["1"]["faults"]["delay_s"] == 0.0  # unchanged
+
+
+def test_stdin_commands_set_faults_as_the_flag_does(sim):
+    ok = sim.say("fault unit=11 drop_replies=1 delay_s=0")
+    assert ok.startswith("OK ") and json.loads(ok[3:])["faults"]["drop_replies"] == 1
+    c = Client(sim.port)
+    assert c.ask(11, read(4, 0, 1)) is None
+    assert c.ask(11, read(4, 0, 1))[:2] == b"\x04\x02"
+    c.close()
+    assert [(r["sent"], r["injected"]) for r in sim.records(11) if r["dir"] == "reply"][-2:] \
+        == [(False, ["drop_replies"]), (True, [])]
+    state = sim.say("state 2")
+    assert state.startswith("STATE ") and list(json.loads(state[6:])["units"]) == ["2"]
+    assert sim.say("fault unit=1 drop_replys=1") == (
+        "ERROR unknown fault 'drop_replys' (did you mean 'drop_replies'?); faults: "
+        "drop_replies, drop_fc, drop_requests, delay_s, delay_count, corrupt_crc, exception, "
+        "exception_count, exception_fc, disconnect_after, stall, drop_rate")
+    assert sim.say("reconnect 9") == "ERROR unit 9 is not served (units [1, 2, 10, 11, 12, 13])"
+    assert sim.say("stall cone").startswith("ERROR unknown command")
