@@ -131,3 +131,27 @@ def test_special_files_in_every_command(tmp_path, good, kind):
     for args in runs:
         code, err = run_rig(args, tmp_path)
         assert_one_line_error(code, err, path, words)
+
+
+def json_file_commands(path: str, good: tuple) -> dict[str, list[str]]:
+    """The other JSON files a user gives: readings to calibrate from, a calibration."""
+    cfg = str(good[0])
+    return {"calibrate --readings": ["calibrate", cfg, "--readings", path],
+            "predict --calibration": ["predict", cfg, "--calibration", path]}
+
+
+@pytest.mark.parametrize("command", ["calibrate --readings", "predict --calibration"])
+@pytest.mark.parametrize("case", ["json nested 100000 deep", "5000-digit level"])
+def test_bad_readings_and_calibration_files(tmp_path, capsys, good, command, case):
+    text, words = SETTINGS_CASES[case]
+    st = tmp_path / "bad.json"
+    st.write_text(text)
+    code = main(json_file_commands(str(st), good)[command])
+    assert_one_line_error(code, capsys.readouterr().err, "bad.json", *words)
+
+
+@pytest.mark.parametrize("command", ["calibrate --readings", "predict --calibration"])
+def test_readings_and_calibration_fifo(tmp_path, good, command):
+    path, words = special_files(tmp_path)["fifo"]
+    code, err = run_rig(json_file_commands(path, good)[command], tmp_path)
+    assert_one_line_error(code, err, path, words)
