@@ -25,18 +25,29 @@ _LOCK = threading.Lock()
 
 
 def for_set(mesh: Mesh, key: tuple, build: Callable[[], T]) -> T:
-    """``build()`` for ``mesh`` and ``key``, made once per set and kept (see the module)."""
+    """``build()`` for ``mesh`` and ``key``, made once per set and kept (see the module).
+
+    ``build`` runs outside the lock, so it may itself call :func:`for_set` or hand work to the
+    shared executor; two threads that miss at once both build, and the first one kept wins.
+    """
     with _LOCK:
-        entry = _SETS.pop(id(mesh), None)
-        if entry is None or entry[0]() is not mesh:
-            entry = (weakref.ref(mesh), {})
-        _SETS[id(mesh)] = entry  # most recent last
-        while len(_SETS) > SETS_KEPT:
-            del _SETS[next(iter(_SETS))]
-        tables = entry[1]
-        if key not in tables:
-            tables[key] = build()
-        return tables[key]
+        tables = _tables(mesh)
+        if key in tables:
+            return tables[key]
+    made = build()
+    with _LOCK:
+        return _tables(mesh).setdefault(key, made)
+
+
+def _tables(mesh: Mesh) -> dict:
+    """The kept tables of ``mesh``, marked most recently used (call with the lock held)."""
+    entry = _SETS.pop(id(mesh), None)
+    if entry is None or entry[0]() is not mesh:
+        entry = (weakref.ref(mesh), {})
+    _SETS[id(mesh)] = entry  # most recent last
+    while len(_SETS) > SETS_KEPT:
+        del _SETS[next(iter(_SETS))]
+    return entry[1]
 
 
 def forget() -> None:
