@@ -44,10 +44,20 @@ def scenes(draw) -> Scene:
     ls = tuple(draw(lamps(f"l{i}")) for i in range(n_l))
     pts = draw(st.lists(st.tuples(coord, coord, coord), min_size=1, max_size=8))
     # keep targets away from the lamps (the near field has its own tests)
-    pts = [p for p in pts if min(math.dist(p, lp.position) for lp in ls) > 0.2] or [(9, 9, 9)]
+    pts = [p for p in pts if min(math.dist(p, lp.position) for lp in ls) > 0.2]
+    # and off each lamp's back plane (ψ = 90°), where cos^c ψ is not Lipschitz for c < 1: a
+    # rounding error δ in cos ψ becomes δ^c in the light (≈ 1e-8 of the peak at c = 0.5, a
+    # step at c = 0), which no rigid-motion tolerance can absorb
+    pts = [p for p in pts if not any(abs(_cos_psi(lp, p)) < 1e-6 for lp in ls)] or [(9, 9, 9)]
     targets = tuple(Target(name=f"t{i}", position=p, normal=draw(vec))
                     for i, p in enumerate(pts))
     return Scene(lamps=ls, targets=targets)
+
+
+def _cos_psi(lamp: Lamp, p) -> float:
+    """cos ψ of point ``p`` about ``lamp``'s aim axis."""
+    d = np.subtract(p, lamp.position)
+    return float(d @ np.asarray(lamp.aim) / (np.linalg.norm(d) * np.linalg.norm(lamp.aim)))
 
 
 def close(a, b, scene: Scene) -> None:
