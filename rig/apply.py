@@ -149,12 +149,7 @@ class _Retrier:
                     raise
             self.count += 1
             time.sleep(self.backoff * 2 ** attempt)
-            recover = getattr(bus, "recover", None)
-            if recover is not None:
-                try:
-                    recover()
-                except DeviceError:
-                    pass
+            bus.recover_quietly()
         raise AssertionError("unreachable")
 
 

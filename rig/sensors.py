@@ -209,7 +209,7 @@ def read_sensor(bus: Any, sensor: Sensor, retries: int = 1, backoff_s: float = 0
             if attempt == retries:
                 return SensorReading(sensor, None, f"did not answer ({exc})")
         time.sleep(backoff_s * 2 ** attempt)
-        _recover(bus)
+        bus.recover_quietly()
     lux = sensor.decode(words)
     problem = check_value(sensor, lux)
     return SensorReading(sensor, None if problem else lux, problem)
@@ -227,16 +227,6 @@ def need_sensors(cfg: Any, what: str) -> tuple[Sensor, ...]:
         raise ConfigError(f"has no [[rig.sensors]]: {what} needs light sensors on the bus",
                           file=cfg.path)
     return got
-
-
-def _recover(bus: Any) -> None:
-    """Drop stale input / reconnect before a retry (best effort)."""
-    recover = getattr(bus, "recover", None)
-    if recover is not None:
-        try:
-            recover()
-        except DeviceError:
-            pass
 
 
 def sensor_url(sensor: Sensor, backends: tuple[str, ...]) -> str:

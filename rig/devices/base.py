@@ -17,6 +17,7 @@ from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
 from rig.devices import BusUrl
+from rig.errors import DeviceError
 
 
 @dataclass
@@ -81,6 +82,14 @@ class RegisterBus(Bus):
     def recover(self) -> None:
         """Called by the retry loop after a failure, before the next try: drop stale input,
         reconnect if needed. Default: nothing."""
+
+    def recover_quietly(self) -> None:
+        """:meth:`recover`, best effort: a bus that cannot recover is left for the next try
+        to report."""
+        try:
+            self.recover()
+        except DeviceError:
+            pass
 
 
 class DmxBus(Bus):
