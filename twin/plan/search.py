@@ -29,7 +29,6 @@ applications", Inverse Problems 19 (2003) R1-R26.
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass, replace
 
@@ -246,20 +245,23 @@ class Problem:
                 out.append(c)
         return out[: max(1, self.brief.starts)]
 
-    def search(self, warm: bool = False) -> tuple[np.ndarray, int]:
-        """The best θ, and the total number of outer iterations; ``warm``: one tightly
-        converged run from the current geometry at the final edge width only.
+    def search(self, warm: bool = False) -> tuple[list[np.ndarray], int]:
+        """The refined θ candidates, best search objective first, and the total number of
+        outer iterations; ``warm``: one tightly converged run from the current geometry at
+        the final edge width only.
 
         Every start is first run with the widest edges (loosely converged); the best
         :data:`REFINED` of them are then refined through the narrower edges to ``plan_soft``
-        (the last stage tightly converged) and the best result is kept. Ties go to the
-        earlier start, so the answer is reproducible."""
+        (the last stage tightly converged). Which of them is best is decided on the real rig
+        (hard edges, motor and dimmer steps) by :func:`plan`: the softened objective that
+        guides the search ranks near-equal basins by a margin smaller than snapping moves
+        them. Ties go to the earlier start, so the answer is reproducible."""
         if not self.knobs:
-            return self.theta0, 0
+            return [self.theta0], 0
         final = self.brief.plan_soft
         if warm:  # the rig's geometry is a plan already: refine it where it is
             x, _, n = self._minimize(self.theta0, final, loose=False)
-            return self._rest_idle(x), n
+            return [self._rest_idle(x)], n
         softs = [c * final for c in CONTINUATION]
         found, nit = [], 0
         for i, th in enumerate(self.starts()):
@@ -267,14 +269,14 @@ class Problem:
             x, f, n = self._minimize(th, softs[0], loose=len(softs) > 1)
             nit += n
             found.append((f, i, x))
-        best, best_f = self.theta0, math.inf
-        for f, _, x in sorted(found, key=lambda c: (c[0], c[1]))[:REFINED]:
+        refined = []
+        for f, i, x in sorted(found, key=lambda c: (c[0], c[1]))[:REFINED]:
             for k, soft in enumerate(softs[1:], start=2):
                 x, f, n = self._minimize(x, soft, loose=k < len(softs))
                 nit += n
-            if not best_f < math.inf or f < best_f - 1e-12 * max(1.0, abs(best_f)):
-                best, best_f = x, f
-        return self._rest_idle(best), nit
+            refined.append((f, i, x))
+        refined.sort(key=lambda c: (c[0], c[1]))
+        return [self._rest_idle(x) for _, _, x in refined], nit
 
     def _rest_idle(self, theta: np.ndarray) -> np.ndarray:
         """Knobs whose edge touches no probe go back to where they are now (least motion):
@@ -365,9 +367,8 @@ def plan(scene: Scene, brief: Brief, geometry: SetGeometry | Mesh | None = None,
     level = "soft" if fidelity == "bounce" else fidelity
     with one_blas_thread():
         pb = Problem(scene, brief, geo.mesh, level, n_samples, seed)
-        theta, nit = pb.search(warm)
-        lamps, A = final_geometry(pb, theta)
-        o, settings, o_snap = final_outputs(pb, lamps, A)
+        thetas, nit = pb.search(warm)
+        lamps, A, o, settings, o_snap = best_final(pb, thetas)
         final = scene.with_settings(settings)
         pred = (predict(final) if level == "direct" else
                 predict_at_fidelity(final, geo, level, samples=n_samples, seed=seed))
@@ -377,6 +378,31 @@ def plan(scene: Scene, brief: Brief, geometry: SetGeometry | Mesh | None = None,
             "`rig predict --fidelity bounce --settings`)" if fidelity == "bounce" else "")
     return replace(res, message=res.message + (f"; {note}" if note else ""), nit=nit,
                    nfev=pb.nfev, time=time.perf_counter() - t0, fidelity=level)
+
+
+def best_final(pb: Problem, thetas: list[np.ndarray]) -> tuple:
+    """Of the searched candidates, the one whose real rig (:func:`final_geometry`, then
+    :func:`final_outputs`) meets the brief best: the least hard-limit breach (below
+    HARD_TOL all count as met), then the least soft residual, then the earlier candidate.
+    Returns its lamps, matrix A, exact outputs, settings and snapped outputs."""
+    best, best_key = None, None
+    for k, theta in enumerate(thetas):
+        lamps, A = final_geometry(pb, theta)
+        o, settings, o_snap = final_outputs(pb, lamps, A)
+        hard, soft = snapped_cost(pb, A, o_snap)
+        key = (max(hard, HARD_TOL), soft, k)
+        if best_key is None or key < best_key:
+            best, best_key = (lamps, A, o, settings, o_snap), key
+    return best
+
+
+def snapped_cost(pb: Problem, A: np.ndarray, o: np.ndarray) -> tuple[float, float]:
+    """The largest hard-row breach and the soft residual (the plan's ``fun``) of outputs
+    ``o`` on matrix ``A``."""
+    M, d = pb.rows.system(A, pb.probes.ambient)
+    r = hinge(M @ o - d, pb.rows.kind)
+    hard = pb.rows.hard
+    return float(np.max(np.abs(r[hard]), initial=0.0)), float(r[~hard] @ r[~hard])
 
 
 def final_geometry(pb: Problem, theta: np.ndarray) -> tuple[list[Lamp], np.ndarray]:
@@ -399,15 +425,8 @@ def final_outputs(pb: Problem, lamps: list[Lamp], A: np.ndarray,
     o, _ = pb.solve_outputs(A, exact=True)
     if not pb.brief.wishes:  # nothing asked: the rig stays as it is (not dimmed to save energy)
         o = pb.o0.copy()
-    M, d = pb.rows.system(A, pb.probes.ambient)
-    hard = pb.rows.hard
-
-    def cost(o_try: np.ndarray) -> tuple[float, float]:
-        r = hinge(M @ o_try - d, pb.rows.kind)
-        return float(np.max(np.abs(r[hard]), initial=0.0)), float(r[~hard] @ r[~hard])
-
     snaps = [_settings(pb.scene, pb.brief, lamps, o, mode) for mode in ("nearest", "down", "up")]
-    costs = [cost(os_) for _, os_ in snaps]
+    costs = [snapped_cost(pb, A, os_) for _, os_ in snaps]
     pick = min(range(3), key=lambda k: (max(costs[k][0], HARD_TOL), costs[k][1], k))
     settings, o_snap = snaps[pick]
     return o, settings, o_snap
