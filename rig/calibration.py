@@ -201,8 +201,7 @@ def calibration_path(cfg: Config, override: str | None = None) -> str | None:
     ``[calibration] file``, else None."""
     if override:
         return override
-    ref = cfg.sections.get("calibration")
-    return ref.file if isinstance(ref, CalibrationRef) else None
+    return cfg.calibration_file
 
 
 def calibrated(cfg: Config, override: str | None = None) -> Config:

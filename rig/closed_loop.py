@@ -88,7 +88,7 @@ def _prior(cfg: Any) -> GainState:
     """The tracker's start: gains 1 and the config's ambient, as uncertain as a rig off its
     datasheet (±35 %); after a calibration (--calibration), as uncertain as that says."""
     names = tuple(lp.name for lp in cfg.scene.lamps)
-    cal = cfg.sections.get("calibrated_by")
+    cal = cfg.calibrated_by
     if cal is None:
         return initial_state(names, cfg.scene.ambient_lux)
     std = {(p.lamp, p.name): p.std for p in cal.parameters if p.fitted}
@@ -229,7 +229,7 @@ def _infeasible(cfg: Any, state: GainState, planned: Any, H: np.ndarray, sensors
     datasheet output it gives; otherwise the wish conflicts with the others."""
     out = []
     names = [lp.name for lp in cfg.scene.lamps]
-    cal = cfg.sections.get("calibrated_by")
+    cal = cfg.calibrated_by
     base = {p.lamp: p.value for p in cal.parameters if p.name == "gain"} if cal else {}
     by_target = {s.target: i for i, s in enumerate(sensors) if s.target}
     tol = {s.target: 2 * s.uncertainty / math.sqrt(READS) for s in sensors if s.target}

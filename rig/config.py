@@ -75,6 +75,16 @@ class Config:
         return self.sections.get("rig")
 
     @property
+    def calibration_file(self) -> str | None:
+        """The config's ``[calibration] file`` (None without one)."""
+        return getattr(self.sections.get("calibration"), "file", None)
+
+    @property
+    def calibrated_by(self) -> Any:
+        """The :class:`rig.calibration.Calibration` applied to this config, or None."""
+        return self.sections.get("calibrated_by")
+
+    @property
     def brief(self) -> Brief:
         """The lighting brief: [brief] with the targets' wish keys, or one from the
         targets' own ``lux`` keys when there is no [brief] section."""
