@@ -15,7 +15,8 @@ geometry is then snapped to the motor steps, the outputs are solved again exactl
 real edges, snapped to the dimmer steps, and the scene is predicted at exactly those settings.
 The outer problem is solved by L-BFGS-B within the device ranges from a few deterministic
 starts (current, fully open, mid-range) with the widest edges; the best two are followed
-through the narrower edges (continuation) and the better is kept (first on ties).
+through the narrower edges (continuation), each is finished on the real rig (snapped, hard
+edges), and the one that meets the brief best there is kept (first on ties).
 
 At the ``shadows`` and ``soft`` fidelity levels the probes' visibility of every lamp is
 computed once (:func:`twin.plan.matrix.with_visibility`; it does not depend on the knobs or
