@@ -544,10 +544,11 @@ def _await(patch: RigPatch, devices: dict[str, NodeLamp | DmxLamp],
                 if judge_poll(outcomes[name], dev, p) or not opt.wait or not p.busy:
                     del pending[name]
             if pending and time.monotonic() > deadline:
-                for name in pending:
-                    outcomes[name].error = (f"failed to finish moving/fading within "
-                                            f"{patch.timeout_s:g} s")
-                    outcomes[name].state = NEW_COMMITTED + "; still moving"
+                for name in pending:  # a stall already judged stays the first cause
+                    late = f"failed to finish moving/fading within {patch.timeout_s:g} s"
+                    o = outcomes[name]
+                    o.error = late if o.error is None else f"{o.error}; {late}"
+                    o.state = NEW_COMMITTED + "; still moving"
                 break
             if pending:
                 _progress(opt, start, last, pending, outcomes)

@@ -190,6 +190,22 @@ def test_motion_timeout_is_reported(rtu, nodes, write_config):
     assert res.lamps["key"].state == "new cue committed; still moving"
 
 
+def test_a_stall_stays_the_cause_when_the_other_motors_run_out_of_time(rtu, nodes,
+                                                                      write_config):
+    # the MCU in QEMU under load showed it: a stall judged early was overwritten by the
+    # timeout that came later, and the report said "slow" where the node said "stalled"
+    for n in nodes.values():
+        n.time_scale = 0.05  # the stall latches after 0.4 s; the doors need ~10 s
+        n.t = n.now()
+    nodes[1].faults.stall = {"door_x_min"}
+    cfg = write_config(url_of(rtu), extra="")
+    object.__setattr__(cfg.patch, "timeout_s", 1.5)
+    res = apply_cue(cfg, CUE_NODES)
+    err = res.lamps["key"].error
+    assert err.startswith("failed to move door_x_min: motor stalled"), err
+    assert err.endswith("failed to finish moving/fading within 1.5 s"), err
+
+
 # -- a commit phase that fails halfway: each lamp labelled from its commit sequence read back
 def test_a_refused_commit_is_the_old_cue(server, nodes, write_config):
     f = nodes[2].faults  # back refuses its commit (FC06) with exception 4, every try
