@@ -24,6 +24,7 @@ COMMANDS: dict[str, str] = {
     "render": "rig.commands.render",
     "map": "rig.commands.map",
     "calibrate": "rig.commands.calibrate",
+    "serve": "rig.commands.serve",
 }
 
 
