@@ -277,7 +277,8 @@ function render(s) {
   $("#blind-banner").hidden = !s.blind; $("#blind-controls").hidden = !s.blind;
   if (s.blind) $("#blind-banner").textContent = "BLIND cue " + s.blind.cue;
   const f = $("#fade"); f.hidden = !s.fade;
-  if (s.fade) f.textContent = `fading to cue ${s.fade.cue}: ${Math.round(100 * s.fade.progress)} %`;
+  if (s.fade) { f.textContent = `fading to cue ${s.fade.cue}: ${Math.round(100 * s.fade.progress)} %`;
+                document.body.dataset.fadeSeen = s.fade.cue; }
   document.body.dataset.version = s.version;
   document.body.dataset.twin = s.twin.version;
   if (first) loadBrief().catch(() => {});
