@@ -273,19 +273,18 @@ def _view_routes(app: FastAPI, c: Console) -> None:
 
     @app.get("/api/preview.png", tags=["picture"], summary="The newest preview (PNG)")
     def preview() -> Response:
-        png = c.view.preview
-        if png is None:
-            return JSONResponse({"detail": "no preview (yet): the config needs set geometry "
-                                 "and a camera"}, status_code=404)
-        return Response(png, media_type="image/png", headers=NO_STORE)
+        return _png(c.view.preview, "no preview (yet): the config needs set geometry and a "
+                    "camera")
 
     @app.get("/api/map.png", tags=["picture"], summary="The newest false-colour map (PNG)")
     def lux_map() -> Response:
-        png = c.view.map_png
-        if png is None:
-            return JSONResponse({"detail": "no map (yet): the config needs a [[grids]] "
-                                 "surface"}, status_code=404)
-        return Response(png, media_type="image/png", headers=NO_STORE)
+        return _png(c.view.map_png, "no map (yet): the config needs a [[grids]] surface")
+
+
+def _png(data: bytes | None, missing: str) -> Response:
+    if data is None:
+        return JSONResponse({"detail": missing}, status_code=404)
+    return Response(data, media_type="image/png", headers=NO_STORE)
 
 
 def _socket(app: FastAPI, c: Console, hub: Hub) -> None:

@@ -33,6 +33,8 @@ from twin.scene import LampSetting, Scene
 #: [s] between polls when nothing moves, and while something moves
 POLL_IDLE_S = 0.5
 POLL_BUSY_S = 0.1
+#: [s] between sensor readings (a reading may cost the simulated world a prediction)
+SENSOR_S = 1.0
 #: [s] before a failed apply is tried again (when no newer value came meanwhile)
 RETRY_S = 1.0
 
@@ -68,6 +70,7 @@ class BusWorker(threading.Thread):
         self._offline: dict[str, str] = {}
         self._moving = False
         self._sensor_problems: set[str] = set()
+        self._sensed = 0.0
 
     # -- the slot -----------------------------------------------------------------------
     def submit(self, settings: dict[str, LampSetting]) -> None:
@@ -234,8 +237,9 @@ class BusWorker(threading.Thread):
             self.log("fault", f"lamp '{name}': watchdog tripped ({self.url})")
 
     def _read_sensors(self) -> None:
-        if not self.sensors:
+        if not self.sensors or time.monotonic() - self._sensed < SENSOR_S:
             return
+        self._sensed = time.monotonic()
         with SensorBuses(self.sensors, self.backends) as sb:
             for s in self.sensors:
                 r = sb.read(s, self.patch.retries)

@@ -5,7 +5,8 @@ illuminance [lx] at every target (the live output and, in blind, the cue being e
 then renders the preview through the chosen camera and the chosen grid's false-colour map.
 While the state changes faster than :data:`DRAG_S` apart (a fader drag) the work is
 coarse: the targets at no more than the "shadows" level, the preview at a quarter of the
-camera's resolution; once the drag has stopped for :data:`DRAG_S` the same state is done
+camera's resolution, and a picture at least every :data:`FRAME_S` (the targets of newer
+states go first); once the drag has stopped for :data:`DRAG_S` the same state is done
 in full (the config's fidelity, the camera's resolution). A newer state always wins: the
 worker never finishes a picture of a state that is already gone when a newer one waits.
 """
@@ -31,6 +32,8 @@ DRAG_S = 0.35
 COARSE = 0.25
 MIN_W = 96
 COARSE_LEVELS = ("direct", "shadows")
+#: [s] while dragging, a picture at least this often even when newer states wait (5/s)
+FRAME_S = 0.2
 
 
 @dataclass
@@ -82,6 +85,7 @@ class TwinView(threading.Thread):
         self.view = View()
         self.full_done = -1  # the version last shown in full
         self.frames = 0  # previews rendered (the benchmark's fps)
+        self.pictured = 0.0  # when the last picture was started [s, monotonic]
 
     def poke(self) -> None:
         self.wake.set()
@@ -122,8 +126,10 @@ class TwinView(threading.Thread):
             pb = api.predict_at_level(self.cfg, w.blind, level)
             v.blind_lux = {n: float(x) for n, x in zip(names, pb.lux, strict=True)}
         self.publish(v)
-        if self.wanted().version != w.version:
-            return
+        newer = self.wanted().version != w.version
+        if newer and (not coarse or time.monotonic() - self.pictured < FRAME_S):
+            return  # the newer state first; while dragging still a picture every FRAME_S
+        self.pictured = time.monotonic()
         shown = w.blind if w.blind is not None else w.scene
         self.picture(w, shown, coarse)
         if not coarse:
