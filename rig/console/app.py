@@ -30,6 +30,7 @@ from rig.errors import ConfigError
 STATIC = Path(__file__).parent / "static"
 OPEN_PATHS = ("/", "/favicon.ico")
 NO_STORE = {"Cache-Control": "no-store"}
+PUSH_S = 0.01  # [s] a push waits this long for more changes to go with it
 UNAUTHORIZED = "needs the console's token: Authorization: Bearer TOKEN, or ?token=TOKEN"
 
 
@@ -306,7 +307,8 @@ def _socket(app: FastAPI, c: Console, hub: Hub) -> None:
                         return
                     recv = asyncio.ensure_future(socket.receive())
                 if change in done:
-                    seen, change = change.result(), None
+                    await asyncio.sleep(PUSH_S)  # what changes meanwhile goes in this push
+                    seen, change = hub.stamp, None
                     await socket.send_text(json.dumps(c.state()))
         except Exception:  # noqa: BLE001 - a page that went away changes nothing
             return

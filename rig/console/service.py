@@ -124,11 +124,16 @@ class Console:
 
     def _report(self, lamp: str, fields: dict[str, Any]) -> None:
         with self.lock:
-            self.devices[lamp].update(fields)
+            dev = self.devices[lamp]
+            if all(dev.get(k) == v for k, v in fields.items()):
+                return  # a poll that found nothing new pushes nothing
+            dev.update(fields)
         self._changed()
 
     def _measured(self, target: str, lux: float | None) -> None:
         with self.lock:
+            if self.measured.get(target, 0.0) == lux:
+                return
             self.measured[target] = lux
         self._changed()
 

@@ -1,14 +1,15 @@
 """What the twin says about the console's state: target lux, the preview, the lux map.
 
-One worker thread follows the console's state version. For each new state it predicts the
-illuminance [lx] at every target (the live output and, in blind, the cue being edited),
-then renders the preview through the chosen camera and the chosen grid's false-colour map.
+Two worker threads follow the console's state version. For each new state one predicts the
+illuminance [lx] at every target (the live output and, in blind, the cue being edited);
+the other renders the preview through the chosen camera and the chosen grid's false-colour
+map, so a picture being made never holds up the lux of a newer state.
 While the state changes faster than :data:`DRAG_S` apart (a fader drag) the work is
 coarse: the targets at no more than the "shadows" level, the preview at a quarter of the
-camera's resolution, and a picture at least every :data:`FRAME_S` (the targets of newer
-states go first); once the drag has stopped for :data:`DRAG_S` the same state is done
-in full (the config's fidelity, the camera's resolution). A newer state always wins: the
-worker never finishes a picture of a state that is already gone when a newer one waits.
+camera's resolution, at most one picture every :data:`FRAME_S`; once the drag has
+stopped for :data:`DRAG_S` the same state is done in full (the config's fidelity, the
+camera's resolution). A newer state always wins: each worker takes the newest state when
+it starts a step.
 """
 
 from __future__ import annotations
@@ -32,8 +33,9 @@ DRAG_S = 0.35
 COARSE = 0.25
 MIN_W = 96
 COARSE_LEVELS = ("direct", "shadows")
-#: [s] while dragging, a picture at least this often even when newer states wait (5/s)
-FRAME_S = 0.2
+#: [s] while dragging, at most one picture this often (10/s), the rest of the time for
+#: the targets and the rig
+FRAME_S = 0.1
 
 
 @dataclass
@@ -42,7 +44,7 @@ class View:
     ``lux`` / ``lux_err`` [lx] per target, the preview and map PNGs (None: nothing to
     show) and the map's ``stats`` and colour-scale top ``map_max`` [lx]."""
 
-    version: int = -1
+    version: int = -1  # of the state the lux belong to
     coarse: bool = True
     fidelity: str = "direct"
     lux: dict[str, float] = field(default_factory=dict)
@@ -72,69 +74,81 @@ class Wanted:
     changed_at: float
 
 
-class TwinView(threading.Thread):
-    """The worker (see the module). ``wanted()`` gives the newest state; ``publish(view)``
-    is called after each step with the view so far."""
+class TwinView:
+    """The workers (see the module): one for the targets, one for the pictures, so a
+    preview being rendered never holds up the lux of a newer state. ``wanted()`` gives the
+    newest state; ``publish(view)`` is called after each step with the view so far."""
 
     def __init__(self, cfg: Config, wanted: Callable[[], Wanted],
                  publish: Callable[[View], None]) -> None:
-        super().__init__(name="rig-serve twin", daemon=True)
         self.cfg, self.wanted, self.publish = cfg, wanted, publish
-        self.wake = threading.Event()
-        self.stopping = False
         self.view = View()
-        self.full_done = -1  # the version last shown in full
+        self.stopping = False
         self.frames = 0  # previews rendered (the benchmark's fps)
-        self.pictured = 0.0  # when the last picture was started [s, monotonic]
+        self.view_started = 0.0  # when the last picture was started [s, monotonic]
+        self.wakes = (threading.Event(), threading.Event())
+        self.threads = (
+            threading.Thread(target=self._follow, args=(self.wakes[0], self.targets),
+                             name="rig-serve twin lux", daemon=True),
+            threading.Thread(target=self._follow, args=(self.wakes[1], self.pictures),
+                             name="rig-serve twin picture", daemon=True))
+
+    def start(self) -> None:
+        for t in self.threads:
+            t.start()
 
     def poke(self) -> None:
-        self.wake.set()
+        for e in self.wakes:
+            e.set()
 
     def stop(self) -> None:
         self.stopping = True
-        self.wake.set()
+        self.poke()
 
-    def run(self) -> None:
+    def _follow(self, wake: threading.Event, work: Callable[[Wanted, bool], None]) -> None:
+        """Do ``work`` for each newest state: coarse while it changes, once in full after."""
+        seen = full = -1
         while not self.stopping:
             w = self.wanted()
             drag_left = w.changed_at + DRAG_S - time.monotonic()
-            if w.version == self.view.version and (self.full_done == w.version or
-                                                   drag_left > 0):
-                self.wake.wait(drag_left if drag_left > 0 else None)
-                self.wake.clear()
+            if w.version == seen and (full == w.version or drag_left > 0):
+                wake.wait(drag_left if drag_left > 0 else None)
+                wake.clear()
                 continue
             coarse = drag_left > 0
             try:
-                self.step(w, coarse)
-            except Exception as exc:  # noqa: BLE001 - the console goes on without a picture
+                work(w, coarse)
+            except Exception as exc:  # noqa: BLE001 - the console goes on without it
                 self.view.problem = f"{type(exc).__name__}: {exc}"
-                self.view.version = w.version
                 self.publish(self.view)
-                self.full_done = w.version
+            seen = w.version
+            full = w.version if not coarse else full
 
-    def step(self, w: Wanted, coarse: bool) -> None:
-        """Targets first (and published), then the picture unless a newer state waits."""
+    def targets(self, w: Wanted, coarse: bool) -> None:
+        """The lux at every target of the live output (and of the blind cue)."""
         level = self.level(coarse)
-        p = api.predict_at_level(self.cfg, w.scene, level)
         names = [t.name for t in w.scene.targets]
-        v = self.view
-        v.version, v.coarse, v.fidelity, v.problem = w.version, coarse, level, None
-        v.lux = {n: float(x) for n, x in zip(names, p.lux, strict=True)}
-        v.lux_err = {n: float(x) for n, x in zip(names, p.lux_err, strict=True)}
-        v.blind_lux = None
+        p = api.predict_at_level(self.cfg, w.scene, level)
+        blind = None
         if w.blind is not None:
             pb = api.predict_at_level(self.cfg, w.blind, level)
-            v.blind_lux = {n: float(x) for n, x in zip(names, pb.lux, strict=True)}
+            blind = {n: float(x) for n, x in zip(names, pb.lux, strict=True)}
+        v = self.view
+        v.lux = {n: float(x) for n, x in zip(names, p.lux, strict=True)}
+        v.lux_err = {n: float(x) for n, x in zip(names, p.lux_err, strict=True)}
+        v.blind_lux, v.coarse, v.fidelity, v.problem = blind, coarse, level, None
+        v.version = w.version
         self.publish(v)
-        newer = self.wanted().version != w.version
-        if newer and (not coarse or time.monotonic() - self.pictured < FRAME_S):
-            return  # the newer state first; while dragging still a picture every FRAME_S
-        self.pictured = time.monotonic()
-        shown = w.blind if w.blind is not None else w.scene
-        self.picture(w, shown, coarse)
-        if not coarse:
-            self.full_done = w.version
-        self.publish(v)
+
+    def pictures(self, w: Wanted, coarse: bool) -> None:
+        """The preview and the map of the live output (or of the blind cue); while
+        dragging at most one every :data:`FRAME_S`."""
+        if coarse:
+            time.sleep(max(0.0, self.view_started + FRAME_S - time.monotonic()))
+            w = self.wanted()  # the newest state after the pause
+        self.view_started = time.monotonic()
+        self.picture(w, w.blind if w.blind is not None else w.scene, coarse)
+        self.publish(self.view)
 
     def level(self, coarse: bool) -> str:
         lvl = self.cfg.geometry.fidelity
