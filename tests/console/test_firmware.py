@@ -5,6 +5,7 @@ is in the log."""
 
 from __future__ import annotations
 
+import signal
 import subprocess
 
 import pytest
@@ -78,8 +79,10 @@ def served(tmp_path_factory):
         cfg.write_text(CONFIG.format(pty=line[1]))
         server = Server([str(cfg), "--backend", "config"], tmp)
         yield server
-        code, out, err = server.stop()
-        assert code == 0 and "the rig keeps its last committed state" in out, (out, err)
+        code, out, err = server.stop(signal.SIGTERM)  # what a service manager sends
+        assert code == 0 and "stopped (SIGTERM); the rig keeps its last committed state: " \
+            "back level 0.1500" in out, (out, err)
+        assert "Traceback" not in err
     finally:
         node.terminate()
         node.wait(10)

@@ -91,3 +91,45 @@ def test_a_console_without_a_patch_shows_the_twin_only(tmp_path):
     finally:
         last, dropped = c.close()
     assert last == {} and dropped == 0
+
+
+@pytest.mark.parametrize("args,msg", [
+    (["--listen", "127.0.0.1:99999"], "rig: error: key '--listen': must be HOST:PORT with a "
+                                      "port 0..65535, got '127.0.0.1:99999'"),
+    (["--listen", "nowhere.invalid:8080"], "rig: error: key '--listen': host "
+                                           "'nowhere.invalid' does not resolve"),
+    (["--token", " "], "rig: error: key '--token': must not be empty"),
+])
+def test_serve_refuses_bad_options_in_one_line(tmp_path, capsys, args, msg):
+    from rig.cli import main
+
+    cfg = tmp_path / "bulbs.toml"
+    cfg.write_text(BULBS)
+    assert main(["serve", str(cfg), *args]) == 2
+    err = capsys.readouterr().err
+    assert err.strip() == msg and err.count("\n") == 1
+
+
+def test_serve_refuses_a_bad_config_or_cue_file_or_a_port_in_use(tmp_path, capsys):
+    import socket
+
+    from rig.cli import main
+
+    cfg = tmp_path / "bulbs.toml"
+    cfg.write_text(BULBS.replace("level_max = 0.9", "level_max = 1.9"))
+    assert main(["serve", str(cfg)]) == 2
+    err = capsys.readouterr().err
+    assert f"{cfg}: [rig] lamp 'bulb': key 'level_max'" in err and err.count("\n") == 1
+    cfg.write_text(BULBS)
+    (tmp_path / "bulbs.cues.json").write_text('{"cues": [{"id": "1", "fade_s": "slow"}]}')
+    assert main(["serve", str(cfg)]) == 2
+    err = capsys.readouterr().err
+    assert "bulbs.cues.json" in err and "key 'fade_s'" in err and err.count("\n") == 1
+    (tmp_path / "bulbs.cues.json").unlink()
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen(1)
+        port = taken.getsockname()[1]
+        assert main(["serve", str(cfg), "--listen", f"127.0.0.1:{port}"]) == 2
+    err = capsys.readouterr().err
+    assert f"cannot listen on 127.0.0.1:{port}" in err and err.count("\n") == 1
