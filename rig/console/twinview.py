@@ -6,7 +6,8 @@ the other renders the preview through the chosen camera and the chosen grid's fa
 map, so a picture being made never holds up the lux of a newer state.
 While the state changes faster than :data:`DRAG_S` apart (a fader drag) the work is
 coarse: the targets at no more than the "shadows" level, the preview at a quarter of the
-camera's resolution, at most one picture every :data:`FRAME_S`; once the drag has
+camera's resolution, at most one picture every :data:`FRAME_S` and at most half of the
+time on pictures (the targets and the rig first); once the drag has
 stopped for :data:`DRAG_S` the same state is done in full (the config's fidelity, the
 camera's resolution). A newer state always wins: each worker takes the newest state when
 it starts a step.
@@ -86,6 +87,7 @@ class TwinView:
         self.stopping = False
         self.frames = 0  # previews rendered (the benchmark's fps)
         self.view_started = 0.0  # when the last picture was started [s, monotonic]
+        self.picture_s = 0.0  # [s] the last coarse picture took
         self.wakes = (threading.Event(), threading.Event())
         self.threads = (
             threading.Thread(target=self._follow, args=(self.wakes[0], self.targets),
@@ -143,11 +145,14 @@ class TwinView:
     def pictures(self, w: Wanted, coarse: bool) -> None:
         """The preview and the map of the live output (or of the blind cue); while
         dragging at most one every :data:`FRAME_S`."""
-        if coarse:
-            time.sleep(max(0.0, self.view_started + FRAME_S - time.monotonic()))
+        if coarse:  # at most half of the time on pictures: the targets and the rig first
+            gap = max(FRAME_S, 2.0 * self.picture_s)
+            time.sleep(max(0.0, self.view_started + gap - time.monotonic()))
             w = self.wanted()  # the newest state after the pause
         self.view_started = time.monotonic()
         self.picture(w, w.blind if w.blind is not None else w.scene, coarse)
+        if coarse:
+            self.picture_s = time.monotonic() - self.view_started
         self.publish(self.view)
 
     def level(self, coarse: bool) -> str:
