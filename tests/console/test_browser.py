@@ -210,6 +210,32 @@ def test_the_page_asks_for_the_token(served, chromium):
     ctx.close()
 
 
+def test_park_holds_a_lamp_and_plan_makes_a_cue_from_an_edited_wish(served, console_page):
+    page = console_page
+    page.locator("#lamp-back input.level").fill("0.4")
+    shows(page, "#lamp-back .reported", "device 0.400")
+    page.click("#lamp-back button.park")
+    shows(page, "#lamp-back .reported", "(parked 0.400)")
+    page.locator("#gm").fill("0.5")
+    shows(page, "#lamp-key .reported", "device 0.300")  # key 0.6 × 0.5; back held
+    assert served.state()["lamps"]["back"]["output"] == 0.4
+    page.locator("#gm").fill("1")
+    page.click("#lamp-back button.park")
+    page.wait_for_function("() => !document.querySelector('#lamp-back .reported')"
+                           ".textContent.includes('parked')")
+    page.click("#plan-box summary")
+    page.fill("#wishes input[data-target=face]", "600")
+    page.fill("#plan-name", "planned")
+    page.click("#plan")
+    shows(page, "#plan-note", "cue ")
+    cue = next(c for c in served.ok("GET", "/api/cues")["cues"] if c["name"] == "planned")
+    lamps = {n: {"output": L["level"], "cone_deg": L.get("cone_deg"),
+                 "doors_deg": L.get("doors_deg")} for n, L in cue["lamps"].items()}
+    face = predicted(served, lamps)["face"]
+    assert abs(face - 600.0) < abs(face - 800.0), face  # the edited wish, not the brief's
+    page.wait_for_selector(f"#cue-{cue['id']}")
+
+
 def page_hash() -> str:
     h = hashlib.sha256()
     for f in sorted(STATIC.iterdir()):
