@@ -4,7 +4,8 @@
 const $ = (s) => document.querySelector(s);
 const DOORS = ["x_min", "x_max", "y_min", "y_max"];
 let token = sessionStorage.getItem("rig-token") || new URLSearchParams(location.search).get("token") || "";
-let state = null, ws = null, built = "", logSeq = 0;
+let state = null, ws = null, built = "", logSeq = 0, latest = null, drawing = false;
+const LOG_MS = 500;           // the log is fetched at most this often
 let shown = { preview: -1, map: -1 };
 const loading = { preview: false, map: false };
 const active = new Set();          // inputs being dragged: not overwritten by pushes
@@ -57,7 +58,10 @@ function connect() {
   const proto = location.protocol === "https:" ? "wss:" : "ws:";
   ws = new WebSocket(authed(proto + "//" + location.host + "/ws"));
   ws.onopen = () => { $("#conn").textContent = "live"; $("#conn").className = "pill ok"; };
-  ws.onmessage = (ev) => render(JSON.parse(ev.data));
+  ws.onmessage = (ev) => {   // only the newest state is drawn, once per animation frame
+    latest = ev.data;
+    if (!drawing) { drawing = true; requestAnimationFrame(() => { drawing = false; render(JSON.parse(latest)); }); }
+  };
   ws.onclose = () => {
     $("#conn").textContent = "disconnected"; $("#conn").className = "pill bad";
     fetch(authed("/api/state")).then((r) => {
@@ -255,7 +259,9 @@ gm.addEventListener("input", () => { $("#gm-value").textContent = Math.round(gm.
 
 async function renderLog() {
   if (state.log_seq <= logSeq || renderLog.busy) return;
-  renderLog.busy = true;
+  const wait = (renderLog.at || 0) + LOG_MS - performance.now();
+  if (wait > 0) { if (!renderLog.timer) renderLog.timer = setTimeout(() => { renderLog.timer = null; renderLog(); }, wait); return; }
+  renderLog.busy = true; renderLog.at = performance.now();
   try {
     const got = await api("GET", "/api/log?since=" + logSeq);
     const ol = $("#log");
