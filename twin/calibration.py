@@ -8,17 +8,26 @@ Notes
 A reading m is what a meter shows at a place p_m (position, normal) with the rig in a state
 s_m (each lamp's level, cone, doors, flaps). The model of it is
 
-    E_m = A + Σ_l g_l · o_l(λ_ml)^γ_l · U_l(p_m; s_ml, a_l)
+    E_m = A + Σ_l g_l · o_l(λ_ml)^γ_l · V_l(p_m) · U_l(p_m; s_ml, a_l)
 
 with A the ambient illuminance [lx], g_l the lamp's gain on its output [1], o_l the
 config's dimmer curve at the reading's level λ_ml, γ_l a correction of the curve's exponent
 [1], and U_l the illuminance per unit output [lx] of the lamp in its state s_ml with its aim
 tilted by the small angles a_l = (a_x, a_y) toward its own +x and +y (the lamp frame of
-docs/config.md; the doors turn with the lamp). Nominal values: g = 1, γ = 1, a = 0, A the
-config's ``ambient_lux``.
+docs/config.md; the doors turn with the lamp). V_l(p_m) [1] is the lamp's visibility from
+the place under a set at the set's fidelity — the predictor's (:mod:`twin.shadows`, hard
+rays to the lamp's centre; :mod:`twin.sampling`, the disc's visible fraction at "soft";
+through gels, weighted by the lamp's colour), 1 without a set or at "direct" — computed
+once per place and lamp (:func:`twin.calmodel.reading_visibility`). A place in every
+lamp's shadow reads the ambient alone. Nominal values: g = 1, γ = 1, a = 0, A the config's
+``ambient_lux``.
 
-Residuals are weighted by the meter: r_m = (E_m − M_m)/σ_m with σ_m = u_m · max(M_m, 1 lx)
-(u_m the relative standard uncertainty, 1σ). The fit is ``scipy.optimize.least_squares``
+Residuals are weighted by the meter: r_m = (E_m − M_m)/σ_m with σ_m = u_m · max(Ê_m, 1 lx)
+(u_m the relative standard uncertainty, 1σ; Ê_m the measured value M_m while outliers are
+sought, then the model's prediction, refitted until it settles: iteratively reweighted
+least squares, see :func:`_reweighted`), combined in quadrature with the model's own
+sampling error at the soft level, √(Σ_l (o_l U_l σ_V,l)²) (σ_V the disc estimate's
+standard error). The fit is ``scipy.optimize.least_squares``
 (trust-region reflective, bounds g ≥ 0, A ≥ 0, 0.2 ≤ γ ≤ 5, |a| ≤ 15°) with the soft-ℓ1
 loss (scale 2.5σ), started from the linear non-negative solution for the gains and the
 ambient (``lsq_linear``). Readings whose |r| exceeds :data:`OUTLIER_SIGMA` there are
@@ -39,6 +48,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from scipy.optimize import least_squares, lsq_linear
@@ -73,6 +83,8 @@ DROP_ORDER = ("aim_x_deg", "aim_y_deg", "dimmer_exponent", "gain", AMBIENT)
 OUTLIER_SIGMA = 4.0
 #: scale of the robust (soft-ℓ1) loss, in standard deviations
 ROBUST_SCALE = 2.5
+#: most refits of iteratively reweighted least squares (σ from the prediction)
+REWEIGHTS = 4
 #: a gain below this (and within 3σ of 0) is a lamp that gives no measurable light
 DEAD_GAIN = 0.05
 
@@ -204,22 +216,24 @@ def _dependent(design: Design, J: np.ndarray, free: list) -> dict[tuple, str]:
 
 
 # -- the fit ------------------------------------------------------------------------------------
-def fit(scene: Scene, readings: Readings, *, outlier_sigma: float = OUTLIER_SIGMA,
-        max_rounds: int = 12) -> CalibrationFit:
+def fit(scene: Scene, readings: Readings, *, geometry: Any = None,
+        outlier_sigma: float = OUTLIER_SIGMA, max_rounds: int = 12) -> CalibrationFit:
     """Calibrate ``scene`` to ``readings`` (see the module Notes): the parameters the
     readings determine, their standard deviations, a residual per reading and the
-    outliers left out. The small dense algebra runs on one BLAS thread (twin/blas.py:
+    outliers left out. ``geometry`` the set (:class:`twin.fidelity.SetGeometry`, e.g. a
+    config's ``geometry``): at its fidelity each lamp's light at each place is scaled by
+    the lamp's visibility there (shadows, gels; None: no set, direct light only). The small dense algebra runs on one BLAS thread (twin/blas.py:
     on a busy machine OpenBLAS's hand-offs cost more than the arithmetic)."""
     from twin.blas import one_blas_thread
 
     with one_blas_thread():
-        return _fit(scene, readings, outlier_sigma, max_rounds)
+        return _fit(scene, readings, geometry, outlier_sigma, max_rounds)
 
 
-def _fit(scene: Scene, readings: Readings, outlier_sigma: float, max_rounds: int
-         ) -> CalibrationFit:
+def _fit(scene: Scene, readings: Readings, geometry: Any, outlier_sigma: float,
+         max_rounds: int) -> CalibrationFit:
     t0 = time.perf_counter()
-    d = Design(scene, readings)
+    d = Design(scene, readings, geometry)
     if d.n == 0:
         return _result(d, None, {}, np.ones(0, bool), np.zeros((0, 0)), 1,
                        "no readings: nothing to calibrate", 0, t0)
@@ -238,7 +252,7 @@ def _fit(scene: Scene, readings: Readings, outlier_sigma: float, max_rounds: int
         x, n_ev, ok, msg = _solve(model, x0, mask, outlier_sigma)
         nfev += n_ev
         mask = np.abs(model.residuals(x)) <= outlier_sigma if ok else mask
-        x, n_ev, ok, msg = _solve(model, x, mask, None)
+        x, n_ev, ok, msg = _reweighted(model, x, mask) if ok else (x, 0, ok, msg)
         nfev += n_ev
         values.update(zip(free, x, strict=True))
         if not ok:
@@ -300,6 +314,28 @@ def _solve(model: Model, x0: np.ndarray, mask: np.ndarray, robust: float | None
                         loss="soft_l1" if robust else "linear", f_scale=ROBUST_SCALE,
                         x_scale="jac", max_nfev=200)
     return res.x, int(res.nfev), res.status > 0, str(res.message)
+
+
+def _reweighted(model: Model, x: np.ndarray, mask: np.ndarray
+                ) -> tuple[np.ndarray, int, bool, str]:
+    """Plain least squares over the inliers with each reading's σ from the model's
+    prediction, not from the reading itself, refitted until the prediction settles
+    (iteratively reweighted least squares). A σ from the measured value weights the
+    readings that came out low more and pulls the parameters down, by about u² in
+    relative terms: over 50 draws of 400 class-C readings (tests/calibration/
+    test_shadows.py) the ambient came out 2.1σ and a gain 1.3σ low on average, and 2σ
+    covered the ambient half the time; with σ from the prediction the estimating
+    equations have zero mean (quasi-likelihood), and both biases are below 0.1σ."""
+    nfev, ok, msg = 0, True, ""
+    for _ in range(REWEIGHTS):
+        before = model.predicted(x)
+        model.d.weigh(before)
+        x, n_ev, ok, msg = _solve(model, x, mask, None)
+        nfev += n_ev
+        after = model.predicted(x)
+        if not ok or np.max(np.abs(after - before) / model.d.sigma) < 1e-3:
+            break
+    return x, nfev, ok, msg
 
 
 def _covariance(model: Model, x: np.ndarray, mask: np.ndarray) -> np.ndarray:

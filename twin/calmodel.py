@@ -11,11 +11,12 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from functools import lru_cache
+from typing import Any
 
 import numpy as np
 
 from twin.direct import pack_lamps, unit_contributions
-from twin.scene import Lamp, LampSetting, Scene, Vec3
+from twin.scene import Lamp, LampSetting, Scene, Target, Vec3
 from twin.vec import lamp_frame, unit
 
 #: parameter names per lamp, and the ambient's
@@ -106,6 +107,46 @@ def calibrated_scene(scene: Scene, parameters: tuple[Parameter, ...] | list[Para
     return replace(scene, lamps=lamps, ambient_lux=float(ambient))
 
 
+# -- shadows -------------------------------------------------------------------------------
+def open_lamp(lamp: Lamp) -> Lamp:
+    """``lamp`` at full with its cone, doors and flaps open: it lights every place any of
+    its states could (visibility is geometric; the beam shaping acts through U)."""
+    return replace(lamp, level=1.0, cone=None, cone_soft=0.0, doors=None, flaps=None)
+
+
+def reading_visibility(scene: Scene, pts: np.ndarray, nrm: np.ndarray, geometry: Any
+                       ) -> tuple[np.ndarray, np.ndarray, str]:
+    """(V, σ_V, level): each lamp's luminous visibility (N, L) [1] from the places ``pts``
+    (N, 3) [m] with unit normals ``nrm`` at the fidelity of ``geometry`` (its ``fidelity``,
+    ``samples``, seed 0: what the predictor uses; "bounce" gives the soft visibility of the
+    direct light), its standard error (N, L) [1], and the level. Computed once per distinct
+    place and lamp, with the lamps at their nominal aims, opened (:func:`open_lamp`).
+
+    Notes
+    -----
+    The occlusion is geometric: a hard shadow ray runs from the place to the lamp's centre
+    whatever the lamp's cone, doors, level or aim; a disc lamp's soft visibility weighs its
+    disc points by their emission angle, so it turns with the aim, by a few tenths of the
+    fitted tilt's share of the disc's solid angle — neglected (aims are fitted within a few
+    degrees).
+    """
+    from twin.fidelity import lamp_visibility_lux
+
+    n, n_l = len(pts), len(scene.lamps)
+    level = getattr(geometry, "fidelity", "direct")
+    mesh = getattr(geometry, "mesh", None)
+    if level == "direct" or mesh is None or not mesh.n_faces or n == 0:
+        return np.ones((n, n_l)), np.zeros((n, n_l)), "direct"
+    places, inv = np.unique(np.round(np.hstack([pts, nrm]), 12), axis=0,
+                            return_inverse=True)
+    targets = tuple(Target(f"place {k}", tuple(p[:3]), tuple(p[3:]))
+                    for k, p in enumerate(places))
+    wide = replace(scene, lamps=tuple(open_lamp(lp) for lp in scene.lamps), targets=targets)
+    vis, se = lamp_visibility_lux(wide, geometry, level, samples=geometry.samples, seed=0)
+    inv = np.asarray(inv).reshape(-1)
+    return vis[inv], se[inv], level
+
+
 # -- the model --------------------------------------------------------------------------------
 def _state_key(lamp: Lamp) -> tuple:
     return (lamp.cone, lamp.flaps, lamp.doors)
@@ -113,9 +154,13 @@ def _state_key(lamp: Lamp) -> tuple:
 
 class Design:
     """The readings against a scene: nominal outputs O (N, L) [1] and, per lamp, the places
-    it lights grouped by its beam-shaping state, so U can be recomputed for a new aim."""
+    it lights grouped by its beam-shaping state, so U can be recomputed for a new aim; with
+    a set ``geometry`` (:class:`twin.fidelity.SetGeometry`) at a fidelity above direct, each
+    lamp's visibility V (N, L) [1] from every measured place at that level (hard or soft
+    shadows, through gels), which scales U, and the sampling error of the soft level's V
+    added to each reading's σ (:func:`reading_visibility`)."""
 
-    def __init__(self, scene: Scene, readings: Readings) -> None:
+    def __init__(self, scene: Scene, readings: Readings, geometry: Any = None) -> None:
         self.scene = scene
         self.lamps = scene.lamps
         ms = readings.measurements
@@ -124,8 +169,11 @@ class Design:
         self.nrm = unit(np.array([m.normal for m in ms], float).reshape(self.n, 3))
         self.lux = np.array([m.lux for m in ms], float)
         self.places = [(m.reading, m.place) for m in ms]
-        self.sigma = np.array([m.uncertainty for m in ms], float) * np.maximum(self.lux,
-                                                                               LUX_FLOOR)
+        self.u = np.array([m.uncertainty for m in ms], float)
+        self.model_se = np.zeros(self.n)
+        self.weigh(self.lux)
+        self.V = np.ones((self.n, self.n_l))
+        self.level = "direct"
         states = [scene.with_settings(dict(s)) for s in readings.states]
         rows = np.array([m.reading for m in ms], int)
         # per state, not per reading: the outputs and the beam-shaping key of every lamp
@@ -149,6 +197,19 @@ class Design:
         cols = self.columns({li: [(0.0, 0.0)] for li in range(self.n_l)})
         self.U0 = np.column_stack([cols[li][:, 0] for li in range(self.n_l)]) \
             if self.n_l else np.zeros((self.n, 0))
+        if self.n and self.n_l and geometry is not None:
+            self.V, se, self.level = reading_visibility(scene, self.pts, self.nrm, geometry)
+            # the soft level's sampled V is known to its standard error only: the model's
+            # own error, lamps independent, joins the meter's in each reading's σ
+            self.model_se = np.sqrt(np.sum((self.O * self.U0 * se) ** 2, axis=1))
+            self.weigh(self.lux)
+            self.U0 = self.U0 * self.V
+
+    def weigh(self, scale: np.ndarray) -> None:
+        """σ [lx] of every reading: u·max(scale, 1 lx), with ``scale`` the measured values
+        (the start) or the model's predictions (the refit), and the model's own sampling
+        error in quadrature."""
+        self.sigma = np.hypot(self.u * np.maximum(scale, LUX_FLOOR), self.model_se)
 
     def unit_column(self, li: int, ax: float, ay: float) -> np.ndarray:
         """U_l [lx per unit output] at every reading (0 where the lamp is off), aim tilted
@@ -174,7 +235,7 @@ class Design:
         pos[rows] = np.arange(len(rows))
         for v, (li, g, a) in enumerate(where):
             ix = self.groups[li][g][0]
-            out[li][ix, a] = block[pos[ix], v]
+            out[li][ix, a] = block[pos[ix], v] * self.V[ix, li]
         return out
 
     def unit_columns(self, li: int, aims: list[tuple[float, float]]) -> np.ndarray:
@@ -183,7 +244,8 @@ class Design:
         out = np.zeros((self.n, len(aims)))
         for ix, lamp in self.groups[li]:
             variants = [replace(lamp, aim=tilted_aim(lamp, ax, ay)) for ax, ay in aims]
-            out[ix] = unit_contributions(self.pts[ix], self.nrm[ix], pack_lamps(variants))
+            out[ix] = unit_contributions(self.pts[ix], self.nrm[ix], pack_lamps(variants)) \
+                * self.V[ix, li][:, None]
         return out
 
 

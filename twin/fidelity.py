@@ -489,3 +489,24 @@ def _luminance(scene: Scene, pack, e: np.ndarray, vis: np.ndarray, amb: np.ndarr
         one = replace(scene, targets=(t,))
         out[i] = target_luminance(one, pk, e[i:i + 1], amb[i])[0]
     return out
+
+
+def lamp_visibility_lux(scene: Scene, geometry: SetGeometry | Mesh | None, level: str,
+                        samples: int = 64, *, seed: int = 0, caster: str = "auto",
+                        method: str = "sobol") -> tuple[np.ndarray, np.ndarray]:
+    """(T, L) luminous visibility [1] of each lamp of ``scene`` from each of its targets at
+    the fidelity ``level`` — the factor by which that level's occlusion scales the direct
+    model's illuminance, (rgb_l ⊙ V_tl)·LUMA with rgb_l the lamp's colour at unit luminance
+    (1 direct, 0/1 for hard shadows, k_t products through gels, the disc's visible fraction
+    for soft; "bounce" gives the soft visibility of the direct light) — and its standard
+    error (T, L) [1] (0 except for sampled disc pairs).
+
+    The pairs the lamps do not light in their present state get 1 (nothing to scale): a
+    caller that wants the visibility for any state passes the lamps at full with their
+    cone, doors and flaps open. The same stage as :func:`predict_at_fidelity` without a
+    tolerance (every lit pair gets its rays and, at soft, ``samples`` disc samples)."""
+    _check_arguments(level, samples, None)
+    st = _setup(scene, geometry, level, samples, None, seed, caster, method)
+    vis, vis_se, _, _ = _visibility(st, [], {})
+    rgb = st.pack.rgb[None]
+    return (rgb * vis) @ LUMA, (rgb * vis_se) @ LUMA

@@ -156,7 +156,7 @@ def _calibrate(cfg: Any, readings: Any, meter: dict[str, Any], source: str | Non
     if args.out is None and not args.json:
         raise ConfigError("give --out FILE for the calibration (or --json to only see it)",
                           key="--out")
-    res = fit(cfg.scene, readings)
+    res = fit(cfg.scene, readings, geometry=cfg.geometry)
     written = None
     if res.success and args.out:
         write_json(args.out, calibration_json(res, cfg, meter, source), "calibration")
