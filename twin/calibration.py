@@ -222,8 +222,9 @@ def fit(scene: Scene, readings: Readings, *, geometry: Any = None,
     readings determine, their standard deviations, a residual per reading and the
     outliers left out. ``geometry`` the set (:class:`twin.fidelity.SetGeometry`, e.g. a
     config's ``geometry``): at its fidelity each lamp's light at each place is scaled by
-    the lamp's visibility there (shadows, gels; None: no set, direct light only). The small dense algebra runs on one BLAS thread (twin/blas.py:
-    on a busy machine OpenBLAS's hand-offs cost more than the arithmetic)."""
+    the lamp's visibility there (shadows, gels; None: no set, direct light only). The
+    small dense algebra runs on one BLAS thread (twin/blas.py: on a busy machine
+    OpenBLAS's hand-offs cost more than the arithmetic)."""
     from twin.blas import one_blas_thread
 
     with one_blas_thread():

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -186,3 +187,59 @@ def test_rig_run_with_a_truth_shows_what_the_sensors_measure(capsys):
     # the truth's key gives 70 % and hangs 4° off: the face gets far less than the twin says
     assert face["lux_measured"] < 0.85 * face["lux_from_devices"]
     assert all(t["lux_measured"] is not None for t in out["targets"].values())
+
+
+#: a 40 cm flag on the fill's line to the desk sensor, half way, in the twin's set and the
+#: truth's: the desk is in the fill's shadow (the face and the hair are not)
+FLAG_SET = """
+[[scene.meshes]]
+name = "flag"
+primitive = "box"
+extents = [0.4, 0.4, 0.05]
+translate = [-1.4, -1.55, 1.675]
+"""
+
+
+def _with_set(text, out):
+    out.write_text(text.replace("[scene]", '[scene]\nfidelity = "shadows"', 1) + FLAG_SET)
+    return out
+
+
+def test_measure_and_loop_under_a_set_with_a_shadowed_sensor(tmp_path, capsys):
+    """The fill's shadow on the desk sensor is in the twin's set: the fit knows it (gains
+    within 3σ, no outlier), where a direct-only fit of the same readings calls it an outlier;
+    the closed loop on that calibration meets the wishes within 3 % of the truth."""
+    from rig.calibration import apply_calibration
+    from rig.measure import measure_sequence
+    from twin.calibration import fit
+
+    # with the fill off the desk, the desk's wish comes down to what the others can give
+    feasible = Path(_feasible(tmp_path).path).read_text().replace("lux = 420.0", "lux = 360.0")
+    cfg = load_config(_with_set(feasible, tmp_path / "studio-set.toml"))
+    truth = _with_set(TRUTH.read_text(), tmp_path / "truth-set.toml")
+    world = simulated_truth(cfg, str(truth), SIM)
+    assert world.level == "shadows"
+    readings, _, _ = measure_sequence(cfg, SIM)
+    fill_alone = [m for m in readings.measurements if m.place == "desk"
+                  and readings.states[m.reading].get("fill", LampSetting()).level == 1.0
+                  and readings.states[m.reading].get("key", LampSetting()).level == 0.0]
+    assert fill_alone and all(m.lux < 75.0 for m in fill_alone)  # the ambient (60 lx) only
+    new, old = fit(cfg.scene, readings, geometry=cfg.geometry), fit(cfg.scene, readings)
+    p = {(x.lamp, x.name): x for x in new.parameters}
+    for lamp, g in {"fill": 1.3, "back": 0.9, "cyc": 0.6}.items():
+        assert abs(p[(lamp, "gain")].value - g) <= 3 * p[(lamp, "gain")].std, lamp
+    assert not new.outliers, new.outliers
+    assert any("at 'desk'" in o for o in old.outliers), old.outliers  # direct-only: "wrong"
+    cal = tmp_path / "cal.json"
+    reset_sim()
+    assert main(["calibrate", cfg.path, "--measure", "--truth", str(truth), "--backend",
+                 SIM[0], "--out", str(cal), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["outliers"] == []
+    cal_cfg = apply_calibration(cfg, str(cal))
+    world = simulated_truth(cal_cfg, str(truth), SIM)
+    res = closed_loop(cal_cfg, SIM, iterations=5)
+    assert res.success, res.message
+    assert not any(" reads " in n for n in res.notes), res.notes
+    true = _truth_at_end(world, cfg)
+    for t in cfg.scene.targets:
+        assert abs(true[t.name] / t.lux - 1) <= 0.03, (t.name, true[t.name], t.lux)
