@@ -11,6 +11,12 @@ Part 2 — a 24-lamp grid rig, its full sequence read at class B: the time of th
 (twin.calibration.fit: 97 parameters) against the linear non-negative gains-only solve
 (scipy lsq_linear) on the same readings, interleaved, best of N.
 
+Part 3 — the same rig under a set (a floor, eight flags over the acting area, a sphere),
+read in its truth at the fidelity "shadows" and at "soft" (disc lamps of 10 cm, 64 samples
+per pair): the fit with the set's visibility in its design against the direct-only fit of
+the same readings, interleaved, best of N; with the visibility's own share of the time and
+the gains' worst error in σ of each fit.
+
     python benchmarks/calibrate.py [--draws 3] [--repeat 5]
 """
 
@@ -20,6 +26,7 @@ import argparse
 import sys
 import time
 from dataclasses import replace
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -134,6 +141,90 @@ def part2(repeat: int) -> None:
           f"largest |gain - truth| = {err:.2f} sigma")
 
 
+SET = [{"name": "floor", "primitive": "quad", "size": [14.0, 10.0], "reflectance": 0.2},
+       {"name": "ball", "primitive": "sphere", "radius": 0.4, "translate": [0.4, 0.3, 1.2]}] \
+    + [{"name": f"flag{k}", "primitive": "quad", "size": [0.5, 0.5],
+        "translate": [-3.0 + 1.8 * (k % 4), -1.6 + 3.0 * (k // 4), 2.2]} for k in range(8)]
+
+
+def set_rig(level: str):
+    base = grid_rig()
+    raw = dict(base.raw)
+    raw["scene"] = {"ambient_lux": 10.0, "fidelity": level, "samples": 64, "meshes": SET}
+    raw["lamps"] = [{**lp, "radius_m": 0.1} for lp in raw["lamps"]]
+    return parse_config(raw, f"grid under a set ({level})")
+
+
+def set_readings(cfg, truth, rng):
+    """The full sequence read in ``truth`` (a scene) among the config's set, class B."""
+    from twin.calibration import Measurement, Readings
+    from twin.fidelity import predict_at_fidelity
+
+    states, ms = [], []
+    geo = cfg.geometry
+    for k, st in enumerate(design_sequence(cfg.scene)):
+        states.append(st.settings)
+        tg = tuple(Target(p.name, p.position, p.normal) for p in st.places)
+        sc = replace(truth.with_settings(st.settings), targets=tg)
+        lux = predict_at_fidelity(sc, geo, geo.fidelity, samples=256, seed=99 + k).lux
+        lux = np.maximum(lux * (1 + 0.05 * rng.standard_normal(len(lux))), 0.0)
+        ms += [Measurement(k, t.name, t.position, t.normal, float(v), 0.05)
+               for t, v in zip(tg, lux, strict=True)]
+    return Readings(tuple(states), tuple(ms))
+
+
+def worst_gain(res, gains: dict[str, float]) -> str:
+    """The largest |fitted − true| gain in the fit's own σ."""
+    z = [abs(p.value - gains[p.lamp]) / p.std for p in res.parameters
+         if p.name == "gain" and p.fitted and p.std > 0]
+    return f"{max(z):.1f} σ" if z else "-"
+
+
+def part3(repeat: int) -> None:
+    from twin.calmodel import reading_visibility
+
+    print("\n| level | readings | lit pairs in shade | fit with the set | of it: visibility "
+          "| direct-only fit, no set | ratio | worst gain error | direct-only fit of the "
+          "shaded readings |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for level in ("shadows", "soft"):
+        cfg = set_rig(level)
+        rng = np.random.default_rng(5)
+        gains = {lp.name: float(g) for lp, g in
+                 zip(cfg.scene.lamps, rng.uniform(0.6, 1.3, 24), strict=True)}
+        truth = truth_scene(cfg.scene, gains=gains)
+        r = set_readings(cfg, truth, rng)
+        bare = readings_from_steps(truth, design_sequence(cfg.scene), 0.05, rng)
+        pts = np.array([m.position for m in r.measurements])
+        nrm = np.array([m.normal for m in r.measurements], float)
+        nrm /= np.linalg.norm(nrm, axis=1)[:, None]
+        t_set, t_dir, t_vis = [], [], []
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            new = fit(cfg.scene, r, geometry=cfg.geometry)
+            t_set.append(time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            fit(cfg.scene, bare)
+            t_dir.append(time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            vis, _, _ = reading_visibility(cfg.scene, pts, nrm, cfg.geometry)
+            t_vis.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        old = fit(cfg.scene, r)
+        t_old = time.perf_counter() - t0
+        d = Design(cfg.scene, r)
+        lit = d.U0 > 0
+        shade = int(np.sum(lit & (vis < 0.999)))
+        worst = partial(worst_gain, gains=gains)
+
+        print(f"| {level} | {len(r.measurements)} | {shade} of {int(lit.sum())} | "
+              f"{1000 * min(t_set):.0f} ms | {1000 * min(t_vis):.0f} ms | "
+              f"{1000 * min(t_dir):.0f} ms | {min(t_set) / min(t_dir):.2f}x | {worst(new)} | "
+              f"{1000 * t_old:.0f} ms: " + (f"{len(old.outliers)} outliers, worst gain "
+                                            f"{worst(old)}" if old.success else
+                                            f"failed ({old.message})") + " |")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--draws", type=int, default=3)
@@ -141,6 +232,7 @@ def main() -> None:
     a = ap.parse_args()
     part1(a.draws)
     part2(a.repeat)
+    part3(a.repeat)
 
 
 if __name__ == "__main__":

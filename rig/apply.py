@@ -34,6 +34,7 @@ from pathlib import Path
 from typing import Any, TypeVar
 
 from rig.buslock import bus_locks
+from rig.bussession import is_shared, shared_bus
 from rig.devices import open_bus, parse_url
 from rig.devices.base import Bus, WireStats
 from rig.devices.lamps import STAGE_NAMES, DmxLamp, NodeLamp, Poll
@@ -226,6 +227,8 @@ def _execute(patch: RigPatch, scene: Scene, outcomes: dict[str, LampOutcome], op
         raise
     finally:
         for bus in buses.values():
+            if is_shared(bus):  # a session's handle (rig.bussession): it closes it
+                continue
             try:
                 bus.close()
             except Exception:  # noqa: BLE001 - closing is best effort
@@ -253,7 +256,7 @@ def _open_devices(patch: RigPatch, scene: Scene, names: list[str], opt: Options,
         key = (url, lp.kind)
         if key not in buses:
             kw = {"line": lp.bus} if url.startswith("sim") else {}
-            buses[key] = open_bus(url, lp.kind, **kw)
+            buses[key] = shared_bus(url, lp.kind, **kw) or open_bus(url, lp.kind, **kw)
             if lp.kind == "dmx":
                 _seed_universe(patch, scene, opt, key, buses[key])
         bus = buses[key]

@@ -1,10 +1,14 @@
-"""One controller per bus: a host lock per bus, held for a whole `rig apply`.
+"""One controller per bus: a host lock per bus, held for a whole `rig apply` (or a whole
+session of applies and sensor reads: a calibration's measurement, a closed loop).
 
 Two applies on one rig would interleave: one run's commit activates the setpoints the other
 staged, and each then reports a cue it did not set. So an apply takes, before its first
 request, an exclusive lock on every bus it will use — in one fixed order, without waiting —
 and a second controller is refused, with nothing sent, by a one-line error that names the
-bus and the holder (pid, host, since when).
+bus and the holder (pid, host, what it runs, since when). A controller that works the rig in
+turns — apply, read the light sensors on the same lines, apply again — holds the locks for
+its whole session (:func:`session_locks`), so no other controller's apply or sensor read
+can come between its own.
 
 The locks are ``flock`` locks on files in ``$LAMPRIG_LOCK_DIR`` (default
 ``<tmp>/lamprig-locks``): the kernel drops a lock when its holder exits, however it exits
@@ -29,6 +33,7 @@ import os
 import re
 import socket
 import tempfile
+import threading
 from collections.abc import Iterator
 from contextlib import ExitStack, contextmanager
 from pathlib import Path
@@ -65,22 +70,50 @@ def bus_identity(url: str) -> str | None:
     return u.scheme + "_" + re.sub(r"[^A-Za-z0-9.:-]+", "_", target).strip("_")
 
 
+#: the bus locks a session of this thread holds (:func:`session_locks`)
+_session = threading.local()
+
+
+def _held() -> frozenset[str]:
+    return getattr(_session, "names", frozenset())
+
+
 @contextmanager
-def bus_locks(urls: list[str]) -> Iterator[None]:
-    """Hold the lock of every bus in ``urls`` for the block; BusBusy if one is held."""
+def bus_locks(urls: list[str], what: str = "rig apply") -> Iterator[None]:
+    """Hold the lock of every bus in ``urls`` for the block; BusBusy if one is held. A
+    lock that a session of the same thread already holds (:func:`session_locks`) is not
+    taken again; ``what`` names the holder in the lock file (for the refused one's
+    message)."""
     by_name: dict[str, str] = {}
     for url in urls:
         name = bus_identity(url)
-        if name is not None:
+        if name is not None and name not in _held():
             by_name.setdefault(name, url)
     with ExitStack() as stack:
         for name in sorted(by_name):  # one order for everyone: no deadlock, no waiting
-            stack.enter_context(_lock(name, by_name[name]))
+            stack.enter_context(_lock(name, by_name[name], what))
         yield
 
 
 @contextmanager
-def _lock(name: str, url: str) -> Iterator[None]:
+def session_locks(urls: list[str], what: str) -> Iterator[None]:
+    """Hold the locks of ``urls`` for a whole session of one controller that works the rig
+    in turns — a calibration's measurement, a closed loop: an apply, then sensor reads on
+    the same lines, then the next apply. Inside the block :func:`bus_locks` on this thread
+    leaves them be (the session's applies go through), while any other controller — another
+    process, or another thread of this one — is refused (BusBusy) until the session ends.
+    Sessions nest: an inner one takes only what the outer does not hold."""
+    names = {n for n in map(bus_identity, urls) if n is not None} - _held()
+    with bus_locks(urls, what):
+        _session.names = _held() | names
+        try:
+            yield
+        finally:
+            _session.names = _held() - names
+
+
+@contextmanager
+def _lock(name: str, url: str, what: str) -> Iterator[None]:
     d = lock_dir()
     try:
         if not d.is_dir():
@@ -96,11 +129,11 @@ def _lock(name: str, url: str) -> Iterator[None]:
         except OSError as exc:
             if exc.errno not in (errno.EWOULDBLOCK, errno.EAGAIN):
                 raise
-            raise BusBusy(f"bus '{url}' is in use by another rig apply ({_holder(fd)}); "
+            raise BusBusy(f"bus '{url}' is in use by another controller ({_holder(fd)}); "
                           "nothing was sent") from None
         os.ftruncate(fd, 0)
         since = dt.datetime.now(dt.UTC).strftime("%Y-%m-%d %H:%M:%S UTC")
-        os.pwrite(fd, f"pid {os.getpid()} on {socket.gethostname()}, since {since}\n"
+        os.pwrite(fd, f"pid {os.getpid()} on {socket.gethostname()}, {what}, since {since}\n"
                   .encode(), 0)
         yield
     finally:

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from rig.apply import reported_settings
-from rig.measure import SensorLog, apply_state, read_all
+from rig.measure import SensorLog, apply_state, read_all, rig_session
 from rig.patch import rig_patch
 from rig.sensors import SensorBuses, need_sensors, sensor_place
 from twin.scene import LampSetting, Target
@@ -129,7 +129,8 @@ def closed_loop(cfg: Any, backends: tuple[str, ...], iterations: int = 5,
     settings, _ = _plan(cfg, cfg.scene, set())
     applied: dict[str, LampSetting] = {}
     best = math.inf
-    with SensorBuses(sensors, backends) as buses:
+    with rig_session(patch, sensors, backends, "rig run --closed-loop"), \
+            SensorBuses(sensors, backends) as buses:
         for k in range(1, iterations + 1):
             if applied:
                 settings = _bounded(settings, applied, max_step)

@@ -4,7 +4,9 @@
 alone at three levels, the config's own cue) through the rig and its ``[[rig.sensors]]``
 (`rig calibrate --measure`). A sensor that does not answer, reads an impossible value or
 saturates is reported and left out; one that stops answering is not asked again in the same
-run (it is never chased). :func:`simulated_truth` makes the in-process simulated rig's
+run (it is never chased). The whole run holds every bus of the rig, and the sensors are read
+through the lamps' handles (:func:`rig_session`, :mod:`rig.bussession`).
+:func:`simulated_truth` makes the in-process simulated rig's
 sensors read a truth config (`--truth`).
 """
 
@@ -82,6 +84,19 @@ def apply_state(patch: Any, scene: Any, settings: dict, backends: tuple[str, ...
     return res
 
 
+def rig_session(patch: Any, sensors: tuple[Sensor, ...], backends: tuple[str, ...],
+                what: str) -> Any:
+    """The bus session (:class:`rig.bussession.BusSession`) of a run that applies cues and
+    reads sensors in turns: every lamp's and sensor's bus locked for the whole run, one
+    handle per line."""
+    from rig.apply import effective_url
+    from rig.bussession import BusSession
+    from rig.sensors import sensor_url
+
+    urls = [effective_url(lp, backends) for lp in patch.lamps.values()]
+    return BusSession(urls + [sensor_url(s, backends) for s in sensors], what)
+
+
 def measure_sequence(cfg: Any, backends: tuple[str, ...]
                      ) -> tuple[Readings, dict[str, Any], tuple[str, ...]]:
     """Run the calibration sequence through the rig: (readings, meter description, notes)."""
@@ -92,7 +107,8 @@ def measure_sequence(cfg: Any, backends: tuple[str, ...]
     steps = design_sequence(cfg.scene)
     log = SensorLog()
     states, ms = [], []
-    with SensorBuses(sensors, backends) as buses:
+    with rig_session(patch, sensors, backends, "rig calibrate --measure"), \
+            SensorBuses(sensors, backends) as buses:
         for k, st in enumerate(steps):
             apply_state(patch, cfg.scene, st.settings, backends)
             states.append(st.settings)

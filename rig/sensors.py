@@ -244,28 +244,32 @@ def sensor_url(sensor: Sensor, backends: tuple[str, ...]) -> str:
 
 
 class SensorBuses:
-    """The open buses of a set of sensors (one per effective URL), closed on exit. A bus
-    that cannot be opened makes its sensors' readings "could not be reached", not an
-    error: the others are read."""
+    """The buses of a set of sensors (one per effective URL), used as a context manager: it
+    joins this thread's bus session (:mod:`rig.bussession`) or starts its own, so the
+    sensors are read through the handle the lamps' applies use on the same line, under the
+    same lock, and no other controller sends on their buses meanwhile (a bus another one
+    holds is BusBusy, nothing sent). A bus that cannot be opened makes its sensors'
+    readings "could not be reached", not an error: the others are read."""
 
     def __init__(self, sensors: tuple[Sensor, ...], backends: tuple[str, ...] = ()) -> None:
-        from rig.devices import open_bus
-
-        self.buses: dict[str, Any] = {}
+        self.sensors, self.backends = sensors, backends
         self.of: dict[str, Any] = {}
         self.unreachable: dict[str, str] = {}
-        for s in sensors:
-            url = sensor_url(s, backends)
-            key = url if not url.startswith("sim") else f"{url}|{s.bus}"
-            if key not in self.buses and key not in self.unreachable:
-                kw = {"line": s.bus} if url.startswith("sim") else {}
+        self._session: Any = None
+
+    def _open(self) -> None:
+        from rig.bussession import shared_bus
+
+        for s in self.sensors:
+            url = sensor_url(s, self.backends)
+            kw = {"line": s.bus} if url.startswith("sim") else {}
+            key = f"{url}|{s.bus}" if kw else url
+            if key not in self.unreachable:
                 try:
-                    self.buses[key] = open_bus(url, "modbus", **kw)
+                    self.of[s.name] = shared_bus(url, "modbus", **kw)
                 except DeviceError as exc:
                     self.unreachable[key] = str(exc)
-            if key in self.buses:
-                self.of[s.name] = self.buses[key]
-            else:
+            if key in self.unreachable:
                 self.of[s.name] = None
                 self.unreachable[s.name] = self.unreachable[key]
 
@@ -277,15 +281,18 @@ class SensorBuses:
                                  f"opened: {self.unreachable[sensor.name]})")
         return read_sensor(bus, sensor, retries, backoff_s)
 
-    def close(self) -> None:
-        for b in self.buses.values():
-            try:
-                b.close()
-            except Exception:  # noqa: BLE001 - closing is best effort
-                pass
-
     def __enter__(self) -> SensorBuses:
+        from rig.bussession import BusSession
+
+        urls = [sensor_url(s, self.backends) for s in self.sensors]
+        self._session = BusSession(urls, "a light-sensor read")
+        self._session.__enter__()
+        try:
+            self._open()
+        except BaseException:
+            self._session.__exit__(None, None, None)
+            raise
         return self
 
     def __exit__(self, *exc: object) -> None:
-        self.close()
+        self._session.__exit__(*exc)

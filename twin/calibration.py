@@ -24,8 +24,8 @@ lamp's shadow reads the ambient alone. Nominal values: g = 1, γ = 1, a = 0, A t
 
 Residuals are weighted by the meter: r_m = (E_m − M_m)/σ_m with σ_m = u_m · max(Ê_m, 1 lx)
 (u_m the relative standard uncertainty, 1σ; Ê_m the measured value M_m while outliers are
-sought, then the model's prediction, refitted until it settles: iteratively reweighted
-least squares, see :func:`_reweighted`), combined in quadrature with the model's own
+sought, then the model's prediction at the robust stage's answer for the final refit, see
+:func:`_reweighted`), combined in quadrature with the model's own
 sampling error at the soft level, √(Σ_l (o_l U_l σ_V,l)²) (σ_V the disc estimate's
 standard error). The fit is ``scipy.optimize.least_squares``
 (trust-region reflective, bounds g ≥ 0, A ≥ 0, 0.2 ≤ γ ≤ 5, |a| ≤ 15°) with the soft-ℓ1
@@ -83,8 +83,6 @@ DROP_ORDER = ("aim_x_deg", "aim_y_deg", "dimmer_exponent", "gain", AMBIENT)
 OUTLIER_SIGMA = 4.0
 #: scale of the robust (soft-ℓ1) loss, in standard deviations
 ROBUST_SCALE = 2.5
-#: most refits of iteratively reweighted least squares (σ from the prediction)
-REWEIGHTS = 4
 #: a gain below this (and within 3σ of 0) is a lamp that gives no measurable light
 DEAD_GAIN = 0.05
 
@@ -320,23 +318,18 @@ def _solve(model: Model, x0: np.ndarray, mask: np.ndarray, robust: float | None
 def _reweighted(model: Model, x: np.ndarray, mask: np.ndarray
                 ) -> tuple[np.ndarray, int, bool, str]:
     """Plain least squares over the inliers with each reading's σ from the model's
-    prediction, not from the reading itself, refitted until the prediction settles
-    (iteratively reweighted least squares). A σ from the measured value weights the
-    readings that came out low more and pulls the parameters down, by about u² in
-    relative terms: over 50 draws of 400 class-C readings (tests/calibration/
-    test_shadows.py) the ambient came out 2.1σ and a gain 1.3σ low on average, and 2σ
-    covered the ambient half the time; with σ from the prediction the estimating
-    equations have zero mean (quasi-likelihood), and both biases are below 0.1σ."""
-    nfev, ok, msg = 0, True, ""
-    for _ in range(REWEIGHTS):
-        before = model.predicted(x)
-        model.d.weigh(before)
-        x, n_ev, ok, msg = _solve(model, x, mask, None)
-        nfev += n_ev
-        after = model.predicted(x)
-        if not ok or np.max(np.abs(after - before) / model.d.sigma) < 1e-3:
-            break
-    return x, nfev, ok, msg
+    prediction at ``x`` (the robust stage's answer), not from the reading itself.
+
+    A σ from the measured value weights the readings that came out low more and pulls the
+    parameters down, by about u² in relative terms: over 50 draws of 400 class-C readings
+    (tests/calibration/test_shadows.py) the ambient came out 2.1σ and a gain 1.3σ low on
+    average, and 2σ covered the ambient half the time. Weights from a prediction depend on
+    the noise only through the whole fit, so the weighted normal equations keep a zero mean
+    (quasi-likelihood); weights a little off cost efficiency only at second order, so one
+    refit is enough (iterating it to convergence changed nothing measurable there, at twice
+    the time). Both biases are then below 0.1σ."""
+    model.d.weigh(model.predicted(x))
+    return _solve(model, x, mask, None)
 
 
 def _covariance(model: Model, x: np.ndarray, mask: np.ndarray) -> np.ndarray:

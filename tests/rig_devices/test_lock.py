@@ -55,7 +55,8 @@ def test_a_second_controller_is_refused_and_sends_nothing(tcp, nodes, write_conf
     err_b = err_b.strip()
     assert err_b.count("\n") == 0 and "Traceback" not in err_b
     assert err_b.startswith(f"rig: error: bus '{tcp.url}?timeout=60' is in use by another "
-                            f"rig apply (pid {a.pid} on ")
+                            f"controller (pid {a.pid} on ")
+    assert ", rig apply, since " in err_b
     assert err_b.endswith("; nothing was sent")
     out_a, err_a = a.communicate(timeout=120)
     assert a.returncode == 0, err_a
