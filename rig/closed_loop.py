@@ -23,8 +23,9 @@ from rig.apply import reported_settings
 from rig.measure import SensorLog, apply_state, read_all, rig_session
 from rig.patch import rig_patch
 from rig.sensors import SensorBuses, need_sensors, sensor_place
+from twin.calibration import AMBIENT
 from twin.scene import LampSetting, Target
-from twin.tracking import GainState, initial_state, update
+from twin.tracking import GainState, evidence_std, initial_state, update
 
 #: largest level change per lamp and iteration after the first [1]
 MAX_STEP = 0.25
@@ -32,6 +33,12 @@ MAX_STEP = 0.25
 READS = 3
 #: a gain below this is a dead lamp
 DEAD = 0.05
+#: a gain [1] / the ambient [lx] that the loop's readings alone fix to this is determined
+KNOWN_GAIN = 0.05
+KNOWN_AMBIENT_LX = 5.0
+#: the twin's errors the tracker does not follow (dimmer curves, aims), relative to the
+#: light at a sensor, for what the readings determine
+MODEL_REL = 0.02
 
 
 @dataclass
@@ -50,7 +57,8 @@ class Iteration:
 @dataclass
 class LoopResult:
     """``success`` (every feasible wish with a sensor met), ``message``, ``iterations``,
-    ``final`` measured lux per target, ``infeasible`` sentences, sensor ``notes``."""
+    ``final`` measured lux per target, ``infeasible`` sentences, sensor ``notes``, and
+    what the loop knows of each gain and the ambient (:func:`parameters`)."""
 
     success: bool
     message: str
@@ -58,6 +66,7 @@ class LoopResult:
     final: dict[str, float]
     infeasible: list[str]
     notes: list[str]
+    parameters: list[dict[str, Any]] = field(default_factory=list)
 
 
 def _twin(base: Any, state: GainState) -> Any:
@@ -110,18 +119,66 @@ def _bounded(new: dict[str, LampSetting], old: dict[str, LampSetting], step: flo
     return out
 
 
-def closed_loop(cfg: Any, backends: tuple[str, ...], iterations: int = 5,
-                max_step: float = MAX_STEP, reads: int = READS) -> LoopResult:
-    """Run the closed loop on the rig of ``cfg`` (see the module docstring)."""
-    from rig.api import predict_at_level
+@dataclass
+class _Run:
+    """What every step of a closed loop reads and writes."""
 
+    cfg: Any
+    patch: Any
+    backends: tuple[str, ...]
+    sensors: tuple
+    places: list
+    level: str
+    buses: Any
+    log: SensorLog
+    reads: int
+    state: GainState
+    evidence: list = field(default_factory=list)
+
+    def observe(self, settings: dict[str, LampSetting], when: str
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, Any]:
+        """Apply ``settings``, read every sensor: (H (S, L) at unit gain at the state the
+        devices report, mean readings z, their σ r, which answered, the update)."""
+        from rig.api import predict_at_level
+
+        res = apply_state(self.patch, self.cfg.scene, settings, self.backends)
+        scene = self.cfg.scene.with_settings(settings)
+        scene = scene.with_settings(reported_settings(res, scene))
+        probe = replace(scene, targets=tuple(Target(n, tuple(p), tuple(nm))
+                                             for n, p, nm in self.places))
+        H = predict_at_level(self.cfg, probe, self.level).per_lamp
+        z, r, ok = _mean_readings(self.buses, self.sensors, self.log, when, self.reads,
+                                  self.patch.retries)
+        upd = update(self.state, H[ok], z[ok], r[ok])
+        # what the reading tells, with the twin's untracked errors (dimmer curves, aims:
+        # MODEL_REL of the light) beside the sensor's: a gain seen only through the small
+        # changes of a bounded step is not determined
+        sd = np.hypot(r[ok], MODEL_REL * z[ok])[upd.used]
+        rows = np.column_stack([H[ok], np.ones(int(ok.sum()))])[upd.used] / sd[:, None]
+        self.evidence.append(rows)
+        self.state = upd.state
+        return H, z, r, ok, upd
+
+
+def excitation(scene: Any) -> list[tuple[str, dict[str, LampSetting]]]:
+    """The measured steps of ``--excite``: every lamp off (the ambient), then each lamp
+    alone at full — one unknown more per step, so every gain is determined."""
+    off = {lp.name: LampSetting(level=0.0) for lp in scene.lamps}
+    return [("all off", off)] + [(f"'{lp.name}' alone at full",
+                                  {**off, lp.name: LampSetting(level=1.0)})
+                                 for lp in scene.lamps]
+
+
+def closed_loop(cfg: Any, backends: tuple[str, ...], iterations: int = 5,
+                max_step: float = MAX_STEP, reads: int = READS, excite: bool = False
+                ) -> LoopResult:
+    """Run the closed loop on the rig of ``cfg`` (see the module docstring); ``excite``
+    first runs the measured steps of :func:`excitation`."""
     sensors = need_sensors(cfg, "--closed-loop")
     patch = rig_patch(cfg)
     places = [(s.name, *sensor_place(s, cfg.scene)) for s in sensors]
     wished = {s.name: t.lux for s in sensors for t in cfg.scene.targets
               if s.target == t.name and t.lux is not None}
-    state = _prior(cfg)
-    log = SensorLog()
     its: list[Iteration] = []
     infeasible: list[str] = []
     fid = cfg.geometry.fidelity
@@ -131,56 +188,60 @@ def closed_loop(cfg: Any, backends: tuple[str, ...], iterations: int = 5,
     best = math.inf
     with rig_session(patch, sensors, backends, "rig run --closed-loop"), \
             SensorBuses(sensors, backends) as buses:
+        run = _Run(cfg, patch, backends, sensors, places, level, buses, SensorLog(), reads,
+                   _prior(cfg))
+        for title, st in excitation(cfg.scene) if excite else []:
+            run.observe(st, f"in the excitation step {title}")
         for k in range(1, iterations + 1):
             if applied:
                 settings = _bounded(settings, applied, max_step)
-            res = apply_state(patch, cfg.scene, settings, backends)
+            state = run.state
+            H, z, r, ok, upd = run.observe(settings, f"in iteration {k}")
             applied = settings
-            scene = cfg.scene.with_settings(settings)
-            scene = scene.with_settings(reported_settings(res, scene))
-            probe = replace(scene, targets=tuple(Target(n, tuple(p), tuple(nm))
-                                                 for n, p, nm in places))
-            H = predict_at_level(cfg, probe, level).per_lamp  # (S, L) at unit gain
-            z, r, ok = _mean_readings(buses, sensors, log, k, reads, patch.retries)
             pred = state.x[-1] + H @ state.x[:-1]
-            upd = update(state, H[ok], z[ok], r[ok])
-            gated = [s for s, u, zs in zip(np.array(sensors)[ok], upd.used, upd.z_score,
-                                           strict=True) if not u]
-            left = [f"sensor '{s.name}' reads {z[i]:.4g} lx where the twin predicts "
-                    f"{pred[i]:.4g} lx: left out of iteration {k}"
-                    for s in gated for i in [sensors.index(s)]]
-            state = upd.state
-            for line in left:
-                if line.split(" reads")[0] not in " ".join(log.notes):
-                    log.notes.append(line.replace(f" of iteration {k}", " (disagrees with "
-                                                  "the twin far beyond its uncertainty)"))
+            gated = [s for s, u in zip(np.array(sensors)[ok], upd.used, strict=True) if not u]
+            left = _gated_notes(run.log, gated, sensors, z, pred, k)
             rows, worst = _rows(sensors, wished, pred, z, ok, reads, gated, infeasible)
-            its.append(Iteration(k, rows, settings, state.gains, state.ambient, left))
+            its.append(Iteration(k, rows, settings, run.state.gains, run.state.ambient, left))
             if all(rw["met"] for rw in rows if rw["feasible"] and rw["measured"] is not None):
                 return _done(not infeasible, "every feasible wish with a sensor is met within "
-                             "its sensor's uncertainty", its, rows, infeasible, log)
+                             "its sensor's uncertainty", its, rows, infeasible, run)
             if worst >= best * 0.98 and k > 1:
                 return _done(False, "an iteration no longer improves the wishes", its, rows,
-                             infeasible, log)
+                             infeasible, run)
             best = min(best, worst)
-            twin = _twin(cfg.scene.with_settings(settings), state)
+            twin = _twin(cfg.scene.with_settings(settings), run.state)
             settings, planned = _plan(cfg, twin, set())
-            infeasible = _infeasible(cfg, state, planned, H, sensors)
+            infeasible = _infeasible(cfg, run.state, planned, H, sensors)
             if infeasible:
                 relax = {t for t in wished_targets(planned) if f"'{t[0]}' cannot" in
                          " ".join(infeasible)}
                 settings, _ = _plan(cfg, twin, {t for t, _ in relax})
     return _done(False, f"stopped after {iterations} iterations", its, its[-1].rows,
-                 infeasible, log)
+                 infeasible, run)
 
 
-def _mean_readings(buses: SensorBuses, sensors: tuple, log: SensorLog, k: int, reads: int,
+def _gated_notes(log: SensorLog, gated: list, sensors: tuple, z: np.ndarray,
+                 pred: np.ndarray, k: int) -> list[str]:
+    """The iteration's sentences for sensors that disagree with the twin far beyond their
+    uncertainty (left out of the update); each sensor also goes to the log once."""
+    left = [f"sensor '{s.name}' reads {z[i]:.4g} lx where the twin predicts "
+            f"{pred[i]:.4g} lx: left out of iteration {k}"
+            for s in gated for i in [sensors.index(s)]]
+    for line in left:
+        if line.split(" reads")[0] not in " ".join(log.notes):
+            log.notes.append(line.replace(f" of iteration {k}", " (disagrees with "
+                                          "the twin far beyond its uncertainty)"))
+    return left
+
+
+def _mean_readings(buses: SensorBuses, sensors: tuple, log: SensorLog, when: str, reads: int,
                    retries: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Mean of ``reads`` readings per sensor [lx], its standard deviation u·z/√reads [lx],
     and which sensors gave all their readings."""
     got: dict[str, list[float]] = {s.name: [] for s in sensors}
     for _ in range(reads):
-        for rd in read_all(buses, sensors, log, f"in iteration {k}", retries):
+        for rd in read_all(buses, sensors, log, when, retries):
             if rd.ok:
                 got[rd.sensor.name].append(float(rd.lux))
     z = np.array([np.mean(got[s.name]) if len(got[s.name]) == reads else np.nan
@@ -258,12 +319,71 @@ def _infeasible(cfg: Any, state: GainState, planned: Any, H: np.ndarray, sensors
 
 
 def _done(success: bool, why: str, its: list[Iteration], rows: list[dict], infeasible: list,
-          log: SensorLog) -> LoopResult:
+          run: _Run) -> LoopResult:
     final = {rw["target"]: rw["measured"] for rw in rows}
     msg = why + (f" after {len(its)} iteration{'s' if len(its) > 1 else ''}" if its else "")
     if infeasible:
         msg += "; " + "; ".join(infeasible)
-    return LoopResult(success, msg, its, final, list(infeasible), list(log.notes))
+    return LoopResult(success, msg, its, final, list(infeasible), list(run.log.notes),
+                      parameters(run))
+
+
+def parameters(run: _Run) -> list[dict[str, Any]]:
+    """What the loop knows of each gain and the ambient, and from where: ``value`` and
+    ``std`` (the tracker's), ``std_from_sensors`` (what the loop's readings alone fix,
+    :func:`twin.tracking.evidence_std`; None: nothing), ``determined`` (the readings alone
+    fix it within :data:`KNOWN_GAIN` / :data:`KNOWN_AMBIENT_LX`), ``source`` ("sensors",
+    "calibration" or "prior") and the ``reason`` when the sensors do not determine it.
+    Gains are relative to the twin the loop started from (the calibrated one, if any)."""
+    st = run.state
+    rows = np.vstack(run.evidence) if run.evidence else np.zeros((0, len(st.x)))
+    ev, std = evidence_std(rows), st.std()
+    rank = int(np.linalg.matrix_rank(rows)) if rows.size else 0
+    cal = run.cfg.calibrated_by
+    fitted = {(p.lamp, p.name): p.std for p in cal.parameters if p.fitted} if cal else {}
+    short = (f"{len(run.sensors)} sensors at {len(run.evidence)} settings fix {rank} "
+             f"combinations of the {len(st.x)} unknowns (the light at each sensor, not each "
+             "lamp's share of it)")
+    out = []
+    for j, lamp in enumerate([*st.lamps, None]):
+        name = "gain" if lamp is not None else AMBIENT
+        limit = KNOWN_GAIN if lamp is not None else max(KNOWN_AMBIENT_LX, 0.1 * st.x[-1])
+        det = bool(ev[j] <= limit)
+        if det:
+            source, reason = "sensors", None  # as far as the twin's other parameters hold
+        elif (lamp, name) in fitted:
+            source = "calibration"
+            reason = (f"not determined by the loop's readings ({short}): known from the "
+                      f"calibration, ±{fitted[(lamp, name)]:.2g}")
+        else:
+            source = "prior"
+            reason = (f"not determined ({short}): its value is the prior's guess and only the "
+                      "predictions at the sensors hold; start from `rig calibrate --measure` "
+                      "(--calibration FILE) or run with --excite")
+        out.append({"lamp": lamp, "name": name, "value": float(st.x[j]),
+                    "std": float(std[j]),
+                    "std_from_sensors": float(ev[j]) if np.isfinite(ev[j]) else None,
+                    "determined": det, "source": source, "reason": reason})
+    return out
+
+
+def parameters_text(params: list[dict[str, Any]]) -> str:
+    """One line per source: which gains (and the ambient) the sensors determined, which
+    the calibration holds, which are only predicted — with the reason once."""
+    def label(p: dict) -> str:
+        return "the ambient" if p["lamp"] is None else f"gain of '{p['lamp']}'"
+
+    out = []
+    for source, head in (("sensors", "determined by the sensors (given the twin's dimmer "
+                          "curves and aims, which the loop does not track)"),
+                         ("calibration", "from the calibration, not the sensors"),
+                         ("prior", "NOT determined, only predicted at the sensors")):
+        ps = [p for p in params if p["source"] == source]
+        if ps:
+            why = ps[0]["reason"] if source == "prior" else None
+            out.append(f"{head}: {', '.join(label(p) for p in ps)}"
+                       + (f"\n  {why}" if why else ""))
+    return "\n".join(out)
 
 
 # -- the command line (rig run --closed-loop) ---------------------------------------------------
@@ -271,10 +391,17 @@ def add_loop_arguments(p: Any) -> None:
     p.add_argument("--truth", metavar="TOML", help="the simulated rig's physical truth: its "
                    "sensors read this config's light (backend sim)")
     p.add_argument("--seed", type=int, default=0, help="--truth: seed of the sensors' noise")
+    p.add_argument("--sensor-bias", type=float, default=0.0, metavar="FRAC",
+                   help="--truth: each simulated sensor's calibration error, relative 1 "
+                   "sigma, drawn once per sensor (seeded; default 0)")
     p.add_argument("--closed-loop", action="store_true", help="plan, apply, read the "
                    "[[rig.sensors]], correct the twin, re-plan, until the wishes are met")
     p.add_argument("--iterations", type=int, default=5, metavar="N",
                    help="--closed-loop: at most N iterations (default 5)")
+    p.add_argument("--excite", action="store_true", help="--closed-loop: first measure "
+                   "all lamps off, then each lamp alone at full (the light changes visibly), "
+                   "so that every lamp's gain is determined, not only the light at the "
+                   "sensors")
     p.add_argument("--max-step", type=float, default=MAX_STEP, metavar="LEVEL",
                    help=f"--closed-loop: largest level change per lamp and iteration "
                    f"(default {MAX_STEP})")
@@ -290,6 +417,7 @@ def loop_json(res: LoopResult) -> dict[str, Any]:
                             "left_out": it.left_out} for it in res.iterations],
             "final": {"measured": res.final, "success": res.success,
                       "infeasible": res.infeasible, "message": res.message},
+            "parameters": res.parameters,
             "notes": res.notes}
 
 
@@ -307,6 +435,8 @@ def loop_text(res: LoopResult) -> str:
                    + table(["target", "wish lx", "predicted lx", "measured lx", "met"], rows)
                    + "".join(f"\n  {x}" for x in it.left_out))
     out += [f"note: {n}" for n in res.notes]
+    if res.parameters:
+        out.append(parameters_text(res.parameters))
     out.append(("closed loop: " if res.success else "closed loop, not all met: ")
                + res.message)
     return "\n\n".join(out)
@@ -321,6 +451,7 @@ def run_closed_loop(cfg: Any, args: Any, backends: tuple[str, ...]) -> int:
         raise ConfigError(f"must be >= 1, got {args.iterations}", key="--iterations")
     if not 0.0 < args.max_step <= 1.0:
         raise ConfigError(f"must lie in (0, 1], got {args.max_step:g}", key="--max-step")
-    res = closed_loop(cfg, backends, args.iterations, args.max_step)
+    res = closed_loop(cfg, backends, args.iterations, args.max_step,
+                      excite=args.excite)
     print(json.dumps(loop_json(res), indent=2) if args.json else loop_text(res))
     return 0  # wishes the rig cannot meet are a result (as for rig plan), not an error

@@ -23,9 +23,10 @@ from twin.calibration import Measurement, Readings
 
 
 def simulated_truth(cfg: Any, truth_path: str | None, backends: tuple[str, ...],
-                    seed: int = 0) -> Any:
+                    seed: int = 0, bias: float = 0.0) -> Any:
     """On the in-process simulated rig: a fresh one whose sensors read the truth at
-    ``truth_path`` (default: the config itself), its :class:`rig.sim.world.World`; on any
+    ``truth_path`` (default: the config itself), its :class:`rig.sim.world.World` (``bias``:
+    each sensor's seeded calibration error, relative 1σ); on any
     other backend None (a truth is refused there: it stands in for the real rig)."""
     sim = bool(backends) and all(b.startswith("sim") for b in backends)
     if not sim:
@@ -42,7 +43,7 @@ def simulated_truth(cfg: Any, truth_path: str | None, backends: tuple[str, ...],
     if truth_path is not None:
         reset_sim()  # a fresh simulated rig for the truth
     truth = load_truth(truth_path, cfg) if truth_path is not None else cfg
-    return World(cfg, truth, seed).install_in_process()
+    return World(cfg, truth, seed, bias).install_in_process()
 
 
 @dataclass
@@ -117,9 +118,10 @@ def measure_sequence(cfg: Any, backends: tuple[str, ...]
                 if r.ok:
                     pos, nrm = sensor_place(r.sensor, cfg.scene)
                     ms.append(Measurement(k, r.sensor.name, pos, nrm, float(r.lux),
-                                          r.sensor.uncertainty))
-    meter = {"sensors": {s.name: {"class": s.klass, "uncertainty": s.uncertainty}
-                         for s in sensors}}
+                                          r.sensor.uncertainty, r.sensor.systematic,
+                                          r.sensor.name))
+    meter = {"sensors": {s.name: {"class": s.klass, "uncertainty": s.uncertainty,
+                                  "systematic": s.systematic} for s in sensors}}
     return Readings(tuple(states), tuple(ms)), meter, tuple(log.notes)
 
 

@@ -14,13 +14,15 @@ config's state); ``lux`` names config targets; ``points`` are other measured pla
 (``normal`` defaults to [0, 0, 1]; an optional ``name``). ``meter`` is a DIN 5032-7 class
 "L", "A", "B" or "C" (total uncertainty 3 / 5 / 10 / 20 %, taken as 2σ) or
 ``{"uncertainty": u}`` (relative, 1σ); a reading or a point may carry its own
-``"uncertainty"``. Every mistake is one :class:`rig.errors.ConfigError` naming the file,
+``"uncertainty"``. ``meter`` may add ``"systematic": s``, the relative 1σ of the meter's
+calibration error, shared by all its readings (the fit's standard deviations then hold it).
+Every mistake is one :class:`rig.errors.ConfigError` naming the file,
 the reading and the key, before anything is used (docs/calibration.md).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -42,11 +44,14 @@ class Meter:
     label: str
     uncertainty: float
     klass: str | None = None
+    systematic: float = 0.0
 
     def to_json(self) -> dict[str, Any]:
         out: dict[str, Any] = {"uncertainty": self.uncertainty}
         if self.klass is not None:
             out["class"] = self.klass
+        if self.systematic:
+            out["systematic"] = self.systematic
         return out
 
 
@@ -61,13 +66,14 @@ def parse_meter(s: Section, key: str = "meter") -> Meter:
     if t.has("class") == t.has("uncertainty"):
         raise t.error("class", "give either 'class' (L, A, B, C) or 'uncertainty' "
                       "(relative, 1 sigma), not both or neither")
+    sys_ = t.number("systematic", 0.0, lo=0.0, hi=1.0)
     if t.has("class"):
         klass = t.string("class", choices=METER_CLASSES)
         t.finish(extra_allowed=("comment",))
-        return meter_of_class(klass)
+        return replace(meter_of_class(klass), systematic=sys_)
     u = t.number("uncertainty", lo=0.0, lo_open=True, hi=1.0)
     t.finish(extra_allowed=("comment",))
-    return Meter(f"u = {100 * u:g} %", u)
+    return Meter(f"u = {100 * u:g} %", u, systematic=sys_)
 
 
 def load_readings(path: str | Path, scene: Scene) -> tuple[Readings, Meter]:
@@ -98,9 +104,11 @@ def parse_readings(data: Any, fname: str, scene: Scene) -> tuple[Readings, Meter
             if name not in targets:
                 raise got.error(name, "no target of this name in the config")
             t = targets[name]
-            ms.append(Measurement(k, name, t.position, t.normal, _lux(got, name), u))
+            ms.append(Measurement(k, name, t.position, t.normal, _lux(got, name), u,
+                                  meter.systematic, "meter"))
         for j, p in enumerate(s.tables("points", f"reading #{k + 1}: point")):
-            ms.append(_point(p, k, j, u))
+            ms.append(replace(_point(p, k, j, u), systematic=meter.systematic,
+                              meter="meter"))
         if not got.keys() and not s.data.get("points"):
             raise s.error("lux", "the reading has no values (no 'lux' and no 'points')")
         s.finish(extra_allowed=("comment", "note", "title", "id"))

@@ -10,6 +10,7 @@
     word_order = "big"              # float32/u32: "big" = high word first, "little" = low first
     scale = 1.0                     # u16/u32: lux per count
     class = "B"                     # or uncertainty = 0.05 (relative, 1 sigma)
+    systematic = 0.02               # optional: its calibration error (relative, 1 sigma)
     max_lux = 20000.0               # saturation [lx]
 
 A sensor that does not answer, reads an impossible value (NaN, infinite, negative, beyond
@@ -40,7 +41,9 @@ class Sensor:
     """One lux sensor: ``name``; where it sits (``target`` name, or ``position`` [m] and
     unit ``normal``); ``bus`` URL and Modbus ``unit``; the value's input ``register``,
     ``format``, ``word_order`` and ``scale`` [lx per count]; its relative 1σ
-    ``uncertainty`` (``klass`` when given as a DIN 5032-7 class); ``max_lux`` [lx]."""
+    ``uncertainty`` (``klass`` when given as a DIN 5032-7 class) read to read, and the 1σ
+    of its calibration error, ``systematic``, shared by all its readings; ``max_lux``
+    [lx]."""
 
     name: str
     bus: str
@@ -55,6 +58,7 @@ class Sensor:
     word_order: str = "big"
     scale: float = 1.0
     klass: str | None = None
+    systematic: float = 0.0
 
     @property
     def count(self) -> int:
@@ -153,10 +157,11 @@ def _sensor(s: Section, targets: set[str]) -> Sensor:
     u = METER_CLASSES[klass] / 2 if klass else s.number("uncertainty", lo=0.0, lo_open=True,
                                                         hi=1.0)
     max_lux = s.number("max_lux", lo=0.0, lo_open=True)
+    systematic = s.number("systematic", 0.0, lo=0.0, hi=1.0)
     s.finish()
     return Sensor(name=name, bus=bus, unit=unit, register=register, format=fmt,
                   uncertainty=u, max_lux=max_lux, target=target, position=pos, normal=nrm,
-                  word_order=order, scale=scale, klass=klass)
+                  word_order=order, scale=scale, klass=klass, systematic=systematic)
 
 
 def sensor_place(sensor: Sensor, scene: Any) -> tuple[tuple[float, ...], tuple[float, ...]]:

@@ -333,7 +333,8 @@ def _reweighted(model: Model, x: np.ndarray, mask: np.ndarray
 
 
 def _covariance(model: Model, x: np.ndarray, mask: np.ndarray) -> np.ndarray:
-    """(JᵀJ)⁻¹ · max(1, χ²/ν) over the inliers (a pseudo-inverse by SVD)."""
+    """(JᵀJ)⁻¹ · max(1, χ²/ν) over the inliers (a pseudo-inverse by SVD), plus what the
+    meters' systematic errors do to the answer (:func:`_systematic`)."""
     J = model.jacobian(x)[mask]
     r = model.residuals(x)[mask]
     dof = max(int(mask.sum()) - len(x), 1)
@@ -341,7 +342,28 @@ def _covariance(model: Model, x: np.ndarray, mask: np.ndarray) -> np.ndarray:
     _, s, vt = np.linalg.svd(J, full_matrices=False)
     keep = s > s[0] * 1e-12 if len(s) else s > 0
     inv = (vt[keep].T / s[keep] ** 2) @ vt[keep]
-    return inv * s2
+    return inv * s2 + _systematic(model.d, J, inv, mask)
+
+
+def _systematic(d: Design, J: np.ndarray, inv: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """Covariance of the answer from the meters' calibration errors: a meter k that reads
+    (1 + b_k) times the light, b_k ~ N(0, s_k²) shared by all its readings, moves the
+    answer by G d_k b_k, with G = (JᵀJ)⁻¹ Jᵀ diag(1/σ) the least-squares answer's
+    sensitivity to the readings and d_k the meter's readings (0 elsewhere) [lx]; so
+    Σ_k s_k² (G d_k)(G d_k)ᵀ (first order; one handheld meter scales every gain and the
+    ambient by its factor, and leaves exponents and aims where they are)."""
+    n = J.shape[1]
+    sys_ = d.systematic[mask]
+    out = np.zeros((n, n))
+    if not np.any(sys_ > 0):
+        return out
+    G = inv @ J.T / d.sigma[mask][None, :]
+    meters = np.array(d.meter, dtype=object)[mask]
+    for k in set(meters[sys_ > 0]):
+        sel = (meters == k) & (sys_ > 0)
+        v = G[:, sel] @ d.lux[mask][sel]
+        out += float(np.max(sys_[sel])) ** 2 * np.outer(v, v)
+    return out
 
 
 def _dead_lamp_params(d: Design, free: list, values: dict, cov: np.ndarray

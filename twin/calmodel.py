@@ -32,7 +32,9 @@ AIM_STEP_DEG = 1e-3
 class Measurement:
     """One meter value: ``reading`` (index of the rig state it was taken in), ``place`` (a
     target name or "point N"), ``position`` [m], unit ``normal``, ``lux`` [lx] measured,
-    ``uncertainty`` relative standard uncertainty (1σ) [1]."""
+    ``uncertainty`` relative standard uncertainty (1σ) [1] read to read; ``systematic`` the
+    relative 1σ of the calibration error of the ``meter`` that took it [1], one error shared
+    by every reading of that meter (a handheld meter, or one sensor)."""
 
     reading: int
     place: str
@@ -40,6 +42,8 @@ class Measurement:
     normal: Vec3
     lux: float
     uncertainty: float
+    systematic: float = 0.0
+    meter: str = ""
 
 
 @dataclass(frozen=True)
@@ -170,6 +174,8 @@ class Design:
         self.lux = np.array([m.lux for m in ms], float)
         self.places = [(m.reading, m.place) for m in ms]
         self.u = np.array([m.uncertainty for m in ms], float)
+        self.systematic = np.array([m.systematic for m in ms], float)
+        self.meter = [m.meter for m in ms]
         self.model_se = np.zeros(self.n)
         self.weigh(self.lux)
         self.V = np.ones((self.n, self.n_l))

@@ -96,3 +96,20 @@ def update(state: GainState, H: np.ndarray, z: np.ndarray, r: np.ndarray,
     P = ikh @ P @ ikh.T + K @ Ru @ K.T
     x = np.maximum(x, 0.0)
     return Update(GainState(state.lamps, x, 0.5 * (P + P.T)), zhat, zs, used)
+
+
+def evidence_std(rows: np.ndarray) -> np.ndarray:
+    """(n,) the standard deviation each parameter of x would have from the readings alone
+    (no prior, no forgetting): √diag((AᵀA)⁻¹) for the weighted rows A (M, n) = [H, 1]/r of
+    every reading folded in; inf for a parameter the readings do not determine — one with a
+    share above 10⁻³ in a direction AᵀA does not span (eigenvalues below 10⁻¹² of the
+    largest), e.g. the gains of L lamps from fewer than L + 1 sensors at one setting, where
+    only the light at each sensor is fixed, not each lamp's share of it."""
+    n = rows.shape[1] if rows.ndim == 2 else 0
+    if rows.size == 0:
+        return np.full(n, np.inf)
+    w, V = np.linalg.eigh(rows.T @ rows)
+    keep = w > max(float(w.max()), 1e-300) * 1e-12
+    leak = np.sum(V[:, ~keep] ** 2, axis=1)
+    var = (V[:, keep] ** 2) @ (1.0 / w[keep])
+    return np.where(leak > 1e-6, np.inf, np.sqrt(var))

@@ -39,6 +39,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--truth", metavar="TOML",
                    help="--measure on the simulated rig: the physical truth its sensors read")
     p.add_argument("--seed", type=int, default=0, help="--truth: seed of the sensors' noise")
+    p.add_argument("--sensor-bias", type=float, default=0.0, metavar="FRAC",
+                   help="--truth: each simulated sensor's calibration error, relative 1 "
+                   "sigma, drawn once per sensor (seeded; default 0)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -52,7 +55,7 @@ def run(args: argparse.Namespace) -> int:
 
     backends = tuple(args.backend or ["sim"])
     backends = () if "config" in backends else backends
-    simulated_truth(cfg, args.truth, backends, args.seed)
+    simulated_truth(cfg, args.truth, backends, args.seed, args.sensor_bias)
     readings, meter, notes = measure_sequence(cfg, backends)
     return _calibrate(cfg, readings, meter, None, args, notes)
 

@@ -41,7 +41,8 @@ def run(args: argparse.Namespace) -> int:
     patch = rig_patch(cfg)
     from rig.measure import simulated_truth
 
-    simulated_truth(cfg, args.truth, options(args, DEFAULT_BACKEND).backends, args.seed)
+    simulated_truth(cfg, args.truth, options(args, DEFAULT_BACKEND).backends, args.seed,
+                    args.sensor_bias)
     if args.closed_loop:
         return run_closed_loop(cfg, args, options(args, DEFAULT_BACKEND).backends)
     plan = api.plan(cfg)

@@ -8,7 +8,10 @@ lamp node's measured level — mid-fade included — and motor positions; a DMX 
 received channels), sets the truth's lamps to that state, and computes the illuminance at
 the sensor's place at the fidelity level of the config (or of the truth, if higher), through
 the truth's set geometry; then adds the sensor's noise: Gaussian, relative, its 1σ
-uncertainty, from a generator seeded by (seed, sensor name), so runs are reproducible.
+uncertainty, from a generator seeded by (seed, sensor name), so runs are reproducible; and,
+with a ``bias``, each sensor's own calibration error: a factor 1 + bias·N(0, 1) drawn once
+per sensor from (seed, sensor name), the same at every read (a meter's error is mostly
+systematic, GUIDE §7).
 A lamp whose device does not exist yet keeps the truth's configured state.
 """
 
@@ -50,7 +53,7 @@ def load_truth(path: str, cfg: Config) -> Config:
 class World:
     """The truth of a simulated rig and its sensors (see the module docstring)."""
 
-    def __init__(self, cfg: Config, truth: Config, seed: int = 0) -> None:
+    def __init__(self, cfg: Config, truth: Config, seed: int = 0, bias: float = 0.0) -> None:
         self.cfg, self.truth = cfg, truth
         self.patch = rig_patch(cfg)
         self.geometry = truth.geometry
@@ -59,6 +62,9 @@ class World:
         self.sensors = {s.name: s for s in sensors_of(cfg)}
         self.rng = {n: np.random.default_rng([seed, zlib.crc32(n.encode())])
                     for n in self.sensors}
+        #: each sensor's calibration factor: 1 + bias·N(0, 1), drawn once (seeded)
+        self.factor = {n: max(1.0 + bias * float(np.random.default_rng(
+            [seed, zlib.crc32(n.encode()), 1]).standard_normal()), 0.0) for n in self.sensors}
         self.lamp_node: Callable[[LampPatch], Any] = lambda lp: None
         self.universe: Callable[[LampPatch], Any] = lambda lp: None
         self.dead_sensors: set[str] = set()
@@ -115,7 +121,7 @@ class World:
         """What sensor ``name`` shows now [lx]: the truth plus its seeded noise."""
         s = self.sensors[name]
         pos, nrm = self.place(s)
-        e = float(self.true_lux([(name, pos, nrm)])[0])
+        e = float(self.true_lux([(name, pos, nrm)])[0]) * self.factor[name]
         return max(e * (1.0 + s.uncertainty * float(self.rng[name].standard_normal())), 0.0)
 
     def sensor_node(self, name: str) -> SensorNode:

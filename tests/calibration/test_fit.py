@@ -126,3 +126,35 @@ def test_a_dead_lamp_gets_gain_zero_and_its_other_parameters_say_why():
         assert not p[("key", n)].fitted and "no measurable light" in p[("key", n)].reason
     assert p[("fill", "gain")].fitted
     assert all(np.isfinite(x.predicted) for x in res.residuals)
+
+
+@pytest.mark.parametrize("declared, draws", [(0.03, 40), (0.0, 12)])
+def test_a_meters_systematic_error_is_in_the_std_when_declared(declared, draws):
+    """One handheld meter reads (1 + b) times the light, b ~ N(0, 3 %) drawn per draw, with
+    2 % read-to-read noise: every gain and the ambient scale with it. Declared in the
+    readings (``systematic``), the 2σ of gains and ambient cover the truth about 95 % of the
+    time; undeclared, they cover it far less (the gains are known to ~1 %, b is 3 %)."""
+    cfg = parse_config(SMALL, "small")
+    steps = design_sequence(cfg.scene)
+    gains = {"a": 0.7, "b": 1.2}
+    truth = truth_scene(cfg.scene, gains=gains)
+    want = {**{(k, "gain"): v for k, v in gains.items()}, (None, "ambient_lux"): 15.0}
+    inside = total = 0
+    for seed in range(draws):
+        rng = np.random.default_rng(2000 + seed)
+        r = readings_from_steps(truth, steps, 0.02, rng)
+        b = 0.03 * rng.standard_normal()
+        ms = tuple(Measurement(**{**m.__dict__, "lux": m.lux * (1 + b),
+                                  "systematic": declared, "meter": "hand"})
+                   for m in r.measurements)
+        res = fit(cfg.scene, Readings(r.states, ms))
+        for p in res.parameters:
+            if p.fitted and (p.lamp, p.name) in want:
+                inside += abs(p.value - want[(p.lamp, p.name)]) <= 2 * p.std
+                total += 1
+    assert total == 3 * draws
+    print(f"\nsystematic 3 %, declared {declared}: 2 sigma covers {inside}/{total}")
+    if declared:
+        assert 0.9 <= inside / total <= 0.99, inside / total
+    else:
+        assert inside / total < 0.6, inside / total

@@ -243,3 +243,39 @@ def test_measure_and_loop_under_a_set_with_a_shadowed_sensor(tmp_path, capsys):
     true = _truth_at_end(world, cfg)
     for t in cfg.scene.targets:
         assert abs(true[t.name] / t.lux - 1) <= 0.03, (t.name, true[t.name], t.lux)
+
+
+def test_evidence_std_by_hand():
+    from twin.tracking import evidence_std
+
+    # three readings, one per unknown, σ 1: the stds are 1/|row| (1, 0.5, 0.2)
+    assert np.allclose(evidence_std(np.diag([1.0, 2.0, 5.0])), [1.0, 0.5, 0.2])
+    # two sensors, two lamps and the ambient: the null direction (1, 0.5, -2) touches all
+    assert np.all(np.isinf(evidence_std(np.array([[2.0, 0.0, 1.0], [0.0, 4.0, 1.0]]))))
+    # a lamp alone on its own sensor, but the other lamp and the ambient only summed
+    got = evidence_std(np.array([[3.0, 0.0, 0.0], [0.0, 1.0, 1.0]]))
+    assert got[0] == pytest.approx(1 / 3) and np.all(np.isinf(got[1:]))
+
+
+def test_the_loop_says_which_gains_its_sensors_determine(tmp_path, capsys):
+    """4 sensors, 4 gains and the ambient: one setting cannot tell each lamp's share, and
+    the loop says so; with --excite (each lamp alone) every gain is determined."""
+    cfg = _feasible(tmp_path)
+    simulated_truth(cfg, str(TRUTH), SIM)
+    res = closed_loop(cfg, SIM, iterations=1)
+    assert len(res.parameters) == 5
+    assert all(p["source"] == "prior" and not p["determined"] and p["std_from_sensors"] is None
+               for p in res.parameters), res.parameters
+    assert "4 sensors at 1 settings fix 4 combinations of the 5 unknowns" in \
+        res.parameters[0]["reason"]
+    reset_sim()
+    assert main(["run", cfg.path, "--truth", str(TRUTH), "--backend", SIM[0],
+                 "--closed-loop", "--iterations", "1", "--excite", "--json"]) == 0
+    obj = json.loads(capsys.readouterr().out)
+    by = {p["lamp"]: p for p in obj["parameters"]}
+    assert all(p["determined"] and p["source"] == "sensors" for p in by.values()), by
+    # each lamp alone at full on the sensors: the truth's gains (the key's aim error and
+    # dimmer exponent are not tracked: its gain is what its light at the sensors says)
+    for lamp, g in {"fill": 1.3, "back": 0.9, "cyc": 0.6}.items():
+        assert abs(by[lamp]["value"] - g) <= 0.1 * g, (lamp, by[lamp])
+    assert abs(by[None]["value"] - 60.0) <= 6.0

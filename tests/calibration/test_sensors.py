@@ -230,3 +230,32 @@ def test_the_truth_is_read_mid_fade():
     full = predict(truth.scene.with_settings(up)).lux[2]
     assert lo - 1e-9 <= got <= hi + 1e-9 < full
     reset_sim()
+
+
+def test_a_simulated_sensors_calibration_error_is_seeded_and_systematic():
+    from rig.config import load_config
+    from rig.sim.world import World
+
+    cfg = load_config(STUDIO)
+    truth = load_config(STUDIO.with_name("studio-truth.toml"))
+    a, b, c = World(cfg, truth, 3, bias=0.05), World(cfg, truth, 3, bias=0.05), \
+        World(cfg, truth, 4, bias=0.05)
+    assert a.factor == b.factor and a.factor != c.factor
+    assert World(cfg, truth, 3).factor == {n: 1.0 for n in a.sensors}
+    name = max(a.factor, key=lambda k: abs(a.factor[k] - 1))
+    s = a.sensors[name]
+    pos, nrm = a.place(s)
+    true = float(a.true_lux([(name, pos, nrm)])[0])
+    n = 200
+    mean = sum(a.sensor_lux(name) for _ in range(n)) / n
+    # the mean of many reads keeps the factor: averaging does not remove it
+    assert abs(mean / (true * a.factor[name]) - 1) <= 4 * s.uncertainty / n ** 0.5
+    assert abs(a.factor[name] - 1) > 4 * s.uncertainty / n ** 0.5  # something to see
+
+
+def test_a_sensors_systematic_error_is_read_and_checked():
+    (s,) = sensors_of(_cfg({**BASE, "systematic": 0.02}))
+    assert s.systematic == 0.02 and sensors_of(_cfg(BASE))[0].systematic == 0.0
+    with pytest.raises(ConfigError) as e:
+        _cfg({**BASE, "systematic": -0.1})
+    assert "rig.toml: [rig] sensor 's': key 'systematic': must be >= 0" in str(e.value)
