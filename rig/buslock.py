@@ -78,6 +78,11 @@ def _held() -> frozenset[str]:
     return getattr(_session, "names", frozenset())
 
 
+def _plain() -> frozenset[str]:
+    """The locks this thread holds by :func:`bus_locks` (outside a session)."""
+    return getattr(_session, "plain", frozenset())
+
+
 @contextmanager
 def bus_locks(urls: list[str], what: str = "rig apply") -> Iterator[None]:
     """Hold the lock of every bus in ``urls`` for the block; BusBusy if one is held. A
@@ -92,7 +97,12 @@ def bus_locks(urls: list[str], what: str = "rig apply") -> Iterator[None]:
     with ExitStack() as stack:
         for name in sorted(by_name):  # one order for everyone: no deadlock, no waiting
             stack.enter_context(_lock(name, by_name[name], what))
-        yield
+        mine = frozenset(by_name) - _plain()
+        _session.plain = _plain() | mine
+        try:
+            yield
+        finally:
+            _session.plain = _plain() - mine
 
 
 @contextmanager
@@ -102,9 +112,11 @@ def session_locks(urls: list[str], what: str) -> Iterator[None]:
     the same lines, then the next apply. Inside the block :func:`bus_locks` on this thread
     leaves them be (the session's applies go through), while any other controller — another
     process, or another thread of this one — is refused (BusBusy) until the session ends.
-    Sessions nest: an inner one takes only what the outer does not hold."""
+    Sessions nest: an inner one takes only what this thread does not hold yet (by an outer
+    session, or by a :func:`bus_locks` block it runs in)."""
     names = {n for n in map(bus_identity, urls) if n is not None} - _held()
-    with bus_locks(urls, what):
+    have = _plain()
+    with bus_locks([u for u in urls if bus_identity(u) not in have], what):
         _session.names = _held() | names
         try:
             yield

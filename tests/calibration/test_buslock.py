@@ -123,3 +123,17 @@ def test_a_sensor_read_during_another_threads_apply_is_refused(tmp_path, line):
     with SensorBuses(sensors) as buses:
         assert buses.read(sensors[0]).ok
     assert nodes[10].faults.requests_seen == 1
+
+
+def test_a_sensor_read_inside_its_own_threads_bus_lock_goes_through(tmp_path, line):
+    """A controller that holds a line's lock (the console's poll) reads its sensors on it."""
+    srv, nodes = line
+    url = f"modbus-rtu:{srv.path}?baud=115200"
+    sensors = sensors_of(_config(tmp_path, url))
+    with bus_locks([url], "rig serve"):
+        with SensorBuses(sensors) as buses:
+            r = buses.read(sensors[0])
+            assert r.ok, r.problem
+        with pytest.raises(BusBusy):  # still one lock: a second plain holder is refused
+            with bus_locks([url]):
+                pass
