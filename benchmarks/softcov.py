@@ -9,7 +9,8 @@ of a few random occluders, each predicted with several seeds at 16, 64 and 256 d
 (``rig predict --fidelity soft --samples N``). Printed per case and sample count: the share
 of estimates with |lux − exact| ≤ 2·lux_err and ≤ 1·lux_err, and lux_err / RMS error
 (mean lux_err over the root-mean-square of the actual errors, pooled over the case's
-estimates: 1 is a bar as wide as the typical error; "-" where every error is 0).
+estimates: 1 is a bar as wide as the typical error; "-" where every error is 0, with the
+mean bar as a share of the unshadowed lux).
 
 Cases: half-plane; disc occluder; gel half-plane; coloured lamp behind a disc; coloured lamp
 through a gel; a tiny occluder (0.44 % of the disc, rarely hit); a huge lamp (a = 3 m at
@@ -83,7 +84,8 @@ CASES = (
 
 
 def scene_of(case: Case, rng: np.random.Generator, n_t: int):
-    """A random occluder of the case and ``n_t`` receivers: (Scene, Mesh, exact lux (T,))."""
+    """A random occluder of the case and ``n_t`` receivers: (Scene, Mesh, exact lux (T,),
+    unshadowed lux (T,))."""
     z_o = rng.uniform(*case.z_o)
     k = 1.0 - H / z_o  # receiver p projects an occluder point o (xy) to p k + o H/z_o
     phi = rng.uniform(0.0, 2 * np.pi)
@@ -116,7 +118,7 @@ def scene_of(case: Case, rng: np.random.Generator, n_t: int):
     vis = 1.0 - (1.0 - np.asarray(case.kt))[None] * frac[:, None]  # (T, 3)
     rgb = np.asarray(case.color) / (np.asarray(case.color) @ LUMA)  # the lamp's normalised tint
     exact = direct.per_lamp[:, 0] * ((rgb[None] * vis) @ LUMA)
-    return sc, mesh, exact
+    return sc, mesh, exact, direct.lux
 
 
 def measure(case: Case, samples: int, scenes: int, targets: int, seeds: int, caster: str,
@@ -126,22 +128,23 @@ def measure(case: Case, samples: int, scenes: int, targets: int, seeds: int, cas
     err, bar, scale = [], [], []
     t0 = time.perf_counter()
     for _ in range(scenes):
-        sc, mesh, exact = scene_of(case, rng, targets)
+        sc, mesh, exact, full = scene_of(case, rng, targets)
         for seed in range(seeds):
             p = predict_at_fidelity(sc, mesh, "soft", samples=samples, seed=seed,
                                     caster=caster)
             err.append(p.lux - exact)
             bar.append(p.lux_err)
-            scale.append(np.full(len(exact), I0 / H ** 2))
+            scale.append(full)
     secs = time.perf_counter() - t0
     err, bar, scale = map(np.concatenate, (err, bar, scale))
     slack = 1e-12 * scale  # rounding of the oracle where the answer is exactly 0 or 1
+    rel_bar = float(np.mean(bar / scale))
     bad = ~np.isfinite(bar) | (bar < 0) | ~np.isfinite(err)
     rms = float(np.sqrt(np.mean(err ** 2)))
     return dict(cov2=float(np.mean(np.abs(err) <= 2 * bar + slack)),
                 cov1=float(np.mean(np.abs(err) <= bar + slack)),
-                ratio=float(np.mean(bar)) / rms if rms > 1e-9 * scale[0] else None,
-                bar=float(np.mean(bar)), zero_bar=float(np.mean(bar == 0)), n=len(err),
+                ratio=float(np.mean(bar)) / rms if rms > 1e-9 * scale.max() else None,
+                bar=rel_bar, zero_bar=float(np.mean(bar == 0)), n=len(err),
                 bad=int(bad.sum()), secs=secs)
 
 
@@ -168,7 +171,8 @@ def main() -> None:
             r = measure(case, n, args.scenes, args.targets, args.seeds, args.caster, 1 + i)
             worst[n] = min(worst[n], r["cov2"])
             total += r["secs"]
-            ratio = "-" if r["ratio"] is None else f"{r['ratio']:.2f}"
+            ratio = (f"- (bar {100 * r['bar']:.2g}% of unshadowed)" if r["ratio"] is None
+                     else f"{r['ratio']:.2f}")
             flag = f" ({r['bad']} NaN/inf/neg!)" if r["bad"] else ""
             zero = f", bar 0 in {100 * r['zero_bar']:.0f}%" if r["zero_bar"] > 0 else ""
             cells.append(f"{100 * r['cov2']:.1f}% / {100 * r['cov1']:.1f}% / {ratio}"

@@ -83,13 +83,13 @@ from twin.sampling import soft_transmission
 from twin.scene import Scene
 from twin.shadows import (
     Occluders,
+    cone_may_block,
     lamp_visibility,
     pair_transmission,
     prepare,
     ray_offset,
     scene_size,
 )
-from twin.shadows import segment_hits_boxes as _hits_boxes
 
 LEVELS = ("direct", "shadows", "soft", "bounce")
 #: a unanimous disc probe skips sampling only for discs smaller than this at the target [1]
@@ -265,7 +265,8 @@ def _shadow_pairs(st: _Setup, occ: Occluders, lit: np.ndarray, why: list[str]):
         why.append(f"shadows: one ray per lit lamp–target pair ({n_pairs} pairs)")
         return ti, li
     r = np.sqrt(st.pack.r2)[li] if st.rank >= 2 else np.zeros(len(li))
-    may = _may_block(st.pts[ti], st.nrm[ti], st.pack.pos[li], r, st.eps, occ.part_bounds)
+    may = cone_may_block(st.pts[ti], st.nrm[ti], st.pack.pos[li], r, st.eps, occ.part_bounds,
+                         BOX_PIECES)
     why.append(f"shadows: {int(may.sum())} of {n_pairs} lit lamp–target pairs can have "
                f"an occluder between them (the segment meets a part's bounding box); "
                f"{n_pairs - int(may.sum())} need no rays")
@@ -294,24 +295,6 @@ def _assemble(scene: Scene, st: _Setup, vis, vis_se, rgb_dir, res, used, why, ch
         luminance=_luminance(scene, pack, e, vis, amb + ind_rgb), lux_err=stat + trunc,
         fidelity=used if st.tolerance is not None else LEVELS[st.rank],
         explanation=tuple(why), choices=choices, lux_err_stat=stat, lux_err_truncation=trunc)
-
-
-def _may_block(p: np.ndarray, n: np.ndarray, b: np.ndarray, r: np.ndarray, eps: float,
-               boxes: np.ndarray, pieces: int = BOX_PIECES) -> np.ndarray:
-    """(P,) True where some box may cut the cone from receivers ``p`` (unit normals ``n``) to
-    discs of radius ``r`` [m] centred at ``b``: the segment in ``pieces`` parts, part k grown
-    by ε + r·(k+1)/pieces (a ray to any disc point lies within r·t of the axis at the
-    fraction t of the way). Boxes behind the receiver's own surface (within 2ε) are skipped
-    where the whole disc is in front of it (n·(b − p) > r): a target's floor is not between
-    it and the lamp."""
-    out = np.zeros(len(p), bool)
-    front = np.einsum("ij,ij->i", n, b - p) > r + 2.0 * eps
-    behind = (p, n, np.where(front, 2.0 * eps, -np.inf))
-    v = b - p
-    for k in range(pieces):
-        t0, t1 = k / pieces, (k + 1) / pieces
-        out |= _hits_boxes(p + t0 * v, p + t1 * v, boxes, eps + r * t1, behind)
-    return out
 
 
 def _soft(occ, pts, nrm, pack, ti, li, radius, e, samples, eps, method, seed, tol):

@@ -31,17 +31,21 @@ P. Shirley, K. Chiu, "A low distortion map between disk and square", J. Graphics
 from __future__ import annotations
 
 import warnings
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.stats import chi2, qmc
 
-from twin.shadows import Occluders, pair_transmission
+from twin.shadows import Occluders, cone_may_block, pair_transmission
 
 METHODS = ("sobol", "stratified", "random")
 #: randomisations used for the standard error
 REPLICATES = 8
-#: confidence of :func:`se_upper_factor`'s bound on a standard error
+#: confidence of :func:`se_upper_factor`'s bound on a standard error (and of
+#: :func:`soft_error`'s bound on the part of a disc no sample saw)
 SE_CONFIDENCE = 0.95
+#: samples whose transmissions differ by at most this agree [1]
+UNANIMOUS = 1e-12
 
 
 def unit_square(n: int, method: str = "sobol", rng: np.random.Generator | None = None,
@@ -106,12 +110,14 @@ def soft_transmission(occ: Occluders, points: np.ndarray, normals: np.ndarray | 
                       lamp_pos: np.ndarray, lamp_frame: np.ndarray, radius: np.ndarray,
                       n: int, eps: float, method: str = "sobol", seed: int = 0,
                       replicates: int = REPLICATES) -> tuple[np.ndarray, np.ndarray]:
-    """Soft RGB visibility [1] of disc lamps from receivers, per pair, and its standard error.
+    """Soft RGB visibility [1] of disc lamps from receivers, per pair, and its error.
 
     ``points``, ``normals`` (P, 3) receivers [m]; ``lamp_pos`` (P, 3) [m], ``lamp_frame``
     (P, 3, 3) rows x, y, aim, ``radius`` (P,) [m] of each pair's lamp; ``n`` samples per
     pair (split into ``replicates`` independent randomisations). Returns mean (P, 3) and
-    standard error (P, 3).
+    error (P, 3): the replicates' standard error at its upper confidence bound, or where
+    every sample agreed, the bound on the part of the disc no sample saw
+    (:func:`soft_error`).
     """
     p = np.asarray(points, float)
     npair = len(p)
@@ -122,6 +128,8 @@ def soft_transmission(occ: Occluders, points: np.ndarray, normals: np.ndarray | 
     per = max(1, n // reps)
     nrm = None if normals is None else np.asarray(normals, float)
     est = np.empty((reps, npair, 3))
+    t_sum = np.empty((reps, npair, 3))
+    t_lo, t_hi, w_all = np.full((npair, 3), np.inf), np.full((npair, 3), -np.inf), 0.0
     ang = rng.uniform(0.0, 2 * np.pi, npair)  # per-pair rotation of the pattern
     ca, sa = np.cos(ang), np.sin(ang)
     for k in range(reps):
@@ -140,10 +148,108 @@ def soft_transmission(occ: Occluders, points: np.ndarray, normals: np.ndarray | 
         est[k] = np.where((wsum > 0)[:, None],
                           np.einsum("ps,psc->pc", w, t) / safe[:, None],
                           t.mean(axis=1))
-    mean = est.mean(axis=0)
-    se = est.std(axis=0, ddof=1) / np.sqrt(reps)
-    se[se < 1e-12] = 0.0  # replicates equal but for rounding: a disc seen whole or not at all
-    return mean, se
+        t_sum[k] = t.sum(axis=1)
+        t_lo, t_hi = np.minimum(t_lo, t.min(axis=1)), np.maximum(t_hi, t.max(axis=1))
+        w_all = w_all + wsum
+    seen = SoftSamples(est, np.ptp(t_sum, axis=0) <= UNANIMOUS * per, t_lo, t_hi,
+                       w_all / (reps * per), reps * per)
+    err = soft_error(seen, occ, p, nrm, lamp_pos, lamp_frame, radius, eps)
+    return est.mean(axis=0), err
+
+
+@dataclass(frozen=True)
+class SoftSamples:
+    """What :func:`soft_transmission` saw of each pair's disc: the replicates' estimates
+    ``est`` (R, P, 3) [1]; ``tied`` (P, 3) where every replicate's samples summed to the
+    same transmission (the same number of samples lit); the lowest and highest
+    transmission of any sample ``t_lo``, ``t_hi`` (P, 3) [1]; the mean disc kernel
+    ``w_mean`` (P,) [1/m²] over the ``m`` samples."""
+
+    est: np.ndarray
+    tied: np.ndarray
+    t_lo: np.ndarray
+    t_hi: np.ndarray
+    w_mean: np.ndarray
+    m: int
+
+
+def soft_error(seen: SoftSamples, occ: Occluders, p: np.ndarray, nrm: np.ndarray | None,
+               lamp_pos: np.ndarray, lamp_frame: np.ndarray, radius: np.ndarray, eps: float,
+               confidence: float = SE_CONFIDENCE) -> np.ndarray:
+    """(P, 3) error [1] of soft visibilities, per pair and RGB channel (see Notes).
+
+    Notes
+    -----
+    Where the samples differ: the standard error of the R replicates' mean, std(V_k)/√R,
+    at its upper confidence bound (:func:`se_upper_factor`: 1.80× at R = 8, with R − 1 = 7
+    degrees of freedom; the plain standard error covered a half-plane penumbra within 2 of
+    it only 76–91 % of the time at 16–256 samples, benchmarks/softcov.py).
+
+    Where every one of the m samples saw the same transmission T (a disc seen whole, none of
+    it, or all through one gel) the replicates agree and their spread says nothing: a part
+    of the disc no sample hit may still differ. With m samples, each uniform on the disc
+    (stratified samples miss a region no more often than independent ones), a region of
+    area fraction f is missed by all of them with probability ≤ (1 − f)^m ≤ e^(−fm), so at
+    ``confidence`` 1 − α the unseen fraction is f < −ln α / m (the rule of three: 3.0/m at
+    95 %). Its weight in V is at most f·ŵ/w̄, ŵ a bound on the disc kernel over the disc
+    (:func:`kernel_peak`) and w̄ its sampled mean, and its transmission differs from T by at
+    most max(T, 1 − T). The error is half that bound, so that 2 errors are the bound, and
+    at most half the range. It is 0 for a disc seen whole where the cone from the receiver
+    to the disc meets no occluder's box (:func:`twin.shadows.cone_may_block`): nothing can
+    be in the way there.
+    """
+    est, reps = seen.est, len(seen.est)
+    err = est.std(axis=0, ddof=1) / np.sqrt(reps) * float(se_upper_factor(reps, confidence))
+    same = seen.t_hi - seen.t_lo <= UNANIMOUS
+    tied = seen.tied | same
+    if not tied.any():
+        return err
+    idx = np.flatnonzero(tied.any(axis=1))
+    peak = kernel_peak(p[idx], None if nrm is None else nrm[idx], lamp_pos[idx],
+                       lamp_frame[idx, 2, :], radius[idx])
+    wm = seen.w_mean[idx]
+    ratio = np.where(wm > 0, peak / np.where(wm > 0, wm, 1.0), 1.0)
+    share = np.minimum(-np.log(1.0 - confidence) * ratio / (2.0 * seen.m), 0.5)
+    t = np.clip(seen.t_lo[idx], 0.0, 1.0)
+    span = np.where(same[idx], np.maximum(t, 1.0 - t), seen.t_hi[idx] - seen.t_lo[idx])
+    floor = share[:, None] * span
+    lit = np.all(same[idx], axis=1) & np.all(t >= 1.0 - UNANIMOUS, axis=1)
+    if lit.any():
+        j = idx[lit]
+        clear = ~cone_may_block(p[j], None if nrm is None else nrm[j], lamp_pos[j],
+                                radius[j], eps, occ.part_bounds)
+        floor[np.flatnonzero(lit)[clear]] = 0.0
+    # samples that all agree: the replicates differ only by rounding
+    err[idx] = np.where(same[idx], floor, np.where(tied[idx], np.hypot(err[idx], floor),
+                                                   err[idx]))
+    return err
+
+
+def kernel_peak(p: np.ndarray, nrm: np.ndarray | None, centre: np.ndarray, aim: np.ndarray,
+                radius: np.ndarray) -> np.ndarray:
+    """(P,) upper bound [1/m²] of the disc kernel cos θ_e cos θ_r / d² over discs (centre,
+    unit aim, radius) [m] seen from receivers ``p`` [m] of unit normals ``nrm`` (None: cos θ_r
+    taken as 1).
+
+    Notes
+    -----
+    With h = aim·(p − c) the receiver's height over the disc's plane, cos θ_e = h/d, and
+    d ≥ d_min, d_min² = h² + max(ρ − r, 0)², ρ the receiver's distance from the axis. For a
+    disc point q, n·(q − p) ≤ n·(c − p) + r|n_⊥| = U (n_⊥ the part of n in the disc's
+    plane), so cos θ_r = n·(q − p)/d ≤ min(1, U/d_min) and the kernel is at most
+    h/d_min³ · min(1, U/d_min); 0 where h ≤ 0 (the receiver is behind the disc).
+    """
+    v = np.asarray(p, float) - centre
+    h = np.einsum("ij,ij->i", v, aim)
+    rho = np.linalg.norm(v - h[:, None] * aim, axis=1)
+    d2 = np.maximum(h * h + np.maximum(rho - radius, 0.0) ** 2, np.finfo(float).tiny)
+    d = np.sqrt(d2)
+    cos_r = 1.0
+    if nrm is not None:
+        n_along = np.einsum("ij,ij->i", nrm, aim)
+        n_perp = np.sqrt(np.maximum(np.einsum("ij,ij->i", nrm, nrm) - n_along ** 2, 0.0))
+        cos_r = np.clip((-np.einsum("ij,ij->i", nrm, v) + radius * n_perp) / d, 0.0, 1.0)
+    return np.where(h > 0, np.maximum(h, 0.0) * cos_r / (d2 * d), 0.0)
 
 
 def _disc_weights(p: np.ndarray, nrm: np.ndarray | None, q: np.ndarray, aim: np.ndarray,

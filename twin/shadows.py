@@ -222,3 +222,35 @@ def segment_hits_boxes(a: np.ndarray, b: np.ndarray, boxes: np.ndarray,
             t_1 = np.minimum(tmax.min(axis=1), 1.0)
             out |= (t0 <= t_1) if live is None else ((t0 <= t_1) & live)
     return out
+
+
+#: parts of a receiver–lamp segment tested against the boxes by :func:`cone_may_block`
+CONE_PIECES = 4
+
+
+def cone_may_block(p: np.ndarray, n: np.ndarray | None, b: np.ndarray, r: np.ndarray,
+                   eps: float, boxes: np.ndarray, pieces: int = CONE_PIECES) -> np.ndarray:
+    """(P,) True where some box (B, 2, 3) [m] may cut the cone from receivers ``p`` (P, 3)
+    [m] (unit normals ``n`` or None) to discs of radius ``r`` (P,) [m] centred at ``b``
+    (P, 3) [m]; False proves every ray from p to the disc clear of the boxes.
+
+    Notes
+    -----
+    The segment p→b in ``pieces`` parts, part k grown by ε + r·(k+1)/pieces: a ray to a disc
+    point lies within r·t of the axis at the fraction t of the way, and a box grown by a pad
+    in every axis holds the ball of that radius. Boxes behind the receiver's own surface
+    (within 2ε) are skipped where the whole disc is in front of it (n·(b − p) > r): a
+    target's floor is not between it and the lamp.
+    """
+    p, b = np.asarray(p, float), np.asarray(b, float)
+    r = np.broadcast_to(np.asarray(r, float), (len(p),))
+    out = np.zeros(len(p), bool)
+    behind = None
+    if n is not None:
+        front = np.einsum("ij,ij->i", n, b - p) > r + 2.0 * eps
+        behind = (p, n, np.where(front, 2.0 * eps, -np.inf))
+    v = b - p
+    for k in range(pieces):
+        t0, t1 = k / pieces, (k + 1) / pieces
+        out |= segment_hits_boxes(p + t0 * v, p + t1 * v, boxes, eps + r * t1, behind)
+    return out
