@@ -17,7 +17,11 @@ through a gel; a tiny occluder (0.44 % of the disc, rarely hit); a huge lamp (a 
 2 m); receivers 2 cm under a 3 mm occluder; lit points whose cone passes an occluder's box,
 lit points far from any occluder (their bar must stay 0), and the umbra (exact error 0).
 
+Then the cost: a soft prediction with the error formed as now against the plain standard
+error of before (patched in), interleaved.
+
     python benchmarks/softcov.py [--seeds S] [--scenes K] [--targets T] [--caster numpy]
+    python benchmarks/softcov.py --speed-only [--repeats N]
 """
 
 from __future__ import annotations
@@ -26,47 +30,22 @@ import argparse
 import os
 import sys
 import time
-from dataclasses import dataclass
+from unittest import mock
 
 import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
 from tests.geometry.penumbra_exact import (  # noqa: E402
-    lens_fraction,
-    polygon_radius,
-    segment_fraction,
+    AMBER,
+    GEL,
+    Case,
+    coverage,
+    estimates,
+    scene_of,
 )
-from twin import geometry as g  # noqa: E402
-from twin.direct import LUMA  # noqa: E402
+from twin import sampling  # noqa: E402
 from twin.fidelity import predict_at_fidelity  # noqa: E402
-from twin.scene import Lamp, Scene, Target  # noqa: E402
-
-H, A, I0 = 2.0, 0.3, 1000.0
-SECTIONS = 256
-WHITE = (1.0, 1.0, 1.0)
-AMBER = (1.0, 0.3, 0.05)
-GEL = (0.7, 0.4, 0.1)
-
-
-@dataclass(frozen=True)
-class Case:
-    """A scene family: ``kind`` "half" (half-plane) or "disc"; ``radius`` the lamp's [m];
-    ``z_o`` the occluder's height range [m]; ``b`` the projected disc radius [m] (disc);
-    ``span`` the range of the projected offset, in lamp radii (half: the line's offset s / a;
-    disc: the projected centre's distance / (a + b)); ``kt`` the occluder's RGB
-    transmittance, ``color`` the lamp's; ``far``: the occluder moved 50 m away."""
-
-    name: str
-    kind: str
-    radius: float = A
-    z_o: tuple[float, float] = (0.6, 1.4)
-    b: float = 0.2
-    span: tuple[float, float] = (-0.95, 0.95)
-    kt: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    color: tuple[float, float, float] = WHITE
-    far: bool = False
-
 
 CASES = (
     Case("half-plane", "half"),
@@ -83,69 +62,49 @@ CASES = (
 )
 
 
-def scene_of(case: Case, rng: np.random.Generator, n_t: int):
-    """A random occluder of the case and ``n_t`` receivers: (Scene, Mesh, exact lux (T,),
-    unshadowed lux (T,))."""
-    z_o = rng.uniform(*case.z_o)
-    k = 1.0 - H / z_o  # receiver p projects an occluder point o (xy) to p k + o H/z_o
-    phi = rng.uniform(0.0, 2 * np.pi)
-    u = np.array([np.cos(phi), np.sin(phi)])
-    w = np.array([-u[1], u[0]])
-    mat = g.SurfaceMaterial(reflectance=(0.0,) * 3, transmittance=case.kt)
-    a = case.radius
-    if case.kind == "half":
-        s = rng.uniform(*case.span, n_t) * a  # the projected line's offset from the centre
-        xy = (s / k)[:, None] * u + rng.uniform(-0.3, 0.3, n_t)[:, None] * w * abs(1 / k)
-        mesh = g.transformed(g.transformed(g.quad((40.0, 40.0), mat), g.transform_matrix(
-            (20.0, 0.0, 0.0))), g.transform_matrix((0.0, 0.0, z_o), (0, 0, np.degrees(phi))))
-        frac = segment_fraction(a, H, xy, np.broadcast_to(u, (n_t, 2)), s)
-    else:
-        b = case.b * z_o / H
-        bp = polygon_radius(b, SECTIONS) * H / z_o  # projected radius (the polygon's area)
-        dist = rng.uniform(*case.span, n_t) * (a + bp)
-        ang = rng.uniform(0, 2 * np.pi, n_t)
-        m = dist[:, None] * np.column_stack([np.cos(ang), np.sin(ang)])
-        xy = m / k
-        mesh = g.transformed(g.disc(b, SECTIONS, mat), g.transform_matrix((0.0, 0.0, z_o)))
-        frac = lens_fraction(a, H, xy, m, np.full(n_t, bp))
-    if case.far:
-        mesh = g.transformed(mesh, g.transform_matrix((50.0, 50.0, 0.0)))
-        frac = np.zeros(n_t)
-    lamp = Lamp("disc", (0.0, 0.0, H), (0.0, 0.0, -1.0), I0, color=case.color, radius_m=a)
-    sc = Scene((lamp,), tuple(Target(f"t{i}", (float(x), float(y), 0.0))
-                              for i, (x, y) in enumerate(xy)))
-    direct = predict_at_fidelity(sc, None, "direct")
-    vis = 1.0 - (1.0 - np.asarray(case.kt))[None] * frac[:, None]  # (T, 3)
-    rgb = np.asarray(case.color) / (np.asarray(case.color) @ LUMA)  # the lamp's normalised tint
-    exact = direct.per_lamp[:, 0] * ((rgb[None] * vis) @ LUMA)
-    return sc, mesh, exact, direct.lux
-
-
 def measure(case: Case, samples: int, scenes: int, targets: int, seeds: int, caster: str,
             rng_seed: int = 1) -> dict:
     """Coverage at 2 and 1 lux_err, lux_err / RMS error, and seconds, over every estimate."""
-    rng = np.random.default_rng(rng_seed)
-    err, bar, scale = [], [], []
     t0 = time.perf_counter()
-    for _ in range(scenes):
-        sc, mesh, exact, full = scene_of(case, rng, targets)
-        for seed in range(seeds):
-            p = predict_at_fidelity(sc, mesh, "soft", samples=samples, seed=seed,
-                                    caster=caster)
-            err.append(p.lux - exact)
-            bar.append(p.lux_err)
-            scale.append(full)
+    err, bar, full = estimates(case, samples, scenes, targets, seeds, caster, rng_seed)
     secs = time.perf_counter() - t0
-    err, bar, scale = map(np.concatenate, (err, bar, scale))
-    slack = 1e-12 * scale  # rounding of the oracle where the answer is exactly 0 or 1
-    rel_bar = float(np.mean(bar / scale))
     bad = ~np.isfinite(bar) | (bar < 0) | ~np.isfinite(err)
     rms = float(np.sqrt(np.mean(err ** 2)))
-    return dict(cov2=float(np.mean(np.abs(err) <= 2 * bar + slack)),
-                cov1=float(np.mean(np.abs(err) <= bar + slack)),
-                ratio=float(np.mean(bar)) / rms if rms > 1e-9 * scale.max() else None,
-                bar=rel_bar, zero_bar=float(np.mean(bar == 0)), n=len(err),
-                bad=int(bad.sum()), secs=secs)
+    return dict(cov2=coverage(err, bar, full, 2.0), cov1=coverage(err, bar, full, 1.0),
+                ratio=float(np.mean(bar)) / rms if rms > 1e-9 * full.max() else None,
+                bar=float(np.mean(bar / full)), zero_bar=float(np.mean(bar == 0)),
+                n=len(err), bad=int(bad.sum()), secs=secs)
+
+
+def plain_error(seen, *args, **kwargs) -> np.ndarray:
+    """The estimator before: the replicates' plain standard error (0 where they agree)."""
+    se = seen.est.std(axis=0, ddof=1) / np.sqrt(len(seen.est))
+    se[se < 1e-12] = 0.0
+    return se
+
+
+def speed(repeats: int) -> None:
+    """Seconds of a soft prediction with the error as it is formed now against the plain
+    standard error (the before, patched in), interleaved, best of ``repeats``."""
+    rng = np.random.default_rng(3)
+    cases = (("penumbra, lit near the edge, umbra", Case("mixed", "half", span=(-1.5, 1.5))),
+             ("all lit, cone near a box", Case("lit", "half", span=(1.02, 3.0))))
+    print("\nspeed: a soft prediction (2000 receivers, 64 samples) with lux_err as formed now "
+          f"against the plain standard error (before); best of {repeats} interleaved repeats")
+    print("| receivers | before s | now s | ratio |")
+    print("|---|---:|---:|---:|")
+    for name, case in cases:
+        sc, mesh, _, _ = scene_of(case, rng, 2000)
+        best = {"before": np.inf, "now": np.inf}
+        for _ in range(repeats):
+            for which in ("before", "now"):
+                with mock.patch.object(sampling, "soft_error",
+                                       plain_error if which == "before" else sampling.soft_error):
+                    t0 = time.perf_counter()
+                    predict_at_fidelity(sc, mesh, "soft", samples=64)
+                    best[which] = min(best[which], time.perf_counter() - t0)
+        print(f"| {name} | {best['before']:.3f} | {best['now']:.3f} | "
+              f"{best['now'] / best['before']:.2f} |")
 
 
 def main() -> None:
@@ -155,7 +114,12 @@ def main() -> None:
     ap.add_argument("--targets", type=int, default=25, help="receivers per scene")
     ap.add_argument("--samples", type=int, nargs="+", default=[16, 64, 256])
     ap.add_argument("--caster", default="auto", choices=["auto", "embree", "numpy"])
+    ap.add_argument("--speed-only", action="store_true", help="only the cost of the error")
+    ap.add_argument("--repeats", type=int, default=7, help="interleaved speed repeats")
     args = ap.parse_args()
+    if args.speed_only:
+        speed(args.repeats)
+        return
     n_est = args.seeds * args.scenes * args.targets
     print(f"soft-shadow lux_err coverage: {n_est} estimates per cell "
           f"({args.scenes} occluders × {args.targets} receivers × {args.seeds} seeds), "
@@ -181,6 +145,7 @@ def main() -> None:
     print("| **worst case** | " + " | ".join(f"**{100 * worst[n]:.1f}%**"
                                              for n in args.samples) + " |")
     print(f"({total:.1f} s of predictions)")
+    speed(args.repeats)
 
 
 if __name__ == "__main__":

@@ -183,7 +183,9 @@ def soft_error(seen: SoftSamples, occ: Occluders, p: np.ndarray, nrm: np.ndarray
     Where the samples differ: the standard error of the R replicates' mean, std(V_k)/√R,
     at its upper confidence bound (:func:`se_upper_factor`: 1.80× at R = 8, with R − 1 = 7
     degrees of freedom; the plain standard error covered a half-plane penumbra within 2 of
-    it only 76–91 % of the time at 16–256 samples, benchmarks/softcov.py).
+    it only 76–91 % of the time at 16–256 samples, benchmarks/softcov.py), and at most half
+    the range the visibility can still be in, max(V, 1 − V)/2 (with few replicates the
+    bound is wide: 16× at R = 2).
 
     Where every one of the m samples saw the same transmission T (a disc seen whole, none of
     it, or all through one gel) the replicates agree and their spread says nothing: a part
@@ -200,6 +202,8 @@ def soft_error(seen: SoftSamples, occ: Occluders, p: np.ndarray, nrm: np.ndarray
     """
     est, reps = seen.est, len(seen.est)
     err = est.std(axis=0, ddof=1) / np.sqrt(reps) * float(se_upper_factor(reps, confidence))
+    v = np.clip(est.mean(axis=0), 0.0, 1.0)
+    err = np.minimum(err, 0.5 * np.maximum(v, 1.0 - v))  # 2 errors: the whole range
     same = seen.t_hi - seen.t_lo <= UNANIMOUS
     tied = seen.tied | same
     if not tied.any():

@@ -25,11 +25,22 @@ the inner y integral is closed form, with A = H² + X², X and Y relative to the
 and the outer one runs along the circle, x = x_c + R cos θ, where the integrand is smooth
 (Gauss–Legendre in θ, 96 nodes: converged to rounding; checked in test_penumbra_exact.py
 against the closed form for the whole disc and the unweighted areas far away).
+
+:func:`scene_of` builds such scenes (a :class:`Case`: random occluders, receivers at random
+places in their penumbrae) with their exact lux; :func:`estimates` predicts them with many
+seeds, :func:`coverage` counts how often lux_err covers the exact value.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
+
+from twin import geometry as g
+from twin.direct import LUMA
+from twin.fidelity import predict_at_fidelity
+from twin.scene import Lamp, Scene, Target
 
 #: Gauss–Legendre nodes of the outer integral
 NODES = 96
@@ -122,3 +133,92 @@ def polygon_radius(b: float, sections: int) -> float:
     """Radius [m] of the circle with the area of ``twin.geometry.disc(b, sections)`` (its
     rim vertices lie on the circle of radius b)."""
     return b * float(np.sqrt(sections * np.sin(2 * np.pi / sections) / (2 * np.pi)))
+
+
+H, A, I0 = 2.0, 0.3, 1000.0
+SECTIONS = 256
+WHITE = (1.0, 1.0, 1.0)
+AMBER = (1.0, 0.3, 0.05)
+GEL = (0.7, 0.4, 0.1)
+
+
+@dataclass(frozen=True)
+class Case:
+    """A scene family: ``kind`` "half" (half-plane) or "disc"; ``radius`` the lamp's [m];
+    ``z_o`` the occluder's height range [m]; ``b`` the projected disc radius [m] (disc);
+    ``span`` the range of the projected offset, in lamp radii (half: the line's offset s / a;
+    disc: the projected centre's distance / (a + b)); ``kt`` the occluder's RGB
+    transmittance, ``color`` the lamp's; ``far``: the occluder moved 50 m away."""
+
+    name: str
+    kind: str
+    radius: float = A
+    z_o: tuple[float, float] = (0.6, 1.4)
+    b: float = 0.2
+    span: tuple[float, float] = (-0.95, 0.95)
+    kt: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    color: tuple[float, float, float] = WHITE
+    far: bool = False
+
+
+def scene_of(case: Case, rng: np.random.Generator, n_t: int):
+    """A random occluder of the case and ``n_t`` receivers: (Scene, Mesh, exact lux (T,),
+    unshadowed lux (T,))."""
+    z_o = rng.uniform(*case.z_o)
+    k = 1.0 - H / z_o  # receiver p projects an occluder point o (xy) to p k + o H/z_o
+    phi = rng.uniform(0.0, 2 * np.pi)
+    u = np.array([np.cos(phi), np.sin(phi)])
+    w = np.array([-u[1], u[0]])
+    mat = g.SurfaceMaterial(reflectance=(0.0,) * 3, transmittance=case.kt)
+    a = case.radius
+    if case.kind == "half":
+        s = rng.uniform(*case.span, n_t) * a  # the projected line's offset from the centre
+        xy = (s / k)[:, None] * u + rng.uniform(-0.3, 0.3, n_t)[:, None] * w * abs(1 / k)
+        mesh = g.transformed(g.transformed(g.quad((40.0, 40.0), mat), g.transform_matrix(
+            (20.0, 0.0, 0.0))), g.transform_matrix((0.0, 0.0, z_o), (0, 0, np.degrees(phi))))
+        frac = segment_fraction(a, H, xy, np.broadcast_to(u, (n_t, 2)), s)
+    else:
+        b = case.b * z_o / H
+        bp = polygon_radius(b, SECTIONS) * H / z_o  # projected radius (the polygon's area)
+        dist = rng.uniform(*case.span, n_t) * (a + bp)
+        ang = rng.uniform(0, 2 * np.pi, n_t)
+        m = dist[:, None] * np.column_stack([np.cos(ang), np.sin(ang)])
+        xy = m / k
+        mesh = g.transformed(g.disc(b, SECTIONS, mat), g.transform_matrix((0.0, 0.0, z_o)))
+        frac = lens_fraction(a, H, xy, m, np.full(n_t, bp))
+    if case.far:
+        mesh = g.transformed(mesh, g.transform_matrix((50.0, 50.0, 0.0)))
+        frac = np.zeros(n_t)
+    lamp = Lamp("disc", (0.0, 0.0, H), (0.0, 0.0, -1.0), I0, color=case.color, radius_m=a)
+    sc = Scene((lamp,), tuple(Target(f"t{i}", (float(x), float(y), 0.0))
+                              for i, (x, y) in enumerate(xy)))
+    direct = predict_at_fidelity(sc, None, "direct")
+    vis = 1.0 - (1.0 - np.asarray(case.kt))[None] * frac[:, None]  # (T, 3)
+    rgb = np.asarray(case.color) / (np.asarray(case.color) @ LUMA)  # the lamp's normalised tint
+    exact = direct.per_lamp[:, 0] * ((rgb[None] * vis) @ LUMA)
+    return sc, mesh, exact, direct.lux
+
+
+def estimates(case: Case, samples: int, scenes: int, targets: int, seeds: int,
+              caster: str = "auto", rng_seed: int = 1,
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``scenes`` random occluders of ``case`` with ``targets`` receivers each, predicted at
+    the soft level with ``samples`` disc samples and seeds 0 … ``seeds`` − 1: the errors
+    lux − exact, the lux_err and the unshadowed lux of every estimate [lx]."""
+    rng = np.random.default_rng(rng_seed)
+    err, bar, scale = [], [], []
+    for _ in range(scenes):
+        sc, mesh, exact, full = scene_of(case, rng, targets)
+        for seed in range(seeds):
+            p = predict_at_fidelity(sc, mesh, "soft", samples=samples, seed=seed,
+                                    caster=caster)
+            err.append(p.lux - exact)
+            bar.append(p.lux_err)
+            scale.append(full)
+    return np.concatenate(err), np.concatenate(bar), np.concatenate(scale)
+
+
+def coverage(err: np.ndarray, bar: np.ndarray, full: np.ndarray, k: float) -> float:
+    """The share of estimates with |error| ≤ k·lux_err (+ 1e-12 of the unshadowed lux: the
+    oracle's rounding where the answer is exactly 0 or 1)."""
+    return float(np.mean(np.abs(err) <= k * bar + 1e-12 * full))
