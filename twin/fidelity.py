@@ -19,7 +19,9 @@ model's value and V_tl the RGB visibility (1 direct, 0/1 or k_t products for har
 the disc's weighted visible fraction for soft); the ambient stays a constant at every level;
 the indirect illuminance is added. ``lux_err`` [lx] = ``lux_err_stat`` +
 ``lux_err_truncation``: the standard error of the sampled parts,
-√(Σ_l (E_tl · LUMA·(rgb_l ⊙ σ_tl))² + σ_ind²) (lamps sampled independently), plus a bound
+√(Σ_l (E_tl · LUMA·(rgb_l ⊙ σ_tl))² + σ_ind²) (lamps sampled independently; σ_tl at its
+95 % upper bound, or where every disc sample agreed a bound on the part no sample saw:
+:func:`twin.sampling.soft_error`), plus a bound
 on the bounce light not gathered, LUMA · R with R per RGB channel (:func:`twin.bounce.
 tail_bound`: T_k q_c/(1 − q_c) after the last bounce k, q_c = max (ρ_c + k_t,c) over the
 set); the truncation part is 0 where Russian roulette ended every path, and with

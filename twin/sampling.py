@@ -1,4 +1,4 @@
-"""Disc samples for lamps of radius r > 0, and soft shadows with standard errors.
+"""Disc samples for lamps of radius r > 0, and soft shadows with their errors.
 
 Notes
 -----
@@ -15,17 +15,22 @@ value is kept exactly; the soft level multiplies the direct illuminance by V.
 Samples: [0, 1)² points (scrambled Sobol via scipy.stats.qmc, jittered strata, or plain
 random) mapped to the unit disc by Shirley and Chiu's concentric map, which keeps
 stratification; each (receiver, lamp) pair gets the pattern rotated by its own random
-angle, so an occluder edge never lines up with the sampling grid. The standard error comes
-from R independent randomisations (randomised QMC): the n samples are split into R groups
-of n/R, each group estimates V, SE = std(V_k)/√R. Plain Monte Carlo error falls as n^-1/2;
-scrambled Sobol and jittered strata fall near n^-3/4 on penumbrae.
+angle, so an occluder edge never lines up with the sampling grid. The error comes from R
+independent randomisations (randomised QMC): the n samples are split into R groups of n/R,
+each group estimates V, SE = std(V_k)/√R, taken at its 95 % upper confidence bound; where
+the groups cannot show the spread (every sample agreed, or every group lit as many of its
+samples) a rule-of-three bound on the part of the disc no sample saw is added
+(:func:`soft_error`; coverage against exact penumbrae in benchmarks/softcov.py). Plain
+Monte Carlo error falls as n^-1/2; scrambled Sobol and jittered strata fall near n^-3/4 on
+penumbrae.
 
 References
 ----------
 P. Shirley, K. Chiu, "A low distortion map between disk and square", J. Graphics Tools
 2(3), 1997. A. B. Owen, "Scrambling Sobol' and Niederreiter–Xing points", J. Complexity 14,
 1998. P. L'Ecuyer, C. Lemieux, "Variance reduction via lattice rules", Management Sci. 2000
-(randomised QMC error estimates).
+(randomised QMC error estimates). B. D. Jovanovic, P. S. Levy, "A look at the rule of
+three", The American Statistician 51(2), 1997.
 """
 
 from __future__ import annotations
@@ -199,15 +204,22 @@ def soft_error(seen: SoftSamples, occ: Occluders, p: np.ndarray, nrm: np.ndarray
     at most half the range. It is 0 for a disc seen whole where the cone from the receiver
     to the disc meets no occluder's box (:func:`twin.shadows.cone_may_block`): nothing can
     be in the way there.
+
+    Where the samples differ but every replicate lit as many of its samples (``tied``:
+    the replicates then differ only by the kernel's weights, common with 2 samples per
+    replicate and an edge through the disc's middle), the spread misses the chance of a
+    replicate lighting one sample more or fewer, < −ln α/R per replicate at 1 − α: the
+    same bound with the range t_max − t_min of the samples' transmissions is combined with
+    the standard error (without it: 94–96 % coverage of a half-plane at 16 samples).
     """
     est, reps = seen.est, len(seen.est)
     err = est.std(axis=0, ddof=1) / np.sqrt(reps) * float(se_upper_factor(reps, confidence))
     v = np.clip(est.mean(axis=0), 0.0, 1.0)
-    err = np.minimum(err, 0.5 * np.maximum(v, 1.0 - v))  # 2 errors: the whole range
+    most = 0.5 * np.maximum(v, 1.0 - v)  # 2 errors: the whole range V can still be in
     same = seen.t_hi - seen.t_lo <= UNANIMOUS
     tied = seen.tied | same
     if not tied.any():
-        return err
+        return np.minimum(err, most)
     idx = np.flatnonzero(tied.any(axis=1))
     peak = kernel_peak(p[idx], None if nrm is None else nrm[idx], lamp_pos[idx],
                        lamp_frame[idx, 2, :], radius[idx])
@@ -226,7 +238,7 @@ def soft_error(seen: SoftSamples, occ: Occluders, p: np.ndarray, nrm: np.ndarray
     # samples that all agree: the replicates differ only by rounding
     err[idx] = np.where(same[idx], floor, np.where(tied[idx], np.hypot(err[idx], floor),
                                                    err[idx]))
-    return err
+    return np.minimum(err, most)
 
 
 def kernel_peak(p: np.ndarray, nrm: np.ndarray | None, centre: np.ndarray, aim: np.ndarray,
