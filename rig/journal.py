@@ -11,9 +11,10 @@ an unknown state — and ``--recover`` rolls them forward.
 One journal per rig, named by the identities of the rig's buses (every patched lamp's
 effective bus, as :func:`rig.buslock.bus_identity` names them), in ``$LAMPRIG_STATE_DIR``
 (default ``$XDG_STATE_HOME/lamprig``, i.e. ``~/.local/state/lamprig``). Written through a
-temporary file and a rename, so a crashed process leaves the old journal or the new one
-(not fsynced: a power cut may lose the last write). The
-in-process ``sim`` rig keeps none.
+temporary file that is fsynced before the rename, and the directory fsynced after it (and
+after a removal), so a crashed process or a power cut leaves the old journal or the new one,
+never a torn or empty file, and a journal written before the commit phase is on disk when
+the commits go out. The in-process ``sim`` rig keeps none.
 """
 
 from __future__ import annotations
@@ -65,11 +66,33 @@ def read_journal(path: Path) -> dict[str, dict[str, Any]]:
 def write_journal(path: Path, lamps: dict[str, dict[str, Any]], config: str) -> None:
     """Record ``lamps`` (removing the file when there are none)."""
     if not lamps:
-        path.unlink(missing_ok=True)
+        if path.exists():
+            path.unlink(missing_ok=True)
+            _sync_dir(path.parent)
         return
     path.parent.mkdir(parents=True, exist_ok=True)
     when = dt.datetime.now(dt.UTC).strftime("%Y-%m-%d %H:%M:%S UTC")
     tmp = path.with_suffix(f".{os.getpid()}.tmp")
-    tmp.write_text(json.dumps({"version": VERSION, "written": when, "config": config,
-                               "lamps": lamps}, indent=1), encoding="utf-8")
+    text = json.dumps({"version": VERSION, "written": when, "config": config,
+                       "lamps": lamps}, indent=1)
+    with open(tmp, "w", encoding="utf-8") as f:
+        f.write(text)
+        f.flush()
+        os.fsync(f.fileno())  # the data on disk before the rename makes it the journal
     os.replace(tmp, path)
+    _sync_dir(path.parent)
+
+
+def _sync_dir(directory: Path) -> None:
+    """fsync ``directory`` so a rename or removal in it survives a power cut (where the
+    platform allows opening a directory)."""
+    try:
+        fd = os.open(directory, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:  # some filesystems refuse fsync on a directory: nothing more to do
+        pass
+    finally:
+        os.close(fd)
