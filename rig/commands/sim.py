@@ -11,7 +11,10 @@ serves (the fields of rig/sim/fault_spec.py; `drop_rate` is seeded by `--seed`);
 `--control 127.0.0.1:5021` serves a JSON API on loopback (rig/sim/control.py) that reads
 every unit's state and sets faults at run time through the same parser, as do commands on
 stdin (rig/sim/stdin.py); `--log traffic.jsonl` writes every request and reply as JSON
-lines (rig/sim/traffic.py).
+lines (rig/sim/traffic.py). `--token TOKEN` makes the control API ask every request for
+`Authorization: Bearer TOKEN`; without one it binds loopback only. `--firmware PATH` serves
+the lamp nodes by the firmware simulator (lampnode-sim) behind the same faults
+(rig/sim/firmware.py).
 """
 
 from __future__ import annotations
@@ -54,6 +57,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    "loopback address (port 0: any free port)")
     p.add_argument("--log", metavar="JSONL", help="write every request and reply as JSON "
                    "lines to this file")
+    p.add_argument("--token", metavar="TOKEN", help="the control API asks every request for "
+                   "'Authorization: Bearer TOKEN' (needed to bind it beyond loopback)")
+    p.add_argument("--firmware", metavar="PATH", help="serve the lamp nodes by this firmware "
+                   "simulator (firmware/build/lampnode-sim) instead of the Python nodes")
 
 
 def build_nodes(cfg: Config, speed: float) -> dict[int, LampNode]:
@@ -70,21 +77,47 @@ def build_nodes(cfg: Config, speed: float) -> dict[int, LampNode]:
     return nodes
 
 
-def apply_faults(specs: list[str], nodes: dict, seed: int) -> None:
+def firmware_nodes(nodes: dict, args: argparse.Namespace, servers: list) -> dict:
+    """With --firmware: the lamp units served by one firmware simulator instead (its line
+    appended to ``servers`` to be stopped); one line when it cannot start."""
+    if not args.firmware:
+        return nodes
+    from rig.sim.firmware import FirmwareError, start_firmware
+
+    if args.speed != 1.0:
+        raise ConfigError("the firmware simulator runs in real time; leave --speed at 1",
+                          where="--firmware", key=args.firmware)
+    if not nodes:
+        raise ConfigError("the patch has no Modbus lamp node for the firmware to be",
+                          where="--firmware", key=args.firmware)
+    try:
+        line, fw = start_firmware(args.firmware, sorted(nodes), args.baud)
+    except FirmwareError as exc:
+        raise ConfigError(str(exc), where="--firmware", key=args.firmware) from None
+    servers.append(line)
+    return dict(fw)
+
+
+def transports(listen: list[str]) -> set[str]:
+    """The kinds of Modbus line the --listen URLs serve ("rtu", "tcp")."""
+    kinds = {"modbus-rtu": "rtu", "modbus-tcp": "tcp"}
+    return {kinds[u.partition(":")[0]] for u in listen if u.partition(":")[0] in kinds}
+
+
+def apply_faults(specs: list[str], injector: Any) -> None:
     """Parse every --fault (all before any is set) and set them on the served nodes;
     a one-line ConfigError naming the spec when one is unusable."""
-    from rig.sim.fault_spec import FaultSpecError, apply_spec, check_unit, parse_fault
+    from rig.sim.fault_spec import FaultSpecError, parse_fault
 
     parsed = []
     for text in specs:
         try:
             spec = parse_fault(text)
-            check_unit(spec.unit, nodes)
+            parsed.append((spec.unit, injector.check(spec.unit, spec.fields)))
         except FaultSpecError as exc:
             raise ConfigError(str(exc), where="--fault", key=text) from None
-        parsed.append(spec)
-    for spec in parsed:
-        apply_spec(nodes[spec.unit].faults, spec.fields, seed=seed, unit=spec.unit)
+    for unit, fields in parsed:
+        injector.set(unit, fields)
 
 
 def open_log(path: str | None) -> Any:
@@ -100,8 +133,10 @@ def open_log(path: str | None) -> Any:
                           where="--log", key=path) from None
 
 
-def start_control(target: str, nodes: dict, seed: int) -> tuple[Any, list[str]]:
-    """The started --control server and its line; loopback only (one line otherwise)."""
+def start_control(target: str, injector: Any, token: str | None, widgets: list
+                  ) -> tuple[Any, list[str]]:
+    """The started --control server and its line; beyond loopback only with a --token
+    (one line otherwise)."""
     from rig.sim.control import ControlServer
     from rig.sim.tcp import listen_address
 
@@ -110,12 +145,14 @@ def start_control(target: str, nodes: dict, seed: int) -> tuple[Any, list[str]]:
     except ValueError as exc:
         raise ConfigError(str(exc).replace("modbus-tcp:", ""), where="--control",
                           key=target) from None
-    if not addr.loopback:
+    if token is not None and not token.strip():
+        raise ConfigError("must not be empty", where="--token")
+    if not addr.loopback and token is None:
         raise ConfigError(f"'{addr.host}' is not a loopback address: the control API sets "
-                          "faults on every node and serves loopback only", where="--control",
-                          key=target)
+                          "faults on every node; give --token TOKEN to serve it there",
+                          where="--control", key=target)
     try:
-        srv = ControlServer(nodes, addr.host, addr.port, seed).start()
+        srv = ControlServer(injector, addr.host, addr.port, token, widgets).start()
     except OSError as exc:
         raise ConfigError(f"cannot listen on {addr.host}:{addr.port}: "
                           f"{exc.strerror or exc}", where="--control", key=target) from None
@@ -198,10 +235,16 @@ def run(args: argparse.Namespace) -> int:
     log = None
     with held() as hits:  # Ctrl-C or SIGTERM: looked at only where it is safe
         try:
+            from rig.sim.fault_spec import Injector
+
+            if args.token is not None and not args.control:
+                raise ConfigError("is for the control API: give --control HOST:PORT too",
+                                  where="--token")
             cfg = load_config(args.config)
-            nodes = build_nodes(cfg, args.speed)
+            nodes = firmware_nodes(build_nodes(cfg, args.speed), args, servers)
             _add_sensors(cfg, nodes, servers, args)
-            apply_faults(args.fault, nodes, args.seed)
+            injector = Injector(nodes, args.seed, transports(args.listen))
+            apply_faults(args.fault, injector)
             log = open_log(args.log)
             lines: list[str] = []
             for url in args.listen:
@@ -210,8 +253,9 @@ def run(args: argparse.Namespace) -> int:
                 srv, told = start_listener(url, nodes, args, log)
                 servers.append(srv)
                 lines += told
+            widgets = [s for s in servers if hasattr(s, "universe")]
             if args.control and not hits:
-                srv, told = start_control(args.control, nodes, args.seed)
+                srv, told = start_control(args.control, injector, args.token, widgets)
                 servers.append(srv)
                 lines += told
             if hits:
@@ -219,11 +263,11 @@ def run(args: argparse.Namespace) -> int:
                                   where="rig sim")
             print("\n".join(lines), flush=True)  # only now: a client may connect
             from rig.sim.stdin import serve
-            serve(nodes, args.seed)  # fault / reconnect / state commands on stdin
+            serve(injector, widgets)  # fault / reconnect / state commands on stdin
             while not hits:
                 time.sleep(0.1)
         finally:
-            for srv in servers:
+            for srv in reversed(servers):  # the listeners before a firmware line behind them
                 srv.stop()
             if log is not None:
                 log.close()

@@ -7,18 +7,23 @@
 - ``POST /units/{id}/reconnect``: a node gone by ``disconnect_after`` answers again.
 
 Bad requests get a 4xx and ``{"error": "<one line>"}``: 400 for a bad body or fault (the
-message `--fault` would print), 404 for an unknown unit or path.
+message `--fault` would print), 404 for an unknown unit or path. With a ``token`` every
+request must carry ``Authorization: Bearer TOKEN`` (else 401), as `rig serve` asks; `rig sim`
+needs one to bind anything but loopback. ``GET /units`` also lists the simulated DMX
+widgets under ``"dmx"`` (their path, packets received and the 512 channel values).
 """
 
 from __future__ import annotations
 
+import hmac
 import json
 import socket
 import threading
+from collections.abc import Sequence
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from typing import Any
 
-from rig.sim.fault_spec import FIELDS, FaultSpecError, apply_spec, check_fields
+from rig.sim.fault_spec import FIELDS, FaultSpecError, Injector
 from rig.sim.faults import Faults
 
 
@@ -32,7 +37,9 @@ def faults_json(faults: Faults) -> dict[str, Any]:
 
 def unit_json(node: Any) -> dict[str, Any]:
     """One unit for ``GET /units``: kind, state and faults."""
-    if hasattr(node, "state"):  # a lamp node
+    if hasattr(node, "report"):  # a firmware node: what its simulator reports
+        state, kind = node.report(), "lamp"
+    elif hasattr(node, "motors"):  # a lamp node
         with node.lock:
             state: dict[str, Any] = dict(node.state())
             state["targets"] = dict(node.target)
@@ -40,7 +47,20 @@ def unit_json(node: Any) -> dict[str, Any]:
         kind = "lamp"
     else:
         state, kind = {"reads": node.reads, "max_lux": node.max_lux}, "sensor"
+    if kind == "lamp":
+        state["level"] = state["level_out"]  # the measured output level, by its short name
     return {"kind": kind, "state": state, "faults": faults_json(node.faults)}
+
+
+def units_json(nodes: dict[int, Any], units: Sequence[int] | None = None,
+               widgets: Sequence[Any] = ()) -> dict[str, Any]:
+    """``GET /units``: ``units`` (default all) by id, and the DMX ``widgets``."""
+    out: dict[str, Any] = {"units": {str(u): unit_json(nodes[u])
+                                     for u in (sorted(nodes) if units is None else units)}}
+    if widgets:
+        out["dmx"] = [{"path": w.path, "packets": w.packets, "channels": list(w.universe)}
+                      for w in widgets]
+    return out
 
 
 class _Handler(BaseHTTPRequestHandler):
@@ -57,31 +77,54 @@ class _Handler(BaseHTTPRequestHandler):
         self.end_headers()
         self.wfile.write(data)
 
+    def _authorized(self) -> bool:
+        """True when no token is needed or the request carries it; else a 401 is sent."""
+        token = self.server.owner.token
+        if token is None:
+            return True
+        scheme, _, given = (self.headers.get("Authorization") or "").partition(" ")
+        if scheme.lower() == "bearer" and hmac.compare_digest(given.strip().encode(),
+                                                              token.encode()):
+            return True
+        self.send_response(401)
+        self.send_header("WWW-Authenticate", 'Bearer realm="rig sim"')
+        data = json.dumps({"error": "needs the control token (Authorization: Bearer "
+                                    "TOKEN, as given to rig sim --token)"}).encode()
+        self.send_header("Content-Type", "application/json")
+        self.send_header("Content-Length", str(len(data)))
+        self.end_headers()
+        self.wfile.write(data)
+        return False
+
     def do_GET(self) -> None:
+        if not self._authorized():
+            return None
         if self.path.rstrip("/") != "/units":
             return self._send(404, {"error": f"no such path '{self.path}' (GET /units)"})
-        nodes = self.server.owner.nodes
-        self._send(200, {"units": {str(u): unit_json(nodes[u]) for u in sorted(nodes)}})
+        owner = self.server.owner
+        self._send(200, units_json(owner.injector.nodes, widgets=owner.widgets))
 
     def do_POST(self) -> None:
+        if not self._authorized():
+            return None
         parts = self.path.strip("/").split("/")
         if len(parts) != 3 or parts[0] != "units" or parts[2] not in ("faults", "reconnect"):
             return self._send(404, {"error": f"no such path '{self.path}' (POST "
                                              "/units/ID/faults or /units/ID/reconnect)"})
-        owner = self.server.owner
-        node = owner.nodes.get(int(parts[1])) if parts[1].isdigit() else None
-        if node is None:
+        injector = self.server.owner.injector
+        if not parts[1].isdigit() or int(parts[1]) not in injector.nodes:
             return self._send(404, {"error": f"unit {parts[1]} is not served (units "
-                                             f"{sorted(owner.nodes)})"})
+                                             f"{sorted(injector.nodes)})"})
+        unit = int(parts[1])
         try:
             body = self._body()
             if parts[2] == "faults":
-                apply_spec(node.faults, check_fields(body), seed=owner.seed, unit=node.unit)
+                faults = injector.apply(unit, body)
             else:
-                node.faults.reconnect()
+                faults = injector.reconnect(unit)
         except FaultSpecError as exc:
             return self._send(400, {"error": str(exc)})
-        self._send(200, {"unit": node.unit, "faults": faults_json(node.faults)})
+        self._send(200, {"unit": unit, "faults": faults_json(faults)})
 
     def _body(self) -> dict[str, Any]:
         length = int(self.headers.get("Content-Length") or 0)
@@ -105,11 +148,14 @@ class _Server6(_Server):
 
 
 class ControlServer:
-    """Serve the control API for ``nodes`` (unit id → node) on host:port (0: a free port)."""
+    """Serve the control API for the nodes of ``injector`` on host:port (0: a free port);
+    ``token``: every request must carry it (``Authorization: Bearer TOKEN``); ``widgets``:
+    the simulated DMX widgets to report."""
 
-    def __init__(self, nodes: dict[int, Any], host: str = "127.0.0.1", port: int = 0,
-                 seed: int = 0) -> None:
-        self.nodes, self.host, self.port, self.seed = nodes, host, port, seed
+    def __init__(self, injector: Injector, host: str = "127.0.0.1", port: int = 0,
+                 token: str | None = None, widgets: Sequence[Any] = ()) -> None:
+        self.injector, self.host, self.port, self.token = injector, host, port, token
+        self.widgets = list(widgets)
         self._server: _Server | None = None
 
     def start(self) -> ControlServer:

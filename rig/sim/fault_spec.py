@@ -12,8 +12,14 @@ Fields: ``drop_replies``, ``drop_requests``, ``corrupt_crc``, ``exception_count`
 (function codes 1..127); ``exception`` (a Modbus exception code 1..255; without
 ``exception_count`` it answers the next request only); ``delay_s`` [s] (0..60);
 ``stall`` (motor names, comma-separated; ``none`` frees them); ``drop_rate`` (0..1, the
-chance each reply is lost, drawn from a generator seeded by the seed and the unit).
+chance each reply is lost) and ``drop_request_rate`` (0..1, the chance each request is lost
+on the way, not acted on), each drawn from its own generator seeded by the seed and the unit.
 Errors are :class:`FaultSpecError`, one line that names the field.
+
+:class:`Injector` is the one place the three outside ways (`--fault`, the control API,
+stdin) set faults: it also refuses what cannot act on the unit as served (``corrupt_crc``
+where no RTU line serves it: an MBAP frame has no CRC; ``stall`` on a sensor, which has no
+motors).
 """
 
 from __future__ import annotations
@@ -91,6 +97,7 @@ FIELDS: dict[str, Callable[[Any], Any]] = {
     "corrupt_crc": _COUNT, "exception": _ranged(1, 255, "an exception code 1..255"),
     "exception_count": _COUNT, "exception_fc": _FC, "disconnect_after": _COUNT,
     "stall": _motors, "drop_rate": _real(0.0, 1.0, "a rate 0..1"),
+    "drop_request_rate": _real(0.0, 1.0, "a rate 0..1"),
 }
 _UNIT = _ranged(1, 247, "a unit id 1..247")
 
@@ -139,11 +146,14 @@ def parse_fault(text: str) -> FaultSpec:
 
 def apply_spec(faults: Faults, fields: Mapping[str, Any], *, seed: int = 0, unit: int = 0
                ) -> None:
-    """Set checked ``fields`` on ``faults``; a ``drop_rate`` (re)seeds its generator from
-    ``seed`` and ``unit``, so a soak test loses the same replies on every run."""
+    """Set checked ``fields`` on ``faults``; a ``drop_rate`` (``drop_request_rate``)
+    (re)seeds its generator from ``seed`` and ``unit``, so a soak test loses the same replies
+    (requests) on every run."""
     values = dict(fields)
     if "drop_rate" in values:
         values["rng"] = random.Random(f"{seed}/{unit}")
+    if "drop_request_rate" in values:
+        values["request_rng"] = random.Random(f"{seed}/{unit}/requests")
     faults.update(values)
 
 
@@ -152,3 +162,45 @@ def check_unit(unit: int, units: Iterable[int]) -> None:
     served = sorted(units)
     if unit not in served:
         raise FaultSpecError(f"unit {unit} is not served (units {served})")
+
+
+class Injector:
+    """Faults on the served ``nodes`` (unit id → node): checked, then set, in one place.
+
+    ``transports`` are the kinds of line that serve them ("rtu", "tcp"); ``seed`` seeds
+    the rates. A node with a ``faults_changed()`` method (a firmware node) is told after each
+    change, so it can pass node faults (``stall``) on."""
+
+    def __init__(self, nodes: Mapping[int, Any], seed: int = 0,
+                 transports: Iterable[str] = ("rtu", "tcp")) -> None:
+        self.nodes, self.seed, self.transports = nodes, seed, frozenset(transports)
+
+    def check(self, unit: int, values: Mapping[str, Any]) -> dict[str, Any]:
+        """The checked fields of ``values`` for ``unit``; FaultSpecError when unusable."""
+        check_unit(unit, self.nodes)
+        fields = check_fields(values)
+        if fields.get("corrupt_crc") and "rtu" not in self.transports:
+            raise FaultSpecError("corrupt_crc: only an RTU line has a CRC to corrupt (Modbus "
+                                 "TCP frames have none); serve --listen modbus-rtu:pty")
+        if fields.get("stall") and not hasattr(self.nodes[unit], "motors"):
+            raise FaultSpecError(f"stall: unit {unit} is a sensor, it has no motors to stall")
+        return fields
+
+    def set(self, unit: int, fields: Mapping[str, Any]) -> Faults:
+        """Set fields already checked by :meth:`check`; the unit's faults."""
+        node = self.nodes[unit]
+        apply_spec(node.faults, fields, seed=self.seed, unit=unit)
+        if hasattr(node, "faults_changed"):
+            node.faults_changed()
+        return node.faults
+
+    def apply(self, unit: int, values: Mapping[str, Any]) -> Faults:
+        """:meth:`check` then :meth:`set`: nothing changes when a field is bad."""
+        return self.set(unit, self.check(unit, values))
+
+    def reconnect(self, unit: int) -> Faults:
+        """A node gone by ``disconnect_after`` answers again."""
+        check_unit(unit, self.nodes)
+        node = self.nodes[unit]
+        node.faults.reconnect()
+        return node.faults

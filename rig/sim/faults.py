@@ -33,7 +33,9 @@ class Faults:
     ``stall``: names of motors (``door_x_min``, ..., ``cone``) that do not move when commanded
     and latch their stall fault.
     ``drop_rate``: each reply is lost with this probability (after the counted faults), drawn
-    from ``rng`` (seeded by :func:`rig.sim.fault_spec.apply_spec`) for soak tests.
+    from ``rng`` (seeded by :func:`rig.sim.fault_spec.apply_spec`) for soak tests;
+    ``drop_request_rate``: each request is lost on the way with this probability (not acted
+    on, no reply), drawn from ``request_rng``.
 
     :meth:`classify` and :meth:`reply_fate` also say which fault acted (the traffic log's
     ``injected``); :meth:`on_request` and :meth:`on_reply` give the verdict alone.
@@ -52,6 +54,8 @@ class Faults:
     stall: set[str] = field(default_factory=set)
     drop_rate: float = 0.0
     rng: random.Random = field(default_factory=random.Random, repr=False)
+    drop_request_rate: float = 0.0
+    request_rng: random.Random = field(default_factory=random.Random, repr=False)
     gate: threading.Event | None = None
     gate_fc: int | None = None
     disconnected: bool = False
@@ -65,7 +69,8 @@ class Faults:
 
     def classify(self, function_code: int) -> tuple[str, str | None]:
         """The verdict of :meth:`on_request` and the fault that made it (None: none):
-        "disconnected", "disconnect_after", "drop_requests" or "exception"."""
+        "disconnected", "disconnect_after", "drop_requests", "drop_request_rate" or
+        "exception"."""
         with self._lock:
             self.requests_seen += 1
             self.last_fc = function_code
@@ -79,6 +84,8 @@ class Faults:
             if self.drop_requests > 0:
                 self.drop_requests -= 1
                 return "silent", "drop_requests"
+            if self.drop_request_rate > 0 and self.request_rng.random() < self.drop_request_rate:
+                return "silent", "drop_request_rate"
             if self.exception is not None and self.exception_count > 0 and (
                     self.exception_fc is None or self.exception_fc == function_code):
                 self.exception_count -= 1
@@ -142,4 +149,4 @@ class Faults:
             self.disconnect_after = None
             self.disconnected = False
             self.stall = set()
-            self.drop_rate = 0.0
+            self.drop_rate = self.drop_request_rate = 0.0

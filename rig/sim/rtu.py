@@ -17,6 +17,8 @@ which is acted on if its CRC holds. A run longer than the 256-byte RTU ADU (Modb
 Serial Line v1.02 §2.5.1.1) cannot be a frame: it is discarded at the next silence.
 
 A slave never answers a bad CRC, a foreign unit id or a broadcast (unit 0, writes acted on).
+A frame ended by a silence with a bad CRC is logged as a request with ``bad_crc`` (its first
+byte as the unit), never acted on.
 """
 
 from __future__ import annotations
@@ -195,9 +197,7 @@ def serve_request(nodes: dict[int, LampNode], unit: int, pdu: bytes
                   ) -> tuple[bytes | None, list[str]]:
     """:func:`serve_pdu` and the faults that acted on the request (for the traffic log)."""
     if unit == 0:
-        if pdu[0] in (6, 16):
-            for node in nodes.values():
-                handle_pdu(node, pdu)
+        broadcast(nodes, pdu)
         return None, []
     node = nodes.get(unit)
     if node is None:
@@ -209,7 +209,24 @@ def serve_request(nodes: dict[int, LampNode], unit: int, pdu: bytes
     node.frame_received()
     if verdict == "exception":
         return bytes([pdu[0] | 0x80, node.faults.exception or 4]), injected
+    if hasattr(node, "transact"):  # a firmware node (rig/sim/firmware.py) answers itself
+        return node.transact(pdu), injected
     return handle_pdu(node, pdu), injected
+
+
+def broadcast(nodes: dict[int, LampNode], pdu: bytes) -> None:
+    """A write to unit 0: acted on by every node, answered by none (a firmware line gets
+    the frame once, its nodes act on it themselves)."""
+    if pdu[0] not in (6, 16):
+        return
+    lines = set()
+    for node in nodes.values():
+        line = getattr(node, "line", None)
+        if line is None:
+            handle_pdu(node, pdu)
+        elif id(line) not in lines:
+            lines.add(id(line))
+            line.transact(0, pdu)
 
 
 class PtyRtuServer(PtyDevice):
@@ -237,11 +254,12 @@ class PtyRtuServer(PtyDevice):
             r, _, _ = select.select([self.master], [], [], 0.005 if framer.pending else 0.05)
             if not r:
                 if framer.pending:  # silence ends the frame: acted on if its CRC holds
-                    n = len(framer.buf)
+                    raw = bytes(framer.buf)
                     frame = framer.silence()
                     if frame is None:
-                        self._line_busy(n, t_first)
+                        self._line_busy(len(raw), t_first)
                         self.bad_crc += 1
+                        self._record("request", raw[0], raw, [], bad_crc=True)
                     else:
                         self._frame(frame, t_first)
                 continue
@@ -296,7 +314,8 @@ class PtyRtuServer(PtyDevice):
             pass
 
     def _record(self, direction: str, unit: int, frame: bytes, injected: list[str],
-                sent: bool = True) -> None:
+                sent: bool = True, bad_crc: bool = False) -> None:
         if self.log is not None:
-            self.log.record(f"modbus-rtu:{self.path}", direction, unit, frame, frame[1],
-                            injected, sent=sent)
+            fc = frame[1] if len(frame) > 1 else 0
+            self.log.record(f"modbus-rtu:{self.path}", direction, unit, frame, fc,
+                            injected, sent=sent, bad_crc=bad_crc)

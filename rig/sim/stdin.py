@@ -13,41 +13,39 @@ import json
 import os
 import sys
 import threading
+from collections.abc import Sequence
 from typing import IO, Any
 
-from rig.sim.control import faults_json, unit_json
-from rig.sim.fault_spec import FaultSpecError, apply_spec, check_unit, parse_fault
+from rig.sim.control import faults_json, units_json
+from rig.sim.fault_spec import FaultSpecError, Injector, check_unit, parse_fault
 
 
-def command(line: str, nodes: dict[int, Any], seed: int = 0) -> str:
+def command(line: str, injector: Injector, widgets: Sequence[Any] = ()) -> str:
     """The reply line to one command ``line`` (see the module's list)."""
     word, _, rest = line.strip().partition(" ")
+    nodes = injector.nodes
     try:
         if word == "fault":
             spec = parse_fault(rest)
-            check_unit(spec.unit, nodes)
-            node = nodes[spec.unit]
-            apply_spec(node.faults, spec.fields, seed=seed, unit=spec.unit)
+            unit, faults = spec.unit, injector.apply(spec.unit, spec.fields)
         elif word in ("reconnect", "state") and (rest.strip().isdigit() or
                                                  word == "state" and not rest.strip()):
             units = [int(rest)] if rest.strip() else sorted(nodes)
             for unit in units:
                 check_unit(unit, nodes)
             if word == "state":
-                return "STATE " + json.dumps(
-                    {"units": {str(u): unit_json(nodes[u]) for u in units}})
-            node = nodes[units[0]]
-            node.faults.reconnect()
+                return "STATE " + json.dumps(units_json(nodes, units, widgets))
+            unit, faults = units[0], injector.reconnect(units[0])
         else:
             return ("ERROR unknown command (fault unit=N field=value ..., reconnect UNIT, "
                     "state [UNIT])")
     except FaultSpecError as exc:
         return f"ERROR {exc}"
-    return "OK " + json.dumps({"unit": node.unit, "faults": faults_json(node.faults)})
+    return "OK " + json.dumps({"unit": unit, "faults": faults_json(faults)})
 
 
-def serve(nodes: dict[int, Any], seed: int, fd: int = 0, stdout: IO[str] | None = None
-          ) -> threading.Thread | None:
+def serve(injector: Injector, widgets: Sequence[Any] = (), fd: int = 0,
+          stdout: IO[str] | None = None) -> threading.Thread | None:
     """Answer commands from file descriptor ``fd`` (stdin) in a daemon thread until end of
     file. Not started when it is a terminal this process does not own (run in the
     background: reading would stop it). Read with os.read, never through sys.stdin: a
@@ -67,7 +65,7 @@ def serve(nodes: dict[int, Any], seed: int, fd: int = 0, stdout: IO[str] | None 
                 for line in lines:
                     if line.strip():
                         text = line.decode("utf-8", "replace")
-                        print(command(text, nodes, seed), file=out, flush=True)
+                        print(command(text, injector, widgets), file=out, flush=True)
         except (OSError, ValueError):  # stdin or stdout closed under us: no more commands
             pass
 

@@ -228,6 +228,9 @@ def test_disconnect_after_closes_and_stays_silent(sim):
     ("drop_replies=1", ("names no unit",)),
     ("unit=1 drop_replies", ("'drop_replies' is not field=value",)),
     ("unit=1", ("sets no fault",)),
+    ("unit=1 corrupt_crc=1", ("corrupt_crc: only an RTU line has a CRC to corrupt (Modbus TCP "
+                              "frames have none)",)),
+    ("unit=10 stall=cone", ("stall: unit 10 is a sensor, it has no motors to stall",)),
 ])
 def test_bad_fault_specs_are_one_line(capsys, spec, words):
     assert main(["sim", STUDIO, "--listen", "modbus-tcp:127.0.0.1:0", "--fault", spec]) == 2
@@ -325,6 +328,6 @@ def test_stdin_commands_set_faults_as_the_flag_does(sim):
     assert sim.say("fault unit=1 drop_replys=1") == (
         "ERROR unknown fault 'drop_replys' (did you mean 'drop_replies'?); faults: "
         "drop_replies, drop_fc, drop_requests, delay_s, delay_count, corrupt_crc, exception, "
-        "exception_count, exception_fc, disconnect_after, stall, drop_rate")
+        "exception_count, exception_fc, disconnect_after, stall, drop_rate, drop_request_rate")
     assert sim.say("reconnect 9") == "ERROR unit 9 is not served (units [1, 2, 10, 11, 12, 13])"
     assert sim.say("stall cone").startswith("ERROR unknown command")
