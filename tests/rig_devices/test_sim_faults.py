@@ -26,9 +26,10 @@ from pathlib import Path
 import pytest
 
 from rig.cli import main
-from rig.sim.fault_spec import FaultSpecError, apply_spec, check_fields, parse_fault
+from rig.sim.control import ControlServer
+from rig.sim.fault_spec import FaultSpecError, Injector, apply_spec, check_fields, parse_fault
 from rig.sim.node import LampNode
-from rig.sim.rtu import crc16
+from rig.sim.rtu import PtyRtuServer, crc16
 from rig.sim.tcp import TcpNodeServer
 from rig.sim.traffic import TrafficLog
 from tests.rig_devices.test_sim_command import SIM, STUDIO, one_line_error
@@ -136,13 +137,18 @@ def test_drop_replies_of_one_function_code_are_acted_on_not_answered(sim):
 
 
 def rtu_ask(path: str, unit: int, pdu: bytes) -> bytes:
+    frame = bytes([unit]) + pdu
+    return rtu_send(path, frame + struct.pack("<H", crc16(frame)))
+
+
+def rtu_send(path: str, frame: bytes, first_s: float = 5.0) -> bytes:
+    """What came back on the pty after writing ``frame``."""
     fd = os.open(path, os.O_RDWR | os.O_NOCTTY)
     try:
         tty.setraw(fd)
         termios.tcflush(fd, termios.TCIOFLUSH)
-        frame = bytes([unit]) + pdu
-        os.write(fd, frame + struct.pack("<H", crc16(frame)))
-        out, wait = b"", 5.0  # the first byte may be slow on a loaded machine
+        os.write(fd, frame)
+        out, wait = b"", first_s  # the first byte may be slow on a loaded machine
         while select.select([fd], [], [], wait)[0]:
             out += os.read(fd, 256)
             wait = 0.2
@@ -246,11 +252,12 @@ def test_fields_as_text_or_json_values_alike():
         check_fields({"drop_replies": True})
 
 
-def pipelined_drops(seed: int, rate: float, n: int, log: TrafficLog) -> set[int]:
+def pipelined_drops(seed: int, rate: float, n: int, log: TrafficLog, field: str = "drop_rate"
+                    ) -> set[int]:
     """The transaction ids of ``n`` pipelined reads that got no reply from a node with
-    ``drop_rate``; the log must list exactly those as dropped."""
+    ``drop_rate`` (or ``drop_request_rate``); the log must list exactly those as dropped."""
     node = LampNode(1)
-    apply_spec(node.faults, check_fields({"drop_rate": rate}), seed=seed, unit=1)
+    apply_spec(node.faults, check_fields({field: rate}), seed=seed, unit=1)
     with TcpNodeServer({1: node}, log=log) as srv:
         with socket.create_connection(("127.0.0.1", srv.port), timeout=0.3) as s:
             s.sendall(b"".join(struct.pack(">HHHB", t, 0, 6, 1) + read(3, 0, 1)
@@ -275,6 +282,71 @@ def test_drop_rate_is_seeded_and_near_its_rate(tmp_path):
                if r["dir"] == "reply" and not r["sent"]]
     assert all(r["injected"] == ["drop_rate"] for r in dropped)
     assert len(dropped) == len(a) + len(b) + len(other)
+
+
+def test_drop_request_rate_is_seeded_apart_from_the_reply_rate(tmp_path):
+    log = TrafficLog(tmp_path / "t.jsonl")
+    a, b = (pipelined_drops(7, 0.3, 200, log, "drop_request_rate") for _ in range(2))
+    replies = pipelined_drops(7, 0.3, 200, log)
+    log.close()
+    assert a == b != replies  # its own generator: not the reply rate's draws
+    assert 35 <= len(a) <= 85  # 60 ± 3.5 σ of Binomial(200, 0.3)
+    lines = [json.loads(t) for t in (tmp_path / "t.jsonl").read_text().splitlines()]
+    lost = [r for r in lines if r["dir"] == "request" and r["injected"]]
+    assert all(r["injected"] == ["drop_request_rate"] for r in lost)
+    assert len(lost) == 2 * len(a)  # and no reply line for them: never acted on
+    assert sum(r["dir"] == "reply" for r in lines) == 3 * 200 - 2 * len(a)
+
+
+def test_a_frame_with_a_bad_crc_is_logged_not_acted_on(tmp_path):
+    log = TrafficLog(tmp_path / "t.jsonl")
+    node = LampNode(1)
+    with PtyRtuServer({1: node}, pace=False, log=log) as srv:
+        frame = bytes([1]) + write(6, 1234)
+        bad = frame + struct.pack("<H", crc16(frame) ^ 0x0101)
+        assert rtu_send(srv.path, bad, first_s=1.0) == b""  # no answer to a bad CRC
+        assert rtu_ask(srv.path, 1, read(3, 6, 1))[:5] == bytes([1, 3, 2, 0, 0])
+    log.close()
+    lines = [json.loads(t) for t in (tmp_path / "t.jsonl").read_text().splitlines()]
+    assert lines[0] == {**lines[0], "dir": "request", "unit": 1, "fc": 16, "bytes": bad.hex(),
+                        "injected": [], "bad_crc": True}
+    assert [r["dir"] for r in lines[1:]] == ["request", "reply"]
+    assert "bad_crc" not in lines[1] and srv.bad_crc == 1
+
+
+def test_the_control_token_is_asked_of_every_request():
+    node = LampNode(1)
+    srv = ControlServer(Injector({1: node}), "127.0.0.1", 0, token="s3cret").start()
+    try:
+        for headers in ({}, {"Authorization": "Bearer wrong"}, {"Authorization": "s3cret"}):
+            for method, path, body in (("GET", "/units", None),
+                                       ("POST", "/units/1/faults", b'{"drop_replies": 3}')):
+                req = urllib.request.Request(srv.url + path, data=body, method=method,
+                                             headers=headers)
+                with pytest.raises(urllib.error.HTTPError) as exc:
+                    urllib.request.urlopen(req, timeout=10)
+                assert exc.value.code == 401, (headers, path)
+                assert "needs the control token" in json.load(exc.value)["error"]
+        assert node.faults.drop_replies == 0  # nothing was changed
+        req = urllib.request.Request(srv.url + "/units/1/faults", data=b'{"drop_replies": 3}',
+                                     method="POST", headers={"Authorization": "Bearer s3cret"})
+        with urllib.request.urlopen(req, timeout=10) as r:
+            assert r.status == 200 and json.load(r)["faults"]["drop_replies"] == 3
+    finally:
+        srv.stop()
+
+
+@pytest.mark.parametrize("extra,words", [
+    (["--control", "0.0.0.0:0"], ("--control: key '0.0.0.0:0'", "not a loopback address",
+                                  "give --token TOKEN to serve it there")),
+    (["--token", "x"], ("--token", "give --control HOST:PORT too")),
+    (["--control", "127.0.0.1:0", "--token", " "], ("--token", "must not be empty")),
+    (["--firmware", "/nonexistent/lampnode-sim"], ("--firmware", "cannot run")),
+    (["--firmware", "x", "--speed", "4"], ("--firmware", "runs in real time")),
+])
+def test_control_and_firmware_options_refused_in_one_line(capsys, extra, words):
+    assert main(["sim", STUDIO, "--listen", "modbus-tcp:127.0.0.1:0", *extra]) == 2
+    one_line_error(capsys.readouterr().err, *words)
 
 
 def test_control_api_state_faults_and_reconnect(sim):
