@@ -102,7 +102,11 @@ class _Handler(BaseHTTPRequestHandler):
         if self.path.rstrip("/") != "/units":
             return self._send(404, {"error": f"no such path '{self.path}' (GET /units)"})
         owner = self.server.owner
-        self._send(200, units_json(owner.injector.nodes, widgets=owner.widgets))
+        try:
+            body = units_json(owner.injector.nodes, widgets=owner.widgets)
+        except RuntimeError as exc:  # a firmware node's simulator stopped answering
+            return self._send(503, {"error": str(exc)})
+        self._send(200, body)
 
     def do_POST(self) -> None:
         if not self._authorized():

@@ -33,6 +33,7 @@ from pathlib import Path
 from typing import Any
 
 from rig.regmap import load_regmap
+from rig.sim.fault_spec import FaultSpecError
 from rig.sim.faults import Faults
 from rig.sim.rtu import crc_ok, with_crc
 
@@ -187,9 +188,14 @@ class FirmwareNode:
             self._stalled = want
 
     def _ok(self, command: str) -> None:
-        reply = self.line.command(command)
+        """Run a command the firmware must accept; a FaultSpecError (the one line the
+        flag, control API and stdin report) when it does not."""
+        try:
+            reply = self.line.command(command)
+        except FirmwareError as exc:
+            raise FaultSpecError(f"stall: {exc}") from None
         if not reply.startswith("OK"):
-            raise FirmwareError(f"the firmware refused '{command}': {reply}")
+            raise FaultSpecError(f"stall: the firmware refused '{command}': {reply}")
 
     def _status(self) -> dict[str, str]:
         line = self.line.command(f"@{self.unit} status")

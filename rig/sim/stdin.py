@@ -39,7 +39,7 @@ def command(line: str, injector: Injector, widgets: Sequence[Any] = ()) -> str:
         else:
             return ("ERROR unknown command (fault unit=N field=value ..., reconnect UNIT, "
                     "state [UNIT])")
-    except FaultSpecError as exc:
+    except (FaultSpecError, RuntimeError) as exc:  # RuntimeError: a firmware node gone
         return f"ERROR {exc}"
     return "OK " + json.dumps({"unit": unit, "faults": faults_json(faults)})
 

@@ -23,7 +23,9 @@ from pymodbus.exceptions import ModbusException
 CONFIG = Path(__file__).with_name("nine_nodes.toml")
 FADE_MS, CONE_SP, COMMIT = 6, 5, 9  # holding registers
 IR_FAULTS, STALL_CONE = 6, 1 << 4  # input register "faults", its stall_cone bit
-PATIENT_S, QUICK_S = 10.0, 0.5  # [s] client timeouts: for a reply that must come / must not
+# [s] client timeouts: for a reply that must come; for one that must not (a late reply
+# would still be caught: the log says what was injected)
+PATIENT_S, QUICK_S = 10.0, 0.3
 
 FAULTS = {  # unit → the fault fields it gets (one fault class each)
     1: {"drop_replies": 2}, 2: {"drop_requests": 1}, 3: {"drop_rate": 1.0},
