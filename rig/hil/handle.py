@@ -25,6 +25,8 @@ from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
+from rig.childproc import die_with_parent
+
 LISTEN = {"modbus-tcp": "modbus-tcp:127.0.0.1:0", "modbus-rtu": "modbus-rtu:pty",
           "dmx": "dmx:pty"}
 START_TIMEOUT_S = 120.0  # [s] a loaded machine imports slowly; a healthy start is seconds
@@ -240,7 +242,7 @@ def start_rig(config: str | os.PathLike[str], listen: str | Sequence[str], workd
     err_path = Path(workdir) / "rig-sim.stderr"
     with err_path.open("w") as err:
         proc = subprocess.Popen(args, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                                stderr=err, text=True)
+                                stderr=err, text=True, preexec_fn=die_with_parent)
     out, lines = _Lines(proc), {}
     try:
         while "CONTROL" not in lines:

@@ -25,6 +25,7 @@ import os
 import re
 import select
 import subprocess
+import tempfile
 import termios
 import threading
 import time
@@ -32,6 +33,7 @@ import tty
 from pathlib import Path
 from typing import Any
 
+from rig.childproc import die_with_parent
 from rig.regmap import load_regmap
 from rig.sim.fault_spec import FaultSpecError
 from rig.sim.faults import Faults
@@ -75,18 +77,32 @@ class FirmwareLine:
                                                      "detect_leaks=0"]))
         args = [self.binary, *(f for u in units for f in ("--unit", str(u))),
                 "--baud", str(baud)]
+        self._err = tempfile.TemporaryFile()  # what it says when it refuses to start
         try:
             self.proc = subprocess.Popen(args, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                                         stderr=subprocess.PIPE, env=env)
+                                         stderr=self._err, env=env,
+                                         preexec_fn=die_with_parent)
         except OSError as exc:
+            self._err.close()
             raise FirmwareError(f"cannot run {self.binary}: {exc.strerror or exc}") from None
         first = self._line(START_TIMEOUT_S)
         if not first.startswith("PTY "):
+            try:
+                self.proc.wait(5)  # it refused: let it finish saying why
+            except subprocess.TimeoutExpired:
+                pass
+            why = first or self._said()
             self.stop()
-            raise FirmwareError(f"{self.binary} did not start: {first or 'no output'}")
+            raise FirmwareError(f"{self.binary} did not start: {why}")
         self.path = first.split(maxsplit=1)[1]
         self.fd = os.open(self.path, os.O_RDWR | os.O_NOCTTY)
         tty.setraw(self.fd)
+
+    def _said(self) -> str:
+        """The last line the simulator wrote on stderr (after it exited)."""
+        self._err.seek(0)
+        lines = self._err.read().decode("utf-8", "replace").strip().splitlines()
+        return lines[-1] if lines else "no output"
 
     def _line(self, timeout: float) -> str:
         """The next line the simulator prints on stdout ('' when none within timeout)."""
@@ -153,8 +169,9 @@ class FirmwareLine:
             except subprocess.TimeoutExpired:
                 self.proc.kill()
                 self.proc.wait()
-        for f in (self.proc.stdin, self.proc.stdout, self.proc.stderr):
+        for f in (self.proc.stdin, self.proc.stdout):
             f.close()
+        self._err.close()
 
 
 _STATUS = re.compile(r"(\w+)=(\S+)")
