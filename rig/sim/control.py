@@ -8,7 +8,8 @@
 
 Bad requests get a 4xx and ``{"error": "<one line>"}``: 400 for a bad body or fault (the
 message `--fault` would print), 404 for an unknown unit or path. With a ``token`` every
-request must carry ``Authorization: Bearer TOKEN`` (else 401), as `rig serve` asks; `rig sim`
+request must carry ``Authorization: Bearer TOKEN`` or ``?token=TOKEN`` (else 401), as
+`rig serve` asks; `rig sim`
 needs one to bind anything but loopback. ``GET /units`` also lists the simulated DMX
 widgets under ``"dmx"`` (their path, packets received and the 512 channel values).
 """
@@ -22,6 +23,7 @@ import threading
 from collections.abc import Sequence
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from typing import Any
+from urllib.parse import parse_qs, urlsplit
 
 from rig.sim.fault_spec import FIELDS, FaultSpecError, Injector
 from rig.sim.faults import Faults
@@ -77,19 +79,26 @@ class _Handler(BaseHTTPRequestHandler):
         self.end_headers()
         self.wfile.write(data)
 
+    @property
+    def route(self) -> str:
+        """The request's path without its query."""
+        return urlsplit(self.path).path
+
     def _authorized(self) -> bool:
         """True when no token is needed or the request carries it; else a 401 is sent."""
         token = self.server.owner.token
         if token is None:
             return True
         scheme, _, given = (self.headers.get("Authorization") or "").partition(" ")
-        if scheme.lower() == "bearer" and hmac.compare_digest(given.strip().encode(),
-                                                              token.encode()):
+        if scheme.lower() != "bearer":
+            given = parse_qs(urlsplit(self.path).query).get("token", [""])[0]
+        if given and hmac.compare_digest(given.strip().encode(), token.encode()):
             return True
         self.send_response(401)
         self.send_header("WWW-Authenticate", 'Bearer realm="rig sim"')
         data = json.dumps({"error": "needs the control token (Authorization: Bearer "
-                                    "TOKEN, as given to rig sim --token)"}).encode()
+                                    "TOKEN, or ?token=TOKEN, as given to rig sim --token)"}
+                          ).encode()
         self.send_header("Content-Type", "application/json")
         self.send_header("Content-Length", str(len(data)))
         self.end_headers()
@@ -99,7 +108,7 @@ class _Handler(BaseHTTPRequestHandler):
     def do_GET(self) -> None:
         if not self._authorized():
             return None
-        if self.path.rstrip("/") != "/units":
+        if self.route.rstrip("/") != "/units":
             return self._send(404, {"error": f"no such path '{self.path}' (GET /units)"})
         owner = self.server.owner
         try:
@@ -111,7 +120,7 @@ class _Handler(BaseHTTPRequestHandler):
     def do_POST(self) -> None:
         if not self._authorized():
             return None
-        parts = self.path.strip("/").split("/")
+        parts = self.route.strip("/").split("/")
         if len(parts) != 3 or parts[0] != "units" or parts[2] not in ("faults", "reconnect"):
             return self._send(404, {"error": f"no such path '{self.path}' (POST "
                                              "/units/ID/faults or /units/ID/reconnect)"})

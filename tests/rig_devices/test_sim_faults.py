@@ -319,7 +319,7 @@ def test_the_control_token_is_asked_of_every_request():
     srv = ControlServer(Injector({1: node}), "127.0.0.1", 0, token="s3cret").start()
     try:
         for headers in ({}, {"Authorization": "Bearer wrong"}, {"Authorization": "s3cret"}):
-            for method, path, body in (("GET", "/units", None),
+            for method, path, body in (("GET", "/units", None), ("GET", "/units?token=x", None),
                                        ("POST", "/units/1/faults", b'{"drop_replies": 3}')):
                 req = urllib.request.Request(srv.url + path, data=body, method=method,
                                              headers=headers)
@@ -332,6 +332,8 @@ def test_the_control_token_is_asked_of_every_request():
                                      method="POST", headers={"Authorization": "Bearer s3cret"})
         with urllib.request.urlopen(req, timeout=10) as r:
             assert r.status == 200 and json.load(r)["faults"]["drop_replies"] == 3
+        with urllib.request.urlopen(srv.url + "/units?token=s3cret", timeout=10) as r:
+            assert json.load(r)["units"]["1"]["faults"]["drop_replies"] == 3
     finally:
         srv.stop()
 
