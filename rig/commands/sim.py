@@ -253,7 +253,7 @@ def run(args: argparse.Namespace) -> int:
                 srv, told = start_listener(url, nodes, args, log)
                 servers.append(srv)
                 lines += told
-            widgets = [s for s in servers if hasattr(s, "universe")]
+            widgets = [s for s in servers if hasattr(s, "universe") and hasattr(s, "path")]
             if args.control and not hits:
                 srv, told = start_control(args.control, injector, args.token, widgets)
                 servers.append(srv)
