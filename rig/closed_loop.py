@@ -204,7 +204,7 @@ def closed_loop(cfg: Any, backends: tuple[str, ...], iterations: int = 5,
             rows, worst = _rows(sensors, wished, pred, z, ok, reads, gated, infeasible)
             its.append(Iteration(k, rows, settings, run.state.gains, run.state.ambient, left))
             if all(rw["met"] for rw in rows if rw["feasible"] and rw["measured"] is not None):
-                return _done(not infeasible, "every feasible wish with a sensor is met within "
+                return _done(True, "every feasible wish with a sensor is met within "
                              "its sensor's uncertainty", its, rows, infeasible, run)
             if worst >= best * 0.98 and k > 1:
                 return _done(False, "an iteration no longer improves the wishes", its, rows,
@@ -265,8 +265,8 @@ def _rows(sensors: tuple, wished: dict, pred: np.ndarray, z: np.ndarray, ok: np.
         m = float(z[i]) if good else None
         tol = 2.0 * s.uncertainty / math.sqrt(reads)
         met = m is not None and abs(m - w) <= tol * max(w, 1.0)
-        feasible = not any(t.endswith(f"the wish on '{s.target}' cannot be met")
-                           for t in infeasible)
+        feasible = met or not any(t.endswith(f"the wish on '{s.target}' cannot be met")
+                                  for t in infeasible)
         if m is not None and feasible:
             worst = max(worst, abs(m - w) / max(w, 1.0))
         rows.append({"target": s.target, "sensor": s.name, "wish": w,
@@ -321,6 +321,10 @@ def _infeasible(cfg: Any, state: GainState, planned: Any, H: np.ndarray, sensors
 def _done(success: bool, why: str, its: list[Iteration], rows: list[dict], infeasible: list,
           run: _Run) -> LoopResult:
     final = {rw["target"]: rw["measured"] for rw in rows}
+    # a wish the last plan gave up on but the sensor shows met is not called infeasible
+    infeasible = [t for t in infeasible if not any(
+        rw["met"] and f"the wish on '{rw['target']}' cannot" in t for rw in rows)]
+    success = success and not infeasible
     msg = why + (f" after {len(its)} iteration{'s' if len(its) > 1 else ''}" if its else "")
     if infeasible:
         msg += "; " + "; ".join(infeasible)

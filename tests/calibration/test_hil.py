@@ -123,6 +123,11 @@ def test_closed_loop_says_which_wishes_are_infeasible():
     assert any(s.startswith("'key' gives") and s.endswith("the wish on 'face' cannot be met")
                for s in res.infeasible), res.infeasible
     assert len(res.iterations) <= 5
+    # consistent: no row met and infeasible, no wish met at the end called infeasible
+    assert not [r for it in res.iterations for r in it.rows if r["met"] and not r["feasible"]]
+    last = {r["target"]: r["met"] for r in res.iterations[-1].rows}
+    assert not [s for s in res.infeasible for t, met in last.items()
+                if met and f"the wish on '{t}' cannot" in s]
 
 
 def test_a_dead_lamp_is_said_in_words(tmp_path):
