@@ -106,8 +106,10 @@ def measure(page, server: Server, args: argparse.Namespace) -> list[list[str]]:
         lat.append(page.evaluate(FADER_JS, 0.3 if k % 2 else 0.6))
         base.append(page.evaluate(BASE_JS))
     med, b = statistics.median(lat), statistics.median(base)
+    f0 = server.ok("GET", "/api/stats")["frames"]
     drag = page.evaluate(DRIVE_JS, [30, args.drag, 2.0])
     fps = drag["frames"] / drag["seconds"]
+    made = (server.ok("GET", "/api/stats")["frames"] - f0) / drag["seconds"]
     server.idle()
     before = server.ok("GET", "/api/stats")["buses"]["sim"]
     sweep = page.evaluate(DRIVE_JS, [30, args.sweep, 10.0])
@@ -122,6 +124,7 @@ def measure(page, server: Server, args: argparse.Namespace) -> list[list[str]]:
             ["baseline GET /api/state from the page, median [ms]", f"{b:.1f}", ""],
             ["  ratio fader / baseline", f"{med / b:.1f}", ""],
             [f"preview frames/s while dragging ({args.drag:g} s at 30/s)", f"{fps:.1f}", "≥ 5"],
+            ["  previews the server rendered per second meanwhile", f"{made:.1f}", ""],
             [f"sweep: events sent in {sweep['seconds']:.1f} s", str(sweep["sent"]), ""],
             ["  requests the server took / applies sent",
              f"{stats['asked'] - before['asked']} / {stats['applies'] - before['applies']}", ""],

@@ -4,7 +4,8 @@ Two worker threads follow the console's state version. For each new state one pr
 illuminance [lx] at every target (the live output and, in blind, the cue being edited);
 the other renders the preview through the chosen camera and the chosen grid's false-colour
 map, so a picture being made never holds up the lux of a newer state.
-While the state changes faster than :data:`DRAG_S` apart (a fader drag) the work is
+While the state changes faster than :data:`DRAG_S` apart (a fader drag; for the pictures
+also changes closer than a full picture takes to make) the work is
 coarse: the targets at no more than the "shadows" level, the preview at a quarter of the
 camera's resolution, at most one picture every :data:`FRAME_S` and at most half of the
 time on pictures (the targets and the rig first); once the drag has
@@ -88,11 +89,14 @@ class TwinView:
         self.frames = 0  # previews rendered (the benchmark's fps)
         self.view_started = 0.0  # when the last picture was started [s, monotonic]
         self.picture_s = 0.0  # [s] the last coarse picture took
+        self.full_s = 0.0  # [s] the last full picture took: changes closer are a drag too
         self.wakes = (threading.Event(), threading.Event())
         self.threads = (
-            threading.Thread(target=self._follow, args=(self.wakes[0], self.targets),
+            threading.Thread(target=self._follow, args=(self.wakes[0], self.targets,
+                                                         lambda: DRAG_S),
                              name="rig-serve twin lux", daemon=True),
-            threading.Thread(target=self._follow, args=(self.wakes[1], self.pictures),
+            threading.Thread(target=self._follow, args=(self.wakes[1], self.pictures,
+                                                         lambda: max(DRAG_S, self.full_s)),
                              name="rig-serve twin picture", daemon=True))
 
     def start(self) -> None:
@@ -107,12 +111,14 @@ class TwinView:
         self.stopping = True
         self.poke()
 
-    def _follow(self, wake: threading.Event, work: Callable[[Wanted, bool], None]) -> None:
-        """Do ``work`` for each newest state: coarse while it changes, once in full after."""
+    def _follow(self, wake: threading.Event, work: Callable[[Wanted, bool], None],
+                window: Callable[[], float]) -> None:
+        """Do ``work`` for each newest state: coarse while it changes (changes less than
+        ``window()`` [s] apart), once in full after."""
         seen = full = -1
         while not self.stopping:
             w = self.wanted()
-            drag_left = w.changed_at + DRAG_S - time.monotonic()
+            drag_left = w.changed_at + window() - time.monotonic()
             if w.version == seen and (full == w.version or drag_left > 0):
                 wake.wait(drag_left if drag_left > 0 else None)
                 wake.clear()
@@ -151,8 +157,11 @@ class TwinView:
             w = self.wanted()  # the newest state after the pause
         self.view_started = time.monotonic()
         self.picture(w, w.blind if w.blind is not None else w.scene, coarse)
+        took = time.monotonic() - self.view_started
         if coarse:
-            self.picture_s = time.monotonic() - self.view_started
+            self.picture_s = took
+        else:
+            self.full_s = took
         self.publish(self.view)
 
     def level(self, coarse: bool) -> str:
