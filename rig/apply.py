@@ -74,6 +74,7 @@ class ApplyResult:
     wire_s: float = 0.0  # [s] from the first request to the last (buses already open)
     stats: dict[str, WireStats] = field(default_factory=dict)
     requests: list[str] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)  # what the report can and cannot vouch for
 
     @property
     def failed(self) -> list[str]:
@@ -105,8 +106,9 @@ def lamp_targets(patch: RigPatch, scene: Scene, settings: dict[str, LampSetting]
         lp = patch.lamps.get(name)
         driven = set() if lp is None else {"level"} | (
             {"cone"} if lp.cone is not None or lp.zoom_deg is not None else set()) | (
-            {"doors"} if lp.doors is not None else set())
-        for key in ("level", "cone", "flaps", "doors"):
+            {"doors"} if lp.doors is not None else set()) | (
+            lp.fixture.drives & {"aim"} if lp.fixture is not None else set())
+        for key in ("level", "cone", "flaps", "doors", "aim"):
             if getattr(st, key) is not None and key not in driven \
                     and getattr(lamp, key) != getattr(before, key):
                 what = "is not patched to any device" if lp is None else \
@@ -236,7 +238,17 @@ def _execute(patch: RigPatch, scene: Scene, outcomes: dict[str, LampOutcome], op
         result.retries = retry.count
         result.elapsed_s = time.monotonic() - t0
         result.stats = {f"{u} ({k})": b.stats for (u, k), b in buses.items()}
+        result.notes = [dmx_note(u, b) for (u, k), b in buses.items() if k == "dmx"]
     return result
+
+
+def dmx_note(url: str, bus: Bus) -> str:
+    """What a DMX bus's report vouches for: DMX has no read-back."""
+    if parse_url(url.split(" [")[0]).scheme == "sim":
+        return (f"{url}: DMX has no read-back; 'device-reported' is what the simulated "
+                "receivers got")
+    return (f"{url}: DMX has no read-back; 'device-reported' is what was sent "
+            f"({bus.stats.requests} packets), not what the fixtures did")
 
 
 def _outcome(name: str, lp: LampPatch, cmd: dict[str, int], opt: Options) -> LampOutcome:
@@ -253,7 +265,7 @@ def _open_devices(patch: RigPatch, scene: Scene, names: list[str], opt: Options,
     for name in names:
         lp = patch.lamps[name]
         url = effective_url(lp, opt.backends)
-        key = (url, lp.kind)
+        key = _bus_key(lp, opt)
         if key not in buses:
             kw = {"line": lp.bus} if url.startswith("sim") else {}
             buses[key] = shared_bus(url, lp.kind, **kw) or open_bus(url, lp.kind, **kw)
@@ -264,16 +276,25 @@ def _open_devices(patch: RigPatch, scene: Scene, names: list[str], opt: Options,
     return devices
 
 
+def _bus_key(lp: LampPatch, opt: Options) -> tuple[str, str]:
+    """Which open bus a lamp uses: its effective URL and kind; the in-process sim keeps one
+    simulated universe per DMX line of the patch (sACN and Art-Net universes stay apart)."""
+    url = effective_url(lp, opt.backends)
+    if lp.kind == "dmx" and url.startswith("sim") and url != lp.bus:
+        return (f"{url} [{lp.bus}]", lp.kind)
+    return (url, lp.kind)
+
+
 def _seed_universe(patch: RigPatch, scene: Scene, opt: Options, key: tuple[str, str],
                    bus: Bus) -> None:
     """DMX has no read-back and a fresh universe is all zeros: every lamp patched on this
     universe starts from its configured state, so lamps outside the cue keep it."""
     for name, lp in patch.lamps.items():
-        if lp.kind == "dmx" and (effective_url(lp, opt.backends), "dmx") == key:
+        if lp.kind == "dmx" and _bus_key(lp, opt) == key:
             dev = DmxLamp(lp, bus)
             data = dev.channel_bytes(lp.device_values(scene.lamp(name)))
-            bus.stage(lp.dmx, data)
-            bus.commit(lp.dmx, len(data))
+            bus.stage(lp.first_channel, data)
+            bus.commit(lp.first_channel, len(data))
 
 
 @dataclass
@@ -631,10 +652,14 @@ def dry_run_requests(patch: RigPatch, targets: dict[str, tuple[LampPatch, Lamp]]
     for name, (lp, _) in targets.items():
         if lp.kind == "dmx":
             vals = DmxLamp.channel_bytes(_FakeDmx(lp), outcomes[name].commanded)
+            first = lp.first_channel
+            held = lp.fixture.held() if lp.fixture is not None else []
             dmx.setdefault(effective_url(lp, opt.backends), []).append(
-                f"ch {lp.dmx}..{lp.dmx + len(vals) - 1} = {list(vals)} ({name})")
+                f"ch {first}..{first + len(vals) - 1} = {list(vals)} ({name}"
+                + (f"; held at the profile's defaults: {', '.join(held)}" if held else "")
+                + ")")
     for url, parts in dmx.items():
-        out.append(f"{url}: Enttec label 6 send DMX, start code 0 + 512 channels: "
+        out.append(f"{url}: {_dmx_carrier(url)}, start code 0 + 512 channels: "
                    + "; ".join(parts) + "; other channels unchanged")
     for name, (lp, _) in targets.items():
         if lp.kind == "modbus":
@@ -642,6 +667,14 @@ def dry_run_requests(patch: RigPatch, targets: dict[str, tuple[LampPatch, Lamp]]
             out.append(f"{url} unit {lp.unit} ({name}): FC04 read input {status_at}.."
                        f"{n_in - 1} (poll until motion and fade end)")
     return out
+
+
+def _dmx_carrier(url: str) -> str:
+    """How a universe goes out on the bus at ``url`` (for the dry run)."""
+    scheme = parse_url(url).scheme
+    return {"sacn": "sACN E1.31 data packet (sequence, priority, CID per docs/rig.md)",
+            "artnet": "Art-Net 4 ArtDmx (sequence; ArtSync when sync=1)",
+            "sim": "in-process simulated universe"}.get(scheme, "Enttec label 6 send DMX")
 
 
 class _FakeDmx:
@@ -653,9 +686,11 @@ def describe_twin(values: dict[str, Any] | None) -> str:
     """Twin-unit values as text: level, cone_deg [°], doors_deg [°]."""
     if not values:
         return "-"
-    parts = [f"level {values['level']:.4f}"]
+    parts = [f"level {values['level']:.4f}"] if "level" in values else []
     if "cone_deg" in values:
         parts.append(f"cone {values['cone_deg']:.2f}°")
+    if "pan_deg" in values and "tilt_deg" in values:
+        parts.append(f"pan {values['pan_deg']:.2f}° tilt {values['tilt_deg']:.2f}°")
     if "doors_deg" in values:
         d = values["doors_deg"]
         parts.append("doors " + "/".join(f"{d[k]:.1f}" for k in ("x_min", "x_max", "y_min",
@@ -683,7 +718,9 @@ def setting_from_twin(lamp: Lamp, tw: dict[str, Any]) -> LampSetting:
         base = lamp.doors or Doors()
         doors = dataclasses.replace(base, **{k: math.radians(v)
                                              for k, v in tw["doors_deg"].items()})
-    return LampSetting(level=min(max(tw["level"], 0.0), 1.0), cone=cone, doors=doors)
+    aim = tuple(tw["aim"]) if "aim" in tw else None
+    return LampSetting(level=min(max(tw.get("level", lamp.level), 0.0), 1.0), cone=cone,
+                       doors=doors, aim=aim)
 
 
 def progress_stream() -> Any:

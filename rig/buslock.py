@@ -65,6 +65,8 @@ def bus_identity(url: str) -> str | None:
         except (OSError, UnicodeError):
             pass  # opening the bus will say what is wrong with it
         target = f"{host}:{port}"
+    elif u.scheme in ("sacn", "artnet"):  # one controller per universe and destination
+        target = f"{u.target}_u{u.options.get('universe', 1 if u.scheme == 'sacn' else 0)}"
     else:
         target = os.path.realpath(u.target)
     return u.scheme + "_" + re.sub(r"[^A-Za-z0-9.:-]+", "_", target).strip("_")

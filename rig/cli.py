@@ -25,6 +25,7 @@ COMMANDS: dict[str, str] = {
     "map": "rig.commands.map",
     "calibrate": "rig.commands.calibrate",
     "serve": "rig.commands.serve",
+    "fixtures": "rig.commands.fixtures",
 }
 
 

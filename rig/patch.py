@@ -18,13 +18,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from rig.devices import parse_url
 from rig.errors import ConfigError, LimitError
 from rig.regmap import load_regmap
 from rig.section import Section
 from twin.scene import Lamp
+
+if TYPE_CHECKING:
+    from rig.dmx_fixture import FixtureMap
 
 DOORS = ("x_min", "x_max", "y_min", "y_max")
 MOTORS = tuple(f"door_{d}" for d in DOORS) + ("cone",)
@@ -78,6 +81,7 @@ class LampPatch:
     cone: StepMap | None = None
     zoom_deg: tuple[float, float] | None = None
     file: str | None = None  # the config holding this patch, named by limit errors
+    fixture: FixtureMap | None = None  # an OFL profile's mode (rig.dmx_fixture)
 
     @property
     def level_full(self) -> int:
@@ -91,8 +95,15 @@ class LampPatch:
 
     @property
     def footprint(self) -> int:
-        """DMX channels the lamp occupies from its start channel."""
+        """DMX channels the lamp occupies from its first channel."""
+        if self.fixture is not None:
+            return self.fixture.span
         return self.width * (2 if self.zoom_deg else 1)
+
+    @property
+    def first_channel(self) -> int:
+        """The lamp's first DMX channel (a fixture ``part`` may start after ``dmx``)."""
+        return int(self.dmx) + (self.fixture.first if self.fixture is not None else 0)
 
     def device_values(self, lamp: Lamp) -> dict[str, int]:
         """Device units for the lamp state ``lamp`` (after its settings); checks limits.
@@ -105,6 +116,8 @@ class LampPatch:
         if not self.level_min - TOL <= lvl <= self.level_max + TOL:
             raise self._limit("level", f"{lvl:g} is outside the patched range "
                               f"{self.level_min:g}..{self.level_max:g}")
+        if self.fixture is not None:
+            return self.fixture.encode(lamp, self._limit)
         out["level"] = min(max(round(lvl * self.level_full), 0), self.level_full)
         if self.kind == "dmx":
             if self.zoom_deg:
@@ -143,7 +156,10 @@ class LampPatch:
         return int(min(max(round(s), m.min), m.max))
 
     def twin_values(self, dev: dict[str, int]) -> dict[str, Any]:
-        """Device units back to twin units: level [1], cone_deg [°], doors_deg [°]."""
+        """Device units back to twin units: level [1], cone_deg [°], doors_deg [°]; a
+        fixture also pan_deg, tilt_deg [°], aim and color (rig.dmx_fixture)."""
+        if self.fixture is not None:
+            return self.fixture.decode(dev)
         out: dict[str, Any] = {"level": dev["level"] / self.level_full}
         if self.kind == "dmx":
             if self.zoom_deg and "zoom" in dev:
@@ -194,8 +210,9 @@ def parse_rig_section(sec: Section, cfg: Any) -> RigPatch:
     lamps: dict[str, LampPatch] = {}
     units: dict[tuple[str, int], str] = {}
     channels: dict[str, list[tuple[int, int, str]]] = {}
+    scene_lamps = {lp.name: lp for lp in cfg.scene.lamps}
     for s in sec.tables("lamps", "[rig] lamp"):
-        lp = _parse_lamp(s, names)
+        lp = _parse_lamp(s, names, scene_lamps)
         if lp.lamp in lamps:
             raise s.error("lamp", f"lamp '{lp.lamp}' is patched twice")
         if lp.kind == "modbus":
@@ -203,7 +220,7 @@ def parse_rig_section(sec: Section, cfg: Any) -> RigPatch:
             if other != lp.lamp:
                 raise s.error("unit", f"unit {lp.unit} on '{lp.bus}' is already lamp '{other}'")
         else:
-            lo, hi = lp.dmx, lp.dmx + lp.footprint - 1
+            lo, hi = lp.first_channel, lp.first_channel + lp.footprint - 1
             for a, b, who in channels.get(lp.bus, []):
                 if lo <= b and a <= hi:
                     raise s.error("dmx", f"channels {lo}..{hi} overlap lamp '{who}' "
@@ -219,7 +236,7 @@ def parse_rig_section(sec: Section, cfg: Any) -> RigPatch:
                     sensors=sensors)
 
 
-def _parse_lamp(s: Section, names: set[str]) -> LampPatch:
+def _parse_lamp(s: Section, names: set[str], scene_lamps: dict[str, Lamp]) -> LampPatch:
     name = s.string("lamp")
     if name not in names:
         raise s.error("lamp", f"no lamp named '{name}' in the config")
@@ -248,12 +265,17 @@ def _parse_lamp(s: Section, names: set[str]) -> LampPatch:
         unit = s.integer("unit", lo=1, hi=247)
         doors = _step_map(s, "doors")
         cone = _step_map(s, "cone")
-        for key in ("bits", "zoom_deg"):
+        for key in ("bits", "zoom_deg", "fixture", "mode", "part", "park", "yoke"):
             if s.has(key):
                 raise s.error(key, "is a DMX key; this lamp is a Modbus node ('unit')")
         s.finish()
         return LampPatch(lamp=name, bus=bus, kind=kind, unit=unit, file=s.file, level_min=lmin,
                          level_max=lmax, doors=doors, cone=cone)
+    if s.has("fixture"):
+        return _parse_fixture_lamp(s, name, bus, lmin, lmax, scene_lamps[name])
+    for key in ("mode", "part", "park", "yoke"):
+        if s.has(key):
+            raise s.error(key, "needs a fixture profile ('fixture')")
     bits = s.integer("bits", 8)
     if bits not in (8, 16):
         raise s.error("bits", f"must be 8 or 16, got {bits}")
@@ -269,6 +291,59 @@ def _parse_lamp(s: Section, names: set[str]) -> LampPatch:
                    level_max=lmax, zoom_deg=zoom)
     if start + lp.footprint - 1 > 512:
         raise s.error("dmx", f"channels {start}..{start + lp.footprint - 1} run past 512")
+    s.finish()
+    return lp
+
+
+def _parse_fixture_lamp(s: Section, name: str, bus: str, lmin: float, lmax: float,
+                        lamp: Lamp) -> LampPatch:
+    """A DMX lamp patched with an OFL profile: ``fixture`` (path, relative to the config),
+    ``mode``, optional ``part`` (one channel of a multi-channel dimmer pack), ``park``
+    {channel: value} and ``yoke`` {axis, zero, pan_home_deg, tilt_home_deg}."""
+    from pathlib import Path
+
+    from rig.dmx_fixture import fixture_map
+    from rig.ofl import load_profile
+
+    for key in ("bits", "zoom_deg"):
+        if s.has(key):
+            raise s.error(key, "comes from the fixture profile; remove it")
+    rel = s.string("fixture")
+    path = Path(rel) if Path(rel).is_absolute() else Path(s.file).parent / rel
+    if not path.is_file():
+        raise s.error("fixture", f"no fixture profile at '{path}'")
+    try:
+        profile = load_profile(path)
+        mode = s.string("mode")
+        if mode not in profile.modes:
+            raise s.error("mode", f"'{mode}' is not a mode of {path.name} (modes: "
+                          + ", ".join(profile.modes) + ")")
+        part = s.string("part", None)
+        park = s.table("park", None, where=f"{s.where}: park")
+        park_d = {k: park.raw(k) for k in park.keys()} if park is not None else {}
+        y = s.table("yoke", None, where=f"{s.where}: yoke")
+        yk: dict[str, Any] = {}
+        if y is not None:
+            for k in ("axis", "zero"):
+                if y.has(k):
+                    yk[k] = y.vector(k, nonzero=True)
+            for k in ("pan_home_deg", "tilt_home_deg"):
+                if y.has(k):
+                    yk[k] = y.number(k)
+            y.finish()
+        fm = fixture_map(profile, mode, part, yk, park_d, lamp.aim, lamp.up, s.error)
+    except ConfigError as exc:
+        if exc.file == s.file:
+            raise
+        raise s.error("fixture", f"{path.name}: {exc.reason}" + (
+            f" ({exc.where})" if exc.where else "")) from None
+    start = s.integer("dmx", lo=1, hi=512)
+    lp = LampPatch(lamp=name, bus=bus, kind="dmx", dmx=start, bits=8, file=s.file,
+                   level_min=lmin, level_max=lmax, fixture=fm,
+                   zoom_deg=fm.zoom_range())
+    if lp.first_channel + lp.footprint - 1 > 512:
+        raise s.error("dmx", f"channels {lp.first_channel}..{lp.first_channel + lp.footprint - 1}"
+                      " run past 512")
     s.finish()
     return lp
 
@@ -331,8 +406,30 @@ def device_limits(cfg: Any) -> dict[str, dict[str, Any]]:
         if lp.zoom_deg is not None:
             d["cone_deg"] = lp.zoom_deg
             d["cone_step_deg"] = (lp.zoom_deg[1] - lp.zoom_deg[0]) / lp.level_full
+        if lp.fixture is not None:
+            d.update(_fixture_limits(lp.fixture))
         if lp.doors is not None:
             d["doors_deg"] = dict.fromkeys(DOORS, lp.doors.deg_range())
             d["doors_step_deg"] = 1.0 / abs(lp.doors.steps_per_deg)
         out[name] = d
     return out
+
+
+def _fixture_limits(fm: FixtureMap) -> dict[str, Any]:
+    """device_limits of a fixture lamp: level and cone steps from its slots' widths, and
+    for a moving light ``yoke`` (twin.yoke.Yoke, ranges in rad) with ``pan_step_deg``,
+    ``tilt_step_deg`` [°] per DMX value."""
+    d: dict[str, Any] = {}
+    for kind, key in (("Intensity", "level_step"), ("Zoom", "cone_step_deg"),
+                      ("Pan", "pan_step_deg"), ("Tilt", "tilt_step_deg")):
+        sl = fm.by_kind(kind)
+        if not sl:
+            continue
+        lo, hi = sl[0].range()
+        span = 1.0 if kind == "Intensity" else abs(sl[0].channel.angles[1]
+                                                   - sl[0].channel.angles[0])
+        d[key] = span / (hi - lo) / (2.0 if kind == "Zoom" else 1.0)
+    if not fm.by_kind("Intensity"):
+        d["level"] = None
+    d["yoke"] = fm.yoke
+    return d

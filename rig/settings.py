@@ -113,8 +113,12 @@ def parse_lamp_setting(s: Section, lamp: Lamp) -> LampSetting:
                   **vals}
         check_ordered(s, "doors_deg", merged, ("x", "y"))
         doors = replace(base, **{k: math.radians(v) for k, v in vals.items()})
+    aim = s.vector("aim", None, nonzero=True)  # a moving light's beam direction
+    if aim is not None:
+        n = math.sqrt(sum(a * a for a in aim))
+        aim = tuple(a / n for a in aim)
     s.finish()
-    return LampSetting(level=level, cone=cone, flaps=flaps, doors=doors)
+    return LampSetting(level=level, cone=cone, flaps=flaps, doors=doors, aim=aim)
 
 
 def settings_to_json(settings: Mapping[str, LampSetting]) -> dict[str, Any]:
@@ -133,5 +137,7 @@ def settings_to_json(settings: Mapping[str, LampSetting]) -> dict[str, Any]:
             d["doors_deg"] = {k: math.degrees(v)
                               for k, v in zip(DOOR_KEYS, st.doors.limits(), strict=True)
                               if abs(v) < math.pi}
+        if st.aim is not None:
+            d["aim"] = [float(a) for a in st.aim]
         lamps[name] = d
     return {"version": 1, "lamps": lamps}

@@ -129,13 +129,15 @@ class Target:
 class LampSetting:
     """What the rig can change on one lamp; None leaves a field as it is.
 
-    ``level`` [0..1], ``cone`` [rad], ``flaps`` [m], ``doors`` [rad].
+    ``level`` [0..1], ``cone`` [rad], ``flaps`` [m], ``doors`` [rad]; ``aim`` the beam
+    direction (unit) of a moving light (pan/tilt, :mod:`twin.yoke`).
     """
 
     level: float | None = None
     cone: float | None = None
     flaps: Flaps | None = None
     doors: Doors | None = None
+    aim: Vec3 | None = None
 
 
 @dataclass(frozen=True)
@@ -163,8 +165,8 @@ class Scene:
         for lamp in self.lamps:
             s = settings.get(lamp.name)
             if s is not None:
-                changes = {k: getattr(s, k) for k in ("level", "cone", "flaps", "doors")
-                           if getattr(s, k) is not None}
+                changes = {k: getattr(s, k) for k in ("level", "cone", "flaps", "doors",
+                                                      "aim") if getattr(s, k) is not None}
                 lamp = replace(lamp, **changes)
             lamps.append(lamp)
         return replace(self, lamps=tuple(lamps))

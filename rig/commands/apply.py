@@ -71,7 +71,7 @@ def outcome_table(res: ApplyResult) -> str:
 def result_json(res: ApplyResult) -> dict[str, Any]:
     return {"success": res.success, "message": res.message, "committed": res.committed,
             "retries": res.retries, "elapsed_s": round(res.elapsed_s, 4),
-            "requests": res.requests,
+            "requests": res.requests, "notes": res.notes,
             "lamps": {n: {"device": o.address, "phase": o.phase, "state": o.state,
                           "error": o.error, "commanded": o.commanded,
                           "commanded_twin": o.commanded_twin, "reported": o.reported,
@@ -86,6 +86,8 @@ def print_result(res: ApplyResult, as_json: bool) -> None:
         print("\n".join(res.requests))
     else:
         print(outcome_table(res))
+        for n in res.notes:
+            print(f"note: {n}")
         print(f"{res.message}; {res.retries} retries; {res.elapsed_s:.2f} s")
 
 

@@ -84,7 +84,7 @@ def run(args: argparse.Namespace) -> int:
             rows = [r + ["-" if measured.get(r[0]) is None else lux_text(measured[r[0]])]
                     for r in rows]
         print(table(head, rows))
-        for n in notes:
+        for n in res.notes + notes:
             print(f"note: {n}")
         print(f"{res.message}; {res.retries} retries; {res.elapsed_s:.2f} s")
     if not res.success:

@@ -5,6 +5,8 @@ URL's scheme in :data:`BACKENDS` and imported only when used.
     modbus-tcp:127.0.0.1:5020[?timeout=0.5]              Modbus TCP
     dmx:/dev/ttyUSB1[?refresh=1.0]                        DMX512 via an Enttec DMX USB Pro
     sim[?speed=1]                                         the in-process simulated rig
+    sacn:127.0.0.1[:5568]?universe=1&priority=100         sACN (E1.31) unicast; "multicast"
+    artnet:127.0.0.1[:6454]?universe=0[&sync=1]           Art-Net 4 ArtDmx (15-bit address)
 """
 
 from __future__ import annotations
@@ -25,6 +27,8 @@ BACKENDS: dict[str, dict[str, str]] = {
     "modbus-tcp": {"modbus": "rig.devices.modbus:ModbusTcpBus"},
     "dmx": {"dmx": "rig.devices.dmx:EnttecDmxBus"},
     "sim": {"modbus": "rig.devices.sim:SimModbusBus", "dmx": "rig.devices.sim:SimDmxBus"},
+    "sacn": {"dmx": "rig.devices.netdmx:SacnBus"},
+    "artnet": {"dmx": "rig.devices.netdmx:ArtnetBus"},
 }
 
 #: query options each scheme accepts, with their types
@@ -33,6 +37,16 @@ OPTIONS: dict[str, dict[str, type]] = {
     "modbus-tcp": {"timeout": float},
     "dmx": {"refresh": float},
     "sim": {"speed": float},
+    "sacn": {"universe": int, "priority": int, "preview": int, "name": str, "rate": float,
+             "keepalive": float},
+    "artnet": {"universe": int, "sync": int, "rate": float, "keepalive": float},
+}
+#: integer options of the network DMX buses, with their ranges (0 allowed where it means
+#: something: Art-Net Port-Address 0, sACN priority 0, switches off)
+RANGES: dict[str, dict[str, tuple[float, float]]] = {
+    "sacn": {"universe": (1, 63999), "priority": (0, 200), "preview": (0, 1),
+             "rate": (0, 44), "keepalive": (0, 60)},
+    "artnet": {"universe": (0, 32767), "sync": (0, 1), "rate": (0, 44), "keepalive": (0, 60)},
 }
 
 
@@ -43,7 +57,7 @@ class BusUrl:
     text: str
     scheme: str
     target: str
-    options: dict[str, float | int] = field(default_factory=dict)
+    options: dict[str, float | int | str] = field(default_factory=dict)
 
     def kinds(self) -> tuple[str, ...]:
         """What this bus can carry: "modbus", "dmx" or both (sim)."""
@@ -67,7 +81,7 @@ def parse_url(text: str) -> BusUrl:
     target, _, query = rest.partition("?")
     if scheme == "sim" and rest.startswith("?"):
         target, query = "", rest[1:]
-    opts: dict[str, float | int] = {}
+    opts: dict[str, float | int | str] = {}
     for k, v in parse_qsl(query, keep_blank_values=True):
         typ = OPTIONS[scheme].get(k)
         if typ is None:
@@ -77,7 +91,10 @@ def parse_url(text: str) -> BusUrl:
             opts[k] = typ(v)
         except ValueError:
             raise ValueError(f"option '{k}' must be a {typ.__name__}, got '{v}'") from None
-        if opts[k] <= 0:
+        rng = RANGES.get(scheme, {}).get(k)
+        if rng is not None and not rng[0] <= opts[k] <= rng[1]:
+            raise ValueError(f"option '{k}' must be in {rng[0]:g}..{rng[1]:g}, got '{v}'")
+        if typ is not str and opts[k] <= 0 and (rng is None or k in ("rate", "keepalive")):
             raise ValueError(f"option '{k}' must be > 0, got '{v}'")
     if scheme in ("modbus-rtu", "dmx") and not target:
         raise ValueError(f"{scheme} needs a serial port, e.g. '{scheme}:/dev/ttyUSB0'")
@@ -85,7 +102,19 @@ def parse_url(text: str) -> BusUrl:
         host, _, port = target.rpartition(":")
         if not host or not port.isdigit() or not 0 < int(port) < 65536:
             raise ValueError("modbus-tcp needs host:port, e.g. 'modbus-tcp:127.0.0.1:5020'")
+    if scheme in ("sacn", "artnet"):
+        _check_net_target(scheme, target)
     return BusUrl(text=text, scheme=scheme, target=target, options=opts)
+
+
+def _check_net_target(scheme: str, target: str) -> None:
+    host, sep, port = target.rpartition(":")
+    if not sep:
+        host, port = target, ""
+    if not host or (sep and (not port.isdigit() or not 0 < int(port) < 65536)):
+        raise ValueError(f"{scheme} needs a host[:port]"
+                         + (" or 'multicast'" if scheme == "sacn" else "")
+                         + f", e.g. '{scheme}:127.0.0.1?universe=1'")
 
 
 def bus_class(url: BusUrl, kind: str) -> type:

@@ -110,7 +110,7 @@ class DmxLamp:
 
     def __init__(self, patch: LampPatch, bus: DmxBus) -> None:
         self.patch, self.bus, self.name = patch, bus, patch.lamp
-        self.start, self.count = int(patch.dmx), patch.footprint
+        self.start, self.count = patch.first_channel, patch.footprint
         self.commit_seq = 0
         self.faults: tuple[str, ...] = ()
         self._values: dict[str, int] = {}
@@ -122,6 +122,8 @@ class DmxLamp:
         pass
 
     def channel_bytes(self, values: dict[str, int]) -> bytes:
+        if self.patch.fixture is not None:
+            return self.patch.fixture.data(values)
         out = b""
         for key in ("level", "zoom"):
             if key in values:
@@ -142,6 +144,10 @@ class DmxLamp:
     def poll(self) -> Poll:
         """The values being sent (DMX has no read-back)."""
         raw = self.bus.sent(self.start, self.count)
+        if self.patch.fixture is not None:
+            values = self.patch.fixture.values(raw)
+            return Poll(values=values, targets=dict(values), commit_seq=self.commit_seq,
+                        busy=False)
         w = self.patch.width
         vals = [int.from_bytes(raw[i:i + w], "big") for i in range(0, len(raw), w)]
         values = dict(zip(("level", "zoom"), vals, strict=False))

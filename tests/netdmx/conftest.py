@@ -1,0 +1,87 @@
+"""A config with OFL fixtures on sACN and Art-Net to loopback ports chosen per test."""
+
+from __future__ import annotations
+
+import shutil
+import socket
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from rig.config import load_config
+
+OFL = Path(__file__).resolve().parents[2] / "configs" / "fixtures" / "ofl"
+
+
+def free_udp_port() -> int:
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
+
+
+def write_config(tmp: Path, sacn_bus: str, artnet_bus: str, extra: str = "") -> Path:
+    (tmp / "ofl").mkdir(exist_ok=True)
+    for f in OFL.glob("*.json"):
+        shutil.copy(f, tmp / "ofl" / f.name)
+    text = textwrap.dedent(f"""
+    [[lamps]]
+    name = "wash"
+    position = [0.0, 0.0, 4.0]
+    aim = [0.0, 0.0, -1.0]
+    intensity_cd = 9000.0
+    beam_deg = 20.0
+    cone_deg = 31.5
+    color = [1.0, 0.5, 0.25]
+    level = 0.5
+
+    [[lamps]]
+    name = "fresnel"
+    position = [-2.0, -2.0, 3.0]
+    aim_at = [0.0, 0.0, 1.5]
+    intensity_cd = 5000.0
+    concentration = 5.0
+    color = [1.0, 0.5, 0.25]
+    level = 0.5
+
+    [[targets]]
+    name = "face"
+    position = [0.0, 0.0, 1.6]
+    normal = [0.0, 0.0, 1.0]
+    lux = 500.0
+
+    [rig]
+    retries = 0
+
+    [[rig.lamps]]
+    lamp = "wash"
+    bus = "{sacn_bus}"
+    dmx = 1
+    fixture = "ofl/robe-robin-ledwash-600.json"
+    mode = "3rd"
+    yoke = {{ axis = [0.0, 0.0, -1.0], zero = [1.0, 0.0, 0.0] }}
+
+    [[rig.lamps]]
+    lamp = "fresnel"
+    bus = "{artnet_bus}"
+    dmx = 1
+    fixture = "ofl/arri-l7-c.json"
+    mode = "P04: RGBW 8bit"
+    """) + extra
+    path = tmp / "rig.toml"
+    path.write_text(text)
+    return path
+
+
+@pytest.fixture
+def ports() -> tuple[int, int]:
+    return free_udp_port(), free_udp_port()
+
+
+@pytest.fixture
+def net_cfg(tmp_path, ports):
+    sp, ap = ports
+    return load_config(write_config(tmp_path, f"sacn:127.0.0.1:{sp}?universe=7&priority=150",
+                                    f"artnet:127.0.0.1:{ap}?universe=0"))
