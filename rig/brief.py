@@ -27,7 +27,7 @@ from twin.plan.brief import (
 
 #: wish keys a [[targets]] table may carry (registered in rig.config.EXTRA_TARGET_KEYS)
 TARGET_KEYS = ("lux_min", "lux_max", "measure", "weight", "hard")
-MOVABLE = ("level", "cone", "doors", "flaps")
+MOVABLE = ("level", "cone", "doors", "flaps", "aim")
 MEASURES = ("normal", "cylindrical")
 #: device limits when neither the [rig] patch nor the brief gives them
 DEFAULT_DOORS_DEG = ((-90.0, 0.0), (0.0, 90.0), (-90.0, 0.0), (0.0, 90.0))
@@ -240,8 +240,14 @@ def _freedom(lp: Any, sub: Section | None, move_default: list[str], limits: dict
     elif t.has("flaps"):
         raise t.error("flaps", "flap ranges need \"flaps\" in 'move'")
     watts = t.number("watts", 1.0, lo=0.0)
+    yoke = limits.get("yoke") if "aim" in move else None
+    if "aim" in move and yoke is None:
+        raise t.error("move", "\"aim\" needs a moving light: a lamp patched with a fixture "
+                      "profile that has Pan and Tilt")
     t.finish()
     return LampFreedom(lamp=lp.name, level=level if "level" in move else None, cone=cone,
                        doors=doors, flaps=flaps, level_step=level_step, cone_step=cone_step,
-                       door_step=door_step, flap_step=flap_step, watts=watts)
+                       door_step=door_step, flap_step=flap_step, watts=watts, aim=yoke,
+                       pan_step=math.radians(float(limits.get("pan_step_deg") or 0.0)),
+                       tilt_step=math.radians(float(limits.get("tilt_step_deg") or 0.0)))
 

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
 Measure = Literal["normal", "cylindrical"]
 Range = tuple[float, float]
@@ -118,6 +118,9 @@ class LampFreedom:
     door_step: float = 0.0
     flap_step: float = 0.0
     watts: float = 1.0
+    aim: Any = None  # a moving light's twin.yoke.Yoke: pan and tilt are knobs
+    pan_step: float = 0.0  # [rad]
+    tilt_step: float = 0.0  # [rad]
 
 
 @dataclass(frozen=True)

@@ -36,9 +36,11 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.optimize import minimize
 
+from twin import yoke as yk
 from twin.blas import one_blas_thread
 from twin.fidelity import LEVELS, SetGeometry, predict_at_fidelity
 from twin.geometry import Mesh, empty
+from twin.plan.aim import aimed_column, iso_view
 from twin.plan.brief import DOOR_FIELDS, FLAP_FIELDS, Brief
 from twin.plan.matrix import (
     Probes,
@@ -79,6 +81,7 @@ class Knob:
     hi: float
     step: float
     now: float
+    yoke: object = None  # pan/tilt knobs: the lamp's twin.yoke.Yoke
 
     @property
     def open_end(self) -> float:
@@ -92,6 +95,11 @@ def knobs_of(scene: Scene, brief: Brief) -> list[Knob]:
         fr = brief.freedom(lp.name)
         if fr is None:
             continue
+        if fr.aim is not None:
+            y = fr.aim
+            pt = yk.angles(y, lp.aim) or (y.pan_home, y.tilt_home)
+            out.append(Knob(li, "pan", 0, *y.pan_range, fr.pan_step, pt[0], y))
+            out.append(Knob(li, "tilt", 0, *y.tilt_range, fr.tilt_step, pt[1], y))
         if fr.cone is not None:
             now = lp.cone if lp.cone is not None else fr.cone[1]
             out.append(Knob(li, "cone", 0, *fr.cone, fr.cone_step, now))
@@ -110,9 +118,13 @@ def with_knobs(lamp: Lamp, knobs: list[Knob], values: np.ndarray, soften: float 
     doors = list((lamp.doors or Doors()).limits())
     flaps = list((lamp.flaps or Flaps()).limits())
     moved = set()
+    pan_tilt: dict[str, float] = {}
     for k, v in zip(knobs, values, strict=True):
         moved.add(k.field)
-        if k.field == "cone":
+        if k.field in ("pan", "tilt"):
+            pan_tilt[k.field] = float(v)
+            y = k.yoke
+        elif k.field == "cone":
             ch["cone"] = float(v)
         elif k.field == "doors":
             doors[k.index] = float(v)
@@ -125,6 +137,8 @@ def with_knobs(lamp: Lamp, knobs: list[Knob], values: np.ndarray, soften: float 
         ch["doors"] = Doors(*doors, soft=max(soft, soften))
     if "flaps" in moved:
         ch["flaps"] = Flaps(*flaps, soft_m=lamp.flaps.soft_m if lamp.flaps else 0.0)
+    if pan_tilt:
+        ch["aim"] = tuple(float(a) for a in yk.aim(y, pan_tilt["pan"], pan_tilt["tilt"]))
     return replace(lamp, **ch) if ch else lamp
 
 
@@ -155,18 +169,22 @@ class Problem:
         for k, kn in enumerate(self.knobs):
             self.by_lamp.setdefault(kn.lamp, []).append(k)
         self.theta0 = np.array([min(max(k.now, k.lo), k.hi) for k in self.knobs])
-        self.moving = list(self.by_lamp)
+        self.aiming = {i: iso_view(lamps[i], self.probes) for i, ks in self.by_lamp.items()
+                       if any(self.knobs[k].field == "pan" for k in ks)}
+        self.moving = [i for i in self.by_lamp if i not in self.aiming]
         views = lamp_views([lamps[i] for i in self.moving],
                            [{self.knobs[k].field for k in self.by_lamp[i]} for i in self.moving],
                            self.probes)
         #: knob indices in the stack's order (lamp by lamp)
-        self.order = np.array([k for i in self.moving for k in self.by_lamp[i]], int)
+        self.order = np.array([k for i in self.by_lamp if i not in self.aiming
+                               for k in self.by_lamp[i]], int)
         self.in_order = bool(np.array_equal(self.order, np.arange(len(self.knobs))))
         self.knob_lamp = np.array([k.lamp for k in self.knobs], int)
         self.stack = (ShapeStack([(lamps[i], [self.knobs[k] for k in self.by_lamp[i]], v)
                                   for i, v in zip(self.moving, views, strict=True)])
                       if self.moving else None)
         fixed = [i for i in range(len(lamps)) if i not in self.by_lamp]
+        self.in_order = self.in_order and not self.aiming
         cols = contribution_matrix([lamps[i] for i in fixed], self.probes)
         self.fixed_cols = {i: cols[:, j] for j, i in enumerate(fixed)}
         self.mult = np.where(self.rows.hard, HARD_WEIGHT, 1.0)
@@ -189,13 +207,25 @@ class Problem:
         A = np.empty((self.probes.n, len(self.scene.lamps)))
         for i, c in self.fixed_cols.items():
             A[:, i] = c
-        if self.stack is None:
-            return A, None
-        in_order = self.in_order
-        cols, dA = self.stack.columns(theta if in_order else theta[self.order], soften, grad)
-        A[:, self.moving] = cols
-        if dA is not None and not in_order:
-            dA = dA[:, np.argsort(self.order)]
+        dA = np.zeros((self.probes.n, len(self.knobs))) if grad else None
+        if self.stack is not None:
+            in_order = self.in_order
+            cols, dS = self.stack.columns(theta if in_order else theta[self.order], soften,
+                                          grad)
+            A[:, self.moving] = cols
+            if dS is not None:
+                dA[:, self.order] = dS
+        for i, (base, u) in self.aiming.items():
+            ks = {self.knobs[k].field: k for k in self.by_lamp[i]}
+            lamp = self.scene.lamps[i]
+            cone = float(theta[ks["cone"]]) if "cone" in ks else lamp.cone
+            soft = max(lamp.cone_soft, soften) if "cone" in ks else lamp.cone_soft
+            A[:, i], d = aimed_column(lamp, base, u, self.knobs[ks["pan"]].yoke,
+                                      float(theta[ks["pan"]]), float(theta[ks["tilt"]]),
+                                      cone, soft, grad)
+            if grad:
+                for f, k in ks.items():
+                    dA[:, k] = d[f]
         return A, dA
 
     def solve_outputs(self, A: np.ndarray, exact: bool,
@@ -483,11 +513,13 @@ def _settings(scene: Scene, brief: Brief, lamps: list[Lamp], o: np.ndarray,
                                np.array([hi]), mode)[0])
             o_snap[i] = float(lp.dimmer.output(level))
         moves = fr is not None and fr.cone is not None
+        aims = fr is not None and fr.aim is not None
         geo_d = fr is not None and fr.doors is not None and any(r is not None for r in fr.doors)
         geo_f = fr is not None and fr.flaps is not None and any(r is not None for r in fr.flaps)
         settings[lp.name] = LampSetting(level=level, cone=lp.cone if moves else None,
                                         doors=lp.doors if geo_d else None,
-                                        flaps=lp.flaps if geo_f else None)
+                                        flaps=lp.flaps if geo_f else None,
+                                        aim=lp.aim if aims else None)
     return settings, o_snap
 
 
