@@ -1,5 +1,8 @@
 """Serve the simulated rig of a config for outside tools until interrupted.
 
+`--listen sacn:127.0.0.1` and `--listen artnet:127.0.0.1` (`HOST:PORT`; port 0: any free
+port) receive network DMX for the fixture lamps patched on those universes (rig/sim/
+netdmx.py: pan/tilt slew, zoom travel) and print a `RECV` line per change of a universe.
 `--listen modbus-tcp:127.0.0.1:5020` serves every Modbus lamp node of the [rig] patch over
 Modbus TCP (port 0: any free port, printed); `--listen modbus-rtu:pty` on a pseudo-terminal
 (its path is printed as `PTY /dev/pts/N`); `--listen dmx:pty` opens a simulated DMX widget
@@ -37,7 +40,8 @@ if TYPE_CHECKING:
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("config", help="rig config (TOML) with a [rig] patch")
     p.add_argument("--listen", action="append", required=True, metavar="URL",
-                   help="modbus-tcp:HOST:PORT, modbus-rtu:pty or dmx:pty (repeatable)")
+                   help="modbus-tcp:HOST:PORT, modbus-rtu:pty, dmx:pty, sacn:HOST[:PORT] or "
+                        "artnet:HOST[:PORT] (repeatable)")
     p.add_argument("--allow-remote", action="store_true",
                    help="allow a modbus-tcp host that is not loopback (reachable from the "
                         "network)")
@@ -184,12 +188,41 @@ def start_tcp(url: str, nodes: dict, allow_remote: bool, log: Any = None
     return srv, [f"TCP {srv.url} units {sorted(nodes)}"]
 
 
-def start_listener(url: str, nodes: dict, args: argparse.Namespace, log: Any = None
-                   ) -> tuple[Any, list[str]]:
+def start_net_dmx(url: str, cfg: Config, args: argparse.Namespace) -> tuple[Any, list[str]]:
+    """A started sACN / Art-Net receiver for ``url`` (loopback unless --allow-remote)."""
+    import ipaddress
+
+    from rig.sim.netdmx import receivers_for
+
+    host = url.partition(":")[2].rpartition(":")[0] or url.partition(":")[2]
+    try:
+        loop = ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        raise ConfigError(f"'{host}' is not an IPv4 address", where="--listen",
+                          key=url) from None
+    if not loop and not args.allow_remote:
+        raise ConfigError(f"'{host}' is not a loopback address; pass --allow-remote to "
+                          "receive from the network", where="--listen", key=url)
+
+    def say(text: str) -> None:
+        print(text, flush=True)
+
+    try:
+        srv = receivers_for(url, list(rig_patch(cfg).lamps.values()), args.speed, say)
+    except (OSError, ValueError) as exc:
+        raise ConfigError(f"cannot listen: {getattr(exc, 'strerror', None) or exc}",
+                          where="--listen", key=url) from None
+    return srv, [f"{srv.scheme.upper()} {srv.url} universes {sorted(srv.universes)}"]
+
+
+def start_listener(url: str, nodes: dict, args: argparse.Namespace, log: Any = None,
+                   cfg: Config | None = None) -> tuple[Any, list[str]]:
     """A started simulator for one --listen URL and the lines that tell where it is."""
     scheme, _, rest = url.partition(":")
     if scheme == "modbus-tcp":
         return start_tcp(url, nodes, args.allow_remote, log)
+    if scheme in ("sacn", "artnet") and cfg is not None:
+        return start_net_dmx(url, cfg, args)
     try:
         if scheme == "modbus-rtu" and rest == "pty":
             from rig.sim.rtu import PtyRtuServer
@@ -204,7 +237,8 @@ def start_listener(url: str, nodes: dict, args: argparse.Namespace, log: Any = N
     except OSError as exc:
         raise ConfigError(f"cannot open a pseudo-terminal: {exc.strerror or exc}",
                           where="--listen", key=url) from None
-    raise ConfigError("must be modbus-tcp:HOST:PORT, modbus-rtu:pty or dmx:pty",
+    raise ConfigError("must be modbus-tcp:HOST:PORT, modbus-rtu:pty or dmx:pty (or "
+                      "sacn:HOST[:PORT], artnet:HOST[:PORT])",
                       where="--listen", key=url)
 
 
@@ -250,7 +284,7 @@ def run(args: argparse.Namespace) -> int:
             for url in args.listen:
                 if hits:
                     break
-                srv, told = start_listener(url, nodes, args, log)
+                srv, told = start_listener(url, nodes, args, log, cfg)
                 servers.append(srv)
                 lines += told
             widgets = [s for s in servers if hasattr(s, "universe") and hasattr(s, "path")]

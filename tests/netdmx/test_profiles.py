@@ -4,8 +4,6 @@ layouts read off the JSON by hand) and broken copies (one-line errors)."""
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
 import pytest
 
@@ -57,19 +55,19 @@ def test_bad_profiles_one_line(tmp_path, edit, match):
     assert str(f) in str(ei.value) and "\n" not in str(ei.value)
 
 
-def test_fixtures_import_cli(tmp_path):
-    ok = subprocess.run([sys.executable, "-m", "rig.cli", "fixtures", "import", str(OFL)],
-                        capture_output=True, text=True, timeout=120)
-    assert ok.returncode == 0, ok.stderr
-    assert "Pan (Pan → pan_deg 0..450°, 16-bit)" in ok.stdout
-    assert "Zoom (Zoom → cone_deg 15..63°" in ok.stdout
-    assert "Shutter / Strobe (ShutterStrobe/EffectSpeed: held at its default 255)" in ok.stdout
-    assert "4 profile(s) read, 0 bad" in ok.stderr
+def test_fixtures_import_cli(tmp_path, capsys):
+    from rig.cli import main
+
+    assert main(["fixtures", "import", str(OFL)]) == 0
+    ok = capsys.readouterr()
+    assert "Pan (Pan → pan_deg 0..450°, 16-bit)" in ok.out
+    assert "Zoom (Zoom → cone_deg 15..63°" in ok.out
+    assert "Shutter / Strobe (ShutterStrobe/EffectSpeed: held at its default 255)" in ok.out
+    assert "4 profile(s) read, 0 bad" in ok.err
     (tmp_path / "x.json").write_text("{not json")
-    bad = subprocess.run([sys.executable, "-m", "rig.cli", "fixtures", "import",
-                          str(tmp_path)], capture_output=True, text=True, timeout=120)
-    assert bad.returncode == 2 and "Traceback" not in bad.stderr
-    assert "x.json: is not JSON" in bad.stderr
+    assert main(["fixtures", "import", str(tmp_path)]) == 2
+    bad = capsys.readouterr()
+    assert "Traceback" not in bad.err and "x.json: is not JSON" in bad.err
 
 
 def test_patch_errors_name_file_lamp_and_key(tmp_path):
