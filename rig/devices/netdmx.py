@@ -31,9 +31,11 @@ DMX has no read-back: what these buses can vouch for is what they sent.
 
 from __future__ import annotations
 
+import re
 import socket
 import threading
 import time
+from pathlib import Path
 
 from rig.devices import BusUrl, artnet, e131
 from rig.devices.base import DmxBus
@@ -174,7 +176,11 @@ class SacnBus(NetDmxBus):
 
 
 class ArtnetBus(NetDmxBus):
-    """An Art-Net 4 output of one universe: ``artnet:HOST[:PORT]?universe=PORT_ADDRESS``."""
+    """An Art-Net 4 output of one universe: ``artnet:HOST[:PORT]?universe=PORT_ADDRESS``.
+
+    Art-Net has no stream termination, and a node drops an ArtDmx whose sequence is behind
+    the last it saw: the sequence therefore carries on from run to run (kept in the state
+    directory, ``$LAMPRIG_STATE_DIR``, one small file per destination and Port-Address)."""
 
     default_port = artnet.PORT
     keepalive_s = 2.0
@@ -182,6 +188,28 @@ class ArtnetBus(NetDmxBus):
     def __init__(self, url: BusUrl) -> None:
         self.sync = bool(url.options.get("sync", 0))
         super().__init__(url)
+        self.sequence = self._load_sequence()
+
+    def _seq_file(self) -> Path:
+        from rig.journal import state_dir
+
+        key = re.sub(r"[^A-Za-z0-9.-]+", "_", f"{self.host}_{self.port}_{self.universe}")
+        return state_dir() / f"artnet-seq-{key}"
+
+    def _load_sequence(self) -> int:
+        try:
+            return int(self._seq_file().read_text().strip()) % 256
+        except (OSError, ValueError):
+            return 0
+
+    def close(self) -> None:
+        super().close()
+        try:
+            f = self._seq_file()
+            f.parent.mkdir(parents=True, exist_ok=True)
+            f.write_text(str(self.sequence))
+        except OSError:
+            pass  # the next run starts at 1; a node may then drop up to 128 frames
 
     def setup_socket(self) -> None:
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_BROADCAST, 1)

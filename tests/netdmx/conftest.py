@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 
 from rig.config import load_config
+from rig.devices.sim import reset_sim
 
 OFL = Path(__file__).resolve().parents[2] / "configs" / "fixtures" / "ofl"
 
@@ -85,3 +86,13 @@ def net_cfg(tmp_path, ports):
     sp, ap = ports
     return load_config(write_config(tmp_path, f"sacn:127.0.0.1:{sp}?universe=7&priority=150",
                                     f"artnet:127.0.0.1:{ap}?universe=0"))
+
+
+@pytest.fixture(autouse=True)
+def _private_state(tmp_path, monkeypatch):
+    """Journals, locks and the Art-Net sequence files of these tests stay in tmp_path."""
+    monkeypatch.setenv("LAMPRIG_STATE_DIR", str(tmp_path / "state"))
+    monkeypatch.setenv("LAMPRIG_LOCK_DIR", str(tmp_path / "locks"))
+    reset_sim()
+    yield
+    reset_sim()

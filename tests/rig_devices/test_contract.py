@@ -1,5 +1,6 @@
 """One contract, every backend: the same cue over the in-process sim, Modbus RTU on a pty,
-Modbus TCP (our simulator's server), and DMX through a simulated Enttec widget on a pty.
+Modbus TCP (our simulator's server), DMX through a simulated Enttec widget on a pty, and
+DMX over sACN and Art-Net to loopback, received by the sacn and stupidArtnet libraries.
 
 Each test checks what the *receiving* side holds (simulated node registers, the widget's
 universe) against hand-derived device values, not only what the controller believes."""
@@ -15,7 +16,7 @@ from rig.errors import LimitError
 from tests.rig_devices.conftest import SPEED
 from tests.rig_devices.helpers import CUE_DMX, CUE_NODES, EXPECT_DMX, EXPECT_NODES, apply_cue
 
-BACKENDS = ["sim", "modbus-rtu", "modbus-tcp", "sim-dmx", "dmx"]
+BACKENDS = ["sim", "modbus-rtu", "modbus-tcp", "sim-dmx", "dmx", "sacn", "artnet"]
 
 
 class Rig:
@@ -49,6 +50,8 @@ def rig(request, write_config, nodes):
         cfg = write_config("sim", kind="dmx")
         yield Rig(cfg, "dmx", lambda: SIM_UNIVERSES["sim"].channels,
                   lambda: SIM_UNIVERSES["sim"].frames if "sim" in SIM_UNIVERSES else 0)
+    elif name in ("sacn", "artnet"):
+        yield from _net_rig(name, write_config)
     else:
         w = request.getfixturevalue("widget")
         cfg = write_config(f"dmx:{w.path}", kind="dmx")
@@ -57,6 +60,51 @@ def rig(request, write_config, nodes):
             time.sleep(0.1)  # let the widget thread parse the frame flushed at commit
             return w.universe
         yield Rig(cfg, "dmx", universe, lambda: w.packets + w.bad)
+
+
+class _Heard:
+    """What an independent receiver library heard: the last universe and a packet count."""
+
+    def __init__(self) -> None:
+        self.data, self.n, self.seen = bytearray(512), 0, 0
+
+    def take(self, data) -> None:
+        self.data = bytearray(data) + bytearray(512 - len(data))
+        self.n += 1
+
+    def read(self) -> bytearray:
+        """The universe once the packets after the last read have arrived and stopped."""
+        deadline = time.monotonic() + 20.0
+        while self.n == self.seen and time.monotonic() < deadline:
+            time.sleep(0.02)
+        last = -1
+        while last != self.n and time.monotonic() < deadline:
+            last = self.n
+            time.sleep(0.3)
+        self.seen = self.n
+        return self.data
+
+
+def _net_rig(name: str, write_config):
+    from tests.netdmx.conftest import free_udp_port
+
+    port, heard = free_udp_port(), _Heard()
+    if name == "sacn":
+        sacn = pytest.importorskip("sacn")
+        rx = sacn.sACNreceiver(bind_address="127.0.0.1", bind_port=port)
+        rx.register_listener("universe", lambda p: heard.take(p.dmxData), universe=1)
+        rx.start()
+        url = f"sacn:127.0.0.1:{port}?universe=1"
+    else:
+        stupid = pytest.importorskip("stupidArtnet")
+        rx = stupid.StupidArtnetServer(port=port)
+        rx.register_listener(universe=0, callback_function=lambda data: heard.take(data))
+        time.sleep(0.2)  # it binds in its own thread
+        url = f"artnet:127.0.0.1:{port}?universe=0"
+    try:
+        yield Rig(write_config(url, kind="dmx"), "dmx", heard.read, lambda: heard.n)
+    finally:
+        rx.stop() if name == "sacn" else rx.close()
 
 
 def expect(rig: Rig, state) -> None:
