@@ -173,3 +173,17 @@ def test_aim_out_of_reach_and_zoom_out_of_range_refused(tmp_path, ports):
         _apply(cfg, {"wash": {"cone_deg": 40.0}})
     with pytest.raises(LimitError, match="aim.*outside the yoke's reach"):
         _apply(cfg, {"wash": {"aim": [0.0, 0.0, 1.0]}})  # tilt 180° off axis: max is 150°
+
+
+def test_multicast_destination_by_hand():
+    from rig.devices import parse_url
+    from rig.devices.netdmx import SacnBus
+
+    assert e131.multicast_group(1) == "239.255.0.1"
+    assert e131.multicast_group(63999) == "239.255.249.255"  # 63999 = 249 · 256 + 255
+    bus = SacnBus(parse_url("sacn:multicast?universe=258"))
+    try:
+        assert bus.dest == ("239.255.1.2", 5568)
+    finally:
+        bus.close()  # nothing was sent: no termination packets either
+    assert bus.stats.requests == 0

@@ -207,14 +207,29 @@ class Problem:
         A = np.empty((self.probes.n, len(self.scene.lamps)))
         for i, c in self.fixed_cols.items():
             A[:, i] = c
+        if not self.aiming:  # no moving light: as before
+            if self.stack is None:
+                return A, None
+            in_order = self.in_order
+            cols, dA = self.stack.columns(theta if in_order else theta[self.order], soften,
+                                          grad)
+            A[:, self.moving] = cols
+            if dA is not None and not in_order:
+                dA = dA[:, np.argsort(self.order)]
+            return A, dA
         dA = np.zeros((self.probes.n, len(self.knobs))) if grad else None
         if self.stack is not None:
-            in_order = self.in_order
-            cols, dS = self.stack.columns(theta if in_order else theta[self.order], soften,
-                                          grad)
+            cols, dS = self.stack.columns(theta[self.order], soften, grad)
             A[:, self.moving] = cols
             if dS is not None:
                 dA[:, self.order] = dS
+        self._aimed_columns(theta, soften, A, dA)
+        return A, dA
+
+    def _aimed_columns(self, theta: np.ndarray, soften: float, A: np.ndarray,
+                       dA: np.ndarray | None) -> None:
+        """The columns of the moving lights (pan, tilt, cone knobs: twin.plan.aim) into A,
+        their knob derivatives into dA (when given)."""
         for i, (base, u) in self.aiming.items():
             ks = {self.knobs[k].field: k for k in self.by_lamp[i]}
             lamp = self.scene.lamps[i]
@@ -222,11 +237,10 @@ class Problem:
             soft = max(lamp.cone_soft, soften) if "cone" in ks else lamp.cone_soft
             A[:, i], d = aimed_column(lamp, base, u, self.knobs[ks["pan"]].yoke,
                                       float(theta[ks["pan"]]), float(theta[ks["tilt"]]),
-                                      cone, soft, grad)
-            if grad:
+                                      cone, soft, dA is not None)
+            if dA is not None:
                 for f, k in ks.items():
                     dA[:, k] = d[f]
-        return A, dA
 
     def solve_outputs(self, A: np.ndarray, exact: bool,
                       system: tuple[np.ndarray, np.ndarray] | None = None,
