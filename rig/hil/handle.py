@@ -14,18 +14,16 @@ from __future__ import annotations
 
 import json
 import os
-import select
 import signal
 import subprocess
 import sys
-import time
 import urllib.error
 import urllib.request
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
-from rig.childproc import die_with_parent
+from rig.childproc import LineReader, die_with_parent, stop_process
 
 LISTEN = {"modbus-tcp": "modbus-tcp:127.0.0.1:0", "modbus-rtu": "modbus-rtu:pty",
           "dmx": "dmx:pty"}
@@ -86,7 +84,7 @@ class SimRig:
     line's pseudo-terminal; ``dmx_pty``: the DMX widget's; ``addresses``: every listener by
     kind; ``control_url``: the control API; ``log``: the :class:`TrafficLog`."""
 
-    def __init__(self, proc: subprocess.Popen[str], out: _Lines, lines: dict[str, str],
+    def __init__(self, proc: subprocess.Popen[str], out: LineReader, lines: dict[str, str],
                  log: Path, firmware: bool) -> None:
         self.proc, self._lines, self.firmware = proc, out, firmware
         self.control_url = lines["CONTROL"]
@@ -157,50 +155,21 @@ class SimRig:
         ``reconnect 1``, ``state 1``) and its reply line (``OK ...``, ``ERROR ...``)."""
         self.proc.stdin.write(line + "\n")
         self.proc.stdin.flush()
-        return self._lines.next(30.0)
+        reply = self._lines.next(30.0)
+        if reply is None:
+            raise SimError(f"rig sim did not answer '{line}' within 30 s")
+        return reply
 
     # -- lifecycle ----------------------------------------------------------------------
     def stop(self) -> int:
         """End the simulator (SIGINT, as Ctrl-C; killed if it hangs); its exit status."""
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGINT)
-            try:
-                self.proc.wait(30)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
-        for f in (self.proc.stdin, self.proc.stdout):
-            if f is not None:
-                f.close()
-        return self.proc.returncode
+        return stop_process(self.proc, signal.SIGINT, 30.0)
 
     def __enter__(self) -> SimRig:
         return self
 
     def __exit__(self, *exc: object) -> None:
         self.stop()
-
-
-class _Lines:
-    """Lines of a process's stdout, read with a timeout (os.read: no buffered reader)."""
-
-    def __init__(self, proc: subprocess.Popen[str]) -> None:
-        self.fd, self.buf = proc.stdout.fileno(), b""
-
-    def next(self, timeout: float) -> str:
-        """The next line within ``timeout`` [s] ('' at the end of the output)."""
-        deadline = time.monotonic() + timeout
-        while b"\n" not in self.buf:
-            left = deadline - time.monotonic()
-            if left <= 0:
-                raise SimError(f"rig sim said nothing for {timeout:.0f} s")
-            if select.select([self.fd], [], [], left)[0]:
-                chunk = os.read(self.fd, 65536)
-                if not chunk:
-                    return ""
-                self.buf += chunk
-        line, _, self.buf = self.buf.partition(b"\n")
-        return line.decode("utf-8", "replace").strip()
 
 
 def listen_urls(listen: str | Sequence[str]) -> list[str]:
@@ -243,10 +212,12 @@ def start_rig(config: str | os.PathLike[str], listen: str | Sequence[str], workd
     with err_path.open("w") as err:
         proc = subprocess.Popen(args, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                                 stderr=err, text=True, preexec_fn=die_with_parent)
-    out, lines = _Lines(proc), {}
+    out, lines = LineReader(proc), {}
     try:
         while "CONTROL" not in lines:
             line = out.next(START_TIMEOUT_S)
+            if line is None:
+                raise SimError(f"rig sim said nothing for {START_TIMEOUT_S:.0f} s")
             if not line:
                 proc.wait(30)
                 said = err_path.read_text().strip().splitlines()

@@ -28,12 +28,11 @@ import subprocess
 import tempfile
 import termios
 import threading
-import time
 import tty
 from pathlib import Path
 from typing import Any
 
-from rig.childproc import die_with_parent
+from rig.childproc import LineReader, die_with_parent, stop_process
 from rig.regmap import load_regmap
 from rig.sim.fault_spec import FaultSpecError
 from rig.sim.faults import Faults
@@ -71,7 +70,6 @@ class FirmwareLine:
         self.binary, self.units = str(binary), list(units)
         self.lock = threading.Lock()  # one frame on the line at a time
         self._cmd_lock = threading.Lock()
-        self._out = b""
         env = dict(os.environ)  # the Debug build has ASan; leak checks at exit can fail
         env["ASAN_OPTIONS"] = ":".join(filter(None, [env.get("ASAN_OPTIONS"),  # under ptrace
                                                      "detect_leaks=0"]))
@@ -85,7 +83,8 @@ class FirmwareLine:
         except OSError as exc:
             self._err.close()
             raise FirmwareError(f"cannot run {self.binary}: {exc.strerror or exc}") from None
-        first = self._line(START_TIMEOUT_S)
+        self._out = LineReader(self.proc)
+        first = self._out.next(START_TIMEOUT_S) or ""
         if not first.startswith("PTY "):
             try:
                 self.proc.wait(5)  # it refused: let it finish saying why
@@ -104,20 +103,6 @@ class FirmwareLine:
         lines = self._err.read().decode("utf-8", "replace").strip().splitlines()
         return lines[-1] if lines else "no output"
 
-    def _line(self, timeout: float) -> str:
-        """The next line the simulator prints on stdout ('' when none within timeout)."""
-        fd, deadline = self.proc.stdout.fileno(), time.monotonic() + timeout
-        while b"\n" not in self._out:
-            left = deadline - time.monotonic()
-            if left <= 0 or not select.select([fd], [], [], left)[0]:
-                return ""
-            chunk = os.read(fd, 4096)
-            if not chunk:
-                return ""
-            self._out += chunk
-        line, _, self._out = self._out.partition(b"\n")
-        return line.decode("utf-8", "replace").strip()
-
     def command(self, line: str) -> str:
         """One command on the simulator's stdin (``@1 stall cone``, ``status``) and its
         reply line; FirmwareError when it does not answer."""
@@ -127,7 +112,7 @@ class FirmwareLine:
                 self.proc.stdin.flush()
             except OSError:
                 raise FirmwareError(f"{self.binary} has exited") from None
-            reply = self._line(5.0)
+            reply = self._out.next(5.0)
         if not reply:
             raise FirmwareError(f"{self.binary} did not answer '{line}'")
         return reply
@@ -162,15 +147,7 @@ class FirmwareLine:
         if getattr(self, "fd", None) is not None:
             os.close(self.fd)
             self.fd = None
-        if self.proc.poll() is None:
-            self.proc.terminate()
-            try:
-                self.proc.wait(5)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
-        for f in (self.proc.stdin, self.proc.stdout):
-            f.close()
+        stop_process(self.proc)
         self._err.close()
 
 
