@@ -194,7 +194,7 @@ class BusWorker(threading.Thread):
         if not nodes and not self.sensors:
             return got
         try:
-            with bus_locks([self.url]):
+            with bus_locks([self.url], "rig serve (its poll)"):
                 got = self._poll_nodes(nodes)
                 self._read_sensors()
         except DeviceError as exc:  # e.g. another rig apply holds the bus
