@@ -61,11 +61,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from twin.direct import LUMA, LampPack, unit_contributions
+from twin.direct import LampPack, luminance, unit_contributions
 from twin.geometry import Mesh
 from twin.raycast import RayCaster
 from twin.sampling import concentric_disc, se_upper_factor, unit_square
 from twin.shadows import Occluders, pair_transmission
+from twin.streams import POINT, point_hash, uniform_from
 from twin.tolerances import PATH_CUTOFF
 
 #: most bounces any path is followed
@@ -87,7 +88,8 @@ class BounceResult:
     ``rgb_err`` (N, 3) [lx]; ``lux``/``lux_err`` (N,) [lx]; ``bounces`` the most any path
     followed, ``samples`` paths per receiver; ``rgb_tail`` (N, 3) [lx] a bound on the light
     not gathered (0 where every path ended by itself or by Russian roulette);
-    ``roulette`` whether Russian roulette ended paths (``bounces=None``)."""
+    ``roulette`` whether Russian roulette ended paths (``bounces=None``); ``counts`` (N,)
+    the paths of each receiver (None: ``samples`` each)."""
 
     rgb: np.ndarray
     rgb_err: np.ndarray
@@ -97,11 +99,18 @@ class BounceResult:
     samples: int
     rgb_tail: np.ndarray
     roulette: bool = False
+    counts: np.ndarray | None = None
+
+    @property
+    def paths(self) -> np.ndarray:
+        """(N,) paths per receiver."""
+        n = len(self.lux)
+        return np.full(n, self.samples) if self.counts is None else np.asarray(self.counts)
 
     @property
     def lux_tail(self) -> np.ndarray:
         """(N,) bound on the illuminance not gathered [lx]."""
-        return self.rgb_tail @ LUMA
+        return luminance(self.rgb_tail)
 
 
 def direct_rgb(points: np.ndarray, normals: np.ndarray, pack: LampPack, occ: Occluders | None,
@@ -114,7 +123,7 @@ def direct_rgb(points: np.ndarray, normals: np.ndarray, pack: LampPack, occ: Occ
         out = np.zeros((len(points), 3))
         np.add.at(out, ti, (e[ti, li])[:, None] * pack.rgb[li] * t)
         return out
-    return e @ pack.rgb
+    return np.einsum("nl,lc->nc", e, pack.rgb)  # no BLAS: the same bits in any batch
 
 
 def decay_bound(mesh: Mesh) -> np.ndarray:
@@ -146,8 +155,10 @@ def cosine_dirs(normals: np.ndarray, uv: np.ndarray) -> np.ndarray:
 
 @dataclass
 class _Paths:
-    """S paths per receiver: origins ``o``, directions ``d``, throughput ``beta`` and
-    estimate ``acc`` (P, 3), the indices still ``alive``, each path's receiver ``rcv``."""
+    """The paths of the receivers: origins ``o``, directions ``d``, throughput ``beta`` and
+    estimate ``acc`` (P, 3), the indices still ``alive``, each path's receiver ``rcv``, its
+    sample index ``sidx`` among its receiver's and its receiver's random state ``state``
+    (:func:`twin.streams.point_hash`); ``counts`` (n_r,) paths per receiver."""
 
     o: np.ndarray
     d: np.ndarray
@@ -155,7 +166,9 @@ class _Paths:
     acc: np.ndarray
     alive: np.ndarray
     rcv: np.ndarray
-    s: int
+    sidx: np.ndarray
+    state: np.ndarray
+    counts: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -171,18 +184,46 @@ class _Vertex:
     kt: np.ndarray
 
 
-def _start(p: np.ndarray, nr: np.ndarray, s: int, eps: float,
-           rng: np.random.Generator) -> _Paths:
-    """S cosine-weighted paths per receiver: one scrambled Sobol set, shifted per receiver by
-    a random vector modulo 1 (Cranley–Patterson rotation), so each receiver's set stays
-    stratified and unbiased."""
-    n_r = len(p)
-    n0 = np.repeat(nr, s, axis=0)
-    uv = (unit_square(s, "sobol", rng)[None] + rng.random((n_r, 1, 2))) % 1.0
-    d = cosine_dirs(n0, uv.reshape(-1, 2))
-    o = np.repeat(p, s, axis=0) + eps * n0
-    return _Paths(o, d, np.ones((len(o), 3)), np.zeros((len(o), 3)), np.arange(len(o)),
-                  np.repeat(np.arange(n_r), s), s)
+#: random dimensions per bounce: through-or-reflect, roulette, the two of the new direction
+DIMS_PER_BOUNCE = 4
+
+
+def path_counts(samples, n_r: int) -> np.ndarray:
+    """(n_r,) paths per receiver from ``samples`` (an int, or one count per receiver)."""
+    s = np.asarray(samples, np.int64)
+    return np.full(n_r, int(s)) if s.ndim == 0 else s.reshape(n_r).copy()
+
+
+def first_uv(seed: int, state: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """(P, 2) [0, 1)² of each receiver's first path directions: the first ``counts[i]``
+    points of one scrambled Sobol sequence (of ``seed``), shifted per receiver by its own
+    random vector modulo 1 (Cranley–Patterson rotation, from the receiver's stream), so each
+    receiver's set is stratified, unbiased, and the same in any batch."""
+    smax = int(counts.max(initial=0))
+    sob = unit_square(smax, "sobol", np.random.default_rng(seed)) if smax else np.zeros((0, 2))
+    shift = np.stack([uniform_from(state, POINT, 0), uniform_from(state, POINT, 1)], axis=1)
+    rcv = np.repeat(np.arange(len(counts)), counts)
+    sidx = _sample_index(counts)
+    return (sob[sidx] + shift[rcv]) % 1.0
+
+
+def _sample_index(counts: np.ndarray) -> np.ndarray:
+    """(P,) each path's index among its receiver's paths (0 … counts[i] − 1)."""
+    start = np.repeat(np.cumsum(counts) - counts, counts)
+    return np.arange(int(counts.sum())) - start
+
+
+def _start(p: np.ndarray, nr: np.ndarray, counts: np.ndarray, eps: float, seed: int,
+           keys: np.ndarray) -> _Paths:
+    """``counts[i]`` cosine-weighted paths from receiver i (:func:`first_uv`)."""
+    state = point_hash(seed, keys)
+    rcv = np.repeat(np.arange(len(p)), counts)
+    n0 = nr[rcv]
+    d = cosine_dirs(n0, first_uv(seed, state, counts))
+    o = p[rcv] + eps * n0
+    m = len(o)
+    return _Paths(o, d, np.ones((m, 3)), np.zeros((m, 3)), np.arange(m), rcv,
+                  _sample_index(counts), state[rcv], counts)
 
 
 def _meet(paths: _Paths, mesh: Mesh, caster: RayCaster) -> _Vertex:
@@ -201,21 +242,27 @@ def _meet(paths: _Paths, mesh: Mesh, caster: RayCaster) -> _Vertex:
     return _Vertex(idx, x, dd, ns, rho, mesh.face_transmittance[face])
 
 
-def _onward(paths: _Paths, v: _Vertex, roulette: np.ndarray, eps: float,
-            rng: np.random.Generator) -> None:
-    """Continue the paths at ``v`` through a transmissive face or reflected; where
-    ``roulette`` (per path of ``v``), Russian roulette on the surface's weight."""
+def _draw(paths: _Paths, idx: np.ndarray, j: int, k: int) -> np.ndarray:
+    """The k-th uniform of bounce j of the paths ``idx`` (from each path's own stream)."""
+    return uniform_from(paths.state[idx], paths.sidx[idx], DIMS_PER_BOUNCE * j + k)
+
+
+def _onward(paths: _Paths, v: _Vertex, roulette: np.ndarray, eps: float, j: int) -> None:
+    """Continue the paths at their j-th vertex ``v`` through a transmissive face or
+    reflected; where ``roulette`` (per path of ``v``), Russian roulette on the surface's
+    weight."""
     kbar, rbar = v.kt.mean(axis=1), v.rho.mean(axis=1)
     pt = np.where(kbar > 0, kbar / np.where(kbar + rbar > 0, kbar + rbar, 1.0), 0.0)
-    through = rng.random(len(v.idx)) < pt
+    through = _draw(paths, v.idx, j, 0) < pt
     w = np.where(through[:, None], v.kt / np.where(pt > 0, pt, 1.0)[:, None],
                  v.rho / np.where(pt < 1, 1.0 - pt, 1.0)[:, None])
     live = np.ones(len(v.idx), bool)
     if roulette.any():
         p = np.where(roulette, np.minimum(1.0, w.max(axis=1)), 1.0)
-        live = rng.random(len(v.idx)) < p
+        live = _draw(paths, v.idx, j, 1) < p
         w = w / np.where(p > 0, p, 1.0)[:, None]
-    nd = cosine_dirs(v.ns, rng.random((len(v.idx), 2)))
+    uv = np.stack([_draw(paths, v.idx, j, 2), _draw(paths, v.idx, j, 3)], axis=1)
+    nd = cosine_dirs(v.ns, uv)
     paths.beta[v.idx] *= w
     paths.d[v.idx] = np.where(through[:, None], v.dd, nd)
     paths.o[v.idx] = v.x + eps * np.where(through[:, None], v.dd, v.ns)
@@ -224,51 +271,72 @@ def _onward(paths: _Paths, v: _Vertex, roulette: np.ndarray, eps: float,
 
 
 def _per_receiver(paths: _Paths, idx: np.ndarray, values: np.ndarray, n_r: int) -> np.ndarray:
-    """(n_r, 3) mean over each receiver's S paths of ``values`` (M, 3) of paths ``idx``."""
+    """(n_r, 3) mean over each receiver's paths of ``values`` (M, 3) of paths ``idx``."""
     r = paths.rcv[idx]
-    return np.stack([np.bincount(r, values[:, c], minlength=n_r) for c in range(3)],
-                    axis=1) / paths.s
+    return _sums(r, values, n_r) / np.maximum(paths.counts, 1)[:, None]
+
+
+def _sums(r: np.ndarray, values: np.ndarray, n_r: int) -> np.ndarray:
+    """(n_r, 3) sums of ``values`` (M, 3) by receiver ``r`` (in path order: the same sums
+    whatever else the batch holds)."""
+    return np.stack([np.bincount(r, values[:, c], minlength=n_r) for c in range(3)], axis=1)
 
 
 def _result(paths: _Paths, n_r: int, bounces: int, tail: np.ndarray,
             roulette: bool) -> BounceResult:
     """Mean and standard error of the path estimates per receiver."""
-    s = paths.s
-    est = paths.acc.reshape(n_r, s, 3)
-    rgb = est.mean(axis=1)
-    if s > 1:
-        k = float(se_upper_factor(s)) / np.sqrt(s)
-        err = est.std(axis=1, ddof=1) * k
-        lux_err = (est @ LUMA).std(axis=1, ddof=1) * k
-    else:
-        err, lux_err = np.full((n_r, 3), np.inf), np.full(n_r, np.inf)
-    return BounceResult(rgb, err, rgb @ LUMA, lux_err, bounces, s, tail, roulette)
+    s = paths.counts
+    rgb = _sums(paths.rcv, paths.acc, n_r) / np.maximum(s, 1)[:, None]
+    dev = paths.acc - rgb[paths.rcv]
+    ldev = luminance(dev)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        k = se_upper_factor(s) / np.sqrt(s * np.maximum(s - 1, 1))
+    k = np.where(s > 1, k, np.inf)
+    err = np.sqrt(_sums(paths.rcv, dev * dev, n_r)) * k[:, None]
+    lux_err = np.sqrt(np.bincount(paths.rcv, ldev * ldev, minlength=n_r)) * k
+    return BounceResult(rgb, err, luminance(rgb), lux_err, bounces, int(s.max(initial=0)),
+                        tail, roulette, s)
 
 
 def indirect(points: np.ndarray, normals: np.ndarray, pack: LampPack, mesh: Mesh,
-             caster: RayCaster, occ: Occluders, eps: float, samples: int = 256,
+             caster: RayCaster, occ: Occluders, eps: float, samples=256,
              bounces: int | None = None, tolerance: float = ROULETTE_SHARE, seed: int = 0,
-             direct: np.ndarray | None = None, lookahead: bool = False) -> BounceResult:
+             direct: np.ndarray | None = None, lookahead: bool = False,
+             keys: np.ndarray | None = None) -> BounceResult:
     """Indirect illuminance [lx] at receivers ``points`` (N, 3) [m] of unit ``normals``.
 
     ``caster`` casts against all of ``mesh``; ``occ`` answers shadow rays; ``eps`` [m] the
-    ray offset; ``samples`` paths per receiver; ``bounces`` k, or None: unbiased, Russian
-    roulette once a receiver's remainder bound is below ``tolerance`` [1] of its light,
-    ``direct`` (N,) [lx] plus what was gathered (see the module notes); ``lookahead``: with
-    ``bounces`` k, bound the rest from one more bounce, traced but not gathered.
+    ray offset; ``samples`` paths per receiver (an int, or (N,) counts); ``bounces`` k, or
+    None: unbiased, Russian roulette once a receiver's remainder bound is below
+    ``tolerance`` [1] of its light, ``direct`` (N,) [lx] plus what was gathered (see the
+    module notes); ``lookahead``: with ``bounces`` k, bound the rest from one more bounce,
+    traced but not gathered. ``keys`` (N,) integers: each receiver's random stream (default
+    0 … N − 1; :mod:`twin.streams`): a receiver's numbers depend only on ``seed``, its key
+    and its own paths, never on the other receivers of the call.
     """
     p = np.asarray(points, float)
     nr = np.asarray(normals, float)
-    n_r, s = len(p), int(samples)
+    n_r = len(p)
+    counts = path_counts(samples, n_r)
     zero = np.zeros((n_r, 3))
-    if n_r == 0 or mesh.n_faces == 0 or s <= 0:
-        return BounceResult(zero, zero, np.zeros(n_r), np.zeros(n_r), 0, s, zero)
-    rng = np.random.default_rng(seed)
+    if n_r == 0 or mesh.n_faces == 0 or counts.max(initial=0) <= 0:
+        return BounceResult(zero, zero, np.zeros(n_r), np.zeros(n_r), 0,
+                            int(counts.max(initial=0)), zero, False, counts)
+    keys = np.arange(n_r) if keys is None else np.asarray(keys)
+    return _gather(p, nr, pack, mesh, caster, occ, eps, counts, bounces, tolerance, seed,
+                   direct, lookahead, keys)
+
+
+def _gather(p, nr, pack, mesh, caster, occ, eps, counts, bounces, tolerance, seed, direct,
+            lookahead, keys) -> BounceResult:
+    """The numpy reference gather (see :func:`indirect`)."""
+    n_r = len(p)
+    zero = np.zeros((n_r, 3))
     q = decay_bound(mesh)
     auto = bounces is None
     kmax = MAX_BOUNCES if auto else int(bounces)
     light0 = np.zeros(n_r) if direct is None else np.asarray(direct, float)
-    paths = _start(p, nr, s, eps, rng)
+    paths = _start(p, nr, counts, eps, seed, keys)
     switched = np.zeros(n_r, bool)
     tail, done = zero, 0
     for j in range(1, kmax + 1):
@@ -283,24 +351,24 @@ def indirect(points: np.ndarray, normals: np.ndarray, pack: LampPack, mesh: Mesh
         if j == kmax:
             break
         if auto and j >= MIN_BOUNCES:
-            light = light0 + paths.acc.reshape(n_r, s, 3).mean(axis=1) @ LUMA
-            switched |= tail @ LUMA <= tolerance * light
-        _onward(paths, v, switched[paths.rcv[v.idx]], eps, rng)
+            light = light0 + luminance(_sums(paths.rcv, paths.acc, n_r)
+                                       / np.maximum(counts, 1)[:, None])
+            switched |= luminance(tail) <= tolerance * light
+        _onward(paths, v, switched[paths.rcv[v.idx]], eps, j)
         if len(paths.alive) == 0:
             tail = zero
             break
     if lookahead and not auto and done == kmax > 0:
-        tail = _lookahead_tail(paths, v, mesh, caster, pack, occ, eps, rng, q)
+        tail = _lookahead_tail(paths, v, mesh, caster, pack, occ, eps, kmax, q)
     return _result(paths, n_r, done, tail, bool(switched.any()))
 
 
 def _lookahead_tail(paths: _Paths, v: _Vertex, mesh: Mesh, caster: RayCaster, pack: LampPack,
-                    occ: Occluders, eps: float, rng: np.random.Generator,
-                    q: np.ndarray) -> np.ndarray:
-    """(n_r, 3) bound [lx] on the light after the last bounce, from the next one's light
+                    occ: Occluders, eps: float, k: int, q: np.ndarray) -> np.ndarray:
+    """(n_r, 3) bound [lx] on the light after the last bounce k, from the next one's light
     T_{k+1} (traced, not gathered): T_{k+1}/(1 − q)."""
-    n_r = len(paths.rcv) // paths.s
-    _onward(paths, v, np.zeros(len(v.idx), bool), eps, rng)
+    n_r = len(paths.counts)
+    _onward(paths, v, np.zeros(len(v.idx), bool), eps, k)
     if len(paths.alive) == 0:
         return np.zeros((n_r, 3))
     w = _meet(paths, mesh, caster)

@@ -74,8 +74,13 @@ _C = _load_native()
 
 
 def luminance(rgb: np.ndarray) -> np.ndarray:
-    """Photometric value [lx or cd/m²] of linear RGB (last axis)."""
-    return np.asarray(rgb, float) @ LUMA
+    """Photometric value [lx or cd/m²] of linear RGB (last axis).
+
+    Written out per channel, not as a matrix product: BLAS picks its kernel by the array's
+    size, so ``x @ LUMA`` of a row can differ in the last bit between a batch of one and a
+    batch of many; this does not (a map's numbers must not depend on its chunks)."""
+    x = np.asarray(rgb, float)
+    return x[..., 0] * LUMA[0] + x[..., 1] * LUMA[1] + x[..., 2] * LUMA[2]
 
 
 @dataclass(frozen=True)

@@ -74,6 +74,7 @@ from twin.direct import (
     LUMA,
     LampPack,
     ambient_rgb,
+    luminance,
     pack_lamps,
     target_arrays,
     unit_contributions,
@@ -83,6 +84,7 @@ from twin.prediction import Prediction, target_luminance
 from twin.raycast import make_caster
 from twin.sampling import soft_transmission
 from twin.scene import Scene
+from twin.setcache import for_set
 from twin.shadows import (
     Occluders,
     cone_may_block,
@@ -92,6 +94,7 @@ from twin.shadows import (
     ray_offset,
     scene_size,
 )
+from twin.streams import POINT, uniform
 
 LEVELS = ("direct", "shadows", "soft", "bounce")
 #: a unanimous disc probe skips sampling only for discs smaller than this at the target [1]
@@ -146,7 +149,8 @@ def predict_at_fidelity(scene: Scene, geometry: SetGeometry | Mesh | None = None
                         level: str = "direct", samples: int = 64, bounces: int | None = None,
                         tolerance: float | None = None, *, seed: int = 0,
                         caster: str = "auto", method: str = "sobol",
-                        bounce_samples: int | None = None) -> FidelityPrediction:
+                        bounce_samples: int | None = None, keys: np.ndarray | None = None,
+                        population: int | None = None) -> FidelityPrediction:
     """Illuminance [lx] at the targets of ``scene`` among the ``geometry`` at a fidelity level.
 
     ``level`` one of LEVELS (with ``tolerance``: the highest level the chooser may use);
@@ -155,9 +159,17 @@ def predict_at_fidelity(scene: Scene, geometry: SetGeometry | Mesh | None = None
     ``bounce_samples`` paths per target (default 4 × samples); ``seed`` fixes every random
     choice; ``caster`` "embree" | "numpy" | "auto"; ``method`` "sobol" | "stratified" |
     "random". ``lux_err`` = ``lux_err_stat`` + ``lux_err_truncation`` (see the module notes).
+
+    ``keys`` (T,) integers: each target's random stream (default 0 … T − 1), and
+    ``population`` the targets of the whole job (default T): a target's numbers depend only
+    on ``seed``, its key and ``population``, never on the other targets of the call, so a
+    map split into any batches gives the same numbers (:mod:`twin.streams`).
     """
     _check_arguments(level, samples, tolerance)
     st = _setup(scene, geometry, level, samples, tolerance, seed, caster, method)
+    n_t = len(st.pts)
+    st = replace(st, keys=np.arange(n_t) if keys is None else np.asarray(keys, np.int64),
+                 population=n_t if population is None else int(population))
     why: list[str] = []
     choices: dict = {"level": level, "tolerance": tolerance}
     vis, vis_se, occ, used = _visibility(st, why, choices)
@@ -200,6 +212,8 @@ class _Setup:
     seed: int
     caster: str
     method: str
+    keys: np.ndarray | None = None
+    population: int = 0
 
 
 def _check_arguments(level: str, samples: int, tolerance: float | None) -> None:
@@ -248,7 +262,7 @@ def _visibility(st: _Setup, why: list[str], choices: dict):
         sti, sli = ti[disc], li[disc]
         m, s, n_used, n_max, text = _soft(occ, st.pts, st.nrm, pack, sti, sli, radius, st.e,
                                           st.samples, st.eps, st.method, st.seed,
-                                          st.tolerance)
+                                          st.tolerance, st.keys[ti[disc]] * n_l + sli)
         vis[sti, sli], vis_se[sti, sli] = m, s
         why.extend(text)
         choices["soft_pairs"] = n_used
@@ -280,8 +294,8 @@ def _assemble(scene: Scene, st: _Setup, vis, vis_se, rgb_dir, res, used, why, ch
     """The prediction: direct (per lamp) + ambient + indirect, and its error parts."""
     pack, e = st.pack, st.e
     amb = ambient_rgb(scene)
-    per_lamp = e * ((pack.rgb[None] * vis) @ LUMA)
-    err2 = np.sum((e * ((pack.rgb[None] * vis_se) @ LUMA)) ** 2, axis=1)
+    per_lamp = e * luminance(pack.rgb[None] * vis)
+    err2 = np.sum((e * luminance(pack.rgb[None] * vis_se)) ** 2, axis=1)
     ind_rgb = np.zeros((len(st.pts), 3))
     trunc = np.zeros(len(st.pts))
     if res is not None:
@@ -292,15 +306,16 @@ def _assemble(scene: Scene, st: _Setup, vis, vis_se, rgb_dir, res, used, why, ch
     return FidelityPrediction(
         target_names=tuple(t.name for t in scene.targets),
         lamp_names=tuple(lp.name for lp in scene.lamps),
-        lux=per_lamp.sum(axis=1) + scene.ambient_lux + ind_rgb @ LUMA,
+        lux=per_lamp.sum(axis=1) + scene.ambient_lux + luminance(ind_rgb),
         rgb=rgb_dir + amb + ind_rgb, per_lamp=per_lamp, ambient_lux=scene.ambient_lux,
         luminance=_luminance(scene, pack, e, vis, amb + ind_rgb), lux_err=stat + trunc,
         fidelity=used if st.tolerance is not None else LEVELS[st.rank],
         explanation=tuple(why), choices=choices, lux_err_stat=stat, lux_err_truncation=trunc)
 
 
-def _soft(occ, pts, nrm, pack, ti, li, radius, e, samples, eps, method, seed, tol):
-    """Disc visibility for pairs (ti, li); the chooser's probe and doubling when tol is set."""
+def _soft(occ, pts, nrm, pack, ti, li, radius, e, samples, eps, method, seed, tol, keys):
+    """Disc visibility for pairs (ti, li) of random streams ``keys``; the chooser's probe and
+    doubling when tol is set."""
     n_p = len(ti)
     mean = np.ones((n_p, 3))
     se = np.zeros((n_p, 3))
@@ -308,7 +323,7 @@ def _soft(occ, pts, nrm, pack, ti, li, radius, e, samples, eps, method, seed, to
     text = []
     todo = np.ones(n_p, bool)
     if tol is not None:
-        ang = np.random.default_rng(seed + 7).uniform(0, 2 * np.pi, n_p)
+        ang = 2 * np.pi * uniform(seed + 7, keys, POINT, 0)
         rim = []
         for k in range(PROBE_RIM):
             a = ang + 2 * np.pi * k / PROBE_RIM
@@ -333,7 +348,8 @@ def _soft(occ, pts, nrm, pack, ti, li, radius, e, samples, eps, method, seed, to
     while todo.any():
         idx = np.flatnonzero(todo)
         m, s = soft_transmission(occ, pts[ti[idx]], nrm[ti[idx]], pack.pos[li[idx]],
-                                 frame[idx], radius[li[idx]], n, eps, method, seed + rounds)
+                                 frame[idx], radius[li[idx]], n, eps, method, seed + rounds,
+                                 keys=keys[idx])
         mean[idx], se[idx] = m, s
         rounds += 1
         n_max = n  # the most samples any pair took
@@ -343,10 +359,10 @@ def _soft(occ, pts, nrm, pack, ti, li, radius, e, samples, eps, method, seed, to
             break
         # each sampled pair gets an equal share of SIGMA_SHARE·ε of its target's lux, the
         # lux estimated with the disc visibilities sampled so far
-        lost = e[ti, li] * (1.0 - (pack.rgb[li] * mean) @ LUMA)
+        lost = e[ti, li] * (1.0 - luminance(pack.rgb[li] * mean))
         lux_now = np.maximum(lux_t - np.bincount(ti, lost, minlength=len(pts)), 0.0)
         share = np.bincount(ti[idx], minlength=len(pts))[ti[idx]]
-        err = e[ti[idx], li[idx]] * ((pack.rgb[li[idx]] * s) @ LUMA)
+        err = e[ti[idx], li[idx]] * luminance(pack.rgb[li[idx]] * s)
         ok = err <= SIGMA_SHARE * tol * lux_now[ti[idx]] / np.sqrt(share)
         log.append(f"{int(ok.sum())}/{len(idx)} at {n}")
         todo[idx[ok]] = False
@@ -367,18 +383,20 @@ def _bounce(st: _Setup, occ: Occluders, rgb_dir: np.ndarray, bounces: int | None
     q = decay_bound(st.mesh)
     if q.max() <= 0:
         return None, ["bounce: every set surface is black (ρ = 0): no interreflection"]
-    every = make_caster(st.mesh, st.caster)
-    direct = rgb_dir @ LUMA
+    every = for_set(st.mesh, ("caster", st.caster), lambda: make_caster(st.mesh, st.caster))
+    direct = luminance(rgb_dir)
     q_text = "q = (" + ", ".join(f"{x:.2f}" for x in q) + ") per RGB channel"
     if st.tolerance is None:
         s = int(bounce_samples or 4 * st.samples)
         res = indirect(st.pts, st.nrm, st.pack, st.mesh, every, occ, st.eps, s, bounces,
-                       ROULETTE_SHARE, st.seed, direct, lookahead=True)
+                       ROULETTE_SHARE, st.seed, direct, lookahead=True, keys=st.keys)
         return res, [_bounce_text(res, bounces, direct, q_text)]
     need, text = _bounce_pilot(st, occ, every, direct, q, q_text)
-    if not need:
+    if not need.any():
         return None, [text]
-    return _bounce_to_tolerance(st, occ, every, direct, bounce_samples, text)
+    sel = np.flatnonzero(need)
+    res, lines = _bounce_to_tolerance(st, occ, every, direct, bounce_samples, text, sel)
+    return _expand(res, sel, len(st.pts)), lines
 
 
 def _bounce_text(res, bounces: int | None, direct: np.ndarray, q_text: str) -> str:
@@ -402,59 +420,83 @@ def _bounce_text(res, bounces: int | None, direct: np.ndarray, q_text: str) -> s
 
 
 def _bounce_pilot(st: _Setup, occ, every, direct: np.ndarray, q: np.ndarray, q_text: str,
-                  ) -> tuple[bool, str]:
-    """The chooser's pilot: does indirect light reach ε of any target's direct light? Two
-    bounces (a receiver that sees only unlit surfaces gets its light at the second), the
-    series bounded per RGB channel by (E₂ + 4σ₂)/(1 − q_c)."""
+                  ) -> tuple[np.ndarray, str]:
+    """The chooser's pilot: which targets can indirect light reach ε of the direct light
+    of? (T,) bool and a line. Two bounces (a receiver that sees only unlit surfaces gets its
+    light at the second), the series bounded per RGB channel by (E₂ + 4σ₂)/(1 − q_c);
+    decided per target, so a target's answer does not depend on the others in the call."""
     pilot = indirect(st.pts, st.nrm, st.pack, st.mesh, every, occ, st.eps, PILOT_SAMPLES, 2,
-                     0.0, st.seed + 11)
-    upper = ((pilot.rgb + 4.0 * pilot.rgb_err) / (1.0 - q)) @ LUMA
+                     0.0, st.seed + 11, keys=st.keys)
+    upper = luminance((pilot.rgb + 4.0 * pilot.rgb_err) / (1.0 - q))
     lit = direct > 0
     ratio = _pct(float(np.max(upper[lit] / direct[lit]))) if lit.any() else "-"
-    if not np.any(upper > st.tolerance * direct):
-        return False, (f"bounce: skipped — a {PILOT_SAMPLES}-path pilot bounds indirect light "
-                       f"by {ratio} of direct ({q_text}), below the tolerance")
+    need = upper > st.tolerance * direct
+    if not need.any():
+        return need, (f"bounce: skipped — a {PILOT_SAMPLES}-path pilot bounds indirect light "
+                      f"by {ratio} of direct ({q_text}), below the tolerance")
     dark = int(np.sum(~lit & (upper > 0)))
     only = f"; {dark} targets get light only by bounce" if dark else ""
-    return True, (f"bounce: needed — a {PILOT_SAMPLES}-path pilot bounds indirect light by up "
-                  f"to {ratio} of direct ({q_text}){only}")
+    some = (f"; {int((~need).sum())} of {len(need)} targets skip it (below the tolerance)"
+            if not need.all() else "")
+    return need, (f"bounce: needed — a {PILOT_SAMPLES}-path pilot bounds indirect light by up "
+                  f"to {ratio} of direct ({q_text}){only}{some}")
 
 
 def _bounce_to_tolerance(st: _Setup, occ, every, direct: np.ndarray,
-                         bounce_samples: int | None, text: str):
-    """Two unbiased gathers: a first one, then as many more paths as its own errors ask."""
+                         bounce_samples: int | None, text: str, sel: np.ndarray):
+    """Two unbiased gathers at the targets ``sel``: a first one, then as many more paths
+    per target as its own errors ask (each target for itself)."""
     tol = st.tolerance
-    args = (st.pts, st.nrm, st.pack, st.mesh, every, occ, st.eps)
+    args = (st.pts[sel], st.nrm[sel], st.pack, st.mesh, every, occ, st.eps)
+    keys, d = st.keys[sel], direct[sel]
     share = min(ROULETTE_SHARE, TAIL_SHARE * tol)  # roulette's noise: a small part of σ
     s1 = int(bounce_samples or FIRST_BOUNCE_SAMPLES)
-    res = indirect(*args, s1, None, share, st.seed, direct)
-    goal = SIGMA_SHARE * tol * np.maximum(direct + res.lux, 1e-300)
-    want = int(math.ceil(s1 * float(np.max((res.lux_err / goal) ** 2))))
-    cap = max(MAX_BOUNCE_SAMPLES, MAX_BOUNCE_PATHS // max(1, len(st.pts)))
+    res = indirect(*args, s1, None, share, st.seed, d, keys=keys)
+    goal = SIGMA_SHARE * tol * np.maximum(d + res.lux, 1e-300)
+    want = np.ceil(s1 * np.minimum((res.lux_err / goal) ** 2, 1e12))
+    cap = max(MAX_BOUNCE_SAMPLES, MAX_BOUNCE_PATHS // max(1, st.population))
     capped = ""
-    if bounce_samples is None and want > s1:
-        s2 = min(cap, want) - s1
-        if want > cap:
-            capped = (f"; capped at {cap} paths ({want} asked): lux_err may exceed the "
-                      f"tolerance's share")
-        res = _pool(res, indirect(*args, s2, None, share, st.seed + 1, direct))
-    light = np.maximum(direct + res.lux, 1e-300)
+    if bounce_samples is None and np.any(want > s1):
+        s2 = (np.minimum(cap, want) - s1).clip(0).astype(np.int64)
+        if np.any(want > cap):
+            capped = (f"; capped at {cap} paths ({int(want.max())} asked): lux_err may "
+                      f"exceed the tolerance's share")
+        res = _pool(res, indirect(*args, s2, None, share, st.seed + 1, d, keys=keys))
+    light = np.maximum(d + res.lux, 1e-300)
     if np.any(res.lux_tail > TAIL_SHARE * tol * light):
         capped += (f"; paths cut at {MAX_BOUNCES} bounces leave up to "
                    f"{_pct(float(np.max(res.lux_tail / light)))} of a target's light "
                    f"(lux_err_truncation)")
-    return res, [f"{text}; {res.samples} paths per target, unbiased (Russian roulette, the "
-                 f"longest path {res.bounces} bounces){capped}"]
+    return res, [f"{text}; {res.samples} paths per target at most, unbiased (Russian "
+                 f"roulette, the longest path {res.bounces} bounces){capped}"]
+
+
+def _expand(res: BounceResult, sel: np.ndarray, n: int) -> BounceResult:
+    """``res`` of the targets ``sel`` as a result for all n targets (0 elsewhere)."""
+    def put(a: np.ndarray) -> np.ndarray:
+        out = np.zeros((n, *a.shape[1:]), a.dtype)
+        out[sel] = a
+        return out
+
+    return BounceResult(put(res.rgb), put(res.rgb_err), put(res.lux), put(res.lux_err),
+                        res.bounces, res.samples, put(res.rgb_tail), res.roulette,
+                        put(res.paths))
 
 
 def _pool(a: BounceResult, b: BounceResult) -> BounceResult:
-    """Two independent bounce estimates pooled by their path counts."""
-    n = a.samples + b.samples
-    wa, wb = a.samples / n, b.samples / n
-    return BounceResult(wa * a.rgb + wb * b.rgb, np.hypot(wa * a.rgb_err, wb * b.rgb_err),
-                        wa * a.lux + wb * b.lux, np.hypot(wa * a.lux_err, wb * b.lux_err),
-                        max(a.bounces, b.bounces), n, wa * a.rgb_tail + wb * b.rgb_tail,
-                        a.roulette or b.roulette)
+    """Two independent bounce estimates pooled per receiver by their path counts."""
+    na, nb = a.paths.astype(float), b.paths.astype(float)
+    n = na + nb
+    wa = np.where(n > 0, na / np.where(n > 0, n, 1.0), 1.0)
+    wb = 1.0 - wa
+    ea, eb = np.where(wa > 0, wa, 0.0), np.where(wb > 0, wb, 0.0)
+    c = ea[:, None], eb[:, None]
+    return BounceResult(c[0] * a.rgb + c[1] * b.rgb,
+                        np.hypot(c[0] * a.rgb_err, c[1] * b.rgb_err),
+                        ea * a.lux + eb * b.lux, np.hypot(ea * a.lux_err, eb * b.lux_err),
+                        max(a.bounces, b.bounces), int(n.max(initial=0)),
+                        c[0] * a.rgb_tail + c[1] * b.rgb_tail, a.roulette or b.roulette,
+                        (na + nb).astype(np.int64))
 
 
 def _pct(x: float) -> str:

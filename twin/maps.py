@@ -244,33 +244,102 @@ def grid_stats(lux: np.ndarray) -> dict:
             "u0": mn / avg if avg > 0 else 0.0, "ud": mn / mx if mx > 0 else 0.0}
 
 
-def grid_illuminance(scene: Scene, grid: Grid, geometry=None, level: str = "direct",
-                     samples: int = 64, bounces: int | None = None, seed: int = 0,
-                     caster: str = "auto", progress=None, chunk: int = 2048) -> MapResult:
-    """The illuminance [lx] of ``scene``'s lamps (and ambient) at the grid's points on the
-    surface, at a fidelity ``level`` among the set ``geometry`` (Mesh or SetGeometry).
+@dataclass(frozen=True, eq=False)
+class MapJob:
+    """What every chunk of a map shares: the ``scene``'s lamps and ambient, the set
+    ``geometry``, the fidelity ``level`` and its sampling choices, the points' ``normal``
+    and the ``population`` of points in the whole map (:func:`predict_chunk`)."""
 
-    The points go through :func:`twin.fidelity.predict_at_fidelity` in batches of ``chunk``
-    (batch k with seed ``seed + k``), ``progress(done, total)`` called after each."""
+    scene: Scene
+    geometry: object
+    level: str
+    normal: tuple[float, float, float]
+    population: int
+    samples: int = 64
+    bounces: int | None = None
+    tolerance: float | None = None
+    seed: int = 0
+    caster: str = "auto"
+
+
+@dataclass(frozen=True, eq=False)
+class ChunkResult:
+    """The illuminance at a chunk's points: ``lux``, ``lux_err`` (n,) and ``rgb`` (n, 3)
+    [lx], the ``fidelity`` used and the ``explanation``."""
+
+    lux: np.ndarray
+    rgb: np.ndarray
+    lux_err: np.ndarray
+    fidelity: str
+    explanation: tuple[str, ...]
+
+
+def predict_chunk(job: MapJob, points: np.ndarray, keys: np.ndarray) -> ChunkResult:
+    """The illuminance at ``points`` (n, 3) [m], the map's points ``keys`` (n,): a pure
+    function of its arguments (each point's random numbers come from ``job.seed`` and its
+    key, :mod:`twin.streams`), so any split of a map into chunks, run anywhere and re-run,
+    gives the same numbers."""
     from twin.fidelity import predict_at_fidelity
 
+    targets = tuple(Target(name=f"p{int(i)}", position=tuple(map(float, x)), normal=job.normal)
+                    for i, x in zip(keys, points, strict=True))
+    sub = Scene(lamps=job.scene.lamps, targets=targets, ambient_lux=job.scene.ambient_lux,
+                ambient_color=job.scene.ambient_color)
+    pred = predict_at_fidelity(sub, job.geometry, job.level, samples=job.samples,
+                               bounces=job.bounces, tolerance=job.tolerance, seed=job.seed,
+                               caster=job.caster, keys=keys, population=job.population)
+    return ChunkResult(np.asarray(pred.lux), np.asarray(pred.rgb), np.asarray(pred.lux_err),
+                       pred.fidelity, tuple(pred.explanation))
+
+
+def chunks_of(idx: np.ndarray, chunk: int) -> list[np.ndarray]:
+    """The map's point indices ``idx`` in consecutive chunks of at most ``chunk`` points."""
+    c = max(1, int(chunk))
+    return [idx[a:a + c] for a in range(0, len(idx), c)]
+
+
+def run_in_process(job: MapJob, points: np.ndarray, parts: list[np.ndarray], progress=None):
+    """The chunks ``parts`` (point indices) of ``job`` one after the other in this process,
+    yielding (indices, ChunkResult); ``progress(done, total)`` in points after each."""
+    total, done = sum(len(p) for p in parts), 0
+    for part in parts:
+        res = predict_chunk(job, points[part], part)
+        done += len(part)
+        if progress is not None:
+            progress(done, total)
+        yield part, res
+
+
+def grid_illuminance(scene: Scene, grid: Grid, geometry=None, level: str = "direct",
+                     samples: int = 64, bounces: int | None = None, seed: int = 0,
+                     caster: str = "auto", progress=None, chunk: int = 2048,
+                     tolerance: float | None = None, runner=None) -> MapResult:
+    """The illuminance [lx] of ``scene``'s lamps (and ambient) at the grid's points on the
+    surface, at a fidelity ``level`` (with ``tolerance`` ε [1]: the chooser's) among the set
+    ``geometry`` (Mesh or SetGeometry).
+
+    The points go through :func:`predict_chunk` in chunks of ``chunk``, by ``runner(job,
+    points, parts, progress)`` (default :func:`run_in_process`; :mod:`rig.cluster` runs them
+    on Dask), ``progress(done, total)`` called as points finish. Every point's random
+    numbers come from ``seed`` and its index in the grid: the result does not depend on
+    ``chunk``, the threads or the workers."""
     idx = np.flatnonzero(grid.inside)
-    nrm = tuple(float(x) for x in grid.normal)
+    job = MapJob(scene, geometry, level, tuple(float(x) for x in grid.normal), len(idx),
+                 samples, bounces, tolerance, seed, caster)
     n = len(grid.points)
     lux = np.full(n, np.nan)
     rgb = np.full((n, 3), np.nan)
     err = np.full(n, np.nan)
     fidelity, why = level, ()
-    for k, a in enumerate(range(0, len(idx), max(1, chunk))):
-        part = idx[a:a + chunk]
-        targets = tuple(Target(name=f"p{i}", position=tuple(map(float, grid.points[i])),
-                               normal=nrm) for i in part)
-        sub = Scene(lamps=scene.lamps, targets=targets, ambient_lux=scene.ambient_lux,
-                    ambient_color=scene.ambient_color)
-        pred = predict_at_fidelity(sub, geometry, level, samples=samples, bounces=bounces,
-                                   seed=seed + k, caster=caster)
-        lux[part], rgb[part], err[part] = pred.lux, pred.rgb, pred.lux_err
-        fidelity, why = pred.fidelity, tuple(pred.explanation)
-        if progress is not None:
-            progress(a + len(part), len(idx))
+    run = runner or run_in_process
+    for part, res in run(job, np.asarray(grid.points), chunks_of(idx, chunk), progress):
+        lux[part], rgb[part], err[part] = res.lux, res.rgb, res.lux_err
+        if not why or _rank(res.fidelity) > _rank(fidelity):  # the highest level any chunk used
+            fidelity, why = res.fidelity, res.explanation
     return MapResult(grid, lux, rgb, err, fidelity, why, grid_stats(lux))
+
+
+def _rank(level: str) -> int:
+    from twin.fidelity import LEVELS
+
+    return LEVELS.index(level) if level in LEVELS else -1

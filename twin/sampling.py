@@ -42,6 +42,7 @@ import numpy as np
 from scipy.stats import chi2, qmc
 
 from twin.shadows import Occluders, cone_may_block, pair_transmission
+from twin.streams import POINT, uniform
 
 METHODS = ("sobol", "stratified", "random")
 #: randomisations used for the standard error
@@ -114,7 +115,8 @@ def disc_samples(n: int, method: str = "sobol", rng: np.random.Generator | None 
 def soft_transmission(occ: Occluders, points: np.ndarray, normals: np.ndarray | None,
                       lamp_pos: np.ndarray, lamp_frame: np.ndarray, radius: np.ndarray,
                       n: int, eps: float, method: str = "sobol", seed: int = 0,
-                      replicates: int = REPLICATES) -> tuple[np.ndarray, np.ndarray]:
+                      replicates: int = REPLICATES, keys: np.ndarray | None = None,
+                      ) -> tuple[np.ndarray, np.ndarray]:
     """Soft RGB visibility [1] of disc lamps from receivers, per pair, and its error.
 
     ``points``, ``normals`` (P, 3) receivers [m]; ``lamp_pos`` (P, 3) [m], ``lamp_frame``
@@ -123,6 +125,9 @@ def soft_transmission(occ: Occluders, points: np.ndarray, normals: np.ndarray | 
     error (P, 3): the replicates' standard error at its upper confidence bound, or where
     every sample agreed, the bound on the part of the disc no sample saw
     (:func:`soft_error`).
+    ``keys`` (P,) integers: each pair's random stream for its rotation (:mod:`twin.streams`),
+    so a pair's result does not depend on the other pairs of the call (None: one stream for
+    the call, from ``seed``).
     """
     p = np.asarray(points, float)
     npair = len(p)
@@ -135,7 +140,10 @@ def soft_transmission(occ: Occluders, points: np.ndarray, normals: np.ndarray | 
     est = np.empty((reps, npair, 3))
     t_sum = np.empty((reps, npair, 3))
     t_lo, t_hi, w_all = np.full((npair, 3), np.inf), np.full((npair, 3), -np.inf), 0.0
-    ang = rng.uniform(0.0, 2 * np.pi, npair)  # per-pair rotation of the pattern
+    if keys is None:
+        ang = rng.uniform(0.0, 2 * np.pi, npair)  # per-pair rotation of the pattern
+    else:
+        ang = 2 * np.pi * uniform(seed, keys, POINT, 0)
     ca, sa = np.cos(ang), np.sin(ang)
     for k in range(reps):
         uv = disc_samples(per, method, rng)  # (per, 2)
