@@ -17,6 +17,7 @@ NATIVE = {
     "twin._native.rays": ["twin/_native/rays.c"],
     "twin._native.shade": ["twin/_native/shade.c"],
     "twin._native.plan": ["twin/_native/plan.c"],
+    "twin._native.bounce": ["twin/_native/bounce.c"],
 }
 
 setup(

@@ -61,115 +61,34 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from twin.direct import LampPack, luminance, unit_contributions
+from twin import bounce_native
+from twin.direct import LampPack, luminance
 from twin.geometry import Mesh
+from twin.paths import (
+    DECAY_CAP,
+    DIMS_PER_BOUNCE,
+    MAX_BOUNCES,
+    MIN_BOUNCES,
+    ROULETTE_SHARE,
+    BounceResult,
+    Paths,
+    cosine_dirs,
+    decay_bound,
+    direct_rgb,
+    path_counts,
+    receiver_means,
+    receiver_sums,
+    result_of,
+    start_paths,
+    tail_bound,
+)
 from twin.raycast import RayCaster
-from twin.sampling import concentric_disc, se_upper_factor, unit_square
-from twin.shadows import Occluders, pair_transmission
-from twin.streams import POINT, point_hash, uniform_from
+from twin.shadows import Occluders
+from twin.streams import uniform_from
 from twin.tolerances import PATH_CUTOFF
 
-#: most bounces any path is followed
-MAX_BOUNCES = 128
-#: bounces every path is followed before Russian roulette may end it (``bounces=None``):
-#: light under a table arrives at the second
-MIN_BOUNCES = 2
-#: ``bounces=None``: Russian roulette starts once a receiver's remainder bound is below this
-#: share of its light (a smaller share: fewer random path ends, more bounces for every path)
-ROULETTE_SHARE = 0.01
-#: the largest per-bounce decay q_c used in the remainder bound (a lossless surface, ρ + k_t
-#: = 1, gives no decay: the bound is then 1/(1 − DECAY_CAP) = 1000 times the last bounce)
-DECAY_CAP = 1.0 - 1e-3
-
-
-@dataclass(frozen=True)
-class BounceResult:
-    """Indirect illuminance at N receivers: ``rgb`` (N, 3) [lx] and its standard error
-    ``rgb_err`` (N, 3) [lx]; ``lux``/``lux_err`` (N,) [lx]; ``bounces`` the most any path
-    followed, ``samples`` paths per receiver; ``rgb_tail`` (N, 3) [lx] a bound on the light
-    not gathered (0 where every path ended by itself or by Russian roulette);
-    ``roulette`` whether Russian roulette ended paths (``bounces=None``); ``counts`` (N,)
-    the paths of each receiver (None: ``samples`` each)."""
-
-    rgb: np.ndarray
-    rgb_err: np.ndarray
-    lux: np.ndarray
-    lux_err: np.ndarray
-    bounces: int
-    samples: int
-    rgb_tail: np.ndarray
-    roulette: bool = False
-    counts: np.ndarray | None = None
-
-    @property
-    def paths(self) -> np.ndarray:
-        """(N,) paths per receiver."""
-        n = len(self.lux)
-        return np.full(n, self.samples) if self.counts is None else np.asarray(self.counts)
-
-    @property
-    def lux_tail(self) -> np.ndarray:
-        """(N,) bound on the illuminance not gathered [lx]."""
-        return luminance(self.rgb_tail)
-
-
-def direct_rgb(points: np.ndarray, normals: np.ndarray, pack: LampPack, occ: Occluders | None,
-               eps: float) -> np.ndarray:
-    """(N, 3) direct illuminance [lx] per RGB channel at ``points`` with hard shadows."""
-    e = unit_contributions(points, normals, pack) * pack.output  # (N, L)
-    if occ is not None and not occ.empty:
-        ti, li = np.nonzero(e > 0)
-        t = pair_transmission(occ, points[ti], normals[ti], pack.pos[li], eps)
-        out = np.zeros((len(points), 3))
-        np.add.at(out, ti, (e[ti, li])[:, None] * pack.rgb[li] * t)
-        return out
-    return np.einsum("nl,lc->nc", e, pack.rgb)  # no BLAS: the same bits in any batch
-
-
-def decay_bound(mesh: Mesh) -> np.ndarray:
-    """(3,) q_c [1]: the largest share of a channel's light any face of ``mesh`` passes on,
-    max (ρ_c + k_t,c), capped at DECAY_CAP."""
-    if mesh.n_faces == 0:
-        return np.zeros(3)
-    q = np.max(mesh.face_reflectance + mesh.face_transmittance, axis=0)
-    return np.minimum(q, DECAY_CAP)
-
-
-def tail_bound(last: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """Bound [lx] on the light after a bounce whose own light is ``last`` (N, 3) [lx], for
-    per-channel decays ``q`` (3,): T_k q/(1 − q) (see the module notes)."""
-    return np.asarray(last, float) * (q / (1.0 - q))
-
-
-def cosine_dirs(normals: np.ndarray, uv: np.ndarray) -> np.ndarray:
-    """Cosine-weighted unit directions about ``normals`` (N, 3) from ``uv`` (N, 2) in [0, 1)²."""
-    n = np.asarray(normals, float)
-    xy = concentric_disc(uv)
-    z = np.sqrt(np.clip(1.0 - np.einsum("ij,ij->i", xy, xy), 0.0, 1.0))
-    a = np.where(np.abs(n[:, 0:1]) > 0.9, [[0.0, 1.0, 0.0]], [[1.0, 0.0, 0.0]])
-    t = np.cross(n, a)
-    t /= np.linalg.norm(t, axis=1, keepdims=True)
-    b = np.cross(n, t)
-    return xy[:, 0:1] * t + xy[:, 1:2] * b + z[:, None] * n
-
-
-@dataclass
-class _Paths:
-    """The paths of the receivers: origins ``o``, directions ``d``, throughput ``beta`` and
-    estimate ``acc`` (P, 3), the indices still ``alive``, each path's receiver ``rcv``, its
-    sample index ``sidx`` among its receiver's and its receiver's random state ``state``
-    (:func:`twin.streams.point_hash`); ``counts`` (n_r,) paths per receiver."""
-
-    o: np.ndarray
-    d: np.ndarray
-    beta: np.ndarray
-    acc: np.ndarray
-    alive: np.ndarray
-    rcv: np.ndarray
-    sidx: np.ndarray
-    state: np.ndarray
-    counts: np.ndarray
-
+__all__ = ["DECAY_CAP", "MAX_BOUNCES", "MIN_BOUNCES", "ROULETTE_SHARE", "BounceResult",
+           "cosine_dirs", "decay_bound", "direct_rgb", "indirect", "tail_bound"]
 
 @dataclass(frozen=True)
 class _Vertex:
@@ -184,49 +103,7 @@ class _Vertex:
     kt: np.ndarray
 
 
-#: random dimensions per bounce: through-or-reflect, roulette, the two of the new direction
-DIMS_PER_BOUNCE = 4
-
-
-def path_counts(samples, n_r: int) -> np.ndarray:
-    """(n_r,) paths per receiver from ``samples`` (an int, or one count per receiver)."""
-    s = np.asarray(samples, np.int64)
-    return np.full(n_r, int(s)) if s.ndim == 0 else s.reshape(n_r).copy()
-
-
-def first_uv(seed: int, state: np.ndarray, counts: np.ndarray) -> np.ndarray:
-    """(P, 2) [0, 1)² of each receiver's first path directions: the first ``counts[i]``
-    points of one scrambled Sobol sequence (of ``seed``), shifted per receiver by its own
-    random vector modulo 1 (Cranley–Patterson rotation, from the receiver's stream), so each
-    receiver's set is stratified, unbiased, and the same in any batch."""
-    smax = int(counts.max(initial=0))
-    sob = unit_square(smax, "sobol", np.random.default_rng(seed)) if smax else np.zeros((0, 2))
-    shift = np.stack([uniform_from(state, POINT, 0), uniform_from(state, POINT, 1)], axis=1)
-    rcv = np.repeat(np.arange(len(counts)), counts)
-    sidx = _sample_index(counts)
-    return (sob[sidx] + shift[rcv]) % 1.0
-
-
-def _sample_index(counts: np.ndarray) -> np.ndarray:
-    """(P,) each path's index among its receiver's paths (0 … counts[i] − 1)."""
-    start = np.repeat(np.cumsum(counts) - counts, counts)
-    return np.arange(int(counts.sum())) - start
-
-
-def _start(p: np.ndarray, nr: np.ndarray, counts: np.ndarray, eps: float, seed: int,
-           keys: np.ndarray) -> _Paths:
-    """``counts[i]`` cosine-weighted paths from receiver i (:func:`first_uv`)."""
-    state = point_hash(seed, keys)
-    rcv = np.repeat(np.arange(len(p)), counts)
-    n0 = nr[rcv]
-    d = cosine_dirs(n0, first_uv(seed, state, counts))
-    o = p[rcv] + eps * n0
-    m = len(o)
-    return _Paths(o, d, np.ones((m, 3)), np.zeros((m, 3)), np.arange(m), rcv,
-                  _sample_index(counts), state[rcv], counts)
-
-
-def _meet(paths: _Paths, mesh: Mesh, caster: RayCaster) -> _Vertex:
+def _meet(paths: Paths, mesh: Mesh, caster: RayCaster) -> _Vertex:
     """Cast the alive paths; keep those that meet a surface (the others leave the set)."""
     al = paths.alive
     h = caster.intersect(paths.o[al], paths.d[al])
@@ -242,12 +119,12 @@ def _meet(paths: _Paths, mesh: Mesh, caster: RayCaster) -> _Vertex:
     return _Vertex(idx, x, dd, ns, rho, mesh.face_transmittance[face])
 
 
-def _draw(paths: _Paths, idx: np.ndarray, j: int, k: int) -> np.ndarray:
+def _draw(paths: Paths, idx: np.ndarray, j: int, k: int) -> np.ndarray:
     """The k-th uniform of bounce j of the paths ``idx`` (from each path's own stream)."""
     return uniform_from(paths.state[idx], paths.sidx[idx], DIMS_PER_BOUNCE * j + k)
 
 
-def _onward(paths: _Paths, v: _Vertex, roulette: np.ndarray, eps: float, j: int) -> None:
+def _onward(paths: Paths, v: _Vertex, roulette: np.ndarray, eps: float, j: int) -> None:
     """Continue the paths at their j-th vertex ``v`` through a transmissive face or
     reflected; where ``roulette`` (per path of ``v``), Russian roulette on the surface's
     weight."""
@@ -268,34 +145,6 @@ def _onward(paths: _Paths, v: _Vertex, roulette: np.ndarray, eps: float, j: int)
     paths.o[v.idx] = v.x + eps * np.where(through[:, None], v.dd, v.ns)
     keep = live & (np.max(paths.beta[v.idx], axis=1) > PATH_CUTOFF)
     paths.alive = v.idx[keep]
-
-
-def _per_receiver(paths: _Paths, idx: np.ndarray, values: np.ndarray, n_r: int) -> np.ndarray:
-    """(n_r, 3) mean over each receiver's paths of ``values`` (M, 3) of paths ``idx``."""
-    r = paths.rcv[idx]
-    return _sums(r, values, n_r) / np.maximum(paths.counts, 1)[:, None]
-
-
-def _sums(r: np.ndarray, values: np.ndarray, n_r: int) -> np.ndarray:
-    """(n_r, 3) sums of ``values`` (M, 3) by receiver ``r`` (in path order: the same sums
-    whatever else the batch holds)."""
-    return np.stack([np.bincount(r, values[:, c], minlength=n_r) for c in range(3)], axis=1)
-
-
-def _result(paths: _Paths, n_r: int, bounces: int, tail: np.ndarray,
-            roulette: bool) -> BounceResult:
-    """Mean and standard error of the path estimates per receiver."""
-    s = paths.counts
-    rgb = _sums(paths.rcv, paths.acc, n_r) / np.maximum(s, 1)[:, None]
-    dev = paths.acc - rgb[paths.rcv]
-    ldev = luminance(dev)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        k = se_upper_factor(s) / np.sqrt(s * np.maximum(s - 1, 1))
-    k = np.where(s > 1, k, np.inf)
-    err = np.sqrt(_sums(paths.rcv, dev * dev, n_r)) * k[:, None]
-    lux_err = np.sqrt(np.bincount(paths.rcv, ldev * ldev, minlength=n_r)) * k
-    return BounceResult(rgb, err, luminance(rgb), lux_err, bounces, int(s.max(initial=0)),
-                        tail, roulette, s)
 
 
 def indirect(points: np.ndarray, normals: np.ndarray, pack: LampPack, mesh: Mesh,
@@ -323,6 +172,9 @@ def indirect(points: np.ndarray, normals: np.ndarray, pack: LampPack, mesh: Mesh
         return BounceResult(zero, zero, np.zeros(n_r), np.zeros(n_r), 0,
                             int(counts.max(initial=0)), zero, False, counts)
     keys = np.arange(n_r) if keys is None else np.asarray(keys)
+    if bounce_native.usable(caster):
+        return bounce_native.gather(p, nr, pack, mesh, caster, occ, eps, counts, bounces,
+                                    tolerance, seed, direct, lookahead, keys)
     return _gather(p, nr, pack, mesh, caster, occ, eps, counts, bounces, tolerance, seed,
                    direct, lookahead, keys)
 
@@ -336,7 +188,7 @@ def _gather(p, nr, pack, mesh, caster, occ, eps, counts, bounces, tolerance, see
     auto = bounces is None
     kmax = MAX_BOUNCES if auto else int(bounces)
     light0 = np.zeros(n_r) if direct is None else np.asarray(direct, float)
-    paths = _start(p, nr, counts, eps, seed, keys)
+    paths = start_paths(p, nr, counts, eps, seed, keys)
     switched = np.zeros(n_r, bool)
     tail, done = zero, 0
     for j in range(1, kmax + 1):
@@ -347,11 +199,11 @@ def _gather(p, nr, pack, mesh, caster, occ, eps, counts, bounces, tolerance, see
         add = paths.beta[v.idx] * v.rho * direct_rgb(v.x, v.ns, pack, occ, eps)
         paths.acc[v.idx] += add
         done = j
-        tail = tail_bound(_per_receiver(paths, v.idx, add, n_r), q)
+        tail = tail_bound(receiver_means(paths, v.idx, add, n_r), q)
         if j == kmax:
             break
         if auto and j >= MIN_BOUNCES:
-            light = light0 + luminance(_sums(paths.rcv, paths.acc, n_r)
+            light = light0 + luminance(receiver_sums(paths.rcv, paths.acc, n_r)
                                        / np.maximum(counts, 1)[:, None])
             switched |= luminance(tail) <= tolerance * light
         _onward(paths, v, switched[paths.rcv[v.idx]], eps, j)
@@ -360,10 +212,10 @@ def _gather(p, nr, pack, mesh, caster, occ, eps, counts, bounces, tolerance, see
             break
     if lookahead and not auto and done == kmax > 0:
         tail = _lookahead_tail(paths, v, mesh, caster, pack, occ, eps, kmax, q)
-    return _result(paths, n_r, done, tail, bool(switched.any()))
+    return result_of(paths, n_r, done, tail, bool(switched.any()))
 
 
-def _lookahead_tail(paths: _Paths, v: _Vertex, mesh: Mesh, caster: RayCaster, pack: LampPack,
+def _lookahead_tail(paths: Paths, v: _Vertex, mesh: Mesh, caster: RayCaster, pack: LampPack,
                     occ: Occluders, eps: float, k: int, q: np.ndarray) -> np.ndarray:
     """(n_r, 3) bound [lx] on the light after the last bounce k, from the next one's light
     T_{k+1} (traced, not gathered): T_{k+1}/(1 − q)."""
@@ -373,5 +225,5 @@ def _lookahead_tail(paths: _Paths, v: _Vertex, mesh: Mesh, caster: RayCaster, pa
         return np.zeros((n_r, 3))
     w = _meet(paths, mesh, caster)
     nxt = paths.beta[w.idx] * w.rho * direct_rgb(w.x, w.ns, pack, occ, eps)
-    t = _per_receiver(paths, w.idx, nxt, n_r)
+    t = receiver_means(paths, w.idx, nxt, n_r)
     return t + tail_bound(t, q)

@@ -160,16 +160,16 @@ def predict_at_fidelity(scene: Scene, geometry: SetGeometry | Mesh | None = None
     choice; ``caster`` "embree" | "numpy" | "auto"; ``method`` "sobol" | "stratified" |
     "random". ``lux_err`` = ``lux_err_stat`` + ``lux_err_truncation`` (see the module notes).
 
-    ``keys`` (T,) integers: each target's random stream (default 0 … T − 1), and
-    ``population`` the targets of the whole job (default T): a target's numbers depend only
-    on ``seed``, its key and ``population``, never on the other targets of the call, so a
-    map split into any batches gives the same numbers (:mod:`twin.streams`).
+    ``keys`` (T,) integers: each target's random stream, and ``population`` the targets of
+    the whole job (default T): with keys, a target's numbers depend only on ``seed``, its
+    key and ``population``, never on the other targets of the call, so a map split into
+    any batches gives the same numbers (:mod:`twin.streams`). Without, the bounce stage
+    keys the targets 0 … T − 1 and the soft stage rotates its discs from one stream.
     """
     _check_arguments(level, samples, tolerance)
     st = _setup(scene, geometry, level, samples, tolerance, seed, caster, method)
-    n_t = len(st.pts)
-    st = replace(st, keys=np.arange(n_t) if keys is None else np.asarray(keys, np.int64),
-                 population=n_t if population is None else int(population))
+    st = replace(st, keys=None if keys is None else np.asarray(keys, np.int64),
+                 population=len(st.pts) if population is None else int(population))
     why: list[str] = []
     choices: dict = {"level": level, "tolerance": tolerance}
     vis, vis_se, occ, used = _visibility(st, why, choices)
@@ -212,7 +212,7 @@ class _Setup:
     seed: int
     caster: str
     method: str
-    keys: np.ndarray | None = None
+    keys: np.ndarray | None = None  # None: 0 … T − 1 (the soft stage: one stream per call)
     population: int = 0
 
 
@@ -262,7 +262,8 @@ def _visibility(st: _Setup, why: list[str], choices: dict):
         sti, sli = ti[disc], li[disc]
         m, s, n_used, n_max, text = _soft(occ, st.pts, st.nrm, pack, sti, sli, radius, st.e,
                                           st.samples, st.eps, st.method, st.seed,
-                                          st.tolerance, st.keys[ti[disc]] * n_l + sli)
+                                          st.tolerance,
+                                          None if st.keys is None else st.keys[sti] * n_l + sli)
         vis[sti, sli], vis_se[sti, sli] = m, s
         why.extend(text)
         choices["soft_pairs"] = n_used
@@ -323,7 +324,8 @@ def _soft(occ, pts, nrm, pack, ti, li, radius, e, samples, eps, method, seed, to
     text = []
     todo = np.ones(n_p, bool)
     if tol is not None:
-        ang = 2 * np.pi * uniform(seed + 7, keys, POINT, 0)
+        ang = (np.random.default_rng(seed + 7).uniform(0, 2 * np.pi, n_p) if keys is None
+               else 2 * np.pi * uniform(seed + 7, keys, POINT, 0))
         rim = []
         for k in range(PROBE_RIM):
             a = ang + 2 * np.pi * k / PROBE_RIM
@@ -349,7 +351,7 @@ def _soft(occ, pts, nrm, pack, ti, li, radius, e, samples, eps, method, seed, to
         idx = np.flatnonzero(todo)
         m, s = soft_transmission(occ, pts[ti[idx]], nrm[ti[idx]], pack.pos[li[idx]],
                                  frame[idx], radius[li[idx]], n, eps, method, seed + rounds,
-                                 keys=keys[idx])
+                                 keys=None if keys is None else keys[idx])
         mean[idx], se[idx] = m, s
         rounds += 1
         n_max = n  # the most samples any pair took
@@ -448,7 +450,7 @@ def _bounce_to_tolerance(st: _Setup, occ, every, direct: np.ndarray,
     per target as its own errors ask (each target for itself)."""
     tol = st.tolerance
     args = (st.pts[sel], st.nrm[sel], st.pack, st.mesh, every, occ, st.eps)
-    keys, d = st.keys[sel], direct[sel]
+    keys, d = sel if st.keys is None else st.keys[sel], direct[sel]
     share = min(ROULETTE_SHARE, TAIL_SHARE * tol)  # roulette's noise: a small part of σ
     s1 = int(bounce_samples or FIRST_BOUNCE_SAMPLES)
     res = indirect(*args, s1, None, share, st.seed, d, keys=keys)

@@ -15,7 +15,7 @@ from types import ModuleType
 
 MODES = ("auto", "off", "require")
 #: the compiled modules of twin/_native (setup.py builds them)
-MODULES = ("warn", "rays", "shade", "plan")
+MODULES = ("warn", "rays", "shade", "plan", "bounce")
 
 
 def mode() -> str:

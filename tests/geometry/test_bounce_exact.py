@@ -24,6 +24,7 @@ import json
 import numpy as np
 import pytest
 
+import twin.bounce_native as bounce_native
 import twin.direct as kernel
 import twin.raycast.base as rays
 from rig.cli import main
@@ -35,7 +36,8 @@ from twin.scene import Lamp, Scene, Target
 
 R, I0 = 2.0, 1000.0
 SUBDIVISIONS = 5
-native = both_paths(kernel, "native", "twin._native.warn and twin._native.rays", also=(rays,))
+native = both_paths(kernel, "native", "twin._native.warn, .rays and .bounce",
+                    also=(rays, bounce_native))
 
 #: name → (reflectance, lamp), the lamp "bulb" (isotropic) or "disc" (Lambertian, r = 5 cm)
 SPHERES = {

@@ -8,11 +8,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+import twin.bounce_native as bounce_native
 from rig import api
 from rig.config import load_config
+from tests.native_paths import both_paths
 from twin import executor
 from twin.maps import MapJob, grid_illuminance, predict_chunk, rectangle_grid
 from twin.streams import GOLDEN, mix, uniform
+
+bounce_path = both_paths(bounce_native, "bounce_path", "twin._native.bounce")
 
 
 @pytest.fixture(scope="module")

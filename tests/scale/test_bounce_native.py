@@ -1,0 +1,58 @@
+"""The compiled bounce gather (twin/bounce_native.py over twin/_native/bounce.c) against the
+numpy reference (twin/bounce.py): the same paths from the same streams, so the same numbers
+to rounding, receiver by receiver, on a set with a gel, a one-sided face and a coloured wall."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import twin.bounce_native as bounce_native
+from twin import geometry as g
+from twin.bounce import indirect
+from twin.direct import pack_lamps
+from twin.raycast import make_caster
+from twin.scene import Lamp
+from twin.shadows import prepare, ray_offset, scene_size
+
+pytestmark = pytest.mark.skipif(bounce_native.compiled() is None,
+                                reason="twin._native.bounce is not built")
+
+
+def _set():
+    """A room (coloured walls), a red one-sided plinth and a green gel screen."""
+    def at(mesh, xyz):
+        return g.transformed(mesh, g.transform_matrix(translate=xyz))
+
+    room = at(g.box((6.0, 5.0, 3.5), g.SurfaceMaterial((0.7, 0.6, 0.5))),
+              (0.0, 0.0, 1.75))
+    red = g.SurfaceMaterial((0.8, 0.2, 0.2), two_sided=False)
+    plinth = at(g.box((1.0, 1.0, 0.5), red), (0.0, 0.8, 0.25))
+    gel = at(g.box((2.0, 0.02, 2.0), g.SurfaceMaterial((0.05, 0.05, 0.05),
+                                                       transmittance=(0.1, 0.8, 0.1))),
+             (-1.0, -0.5, 1.2))
+    return g.combine([room, plinth, gel])
+
+
+@pytest.mark.parametrize("bounces", [3, None], ids=["k=3", "auto"])
+def test_compiled_gather_matches_the_numpy_reference(bounces, monkeypatch):
+    mesh = _set()
+    lamps = (Lamp(name="a", position=(-2.0, -1.8, 2.6), aim=(0.58, 0.52, -0.4),
+                  intensity_cd=3000.0),)
+    pack = pack_lamps(lamps)
+    rng = np.random.default_rng(1)
+    pts = np.column_stack([rng.uniform(-2.5, 2.5, 40), rng.uniform(-2.2, 0.2, 40),
+                           np.full(40, 0.01)])
+    nrm = np.tile([0.0, 0.0, 1.0], (40, 1))
+    eps = ray_offset(scene_size(mesh.vertices, pts, pack.pos))
+    caster, occ = make_caster(mesh, "embree"), prepare(mesh, "embree")
+    args = (pts, nrm, pack, mesh, caster, occ, eps, 64, bounces, 0.01, 4)
+    c = indirect(*args, direct=np.full(40, 300.0), lookahead=bounces is not None)
+    monkeypatch.setattr(bounce_native, "_C", None)
+    ref = indirect(*args, direct=np.full(40, 300.0), lookahead=bounces is not None)
+    assert ref.lux.min() > 1.0 and ref.lux_err.min() > 0  # light was gathered, and sampled
+    close = np.isclose(c.lux, ref.lux, rtol=1e-9, atol=0)
+    assert close.mean() >= 0.95, np.max(np.abs(c.lux / ref.lux - 1))
+    np.testing.assert_allclose(c.lux, ref.lux, rtol=0.05)  # a rare path may round apart
+    np.testing.assert_allclose(c.rgb_tail, ref.rgb_tail, rtol=1e-6, atol=1e-9)
+    assert c.bounces == ref.bounces and c.roulette == ref.roulette

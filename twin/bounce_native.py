@@ -1,0 +1,238 @@
+"""The bounce gather on the compiled path kernels (twin/_native/bounce.c) between embreex
+calls: the same estimator, random numbers and statistics as the numpy reference in
+:mod:`twin.bounce` (both run tests/geometry/test_bounce_exact.py).
+
+Notes
+-----
+Per bounce: the alive paths' float32 rays in one C pass (``cast_rays``); embreex's
+INTERSECT on the shared worker threads (GIL released); the vertices of the paths that met a
+surface in one C pass (``meet``); their direct light (:func:`twin.paths.direct_rgb`: the
+compiled Warn kernel and the fused shadow rays of twin/_native/rays.c); its accumulation per
+path and per receiver (``gather``); Russian roulette's switch per receiver (numpy, over
+receivers, not paths); and each path's next segment with its random numbers from its own
+stream (``onward``). Embree stays in embreex: its scene is built once per set and kept
+(:func:`twin.setcache.for_set`); the C code prepares and consumes its ray arrays.
+benchmarks/bounce.py compares the rays per second with raw embreex on the same rays.
+"""
+
+from __future__ import annotations
+
+from types import ModuleType
+
+import numpy as np
+
+from twin import executor, native
+from twin.direct import LampPack, luminance, unit_contributions
+from twin.geometry import Mesh
+from twin.paths import (
+    MAX_BOUNCES,
+    MIN_BOUNCES,
+    BounceResult,
+    Paths,
+    decay_bound,
+    direct_rgb,
+    result_of,
+    start_paths,
+    tail_bound,
+)
+from twin.raycast.base import FAR
+from twin.shadows import Occluders
+from twin.tolerances import PATH_CUTOFF
+
+#: the compiled path kernels, or None (not built, or LAMPRIG_NATIVE=off; tests set it)
+_C = native.load("bounce")
+#: rays below this count are cast on the calling thread
+THREADED_MIN = 8192
+#: paths per work item of a bounce (their rays, vertices and shadow rays stay in cache)
+PATH_BLOCK = 8192
+#: shadow rays per work item of :func:`vertex_light` (as the caster's CHUNK_RAYS: built,
+#: traversed and consumed while in the core's L2 cache)
+SHADOW_BLOCK = 16384
+
+
+def compiled() -> ModuleType | None:
+    """The compiled path kernels, or None: :mod:`twin.bounce` runs its numpy gather."""
+    return _C
+
+
+def usable(caster) -> bool:
+    """Whether the compiled gather can run on ``caster`` (an Embree caster, kernels built)."""
+    return _C is not None and getattr(caster, "raw_run", None) is not None
+
+
+class _Faces:
+    """The per-face tables of a set, contiguous for the kernels."""
+
+    def __init__(self, mesh: Mesh) -> None:
+        self.normals = np.ascontiguousarray(mesh.face_normals, np.float64)
+        self.two = np.ascontiguousarray(mesh.face_two_sided, np.uint8)
+        self.refl = np.ascontiguousarray(mesh.face_reflectance, np.float64)
+        self.trans = np.ascontiguousarray(mesh.face_transmittance, np.float64)
+
+
+class _Vertices:
+    """The m paths ``idx`` that met a surface at ``x``, coming along ``dd``, the side's
+    normal ``ns``, ``rho``, ``kt`` and the direct light there ``e`` [lx] (m, 3)."""
+
+    def __init__(self, m: int) -> None:
+        self.idx = np.empty(m, np.int64)
+        self.x, self.dd, self.ns, self.rho, self.kt = (np.empty((m, 3)) for _ in range(5))
+        self.e = np.zeros((m, 3))
+
+    def cut(self, m: int) -> _Vertices:
+        for k in ("idx", "x", "dd", "ns", "rho", "kt", "e"):
+            setattr(self, k, getattr(self, k)[:m])
+        return self
+
+
+def intersect(caster, o32: np.ndarray, d32: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """embreex INTERSECT of float32 rays (re-centred on the caster's centre) on the calling
+    thread: primID (int32, < 0 missed) and tfar (float32)."""
+    r = caster.raw_run(o32, d32, query="INTERSECT", output=1)
+    return (np.ascontiguousarray(r["primID"], np.int32),
+            np.ascontiguousarray(r["tfar"], np.float32))
+
+
+def _blocks(n: int) -> list[tuple[int, int]]:
+    return [(a, min(n, a + PATH_BLOCK)) for a in range(0, n, PATH_BLOCK)]
+
+
+def _meet(paths: Paths, alive: np.ndarray, caster, faces: _Faces, pack: LampPack,
+          occ: Occluders, eps: float) -> list[_Vertices]:
+    """Cast the alive paths, keep those that met a surface and their vertices' direct light
+    ``e``: in blocks of paths on the worker threads (each block's rays built, traversed and
+    consumed while in cache), the blocks in path order."""
+    center = np.ascontiguousarray(caster.center, np.float64)
+
+    def work(ab: tuple[int, int]) -> _Vertices:
+        al = alive[ab[0]:ab[1]]
+        m = len(al)
+        o32, d32 = np.empty((m, 3), np.float32), np.empty((m, 3), np.float32)
+        _C.cast_rays(paths.o, paths.d, al, center, o32, d32)
+        prim, tfar = intersect(caster, o32, d32)
+        v = _Vertices(m)
+        n = _C.meet(paths.o, paths.d, al, prim, tfar, faces.normals, faces.two, faces.refl,
+                    faces.trans, v.idx, v.x, v.dd, v.ns, v.rho, v.kt)
+        v.cut(n)
+        v.e = vertex_light(v.x, v.ns, pack, occ, eps)
+        return v
+
+    return [v for v in executor.map_ordered(work, _blocks(len(alive))) if len(v.idx)]
+
+
+def _onward(paths: Paths, blocks: list[_Vertices], roulette: np.ndarray, eps: float,
+            j: int) -> np.ndarray:
+    """The next segment of every path at the vertices ``blocks`` (on the worker threads;
+    ``roulette`` (n_r,) per receiver); the paths still alive, in order."""
+    def work(v: _Vertices) -> np.ndarray:
+        alive = np.empty(len(v.idx), np.int64)
+        rr = np.ascontiguousarray(roulette[paths.rcv[v.idx]], np.uint8)
+        n = _C.onward(v.idx, v.x, v.dd, v.ns, v.rho, v.kt, rr, paths.state, paths.sidx, j,
+                      float(eps), float(PATH_CUTOFF), paths.beta, paths.o, paths.d, alive)
+        return alive[:n]
+
+    parts = list(executor.map_ordered(work, blocks))
+    return np.concatenate(parts) if parts else np.zeros(0, np.int64)
+
+
+def vertex_light(x: np.ndarray, ns: np.ndarray, pack: LampPack, occ: Occluders,
+                 eps: float) -> np.ndarray:
+    """(M, 3) direct illuminance [lx] at path vertices: :func:`twin.paths.direct_rgb`; for
+    an opaque set on Embree fused in blocks of vertices on the worker threads (the lit
+    pairs' shadow rays built in C, embreex OCCLUDED, the light added in C: one pass each,
+    the rays still in cache), the same numbers in the same order."""
+    run = getattr(occ.opaque, "raw_run", None)
+    if occ.empty or occ.clear is not None or run is None or len(x) == 0:
+        return np.ascontiguousarray(direct_rgb(x, ns, pack, occ, eps))
+    x, ns = np.ascontiguousarray(x, np.float64), np.ascontiguousarray(ns, np.float64)
+    e = np.ascontiguousarray(unit_contributions(x, ns, pack) * pack.output, np.float64)
+    pos = np.ascontiguousarray(pack.pos, np.float64)
+    rgb = np.ascontiguousarray(pack.rgb, np.float64)
+    center = np.ascontiguousarray(occ.opaque.center, np.float64)
+    n_l, m = len(pos), len(x)
+    block = max(1, SHADOW_BLOCK // max(1, n_l))
+    out = np.zeros((m, 3))
+
+    def work(a: int) -> None:
+        b = min(m, a + block)
+        k = (b - a) * n_l
+        o32, d32 = np.empty((k, 3), np.float32), np.empty((k, 3), np.float32)
+        t32, tf = np.empty(k, np.float32), np.empty(k)
+        vi, li = np.empty(k, np.int64), np.empty(k, np.int64)
+        n = _C.shadow_rays(x, ns, e, pos, a, b, float(eps), center, float(FAR), o32, d32, t32,
+                           tf, vi, li)
+        if n:
+            res = np.ascontiguousarray(run(o32[:n], d32[:n], dists=t32[:n], query="OCCLUDED"),
+                                       np.int32)
+            _C.shade(vi[:n], li[:n], res, tf[:n], e, rgb, out)
+
+    starts = range(0, m, block)
+    for _ in executor.map_ordered(work, starts, 1 if m * n_l < THREADED_MIN else None):
+        pass
+    return out
+
+
+def _light(paths: Paths, blocks: list[_Vertices], n_r: int, acc: np.ndarray | None = None,
+           ) -> np.ndarray:
+    """Add each vertex's light to its path's estimate (``acc``, default the paths') and
+    return the (n_r, 3) sums per receiver (one pass in path order)."""
+    sums = np.zeros((n_r, 3))
+    for v in blocks:
+        _C.gather(v.idx, paths.beta, v.rho, v.e, paths.acc if acc is None else acc,
+                  paths.rcv, sums)
+    return sums
+
+
+def gather(p: np.ndarray, nr: np.ndarray, pack: LampPack, mesh: Mesh, caster,
+           occ: Occluders, eps: float, counts: np.ndarray, bounces: int | None,
+           tolerance: float, seed: int, direct: np.ndarray | None, lookahead: bool,
+           keys: np.ndarray) -> BounceResult:
+    """:func:`twin.bounce.indirect` on the compiled kernels (``caster`` an Embree caster)."""
+    n_r = len(p)
+    zero = np.zeros((n_r, 3))
+    q = decay_bound(mesh)
+    auto = bounces is None
+    kmax = MAX_BOUNCES if auto else int(bounces)
+    light0 = np.zeros(n_r) if direct is None else np.asarray(direct, float)
+    paths = _contiguous(start_paths(p, nr, counts, eps, seed, keys))
+    faces = _Faces(mesh)
+    per = np.maximum(counts, 1)[:, None]
+    switched = np.zeros(n_r, bool)
+    gathered = np.zeros((n_r, 3))  # per receiver, bounce by bounce, in path order
+    alive, tail, done, v = paths.alive, zero, 0, []
+    for j in range(1, kmax + 1):
+        v = _meet(paths, alive, caster, faces, pack, occ, eps)
+        if not v:
+            tail = zero
+            break
+        sums = _light(paths, v, n_r)
+        gathered += sums
+        tail = tail_bound(sums / per, q)
+        done = j
+        if j == kmax:
+            break
+        if auto and j >= MIN_BOUNCES:
+            light = light0 + luminance(gathered / per)
+            switched |= luminance(tail) <= tolerance * light
+        alive = _onward(paths, v, switched, eps, j)
+        if len(alive) == 0:
+            tail = zero
+            break
+    if lookahead and not auto and done == kmax > 0:
+        alive = _onward(paths, v, np.zeros(n_r, bool), eps, kmax)
+        tail = zero
+        if len(alive):
+            w = _meet(paths, alive, caster, faces, pack, occ, eps)
+            scratch = np.zeros_like(paths.acc)  # traced, not gathered
+            t = _light(paths, w, n_r, scratch) / per
+            tail = t + tail_bound(t, q)
+    return result_of(paths, n_r, done, tail, bool(switched.any()))
+
+
+def _contiguous(paths: Paths) -> Paths:
+    """``paths`` with the arrays the kernels write C-contiguous and of their dtypes."""
+    for k, dt in (("o", np.float64), ("d", np.float64), ("beta", np.float64),
+                  ("acc", np.float64), ("alive", np.int64), ("rcv", np.int64),
+                  ("sidx", np.int64), ("state", np.uint64)):
+        setattr(paths, k, np.ascontiguousarray(getattr(paths, k), dt))
+    return paths
