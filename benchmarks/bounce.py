@@ -5,8 +5,9 @@ The white cyc room of configs/cyc-room.toml (a 6 × 5 × 3.5 m box of ρ = 0.7, 
 two disc lamps), N receivers on the floor, ``bounces=None`` (unbiased, Russian roulette)
 with 256 paths each. One recording run captures every ray array the gather hands to
 embreex: the path rays (INTERSECT) and the shadow rays of next-event estimation
-(OCCLUDED). Then, interleaved, repeats of: the compiled gather (twin/bounce_native.py), raw embreex on the recorded rays (the
-same INTERSECT and OCCLUDED calls, the same thread split), and the numpy gather. The
+(OCCLUDED). Then, interleaved, repeats of: the compiled gather (twin/bounce_native.py),
+raw embreex on the recorded rays (the same INTERSECT and OCCLUDED calls, spread over the
+same threads), and the numpy gather. The
 table gives rays per second of each and the ratio gather / raw per repeat (median and
 spread: the machine is shared).
 
