@@ -38,6 +38,8 @@ if TYPE_CHECKING:
 SettingsLike = Mapping[str, LampSetting] | str | Path | None
 #: progress: True for a bar on a terminal's stderr, or a callback (done, total)
 ProgressLike = bool | Callable[[int, int], None] | None
+#: points per chunk of a map (a task on a cluster)
+MAP_CHUNK = 2048
 #: the most subpixels per axis a preview takes
 MAX_AA = 8
 
@@ -60,7 +62,7 @@ def scene_at(cfg: Config, settings: SettingsLike = None) -> Scene:
 def predict(cfg: Config, *, settings: SettingsLike = None, fidelity: str | None = None,
             tolerance: float | None = None, samples: int | None = None,
             bounces: int | str | None = None, seed: int = 0, explain: bool = False,
-            ) -> Predicted:
+            scheduler: str | None = None) -> Predicted:
     """The illuminance [lx] at the config's targets, at ``settings``.
 
     With no option the config decides the model: its set geometry and [scene] keys, else the
@@ -68,7 +70,9 @@ def predict(cfg: Config, *, settings: SettingsLike = None, fidelity: str | None 
     ``tolerance``: the highest level allowed); ``tolerance`` a relative error in (0, 1): the
     cheapest model that meets it; ``samples`` disc samples per lamp–target pair; ``bounces``
     diffuse bounces (an integer or "auto"); ``seed`` of every random sample; ``explain``
-    asks for what was modelled and why (``.explanation``)."""
+    asks for what was modelled and why (``.explanation``); ``scheduler`` computes it as
+    one task on a Dask cluster (``local``, ``local:N``, ``tcp://HOST:8786``;
+    :mod:`rig.cluster`), the same numbers as in this process."""
     from twin.prediction import predict as direct
 
     scene = scene_at(cfg, settings)
@@ -77,23 +81,45 @@ def predict(cfg: Config, *, settings: SettingsLike = None, fidelity: str | None 
     if not (asked or geo.mesh.n_faces > 0 or geo.fidelity != "direct"
             or geo.tolerance is not None):
         return Predicted(direct(scene), scene)
+    if scheduler is not None:
+        from rig.cluster import call_on_cluster
+
+        _at_fidelity(scene, geo, fidelity, tolerance, samples, bounces, seed, check=True)
+        return Predicted(call_on_cluster(scheduler, (scene, geo), _at_fidelity_of, fidelity,
+                                         tolerance, samples, bounces, seed), scene)
     return Predicted(_at_fidelity(scene, geo, fidelity, tolerance, samples, bounces, seed),
                      scene)
 
 
+def _at_fidelity_of(job: tuple[Scene, SetGeometry], *args):
+    """:func:`_at_fidelity` of a (scene, geometry) job (a task on a cluster's worker)."""
+    return _at_fidelity(*job, *args)
+
+
 def _at_fidelity(scene: Scene, geo: SetGeometry, fidelity: str | None,
                  tolerance: float | None, samples: int | None, bounces: int | str | None,
-                 seed: int):
+                 seed: int, check: bool = False):
+    """The prediction at fidelity (``check``: only check the options)."""
     from twin.fidelity import predict_at_fidelity
 
+    level, n, k, tol = _fidelity_options(geo, fidelity, tolerance, samples, bounces)
+    if check:
+        return None
+    return predict_at_fidelity(scene, geo, level, samples=n, bounces=k, tolerance=tol,
+                               seed=seed)
+
+
+def _fidelity_options(geo: SetGeometry, fidelity: str | None, tolerance: float | None,
+                      samples: int | None, bounces: int | str | None):
+    """(level, samples, bounces, tolerance) from the options and the config's [scene] keys,
+    each checked (ConfigError naming the option)."""
     tol = geo.tolerance if tolerance is None else tolerance
     if tol is not None:
         check_tolerance(tol)
     level = _level(fidelity) or ("bounce" if tolerance is not None else geo.fidelity)
     n = geo.samples if samples is None else check_samples(samples)
     k = geo.bounces if bounces is None else _bounces(bounces)
-    return predict_at_fidelity(scene, geo, level, samples=n, bounces=k, tolerance=tol,
-                               seed=seed)
+    return level, n, k, tol
 
 
 def plan(cfg: Config, *, fidelity: str | None = None, tolerance: float | None = None,
@@ -249,11 +275,18 @@ def _resolution(res: str | tuple[int, int]) -> tuple[int, int]:
 def grid_map(cfg: Config, surface: str, *, settings: SettingsLike = None,
              fidelity: str | None = None, samples: int | None = None,
              spacing: float | None = None, levels: tuple[float, ...] | None = None,
-             seed: int = 0, progress: ProgressLike = None) -> Mapped:
+             seed: int = 0, progress: ProgressLike = None, tolerance: float | None = None,
+             bounces: int | str | None = None, scheduler: str | None = None,
+             chunk: int | None = None) -> Mapped:
     """The illuminance [lx] over a calculation surface at ``settings``: a [[grids]] name or
     a [[scene.meshes]] name (its faces facing up, or its largest face, at ``spacing`` [m] or
-    the EN 12464-1 default). ``fidelity`` and ``samples`` as in :func:`predict`; ``levels``
-    the figure's contour levels [lx] (default: the grid's)."""
+    the EN 12464-1 default). ``fidelity``, ``samples``, ``tolerance`` and ``bounces`` as in
+    :func:`predict`; ``levels`` the figure's contour levels [lx] (default: the grid's);
+    ``scheduler`` computes the points on a Dask cluster (:mod:`rig.cluster`) in tasks of
+    ``chunk`` points (default 2048): the same numbers, bit for bit, in this process, on any
+    number of workers and with any chunk (every point's random numbers come from ``seed``
+    and its index)."""
+    from rig.cluster import check_chunk, map_runner
     from rig.grids import grid_for
     from twin.maps import grid_illuminance
 
@@ -271,12 +304,13 @@ def grid_map(cfg: Config, surface: str, *, settings: SettingsLike = None,
     if levels is not None:
         levels = check_levels(levels)
     geo = cfg.geometry
-    if samples is not None:
-        check_samples(samples)
-    with _progress(f"map {surface}", progress) as tick:
-        res = grid_illuminance(scene, spec.grid, geo, _level(fidelity) or geo.fidelity,
-                               samples=samples or geo.samples, bounces=geo.bounces, seed=seed,
-                               progress=tick)
+    level, n, k, tol = _fidelity_options(geo, fidelity, tolerance, samples, bounces)
+    check_chunk(chunk)
+    with (_progress(f"map {surface}", progress, "points") as tick,
+          map_runner(scheduler) as runner):
+        res = grid_illuminance(scene, spec.grid, geo, level, samples=n, bounces=k, seed=seed,
+                               progress=tick, chunk=chunk or MAP_CHUNK, tolerance=tol,
+                               runner=runner)
     return Mapped(res, levels or spec.levels, cfg.scene.targets)
 
 
@@ -321,12 +355,14 @@ def _bounces(bounces: int | str) -> int | None:
 
 
 @contextmanager
-def _progress(label: str, progress: ProgressLike) -> Iterator[Callable[[int, int], None] | None]:
-    """The progress callback for ``progress`` (see :data:`ProgressLike`)."""
+def _progress(label: str, progress: ProgressLike, unit: str | None = None,
+              ) -> Iterator[Callable[[int, int], None] | None]:
+    """The progress callback for ``progress`` (see :data:`ProgressLike`); ``unit`` names
+    the work units for the bar (it then shows counts and the rate)."""
     if progress is True:
         from rig.progress import Progress
 
-        with Progress(label) as bar:
+        with Progress(label, unit=unit) as bar:
             yield bar.update
     else:
         yield progress if callable(progress) else None

@@ -19,8 +19,12 @@ WIDTH = 30
 
 class Progress:
     def __init__(self, label: str, *, enabled: bool = True, stream: TextIO | None = None,
-                 delay_s: float = 1.0, min_interval_s: float = 0.1) -> None:
+                 delay_s: float = 1.0, min_interval_s: float = 0.1,
+                 unit: str | None = None) -> None:
+        """``unit``: the work units' name ("points"): the bar then shows done/total and the
+        rate per second too."""
         self.label = label
+        self.unit = unit
         self.stream = stream if stream is not None else sys.stderr
         self.enabled = enabled and _isatty(self.stream)
         self.delay_s, self.min_interval_s = delay_s, min_interval_s
@@ -41,6 +45,8 @@ class Progress:
         fill = int(round(WIDTH * frac))
         eta = el * (1 - frac) / frac if frac > 0 else float("nan")
         tail = f" {el:5.1f} s" + (f", ~{eta:.0f} s left" if 0 < frac < 1 else "")
+        if self.unit:
+            tail = f" {done}/{total} {self.unit}, {done / el:.3g}/s," + tail
         self.stream.write(f"\r\033[K{self.label} [{'#' * fill}{'.' * (WIDTH - fill)}] "
                           f"{100 * frac:3.0f}%{tail}")
         self.stream.flush()

@@ -12,6 +12,7 @@ import argparse
 
 from rig import api
 from rig.calibration import add_calibration_argument
+from rig.cluster import SCHEDULER_HELP
 from rig.commands.common import load, print_json
 from rig.errors import ConfigError
 from twin.fidelity import LEVELS
@@ -31,6 +32,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="grid spacing [m] for a mesh name without a [[grids]] entry")
     p.add_argument("--levels", metavar="LX,LX,...", help="contour levels [lx]")
     p.add_argument("--seed", type=int, default=0, help="seed of every random sample")
+    p.add_argument("--tolerance", type=float, metavar="REL",
+                   help="relative tolerance: model only what each point requires to meet it")
+    p.add_argument("--bounces", metavar="K",
+                   help="diffuse bounces: an integer k or 'auto' (unbiased; the default)")
+    p.add_argument("--scheduler", metavar="WHERE", help=SCHEDULER_HELP)
+    p.add_argument("--chunk", type=int, metavar="POINTS",
+                   help=f"points per task (default {api.MAP_CHUNK}); the numbers do not "
+                        f"depend on it")
     add_calibration_argument(p)
 
 
@@ -53,7 +62,8 @@ def run(args: argparse.Namespace) -> int:
     m = api.grid_map(cfg, args.surface, settings=args.settings, fidelity=args.fidelity,
                      samples=args.samples, spacing=args.spacing,
                      levels=parse_levels(args.levels), seed=args.seed,
-                     progress=not args.json)
+                     progress=not args.json, tolerance=args.tolerance, bounces=args.bounces,
+                     scheduler=args.scheduler, chunk=args.chunk)
     if args.out:
         m.save(args.out)
     if args.csv:

@@ -6,6 +6,7 @@ import argparse
 
 from rig import api
 from rig.calibration import add_calibration_argument
+from rig.cluster import SCHEDULER_HELP
 from rig.commands.common import load, print_json
 
 
@@ -25,6 +26,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="relative tolerance: model only what this scene requires to meet it")
     p.add_argument("--explain", action="store_true", help="say what was modelled and why")
     p.add_argument("--seed", type=int, default=0, help="seed of every random sample")
+    p.add_argument("--scheduler", metavar="WHERE", help=SCHEDULER_HELP)
     add_calibration_argument(p)
 
 
@@ -32,7 +34,7 @@ def run(args: argparse.Namespace) -> int:
     cfg = load(args.config, args.calibration)
     p = api.predict(cfg, settings=args.settings, fidelity=args.fidelity,
                     tolerance=args.tolerance, samples=args.samples, bounces=args.bounces,
-                    seed=args.seed, explain=args.explain)
+                    seed=args.seed, explain=args.explain, scheduler=args.scheduler)
     if args.json:
         print_json(p.as_dict())
     else:
