@@ -68,8 +68,14 @@ def call_on_cluster(scheduler: str, job: object, fn: Callable, *args, **kwargs):
 
     with connected(scheduler) as (client, spec):
         with placed(client, job, worker_threads(client, spec)) as token:
-            fut = client.submit(run_call, token, partial(fn, *args, **kwargs), pure=False)
+            fut = client.submit(run_call, token, partial(apply_to_job, fn, args, kwargs),
+                                pure=False)
             try:
                 return fut.result()
             finally:
                 fut.cancel()
+
+
+def apply_to_job(fn: Callable, args: tuple, kwargs: dict, job: object):
+    """``fn(job, *args, **kwargs)`` (what :func:`call_on_cluster` runs on the worker)."""
+    return fn(job, *args, **kwargs)

@@ -35,7 +35,7 @@ import numpy as np
 from distributed.diagnostics.plugin import WorkerPlugin
 
 #: seconds to wait for a scheduler to answer before giving up on it
-CONNECT_TIMEOUT_S = 10.0
+CONNECT_TIMEOUT_S = 5.0
 #: the jobs this worker process holds, by token (set by :class:`JobPlugin`)
 _JOBS: dict[str, object] = {}
 

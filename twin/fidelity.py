@@ -489,15 +489,13 @@ def _pool(a: BounceResult, b: BounceResult) -> BounceResult:
     """Two independent bounce estimates pooled per receiver by their path counts."""
     na, nb = a.paths.astype(float), b.paths.astype(float)
     n = na + nb
-    wa = np.where(n > 0, na / np.where(n > 0, n, 1.0), 1.0)
+    wa = np.where(n > 0, na / np.where(n > 0, n, 1.0), 1.0)  # (N,): 1 where b has no paths
     wb = 1.0 - wa
-    ea, eb = np.where(wa > 0, wa, 0.0), np.where(wb > 0, wb, 0.0)
-    c = ea[:, None], eb[:, None]
-    return BounceResult(c[0] * a.rgb + c[1] * b.rgb,
-                        np.hypot(c[0] * a.rgb_err, c[1] * b.rgb_err),
-                        ea * a.lux + eb * b.lux, np.hypot(ea * a.lux_err, eb * b.lux_err),
+    ca, cb = wa[:, None], wb[:, None]
+    return BounceResult(ca * a.rgb + cb * b.rgb, np.hypot(ca * a.rgb_err, cb * b.rgb_err),
+                        wa * a.lux + wb * b.lux, np.hypot(wa * a.lux_err, wb * b.lux_err),
                         max(a.bounces, b.bounces), int(n.max(initial=0)),
-                        c[0] * a.rgb_tail + c[1] * b.rgb_tail, a.roulette or b.roulette,
+                        ca * a.rgb_tail + cb * b.rgb_tail, a.roulette or b.roulette,
                         (na + nb).astype(np.int64))
 
 

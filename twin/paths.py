@@ -187,8 +187,9 @@ def result_of(paths: Paths, n_r: int, bounces: int, tail: np.ndarray,
     ldev = luminance(dev)
     with np.errstate(divide="ignore", invalid="ignore"):
         k = se_upper_factor(s) / np.sqrt(s * np.maximum(s - 1, 1))
-    k = np.where(s > 1, k, np.inf)
+    k = np.where(s > 1, k, 0.0)  # no paths: no estimate and no error (pooled with weight 0)
     err = np.sqrt(receiver_sums(paths.rcv, dev * dev, n_r)) * k[:, None]
     lux_err = np.sqrt(np.bincount(paths.rcv, ldev * ldev, minlength=n_r)) * k
+    err[s == 1], lux_err[s == 1] = np.inf, np.inf  # one path: its error is unknown
     return BounceResult(rgb, err, luminance(rgb), lux_err, bounces, int(s.max(initial=0)),
                         tail, roulette, s)

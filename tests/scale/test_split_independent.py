@@ -46,6 +46,7 @@ def test_any_chunking_and_thread_count_gives_the_same_numbers(room, kw):
     whole = _map(room, 10_000, **kw)
     assert whole.fidelity == "bounce"
     assert np.mean(whole.lux_err[whole.grid.inside] > 0) > 0.8  # sampled: randomness
+    assert np.all(np.isfinite(whole.lux_err[whole.grid.inside]))
     for chunk, threads in ((7, 1), (1, 2), (13, 2)):
         executor.set_thread_count(threads)
         try:
