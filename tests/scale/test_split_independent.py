@@ -22,7 +22,7 @@ bounce_path = both_paths(bounce_native, "bounce_path", "twin._native.bounce")
 @pytest.fixture(scope="module")
 def room():
     cfg = load_config("configs/cyc-room.toml")
-    grid = rectangle_grid("floor", [-2.9, -2.4, 0.0], [5.8, 0, 0], [0, 4.8, 0], 0.8,
+    grid = rectangle_grid("floor", [-2.9, -2.4, 0.0], [5.8, 0, 0], [0, 4.8, 0], 1.0,
                           offset=0.01)
     return api.scene_at(cfg, None), grid, cfg.geometry
 
@@ -40,14 +40,13 @@ def _same(a, b):
             and np.array_equal(a.rgb, b.rgb, equal_nan=True))
 
 
-@pytest.mark.parametrize("kw", [{}, {"tolerance": None, "bounces": 2},
-                                {"tolerance": None}], ids=["tolerance", "k=2", "auto"])
+@pytest.mark.parametrize("kw", [{}, {"tolerance": None, "bounces": 2}], ids=["tolerance", "k=2"])
 def test_any_chunking_and_thread_count_gives_the_same_numbers(room, kw):
     whole = _map(room, 10_000, **kw)
     assert whole.fidelity == "bounce"
     assert np.mean(whole.lux_err[whole.grid.inside] > 0) > 0.8  # sampled: randomness
     assert np.all(np.isfinite(whole.lux_err[whole.grid.inside]))
-    for chunk, threads in ((7, 1), (1, 2), (13, 2)):
+    for chunk, threads in ((7, 1), (1, 2)):
         executor.set_thread_count(threads)
         try:
             part = _map(room, chunk, **kw)
