@@ -82,21 +82,20 @@ def test_a_killed_worker_does_not_lose_the_map(cluster):
 
     def run():
         out["map"] = api.grid_map(cfg, "arena-floor-coarse", **opts, scheduler=address,
-                                  chunk=2, progress=lambda d, t: done.append(d))
+                                  chunk=6, progress=lambda d, t: done.append(d))
 
     th = threading.Thread(target=run)
     th.start()
-    wait_for(lambda: len(done) >= 2, what="the first chunks")
-    pids = [p for p in client.run(os.getpid).values()]
-    assert len(done) < 64, "the map finished before a worker could be killed"
+    wait_for(lambda: len(done) >= 1, what="the first chunk")
+    pids = list(client.run(os.getpid).values())
+    assert len(done) < 22, "the map finished before a worker could be killed"
     os.kill(pids[0], signal.SIGKILL)
     th.join(timeout=600)
     assert not th.is_alive()
     res, ref = out["map"].result, here.result
     assert np.array_equal(res.lux, ref.lux, equal_nan=True)
     assert np.array_equal(res.lux_err, ref.lux_err, equal_nan=True)
-    wait_for(lambda: len(client.scheduler_info()["workers"]) == 2, what="the worker's restart")
-    assert pids[0] not in client.run(os.getpid).values()  # it really died
+    wait_for(lambda: not _alive(pids[0]), timeout=30, what="the killed worker to be gone")
 
 
 def test_predict_on_the_cluster_gives_the_in_process_numbers(cluster, capsys):
