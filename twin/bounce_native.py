@@ -17,6 +17,7 @@ benchmarks/bounce.py compares the rays per second with raw embreex on the same r
 
 from __future__ import annotations
 
+import threading
 from types import ModuleType
 
 import numpy as np
@@ -45,6 +46,9 @@ _C = native.load("bounce")
 THREADED_MIN = 8192
 #: paths per work item of a bounce (their rays, vertices and shadow rays stay in cache)
 PATH_BLOCK = 8192
+#: the longest scratch array a thread keeps between calls [rows] (a vertex store of 2^20
+#: paths: 200 MB)
+KEPT_ROWS = 1 << 20
 #: shadow rays per work item of :func:`vertex_light` (as the caster's CHUNK_RAYS: built,
 #: traversed and consumed while in the core's L2 cache)
 SHADOW_BLOCK = 16384
@@ -70,19 +74,43 @@ class _Faces:
         self.trans = np.ascontiguousarray(mesh.face_transmittance, np.float64)
 
 
+_FIELDS = ("idx", "x", "dd", "ns", "rho", "kt", "e", "alive")
+_local = threading.local()
+
+
+def scratch(name: str, n: int, dtype, width: int = 0) -> np.ndarray:
+    """A C-contiguous array of n (× width) items kept by the calling thread between calls
+    (memory already mapped: a fresh page costs more here than the work done in it); above
+    KEPT_ROWS a fresh one, not kept."""
+    if n > KEPT_ROWS:
+        return np.empty((n, width) if width else (n,), dtype)
+    cache = getattr(_local, "arrays", None)
+    if cache is None:
+        cache = _local.arrays = {}
+    have = cache.get(name)
+    shape = (n, width) if width else (n,)
+    if have is None or len(have) < n or have.dtype != np.dtype(dtype):
+        have = cache[name] = np.empty((max(n, 1), width) if width else (max(n, 1),), dtype)
+    return have[:n] if not width else have[:n].reshape(shape)
+
+
 class _Vertices:
-    """The m paths ``idx`` that met a surface at ``x``, coming along ``dd``, the side's
-    normal ``ns``, ``rho``, ``kt`` and the direct light there ``e`` [lx] (m, 3)."""
+    """The paths ``idx`` that met a surface at ``x``, coming along ``dd``, the side's
+    normal ``ns``, ``rho``, ``kt`` and the direct light there ``e`` [lx] (m, 3): views of
+    the gather's store, rows a … a + m."""
 
-    def __init__(self, m: int) -> None:
-        self.idx = np.empty(m, np.int64)
-        self.x, self.dd, self.ns, self.rho, self.kt = (np.empty((m, 3)) for _ in range(5))
-        self.e = np.zeros((m, 3))
+    def __init__(self, store: dict, a: int, m: int) -> None:
+        self.a = a
+        for k in _FIELDS:
+            setattr(self, k, store[k][a:a + m])
 
-    def cut(self, m: int) -> _Vertices:
-        for k in ("idx", "x", "dd", "ns", "rho", "kt", "e"):
-            setattr(self, k, getattr(self, k)[:m])
-        return self
+
+def _store(p: int) -> dict:
+    """The calling thread's vertex store for p paths: one row per path, kept (see
+    :func:`scratch`)."""
+    ints = ("idx", "alive")
+    return {k: scratch(f"store-{k}", p, np.int64 if k in ints else np.float64,
+                       0 if k in ints else 3) for k in _FIELDS}
 
 
 def intersect(caster, o32: np.ndarray, d32: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -98,23 +126,24 @@ def _blocks(n: int) -> list[tuple[int, int]]:
 
 
 def _meet(paths: Paths, alive: np.ndarray, caster, faces: _Faces, pack: LampPack,
-          occ: Occluders, eps: float) -> list[_Vertices]:
+          occ: Occluders, eps: float, store: dict) -> list[_Vertices]:
     """Cast the alive paths, keep those that met a surface and their vertices' direct light
     ``e``: in blocks of paths on the worker threads (each block's rays built, traversed and
     consumed while in cache), the blocks in path order."""
     center = np.ascontiguousarray(caster.center, np.float64)
 
     def work(ab: tuple[int, int]) -> _Vertices:
-        al = alive[ab[0]:ab[1]]
+        a, b = ab
+        al = alive[a:b]
         m = len(al)
-        o32, d32 = np.empty((m, 3), np.float32), np.empty((m, 3), np.float32)
+        o32, d32 = scratch("o32", m, np.float32, 3), scratch("d32", m, np.float32, 3)
         _C.cast_rays(paths.o, paths.d, al, center, o32, d32)
         prim, tfar = intersect(caster, o32, d32)
-        v = _Vertices(m)
+        v = _Vertices(store, a, m)
         n = _C.meet(paths.o, paths.d, al, prim, tfar, faces.normals, faces.two, faces.refl,
                     faces.trans, v.idx, v.x, v.dd, v.ns, v.rho, v.kt)
-        v.cut(n)
-        v.e = vertex_light(v.x, v.ns, pack, occ, eps)
+        v = _Vertices(store, a, n)
+        vertex_light(v.x, v.ns, pack, occ, eps, v.e)
         return v
 
     return [v for v in executor.map_ordered(work, _blocks(len(alive))) if len(v.idx)]
@@ -125,25 +154,29 @@ def _onward(paths: Paths, blocks: list[_Vertices], roulette: np.ndarray, eps: fl
     """The next segment of every path at the vertices ``blocks`` (on the worker threads;
     ``roulette`` (n_r,) per receiver); the paths still alive, in order."""
     def work(v: _Vertices) -> np.ndarray:
-        alive = np.empty(len(v.idx), np.int64)
+        alive = v.alive
         rr = np.ascontiguousarray(roulette[paths.rcv[v.idx]], np.uint8)
         n = _C.onward(v.idx, v.x, v.dd, v.ns, v.rho, v.kt, rr, paths.state, paths.sidx, j,
                       float(eps), float(PATH_CUTOFF), paths.beta, paths.o, paths.d, alive)
         return alive[:n]
 
     parts = list(executor.map_ordered(work, blocks))
-    return np.concatenate(parts) if parts else np.zeros(0, np.int64)
+    out = scratch("alive-next", sum(len(a) for a in parts), np.int64)
+    return np.concatenate(parts, out=out) if parts else out
 
 
 def vertex_light(x: np.ndarray, ns: np.ndarray, pack: LampPack, occ: Occluders,
-                 eps: float) -> np.ndarray:
+                 eps: float, out: np.ndarray | None = None) -> np.ndarray:
     """(M, 3) direct illuminance [lx] at path vertices: :func:`twin.paths.direct_rgb`; for
     an opaque set on Embree fused in blocks of vertices on the worker threads (the lit
     pairs' shadow rays built in C, embreex OCCLUDED, the light added in C: one pass each,
     the rays still in cache), the same numbers in the same order."""
     run = getattr(occ.opaque, "raw_run", None)
+    if out is None:
+        out = np.zeros((len(x), 3))
     if occ.empty or occ.clear is not None or run is None or len(x) == 0:
-        return np.ascontiguousarray(direct_rgb(x, ns, pack, occ, eps))
+        out[:] = direct_rgb(x, ns, pack, occ, eps)
+        return out
     x, ns = np.ascontiguousarray(x, np.float64), np.ascontiguousarray(ns, np.float64)
     e = np.ascontiguousarray(unit_contributions(x, ns, pack) * pack.output, np.float64)
     pos = np.ascontiguousarray(pack.pos, np.float64)
@@ -151,14 +184,14 @@ def vertex_light(x: np.ndarray, ns: np.ndarray, pack: LampPack, occ: Occluders,
     center = np.ascontiguousarray(occ.opaque.center, np.float64)
     n_l, m = len(pos), len(x)
     block = max(1, SHADOW_BLOCK // max(1, n_l))
-    out = np.zeros((m, 3))
+    out[:] = 0.0
 
     def work(a: int) -> None:
         b = min(m, a + block)
         k = (b - a) * n_l
-        o32, d32 = np.empty((k, 3), np.float32), np.empty((k, 3), np.float32)
-        t32, tf = np.empty(k, np.float32), np.empty(k)
-        vi, li = np.empty(k, np.int64), np.empty(k, np.int64)
+        o32, d32 = scratch("s-o32", k, np.float32, 3), scratch("s-d32", k, np.float32, 3)
+        t32, tf = scratch("s-t32", k, np.float32), scratch("s-tf", k, np.float64)
+        vi, li = scratch("s-vi", k, np.int64), scratch("s-li", k, np.int64)
         n = _C.shadow_rays(x, ns, e, pos, a, b, float(eps), center, float(FAR), o32, d32, t32,
                            tf, vi, li)
         if n:
@@ -196,12 +229,13 @@ def gather(p: np.ndarray, nr: np.ndarray, pack: LampPack, mesh: Mesh, caster,
     light0 = np.zeros(n_r) if direct is None else np.asarray(direct, float)
     paths = _contiguous(start_paths(p, nr, counts, eps, seed, keys))
     faces = _Faces(mesh)
+    store = _store(len(paths.rcv))
     per = np.maximum(counts, 1)[:, None]
     switched = np.zeros(n_r, bool)
     gathered = np.zeros((n_r, 3))  # per receiver, bounce by bounce, in path order
     alive, tail, done, v = paths.alive, zero, 0, []
     for j in range(1, kmax + 1):
-        v = _meet(paths, alive, caster, faces, pack, occ, eps)
+        v = _meet(paths, alive, caster, faces, pack, occ, eps, store)
         if not v:
             tail = zero
             break
@@ -222,7 +256,7 @@ def gather(p: np.ndarray, nr: np.ndarray, pack: LampPack, mesh: Mesh, caster,
         alive = _onward(paths, v, np.zeros(n_r, bool), eps, kmax)
         tail = zero
         if len(alive):
-            w = _meet(paths, alive, caster, faces, pack, occ, eps)
+            w = _meet(paths, alive, caster, faces, pack, occ, eps, store)
             scratch = np.zeros_like(paths.acc)  # traced, not gathered
             t = _light(paths, w, n_r, scratch) / per
             tail = t + tail_bound(t, q)

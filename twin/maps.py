@@ -319,10 +319,10 @@ def grid_illuminance(scene: Scene, grid: Grid, geometry=None, level: str = "dire
     ``geometry`` (Mesh or SetGeometry).
 
     The points go through :func:`predict_chunk` in chunks of ``chunk``, by ``runner(job,
-    points, parts, progress)`` (default :func:`run_in_process`; :mod:`rig.cluster` runs them
-    on Dask), ``progress(done, total)`` called as points finish. Every point's random
-    numbers come from ``seed`` and its index in the grid: the result does not depend on
-    ``chunk``, the threads or the workers."""
+    points, parts, progress)`` (default :func:`run_in_process`; on Dask
+    :func:`twin.cluster.dask_runner`), ``progress(done, total)`` called as points finish.
+    Every point's random numbers come from ``seed`` and its index in the grid: the result
+    does not depend on ``chunk``, the threads or the workers."""
     idx = np.flatnonzero(grid.inside)
     job = MapJob(scene, geometry, level, tuple(float(x) for x in grid.normal), len(idx),
                  samples, bounces, tolerance, seed, caster)
