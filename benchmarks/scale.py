@@ -98,11 +98,12 @@ def main() -> int:
         runner = dask_runner(clusters[1][1], cores)
         t = min(timed(run, g, "shadows", runner, chunk=c) for _ in range(a.repeats))
         per_chunk.append((c, math.ceil(npts / c), t))
-    # the efficiency of 2 workers on 2 cores on real work: the bounce grid in 8 tasks
+    # the efficiency of 2 workers on 2 cores on real work: the bounce grid in 8 tasks, each
+    # worker on one thread
     c8 = max(1, math.ceil(n_b / 8))
-    t_w = {w: min(timed(run, g_b, "bounce", dask_runner(clusters[w][1], max(1, cores // w)),
-                        chunk=c8, tolerance=a.tolerance) for _ in range(a.repeats))
-           for w in (1, 2)}
+    t_w = {w: min(timed(run, g_b, "bounce", dask_runner(clusters[w][1], 1), chunk=c8,
+                        tolerance=a.tolerance) for _ in range(a.repeats))
+           for w in (1, 2)}  # one core per worker: local:2 against local:1
     for lc, client, _ in clusters.values():
         client.close()
         lc.close()
@@ -115,10 +116,11 @@ def report(a, rows, per_chunk, clusters, bounce, cores, npts) -> None:
     print(f"arena, shadows level, {cores} cores; cluster start-up: local:1 "
           f"{clusters[1][2]:.1f} s, local:2 {clusters[2][2]:.1f} s (not in the times below)")
     print(f"{'points':>8s}{'in-process [s]':>16s}{'local:1 [s]':>13s}{'local:2 [s]':>13s}"
-          f"{'local:1 - here':>16s}{'eff. 2 on 2':>13s}")
+          f"{'local:1 - here':>16s}")
     for n, here, one, two in rows:
-        print(f"{n:8d}{here:16.2f}{one:13.2f}{two:13.2f}{one - here:16.2f}"
-              f"{one / (2 * two):13.2f}")
+        print(f"{n:8d}{here:16.2f}{one:13.2f}{two:13.2f}{one - here:16.2f}")
+    print("(in-process on all cores; local:1 one worker on all cores; local:2 two workers on "
+          "one core each; chunk 2048)")
     tasks = np.array([k for _, k, _ in per_chunk], float)
     times = np.array([t for _, _, t in per_chunk])
     slope, icpt = np.polyfit(tasks, times, 1)
@@ -133,9 +135,9 @@ def report(a, rows, per_chunk, clusters, bounce, cores, npts) -> None:
           f"per point ({n_b} points); a chunk of >= {math.ceil(hide)} points keeps the task "
           f"overhead under 5 % of its work")
     eff = t_w[1] / (2 * t_w[2])
-    print(f"bounce map of {n_b} points in 8 tasks: in-process {t_b:.1f} s, local:1 "
-          f"{t_w[1]:.1f} s, local:2 {t_w[2]:.1f} s: efficiency of 2 workers on 2 cores "
-          f"{eff:.2f} (local:1 / (2 x local:2))")
+    print(f"bounce map of {n_b} points in 8 tasks: in-process {t_b:.1f} s (all cores), "
+          f"one thread per worker: local:1 {t_w[1]:.1f} s, local:2 {t_w[2]:.1f} s: "
+          f"efficiency of 2 workers on 2 cores {eff:.2f} (local:1 / (2 x local:2))")
     c_core = c_bounce * cores  # one core's seconds per bounce point (conservative)
     print(f"\nprojection, 10^6 bounce points, one core per worker ({c_core:.2f} s per point "
           f"and core), chunk 2048 (489 tasks), efficiency {eff:.2f}, start-up as local:2:")

@@ -82,13 +82,13 @@ def test_a_killed_worker_does_not_lose_the_map(cluster):
 
     def run():
         out["map"] = api.grid_map(cfg, "arena-floor-coarse", **opts, scheduler=address,
-                                  chunk=6, progress=lambda d, t: done.append(d))
+                                  chunk=3, progress=lambda d, t: done.append(d))
 
     th = threading.Thread(target=run)
     th.start()
     wait_for(lambda: len(done) >= 1, what="the first chunk")
     pids = list(client.run(os.getpid).values())
-    assert len(done) < 22, "the map finished before a worker could be killed"
+    assert len(done) < 43, "the map finished before a worker could be killed"
     os.kill(pids[0], signal.SIGKILL)
     th.join(timeout=600)
     assert not th.is_alive()
