@@ -186,10 +186,9 @@ def dask_runner(client, threads: int | None = None):
                                      key=f"lamprig-chunk-{token}-{i}")
                        for i, p in enumerate(parts)]
             which = {f.key: p for f, p in zip(futures, parts, strict=True)}
-            try:
-                for fut in as_completed(futures):
+            try:  # results fetched by as_completed itself (no second wait per future)
+                for fut, res in as_completed(futures, with_results=True):
                     part = which[fut.key]
-                    res = fut.result()
                     done += len(part)
                     if progress is not None:
                         progress(done, total)
