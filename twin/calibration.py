@@ -83,6 +83,10 @@ DROP_ORDER = ("aim_x_deg", "aim_y_deg", "dimmer_exponent", "gain", AMBIENT)
 OUTLIER_SIGMA = 4.0
 #: scale of the robust (soft-ℓ1) loss, in standard deviations
 ROBUST_SCALE = 2.5
+#: least_squares' ftol and xtol: a step below 1e-5 of the parameters' norm is far below
+#: their standard deviations, and each evaluation costs the aim derivatives (one fewer per
+#: solve on the 24-lamp benchmark: about 15 % of the fit)
+SOLVER_TOL = 1e-5
 #: a gain below this (and within 3σ of 0) is a lamp that gives no measurable light
 DEAD_GAIN = 0.05
 
@@ -311,7 +315,7 @@ def _solve(model: Model, x0: np.ndarray, mask: np.ndarray, robust: float | None
         return x0, 0, True, "nothing free"
     res = least_squares(fun, np.clip(x0, lo, hi), jac=jac, bounds=(lo, hi), method="trf",
                         loss="soft_l1" if robust else "linear", f_scale=ROBUST_SCALE,
-                        x_scale="jac", max_nfev=200)
+                        x_scale="jac", max_nfev=200, ftol=SOLVER_TOL, xtol=SOLVER_TOL)
     return res.x, int(res.nfev), res.status > 0, str(res.message)
 
 
