@@ -64,15 +64,8 @@ def test_local_2_gives_the_in_process_csv(tmp_path, in_process):
     assert out.read_text() == in_process
 
 
-def test_an_address_and_any_chunk_give_the_same_csv(tmp_path, cluster, in_process):
-    address, _ = cluster
-    out = tmp_path / "tcp.csv"
-    assert main(["map", ARENA, *COARSE, "--csv", str(out), "--scheduler", address,
-                 "--chunk", "50"]) == 0
-    assert out.read_text() == in_process
-
-
 def test_a_killed_worker_does_not_lose_the_map(cluster):
+    """Through an address (tcp://127.0.0.1:PORT), in 43 chunks of 3 points."""
     address, client = cluster
     cfg = load_config(ARENA)
     opts = dict(fidelity="bounce", samples=4, bounces=2)
