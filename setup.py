@@ -23,7 +23,8 @@ NATIVE = {
 setup(
     ext_modules=[
         Extension(name, sources, extra_compile_args=FLAGS, libraries=["m"], optional=True,
-                  depends=["twin/_native/common.h", "twin/_native/warn_kernel.h"])
+                  depends=["twin/_native/common.h", "twin/_native/warn_kernel.h",
+                           "twin/_native/table_kernel.h"])
         for name, sources in NATIVE.items()
     ],
 )

@@ -50,11 +50,11 @@ CHUNK = CHUNK_PAIRS // 24
 PACKED_COLUMNS = ("pos", 3), ("fx", 3), ("fy", 3), ("fz", 3), ("i0", 1), ("c", 1), \
     ("cone_cos", 1), ("cone", 1), ("cone_soft", 1), ("cone_in", 1), ("flaps", 6), \
     ("flap_soft", 1), ("doors", 4), ("door_soft", 1), ("door_tan", 8), ("atten", 3), \
-    ("r2", 1), ("flags", 1)
+    ("r2", 1), ("flags", 1), ("table", 1)
 PACKED_K = sum(k for _, k in PACKED_COLUMNS)
 #: feature bits of the packed flags column (TWIN_WARN_* in warn_kernel.h)
 FLAG_WARN, FLAG_CONE, FLAG_SOFT_CONE, FLAG_FLAPS, FLAG_FLAPS_Z, FLAG_SOFT_FLAPS, FLAG_DOORS, \
-    FLAG_DOOR_TAN, FLAG_SOFT_DOORS, FLAG_HB = (1 << k for k in range(10))
+    FLAG_DOOR_TAN, FLAG_SOFT_DOORS, FLAG_HB, FLAG_TABLE, FLAG_FRONT = (1 << k for k in range(12))
 
 
 def _load_native():
@@ -107,16 +107,20 @@ class LampPack:
     door_tan: np.ndarray | None  # (8, L) door_tangents, None if a door opens past 90°
     flaps_t: np.ndarray  # (6, L) flap limits [m] by component
     doors_t: np.ndarray  # (4, L) door limits [rad] by component
-    z_min: np.ndarray  # (L,) 0 for c > 0 (nothing behind the lamp), else -inf
+    z_min: np.ndarray  # (L,) 0 for c > 0 or a forward table (nothing behind), else -inf
     is_hb: np.ndarray  # (L,) bool: Hearn–Baker attenuation
     has_flaps: np.ndarray  # (L,) bool
     has_doors: np.ndarray  # (L,) bool
     # whether any lamp has a feature: a feature no lamp has costs no work
     any_warn: bool  # a concentration c > 0
+    any_front: bool  # a lamp that emits nothing behind it (c > 0, or a forward table)
+    tables: tuple  # (L,) each lamp's PhotometricTable or None
+    any_table: bool
     any_cone: bool
     any_soft_cone: bool
     any_hb: bool  # Hearn–Baker attenuation
-    #: (L, PACKED_K) C-contiguous rows of the C kernel's lamp parameters (PACKED_COLUMNS)
+    #: (L + extra, PACKED_K) C-contiguous rows of the C kernel's lamp parameters
+    #: (PACKED_COLUMNS); the rows past L hold the lamps' tables (column "table" their offset)
     packed: np.ndarray
 
     @property
@@ -135,7 +139,10 @@ def pack_lamps(lamps: tuple[Lamp, ...] | list[Lamp]) -> LampPack:
     color = np.array([lp.color for lp in lamps], f64).reshape(n, 3)
     y = color @ LUMA
     rgb = color / np.where(y > 0, y, 1.0)[:, None]
-    c = np.array([lp.concentration for lp in lamps], f64)
+    tables = tuple(lp.photometry for lp in lamps)
+    has_table = np.array([t is not None for t in tables], bool)
+    c = np.array([0.0 if lp.photometry is not None else lp.concentration for lp in lamps], f64)
+    front = (c > 0) | np.array([t is not None and t.forward_only() for t in tables], bool)
     cone = np.array([np.pi if lp.cone is None else lp.cone for lp in lamps], f64)
     cone_soft = np.array([lp.cone_soft if lp.cone is not None else 0.0 for lp in lamps], f64)
     inf = np.inf
@@ -157,7 +164,8 @@ def pack_lamps(lamps: tuple[Lamp, ...] | list[Lamp]) -> LampPack:
     i0 = np.array([lp.intensity_cd for lp in lamps], f64)
     r2 = np.array([lp.radius_m for lp in lamps], f64) ** 2
     packed = _packed(pos, frame, i0, c, cone, cone_soft, flaps, flap_soft, doors, door_soft,
-                     atten, r2, has_cone, has_flaps, has_doors, hb)
+                     atten, r2, has_cone, has_flaps, has_doors, hb, front)
+    packed = _with_tables(packed, tables)
     return LampPack(
         pos=pos, frame=frame,
         i0=i0,
@@ -169,16 +177,17 @@ def pack_lamps(lamps: tuple[Lamp, ...] | list[Lamp]) -> LampPack:
         fx=np.ascontiguousarray(frame[:, 0, :].T), fy=np.ascontiguousarray(frame[:, 1, :].T),
         door_tan=_door_tan(doors, door_soft, has_doors),
         flaps_t=np.ascontiguousarray(flaps.T), doors_t=np.ascontiguousarray(doors.T),
-        z_min=np.where(c > 0, 0.0, -np.inf), is_hb=hb,
+        z_min=np.where(front, 0.0, -np.inf), is_hb=hb,
         has_flaps=has_flaps, has_doors=has_doors,
-        any_warn=bool(np.any(c > 0)), any_cone=bool(has_cone.any()),
+        any_warn=bool(np.any(c > 0)), any_front=bool(front.any()), tables=tables,
+        any_table=bool(has_table.any()), any_cone=bool(has_cone.any()),
         any_soft_cone=bool(np.any(cone_soft > 0)), any_hb=bool(hb.any()),
         packed=packed,
     )
 
 
 def _packed(pos, frame, i0, c, cone, cone_soft, flaps, flap_soft, doors, door_soft, atten,
-            r2, has_cone, has_flaps, has_doors, hb) -> np.ndarray:
+            r2, has_cone, has_flaps, has_doors, hb, front) -> np.ndarray:
     """The lamps' rows for the C kernel, (L, PACKED_K), with each lamp's feature flags: the
     tangent test for doors is chosen per lamp (every limit inside ±90°)."""
     n = len(i0)
@@ -191,16 +200,53 @@ def _packed(pos, frame, i0, c, cone, cone_soft, flaps, flap_soft, doors, door_so
              | has_flaps * FLAG_FLAPS | np.isfinite(flaps[:, 4:6]).any(axis=1) * FLAG_FLAPS_Z
              | (has_flaps & (flap_soft > 0)) * FLAG_SOFT_FLAPS
              | has_doors * FLAG_DOORS | tan_ok * FLAG_DOOR_TAN
-             | (has_doors & (door_soft > 0)) * FLAG_SOFT_DOORS | hb * FLAG_HB)
+             | (has_doors & (door_soft > 0)) * FLAG_SOFT_DOORS | hb * FLAG_HB
+             | (front & ~(c > 0)) * FLAG_FRONT)
     cols = {"pos": pos, "fx": frame[:, 0], "fy": frame[:, 1], "fz": frame[:, 2], "i0": i0,
             "c": c, "cone_cos": np.cos(cone), "cone": cone, "cone_soft": cone_soft,
             "cone_in": np.cos(np.maximum(cone - cone_soft, 0.0)), "flaps": flaps,
             "flap_soft": flap_soft, "doors": warn.open_doors(doors), "door_soft": door_soft,
-            "door_tan": door_tan, "atten": atten, "r2": r2, "flags": flags}
+            "door_tan": door_tan, "atten": atten, "r2": r2, "flags": flags, "table": np.full(n, -1.0)}
     out = np.empty((n, PACKED_K))
     k = 0
     for name, width in PACKED_COLUMNS:
         out[:, k:k + width] = np.asarray(cols[name], np.float64).reshape(n, width)
+        k += width
+    return out
+
+
+def _with_tables(rows: np.ndarray, tables: tuple) -> np.ndarray:
+    """The lamp rows with each table lamp's packed table (twin/_native/table_kernel.h)
+    appended as further rows, its offset in the "table" column and FLAG_TABLE set. A table
+    shared by several lamps is stored once."""
+    if not any(t is not None for t in tables):
+        return rows
+    from twin.photometry.table import pack_table
+
+    col = dict(_columns())
+    k_tab, k_flags = col["table"], col["flags"]
+    blocks, at, seen = [], rows.size, {}
+    rows = rows.copy()
+    for i, t in enumerate(tables):
+        if t is None:
+            continue
+        if id(t) not in seen:
+            block = pack_table(t)
+            seen[id(t)] = at
+            blocks.append(block)
+            at += len(block)
+        rows[i, k_tab] = seen[id(t)]
+        rows[i, k_flags] += FLAG_TABLE
+    flat = np.concatenate([rows.ravel(), *blocks])
+    pad = (-len(flat)) % PACKED_K
+    return np.ascontiguousarray(np.concatenate([flat, np.zeros(pad)]).reshape(-1, PACKED_K))
+
+
+def _columns() -> list[tuple[str, int]]:
+    """(name, first column) of PACKED_COLUMNS."""
+    out, k = [], 0
+    for name, width in PACKED_COLUMNS:
+        out.append((name, k))
         k += width
     return out
 
@@ -316,7 +362,7 @@ def _numpy_kernel(p: np.ndarray, nrm: np.ndarray | None, pk: LampPack) -> np.nda
         keep = facing < 0.0
     else:
         keep = np.ones(d2.shape, bool)
-    if pk.any_warn:  # c > 0 emits nothing behind the lamp
+    if pk.any_front:  # c > 0 (or a forward table) emits nothing behind the lamp
         keep &= z > pk.z_min
     if pk.any_cone:  # inside the cone: z ≥ d cos δ
         keep &= z >= np.sqrt(d2) * pk.cone_cos
@@ -349,6 +395,8 @@ def _pair_terms(pk: LampPack, flat: np.ndarray, li: np.ndarray, dx: np.ndarray,
             val *= warn.warn_factor(cos_g, pk.c[li])
         if pk.any_soft_cone:
             val *= warn.cone_factor(cos_g, pk.cone[li], pk.cone_soft[li])
+    if pk.any_table:
+        val *= _table_terms(pk, flat, li, dx, dy, dz, zl)
     for has, fn, lim_t, soft in ((pk.has_flaps, warn.flap_factor, pk.flaps_t, pk.flap_soft),
                                  (pk.has_doors, warn.door_factor, pk.doors_t, pk.door_soft)):
         if not has.any():
@@ -368,6 +416,26 @@ def _pair_terms(pk: LampPack, flat: np.ndarray, li: np.ndarray, dx: np.ndarray,
         else:
             val[sub] *= fn(xl, yl, zl[sub], lim, soft[ls])
     return val
+
+
+def _table_terms(pk: LampPack, flat: np.ndarray, li: np.ndarray, dx: np.ndarray,
+                 dy: np.ndarray, dz: np.ndarray, zl: np.ndarray) -> np.ndarray:
+    """The table lamps' I / I_peak toward the surviving pairs (1 for the other lamps)."""
+    from twin.photometry.table import relative_intensity
+
+    out = np.ones(len(flat))
+    for k, t in enumerate(pk.tables):
+        if t is None:
+            continue
+        sub = np.flatnonzero(li == k)
+        if not len(sub):
+            continue
+        fs = flat[sub]
+        gx, gy, gz = np.take(dx, fs), np.take(dy, fs), np.take(dz, fs)
+        xl = gx * pk.fx[0][k] + gy * pk.fx[1][k] + gz * pk.fx[2][k]
+        yl = gx * pk.fy[0][k] + gy * pk.fy[1][k] + gz * pk.fy[2][k]
+        out[sub] = relative_intensity(t, xl, yl, zl[sub])
+    return out
 
 
 def target_arrays(targets: tuple[Target, ...] | list[Target]) -> tuple[np.ndarray, np.ndarray]:

@@ -11,6 +11,7 @@ import numpy as np
 
 from twin import lamp as warn
 from twin.direct import D2_FLOOR
+from twin.photometry.table import relative_intensity
 from twin.scene import Lamp
 from twin.vec import dot, unit
 
@@ -34,7 +35,11 @@ def reference_contributions(points: np.ndarray, normals: np.ndarray | None,
                                                          to_target), 0.0, 1.0)
         local = d @ frame.T  # lamp-frame x, y, z [m]
         x, y, z = local[:, 0], local[:, 1], local[:, 2]
-        e = lp.intensity_cd * warn.warn_factor(cos_g, lp.concentration) * cos_i
+        if lp.photometry is None:
+            shape = warn.warn_factor(cos_g, lp.concentration)
+        else:  # the measured table toward the lamp-frame direction (twin.photometry.table)
+            shape = relative_intensity(lp.photometry, x, y, z)
+        e = lp.intensity_cd * shape * cos_i
         e = e * warn.attenuation_factor(d2, lp.attenuation, lp.radius_m)
         if lp.cone is not None:
             e = e * warn.cone_factor(cos_g, lp.cone, lp.cone_soft)

@@ -10,12 +10,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
 from twin.dimmer import DimmerCurve  # noqa: F401 (a lamp field's type, re-exported)
 from twin.vec import lamp_frame
+
+if TYPE_CHECKING:
+    from twin.photometry.table import PhotometricTable
 
 Vec3 = tuple[float, float, float]
 INF = math.inf
@@ -68,7 +71,11 @@ class Lamp:
     normalised away, so ``intensity_cd`` stays the luminous intensity); ``cone`` half-angle
     δ [rad] or None; ``cone_soft`` edge width w [rad]; ``flaps``/``doors`` or None;
     ``attenuation`` (a0 [1], a1 [1/m], a2 [1/m²]) for Hearn–Baker f(d) = min(1, 1/(a0+a1 d+a2 d²)),
-    or None for the physical 1/d²; ``radius_m`` emitting-disc radius [m]; ``level`` [0..1].
+    or None for the physical 1/d²; ``radius_m`` emitting-disc radius [m]; ``level`` [0..1];
+    ``photometry`` a measured distribution (:class:`twin.photometry.PhotometricTable`) that
+    replaces cos^c γ: I = ``intensity_cd`` × the table's I / I_peak in the lamp frame (so
+    ``intensity_cd`` is the peak, and ``concentration`` is unused); ``photometry_model`` what
+    the config asked for ("table", "warn" or "auto": :mod:`twin.photometry.models`).
     """
 
     name: str
@@ -86,6 +93,8 @@ class Lamp:
     attenuation: tuple[float, float, float] | None = None
     radius_m: float = 0.0
     level: float = 1.0
+    photometry: PhotometricTable | None = None
+    photometry_model: str = "table"
 
     @property
     def output(self) -> float:

@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import twin.direct as kernel
-from twin.direct import illuminance, pack_lamps, unit_contributions
+from twin.direct import PACKED_COLUMNS, illuminance, pack_lamps, unit_contributions
 from twin.reference import reference_contributions
 from twin.scene import Doors, Flaps, Lamp
 
@@ -242,7 +242,8 @@ def test_bad_shapes_and_buffers_raise(kernel_path):
     with pytest.raises(ValueError, match="params"):
         kernel._C.unit(np.zeros((4, 3)), None, pack.packed[:, :10].copy(), out, 4, 1)
     bad = pack.packed.copy()
-    bad[0, -1] = 0.5
+    names = [name for name, width in PACKED_COLUMNS for _ in range(width)]
+    bad[0, names.index("flags")] = 0.5
     with pytest.raises(ValueError, match="flags"):
         kernel._C.unit(np.zeros((4, 3)), None, bad, out, 4, 1)
     with pytest.raises((TypeError, BufferError)):  # a read-only out is refused

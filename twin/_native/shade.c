@@ -597,7 +597,8 @@ static PyObject *pairs(PyObject *self, PyObject *args)
     for (Py_ssize_t oi = 0; oi < nl && !bad; oi++) {
         int32_t l = order[oi];
         twin_warn_lamp lp;
-        if (l < 0 || l >= nl || !twin_warn_unpack(packed + (Py_ssize_t)l * TWIN_WARN_K, &lp)) {
+        if (l < 0 || l >= nl || !twin_warn_unpack(packed + (Py_ssize_t)l * TWIN_WARN_K, &lp) ||
+            !twin_warn_bind(&lp, packed, (size_t)(B[PPACK].len / 8))) {
             bad = 1;
             break;
         }

@@ -5,7 +5,8 @@
  * twin/direct.py does (the per-pair model is twin/_native/warn_kernel.h). The Python
  * wrapper (twin.direct._kernel) passes C-contiguous float64 arrays:
  *   points (T, 3) [m]; normals (T, 3) unit vectors or None (normal incidence);
- *   params (L, TWIN_WARN_K) = LampPack.packed; out (T, L), written row by row.
+ *   params (L', TWIN_WARN_K), L' >= L = LampPack.packed (the rows past L hold the lamps'
+ *   intensity tables); out (T, L), written row by row.
  * Targets outer, lamps inner, so each target's row of out is written contiguously and the
  * lamps' parameters stay in L1. The GIL is released while computing.
  */
@@ -46,6 +47,10 @@ static PyObject *warn_unit(PyObject *self, PyObject *args)
     for (Py_ssize_t k = 0; k < n_l; k++) {
         if (!twin_warn_unpack(row + k * TWIN_WARN_K, &lamps[k])) {
             PyErr_Format(PyExc_ValueError, "unit: lamp %zd has invalid feature flags", k);
+            goto done;
+        }
+        if (!twin_warn_bind(&lamps[k], row, (size_t)(prm.len / (Py_ssize_t)sizeof(double)))) {
+            PyErr_Format(PyExc_ValueError, "unit: lamp %zd has an invalid intensity table", k);
             goto done;
         }
     }

@@ -14,7 +14,9 @@
  * ---------------------------------------------------------------------------------------
  *   Lamp parameters come from Python as a C-contiguous float64 array (L, TWIN_WARN_K):
  *   LampPack.packed, built by twin.direct.pack_lamps; column TWIN_WARN_COL_* below.
- *   Unpack each row once with twin_warn_unpack (returns 0 on a malformed row), then:
+ *   Unpack each row once with twin_warn_unpack (returns 0 on a malformed row), then bind a
+ *   table lamp's table with twin_warn_bind(lp, packed, n_doubles) (0 on a bad table): the
+ *   packed buffer may hold rows past the L lamp rows, where the tables are (LampPack.packed).
  *
  *   double twin_warn_unit(const twin_warn_lamp *lp, const double p[3], const double *n)
  *       illuminance [lx] per unit output at point p [m] on a surface of unit normal n, or
@@ -49,6 +51,8 @@
  *   doors (TWIN_WARN_DOORS): atan2(x, z) ∈ [x_min, x_max], atan2(y, z) ∈ [y_min, y_max],
  *     same soft rule on the angle. TWIN_WARN_DOOR_TAN (every limit in (−π/2, π/2)): tested
  *     as z ≥ 0 and z·tan(lo) ≤ u ≤ z·tan(hi), atan2 only on soft bands.
+ *   table (TWIN_WARN_TABLE): × twin_table_eval(table, x, y, z) (table_kernel.h) in place
+ *     of cos^c γ (c is 0 for a table lamp); TWIN_WARN_FRONT: nothing where z ≤ 0.
  *   attenuation: physical f = 1/(d² + r²); Hearn–Baker (TWIN_WARN_HB)
  *     f = min(1, 1/(a0 + a1 d + a2 d²)), a zero denominator giving 1.
  */
@@ -57,6 +61,7 @@
 
 #include <math.h>
 #include <stddef.h>
+#include "table_kernel.h"
 
 /* squared distance [m²] below which a target counts as at the lamp (illuminance.D2_FLOOR) */
 #define TWIN_WARN_D2_FLOOR 1e-24
@@ -84,7 +89,8 @@ enum {
     TWIN_WARN_COL_ATTEN = 38,     /* 3: a0 [1], a1 [1/m], a2 [1/m²] (Hearn–Baker) */
     TWIN_WARN_COL_R2 = 41,        /* emitting-disc radius² [m²] */
     TWIN_WARN_COL_FLAGS = 42,     /* feature bits below, as an exact integer */
-    TWIN_WARN_K = 43
+    TWIN_WARN_COL_TABLE = 43,     /* offset [doubles] of the lamp's table in the packed buffer */
+    TWIN_WARN_K = 44
 };
 
 /* feature bits: a feature a lamp does not have costs it nothing */
@@ -99,7 +105,9 @@ enum {
     TWIN_WARN_DOOR_TAN = 128, /* every door limit inside (−π/2, π/2) */
     TWIN_WARN_SOFT_DOORS = 256,
     TWIN_WARN_HB = 512,       /* Hearn–Baker attenuation (else physical) */
-    TWIN_WARN_ALL_FLAGS = 1023
+    TWIN_WARN_TABLE = 1024,   /* a measured table (table_kernel.h) instead of cos^c */
+    TWIN_WARN_FRONT = 2048,   /* nothing emitted behind the lamp (z <= 0): cull there */
+    TWIN_WARN_ALL_FLAGS = 4095
 };
 
 typedef struct {
@@ -110,6 +118,8 @@ typedef struct {
     double doors[4], door_soft, door_tan[8];
     double atten[3], r2;
     unsigned flags;
+    double table_at;     /* TWIN_WARN_COL_TABLE */
+    const double *table; /* the table (twin_warn_bind), NULL until bound */
 } twin_warn_lamp;
 
 /* one packed row (TWIN_WARN_K doubles) into *lp; 0 if its flags are not valid bits */
@@ -134,12 +144,26 @@ static inline int twin_warn_unpack(const double *row, twin_warn_lamp *lp)
     lp->door_soft = row[TWIN_WARN_COL_DOOR_SOFT];
     for (int k = 0; k < 8; k++) lp->door_tan[k] = row[TWIN_WARN_COL_DOOR_TAN + k];
     lp->r2 = row[TWIN_WARN_COL_R2];
+    lp->table_at = row[TWIN_WARN_COL_TABLE];
+    lp->table = NULL;
     double f = row[TWIN_WARN_COL_FLAGS];
     if (!(f >= 0.0 && f <= (double)TWIN_WARN_ALL_FLAGS) || f != floor(f)) {
         lp->flags = 0;
         return 0;
     }
     lp->flags = (unsigned)f;
+    return 1;
+}
+
+/* point a table lamp at its table in the packed buffer base (n doubles in all); 0 if its
+ * offset or table is not valid (a lamp without a table: 1, nothing to do) */
+static inline int twin_warn_bind(twin_warn_lamp *lp, const double *base, size_t n)
+{
+    if (!(lp->flags & TWIN_WARN_TABLE)) return 1;
+    const double at = lp->table_at;
+    if (!(at >= 0.0 && at < (double)n) || at != floor(at)) return 0;
+    if (!twin_table_size(base + (size_t)at, n - (size_t)at)) return 0;
+    lp->table = base + (size_t)at;
     return 1;
 }
 
@@ -210,7 +234,7 @@ static inline int twin_warn_front(const twin_warn_lamp *lp, const double p[3],
     g->z = z;
     g->facing = facing;
     return ((n == NULL) | (facing < 0.0))
-           & (!(fl & TWIN_WARN_WARN) | (z > 0.0)) /* c > 0: nothing behind */
+           & (!(fl & (TWIN_WARN_WARN | TWIN_WARN_FRONT)) | (z > 0.0)) /* nothing behind */
            & (!(fl & TWIN_WARN_CONE) | (z >= d * lp->cone_cos));
 }
 
@@ -245,9 +269,13 @@ static inline double twin_warn_tail(const twin_warn_lamp *lp, const twin_warn_ge
         if (!(cg >= lp->cone_in))
             val *= twin_warn_smoothstep((lp->cone - acos(cg)) / lp->cone_soft);
     }
-    if (!(fl & (TWIN_WARN_FLAPS | TWIN_WARN_DOORS)) || val == 0.0) return val;
+    if (!(fl & (TWIN_WARN_FLAPS | TWIN_WARN_DOORS | TWIN_WARN_TABLE)) || val == 0.0) return val;
     const double x = dx * lp->fx[0] + dy * lp->fx[1] + dz * lp->fx[2];
     const double y = dx * lp->fy[0] + dy * lp->fy[1] + dz * lp->fy[2];
+    if (fl & TWIN_WARN_TABLE) {
+        val *= lp->table ? twin_table_eval(lp->table, x, y, z) : 0.0;
+        if (val == 0.0) return 0.0;
+    }
     if (fl & TWIN_WARN_FLAPS) {
         const double *f = lp->flaps, w = lp->flap_soft;
         val *= twin_warn_inside(x, f[0], f[1], w);
