@@ -50,13 +50,32 @@ def load(path: str | Path, *, calibration: str | Path | None = None) -> Config:
     return calibrated(load_config(path), None if calibration is None else str(calibration))
 
 
-def scene_at(cfg: Config, settings: SettingsLike = None) -> Scene:
-    """The config's scene at ``settings`` (see the module)."""
+def scene_at(cfg: Config, settings: SettingsLike = None, tolerance: float | None = None,
+             ) -> Scene:
+    """The config's scene at ``settings`` (see the module), each photometric lamp with the
+    intensity model chosen for ``tolerance`` (None: the config's [scene] tolerance; see
+    :func:`lamp_models`)."""
+    return lamp_models(cfg, _settled(cfg, settings), tolerance)[0]
+
+
+def _settled(cfg: Config, settings: SettingsLike) -> Scene:
     if settings is None:
         return cfg.scene
     if isinstance(settings, str | Path):
         settings = load_settings(settings, cfg.scene)
     return cfg.scene.with_settings(settings)
+
+
+def lamp_models(cfg: Config, scene: Scene, tolerance: float | None = None,
+                ) -> tuple[Scene, tuple[str, ...]]:
+    """``scene`` with each photometric lamp's ``photometry_model`` resolved to its table or
+    its Warn surrogate (:mod:`twin.photometry.models`; "auto" against ``tolerance``, else the
+    config's [scene] tolerance), and one line per such lamp saying which and why."""
+    from twin.photometry.models import choose_models, explain
+
+    tol = tolerance if tolerance is not None else cfg.geometry.tolerance
+    resolved, choices = choose_models(scene, tol)
+    return resolved, tuple(explain(choices))
 
 
 def predict(cfg: Config, *, settings: SettingsLike = None, fidelity: str | None = None,
@@ -75,20 +94,20 @@ def predict(cfg: Config, *, settings: SettingsLike = None, fidelity: str | None 
     :mod:`rig.cluster`), the same numbers as in this process."""
     from twin.prediction import predict as direct
 
-    scene = scene_at(cfg, settings)
+    scene, models = lamp_models(cfg, _settled(cfg, settings), tolerance)
     geo = cfg.geometry
     asked = any(v is not None for v in (fidelity, samples, bounces, tolerance)) or explain
     if not (asked or geo.mesh.n_faces > 0 or geo.fidelity != "direct"
             or geo.tolerance is not None):
-        return Predicted(direct(scene), scene)
+        return Predicted(direct(scene), scene, models)
     if scheduler is not None:
         from rig.cluster import call_on_cluster
 
         _at_fidelity(scene, geo, fidelity, tolerance, samples, bounces, seed, check=True)
         return Predicted(call_on_cluster(scheduler, (scene, geo), _at_fidelity_of, fidelity,
-                                         tolerance, samples, bounces, seed), scene)
+                                         tolerance, samples, bounces, seed), scene, models)
     return Predicted(_at_fidelity(scene, geo, fidelity, tolerance, samples, bounces, seed),
-                     scene)
+                     scene, models)
 
 
 def _at_fidelity_of(job: tuple[Scene, SetGeometry], *args):
@@ -144,7 +163,9 @@ def plan(cfg: Config, *, fidelity: str | None = None, tolerance: float | None = 
         level = chosen
         samples = samples if samples is not None else need
     geo = cfg.geometry
-    res = search(cfg.scene, cfg.brief, geo, level or geo.fidelity, samples=samples, seed=seed)
+    # photometric lamps: the planner searches and reports with the models chosen here
+    scene = scene_at(cfg, None, tolerance)
+    res = search(scene, cfg.brief, geo, level or geo.fidelity, samples=samples, seed=seed)
     return Planned(res, cfg, choice, samples, seed)
 
 
@@ -153,7 +174,9 @@ def predict_as_planned(planned: Planned, settings: Mapping[str, LampSetting]) ->
     plan's, at the level, samples and seed ``planned`` was predicted at, so the two compare
     like with like."""
     cfg = planned.config
-    scene = cfg.scene.with_settings(planned.result.settings).with_settings(settings)
+    choice = planned.fidelity_choice or {}
+    scene = scene_at(cfg, planned.result.settings, choice.get("tolerance"))
+    scene = scene.with_settings(settings)
     return Predicted(predict_at_level(cfg, scene, planned.result.fidelity,
                                       samples=planned.samples, seed=planned.seed), scene)
 

@@ -26,6 +26,7 @@ COMMANDS: dict[str, str] = {
     "calibrate": "rig.commands.calibrate",
     "serve": "rig.commands.serve",
     "fixtures": "rig.commands.fixtures",
+    "fixture": "rig.commands.fixture",
 }
 
 

@@ -159,6 +159,8 @@ def parse_lamp(s: Section) -> Lamp:
     else:
         aim = s.vector("aim", nonzero=True)
     up = s.vector("up", (0.0, 0.0, 1.0), nonzero=True)
+    if s.has("photometry"):
+        return _photometric_lamp(s, name, position, aim, up)
     i0 = s.number("intensity_cd", lo=0.0)
     if s.has("concentration") and s.has("beam_deg"):
         raise s.error("beam_deg", "give either 'concentration' or 'beam_deg', not both")
@@ -172,19 +174,34 @@ def parse_lamp(s: Section) -> Lamp:
     color = s.vector("color", (1.0, 1.0, 1.0), lo=0.0)
     if sum(color) == 0.0:
         raise s.error("color", "must not be black (0, 0, 0)")
+    radius = s.number("radius_m", 0.0, lo=0.0)
+    lamp = Lamp(name=name, position=position, aim=aim, up=up, intensity_cd=i0, concentration=c,
+                color=color, radius_m=radius, **_shaping(s))
+    s.finish(extra_allowed=EXTRA_LAMP_KEYS)
+    return lamp
+
+
+def _shaping(s: Section) -> dict[str, Any]:
+    """The keys every lamp takes on top of its distribution: cone, flaps, doors,
+    attenuation, level, dimmer curve."""
     cone, cone_soft = parse_cone(s, s.raw("cone_deg", None), s.raw("cone_soft_deg", 0.0))
     flaps = parse_flaps(s, s.raw("flaps", None), s.number("flaps_soft_m", 0.0, lo=0.0))
     doors = parse_doors(s, s.raw("doors_deg", None), s.number("doors_soft_deg", 0.0, lo=0.0))
     attenuation = s.vector("attenuation", None, lo=0.0)
     if attenuation is not None and sum(attenuation) == 0.0:
         raise s.error("attenuation", "a0, a1, a2 must not all be 0")
-    radius = s.number("radius_m", 0.0, lo=0.0)
-    level = s.number("level", 1.0, lo=0.0, hi=1.0)
-    dimmer = parse_dimmer(s)
-    s.finish(extra_allowed=EXTRA_LAMP_KEYS)
-    return Lamp(name=name, position=position, aim=aim, up=up, intensity_cd=i0,
-                concentration=c, color=color, dimmer=dimmer, cone=cone, cone_soft=cone_soft,
-                flaps=flaps, doors=doors, attenuation=attenuation, radius_m=radius, level=level)
+    return {"cone": cone, "cone_soft": cone_soft, "flaps": flaps, "doors": doors,
+            "attenuation": attenuation, "level": s.number("level", 1.0, lo=0.0, hi=1.0),
+            "dimmer": parse_dimmer(s)}
+
+
+def _photometric_lamp(s: Section, name: str, position: tuple, aim: tuple, up: tuple) -> Lamp:
+    """A lamp whose distribution is a photometric file (``photometry``, relative to the
+    config; docs/photometry.md): its peak is ``intensity_cd``, ``radius_m`` defaults to the
+    file's luminous opening, the IES tilt factor is applied for the lamp's aim."""
+    from rig.photometry_config import photometric_lamp
+
+    return photometric_lamp(s, name, position, aim, up, _shaping, EXTRA_LAMP_KEYS)
 
 
 #: lamp keys read by later stages (planner limits, rig patch); accepted here

@@ -36,6 +36,8 @@ class Predicted:
 
     prediction: Prediction
     scene: Scene
+    #: one line per photometric lamp: the intensity model used and why (rig.api.lamp_models)
+    models: tuple[str, ...] = ()
 
     @property
     def lux(self) -> dict[str, float]:
@@ -57,7 +59,8 @@ class Predicted:
     @property
     def explanation(self) -> tuple[str, ...]:
         """What was modelled and why, one line each."""
-        return tuple(getattr(self.prediction, "explanation", ()) or DIRECT_EXPLANATION)
+        return self.models + tuple(getattr(self.prediction, "explanation", ())
+                                   or DIRECT_EXPLANATION)
 
     def as_dict(self) -> dict[str, Any]:
         """The object `rig predict --json` prints."""

@@ -206,7 +206,8 @@ def _packed(pos, frame, i0, c, cone, cone_soft, flaps, flap_soft, doors, door_so
             "c": c, "cone_cos": np.cos(cone), "cone": cone, "cone_soft": cone_soft,
             "cone_in": np.cos(np.maximum(cone - cone_soft, 0.0)), "flaps": flaps,
             "flap_soft": flap_soft, "doors": warn.open_doors(doors), "door_soft": door_soft,
-            "door_tan": door_tan, "atten": atten, "r2": r2, "flags": flags, "table": np.full(n, -1.0)}
+            "door_tan": door_tan, "atten": atten, "r2": r2, "flags": flags,
+            "table": np.full(n, -1.0)}
     out = np.empty((n, PACKED_K))
     k = 0
     for name, width in PACKED_COLUMNS:
