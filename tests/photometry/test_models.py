@@ -1,0 +1,106 @@
+"""photometry_model = "auto" picks the Warn surrogate only where it meets the tolerance at
+every target; rig fixture reports the surrogate's errors; the planner plans table lamps."""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import rig
+from rig.cli import main
+from tests.photometry.synth import write_ies
+from twin.photometry import read_photometry
+from twin.photometry.surrogate import fit_surrogate
+
+DATA = Path(__file__).parent / "data"
+
+
+def _config(tmp_path, file: Path, model: str, tolerance: float | None, lux=None) -> Path:
+    if file.parent != tmp_path:
+        shutil.copy(file, tmp_path / file.name)
+    tol = "" if tolerance is None else f"[scene]\ntolerance = {tolerance}\n"
+    body = (f'{tol}[[lamps]]\nname = "spot"\nposition = [0, 0, 4]\naim = [0, 0, -1]\n'
+            f'photometry = "{file.name}"\nphotometry_model = "{model}"\n')
+    for i, x in enumerate(np.linspace(-1.5, 1.5, 7)):
+        wish = "" if lux is None else f"lux = {lux}\n"
+        body += f'[[targets]]\nname = "t{i}"\nposition = [{x:.3f}, 0.2, 0]\n{wish}'
+    cfg = tmp_path / "rig.toml"
+    cfg.write_text(body)
+    return cfg
+
+
+def _lux(cfg: Path, model: str | None = None) -> tuple[np.ndarray, tuple[str, ...]]:
+    c = rig.load(cfg)
+    if model is not None:
+        from dataclasses import replace
+        c.scene = replace(c.scene, lamps=tuple(replace(lp, photometry_model=model)
+                                                for lp in c.scene.lamps))
+    p = rig.predict(c, explain=True)
+    return np.array(list(p.lux.values())), p.explanation
+
+
+def _cos_file(tmp_path) -> Path:
+    v = np.arange(0.0, 90.01, 0.5)
+    return write_ies(tmp_path / "src-cos.ies", np.array([0.0]), v,
+                     (4000.0 * np.cos(np.radians(v)) ** 6)[None, :])
+
+
+def test_auto_picks_warn_where_the_surrogate_is_good_enough(tmp_path):
+    cfg = _config(tmp_path, _cos_file(tmp_path), "auto", 0.01)
+    lux, why = _lux(cfg)
+    table, _ = _lux(cfg, "table")
+    assert "lamp 'spot': warn model" in why[0]
+    assert np.all(np.abs(lux - table) <= 0.01 * table)  # the chosen model within tolerance
+    assert not np.allclose(lux, table, rtol=1e-12)  # and it really is another model
+
+
+def test_auto_picks_the_table_where_the_surrogate_misses(tmp_path, capsys):
+    cfg = _config(tmp_path, DATA / "bega-50988.ies", "auto", 0.01)
+    lux, why = _lux(cfg)
+    table, _ = _lux(cfg, "table")
+    warn, _ = _lux(cfg, "warn")
+    assert "lamp 'spot': table model" in why[0] and "more than the tolerance" in why[0]
+    np.testing.assert_allclose(lux, table, rtol=1e-12)
+    assert np.max(np.abs(warn - table) / table) > 0.01  # the surrogate would have missed
+    # a loose --tolerance makes the same config pick the surrogate, and says so
+    assert main(["predict", str(cfg), "--tolerance", "0.5", "--explain"]) == 0
+    assert "lamp 'spot': warn model" in capsys.readouterr().out
+
+
+def test_fixture_reports_the_surrogate(tmp_path, capsys):
+    f = _cos_file(tmp_path)
+    png = tmp_path / "polar.png"
+    assert main(["fixture", str(f), "--json", "--plot", str(png)]) == 0
+    d = json.loads(capsys.readouterr().out)
+    s = d["surrogate"]
+    # a cos^6 file: the surrogate is the file itself
+    assert s["concentration"] == pytest.approx(6.0, rel=0.01)
+    assert s["i0_cd"] == pytest.approx(4000.0, rel=0.005)
+    assert s["rms_error_pct"] < 0.2 and abs(s["flux_error_pct"]) < 0.5
+    beam = 2 * math.degrees(math.acos(0.5 ** (1 / 6)))  # the closed form beam angle
+    assert d["beam_deg"]["C0-C180"] == pytest.approx(beam, abs=0.11)
+    assert s["beam_deg"] == pytest.approx(beam, abs=0.2)
+    assert d["flux_lm"] == pytest.approx(2 * math.pi * 4000.0 / 7, rel=0.005)
+    assert png.stat().st_size > 10_000 and png.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_fixture_on_a_real_downlight_reports_what_the_issue_describes():
+    t = read_photometry(DATA / "bega-50988.ies")
+    s = fit_surrogate(t)
+    # the file's beam is 32.5°; a cos^c lobe cannot hold it (RMS and max error of several %)
+    assert s.rms_pct > 2 and s.max_pct > 5 and abs(s.beam_deg - 32.5) > 2
+
+
+def test_the_planner_plans_a_table_lamp(tmp_path):
+    cfg = _config(tmp_path, DATA / "bega-50988.ies", "table", None, lux=60.0)
+    r = rig.plan(rig.load(cfg))
+    level = r.settings["spot"].level
+    assert 0.0 < level < 1.0
+    # the plan's predicted lux is the table's at that level
+    full, _ = _lux(cfg)
+    assert np.mean(full * level) == pytest.approx(np.mean([60.0] * 7), rel=0.3)
