@@ -273,7 +273,7 @@ static inline double twin_warn_tail(const twin_warn_lamp *lp, const twin_warn_ge
     const double x = dx * lp->fx[0] + dy * lp->fx[1] + dz * lp->fx[2];
     const double y = dx * lp->fy[0] + dy * lp->fy[1] + dz * lp->fy[2];
     if (fl & TWIN_WARN_TABLE) {
-        val *= lp->table ? twin_table_eval(lp->table, x, y, z) : 0.0;
+        val *= lp->table ? twin_table_eval(lp->table, x * inv_d, y * inv_d, z * inv_d) : 0.0;
         if (val == 0.0) return 0.0;
     }
     if (fl & TWIN_WARN_FLAPS) {

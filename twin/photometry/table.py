@@ -98,6 +98,10 @@ def table_from(m: Measured) -> PhotometricTable:
     else:  # A: the polar axis is the lamp's y: V = ±90°
         u, v, cd, sym = _unfold_ba(m)
         cd, spread = _poles(cd, True, v, u, (-90.0, 90.0))
+    if len(u) < 2 or len(v) < 2:
+        raise PhotometryError(m.file, f"needs at least 2 vertical angles (and 2 horizontal "
+                              f"ones unless rotational): got {len(m.vertical)} x "
+                              f"{len(m.horizontal)}")
     peak = float(cd.max())
     if not peak > 0:
         raise PhotometryError(m.file, "every candela value is 0: the fixture emits no light")
@@ -294,16 +298,20 @@ def flux_rel(t: PhotometricTable) -> float:
 
 def pack_table(t: PhotometricTable) -> np.ndarray:
     """The flat float64 layout of twin/_native/table_kernel.h: a header of HEADER values
-    (kind, nu, nv, nlu, nlv, u_lo, u_hi, v_lo, v_hi, lut scale u, lut scale v, 0), the
-    angles u, v [rad], the lookup tables (nlu + 1, nlv + 1 cell indices) and rel, v fastest."""
+    (kind, nu, nv, nlu, nlv, u_lo, u_hi, v_lo, v_hi, lut scale u, lut scale v, 1 when every
+    row of u is the same: a rotational table, whose kernel skips C), the
+    angles u, v [rad], the lookup tables (nlu + 1, nlv + 1 cell indices), rel (v fastest) and
+    the inverse cell widths of u and v [1/rad]."""
     parts, head = [], [KIND_CODE[t.kind], len(t.u), len(t.v)]
     luts, scales = [], []
     for g in (t.u, t.v):
         lut, scale = _lut(g)
         luts.append(lut)
         scales.append(scale)
-    head += [len(luts[0]) - 1, len(luts[1]) - 1, t.u[0], t.u[-1], t.v[0], t.v[-1], *scales, 0.0]
-    parts = [np.array(head, float), t.u, t.v, *luts, t.rel.ravel()]
+    same = float(bool(np.all(t.rel == t.rel[:1])))  # rotational: C need not be computed
+    head += [len(luts[0]) - 1, len(luts[1]) - 1, t.u[0], t.u[-1], t.v[0], t.v[-1], *scales, same]
+    inv = [1.0 / np.diff(g) for g in (t.u, t.v)]  # grids increase strictly: widths > 0
+    parts = [np.array(head, float), t.u, t.v, *luts, t.rel.ravel(), *inv]
     return np.concatenate(parts).astype(np.float64)
 
 
