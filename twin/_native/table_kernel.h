@@ -100,27 +100,12 @@ static inline size_t twin_table_cell(const double *g, size_t n, const double *lu
     return i;
 }
 
-/* I / I_peak [1] of table t toward the lamp-frame unit direction (x, y, z) */
-static inline double twin_table_eval(const double *t, double x, double y, double z)
+/* I / I_peak [1] of table t at its angles: atan2 results au = u, av = v as twin_table_eval
+ * computes them (the C wrap of u to [0, 2π) and the rotational shortcut done here) */
+static inline double twin_table_at(const double *t, double u, double v)
 {
     const size_t nu = (size_t)t[1], nv = (size_t)t[2], nlu = (size_t)t[3], nlv = (size_t)t[4];
-    double u, v;
-    if (t[0] == 1.0) {
-        /* a rotationally symmetric table (header 11): C does not matter */
-        if (t[11] == 1.0) {
-            u = t[5];
-        } else {
-            u = twin_table_atan2(y, x);
-            if (u < 0.0) u += 2.0 * M_PI;
-        }
-        v = twin_table_atan2(sqrt(x * x + y * y), z);
-    } else if (t[0] == 2.0) {
-        u = twin_table_atan2(x, sqrt(y * y + z * z));
-        v = twin_table_atan2(y, z);
-    } else {
-        u = twin_table_atan2(x, z);
-        v = twin_table_atan2(y, sqrt(x * x + z * z));
-    }
+    if (t[0] == 1.0) u = t[11] == 1.0 ? t[5] : (u < 0.0 ? u + 2.0 * M_PI : u);
     if (!(u >= t[5] && u <= t[6] && v >= t[7] && v <= t[8])) return 0.0;
     const double *gu = t + TWIN_TABLE_HEADER, *gv = gu + nu, *lu = gv + nv, *lv = lu + nlu + 1;
     const double *rel = lv + nlv + 1, *iu = rel + nu * nv, *iv = iu + nu - 1;
@@ -129,6 +114,23 @@ static inline double twin_table_eval(const double *t, double x, double y, double
     const size_t j = twin_table_cell(gv, nv, lv, nlv, t[7], t[10], iv, v, &r);
     const double *a = rel + i * nv + j, *b = a + nv;
     return (1.0 - s) * ((1.0 - r) * a[0] + r * a[1]) + s * ((1.0 - r) * b[0] + r * b[1]);
+}
+
+/* I / I_peak [1] of table t toward the lamp-frame unit direction (x, y, z) */
+static inline double twin_table_eval(const double *t, double x, double y, double z)
+{
+    double u, v;
+    if (t[0] == 1.0) {
+        u = t[11] == 1.0 ? 0.0 : twin_table_atan2(y, x); /* rotational: C does not matter */
+        v = twin_table_atan2(sqrt(x * x + y * y), z);
+    } else if (t[0] == 2.0) {
+        u = twin_table_atan2(x, sqrt(y * y + z * z));
+        v = twin_table_atan2(y, z);
+    } else {
+        u = twin_table_atan2(x, z);
+        v = twin_table_atan2(y, sqrt(x * x + z * z));
+    }
+    return twin_table_at(t, u, v);
 }
 
 #endif

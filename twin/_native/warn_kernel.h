@@ -240,8 +240,28 @@ static inline int twin_warn_front(const twin_warn_lamp *lp, const double p[3],
 
 /* The costly second stage for a pair twin_warn_front kept: illuminance [lx] per unit
  * output; has_n whether the pair has a normal (n != NULL in twin_warn_front). */
-static inline double twin_warn_tail(const twin_warn_lamp *lp, const twin_warn_geom *g,
-                                    int has_n)
+/* the arguments of the two atan2 of a table lamp's pair (twin_table_eval): for the unit
+ * direction (x, y, z), Type C u = atan2(y, x), v = atan2(√(x² + y²), z); B u = atan2(x,
+ * √(y² + z²)), v = atan2(y, z); A u = atan2(x, z), v = atan2(y, √(x² + z²)) */
+static inline void twin_table_inputs(const twin_warn_lamp *lp, const twin_warn_geom *g,
+                                     double *a, double *b, double *c, double *d)
+{
+    const double inv_d = 1.0 / g->d;
+    const double x = (g->dx * lp->fx[0] + g->dy * lp->fx[1] + g->dz * lp->fx[2]) * inv_d;
+    const double y = (g->dx * lp->fy[0] + g->dy * lp->fy[1] + g->dz * lp->fy[2]) * inv_d;
+    const double z = g->z * inv_d;
+    const double kind = lp->table ? lp->table[0] : 1.0;
+    if (kind == 1.0) {
+        *a = y, *b = x, *c = sqrt(x * x + y * y), *d = z;
+    } else if (kind == 2.0) {
+        *a = x, *b = sqrt(y * y + z * z), *c = y, *d = z;
+    } else {
+        *a = x, *b = z, *c = y, *d = sqrt(x * x + z * z);
+    }
+}
+
+static inline double twin_warn_tail_t(const twin_warn_lamp *lp, const twin_warn_geom *g,
+                                      int has_n, int with_table)
 {
     const unsigned fl = lp->flags;
     const double dx = g->dx, dy = g->dy, dz = g->dz, d2 = g->d2, d = g->d, z = g->z;
@@ -272,7 +292,7 @@ static inline double twin_warn_tail(const twin_warn_lamp *lp, const twin_warn_ge
     if (!(fl & (TWIN_WARN_FLAPS | TWIN_WARN_DOORS | TWIN_WARN_TABLE)) || val == 0.0) return val;
     const double x = dx * lp->fx[0] + dy * lp->fx[1] + dz * lp->fx[2];
     const double y = dx * lp->fy[0] + dy * lp->fy[1] + dz * lp->fy[2];
-    if (fl & TWIN_WARN_TABLE) {
+    if ((fl & TWIN_WARN_TABLE) && with_table) {
         val *= lp->table ? twin_table_eval(lp->table, x * inv_d, y * inv_d, z * inv_d) : 0.0;
         if (val == 0.0) return 0.0;
     }
@@ -301,6 +321,12 @@ static inline double twin_warn_tail(const twin_warn_lamp *lp, const twin_warn_ge
     return val;
 }
 
+static inline double twin_warn_tail(const twin_warn_lamp *lp, const twin_warn_geom *g,
+                                    int has_n)
+{
+    return twin_warn_tail_t(lp, g, has_n, 1);
+}
+
 static inline double twin_warn_unit(const twin_warn_lamp *lp, const double p[3],
                                     const double *n)
 {
@@ -315,17 +341,36 @@ static inline void twin_warn_row(const twin_warn_lamp *lamps, size_t n_lamps,
 {
     enum { BLOCK = 64 };
     twin_warn_geom g[BLOCK];
-    unsigned idx[BLOCK];
+    unsigned idx[BLOCK], tix[BLOCK];
+    double ta[BLOCK], tb[BLOCK], tc[BLOCK], td[BLOCK];
     for (size_t s = 0; s < n_lamps; s += BLOCK) {
         const size_t m = n_lamps - s < BLOCK ? n_lamps - s : BLOCK;
-        unsigned kept = 0;
+        unsigned kept = 0, nt = 0;
         for (size_t k = 0; k < m; k++) {
             idx[kept] = (unsigned)k;
             kept += (unsigned)twin_warn_front(&lamps[s + k], p, n, &g[kept]);
             out[s + k] = 0.0;
         }
-        for (unsigned j = 0; j < kept; j++)
-            out[s + idx[j]] = twin_warn_tail(&lamps[s + idx[j]], &g[j], n != NULL);
+        for (unsigned j = 0; j < kept; j++) {
+            const twin_warn_lamp *lp = &lamps[s + idx[j]];
+            const int tab = (lp->flags & TWIN_WARN_TABLE) != 0;
+            const double v = twin_warn_tail_t(lp, &g[j], n != NULL, !tab);
+            out[s + idx[j]] = v;
+            if (tab && v != 0.0) { /* the table factor of these pairs: in one batch below */
+                twin_table_inputs(lp, &g[j], &ta[nt], &tb[nt], &tc[nt], &td[nt]);
+                tix[nt++] = idx[j];
+            }
+        }
+        if (!nt) continue;
+        /* the costly angles of the whole batch in one branch-free loop (it vectorises) */
+        for (unsigned k = 0; k < nt; k++) {
+            ta[k] = twin_table_atan2(ta[k], tb[k]);
+            tc[k] = twin_table_atan2(tc[k], td[k]);
+        }
+        for (unsigned k = 0; k < nt; k++) {
+            const twin_warn_lamp *lp = &lamps[s + tix[k]];
+            out[s + tix[k]] *= lp->table ? twin_table_at(lp->table, ta[k], tc[k]) : 0.0;
+        }
     }
 }
 
