@@ -43,6 +43,16 @@ def _point_lux(i_cd, pos, lamp, nrm):
     return i_cd * max(-float(np.asarray(nrm) @ d) / math.sqrt(r2), 0.0) / r2
 
 
+def _in_frame(p, lamp, aim) -> tuple[float, float, float]:
+    """p − lamp in the lamp frame, by hand (docs/config.md): z = aim, y = world +z projected
+    normal to it, x = y × z."""
+    z = aim / np.linalg.norm(aim)
+    y = np.array([0.0, 0.0, 1.0]) - z[2] * z
+    y /= np.linalg.norm(y)
+    d = np.asarray(p) - np.asarray(lamp)
+    return float(d @ np.cross(y, z)), float(d @ y), float(d @ z)
+
+
 def test_cos_power_type_c(tmp_path, capsys, kernel_path):
     i0, c = 5000.0, 4.0
     v = np.arange(0.0, 90.01, 0.5)
@@ -72,14 +82,8 @@ def test_bilateral_asymmetric_type_c(tmp_path, capsys, kernel_path):
     targets = _floor(seed=2)
     got = _predict(tmp_path, capsys, f, f"position = {list(lamp)}\naim = {aim.tolist()}",
                    targets)
-    # the frame by hand (docs/config.md): z = aim, y = world +z projected normal to it, x = y × z
-    z = aim / np.linalg.norm(aim)
-    y = np.array([0.0, 0.0, 1.0]) - z[2] * z
-    y /= np.linalg.norm(y)
-    x = np.cross(y, z)
     for i, (p, n) in enumerate(targets):
-        d = np.asarray(p) - lamp
-        lx, ly, lz = d @ x, d @ y, d @ z
+        lx, ly, lz = _in_frame(p, lamp, aim)
         gam, cc = math.atan2(math.hypot(lx, ly), lz), math.atan2(ly, lx)
         i_cd = i0 * math.cos(gam) ** 2 * (1 + 0.5 * math.sin(gam) * math.cos(cc))
         assert got[f"t{i}"] == pytest.approx(_point_lux(i_cd, p, lamp, n), rel=0.005)
@@ -98,13 +102,8 @@ def test_type_b_flood(tmp_path, capsys, kernel_path):
                for a, b in zip(rng.uniform(-4, 4, 12), rng.uniform(0, 4, 12), strict=True)]
     got = _predict(tmp_path, capsys, f, f"position = {list(lamp)}\naim = [0.2, 1, 0.1]",
                    targets)
-    z = np.array([0.2, 1.0, 0.1]) / np.linalg.norm([0.2, 1.0, 0.1])
-    y = np.array([0.0, 0.0, 1.0]) - z[2] * z
-    y /= np.linalg.norm(y)
-    x = np.cross(y, z)
     for i, (p, n) in enumerate(targets):
-        d = np.asarray(p) - lamp
-        lx, ly, lz = d @ x, d @ y, d @ z
+        lx, ly, lz = _in_frame(p, lamp, np.array([0.2, 1.0, 0.1]))
         hb, vb = math.atan2(lx, math.hypot(ly, lz)), math.atan2(ly, lz)
         i_cd = i0 * math.cos(hb) ** 2 * math.cos(vb) ** 3 * (1 + 0.3 * math.sin(hb))
         assert got[f"t{i}"] == pytest.approx(_point_lux(i_cd, p, lamp, n), rel=0.005)
