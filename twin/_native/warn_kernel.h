@@ -362,11 +362,23 @@ static inline void twin_warn_row(const twin_warn_lamp *lamps, size_t n_lamps,
             }
         }
         if (!nt) continue;
-        /* the costly angles of the whole batch in one branch-free loop (it vectorises) */
+        /* the costly angles of the whole batch in branch-free loops (they vectorise); a
+         * rotational table's C is not needed: those pairs are left out of the first */
+        unsigned nu = 0, ui[BLOCK];
         for (unsigned k = 0; k < nt; k++) {
-            ta[k] = twin_table_atan2(ta[k], tb[k]);
-            tc[k] = twin_table_atan2(tc[k], td[k]);
+            const double *t = lamps[s + tix[k]].table;
+            ui[nu] = k;
+            nu += !(t && t[0] == 1.0 && t[11] == 1.0);
         }
+        double ua[BLOCK], ub[BLOCK];
+        for (unsigned k = 0; k < nu; k++) {
+            ua[k] = ta[ui[k]];
+            ub[k] = tb[ui[k]];
+        }
+        for (unsigned k = 0; k < nu; k++) ua[k] = twin_table_atan2(ua[k], ub[k]);
+        for (unsigned k = 0; k < nt; k++) ta[k] = 0.0;
+        for (unsigned k = 0; k < nu; k++) ta[ui[k]] = ua[k];
+        for (unsigned k = 0; k < nt; k++) tc[k] = twin_table_atan2(tc[k], td[k]);
         for (unsigned k = 0; k < nt; k++) {
             const twin_warn_lamp *lp = &lamps[s + tix[k]];
             out[s + tix[k]] *= lp->table ? twin_table_at(lp->table, ta[k], tc[k]) : 0.0;
