@@ -71,6 +71,8 @@ def lamp_models(cfg: Config, scene: Scene, tolerance: float | None = None,
     """``scene`` with each photometric lamp's ``photometry_model`` resolved to its table or
     its Warn surrogate (:mod:`twin.photometry.models`; "auto" against ``tolerance``, else the
     config's [scene] tolerance), and one line per such lamp saying which and why."""
+    if not any(lp.photometry is not None for lp in scene.lamps):
+        return scene, ()
     from twin.photometry.models import choose_models, explain
 
     tol = tolerance if tolerance is not None else cfg.geometry.tolerance

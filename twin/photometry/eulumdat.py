@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from twin.photometry.errors import PhotometryError
-from twin.photometry.lm63 import _read_text
+from twin.photometry.lm63 import read_text
 from twin.photometry.measured import Measured, check_angles, check_candela
 
 HEADER_LINES = 26
@@ -41,7 +41,7 @@ def read_ldt(path: str | Path, lamp_set: int = 1, text: str | None = None) -> Me
     (1-based; the first is the one measured); :class:`PhotometryError` naming the file."""
     file = str(path)
     if text is None:
-        text = _read_text(file)
+        text = read_text(file)
     lines = [ln.strip() for ln in text.splitlines()]
     while lines and not lines[-1]:
         lines.pop()

@@ -49,7 +49,7 @@ def read_ies(path: str | Path, text: str | None = None) -> Measured:
     :class:`PhotometryError` naming the file and what is wrong."""
     file = str(path)
     if text is None:
-        text = _read_text(file)
+        text = read_text(file)
     lines = text.splitlines()
     version, start = _version(file, lines)
     keywords, tilt_at = _keywords(file, lines, start)
@@ -66,7 +66,9 @@ def read_ies(path: str | Path, text: str | None = None) -> Measured:
     return _photometry(file, version, keywords, nums, pos, tilt, geometry)
 
 
-def _read_text(file: str) -> str:
+def read_text(file: str) -> str:
+    """The text of ``file`` (UTF-8, bad bytes replaced); PhotometryError when it cannot be
+    read."""
     try:
         raw = Path(file).read_bytes()
     except FileNotFoundError:

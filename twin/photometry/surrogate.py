@@ -30,7 +30,6 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
-from scipy.optimize import minimize
 
 from twin.lamp import concentration_for_beam, cone_factor, warn_factor
 from twin.photometry.table import PhotometricTable, relative_intensity
@@ -129,6 +128,8 @@ def _search(gamma: np.ndarray, target: np.ndarray, x0: np.ndarray, cone: bool,
         s = _model(p, gamma, cone)
         r = _best_i0(s, target) * s - target
         return float(r @ r)
+
+    from scipy.optimize import minimize
 
     res = minimize(cost, x0, method="Nelder-Mead",
                    options={"xatol": 1e-6, "fatol": 1e-12, "maxiter": 4000})
