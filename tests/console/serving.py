@@ -92,6 +92,7 @@ def studio_set_rig(dirpath: Path) -> Path:
     out = dirpath / "studio-set-rig.toml"
     out.write_text(text + "\n" + studio[studio.index("[rig]"):])
     (dirpath / "meshes").symlink_to(REPO / "configs" / "meshes")
+    (dirpath / "fixtures").symlink_to(REPO / "configs" / "fixtures")  # photometric files
     return out
 
 
