@@ -43,8 +43,9 @@ static inline size_t twin_table_size(const double *t, size_t avail)
 }
 
 /* atan(t) for t in [0, 1]: t · g(t²) with g a degree-14 polynomial fitted to atan(t)/t
- * (Chebyshev least squares, converted to powers of t²; max error 4e-13 rad on [0, 1],
- * checked against libm in tests/photometry). One Horner chain, no division, no branch. */
+ * (Chebyshev least squares, converted to powers of t²; max error 4e-13 rad on [0, 1]
+ * against numpy.arctan; the kernel is compared with the numpy reference path at 1e-9 in
+ * tests/photometry/test_kernel.py). One Horner chain, no division, no branch. */
 static const double TWIN_TABLE_ATAN_C[15] = {
     9.99999999997504108e-01,
     -3.33333332907135460e-01,
