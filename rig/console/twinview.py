@@ -38,6 +38,9 @@ COARSE_LEVELS = ("direct", "shadows")
 #: [s] while dragging, at most one picture this often (10/s), the rest of the time for
 #: the targets and the rig
 FRAME_S = 0.1
+#: [s] while dragging, the false-colour map at most this often: it costs ~4x a coarse
+#: preview (4000 points against 160x90 pixels), and the preview is what follows the hand
+MAP_S = 0.4
 
 
 @dataclass
@@ -90,6 +93,7 @@ class TwinView:
         self.view_started = 0.0  # when the last picture was started [s, monotonic]
         self.picture_s = 0.0  # [s] the last coarse picture took
         self.full_s = 0.0  # [s] the last full picture took: changes closer are a drag too
+        self.map_at = 0.0  # when the last map was made [s, monotonic]
         self.wakes = (threading.Event(), threading.Event())
         self.threads = (
             threading.Thread(target=self._follow, args=(self.wakes[0], self.targets,
@@ -186,7 +190,8 @@ class TwinView:
             v.preview_blind = w.blind is not None
             self.frames += 1
             v.serial += 1
-        if w.grid is not None:
+        if w.grid is not None and not (coarse and time.monotonic() - self.map_at < MAP_S):
+            self.map_at = time.monotonic()
             m = api.grid_map(self.cfg, w.grid, settings=settings, fidelity=self.level(coarse),
                              samples=4 if coarse else None)
             v.map_png, v.map_max = false_colour(m.result.lux_2d, self.map_top(w.grid))
