@@ -108,18 +108,35 @@ def corpus_ops(data: bytes) -> tuple[bytes | None, list[tuple[str, bytes | float
     return image, ops
 
 
+def reply_length(head: bytes) -> int | None:
+    """The length [bytes] of a Modbus RTU reply from its first three bytes (the spec's rule:
+    an exception 5; FC03/04 3 + byte count + 2; FC06/08/16 8), None for another code."""
+    fc = head[1]
+    if fc & 0x80:
+        return 5
+    if fc in (3, 4):
+        return 5 + head[2] if len(head) > 2 else None
+    return 8 if fc in (6, 8, 16) else None
+
+
 def split_frames(stream: bytes) -> list[bytes]:
     """Cut what the node sent into frames: each must be 5..256 bytes, carry unit 1 and a good
-    CRC (the fuzz target's invariants), or the stream is not a sequence of frames."""
+    CRC (the fuzz target's invariants), or the stream is not a sequence of frames.
+
+    The length comes from the reply's own header, not from the first length whose CRC
+    residue is zero: a frame whose last CRC byte is 0x00 (1 in 256) has a zero residue one
+    byte short too, and the shortest match cut it there (seen once on the MCU)."""
     frames, k = [], 0
     while k < len(stream):
-        for n in range(5, min(256, len(stream) - k) + 1):
-            if stream[k] == 1 and crc16(stream[k:k + n]) == 0:
-                frames.append(stream[k:k + n])
-                k += n
-                break
-        else:
+        n = reply_length(stream[k:k + 3]) if len(stream) - k >= 2 else None
+        if n is None:  # a code the rule does not know: the first CRC-valid length
+            n = next((m for m in range(5, min(256, len(stream) - k) + 1)
+                      if crc16(stream[k:k + m]) == 0), None)
+        if (n is None or stream[k] != 1 or k + n > len(stream)
+                or crc16(stream[k:k + n]) != 0):
             raise AssertionError(f"not a reply frame at byte {k}: {stream[k:].hex()}")
+        frames.append(stream[k:k + n])
+        k += n
     return frames
 
 
