@@ -18,6 +18,7 @@ from rig.sim.rtu import PtyRtuServer
 from rig.sim.sensor import SensorNode
 from rig.sim.tcp import TcpNodeServer
 from tests.calibration.truth import STUDIO
+from tests.support.servers import RigSim
 
 LAMPS = {"lamps": [{"name": "key", "position": [0, 0, 3], "aim": [0, 0, -1],
                     "intensity_cd": 1000.0}],
@@ -159,22 +160,15 @@ def test_the_simulated_truth_reads_the_device_state(tmp_path):
 
 def test_rig_sim_serves_sensors_reading_the_truth():
     """`rig sim --truth` serves the sensors beside the lamp nodes over Modbus TCP."""
-    import subprocess
-    import sys
-
     from rig.config import load_config
-    from tests.calibration.truth import ROOT
     from twin.prediction import predict
     from twin.scene import LampSetting
 
     truth_file = STUDIO.with_name("studio-truth.toml")
-    p = subprocess.Popen([sys.executable, "-m", "rig.cli", "sim", str(STUDIO), "--truth",
-                          str(truth_file), "--listen", "modbus-tcp:127.0.0.1:0"],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
-    try:
-        line = p.stdout.readline()
-        assert line.startswith("TCP modbus-tcp:127.0.0.1:"), line + p.stderr.read()
-        url = line.split()[1]
+    with RigSim(STUDIO, "modbus-tcp:127.0.0.1:0", args=("--truth", str(truth_file))) as sim:
+        line = sim.announced[0]
+        assert line.startswith("TCP modbus-tcp:127.0.0.1:"), line
+        url = sim.where["TCP"]
         assert "units [1, 2, 10, 11, 12, 13]" in line
         bus = open_bus(url, "modbus")
         try:
@@ -182,9 +176,6 @@ def test_rig_sim_serves_sensors_reading_the_truth():
             r = read_sensor(bus, replace_bus(s, url))
         finally:
             bus.close()
-    finally:
-        p.terminate()
-        p.wait(10)
     truth = load_config(truth_file)
     # fresh lamp nodes are at level 0; the DMX lamps (no DMX listener) keep the truth's state
     want = predict(truth.scene.with_settings({"key": LampSetting(level=0.0),

@@ -1,23 +1,17 @@
-"""Starting and stopping `rig serve` as a subprocess on a free loopback port, and the
-configs the console tests serve."""
+"""The console tests' `rig serve` (the shared starter of tests/support/servers.py with the
+state API on top) and the configs they serve."""
 
 from __future__ import annotations
 
 import json
-import os
-import signal
-import subprocess
-import sys
 import time
-import urllib.error
-import urllib.request
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-REPO = Path(__file__).resolve().parents[2]
-START_S = 180.0  # [s] a loaded machine imports the twin and FastAPI slowly
-WAIT_S = 60.0
+from tests.support.servers import REPO, WAIT_S, RigServe
+
+__all__ = ["BULBS", "REPO", "Server", "bulbs_lux", "studio_set_rig"]
 
 # A bare bulb 2 m above a floor target, and a second bulb 2 m aside: every lux by hand.
 # E = I f(level) / h² + ambient; the DMX "side" lamp at (2, 0, 2): I f · cos θ / d² with
@@ -96,51 +90,9 @@ def studio_set_rig(dirpath: Path) -> Path:
     return out
 
 
-class Server:
-    """`rig serve ARGS --listen 127.0.0.1:0` in a subprocess; ``url`` once it listens."""
-
-    def __init__(self, args: list[str], tmp: Path, token: str | None = None) -> None:
-        env = dict(os.environ, PYTHONPATH=str(REPO), LAMPRIG_STATE_DIR=str(tmp / "state"),
-                   LAMPRIG_LOCK_DIR=str(tmp / "locks"), PYTHONUNBUFFERED="1")
-        self.token = token
-        self.err_path = tmp / f"serve-{time.monotonic_ns()}.err"
-        self.proc = subprocess.Popen(
-            [sys.executable, "-m", "rig.cli", "serve", *args, "--listen", "127.0.0.1:0"],
-            stdout=subprocess.PIPE, stderr=open(self.err_path, "w"), text=True, cwd=REPO,
-            env=env)
-        line = self.proc.stdout.readline()
-        if "console at" not in line:
-            self.proc.kill()
-            raise AssertionError(f"rig serve did not start: {line!r} "
-                                 f"{self.err_path.read_text()}")
-        self.first_line = line
-        self.url = line.split("console at ")[1].split()[0].split("?")[0].rstrip("/")
-
-    def request(self, method: str, path: str, body: Any = None, token: str | None = None,
-                ) -> tuple[int, Any]:
-        """(status, JSON body) of one request, with the server's token unless given."""
-        data = None if body is None else json.dumps(body).encode()
-        req = urllib.request.Request(self.url + path, data=data, method=method)
-        if data is not None:
-            req.add_header("Content-Type", "application/json")
-        tok = self.token if token is None else token
-        if tok:
-            req.add_header("Authorization", f"Bearer {tok}")
-        try:
-            with urllib.request.urlopen(req, timeout=WAIT_S) as r:
-                raw = r.read()
-                status = r.status
-        except urllib.error.HTTPError as exc:
-            raw, status = exc.read(), exc.code
-        try:
-            return status, json.loads(raw)
-        except ValueError:
-            return status, raw
-
-    def ok(self, method: str, path: str, body: Any = None) -> Any:
-        status, got = self.request(method, path, body)
-        assert status == 200, (status, got)
-        return got
+class Server(RigServe):
+    """`rig serve ARGS --listen 127.0.0.1:0` (tests/support/servers.py) with the console's
+    state API on top."""
 
     def state(self) -> dict[str, Any]:
         return self.ok("GET", "/api/state")
@@ -168,14 +120,3 @@ class Server:
             return not any(b["waiting"] for b in st["buses"].values()) and _s["fade"] is None
         self.wait(quiet, "the console to be idle")
         return self.ok("GET", "/api/stats")
-
-    def stop(self, sig: int = signal.SIGINT) -> tuple[int, str, str]:
-        """Send ``sig``; (exit status, stdout, stderr)."""
-        if self.proc.poll() is None:
-            self.proc.send_signal(sig)
-        try:
-            out, _ = self.proc.communicate(timeout=WAIT_S)
-        except subprocess.TimeoutExpired:
-            self.proc.kill()
-            out, _ = self.proc.communicate()
-        return self.proc.returncode, out, self.err_path.read_text()

@@ -3,66 +3,24 @@ by the sacn library (DataPacket), ArtDmx sent by stupidArtnet; ArtPoll discovery
 
 from __future__ import annotations
 
-import os
-import queue
-import signal
 import socket
-import subprocess
-import sys
-import threading
-import time
 
 import pytest
 
 from rig.devices import artnet
 from tests.netdmx.conftest import write_config
 from tests.netdmx.test_outputs import FRESNEL, WASH
+from tests.support.servers import RigSim
 
 sacn = pytest.importorskip("sacn")
 stupid = pytest.importorskip("stupidArtnet")
 
 
-class Sim:
-    def __init__(self, config, *listen):
-        cmd = [sys.executable, "-m", "rig.cli", "sim", str(config), "--speed", "1"]
-        for u in listen:
-            cmd += ["--listen", u]
-        self.p = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                                  stderr=subprocess.PIPE, text=True, env=os.environ.copy())
-        self.lines: queue.Queue[str] = queue.Queue()
-        threading.Thread(target=self._read, daemon=True).start()
-
-    def _read(self):
-        for line in self.p.stdout:
-            self.lines.put(line.rstrip("\n"))
-
-    def wait_for(self, prefix: str, timeout: float = 60.0) -> str:
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            try:
-                line = self.lines.get(timeout=0.5)
-            except queue.Empty:
-                if self.p.poll() is not None:
-                    raise AssertionError(f"rig sim exited: {self.p.stderr.read()}") from None
-                continue
-            if line.startswith(prefix):
-                return line
-        raise AssertionError(f"no line starting {prefix!r} within {timeout} s")
-
-    def stop(self):
-        self.p.send_signal(signal.SIGINT)
-        try:
-            self.p.wait(30)
-        except subprocess.TimeoutExpired:
-            self.p.kill()
-
-
 def test_sim_receives_sacn_and_artnet_from_the_libraries(tmp_path):
     cfg = write_config(tmp_path, "sacn:127.0.0.1?universe=7", "artnet:127.0.0.1?universe=0")
-    sim = Sim(cfg, "sacn:127.0.0.1:0", "artnet:127.0.0.1:0")
+    sim = RigSim(cfg, "sacn:127.0.0.1:0", "artnet:127.0.0.1:0", args=("--speed", "1"))
     try:
-        s_line = sim.wait_for("SACN ")
-        a_line = sim.wait_for("ARTNET ")
+        s_line, a_line = sim.announced
         assert "universes [7]" in s_line and "universes [0]" in a_line
         sport = int(s_line.split()[1].rsplit(":", 1)[1])
         aport = int(a_line.split()[1].rsplit(":", 1)[1])
@@ -71,7 +29,7 @@ def test_sim_receives_sacn_and_artnet_from_the_libraries(tmp_path):
         pkt = sacn.DataPacket(cid=cid, sourceName="console", universe=7,
                               dmxData=tuple(WASH), priority=100, sequence=1)
         tx.sendto(bytes(pkt.getBytes()), ("127.0.0.1", sport))
-        line = sim.wait_for("RECV sacn universe 7")
+        line = sim.line("RECV sacn universe 7")
         # by hand from the slots: 153/255 = 0.6; zoom 15 + 133/255 · 48 = 40.035° full →
         # 20.02°; pan 39321/65535 · 450 = 270°, tilt · 300 = 180°
         assert "from console seq 1" in line
@@ -82,12 +40,12 @@ def test_sim_receives_sacn_and_artnet_from_the_libraries(tmp_path):
         pkt = sacn.DataPacket(cid=cid, sourceName="console", universe=7,
                               dmxData=tuple(moved), priority=100, sequence=2)
         tx.sendto(bytes(pkt.getBytes()), ("127.0.0.1", sport))
-        assert "(→ 0.00°)" in sim.wait_for("RECV sacn universe 7")
+        assert "(→ 0.00°)" in sim.line("RECV sacn universe 7")
         tx.close()
         art = stupid.StupidArtnet("127.0.0.1", 0, 512, port=aport)
         art.set(bytearray(FRESNEL + [0] * (512 - len(FRESNEL))))
         art.show()
-        line = sim.wait_for("RECV artnet universe 0")
+        line = sim.line("RECV artnet universe 0")
         # colour: W 64/255 = 0.251, R 191/255 + W = 1.000, G 64/255 + W = 0.502, B 0.251
         assert "fresnel: level 0.6000, color 1.000/0.502/0.251" in line
         art.close()

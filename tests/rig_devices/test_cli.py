@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 
 from rig.cli import main
+from tests.support.servers import RigSim
 
 ROOT = Path(__file__).resolve().parents[2]
 STUDIO = str(ROOT / "configs" / "studio.toml")
@@ -71,18 +72,14 @@ def test_apply_errors_are_one_line(tmp_path, capsys, cue, code, words):
 
 
 def test_rig_sim_serves_a_config_to_another_process():
-    proc = subprocess.Popen([sys.executable, "-m", "rig.cli", "sim", STUDIO, "--speed", "20",
-                             "--listen", "modbus-rtu:pty", "--listen", "dmx:pty"],
-                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
-                            cwd=ROOT)
-    try:
-        lines = [proc.stdout.readline().strip() for _ in range(3)]
+    with RigSim(STUDIO, "modbus-rtu:pty", "dmx:pty", args=("--speed", "20")) as sim:
+        lines = sim.announced
         assert lines[0].startswith("PTY /dev/")
         # lamp nodes 1 and 2, and the studio's four lux sensors (units 10-13) on the same line
         assert lines[1].startswith("RTU modbus-rtu:/dev/") and lines[1].endswith(
             "units [1, 2, 10, 11, 12, 13]")
         assert lines[2].startswith("DMX dmx:/dev/")
-        rtu, dmx = lines[1].split()[1], lines[2].split()[1]
+        rtu, dmx = sim.where["RTU"], sim.where["DMX"]
         run = subprocess.run([sys.executable, "-m", "rig.cli", "run", STUDIO, "--json",
                               "--backend", rtu, "--backend", dmx],
                              capture_output=True, text=True, timeout=60, cwd=ROOT)
@@ -90,6 +87,3 @@ def test_rig_sim_serves_a_config_to_another_process():
         out = json.loads(run.stdout)
         assert out["success"] and out["lamps"]["key"]["device"].startswith(rtu + " unit 1")
         assert out["lamps"]["key"]["reported"] == out["lamps"]["key"]["commanded"]
-    finally:
-        proc.terminate()
-        proc.wait(5)

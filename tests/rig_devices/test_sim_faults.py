@@ -12,10 +12,8 @@ from __future__ import annotations
 import json
 import os
 import select
-import signal
 import socket
 import struct
-import subprocess
 import termios
 import time
 import tty
@@ -32,7 +30,8 @@ from rig.sim.node import LampNode
 from rig.sim.rtu import PtyRtuServer, crc16
 from rig.sim.tcp import TcpNodeServer
 from rig.sim.traffic import TrafficLog
-from tests.rig_devices.test_sim_command import SIM, STUDIO, one_line_error
+from tests.rig_devices.test_sim_command import STUDIO, one_line_error
+from tests.support.servers import RigSim
 
 ROOT = Path(__file__).resolve().parents[2]
 FAULTS = ["unit=1 drop_replies=2 drop_fc=3", "unit=2 stall=cone corrupt_crc=1",
@@ -40,28 +39,16 @@ FAULTS = ["unit=1 drop_replies=2 drop_fc=3", "unit=2 stall=cone corrupt_crc=1",
           "unit=12 delay_s=0.4 delay_count=1", "unit=13 disconnect_after=1"]
 
 
-class Sim:
+class Sim(RigSim):
     def __init__(self, tmp: Path) -> None:
         self.log = tmp / "traffic.jsonl"
-        args = [*SIM, "modbus-tcp:127.0.0.1:0", "--listen", "modbus-rtu:pty", "--no-pace",
-                "--log", str(self.log), "--control", "127.0.0.1:0"]
+        args = ["--no-pace", "--log", str(self.log), "--control", "127.0.0.1:0"]
         for f in FAULTS:
             args += ["--fault", f]
-        self.proc = subprocess.Popen(args, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                                     stderr=subprocess.PIPE, text=True, cwd=ROOT)
-        lines = {}
-        while len(lines) < 4:
-            line = self.proc.stdout.readline().split()
-            assert line, self.proc.stderr.read()
-            lines[line[0]] = line[1]
-        self.port = int(lines["TCP"].rpartition(":")[2])
-        self.pty, self.control = lines["PTY"], lines["CONTROL"]
-
-    def say(self, line: str) -> str:
-        """The reply line to one command on the simulator's stdin."""
-        self.proc.stdin.write(line + "\n")
-        self.proc.stdin.flush()
-        return self.proc.stdout.readline().strip()
+        super().__init__(STUDIO, "modbus-tcp:127.0.0.1:0", "modbus-rtu:pty", args=tuple(args),
+                         tmp=tmp)
+        self.port = int(self.where["TCP"].rpartition(":")[2])
+        self.pty, self.control = self.where["PTY"], self.where["CONTROL"]
 
     def call(self, method: str, path: str, body: object = None) -> tuple[int, dict]:
         """(status, JSON answer) of the control API."""
@@ -80,11 +67,9 @@ class Sim:
 
 @pytest.fixture(scope="module")
 def sim(tmp_path_factory):
-    s = Sim(tmp_path_factory.mktemp("hil"))
-    yield s
-    s.proc.send_signal(signal.SIGINT)
-    s.proc.communicate(timeout=10)
-    assert s.proc.returncode == 0
+    with Sim(tmp_path_factory.mktemp("hil")) as s:
+        yield s
+        assert s.stop()[0] == 0
 
 
 class Client:
