@@ -17,13 +17,15 @@ benchmarks/bounce.py compares the rays per second with raw embreex on the same r
 
 from __future__ import annotations
 
+import gc
 import threading
+from contextlib import contextmanager
 from types import ModuleType
 
 import numpy as np
 
 from twin import executor, native
-from twin.direct import LampPack, luminance, unit_contributions
+from twin.direct import LampPack, luminance
 from twin.geometry import Mesh
 from twin.paths import (
     MAX_BOUNCES,
@@ -42,8 +44,6 @@ from twin.tolerances import PATH_CUTOFF
 
 #: the compiled path kernels, or None (not built, or LAMPRIG_NATIVE=off; tests set it)
 _C = native.load("bounce")
-#: rays below this count are cast on the calling thread
-THREADED_MIN = 8192
 #: paths per work item of a bounce (their rays, vertices and shadow rays stay in cache)
 PATH_BLOCK = 8192
 #: the longest scratch array a thread keeps between calls [rows] (a vertex store of 2^20
@@ -125,8 +125,48 @@ def _blocks(n: int) -> list[tuple[int, int]]:
     return [(a, min(n, a + PATH_BLOCK)) for a in range(0, n, PATH_BLOCK)]
 
 
-def _meet(paths: Paths, alive: np.ndarray, caster, faces: _Faces, pack: LampPack,
-          occ: Occluders, eps: float, store: dict) -> list[_Vertices]:
+class _Light:
+    """Next-event estimation at path vertices: fused in C (:func:`_fused`) for an opaque set
+    on Embree, else :func:`vertex_light`; the lamp tables contiguous once per gather."""
+
+    def __init__(self, pack: LampPack, occ: Occluders, eps: float) -> None:
+        self.pack, self.occ, self.eps = pack, occ, float(eps)
+        self.run = getattr(occ.opaque, "raw_run", None)
+        self.fused = not occ.empty and occ.clear is None and self.run is not None
+        if self.fused:
+            self.n = int(pack.n)
+            self.packed = np.ascontiguousarray(pack.packed, np.float64)
+            self.pos = np.ascontiguousarray(pack.pos, np.float64)
+            self.output = np.ascontiguousarray(pack.output, np.float64)
+            self.rgb = np.ascontiguousarray(pack.rgb, np.float64)
+            self.center = np.ascontiguousarray(occ.opaque.center, np.float64)
+            self.step = max(1, SHADOW_BLOCK // max(1, self.n))  # vertices per shadow block
+
+    def __call__(self, x: np.ndarray, ns: np.ndarray, out: np.ndarray) -> None:
+        """out (M, 3) [lx]: the direct light at vertices x, ns (views of the store)."""
+        if not self.fused or len(x) == 0:
+            vertex_light(x, ns, self.pack, self.occ, self.eps, out)
+            return
+        for a in range(0, len(x), self.step):
+            self._fused(x, ns, a, min(len(x), a + self.step), out)
+
+    def _fused(self, x: np.ndarray, ns: np.ndarray, a: int, b: int, out: np.ndarray) -> None:
+        """Vertices a … b − 1: the Warn light and the lit pairs' shadow rays in one C pass,
+        embreex OCCLUDED, the clear pairs' light added in C (the rays still in cache)."""
+        k = (b - a) * self.n
+        o32, d32 = scratch("s-o32", k, np.float32, 3), scratch("s-d32", k, np.float32, 3)
+        t32, tf = scratch("s-t32", k, np.float32), scratch("s-tf", k, np.float64)
+        vi, li = scratch("s-vi", k, np.int32), scratch("s-li", k, np.int32)
+        ev = scratch("s-ev", k, np.float64)
+        n = _C.nee(x, ns, self.packed, self.n, self.pos, self.output, a, b, self.eps,
+                   self.center, float(FAR), out, o32, d32, t32, tf, vi, li, ev)
+        if n:
+            res = self.run(o32[:n], d32[:n], dists=t32[:n], query="OCCLUDED")
+            _C.shade(vi, li, ev, np.ascontiguousarray(res, np.int32), tf, self.rgb, out, n)
+
+
+def _meet(paths: Paths, alive: np.ndarray, caster, faces: _Faces, nee: _Light,
+          store: dict) -> list[_Vertices]:
     """Cast the alive paths, keep those that met a surface and their vertices' direct light
     ``e``: in blocks of paths on the worker threads (each block's rays built, traversed and
     consumed while in cache), the blocks in path order."""
@@ -143,7 +183,7 @@ def _meet(paths: Paths, alive: np.ndarray, caster, faces: _Faces, pack: LampPack
         n = _C.meet(paths.o, paths.d, al, prim, tfar, faces.normals, faces.two, faces.refl,
                     faces.trans, v.idx, v.x, v.dd, v.ns, v.rho, v.kt)
         v = _Vertices(store, a, n)
-        vertex_light(v.x, v.ns, pack, occ, eps, v.e)
+        nee(v.x, v.ns, v.e)
         return v
 
     return [v for v in executor.map_ordered(work, _blocks(len(alive))) if len(v.idx)]
@@ -153,11 +193,13 @@ def _onward(paths: Paths, blocks: list[_Vertices], roulette: np.ndarray, eps: fl
             j: int) -> np.ndarray:
     """The next segment of every path at the vertices ``blocks`` (on the worker threads;
     ``roulette`` (n_r,) per receiver); the paths still alive, in order."""
+    rr = np.ascontiguousarray(roulette, np.uint8)
+
     def work(v: _Vertices) -> np.ndarray:
         alive = v.alive
-        rr = np.ascontiguousarray(roulette[paths.rcv[v.idx]], np.uint8)
         n = _C.onward(v.idx, v.x, v.dd, v.ns, v.rho, v.kt, rr, paths.state, paths.sidx, j,
-                      float(eps), float(PATH_CUTOFF), paths.beta, paths.o, paths.d, alive)
+                      float(eps), float(PATH_CUTOFF), paths.beta, paths.o, paths.d, alive,
+                      paths.rcv)
         return alive[:n]
 
     parts = list(executor.map_ordered(work, blocks))
@@ -167,41 +209,11 @@ def _onward(paths: Paths, blocks: list[_Vertices], roulette: np.ndarray, eps: fl
 
 def vertex_light(x: np.ndarray, ns: np.ndarray, pack: LampPack, occ: Occluders,
                  eps: float, out: np.ndarray | None = None) -> np.ndarray:
-    """(M, 3) direct illuminance [lx] at path vertices: :func:`twin.paths.direct_rgb`; for
-    an opaque set on Embree fused in blocks of vertices on the worker threads (the lit
-    pairs' shadow rays built in C, embreex OCCLUDED, the light added in C: one pass each,
-    the rays still in cache), the same numbers in the same order."""
-    run = getattr(occ.opaque, "raw_run", None)
+    """(M, 3) direct illuminance [lx] at path vertices: :func:`twin.paths.direct_rgb` (for
+    an opaque set on Embree the gather runs it fused in C instead, :class:`_Light`)."""
     if out is None:
         out = np.zeros((len(x), 3))
-    if occ.empty or occ.clear is not None or run is None or len(x) == 0:
-        out[:] = direct_rgb(x, ns, pack, occ, eps)
-        return out
-    x, ns = np.ascontiguousarray(x, np.float64), np.ascontiguousarray(ns, np.float64)
-    e = np.ascontiguousarray(unit_contributions(x, ns, pack) * pack.output, np.float64)
-    pos = np.ascontiguousarray(pack.pos, np.float64)
-    rgb = np.ascontiguousarray(pack.rgb, np.float64)
-    center = np.ascontiguousarray(occ.opaque.center, np.float64)
-    n_l, m = len(pos), len(x)
-    block = max(1, SHADOW_BLOCK // max(1, n_l))
-    out[:] = 0.0
-
-    def work(a: int) -> None:
-        b = min(m, a + block)
-        k = (b - a) * n_l
-        o32, d32 = scratch("s-o32", k, np.float32, 3), scratch("s-d32", k, np.float32, 3)
-        t32, tf = scratch("s-t32", k, np.float32), scratch("s-tf", k, np.float64)
-        vi, li = scratch("s-vi", k, np.int64), scratch("s-li", k, np.int64)
-        n = _C.shadow_rays(x, ns, e, pos, a, b, float(eps), center, float(FAR), o32, d32, t32,
-                           tf, vi, li)
-        if n:
-            res = np.ascontiguousarray(run(o32[:n], d32[:n], dists=t32[:n], query="OCCLUDED"),
-                                       np.int32)
-            _C.shade(vi[:n], li[:n], res, tf[:n], e, rgb, out)
-
-    starts = range(0, m, block)
-    for _ in executor.map_ordered(work, starts, 1 if m * n_l < THREADED_MIN else None):
-        pass
+    out[:] = direct_rgb(x, ns, pack, occ, eps) if len(x) else 0.0
     return out
 
 
@@ -216,26 +228,47 @@ def _light(paths: Paths, blocks: list[_Vertices], n_r: int, acc: np.ndarray | No
     return sums
 
 
+@contextmanager
+def _collector_paused():
+    """Python's cyclic collector paused (the gather makes no cycles; its small objects would
+    set off collections that walk the whole heap), restored as it was."""
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()
+
+
 def gather(p: np.ndarray, nr: np.ndarray, pack: LampPack, mesh: Mesh, caster,
            occ: Occluders, eps: float, counts: np.ndarray, bounces: int | None,
            tolerance: float, seed: int, direct: np.ndarray | None, lookahead: bool,
            keys: np.ndarray) -> BounceResult:
     """:func:`twin.bounce.indirect` on the compiled kernels (``caster`` an Embree caster)."""
+    with _collector_paused():
+        return _gather(p, nr, pack, mesh, caster, occ, eps, counts, bounces, tolerance, seed,
+                       direct, lookahead, keys)
+
+
+def _gather(p, nr, pack, mesh, caster, occ, eps, counts, bounces, tolerance, seed, direct,
+            lookahead, keys) -> BounceResult:
     n_r = len(p)
     zero = np.zeros((n_r, 3))
     q = decay_bound(mesh)
     auto = bounces is None
     kmax = MAX_BOUNCES if auto else int(bounces)
     light0 = np.zeros(n_r) if direct is None else np.asarray(direct, float)
-    paths = _contiguous(start_paths(p, nr, counts, eps, seed, keys))
+    paths = _contiguous(start_paths(p, nr, counts, eps, seed, keys, _first_rays))
     faces = _Faces(mesh)
+    nee = _Light(pack, occ, eps)
     store = _store(len(paths.rcv))
     per = np.maximum(counts, 1)[:, None]
     switched = np.zeros(n_r, bool)
     gathered = np.zeros((n_r, 3))  # per receiver, bounce by bounce, in path order
     alive, tail, done, v = paths.alive, zero, 0, []
     for j in range(1, kmax + 1):
-        v = _meet(paths, alive, caster, faces, pack, occ, eps, store)
+        v = _meet(paths, alive, caster, faces, nee, store)
         if not v:
             tail = zero
             break
@@ -256,11 +289,21 @@ def gather(p: np.ndarray, nr: np.ndarray, pack: LampPack, mesh: Mesh, caster,
         alive = _onward(paths, v, np.zeros(n_r, bool), eps, kmax)
         tail = zero
         if len(alive):
-            w = _meet(paths, alive, caster, faces, pack, occ, eps, store)
+            w = _meet(paths, alive, caster, faces, nee, store)
             scratch = np.zeros_like(paths.acc)  # traced, not gathered
             t = _light(paths, w, n_r, scratch) / per
             tail = t + tail_bound(t, q)
     return result_of(paths, n_r, done, tail, bool(switched.any()))
+
+
+def _first_rays(p, nr, rcv, sidx, sob, shift, eps) -> tuple[np.ndarray, np.ndarray]:
+    """The paths' first segments o, d (P, 3) in C (``rays`` of :func:`twin.paths.start_paths`)."""
+    o, d = np.empty((len(rcv), 3)), np.empty((len(rcv), 3))
+    f64 = (np.ascontiguousarray(a, np.float64) for a in (p, nr, sob, shift))
+    p, nr, sob, shift = f64
+    _C.start_rays(p, nr, np.ascontiguousarray(rcv, np.int64),
+                  np.ascontiguousarray(sidx, np.int64), sob, shift, float(eps), o, d)
+    return o, d
 
 
 def _contiguous(paths: Paths) -> Paths:

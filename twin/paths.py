@@ -139,12 +139,19 @@ def first_uv(seed: int, state: np.ndarray, counts: np.ndarray) -> np.ndarray:
     points of one scrambled Sobol sequence (of ``seed``), shifted per receiver by its own
     random vector modulo 1 (Cranley–Patterson rotation, from the receiver's stream), so each
     receiver's set is stratified, unbiased, and the same in any batch."""
+    sob, shift = first_points(seed, state, counts)
+    rcv = np.repeat(np.arange(len(counts)), counts)
+    return (sob[sample_index(counts)] + shift[rcv]) % 1.0
+
+
+def first_points(seed: int, state: np.ndarray, counts: np.ndarray,
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """The parts of :func:`first_uv`: the Sobol points (max counts, 2) and each receiver's
+    shift (N, 2)."""
     smax = int(counts.max(initial=0))
     sob = unit_square(smax, "sobol", np.random.default_rng(seed)) if smax else np.zeros((0, 2))
     shift = np.stack([uniform_from(state, POINT, 0), uniform_from(state, POINT, 1)], axis=1)
-    rcv = np.repeat(np.arange(len(counts)), counts)
-    sidx = sample_index(counts)
-    return (sob[sidx] + shift[rcv]) % 1.0
+    return sob, shift
 
 
 def sample_index(counts: np.ndarray) -> np.ndarray:
@@ -154,16 +161,22 @@ def sample_index(counts: np.ndarray) -> np.ndarray:
 
 
 def start_paths(p: np.ndarray, nr: np.ndarray, counts: np.ndarray, eps: float, seed: int,
-           keys: np.ndarray) -> Paths:
-    """``counts[i]`` cosine-weighted paths from receiver i (:func:`first_uv`)."""
+                keys: np.ndarray, rays=None) -> Paths:
+    """``counts[i]`` cosine-weighted paths from receiver i (:func:`first_uv`). ``rays``:
+    a compiled stand-in for the first segments, ``rays(p, nr, rcv, sidx, sob, shift, eps)
+    -> (o, d)`` with the numbers of the numpy code here (twin/bounce_native.py)."""
     state = point_hash(seed, keys)
     rcv = np.repeat(np.arange(len(p)), counts)
-    n0 = nr[rcv]
-    d = cosine_dirs(n0, first_uv(seed, state, counts))
-    o = p[rcv] + eps * n0
+    sidx = sample_index(counts)
+    if rays is not None:
+        o, d = rays(p, nr, rcv, sidx, *first_points(seed, state, counts), eps)
+    else:
+        n0 = nr[rcv]
+        d = cosine_dirs(n0, first_uv(seed, state, counts))
+        o = p[rcv] + eps * n0
     m = len(o)
-    return Paths(o, d, np.ones((m, 3)), np.zeros((m, 3)), np.arange(m), rcv,
-                  sample_index(counts), state[rcv], counts)
+    return Paths(o, d, np.ones((m, 3)), np.zeros((m, 3)), np.arange(m), rcv, sidx,
+                 state[rcv], counts)
 
 
 def receiver_means(paths: Paths, idx: np.ndarray, values: np.ndarray, n_r: int) -> np.ndarray:

@@ -8,6 +8,12 @@
  * next direction with its random numbers drawn from the path's own stream (the SplitMix64
  * chain of twin/streams.py, the same numbers as numpy). Every function releases the GIL.
  *
+ *   start_rays(p, nr, rcv, sidx, sob, shift, eps, o, d)
+ *       twin.paths.start_paths's first segments: receivers p, nr (N, 3) f64, each path's
+ *       receiver rcv and sample sidx (P,) int64, the Sobol points sob (S, 2) and each
+ *       receiver's Cranley–Patterson shift (N, 2): d = cosine_dir(nr, (sob + shift) mod 1),
+ *       o = p + eps nr, (P, 3) f64.
+ *
  *   cast_rays(o, d, alive, center, o32, d32)
  *       o, d (P, 3) f64, alive (M,) int64, center (3,) f64; o32, d32 (M, 3) f32:
  *       o32 = f32(o[alive] - center), d32 = f32(d[alive]).
@@ -23,12 +29,26 @@
  *       add = beta[idx] rho e (M, 3): acc[idx] += add and sums[rcv[idx]] += add, in order.
  *
  *   onward(idx, x, dd, ns, rho, kt, roulette, state, sidx, j, eps, cutoff, beta, o, d,
- *          alive) -> n
- *       the numpy _onward for the m vertices of bounce j (roulette (M,) uint8 per vertex;
- *       state (P,) uint64 and sidx (P,) int64 each path's stream); writes the n paths still
- *       alive into alive (M,) int64.
+ *          alive, rcv) -> n
+ *       the numpy _onward for the m vertices of bounce j (roulette (n_r,) uint8 per
+ *       receiver, rcv (P,) int64 each path's; state (P,) uint64 and sidx (P,) int64 each
+ *       path's stream); writes the n paths still alive into alive (M,) int64.
+ *
+ *   nee(x, ns, lamps, L, lamp_pos, output, a, b, eps, center, far, out, o32, d32, t32, tf,
+ *       vi, li, ev) -> k
+ *       next-event estimation's first half for vertices a … b − 1 of x, ns (M, 3) f64: the
+ *       Warn light per unit output of each lamp (twin_warn_row of warn_kernel.h, lamps the
+ *       packed LampPack of L lamps) times output (L,), out[a:b] = 0, and for each lit pair
+ *       (e > 0), in vertex then lamp order, its float32 shadow ray (as rays.c's segments:
+ *       o32, d32 (K, 3), t32 (K,) clipped to far; tf the f64 length), vertex vi and lamp li
+ *       (int32) and ev = e. K ≥ (b − a) L rows; returns the k pairs.
+ *
+ *   shade(vi, li, ev, result, tf, rgb, out, k)
+ *       its second half, after embreex OCCLUDED (result (k,) int32, 0 = blocked):
+ *       out[vi] += ev rgb[li] where the segment is clear, in pair order.
  */
 #include "common.h"
+#include "warn_kernel.h"
 
 #include <math.h>
 #include <stdint.h>
@@ -259,50 +279,72 @@ static int onward_one(const double *x, const double *dd, const double *ns, const
                       uint64_t dim0, double eps, double cutoff, double *beta, double *o,
                       double *d)
 {
-    const double kbar = (kt[0] + kt[1] + kt[2]) / 3.0, rbar = (rho[0] + rho[1] + rho[2]) / 3.0;
-    const double pt = kbar > 0 ? kbar / (kbar + rbar > 0 ? kbar + rbar : 1.0) : 0.0;
-    const int through = draw(st, sample, dim0) < pt;
+    const double kbar = (kt[0] + kt[1] + kt[2]) / 3.0;
     double w[3];
-    for (int a = 0; a < 3; a++)
-        w[a] = through ? kt[a] / (pt > 0 ? pt : 1.0) : rho[a] / (pt < 1 ? 1.0 - pt : 1.0);
+    int through = 0;
+    if (kbar > 0) { /* a face that transmits: through or reflected */
+        const double rbar = (rho[0] + rho[1] + rho[2]) / 3.0;
+        const double pt = kbar / (kbar + rbar > 0 ? kbar + rbar : 1.0);
+        through = draw(st, sample, dim0) < pt;
+        for (int a = 0; a < 3; a++)
+            w[a] = through ? kt[a] / (pt > 0 ? pt : 1.0) : rho[a] / (pt < 1 ? 1.0 - pt : 1.0);
+    } else { /* pt = 0: never through, and rho / (1 − 0) is rho (no draw needed: the
+              * numbers are counter-based, skipping one changes no other) */
+        w[0] = rho[0];
+        w[1] = rho[1];
+        w[2] = rho[2];
+    }
     int live = 1;
     if (roulette) {
         double wm = w[0] > w[1] ? w[0] : w[1];
         wm = wm > w[2] ? wm : w[2];
         const double pr = wm < 1.0 ? wm : 1.0;
         live = draw(st, sample, dim0 + 1) < pr;
+        if (!live)
+            return 0; /* ended: its throughput and segment are never read again */
         for (int a = 0; a < 3; a++)
             w[a] = w[a] / (pr > 0 ? pr : 1.0);
     }
-    double nd[3];
-    cosine_dir(ns, draw(st, sample, dim0 + 2), draw(st, sample, dim0 + 3), nd);
     double bmax = -INFINITY;
     for (int a = 0; a < 3; a++) {
         beta[a] *= w[a];
         bmax = beta[a] > bmax ? beta[a] : bmax;
-        d[a] = through ? dd[a] : nd[a];
-        o[a] = x[a] + eps * (through ? dd[a] : ns[a]);
     }
-    return live && bmax > cutoff;
+    if (!(bmax > cutoff))
+        return 0;
+    if (through) {
+        for (int a = 0; a < 3; a++) {
+            d[a] = dd[a];
+            o[a] = x[a] + eps * dd[a];
+        }
+        return 1;
+    }
+    double nd[3];
+    cosine_dir(ns, draw(st, sample, dim0 + 2), draw(st, sample, dim0 + 3), nd);
+    for (int a = 0; a < 3; a++) {
+        d[a] = nd[a];
+        o[a] = x[a] + eps * ns[a];
+    }
+    return 1;
 }
 
 static PyObject *onward(PyObject *self, PyObject *args)
 {
     (void)self;
-    Py_buffer b[16];
+    Py_buffer b[14];
     long long j;
     double eps, cutoff;
-    if (!PyArg_ParseTuple(args, "y*y*y*y*y*y*y*y*y*Lddw*w*w*w*", &b[0], &b[1], &b[2], &b[3],
+    if (!PyArg_ParseTuple(args, "y*y*y*y*y*y*y*y*y*Lddw*w*w*w*y*", &b[0], &b[1], &b[2], &b[3],
                           &b[4], &b[5], &b[6], &b[7], &b[8], &j, &eps, &cutoff, &b[9], &b[10],
-                          &b[11], &b[12]))
+                          &b[11], &b[12], &b[13]))
         return NULL;
     PyObject *ret = NULL;
     const Py_ssize_t m = b[0].len / (Py_ssize_t)sizeof(int64_t);
-    const Py_ssize_t p = b[7].len / (Py_ssize_t)sizeof(uint64_t);
+    const Py_ssize_t p = b[7].len / (Py_ssize_t)sizeof(uint64_t), n_r = b[6].len;
     for (int k = 1; k < 6; k++)
         if (!twin_need(&b[k], 3 * m, sizeof(double), "onward vertex"))
             goto done;
-    if (!twin_need(&b[6], m, 1, "onward roulette") ||
+    if (!twin_need(&b[13], p, sizeof(int64_t), "onward rcv") ||
         !twin_need(&b[8], p, sizeof(int64_t), "onward sidx") ||
         !twin_need(&b[9], 3 * p, sizeof(double), "onward beta") ||
         !twin_need(&b[10], 3 * p, sizeof(double), "onward o") ||
@@ -310,7 +352,7 @@ static PyObject *onward(PyObject *self, PyObject *args)
         !twin_need(&b[12], m, sizeof(int64_t), "onward alive"))
         goto done;
     {
-        const int64_t *idx = b[0].buf, *sidx = b[8].buf;
+        const int64_t *idx = b[0].buf, *sidx = b[8].buf, *rcv = b[13].buf;
         const double *x = b[1].buf, *dd = b[2].buf, *ns = b[3].buf, *rho = b[4].buf,
                      *kt = b[5].buf;
         const unsigned char *rr = b[6].buf;
@@ -323,12 +365,12 @@ static PyObject *onward(PyObject *self, PyObject *args)
         Py_BEGIN_ALLOW_THREADS
         for (Py_ssize_t i = 0; i < m; i++) {
             const int64_t k = idx[i];
-            if (k < 0 || k >= p) {
+            if (k < 0 || k >= p || rcv[k] < 0 || rcv[k] >= n_r) {
                 bad = 1;
                 break;
             }
-            if (onward_one(x + 3 * i, dd + 3 * i, ns + 3 * i, rho + 3 * i, kt + 3 * i, rr[i],
-                           state[k], (uint64_t)sidx[k], dim0, eps, cutoff, beta + 3 * k,
+            if (onward_one(x + 3 * i, dd + 3 * i, ns + 3 * i, rho + 3 * i, kt + 3 * i,
+                           rr[rcv[k]], state[k], (uint64_t)sidx[k], dim0, eps, cutoff, beta + 3 * k,
                            o + 3 * k, d + 3 * k))
                 alive[n++] = k;
         }
@@ -340,7 +382,7 @@ static PyObject *onward(PyObject *self, PyObject *args)
         ret = PyLong_FromSsize_t(n);
     }
 done:
-    for (int k = 0; k < 13; k++)
+    for (int k = 0; k < 14; k++)
         PyBuffer_Release(&b[k]);
     return ret;
 }
@@ -374,97 +416,142 @@ static void segment(const double *pp, const double *nn, const double *qq, double
     *t32 = (float)(t > far ? far : t);
 }
 
-static PyObject *shadow_rays(PyObject *self, PyObject *args)
+/* the lamps of a packed LampPack (L rows and their tables) into a fresh array, or NULL
+ * with an exception set */
+static twin_warn_lamp *unpack_lamps(const Py_buffer *prm, Py_ssize_t nl)
+{
+    if (!twin_need(prm, TWIN_WARN_K * nl, sizeof(double), "nee lamps"))
+        return NULL;
+    twin_warn_lamp *lamps = PyMem_Malloc((size_t)(nl > 0 ? nl : 1) * sizeof *lamps);
+    if (!lamps) {
+        PyErr_NoMemory();
+        return NULL;
+    }
+    const double *row = prm->buf;
+    const size_t n_doubles = (size_t)(prm->len / (Py_ssize_t)sizeof(double));
+    for (Py_ssize_t k = 0; k < nl; k++)
+        if (!twin_warn_unpack(row + k * TWIN_WARN_K, &lamps[k]) ||
+            !twin_warn_bind(&lamps[k], row, n_doubles)) {
+            PyErr_Format(PyExc_ValueError, "nee: lamp %zd has invalid flags or table", k);
+            PyMem_Free(lamps);
+            return NULL;
+        }
+    return lamps;
+}
+
+/* vertices a … b − 1: e = Warn × output per lamp (twin.direct.unit_contributions ×
+ * pack.output), out[v] = 0, and one shadow ray per lit pair (e > 0) in vertex then lamp
+ * order; returns the pairs */
+static Py_ssize_t nee_pairs(const twin_warn_lamp *lamps, Py_ssize_t nl, const double *x,
+                            const double *ns, Py_ssize_t a, Py_ssize_t b, const double *lp,
+                            const double *output, double eps, const double *c, double far,
+                            double *row, double *out, float *o, float *d, float *t32,
+                            double *tf, int32_t *vi, int32_t *li, double *ev)
+{
+    Py_ssize_t k = 0;
+    for (Py_ssize_t v = a; v < b; v++) {
+        twin_warn_row(lamps, (size_t)nl, x + 3 * v, ns + 3 * v, row);
+        out[3 * v] = out[3 * v + 1] = out[3 * v + 2] = 0.0;
+        for (Py_ssize_t l = 0; l < nl; l++) {
+            const double e = row[l] * output[l];
+            if (!(e > 0))
+                continue;
+            segment(x + 3 * v, ns + 3 * v, lp + 3 * l, eps, c, far, o + 3 * k, d + 3 * k,
+                    t32 + k, tf + k);
+            vi[k] = (int32_t)v;
+            li[k] = (int32_t)l;
+            ev[k] = e;
+            k++;
+        }
+    }
+    return k;
+}
+
+static PyObject *nee(PyObject *self, PyObject *args)
 {
     (void)self;
-    Py_buffer xb, nb, eb, lb, cb, ob, db, t32b, tfb, vib, lib;
-    Py_ssize_t a, b;
+    Py_buffer b[14];
+    Py_ssize_t a, e, nl;
     double eps, far;
-    if (!PyArg_ParseTuple(args, "y*y*y*y*nndy*dw*w*w*w*w*w*", &xb, &nb, &eb, &lb, &a, &b, &eps,
-                          &cb, &far, &ob, &db, &t32b, &tfb, &vib, &lib))
+    if (!PyArg_ParseTuple(args, "y*y*y*ny*y*nndy*dw*w*w*w*w*w*w*w*", &b[0], &b[1], &b[2], &nl,
+                          &b[3], &b[4], &a, &e, &eps, &b[5], &far, &b[6], &b[7], &b[8], &b[9],
+                          &b[10], &b[11], &b[12], &b[13]))
         return NULL;
     PyObject *ret = NULL;
-    const Py_ssize_t m = N3(xb), nl = N3(lb);
-    const Py_ssize_t k_max = (b - a) * nl;
-    if (a < 0 || b > m || a > b) {
-        PyErr_SetString(PyExc_IndexError, "shadow_rays: vertex range out of bounds");
+    twin_warn_lamp *lamps = NULL;
+    double *row = NULL;
+    const Py_ssize_t m = N3(b[0]), k_max = (e - a) * nl;
+    if (a < 0 || e > m || a > e || nl < 0) {
+        PyErr_SetString(PyExc_IndexError, "nee: vertex range out of bounds");
         goto done;
     }
-    if (!twin_need(&nb, 3 * m, sizeof(double), "shadow_rays ns") ||
-        !twin_need(&eb, m * nl, sizeof(double), "shadow_rays e") ||
-        !twin_need(&cb, 3, sizeof(double), "shadow_rays center") ||
-        !twin_need(&ob, 3 * k_max, sizeof(float), "shadow_rays o32") ||
-        !twin_need(&db, 3 * k_max, sizeof(float), "shadow_rays d32") ||
-        !twin_need(&t32b, k_max, sizeof(float), "shadow_rays t32") ||
-        !twin_need(&tfb, k_max, sizeof(double), "shadow_rays tf") ||
-        !twin_need(&vib, k_max, sizeof(int64_t), "shadow_rays vi") ||
-        !twin_need(&lib, k_max, sizeof(int64_t), "shadow_rays li"))
+    if (!twin_need(&b[1], 3 * m, sizeof(double), "nee ns") ||
+        !twin_need(&b[3], 3 * nl, sizeof(double), "nee lamp_pos") ||
+        !twin_need(&b[4], nl, sizeof(double), "nee output") ||
+        !twin_need(&b[5], 3, sizeof(double), "nee center") ||
+        !twin_need(&b[6], 3 * m, sizeof(double), "nee out") ||
+        !twin_need(&b[7], 3 * k_max, sizeof(float), "nee o32") ||
+        !twin_need(&b[8], 3 * k_max, sizeof(float), "nee d32") ||
+        !twin_need(&b[9], k_max, sizeof(float), "nee t32") ||
+        !twin_need(&b[10], k_max, sizeof(double), "nee tf") ||
+        !twin_need(&b[11], k_max, sizeof(int32_t), "nee vi") ||
+        !twin_need(&b[12], k_max, sizeof(int32_t), "nee li") ||
+        !twin_need(&b[13], k_max, sizeof(double), "nee ev"))
         goto done;
+    if (!(lamps = unpack_lamps(&b[2], nl)))
+        goto done;
+    if (!(row = PyMem_Malloc((size_t)(nl > 0 ? nl : 1) * sizeof *row))) {
+        PyErr_NoMemory();
+        goto done;
+    }
     {
-        const double *x = xb.buf, *ns = nb.buf, *e = eb.buf, *lp = lb.buf, *c = cb.buf;
-        float *o = ob.buf, *d = db.buf, *t32 = t32b.buf;
-        double *tf = tfb.buf;
-        int64_t *vi = vib.buf, *li = lib.buf;
-        Py_ssize_t k = 0;
+        Py_ssize_t k;
         Py_BEGIN_ALLOW_THREADS
-        for (Py_ssize_t v = a; v < b; v++)
-            for (Py_ssize_t l = 0; l < nl; l++) {
-                if (!(e[v * nl + l] > 0))
-                    continue;
-                segment(x + 3 * v, ns + 3 * v, lp + 3 * l, eps, c, far, o + 3 * k, d + 3 * k,
-                        t32 + k, tf + k);
-                vi[k] = v;
-                li[k] = l;
-                k++;
-            }
+        k = nee_pairs(lamps, nl, b[0].buf, b[1].buf, a, e, b[3].buf, b[4].buf, eps, b[5].buf,
+                      far, row, b[6].buf, b[7].buf, b[8].buf, b[9].buf, b[10].buf, b[11].buf,
+                      b[12].buf, b[13].buf);
         Py_END_ALLOW_THREADS
         ret = PyLong_FromSsize_t(k);
     }
 done:
-    PyBuffer_Release(&xb);
-    PyBuffer_Release(&nb);
-    PyBuffer_Release(&eb);
-    PyBuffer_Release(&lb);
-    PyBuffer_Release(&cb);
-    PyBuffer_Release(&ob);
-    PyBuffer_Release(&db);
-    PyBuffer_Release(&t32b);
-    PyBuffer_Release(&tfb);
-    PyBuffer_Release(&vib);
-    PyBuffer_Release(&lib);
+    PyMem_Free(lamps);
+    PyMem_Free(row);
+    for (int k = 0; k < 14; k++)
+        PyBuffer_Release(&b[k]);
     return ret;
 }
 
 static PyObject *shade(PyObject *self, PyObject *args)
 {
     (void)self;
-    Py_buffer vib, lib, rb, tfb, eb, cb, ob;
-    if (!PyArg_ParseTuple(args, "y*y*y*y*y*y*w*", &vib, &lib, &rb, &tfb, &eb, &cb, &ob))
+    Py_buffer b[7];
+    Py_ssize_t k;
+    if (!PyArg_ParseTuple(args, "y*y*y*y*y*y*w*n", &b[0], &b[1], &b[2], &b[3], &b[4], &b[5],
+                          &b[6], &k))
         return NULL;
     PyObject *ret = NULL;
-    const Py_ssize_t k = vib.len / (Py_ssize_t)sizeof(int64_t), nl = N3(cb), m = N3(ob);
-    if (!twin_need(&lib, k, sizeof(int64_t), "shade li") ||
-        !twin_need(&rb, k, sizeof(int32_t), "shade result") ||
-        !twin_need(&tfb, k, sizeof(double), "shade tf") ||
-        !twin_need(&eb, m * nl, sizeof(double), "shade e"))
+    const Py_ssize_t nl = N3(b[5]), m = N3(b[6]);
+    if (!twin_need(&b[0], k, sizeof(int32_t), "shade vi") ||
+        !twin_need(&b[1], k, sizeof(int32_t), "shade li") ||
+        !twin_need(&b[2], k, sizeof(double), "shade ev") ||
+        !twin_need(&b[3], k, sizeof(int32_t), "shade result") ||
+        !twin_need(&b[4], k, sizeof(double), "shade tf"))
         goto done;
     {
-        const int64_t *vi = vib.buf, *li = lib.buf;
-        const int32_t *r = rb.buf;
-        const double *tf = tfb.buf, *e = eb.buf, *rgb = cb.buf;
-        double *out = ob.buf;
+        const int32_t *vi = b[0].buf, *li = b[1].buf, *r = b[3].buf;
+        const double *ev = b[2].buf, *tf = b[4].buf, *rgb = b[5].buf;
+        double *out = b[6].buf;
         int bad = 0;
         Py_BEGIN_ALLOW_THREADS
         for (Py_ssize_t i = 0; i < k; i++) {
-            const int64_t v = vi[i], l = li[i];
+            const int32_t v = vi[i], l = li[i];
             if (v < 0 || v >= m || l < 0 || l >= nl) {
                 bad = 1;
                 break;
             }
             const double t = (r[i] == 0 && tf[i] > 0) ? 0.0 : 1.0;
-            const double ev = e[v * nl + l];
             for (int c = 0; c < 3; c++)
-                out[3 * v + c] += (ev * rgb[3 * l + c]) * t;
+                out[3 * v + c] += (ev[i] * rgb[3 * l + c]) * t;
         }
         Py_END_ALLOW_THREADS
         if (bad) {
@@ -474,17 +561,63 @@ static PyObject *shade(PyObject *self, PyObject *args)
     }
     ret = Py_NewRef(Py_None);
 done:
-    PyBuffer_Release(&vib);
-    PyBuffer_Release(&lib);
-    PyBuffer_Release(&rb);
-    PyBuffer_Release(&tfb);
-    PyBuffer_Release(&eb);
-    PyBuffer_Release(&cb);
-    PyBuffer_Release(&ob);
+    for (int c = 0; c < 7; c++)
+        PyBuffer_Release(&b[c]);
+    return ret;
+}
+
+static PyObject *start_rays(PyObject *self, PyObject *args)
+{
+    (void)self;
+    Py_buffer b[8];
+    double eps;
+    if (!PyArg_ParseTuple(args, "y*y*y*y*y*y*dw*w*", &b[0], &b[1], &b[2], &b[3], &b[4], &b[5],
+                          &eps, &b[6], &b[7]))
+        return NULL;
+    PyObject *ret = NULL;
+    const Py_ssize_t nr = N3(b[0]), np_ = b[2].len / (Py_ssize_t)sizeof(int64_t);
+    const Py_ssize_t ns = b[4].len / (Py_ssize_t)(2 * sizeof(double));
+    if (!twin_need(&b[1], 3 * nr, sizeof(double), "start_rays normals") ||
+        !twin_need(&b[3], np_, sizeof(int64_t), "start_rays sidx") ||
+        !twin_need(&b[5], 2 * nr, sizeof(double), "start_rays shift") ||
+        !twin_need(&b[6], 3 * np_, sizeof(double), "start_rays o") ||
+        !twin_need(&b[7], 3 * np_, sizeof(double), "start_rays d"))
+        goto done;
+    {
+        const double *pp = b[0].buf, *nn = b[1].buf, *sob = b[4].buf, *shift = b[5].buf;
+        const int64_t *rcv = b[2].buf, *sidx = b[3].buf;
+        double *o = b[6].buf, *d = b[7].buf;
+        int bad = 0;
+        Py_BEGIN_ALLOW_THREADS
+        for (Py_ssize_t i = 0; i < np_; i++) {
+            const int64_t r = rcv[i], s = sidx[i];
+            if (r < 0 || r >= nr || s < 0 || s >= ns) {
+                bad = 1;
+                break;
+            }
+            /* (sob[s] + shift[r]) % 1.0: numpy's remainder of a non-negative sum is fmod */
+            const double u = fmod(sob[2 * s] + shift[2 * r], 1.0);
+            const double v = fmod(sob[2 * s + 1] + shift[2 * r + 1], 1.0);
+            cosine_dir(nn + 3 * r, u, v, d + 3 * i);
+            for (int a = 0; a < 3; a++)
+                o[3 * i + a] = pp[3 * r + a] + eps * nn[3 * r + a];
+        }
+        Py_END_ALLOW_THREADS
+        if (bad) {
+            PyErr_SetString(PyExc_IndexError, "start_rays: receiver or sample out of range");
+            goto done;
+        }
+    }
+    ret = Py_NewRef(Py_None);
+done:
+    for (int k = 0; k < 8; k++)
+        PyBuffer_Release(&b[k]);
     return ret;
 }
 
 static PyMethodDef methods[] = {
+    {"start_rays", start_rays, METH_VARARGS,
+     "start_rays(p, nr, rcv, sidx, sob, shift, eps, o, d): each path's first segment"},
     {"cast_rays", cast_rays, METH_VARARGS,
      "cast_rays(o, d, alive, center, o32, d32): the alive paths' float32 rays, re-centred"},
     {"meet", meet, METH_VARARGS,
@@ -495,11 +628,11 @@ static PyMethodDef methods[] = {
     {"onward", onward, METH_VARARGS,
      "onward(idx, x, dd, ns, rho, kt, roulette, state, sidx, j, eps, cutoff, beta, o, d, "
      "alive) -> n: the next segment of each path, the n alive written to alive"},
-    {"shadow_rays", shadow_rays, METH_VARARGS,
-     "shadow_rays(x, ns, e, lamp_pos, a, b, eps, center, far, o32, d32, t32, tf, vi, li) -> k:"
-     " the lit vertex-lamp pairs' float32 shadow rays (see bounce.c)"},
+    {"nee", nee, METH_VARARGS,
+     "nee(x, ns, lamps, L, lamp_pos, output, a, b, eps, center, far, out, o32, d32, t32, tf, "
+     "vi, li, ev) -> k: the Warn light of vertices a..b-1 and their lit pairs' shadow rays"},
     {"shade", shade, METH_VARARGS,
-     "shade(vi, li, result, tf, e, rgb, out): out[vi] += e[vi, li] rgb[li] where clear"},
+     "shade(vi, li, ev, result, tf, rgb, out, k): out[vi] += ev rgb[li] where clear"},
     {NULL, NULL, 0, NULL}};
 
 static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "bounce",
