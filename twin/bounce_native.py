@@ -46,6 +46,8 @@ from twin.tolerances import PATH_CUTOFF
 _C = native.load("bounce")
 #: paths per work item of a bounce (their rays, vertices and shadow rays stay in cache)
 PATH_BLOCK = 8192
+#: the fewest paths of a block when a bounce's paths are shared out over the threads
+MIN_BLOCK = 1024
 #: the longest scratch array a thread keeps between calls [rows] (a vertex store of 2^20
 #: paths: 200 MB)
 KEPT_ROWS = 1 << 20
@@ -122,7 +124,14 @@ def intersect(caster, o32: np.ndarray, d32: np.ndarray) -> tuple[np.ndarray, np.
 
 
 def _blocks(n: int) -> list[tuple[int, int]]:
-    return [(a, min(n, a + PATH_BLOCK)) for a in range(0, n, PATH_BLOCK)]
+    """n alive paths in blocks of at most PATH_BLOCK, as many blocks as a multiple of the
+    threads (a bounce waits for its last block: the late bounces' few paths are shared out
+    too), none under MIN_BLOCK unless n is."""
+    lanes = executor.lanes()
+    k = -(-n // PATH_BLOCK)
+    k = min(-(-k // lanes) * lanes, max(1, n // MIN_BLOCK))
+    size = max(1, -(-n // max(k, 1)))
+    return [(a, min(n, a + size)) for a in range(0, n, size)]
 
 
 class _Light:
