@@ -9,7 +9,15 @@ cluster is started once per worker count (its start-up reported apart) and kept 
 maps; every map sends its job once per worker. The machine is shared: each figure is the
 best of ``--repeats``, the in-process and cluster runs interleaved.
 
+The efficiency of 2 workers (one thread each) on 2 cores is local:1's time over twice
+local:2's on the same bounce map, the two interleaved. By default that map is the small
+``--bounce-points`` grid in 8 tasks (seconds: start-up noise and one slow task weigh in).
+``--efficiency-seconds S`` sizes the map from the measured cost per point so that local:1
+takes about S s (60 or more for a figure to trust, on a quiet machine), in 32 tasks;
+``--efficiency-only`` then skips the shadows-level sweeps (no projection).
+
     python benchmarks/scale.py [--points 1000,10000,100000] [--repeats 2] [--bounce-points 64]
+                               [--efficiency-seconds 60 [--efficiency-only]]
 """
 
 from __future__ import annotations
@@ -62,6 +70,10 @@ def main() -> int:
     ap.add_argument("--repeats", type=int, default=2)
     ap.add_argument("--bounce-points", type=int, default=64)
     ap.add_argument("--tolerance", type=float, default=0.02)
+    ap.add_argument("--efficiency-seconds", type=float, default=0.0,
+                    help="size the efficiency map so local:1 takes about this long [s]")
+    ap.add_argument("--efficiency-only", action="store_true",
+                    help="only the bounce cost and the 2-worker efficiency")
     a = ap.parse_args()
     cfg = load_config(os.path.join(ROOT, "configs", "arena.toml"))
     scene, geo = api.scene_at(cfg, None), cfg.geometry
@@ -80,6 +92,19 @@ def main() -> int:
               for _ in range(a.repeats))
     c_bounce = t_b / n_b
     clusters = {w: start(w) for w in (1, 2)}
+    rows, per_chunk, npts = [], [], 0
+    if not a.efficiency_only:
+        rows, per_chunk, npts = sweeps(a, run, clusters, sizes, chunks, cores)
+    eff = efficiency(a, run, clusters, g_b, c_bounce, cores)
+    for lc, client, _ in clusters.values():
+        client.close()
+        lc.close()
+    report(a, rows, per_chunk, clusters, (c_bounce, n_b, t_b, eff), cores, npts)
+    return 0
+
+
+def sweeps(a, run, clusters, sizes, chunks, cores):
+    """The shadows level against points (in-process, local:1, local:2) and by chunk size."""
     rows = []
     for n in sizes:
         g = floor(n)
@@ -98,23 +123,52 @@ def main() -> int:
         runner = dask_runner(clusters[1][1], cores)
         t = min(timed(run, g, "shadows", runner, chunk=c) for _ in range(a.repeats))
         per_chunk.append((c, math.ceil(npts / c), t))
-    # the efficiency of 2 workers on 2 cores on real work: the bounce grid in 8 tasks, each
-    # worker on one thread
-    c8 = max(1, math.ceil(n_b / 8))
-    t_w = {w: min(timed(run, g_b, "bounce", dask_runner(clusters[w][1], 1), chunk=c8,
-                        tolerance=a.tolerance) for _ in range(a.repeats))
-           for w in (1, 2)}  # one core per worker: local:2 against local:1
-    for lc, client, _ in clusters.values():
-        client.close()
-        lc.close()
-    report(a, rows, per_chunk, clusters, (c_bounce, n_b, t_b, t_w), cores, npts)
-    return 0
+    return rows, per_chunk, npts
+
+
+def efficiency(a, run, clusters, g_b, c_bounce, cores):
+    """(points, tasks, best local:1 [s], best local:2 [s]) of the bounce map on one thread
+    per worker, the two interleaved (see the module notes)."""
+    g, tasks = g_b, 8
+    if a.efficiency_seconds > 0:  # one core's seconds per point ~ c_bounce x cores
+        g, tasks = floor(int(a.efficiency_seconds / (c_bounce * cores)) + 1), 32
+    n = int(g.inside.sum())
+    chunk = max(1, math.ceil(n / tasks))
+    best = {1: math.inf, 2: math.inf}
+    for _ in range(a.repeats):
+        for w in (1, 2):
+            best[w] = min(best[w], timed(run, g, "bounce", dask_runner(clusters[w][1], 1),
+                                         chunk=chunk, tolerance=a.tolerance))
+    return n, math.ceil(n / chunk), best[1], best[2]
 
 
 def report(a, rows, per_chunk, clusters, bounce, cores, npts) -> None:
-    c_bounce, n_b, t_b, t_w = bounce
-    print(f"arena, shadows level, {cores} cores; cluster start-up: local:1 "
+    c_bounce, n_b, t_b, (n_e, k_e, t1, t2) = bounce
+    print(f"arena, {cores} cores, load {os.getloadavg()[0]:.1f}; cluster start-up: local:1 "
           f"{clusters[1][2]:.1f} s, local:2 {clusters[2][2]:.1f} s (not in the times below)")
+    o_task = report_sweeps(rows, per_chunk, npts) if rows else None
+    print(f"\nbounce level (tolerance {a.tolerance:g}) in this process: {c_bounce * 1e3:.1f} ms "
+          f"per point ({n_b} points, {t_b:.1f} s on all cores)")
+    eff = t1 / (2 * t2)
+    print(f"bounce map of {n_e} points in {k_e} tasks, one thread per worker: local:1 "
+          f"{t1:.1f} s, local:2 {t2:.1f} s: efficiency of 2 workers on 2 cores {eff:.2f} "
+          f"(local:1 / (2 x local:2))")
+    if o_task is None:
+        return
+    hide = o_task / (0.05 * c_bounce) if c_bounce > 0 else math.inf
+    print(f"a chunk of >= {math.ceil(hide)} bounce points keeps the task overhead under 5 % "
+          f"of its work")
+    c_core = c_bounce * cores  # one core's seconds per bounce point (conservative)
+    print(f"\nprojection, 10^6 bounce points, one core per worker ({c_core:.2f} s per point "
+          f"and core), chunk 2048 (489 tasks), efficiency {eff:.2f}, start-up as local:2:")
+    for w in (8, 32, 128):
+        t = 1e6 * c_core / (w * eff) + 489 * o_task / min(w, 489) + clusters[2][2]
+        print(f"  {w:4d} workers: {t / 3600:.2f} h ({t:.0f} s)")
+
+
+def report_sweeps(rows, per_chunk, npts) -> float:
+    """Print the shadows-level tables; the overhead per task [s] (the chunk fit's slope)."""
+    print("shadows level:")
     print(f"{'points':>8s}{'in-process [s]':>16s}{'local:1 [s]':>13s}{'local:2 [s]':>13s}"
           f"{'local:1 - here':>16s}")
     for n, here, one, two in rows:
@@ -130,20 +184,7 @@ def report(a, rows, per_chunk, clusters, bounce, cores, npts) -> None:
         print(f"{c:8d}{k:8d}{t:10.2f}")
     o_task = max(slope, 0.0)
     print(f"overhead per task {1e3 * o_task:.1f} ms (fit: {icpt:.2f} s + tasks x slope)")
-    hide = o_task / (0.05 * c_bounce) if c_bounce > 0 else math.inf
-    print(f"\nbounce level (tolerance {a.tolerance:g}) in this process: {c_bounce * 1e3:.1f} ms "
-          f"per point ({n_b} points); a chunk of >= {math.ceil(hide)} points keeps the task "
-          f"overhead under 5 % of its work")
-    eff = t_w[1] / (2 * t_w[2])
-    print(f"bounce map of {n_b} points in 8 tasks: in-process {t_b:.1f} s (all cores), "
-          f"one thread per worker: local:1 {t_w[1]:.1f} s, local:2 {t_w[2]:.1f} s: "
-          f"efficiency of 2 workers on 2 cores {eff:.2f} (local:1 / (2 x local:2))")
-    c_core = c_bounce * cores  # one core's seconds per bounce point (conservative)
-    print(f"\nprojection, 10^6 bounce points, one core per worker ({c_core:.2f} s per point "
-          f"and core), chunk 2048 (489 tasks), efficiency {eff:.2f}, start-up as local:2:")
-    for w in (8, 32, 128):
-        t = 1e6 * c_core / (w * eff) + 489 * o_task / min(w, 489) + clusters[2][2]
-        print(f"  {w:4d} workers: {t / 3600:.2f} h ({t:.0f} s)")
+    return o_task
 
 
 if __name__ == "__main__":

@@ -307,11 +307,17 @@ def _gather(p, nr, pack, mesh, caster, occ, eps, counts, bounces, tolerance, see
 
 def _first_rays(p, nr, rcv, sidx, sob, shift, eps) -> tuple[np.ndarray, np.ndarray]:
     """The paths' first segments o, d (P, 3) in C (``rays`` of :func:`twin.paths.start_paths`)."""
-    o, d = np.empty((len(rcv), 3)), np.empty((len(rcv), 3))
-    f64 = (np.ascontiguousarray(a, np.float64) for a in (p, nr, sob, shift))
-    p, nr, sob, shift = f64
-    _C.start_rays(p, nr, np.ascontiguousarray(rcv, np.int64),
-                  np.ascontiguousarray(sidx, np.int64), sob, shift, float(eps), o, d)
+    m = len(rcv)
+    o, d = np.empty((m, 3)), np.empty((m, 3))
+    p, nr, sob, shift = (np.ascontiguousarray(a, np.float64) for a in (p, nr, sob, shift))
+    rcv, sidx = np.ascontiguousarray(rcv, np.int64), np.ascontiguousarray(sidx, np.int64)
+
+    def work(ab: tuple[int, int]) -> None:
+        a, b = ab
+        _C.start_rays(p, nr, rcv[a:b], sidx[a:b], sob, shift, float(eps), o[a:b], d[a:b])
+
+    for _ in executor.map_ordered(work, _blocks(m)):
+        pass
     return o, d
 
 

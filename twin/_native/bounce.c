@@ -449,8 +449,19 @@ static Py_ssize_t nee_pairs(const twin_warn_lamp *lamps, Py_ssize_t nl, const do
                             double *tf, int32_t *vi, int32_t *li, double *ev)
 {
     Py_ssize_t k = 0;
+    int tables = 0;
+    for (Py_ssize_t l = 0; l < nl; l++)
+        tables |= (lamps[l].flags & TWIN_WARN_TABLE) != 0;
     for (Py_ssize_t v = a; v < b; v++) {
-        twin_warn_row(lamps, (size_t)nl, x + 3 * v, ns + 3 * v, row);
+        if (tables) { /* the row batches a table lamp's angles */
+            twin_warn_row(lamps, (size_t)nl, x + 3 * v, ns + 3 * v, row);
+        } else { /* twin_warn_unit per lamp: the same numbers without the batching */
+            for (Py_ssize_t l = 0; l < nl; l++) {
+                twin_warn_geom g;
+                row[l] = twin_warn_front(&lamps[l], x + 3 * v, ns + 3 * v, &g)
+                             ? twin_warn_tail(&lamps[l], &g, 1) : 0.0;
+            }
+        }
         out[3 * v] = out[3 * v + 1] = out[3 * v + 2] = 0.0;
         for (Py_ssize_t l = 0; l < nl; l++) {
             const double e = row[l] * output[l];
