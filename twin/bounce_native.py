@@ -48,9 +48,10 @@ _C = native.load("bounce")
 PATH_BLOCK = 8192
 #: the fewest paths of a block when a bounce's paths are shared out over the threads
 MIN_BLOCK = 1024
-#: the longest scratch array a thread keeps between calls [rows] (a vertex store of 2^20
-#: paths: 200 MB)
-KEPT_ROWS = 1 << 20
+#: the longest scratch array a thread keeps between calls [rows]: the vertex store holds
+#: 92 bytes a path, 48 MB at 2^19 paths (a gather of more paths maps its store afresh, as
+#: it maps its paths' own 120 bytes each)
+KEPT_ROWS = 1 << 19
 #: shadow rays per work item of :func:`vertex_light` (as the caster's CHUNK_RAYS: built,
 #: traversed and consumed while in the core's L2 cache)
 SHADOW_BLOCK = 16384
@@ -76,7 +77,10 @@ class _Faces:
         self.trans = np.ascontiguousarray(mesh.face_transmittance, np.float64)
 
 
-_FIELDS = ("idx", "x", "dd", "ns", "rho", "kt", "e", "alive")
+_FIELDS = ("idx", "x", "ns", "code", "e", "alive")
+#: (dtype, width) of each field of the vertex store
+_KINDS = {"idx": (np.int64, 0), "x": (np.float64, 3), "ns": (np.float64, 3),
+          "code": (np.int32, 0), "e": (np.float64, 3), "alive": (np.int64, 0)}
 _local = threading.local()
 
 
@@ -97,9 +101,9 @@ def scratch(name: str, n: int, dtype, width: int = 0) -> np.ndarray:
 
 
 class _Vertices:
-    """The paths ``idx`` that met a surface at ``x``, coming along ``dd``, the side's
-    normal ``ns``, ``rho``, ``kt`` and the direct light there ``e`` [lx] (m, 3): views of
-    the gather's store, rows a … a + m."""
+    """The paths ``idx`` that met a surface at ``x``, the side's normal ``ns``, the face's
+    ``code`` (bounce.c: meet) and the direct light there ``e`` [lx] (m, 3): views of the
+    gather's store, rows a … a + m."""
 
     def __init__(self, store: dict, a: int, m: int) -> None:
         self.a = a
@@ -110,9 +114,7 @@ class _Vertices:
 def _store(p: int) -> dict:
     """The calling thread's vertex store for p paths: one row per path, kept (see
     :func:`scratch`)."""
-    ints = ("idx", "alive")
-    return {k: scratch(f"store-{k}", p, np.int64 if k in ints else np.float64,
-                       0 if k in ints else 3) for k in _FIELDS}
+    return {k: scratch(f"store-{k}", p, *_KINDS[k]) for k in _FIELDS}
 
 
 def intersect(caster, o32: np.ndarray, d32: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -174,6 +176,12 @@ class _Light:
             _C.shade(vi, li, ev, np.ascontiguousarray(res, np.int32), tf, self.rgb, out, n)
 
 
+def nee_fused(pack: LampPack, occ: Occluders) -> bool:
+    """Whether the gather's next-event estimation runs fused in C for these lamps and
+    occluders (an opaque set on Embree), else through :func:`vertex_light`."""
+    return _C is not None and _Light(pack, occ, 0.0).fused
+
+
 def _meet(paths: Paths, alive: np.ndarray, caster, faces: _Faces, nee: _Light,
           store: dict) -> list[_Vertices]:
     """Cast the alive paths, keep those that met a surface and their vertices' direct light
@@ -189,8 +197,8 @@ def _meet(paths: Paths, alive: np.ndarray, caster, faces: _Faces, nee: _Light,
         _C.cast_rays(paths.o, paths.d, al, center, o32, d32)
         prim, tfar = intersect(caster, o32, d32)
         v = _Vertices(store, a, m)
-        n = _C.meet(paths.o, paths.d, al, prim, tfar, faces.normals, faces.two, faces.refl,
-                    faces.trans, v.idx, v.x, v.dd, v.ns, v.rho, v.kt)
+        n = _C.meet(paths.o, paths.d, al, prim, tfar, faces.normals, faces.two, v.idx, v.x,
+                    v.ns, v.code)
         v = _Vertices(store, a, n)
         nee(v.x, v.ns, v.e)
         return v
@@ -198,17 +206,17 @@ def _meet(paths: Paths, alive: np.ndarray, caster, faces: _Faces, nee: _Light,
     return [v for v in executor.map_ordered(work, _blocks(len(alive))) if len(v.idx)]
 
 
-def _onward(paths: Paths, blocks: list[_Vertices], roulette: np.ndarray, eps: float,
-            j: int) -> np.ndarray:
+def _onward(paths: Paths, blocks: list[_Vertices], faces: _Faces, roulette: np.ndarray,
+            eps: float, j: int) -> np.ndarray:
     """The next segment of every path at the vertices ``blocks`` (on the worker threads;
     ``roulette`` (n_r,) per receiver); the paths still alive, in order."""
     rr = np.ascontiguousarray(roulette, np.uint8)
 
     def work(v: _Vertices) -> np.ndarray:
         alive = v.alive
-        n = _C.onward(v.idx, v.x, v.dd, v.ns, v.rho, v.kt, rr, paths.state, paths.sidx, j,
-                      float(eps), float(PATH_CUTOFF), paths.beta, paths.o, paths.d, alive,
-                      paths.rcv)
+        n = _C.onward(v.idx, v.x, v.ns, v.code, faces.refl, faces.trans, rr, paths.state,
+                      paths.sidx, j, float(eps), float(PATH_CUTOFF), paths.beta, paths.o,
+                      paths.d, alive, paths.rcv)
         return alive[:n]
 
     parts = list(executor.map_ordered(work, blocks))
@@ -226,14 +234,14 @@ def vertex_light(x: np.ndarray, ns: np.ndarray, pack: LampPack, occ: Occluders,
     return out
 
 
-def _light(paths: Paths, blocks: list[_Vertices], n_r: int, acc: np.ndarray | None = None,
-           ) -> np.ndarray:
+def _light(paths: Paths, blocks: list[_Vertices], faces: _Faces, n_r: int,
+           acc: np.ndarray | None = None) -> np.ndarray:
     """Add each vertex's light to its path's estimate (``acc``, default the paths') and
     return the (n_r, 3) sums per receiver (one pass in path order)."""
     sums = np.zeros((n_r, 3))
     for v in blocks:
-        _C.gather(v.idx, paths.beta, v.rho, v.e, paths.acc if acc is None else acc,
-                  paths.rcv, sums)
+        _C.gather(v.idx, paths.beta, v.code, faces.refl, v.e,
+                  paths.acc if acc is None else acc, paths.rcv, sums)
     return sums
 
 
@@ -281,7 +289,7 @@ def _gather(p, nr, pack, mesh, caster, occ, eps, counts, bounces, tolerance, see
         if not v:
             tail = zero
             break
-        sums = _light(paths, v, n_r)
+        sums = _light(paths, v, faces, n_r)
         gathered += sums
         tail = tail_bound(sums / per, q)
         done = j
@@ -290,17 +298,17 @@ def _gather(p, nr, pack, mesh, caster, occ, eps, counts, bounces, tolerance, see
         if auto and j >= MIN_BOUNCES:
             light = light0 + luminance(gathered / per)
             switched |= luminance(tail) <= tolerance * light
-        alive = _onward(paths, v, switched, eps, j)
+        alive = _onward(paths, v, faces, switched, eps, j)
         if len(alive) == 0:
             tail = zero
             break
     if lookahead and not auto and done == kmax > 0:
-        alive = _onward(paths, v, np.zeros(n_r, bool), eps, kmax)
+        alive = _onward(paths, v, faces, np.zeros(n_r, bool), eps, kmax)
         tail = zero
         if len(alive):
             w = _meet(paths, alive, caster, faces, nee, store)
-            scratch = np.zeros_like(paths.acc)  # traced, not gathered
-            t = _light(paths, w, n_r, scratch) / per
+            traced = np.zeros_like(paths.acc)  # traced, not gathered
+            t = _light(paths, w, faces, n_r, traced) / per
             tail = t + tail_bound(t, q)
     return result_of(paths, n_r, done, tail, bool(switched.any()))
 

@@ -12,15 +12,16 @@ from twin import geometry as g
 from twin.bounce import indirect
 from twin.direct import pack_lamps
 from twin.raycast import make_caster
-from twin.scene import Lamp
+from twin.scene import Flaps, Lamp
 from twin.shadows import prepare, ray_offset, scene_size
 
 pytestmark = pytest.mark.skipif(bounce_native.compiled() is None,
                                 reason="twin._native.bounce is not built")
 
 
-def _set():
-    """A room (coloured walls), a red one-sided plinth and a green gel screen."""
+def _set(gel_screen: bool = True):
+    """A room (coloured walls), a red one-sided plinth and a green gel screen (or not: an
+    opaque set, whose next-event estimation runs fused in C)."""
     def at(mesh, xyz):
         return g.transformed(mesh, g.transform_matrix(translate=xyz))
 
@@ -31,14 +32,24 @@ def _set():
     gel = at(g.box((2.0, 0.02, 2.0), g.SurfaceMaterial((0.05, 0.05, 0.05),
                                                        transmittance=(0.1, 0.8, 0.1))),
              (-1.0, -0.5, 1.2))
-    return g.combine([room, plinth, gel])
+    return g.combine([room, plinth, gel] if gel_screen else [room, plinth])
 
 
-@pytest.mark.parametrize("bounces", [3, None], ids=["k=3", "auto"])
-def test_compiled_gather_matches_the_numpy_reference(bounces, monkeypatch):
-    mesh = _set()
+#: a warm lamp with a soft cone and a blue one with flaps and a higher concentration: the
+#: opaque set's fused Warn pass meets culled, cut and coloured pairs
+_TWO = (Lamp(name="warm", position=(-2.0, -1.8, 2.6), aim=(0.58, 0.52, -0.4),
+             intensity_cd=3000.0, color=(1.0, 0.8, 0.6), cone=50.0, cone_soft=10.0),
+        Lamp(name="blue", position=(2.2, 1.5, 3.0), aim=(-0.5, -0.4, -0.6), intensity_cd=2000.0,
+             concentration=6.0, color=(0.5, 0.6, 1.0),
+             flaps=Flaps(x_min=-1.0, x_max=0.6, y_min=-0.8, y_max=1.0)))
+
+
+@pytest.mark.parametrize("bounces,gel", [(3, True), (None, True), (3, False), (None, False)],
+                         ids=["k=3", "auto", "k=3-opaque", "auto-opaque"])
+def test_compiled_gather_matches_the_numpy_reference(bounces, gel, monkeypatch):
+    mesh = _set(gel)
     lamps = (Lamp(name="a", position=(-2.0, -1.8, 2.6), aim=(0.58, 0.52, -0.4),
-                  intensity_cd=3000.0),)
+                  intensity_cd=3000.0),) if gel else _TWO
     pack = pack_lamps(lamps)
     rng = np.random.default_rng(1)
     pts = np.column_stack([rng.uniform(-2.5, 2.5, 40), rng.uniform(-2.2, 0.2, 40),
@@ -47,6 +58,7 @@ def test_compiled_gather_matches_the_numpy_reference(bounces, monkeypatch):
     eps = ray_offset(scene_size(mesh.vertices, pts, pack.pos))
     caster, occ = make_caster(mesh, "embree"), prepare(mesh, "embree")
     args = (pts, nrm, pack, mesh, caster, occ, eps, 64, bounces, 0.01, 4)
+    assert bounce_native.nee_fused(pack, occ) is not gel  # the path under test
     c = indirect(*args, direct=np.full(40, 300.0), lookahead=bounces is not None)
     monkeypatch.setattr(bounce_native, "_C", None)
     ref = indirect(*args, direct=np.full(40, 300.0), lookahead=bounces is not None)

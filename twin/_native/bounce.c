@@ -18,21 +18,23 @@
  *       o, d (P, 3) f64, alive (M,) int64, center (3,) f64; o32, d32 (M, 3) f32:
  *       o32 = f32(o[alive] - center), d32 = f32(d[alive]).
  *
- *   meet(o, d, alive, prim, tfar, face_normals, two_sided, refl, trans,
- *        idx, x, dd, ns, rho, kt) -> m
+ *   meet(o, d, alive, prim, tfar, face_normals, two_sided, idx, x, ns, code) -> m
  *       prim (M,) int32 from embreex INTERSECT (< 0: missed), tfar (M,) f32; per face
- *       face_normals, refl, trans (F, 3) f64, two_sided (F,) uint8. Writes the m paths that
- *       met a surface, in order: idx (their path indices), x = o + t d, dd = d, ns the
- *       normal of the side met, rho (0 on the back of a one-sided face) and kt.
+ *       face_normals (F, 3) f64, two_sided (F,) uint8. Writes the m paths that met a
+ *       surface, in order: idx (their path indices), x = o + t d, ns the normal of the side
+ *       met and code (int32) the face, or −1 − face on the back of a one-sided face (ρ = 0
+ *       there): the vertex's ρ and k_t come from the per-face tables through it.
  *
- *   gather(idx, beta, rho, e, acc, rcv, sums)
- *       add = beta[idx] rho e (M, 3): acc[idx] += add and sums[rcv[idx]] += add, in order.
+ *   gather(idx, beta, code, refl, e, acc, rcv, sums)
+ *       add = beta[idx] rho e (M, 3) (rho from code and refl (F, 3)): acc[idx] += add and
+ *       sums[rcv[idx]] += add, in order.
  *
- *   onward(idx, x, dd, ns, rho, kt, roulette, state, sidx, j, eps, cutoff, beta, o, d,
+ *   onward(idx, x, ns, code, refl, trans, roulette, state, sidx, j, eps, cutoff, beta, o, d,
  *          alive, rcv) -> n
- *       the numpy _onward for the m vertices of bounce j (roulette (n_r,) uint8 per
- *       receiver, rcv (P,) int64 each path's; state (P,) uint64 and sidx (P,) int64 each
- *       path's stream); writes the n paths still alive into alive (M,) int64.
+ *       the numpy _onward for the m vertices of bounce j (the incoming directions still in
+ *       d; roulette (n_r,) uint8 per receiver, rcv (P,) int64 each path's; state (P,) uint64
+ *       and sidx (P,) int64 each path's stream); writes the n paths still alive into alive
+ *       (M,) int64.
  *
  *   nee(x, ns, lamps, L, lamp_pos, output, a, b, eps, center, far, out, o32, d32, t32, tf,
  *       vi, li, ev) -> k
@@ -156,10 +158,9 @@ done:
 static PyObject *meet(PyObject *self, PyObject *args)
 {
     (void)self;
-    Py_buffer b[15];
-    if (!PyArg_ParseTuple(args, "y*y*y*y*y*y*y*y*y*w*w*w*w*w*w*", &b[0], &b[1], &b[2], &b[3],
-                          &b[4], &b[5], &b[6], &b[7], &b[8], &b[9], &b[10], &b[11], &b[12],
-                          &b[13], &b[14]))
+    Py_buffer b[11];
+    if (!PyArg_ParseTuple(args, "y*y*y*y*y*y*y*w*w*w*w*", &b[0], &b[1], &b[2], &b[3], &b[4],
+                          &b[5], &b[6], &b[7], &b[8], &b[9], &b[10]))
         return NULL;
     PyObject *ret = NULL;
     const Py_ssize_t p = N3(b[0]), m = b[2].len / (Py_ssize_t)sizeof(int64_t);
@@ -168,23 +169,20 @@ static PyObject *meet(PyObject *self, PyObject *args)
         !twin_need(&b[3], m, sizeof(int32_t), "meet prim") ||
         !twin_need(&b[4], m, sizeof(float), "meet tfar") ||
         !twin_need(&b[6], f, 1, "meet two_sided") ||
-        !twin_need(&b[7], 3 * f, sizeof(double), "meet refl") ||
-        !twin_need(&b[8], 3 * f, sizeof(double), "meet trans") ||
-        !twin_need(&b[9], m, sizeof(int64_t), "meet idx"))
+        !twin_need(&b[7], m, sizeof(int64_t), "meet idx") ||
+        !twin_need(&b[8], 3 * m, sizeof(double), "meet x") ||
+        !twin_need(&b[9], 3 * m, sizeof(double), "meet ns") ||
+        !twin_need(&b[10], m, sizeof(int32_t), "meet code"))
         goto done;
-    for (int k = 10; k < 15; k++)
-        if (!twin_need(&b[k], 3 * m, sizeof(double), "meet out"))
-            goto done;
     {
-        const double *o = b[0].buf, *d = b[1].buf, *fn = b[5].buf, *refl = b[7].buf,
-                     *trans = b[8].buf;
+        const double *o = b[0].buf, *d = b[1].buf, *fn = b[5].buf;
         const int64_t *al = b[2].buf;
         const int32_t *prim = b[3].buf;
         const float *tf = b[4].buf;
         const unsigned char *two = b[6].buf;
-        int64_t *idx = b[9].buf;
-        double *x = b[10].buf, *dd = b[11].buf, *ns = b[12].buf, *rho = b[13].buf,
-               *kt = b[14].buf;
+        int64_t *idx = b[7].buf;
+        double *x = b[8].buf, *ns = b[9].buf;
+        int32_t *code = b[10].buf;
         Py_ssize_t n = 0;
         int bad = 0;
         Py_BEGIN_ALLOW_THREADS
@@ -202,12 +200,10 @@ static PyObject *meet(PyObject *self, PyObject *args)
             const int front = ng[0] * dk[0] + ng[1] * dk[1] + ng[2] * dk[2] < 0;
             const int seen = front | (two[face] != 0);
             idx[n] = k;
+            code[n] = seen ? face : -1 - face;
             for (int a = 0; a < 3; a++) {
                 x[3 * n + a] = o[3 * k + a] + t * dk[a];
-                dd[3 * n + a] = dk[a];
                 ns[3 * n + a] = front ? ng[a] : -ng[a];
-                rho[3 * n + a] = seen ? refl[3 * face + a] : 0.0;
-                kt[3 * n + a] = trans[3 * face + a];
             }
             n++;
         }
@@ -219,57 +215,67 @@ static PyObject *meet(PyObject *self, PyObject *args)
         ret = PyLong_FromSsize_t(n);
     }
 done:
-    for (int k = 0; k < 15; k++)
+    for (int k = 0; k < 11; k++)
         PyBuffer_Release(&b[k]);
     return ret;
 }
 
+/* a vertex's reflectance (0 on the back of a one-sided face) and transmittance, from its
+ * code (meet) and the per-face tables */
+static inline const double *code_rho(int32_t code, const double *refl, const double *zero)
+{
+    return code >= 0 ? refl + 3 * (Py_ssize_t)code : zero;
+}
+
+static inline int32_t code_face(int32_t code) { return code >= 0 ? code : -1 - code; }
+
+static const double ZERO3[3] = {0.0, 0.0, 0.0};
+
 static PyObject *gather(PyObject *self, PyObject *args)
 {
     (void)self;
-    Py_buffer ib, bb, rb, eb, ab, cb, sb;
-    if (!PyArg_ParseTuple(args, "y*y*y*y*w*y*w*", &ib, &bb, &rb, &eb, &ab, &cb, &sb))
+    Py_buffer b[8];
+    if (!PyArg_ParseTuple(args, "y*y*y*y*y*w*y*w*", &b[0], &b[1], &b[2], &b[3], &b[4], &b[5],
+                          &b[6], &b[7]))
         return NULL;
     PyObject *ret = NULL;
-    const Py_ssize_t m = ib.len / (Py_ssize_t)sizeof(int64_t), p = N3(bb), nr = N3(sb);
-    if (!twin_need(&rb, 3 * m, sizeof(double), "gather rho") ||
-        !twin_need(&eb, 3 * m, sizeof(double), "gather e") ||
-        !twin_need(&ab, 3 * p, sizeof(double), "gather acc") ||
-        !twin_need(&cb, p, sizeof(int64_t), "gather rcv"))
+    const Py_ssize_t m = b[0].len / (Py_ssize_t)sizeof(int64_t), p = N3(b[1]), nr = N3(b[7]);
+    const Py_ssize_t f = N3(b[3]);
+    if (!twin_need(&b[2], m, sizeof(int32_t), "gather code") ||
+        !twin_need(&b[4], 3 * m, sizeof(double), "gather e") ||
+        !twin_need(&b[5], 3 * p, sizeof(double), "gather acc") ||
+        !twin_need(&b[6], p, sizeof(int64_t), "gather rcv"))
         goto done;
     {
-        const int64_t *idx = ib.buf, *rcv = cb.buf;
-        const double *beta = bb.buf, *rho = rb.buf, *e = eb.buf;
-        double *acc = ab.buf, *sums = sb.buf;
+        const int64_t *idx = b[0].buf, *rcv = b[6].buf;
+        const int32_t *code = b[2].buf;
+        const double *beta = b[1].buf, *refl = b[3].buf, *e = b[4].buf;
+        double *acc = b[5].buf, *sums = b[7].buf;
         int bad = 0;
         Py_BEGIN_ALLOW_THREADS
         for (Py_ssize_t i = 0; i < m; i++) {
             const int64_t k = idx[i];
-            if (k < 0 || k >= p || rcv[k] < 0 || rcv[k] >= nr) {
+            if (k < 0 || k >= p || rcv[k] < 0 || rcv[k] >= nr || code_face(code[i]) >= f) {
                 bad = 1;
                 break;
             }
+            const double *rho = code_rho(code[i], refl, ZERO3);
             for (int a = 0; a < 3; a++) {
-                const double add = beta[3 * k + a] * rho[3 * i + a] * e[3 * i + a];
+                const double add = beta[3 * k + a] * rho[a] * e[3 * i + a];
                 acc[3 * k + a] += add;
                 sums[3 * rcv[k] + a] += add;
             }
         }
         Py_END_ALLOW_THREADS
         if (bad) {
-            PyErr_SetString(PyExc_IndexError, "gather: path or receiver index out of range");
+            PyErr_SetString(PyExc_IndexError, "gather: path, receiver or face out of range");
             goto done;
         }
     }
     ret = Py_NewRef(Py_None);
 done:
-    PyBuffer_Release(&ib);
-    PyBuffer_Release(&bb);
-    PyBuffer_Release(&rb);
-    PyBuffer_Release(&eb);
-    PyBuffer_Release(&ab);
-    PyBuffer_Release(&cb);
-    PyBuffer_Release(&sb);
+    for (int k = 0; k < 8; k++)
+        PyBuffer_Release(&b[k]);
     return ret;
 }
 
@@ -341,10 +347,12 @@ static PyObject *onward(PyObject *self, PyObject *args)
     PyObject *ret = NULL;
     const Py_ssize_t m = b[0].len / (Py_ssize_t)sizeof(int64_t);
     const Py_ssize_t p = b[7].len / (Py_ssize_t)sizeof(uint64_t), n_r = b[6].len;
-    for (int k = 1; k < 6; k++)
-        if (!twin_need(&b[k], 3 * m, sizeof(double), "onward vertex"))
-            goto done;
-    if (!twin_need(&b[13], p, sizeof(int64_t), "onward rcv") ||
+    const Py_ssize_t f = N3(b[4]);
+    if (!twin_need(&b[1], 3 * m, sizeof(double), "onward x") ||
+        !twin_need(&b[2], 3 * m, sizeof(double), "onward ns") ||
+        !twin_need(&b[3], m, sizeof(int32_t), "onward code") ||
+        !twin_need(&b[5], 3 * f, sizeof(double), "onward trans") ||
+        !twin_need(&b[13], p, sizeof(int64_t), "onward rcv") ||
         !twin_need(&b[8], p, sizeof(int64_t), "onward sidx") ||
         !twin_need(&b[9], 3 * p, sizeof(double), "onward beta") ||
         !twin_need(&b[10], 3 * p, sizeof(double), "onward o") ||
@@ -353,8 +361,8 @@ static PyObject *onward(PyObject *self, PyObject *args)
         goto done;
     {
         const int64_t *idx = b[0].buf, *sidx = b[8].buf, *rcv = b[13].buf;
-        const double *x = b[1].buf, *dd = b[2].buf, *ns = b[3].buf, *rho = b[4].buf,
-                     *kt = b[5].buf;
+        const int32_t *code = b[3].buf;
+        const double *x = b[1].buf, *ns = b[2].buf, *refl = b[4].buf, *trans = b[5].buf;
         const unsigned char *rr = b[6].buf;
         const uint64_t *state = b[7].buf;
         double *beta = b[9].buf, *o = b[10].buf, *d = b[11].buf;
@@ -365,18 +373,20 @@ static PyObject *onward(PyObject *self, PyObject *args)
         Py_BEGIN_ALLOW_THREADS
         for (Py_ssize_t i = 0; i < m; i++) {
             const int64_t k = idx[i];
-            if (k < 0 || k >= p || rcv[k] < 0 || rcv[k] >= n_r) {
+            const int32_t face = code_face(code[i]);
+            if (k < 0 || k >= p || rcv[k] < 0 || rcv[k] >= n_r || face >= f) {
                 bad = 1;
                 break;
             }
-            if (onward_one(x + 3 * i, dd + 3 * i, ns + 3 * i, rho + 3 * i, kt + 3 * i,
-                           rr[rcv[k]], state[k], (uint64_t)sidx[k], dim0, eps, cutoff, beta + 3 * k,
-                           o + 3 * k, d + 3 * k))
+            /* the incoming direction is still d[k]: onward_one reads it before it writes */
+            if (onward_one(x + 3 * i, d + 3 * k, ns + 3 * i, code_rho(code[i], refl, ZERO3),
+                           trans + 3 * face, rr[rcv[k]], state[k], (uint64_t)sidx[k], dim0,
+                           eps, cutoff, beta + 3 * k, o + 3 * k, d + 3 * k))
                 alive[n++] = k;
         }
         Py_END_ALLOW_THREADS
         if (bad) {
-            PyErr_SetString(PyExc_IndexError, "onward: path index out of range");
+            PyErr_SetString(PyExc_IndexError, "onward: path, receiver or face out of range");
             goto done;
         }
         ret = PyLong_FromSsize_t(n);
