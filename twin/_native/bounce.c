@@ -54,6 +54,7 @@
 
 #include <math.h>
 #include <stdint.h>
+#include <string.h>
 
 #define GOLDEN 0x9E3779B97F4A7C15ULL
 #define DIMS_PER_BOUNCE 4
@@ -75,8 +76,41 @@ static inline double draw(uint64_t state, uint64_t sample, uint64_t dim)
     return (double)(h >> 11) * (1.0 / 9007199254740992.0);
 }
 
-/* twin.paths.cosine_dirs for one normal n and one (u, v) */
-static void cosine_dir(const double *n, double u, double v, double *out)
+/* the tangent frame t, b of twin.paths.cosine_dirs about the unit normal n (n, t, b) */
+typedef struct {
+    double n[3], t[3], b[3];
+    int ok; /* t, b are n's */
+} frame;
+
+/* the frame of n, kept in *f while the next normal is the same bits (the paths of one
+ * receiver, or the vertices on one wall, share it): the same numbers, fewer of them */
+static const frame *frame_of(const double *n, frame *f)
+{
+    if (f->ok && memcmp(n, f->n, sizeof f->n) == 0)
+        return f;
+    memcpy(f->n, n, sizeof f->n);
+    f->ok = 1;
+    const double a0 = fabs(n[0]) > 0.9 ? 0.0 : 1.0, a1 = fabs(n[0]) > 0.9 ? 1.0 : 0.0;
+    /* t = n x a with a2 = 0 */
+    double t0 = n[1] * 0.0 - n[2] * a1, t1 = n[2] * a0 - n[0] * 0.0, t2 = n[0] * a1 - n[1] * a0;
+    const double tn = sqrt(t0 * t0 + t1 * t1 + t2 * t2);
+    t0 /= tn;
+    t1 /= tn;
+    t2 /= tn;
+    f->t[0] = t0;
+    f->t[1] = t1;
+    f->t[2] = t2;
+    f->b[0] = n[1] * t2 - n[2] * t1;
+    f->b[1] = n[2] * t0 - n[0] * t2;
+    f->b[2] = n[0] * t1 - n[1] * t0;
+    return f;
+}
+
+/* an empty cache: the first frame_of computes */
+static void frame_reset(frame *f) { f->ok = 0; }
+
+/* twin.paths.cosine_dirs for one normal n and one (u, v); cache: frame_of's */
+static void cosine_dir(const double *n, double u, double v, frame *cache, double *out)
 {
     const double ax = 2.0 * u - 1.0, ay = 2.0 * v - 1.0;
     const int big_x = fabs(ax) > fabs(ay);
@@ -92,18 +126,9 @@ static void cosine_dir(const double *n, double u, double v, double *out)
     double zz = 1.0 - (x * x + y * y);
     zz = zz < 0.0 ? 0.0 : (zz > 1.0 ? 1.0 : zz);
     const double z = sqrt(zz);
-    const double a0 = fabs(n[0]) > 0.9 ? 0.0 : 1.0, a1 = fabs(n[0]) > 0.9 ? 1.0 : 0.0;
-    /* t = n x a with a2 = 0 */
-    double t0 = n[1] * 0.0 - n[2] * a1, t1 = n[2] * a0 - n[0] * 0.0, t2 = n[0] * a1 - n[1] * a0;
-    const double tn = sqrt(t0 * t0 + t1 * t1 + t2 * t2);
-    t0 /= tn;
-    t1 /= tn;
-    t2 /= tn;
-    const double b0 = n[1] * t2 - n[2] * t1, b1 = n[2] * t0 - n[0] * t2,
-                 b2 = n[0] * t1 - n[1] * t0;
-    out[0] = x * t0 + y * b0 + z * n[0];
-    out[1] = x * t1 + y * b1 + z * n[1];
-    out[2] = x * t2 + y * b2 + z * n[2];
+    const frame *f = frame_of(n, cache);
+    for (int a = 0; a < 3; a++)
+        out[a] = x * f->t[a] + y * f->b[a] + z * n[a];
 }
 
 #define N3(b) ((b).len / (Py_ssize_t)(3 * sizeof(double)))
@@ -283,7 +308,7 @@ done:
 static int onward_one(const double *x, const double *dd, const double *ns, const double *rho,
                       const double *kt, int roulette, uint64_t st, uint64_t sample,
                       uint64_t dim0, double eps, double cutoff, double *beta, double *o,
-                      double *d)
+                      double *d, frame *cache)
 {
     const double kbar = (kt[0] + kt[1] + kt[2]) / 3.0;
     double w[3];
@@ -326,7 +351,7 @@ static int onward_one(const double *x, const double *dd, const double *ns, const
         return 1;
     }
     double nd[3];
-    cosine_dir(ns, draw(st, sample, dim0 + 2), draw(st, sample, dim0 + 3), nd);
+    cosine_dir(ns, draw(st, sample, dim0 + 2), draw(st, sample, dim0 + 3), cache, nd);
     for (int a = 0; a < 3; a++) {
         d[a] = nd[a];
         o[a] = x[a] + eps * ns[a];
@@ -370,6 +395,8 @@ static PyObject *onward(PyObject *self, PyObject *args)
         const uint64_t dim0 = (uint64_t)(DIMS_PER_BOUNCE * j);
         Py_ssize_t n = 0;
         int bad = 0;
+        frame cache;
+        frame_reset(&cache);
         Py_BEGIN_ALLOW_THREADS
         for (Py_ssize_t i = 0; i < m; i++) {
             const int64_t k = idx[i];
@@ -381,7 +408,7 @@ static PyObject *onward(PyObject *self, PyObject *args)
             /* the incoming direction is still d[k]: onward_one reads it before it writes */
             if (onward_one(x + 3 * i, d + 3 * k, ns + 3 * i, code_rho(code[i], refl, ZERO3),
                            trans + 3 * face, rr[rcv[k]], state[k], (uint64_t)sidx[k], dim0,
-                           eps, cutoff, beta + 3 * k, o + 3 * k, d + 3 * k))
+                           eps, cutoff, beta + 3 * k, o + 3 * k, d + 3 * k, &cache))
                 alive[n++] = k;
         }
         Py_END_ALLOW_THREADS
@@ -609,6 +636,8 @@ static PyObject *start_rays(PyObject *self, PyObject *args)
         const int64_t *rcv = b[2].buf, *sidx = b[3].buf;
         double *o = b[6].buf, *d = b[7].buf;
         int bad = 0;
+        frame cache;
+        frame_reset(&cache);
         Py_BEGIN_ALLOW_THREADS
         for (Py_ssize_t i = 0; i < np_; i++) {
             const int64_t r = rcv[i], s = sidx[i];
@@ -619,7 +648,7 @@ static PyObject *start_rays(PyObject *self, PyObject *args)
             /* (sob[s] + shift[r]) % 1.0: numpy's remainder of a non-negative sum is fmod */
             const double u = fmod(sob[2 * s] + shift[2 * r], 1.0);
             const double v = fmod(sob[2 * s + 1] + shift[2 * r + 1], 1.0);
-            cosine_dir(nn + 3 * r, u, v, d + 3 * i);
+            cosine_dir(nn + 3 * r, u, v, &cache, d + 3 * i);
             for (int a = 0; a < 3; a++)
                 o[3 * i + a] = pp[3 * r + a] + eps * nn[3 * r + a];
         }
