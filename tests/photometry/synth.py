@@ -46,8 +46,8 @@ def write_ldt(path: Path, isym: int, mc: int, ng: int, cd_klm_full, sets=((1, 10
              "synthetic luminaire", "SYN-1", path.name, "2026-12-21", "100", "100", "50",
              f"{length_mm:g}", f"{width_mm:g}", "0", "0", "0", "0", "100", f"{lorl:g}",
              f"{conv:g}", "0", str(len(sets))]
-    lines += [str(n) for n, _ in sets] + ["LED"] * len(sets) + [f"{f:g}" for _, f in sets]
-    lines += ["3000K"] * len(sets) + ["80"] * len(sets) + ["10"] * len(sets)
+    for n, f in sets:  # each set's six lines together (26a-26f)
+        lines += [str(n), "LED", f"{f:g}", "3000K", "80", "10"]
     lines += ["0.5"] * 10
     lines += [f"{c:g}" for c in c_ang] + [f"{g:g}" for g in g_ang]
     for c in keep:

@@ -11,8 +11,10 @@ EULUMDAT has a fixed line order (one value a line): 1 company, 2 type indicator 
 7 Dg, 8–12 report, luminaire, number, file name, date, 13–15 luminaire length, width,
 height [mm], 16–17 luminous area length (diameter), width [mm], 18–21 luminous area heights,
 22 downward flux fraction [%], 23 LORL light output ratio [%], 24 conversion factor for the
-intensities, 25 tilt during measurement [°], 26 n lamp sets, then per set: number of lamps,
-type, total flux [lm], colour, colour rendering, watts (6 × n lines), 10 direct ratios,
+intensities, 25 tilt during measurement [°], 26 n lamp sets, then each set's six lines
+together (26a–26f: number of lamps, type, total flux [lm], colour, colour rendering, watts;
+set 1's six, then set 2's: as published files (a Tulux file with two sets) and the
+eulumdat-py and eulumdat readers lay them out), 10 direct ratios,
 Mc C angles, Ng γ angles, and the intensities [cd/klm], γ fastest, for the C planes the
 symmetry keeps: Isym 0 all Mc; 1 one; 2 C0–C180 (Mc/2 + 1); 3 C90–C270
 (Mc/2 + 1); 4 C0–C90 (Mc/4 + 1).
@@ -56,7 +58,7 @@ def read_ldt(path: str | Path, lamp_set: int = 1, text: str | None = None) -> Me
     if not 1 <= lamp_set <= n_sets:
         raise PhotometryError(file, f"lamp set {lamp_set} asked for, the file has {n_sets}")
     sets_at = HEADER_LINES  # 0-based index of the first set's first line
-    flux = num.float(sets_at + 2 * n_sets + lamp_set, f"lamp set {lamp_set} flux")
+    flux = num.float(sets_at + 6 * (lamp_set - 1) + 3, f"lamp set {lamp_set} flux")
     if not flux > 0:
         raise PhotometryError(file, f"lamp set {lamp_set} flux must be > 0, got {flux:g}")
     at = sets_at + 6 * n_sets + 10  # after the sets and the 10 direct ratios

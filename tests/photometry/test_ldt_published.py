@@ -1,0 +1,96 @@
+"""Real published EULUMDAT files against an independent reader (eulumdat-py, imported as
+``pyldt``: a pure-Python reader that shares nothing with twin/photometry), and their
+integrated flux against what they state.
+
+The comparison, exactly: pyldt parses the file and expands the symmetry into the full
+Mc × Ng matrix [cd/klm]; the test scales it by the lamp set's flux / 1000 × the conversion
+factor (EULUMDAT's definition of cd) and interpolates it bilinearly in (C, γ) itself
+(C wrapping at 360°). Ours is :meth:`PhotometricTable.intensity_cd` at the same angles.
+The stated luminaire flux is the lamp set's flux × LORL / 100 (the conversion factor
+scales intensities the file was not measured in, so it multiplies the stated flux as well;
+it is 1 in both files)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tests.photometry.synth import write_ldt
+from twin.photometry import read_photometry
+
+pyldt = pytest.importorskip("pyldt")
+DATA = Path(__file__).parent / "data"
+RNG = np.random.default_rng(1515)
+# (file, Isym, lamp set flux [lm]) as the files state them (line 3, line 29)
+PUBLISHED = [("zumtobel-tecton.ldt", 4, 5540.0), ("regent-traq.ldt", 2, 4600.0)]
+
+
+def _theirs_cd(path: Path, c_deg: np.ndarray, g_deg: np.ndarray) -> np.ndarray:
+    """pyldt's expansion [cd], bilinear here (independent of twin.photometry.table)."""
+    ldt = pyldt.LdtReader.read(path)
+    h = ldt.header
+    full = np.array(ldt.intensities, float) * h.lamp_flux[0] / 1000.0 * h.conv_factor
+    c = np.append(np.array(h.c_angles, float), 360.0)  # close the circle at 360 = C0
+    full = np.vstack([full, full[:1]])
+    g = np.array(h.g_angles, float)
+    i = np.clip(np.searchsorted(c, c_deg, side="right") - 1, 0, len(c) - 2)
+    j = np.clip(np.searchsorted(g, g_deg, side="right") - 1, 0, len(g) - 2)
+    tc = (c_deg - c[i]) / (c[i + 1] - c[i])
+    tg = (g_deg - g[j]) / (g[j + 1] - g[j])
+    return ((1 - tc) * (1 - tg) * full[i, j] + tc * (1 - tg) * full[i + 1, j]
+            + (1 - tc) * tg * full[i, j + 1] + tc * tg * full[i + 1, j + 1])
+
+
+def _theirs_flux(path: Path) -> float:
+    """Φ [lm] of pyldt's matrix by the midpoint rule on its own grid (C uniform, γ cells
+    weighted by the exact solid angle of each γ band): a second integration, not ours."""
+    ldt = pyldt.LdtReader.read(path)
+    h = ldt.header
+    full = np.array(ldt.intensities, float) * h.lamp_flux[0] / 1000.0 * h.conv_factor
+    g = np.radians(np.array(h.g_angles, float))
+    band = 2 * np.pi * (np.cos(g[:-1]) - np.cos(g[1:]))  # solid angle of each γ band [sr]
+    cell = 0.5 * (full[:, :-1] + full[:, 1:]).mean(axis=0)
+    return float(np.sum(band * cell))
+
+
+@pytest.mark.parametrize(("name", "isym", "lamp_flux"), PUBLISHED)
+def test_published_ldt_agrees_with_pyldt_at_random_angles(name, isym, lamp_flux):
+    path = DATA / name
+    ldt = pyldt.LdtReader.read(path)
+    assert (ldt.header.isym, ldt.header.lamp_flux[0]) == (isym, lamp_flux)
+    t = read_photometry(path)
+    c = RNG.uniform(0.0, 360.0, 500)
+    g = RNG.uniform(0.0, 180.0, 500)
+    theirs = _theirs_cd(path, c, g)
+    ours = t.intensity_cd(np.radians(c), np.radians(g))
+    scale = np.maximum(theirs, 0.01 * t.peak_cd)  # 0.5 % of the value, of 1 % of peak in the dark
+    assert np.all(np.abs(ours - theirs) <= 0.005 * scale), np.max(np.abs(ours - theirs) / scale)
+    assert np.count_nonzero(theirs > 0.1 * t.peak_cd) > 100  # there was light to compare
+    assert t.peak_cd == pytest.approx(theirs.max(), rel=0.2)  # and in the same units (cd)
+
+
+@pytest.mark.parametrize(("name", "isym", "lamp_flux"), PUBLISHED)
+def test_published_ldt_flux_matches_lamp_flux_times_lor(name, isym, lamp_flux):
+    path = DATA / name
+    t = read_photometry(path)
+    lorl = pyldt.LdtReader.read(path).header.lorl  # 100 % in both files
+    stated = lamp_flux * lorl / 100.0
+    assert t.measured.flux_lm == pytest.approx(stated, rel=1e-12)
+    assert t.flux_lm() == pytest.approx(stated, rel=0.005)
+    assert _theirs_flux(path) == pytest.approx(stated, rel=0.005)
+
+
+def test_lamp_sets_are_laid_out_set_by_set(tmp_path):
+    """EULUMDAT lines 26a–26f come set by set (as the published Tulux file with two sets
+    has them and both pyldt and the eulumdat crate read them): pyldt must find the same
+    fluxes our reader scales by."""
+    p = write_ldt(tmp_path / "two.ldt", 1, 1, 19, lambda c, g: 100.0 * (g <= 90),
+                  sets=((2, 3000.0), (1, 750.0)), lorl=90.0)
+    h = pyldt.LdtReader.read(p).header
+    assert h.lamp_flux == [3000.0, 750.0] and h.num_lamps == [2, 1]
+    first, second = read_photometry(p), read_photometry(p, lamp_set=2)
+    assert first.peak_cd == pytest.approx(100.0 * 3000.0 / 1000.0)
+    assert second.peak_cd == pytest.approx(100.0 * 750.0 / 1000.0)
+    assert second.measured.flux_lm == pytest.approx(750.0 * 0.9)
