@@ -12,14 +12,13 @@ lamp, the key and what is wrong with the file.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from rig.section import Section
 from twin.photometry import PhotometryError, read_photometry
-from twin.photometry.measured import tilt_factor
+from twin.photometry.tilt import as_tilt_factors
 from twin.scene import Lamp
 
 MODELS = ("table", "warn", "auto")
@@ -52,12 +51,11 @@ def photometric_lamp(s: Section, name: str, position: tuple, aim: tuple, up: tup
     color = s.vector("color", (1.0, 1.0, 1.0), lo=0.0)
     if sum(color) == 0.0:
         raise s.error("color", "must not be black (0, 0, 0)")
-    # IES tilt data: the factor for the lamp's tilt from the measured (aimed-down) position
-    down = -aim[2] / math.sqrt(sum(a * a for a in aim))
-    tilt = tilt_factor(table.measured, math.degrees(math.acos(max(-1.0, min(1.0, down)))))
     radius = s.number("radius_m", table.measured.opening_radius_m(), lo=0.0)
+    # IES tilt data travel with the lamp: the factor follows its aim (twin.photometry.tilt)
     lamp = Lamp(name=name, position=position, aim=aim, up=up,
-                intensity_cd=table.peak_cd * scale * tilt, concentration=0.0, color=color,
-                radius_m=radius, photometry=table, photometry_model=model, **shaping(s))
+                intensity_cd=table.peak_cd * scale, concentration=0.0, color=color,
+                radius_m=radius, photometry=table, photometry_model=model,
+                tilt_factors=as_tilt_factors(table.measured.tilt), **shaping(s))
     s.finish(extra_allowed=extra)
     return lamp

@@ -141,17 +141,17 @@ def pack_lamps(lamps: tuple[Lamp, ...] | list[Lamp]) -> LampPack:
     rgb = color / np.where(y > 0, y, 1.0)[:, None]
     tables = tuple(lp.photometry for lp in lamps)
     has_table = np.array([t is not None for t in tables], bool)
-    c = np.array([0.0 if lp.photometry is not None else lp.concentration for lp in lamps], f64)
+    c = np.array([0.0 if lp.photometry is not None else lp.concentration for lp in lamps], float)
     front = (c > 0) | np.array([t is not None and t.forward_only() for t in tables], bool)
-    cone = np.array([np.pi if lp.cone is None else lp.cone for lp in lamps], f64)
-    cone_soft = np.array([lp.cone_soft if lp.cone is not None else 0.0 for lp in lamps], f64)
+    cone = np.array([np.pi if lp.cone is None else lp.cone for lp in lamps], float)
+    cone_soft = np.array([lp.cone_soft if lp.cone is not None else 0.0 for lp in lamps], float)
     inf = np.inf
     flaps = np.array([lp.flaps.limits() if lp.flaps else (-inf, inf) * 3 for lp in lamps],
                      f64).reshape(n, 6)
-    flap_soft = np.array([lp.flaps.soft_m if lp.flaps else 0.0 for lp in lamps], f64)
+    flap_soft = np.array([lp.flaps.soft_m if lp.flaps else 0.0 for lp in lamps], float)
     doors = np.array([lp.doors.limits() if lp.doors else (-np.pi, np.pi) * 2 for lp in lamps],
                      f64).reshape(n, 4)
-    door_soft = np.array([lp.doors.soft if lp.doors else 0.0 for lp in lamps], f64)
+    door_soft = np.array([lp.doors.soft if lp.doors else 0.0 for lp in lamps], float)
     atten = np.array([lp.attenuation if lp.attenuation else (np.nan,) * 3 for lp in lamps],
                      f64).reshape(n, 3)
     has_cone = np.array([lp.cone is not None and lp.cone < np.pi for lp in lamps], bool)
@@ -161,7 +161,7 @@ def pack_lamps(lamps: tuple[Lamp, ...] | list[Lamp]) -> LampPack:
         | np.isfinite(flaps[:, 4:6]).any(axis=1)
     has_doors = ((doors[:, 0::2] > -np.pi) | (doors[:, 1::2] < np.pi)).any(axis=1)
     hb = ~np.isnan(atten[:, 0])
-    i0 = np.array([lp.intensity_cd for lp in lamps], f64)
+    i0 = np.array([lp.intensity_cd for lp in lamps], f64) * _tilt_multipliers(lamps)
     r2 = np.array([lp.radius_m for lp in lamps], f64) ** 2
     packed = _packed(pos, frame, i0, c, cone, cone_soft, flaps, flap_soft, doors, door_soft,
                      atten, r2, has_cone, has_flaps, has_doors, hb, front)
@@ -184,6 +184,15 @@ def pack_lamps(lamps: tuple[Lamp, ...] | list[Lamp]) -> LampPack:
         any_soft_cone=bool(np.any(cone_soft > 0)), any_hb=bool(hb.any()),
         packed=packed,
     )
+
+
+def _tilt_multipliers(lamps) -> np.ndarray:
+    """Each lamp's IES tilt factor [1] at the aim it has now (1 without tilt data)."""
+    if all(lp.tilt_factors is None for lp in lamps):
+        return np.ones(len(lamps))
+    from twin.photometry.tilt import tilt_multiplier
+
+    return np.array([tilt_multiplier(lp.tilt_factors, lp.aim) for lp in lamps], float)
 
 
 def _packed(pos, frame, i0, c, cone, cone_soft, flaps, flap_soft, doors, door_soft, atten,

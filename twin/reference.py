@@ -12,6 +12,7 @@ import numpy as np
 from twin import lamp as warn
 from twin.direct import D2_FLOOR
 from twin.photometry.table import relative_intensity
+from twin.photometry.tilt import tilt_multiplier
 from twin.scene import Lamp
 from twin.vec import dot, unit
 
@@ -39,7 +40,7 @@ def reference_contributions(points: np.ndarray, normals: np.ndarray | None,
             shape = warn.warn_factor(cos_g, lp.concentration)
         else:  # the measured table toward the lamp-frame direction (twin.photometry.table)
             shape = relative_intensity(lp.photometry, x, y, z)
-        e = lp.intensity_cd * shape * cos_i
+        e = lp.intensity_cd * tilt_multiplier(lp.tilt_factors, lp.aim) * shape * cos_i
         e = e * warn.attenuation_factor(d2, lp.attenuation, lp.radius_m)
         if lp.cone is not None:
             e = e * warn.cone_factor(cos_g, lp.cone, lp.cone_soft)

@@ -75,7 +75,10 @@ class Lamp:
     ``photometry`` a measured distribution (:class:`twin.photometry.PhotometricTable`) that
     replaces cos^c γ: I = ``intensity_cd`` × the table's I / I_peak in the lamp frame (so
     ``intensity_cd`` is the peak, and ``concentration`` is unused); ``photometry_model`` what
-    the config asked for ("table", "warn" or "auto": :mod:`twin.photometry.models`).
+    the config asked for ("table", "warn" or "auto": :mod:`twin.photometry.models`);
+    ``tilt_factors`` an IES file's tilt data (angles [°] of the aim from straight down,
+    factors [1]) or None: the intensity is multiplied by the factor at the lamp's current
+    aim (:mod:`twin.photometry.tilt`).
     """
 
     name: str
@@ -95,6 +98,7 @@ class Lamp:
     level: float = 1.0
     photometry: PhotometricTable | None = None
     photometry_model: str = "table"
+    tilt_factors: tuple[tuple[float, ...], tuple[float, ...]] | None = None
 
     @property
     def output(self) -> float:

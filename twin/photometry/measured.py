@@ -4,7 +4,7 @@ Angles in degrees as the file gives them, intensities in candela [cd] with every
 the file applied (IES: multiplier × ballast factor (× ballast-lamp factor before LM-63-2002);
 EULUMDAT: cd/klm × the chosen lamp set's flux / 1000 × the conversion factor). The tilt
 factors of an IES ``TILT=INCLUDE`` or tilt file are kept apart: they depend on how the lamp
-is mounted (:func:`tilt_factor`).
+is aimed (:mod:`twin.photometry.tilt`).
 """
 
 from __future__ import annotations
@@ -62,16 +62,6 @@ class Measured:
             return 0.0
         area = np.pi * abs(w) * abs(ln) / 4 if (w < 0 or ln < 0) else abs(w) * abs(ln)
         return float(np.sqrt(area / np.pi))
-
-
-def tilt_factor(m: Measured, tilt_deg: float) -> float:
-    """The IES tilt multiplier [1] for a lamp tilted ``tilt_deg`` [°] from the position it
-    was measured in (1 without tilt data); linear between the file's angles, held at its ends.
-    """
-    if m.tilt is None:
-        return 1.0
-    ang, fac = m.tilt
-    return float(np.interp(abs(tilt_deg), ang, fac))
 
 
 def check_angles(file: str, what: str, ang: np.ndarray) -> None:

@@ -14,7 +14,9 @@ cos ψ = u · a;  ∂cos ψ/∂θ = u · ∂a/∂θ (θ = pan or tilt);
 ∂S/∂θ = S'((δ − ψ)/w)/w · (∂cos ψ/∂θ)/sin ψ;  ∂S/∂δ = S'((δ − ψ)/w)/w;  S' = 6s(1 − s).
 Hard cones (w = 0) are searched softened, as everywhere in the planner. The Warn factor is
 exact for a point lamp; a disc lamp (radius_m > 0) is searched as a point at its centre and
-predicted exactly afterwards.
+predicted exactly afterwards. A photometric lamp (a table, IES tilt data) is isotropic in
+the base and its table and tilt factor at the aim, T(a), multiply the column
+(:mod:`twin.photometry.aiming`, derivatives by central differences of T on the sphere).
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from dataclasses import replace
 import numpy as np
 
 from twin import yoke as yk
+from twin.photometry.aiming import bare_lamp, has_aimed_terms, table_term, table_term_derivatives
 from twin.plan.matrix import Probes, lamp_columns
 from twin.scene import Lamp
 
@@ -32,6 +35,8 @@ def iso_view(lamp: Lamp, probes: Probes) -> tuple[np.ndarray, np.ndarray]:
     """(base (P,) [lx per unit output] of the lamp made isotropic and uncut, u (P, 3) unit
     vectors from the lamp to the probes)."""
     iso = replace(lamp, concentration=0.0, cone=None, cone_soft=0.0, doors=None, flaps=None)
+    if has_aimed_terms(lamp):  # a table or tilt data turn with the aim: aimed_column's T
+        iso = bare_lamp(iso)
     base = lamp_columns([iso], probes)[:, 0]
     d = probes.points - np.asarray(lamp.position, float)
     r = np.linalg.norm(d, axis=1)
@@ -60,14 +65,25 @@ def aimed_column(lamp: Lamp, base: np.ndarray, u: np.ndarray, yoke: yk.Yoke, pan
         else:
             cut = (psi <= cone).astype(float)
     col = base * warn * cut
+    table = has_aimed_terms(lamp)
+    if table:  # a photometric lamp: its table (and tilt factor) at this aim, T (P,)
+        shape = col
+        t = table_term(lamp, u, a)
+        col = shape * t
     if not grad:
         return col, {}
     dwarn = np.where(pos, c * np.power(np.where(pos, cpsi, 1.0), c - 1.0), 0.0) if c > 0 \
         else np.zeros_like(cpsi)
     spsi = np.sqrt(np.maximum(1.0 - cpsi * cpsi, 1e-300))
     out: dict[str, np.ndarray] = {}
-    for key, da in zip(("pan", "tilt"), yk.aim_derivatives(yoke, pan, tilt), strict=True):
+    das = yk.aim_derivatives(yoke, pan, tilt)
+    for key, da in zip(("pan", "tilt"), das, strict=True):
         dc = u @ da
         out[key] = base * (dwarn * dc * cut + warn * dcut * dc / spsi)
     out["cone"] = base * warn * dcut
+    if table:  # the product rule with T and its aim derivatives (twin.photometry.aiming)
+        dts = table_term_derivatives(lamp, u, a, das)
+        for key, dt in zip(("pan", "tilt"), dts, strict=True):
+            out[key] = out[key] * t + shape * dt
+        out["cone"] = out["cone"] * t
     return col, out
