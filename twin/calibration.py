@@ -36,6 +36,11 @@ quadratic loss, and their covariance is (JᵀJ)⁻¹ · max(1, χ²/ν) (ν = re
 J the weighted Jacobian at the answer (Gauss–Newton; Seber & Wild, *Nonlinear Regression*,
 §2.1). ∂E/∂g and ∂E/∂γ are analytic; ∂E/∂a by central differences of U.
 
+A photometric lamp's U is its table's light (:mod:`twin.photometry`) turned with the aim,
+so ∂E/∂a is the central difference of the table's intensity (and of an IES tilt factor)
+between the two tilted aims, which the kernel evaluates like any aim; its beam width
+for the aim's spread test is half its table's narrower 50 % angle.
+
 A parameter the readings cannot determine stays at its nominal value, with the reason:
 a lamp never lit at a measured place (gain), read at fewer than two non-zero levels below
 full (dimmer), whose measured places do not spread across its beam in both directions
@@ -131,13 +136,21 @@ class CalibrationFit:
 
 # -- which parameters the readings can determine -----------------------------------------------
 def _beam_half_width(lamp: Lamp) -> float | None:
-    """Half-angle [°] of the lamp's beam: the 50 % angle of cos^c, narrowed by a cone;
-    None for a lamp with no beam (c = 0, no cone, no doors)."""
-    c = lamp.concentration
-    w = math.degrees(math.acos(0.5 ** (1.0 / c))) if c > 0 else 90.0
+    """Half-angle [°] of the lamp's beam: the 50 % angle of cos^c (of a photometric lamp:
+    half its table's narrower beam angle, C0–C180 or C90–C270), narrowed by a cone; None
+    for a lamp with no beam (c = 0 or a table without a beam, no cone, no doors)."""
+    if lamp.photometry is not None:
+        from twin.photometry.surrogate import table_beam_field
+
+        w = 0.5 * min(b for b, _ in table_beam_field(lamp.photometry).values())
+        flat = w >= 90.0
+    else:
+        c = lamp.concentration
+        w = math.degrees(math.acos(0.5 ** (1.0 / c))) if c > 0 else 90.0
+        flat = c == 0
     if lamp.cone is not None:
         w = min(w, math.degrees(lamp.cone))
-    if c == 0 and lamp.cone is None and lamp.doors is None and lamp.flaps is None:
+    if flat and lamp.cone is None and lamp.doors is None and lamp.flaps is None:
         return None
     return w
 
