@@ -186,7 +186,10 @@ def predict_at_fidelity(scene: Scene, geometry: SetGeometry | Mesh | None = None
     elif st.rank >= 3:
         why.append("bounce: no set geometry: no interreflection")
     if st.rank < 1:
-        why.append("direct: Warn model without occlusion; ambient a constant")
+        from twin.photometry.models import models_text
+
+        why.append(f"direct: no occlusion; lamp models: {models_text(scene.lamps)}; "
+                   f"ambient a constant")
     choices["used"] = used
     if tolerance is not None:
         why.append(f"chosen: {used} (the cheapest model for a relative tolerance of "

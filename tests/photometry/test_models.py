@@ -104,3 +104,31 @@ def test_the_planner_plans_a_table_lamp(tmp_path):
     # the plan's predicted lux is the table's at that level
     full, _ = _lux(cfg)
     assert np.mean(full * level) == pytest.approx(np.mean([60.0] * 7), rel=0.3)
+
+
+def test_explain_names_each_lamps_model(tmp_path, capsys):
+    """The direct level's line says which lamps use their table, their Warn surrogate or a
+    Warn lobe (it said "Warn model" for every lamp): predict, and the renderer's line."""
+    shutil.copy(DATA / "bega-50988.ies", tmp_path / "bega.ies")
+    cos = _cos_file(tmp_path)
+    cfg = tmp_path / "rig.toml"
+    cfg.write_text(
+        '[[lamps]]\nname = "down"\nposition = [0, 0, 4]\naim = [0, 0, -1]\n'
+        'photometry = "bega.ies"\n'
+        f'[[lamps]]\nname = "soft"\nposition = [1, 0, 4]\naim = [0, 0, -1]\n'
+        f'photometry = "{cos.name}"\nphotometry_model = "warn"\n'
+        '[[lamps]]\nname = "fill"\nposition = [-1, 0, 4]\naim = [0, 0, -1]\n'
+        'intensity_cd = 900.0\nconcentration = 2.0\n'
+        '[[targets]]\nname = "t"\nposition = [0, 0, 0]\n')
+    want = "lamp models: table for 'down'; Warn surrogate for 'soft'; Warn for 'fill'"
+    assert main(["predict", str(cfg), "--explain", "--fidelity", "direct"]) == 0
+    lines = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("direct:")]
+    assert lines == [f"direct: no occlusion; {want}; ambient a constant"]
+    from twin.geometry import empty
+    from twin.render import Camera, RenderOptions, render
+
+    c = rig.load(cfg)
+    scene, _ = rig.api.lamp_models(c, c.scene, None)
+    cam = Camera("c", (0.0, -3.0, 1.0), (0.0, 0.0, 0.0), width=4, height=3)
+    res = render(scene, empty(), cam, RenderOptions(level="direct"))
+    assert f"direct: no occlusion (no shadow rays); {want}" in res.explanation

@@ -44,6 +44,26 @@ class ModelChoice:
     why: str
 
 
+def lamp_model(lamp: Lamp) -> str:
+    """The intensity model ``lamp`` is evaluated with: "table" (its measured table), "Warn
+    surrogate" (a photometric lamp given its fitted Warn lobe: photometry_model "warn", or
+    "auto" that chose it) or "Warn" (a Warn lamp of the config)."""
+    if lamp.photometry is not None:
+        return "table"
+    return "Warn surrogate" if lamp.photometry_model in ("warn", "auto") else "Warn"
+
+
+def models_text(lamps: tuple[Lamp, ...] | list[Lamp]) -> str:
+    """Which lamps use which model, for an explanation: "table for 'key', 'cyc'; Warn for
+    'fill'" (the models in the order table, Warn surrogate, Warn; "no lamps" without)."""
+    by: dict[str, list[str]] = {}
+    for lp in lamps:
+        by.setdefault(lamp_model(lp), []).append(f"'{lp.name}'")
+    parts = [f"{m} for {', '.join(by[m])}" for m in ("table", "Warn surrogate", "Warn")
+             if m in by]
+    return "; ".join(parts) if parts else "no lamps"
+
+
 def surrogate_lamp(lamp: Lamp) -> Lamp:
     """``lamp`` with its table replaced by the fitted Warn lobe (I0 scaled like the table:
     ``intensity_cd`` / table peak), the surrogate's soft cone inside any configured cone."""

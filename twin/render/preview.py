@@ -130,7 +130,10 @@ def _spans(n: int, chunk: int, threads: int) -> list[tuple[int, int]]:
 def _level_text(ctx: Context, counts: dict) -> str:
     lvl = ctx.opt.level
     if lvl == "direct":
-        return "direct: Warn model without occlusion (no shadow rays)"
+        from twin.photometry.models import models_text
+
+        return (f"direct: no occlusion (no shadow rays); lamp models: "
+                f"{models_text(ctx.scene.lamps)}")
     if lvl == "shadows":
         return f"shadows: one ray per lit pixel–lamp pair ({counts['shadow']} rays, gels per RGB)"
     return (f"{lvl}: disc lamps sampled with {ctx.opt.samples} rays per lit pixel–lamp pair, "
