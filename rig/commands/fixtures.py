@@ -4,6 +4,7 @@ For each ``*.json`` profile in DIR (and its sub-folders): its modes and their fo
 the channels the twin models (intensity, zoom, pan, tilt, colour mixing) and those it holds
 at the profile's defaults. A bad profile is one line naming file, channel or mode and key;
 the exit status is 2 when any profile is bad, after every profile has been reported.
+A photometric file (IES .ies, EULUMDAT .ldt) is read by `rig fixture FILE`.
 """
 
 from __future__ import annotations
@@ -21,17 +22,22 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     sub = p.add_subparsers(dest="action", required=True, metavar="ACTION")
     imp = sub.add_parser("import", help="check a folder of OFL profiles and say what the "
                          "twin models of each")
-    imp.add_argument("dir", metavar="DIR", help="folder of OFL fixture profiles (*.json)")
+    imp.add_argument("dir", metavar="DIR", help="folder of OFL fixture profiles (*.json); "
+                     "for a photometric file (.ies, .ldt) use `rig fixture FILE`")
     imp.add_argument("--json", action="store_true", help="one JSON object per profile")
 
 
 def run(args: argparse.Namespace) -> int:
     root = Path(args.dir)
+    photometric = "photometric files (.ies, .ldt): use `rig fixture FILE`"
     if not root.is_dir():
-        raise ConfigError("is not a folder of fixture profiles", file=str(root))
+        what = ("is a photometric file, not a folder of OFL profiles"
+                if root.suffix.lower() in (".ies", ".ldt") else
+                "is not a folder of fixture profiles")
+        raise ConfigError(f"{what}; {photometric}", file=str(root))
     files = sorted(root.rglob("*.json"))
     if not files:
-        raise ConfigError("holds no *.json fixture profile", file=str(root))
+        raise ConfigError(f"holds no *.json fixture profile; {photometric}", file=str(root))
     bad = 0
     out = []
     for f in files:
