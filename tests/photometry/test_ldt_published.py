@@ -24,7 +24,8 @@ pyldt = pytest.importorskip("pyldt")
 DATA = Path(__file__).parent / "data"
 RNG = np.random.default_rng(1515)
 # (file, Isym, lamp set flux [lm]) as the files state them (line 3, line 29)
-PUBLISHED = [("zumtobel-tecton.ldt", 4, 5540.0), ("regent-traq.ldt", 2, 4600.0)]
+PUBLISHED = [("zumtobel-tecton.ldt", 4, 5540.0), ("regent-traq.ldt", 2, 4600.0),
+             ("tulux-2336.ldt", 4, 1983.0)]
 
 
 def _theirs_cd(path: Path, c_deg: np.ndarray, g_deg: np.ndarray) -> np.ndarray:
@@ -80,6 +81,17 @@ def test_published_ldt_flux_matches_lamp_flux_times_lor(name, isym, lamp_flux):
     assert t.measured.flux_lm == pytest.approx(stated, rel=1e-12)
     assert t.flux_lm() == pytest.approx(stated, rel=0.005)
     assert _theirs_flux(path) == pytest.approx(stated, rel=0.005)
+
+
+def test_a_published_file_with_two_lamp_sets():
+    """Tulux 2336 states two lamp sets, 1983 lm and 2643 lm (LORL 100 %), each set's six
+    lines together: the second set scales the same cd/klm by its own flux."""
+    path = DATA / "tulux-2336.ldt"
+    assert pyldt.LdtReader.read(path).header.lamp_flux == [1983.0, 2643.0]
+    first, second = read_photometry(path), read_photometry(path, lamp_set=2)
+    assert second.measured.flux_lm == 2643.0
+    assert second.flux_lm() == pytest.approx(2643.0, rel=0.005)
+    assert second.peak_cd == pytest.approx(first.peak_cd * 2643.0 / 1983.0, rel=1e-12)
 
 
 def test_lamp_sets_are_laid_out_set_by_set(tmp_path):
