@@ -24,6 +24,7 @@ followed by :meth:`RegisterBus.recover` (drop stale input). Exceptions 01/02/03 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import signal
 import sys
@@ -33,6 +34,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TypeVar
 
+from rig.apply_dmx import (
+    blackout_values,
+    dmx_note,
+    lamp_slots,
+    motion_estimate,
+    recall,
+    remember,
+    waited_text,
+)
 from rig.buslock import bus_locks
 from rig.bussession import is_shared, shared_bus
 from rig.devices import open_bus, parse_url
@@ -93,6 +103,7 @@ class Options:
     progress: Any = None
     per_register: bool = False
     poll_s: float = 0.02
+    blackout: bool = False  # apply_blackout: Modbus motors stay where the nodes have them
 
 
 # -- 1. check -------------------------------------------------------------------------------
@@ -204,6 +215,39 @@ def recover_cue(patch: RigPatch, scene: Scene, options: Options | None = None
     return _execute(patch, scene, outcomes, opt, recovering=True)
 
 
+def apply_blackout(patch: RigPatch, scene: Scene, options: Options | None = None
+                   ) -> ApplyResult:
+    """Blackout: every patched lamp's intensity to 0 and nothing else changed. A DMX lamp's
+    other slots stay as last sent (:func:`rig.apply_dmx.recall`; the simulated universe's
+    frame under ``sim``; else the configured state) under its park, a parked intensity
+    included; a Modbus lamp's motors stay at the targets its node reports at identify."""
+    from rig.devices.sim import SIM_UNIVERSES
+
+    opt = dataclasses.replace(options or Options(), blackout=True)
+    outcomes: dict[str, LampOutcome] = {}
+    for name, lp in patch.lamps.items():
+        cmd = lp.device_values(scene.lamp(name))
+        if lp.kind == "dmx":
+            url = effective_url(lp, opt.backends)
+            sim = SIM_UNIVERSES.get(lp.bus) if url.startswith("sim") else None
+            frame = (bytes(sim.channels) if sim is not None and sim.frames else None) \
+                if url.startswith("sim") else recall(url)
+            cmd = blackout_values(lp, lamp_slots(lp, frame) if frame else cmd)
+        else:
+            cmd["level"] = 0  # the motors: the node's own targets, read at identify
+        outcomes[name] = _outcome(name, lp, cmd, opt)
+    if opt.dry_run:
+        result = ApplyResult(success=True, message="dry run: nothing sent", lamps=outcomes)
+        targets = {n: (lp, scene.lamp(n)) for n, lp in patch.lamps.items()}
+        result.requests = dry_run_requests(patch, targets, outcomes, opt)
+        if any(lp.kind == "modbus" for lp in patch.lamps.values()):
+            result.requests.append("blackout: each Modbus lamp's motor setpoints are the "
+                                   "targets its node reports at identify (shown: the "
+                                   "configured ones)")
+        return result
+    return _execute(patch, scene, outcomes, opt, recovering=False)
+
+
 def _rig_urls(patch: RigPatch, opt: Options) -> list[str]:
     """The effective bus of every patched lamp: what names the rig's journal."""
     return [effective_url(lp, opt.backends) for lp in patch.lamps.values()]
@@ -217,10 +261,12 @@ def _execute(patch: RigPatch, scene: Scene, outcomes: dict[str, LampOutcome], op
     buses: dict[tuple[str, str], Bus] = {}
     retry = _Retrier(patch)
     urls = [effective_url(patch.lamps[n], opt.backends) for n in outcomes]
+    estimates: dict[str, dict[str, tuple[float, bool]]] = {}
     try:
         with interrupt_on_term(), bus_locks(urls):
             devices = _open_devices(patch, scene, list(outcomes), opt, buses)
             seq = _Sequence(patch, devices, outcomes, result, retry, opt, buses)
+            seq.estimates = estimates
             seq.journal, seq.recovering = journal_path(_rig_urls(patch, opt)), recovering
             seq.run()
     except Interrupted as exc:
@@ -238,17 +284,10 @@ def _execute(patch: RigPatch, scene: Scene, outcomes: dict[str, LampOutcome], op
         result.retries = retry.count
         result.elapsed_s = time.monotonic() - t0
         result.stats = {f"{u} ({k})": b.stats for (u, k), b in buses.items()}
-        result.notes = [dmx_note(u, b) for (u, k), b in buses.items() if k == "dmx"]
+        result.notes = [dmx_note(label, b.url, b.stats.requests,
+                                 waited_text(estimates.get(label, {})))
+                        for (label, k), b in buses.items() if k == "dmx"]
     return result
-
-
-def dmx_note(url: str, bus: Bus) -> str:
-    """What a DMX bus's report vouches for: DMX has no read-back."""
-    if parse_url(url.split(" [")[0]).scheme == "sim":
-        return (f"{url}: DMX has no read-back; 'device-reported' is what the simulated "
-                "receivers got")
-    return (f"{url}: DMX has no read-back; 'device-reported' is what was sent "
-            f"({bus.stats.requests} packets), not what the fixtures did")
 
 
 def _outcome(name: str, lp: LampPatch, cmd: dict[str, int], opt: Options) -> LampOutcome:
@@ -315,6 +354,7 @@ class _Sequence:
     tries: dict[str, list[str]] = field(default_factory=dict)
     old_seq: dict[str, int] = field(default_factory=dict)
     journal: Path | None = None  # the rig's journal (rig.journal); None: keep none
+    estimates: dict[str, dict[str, tuple[float, bool]]] = field(default_factory=dict)
     recovering: bool = False  # rig apply --recover: lamps already on the cue are left alone
     already: list[str] = field(default_factory=list)
 
@@ -353,6 +393,9 @@ class _Sequence:
                 o.error = f"failed to identify: {exc}"
                 return self.abandon(name)
             if isinstance(dev, NodeLamp):
+                if self.opt.blackout:  # level 0, the motors where the node has them
+                    o.commanded = {**dev.active, "level": 0}
+                    o.commanded_twin = dev.patch.twin_values(o.commanded)
                 _check_travel(dev, o)
             o.phase = "identified"
             if self.recovering and isinstance(dev, NodeLamp) and all(
@@ -411,6 +454,26 @@ class _Sequence:
                     if dev.bus is bus:
                         self.outcomes[name].error = f"failed to send the DMX frame: {exc}"
                         self.outcomes[name].state = "unknown"
+        self.after_dmx_sent()
+
+    def after_dmx_sent(self) -> None:
+        """DMX has no read-back: each moving fixture without a simulated receiver is busy
+        for its motors' estimated travel from the frame sent last (rig.apply_dmx), and
+        this frame becomes the one sent last."""
+        labels = {id(b): label for (label, _), b in self.buses.items()}
+        for name, dev in self.devices.items():
+            o = self.outcomes[name]
+            if not isinstance(dev, DmxLamp) or dev.sim is not None or o.phase != "committed":
+                continue
+            before = recall(dev.bus.url.text)
+            t = motion_estimate(dev.patch, before, o.commanded)
+            if t > 0:
+                self.estimates.setdefault(labels[id(dev.bus)], {})[name] = (t, before is not None)
+                if self.opt.wait:
+                    dev.moving_until = time.monotonic() + t
+        for (_, kind), bus in self.buses.items():
+            if kind == "dmx" and bus.url.scheme != "sim":
+                remember(bus.url.text, bytes(bus.live))
 
     def settle(self) -> None:
         """Label each lamp whose commit failed by reading its commit sequence back."""
@@ -707,8 +770,6 @@ def reported_settings(result: ApplyResult, scene: Scene) -> dict[str, LampSettin
 def setting_from_twin(lamp: Lamp, tw: dict[str, Any]) -> LampSetting:
     """Twin-unit device values (LampPatch.twin_values: level, cone_deg, doors_deg) of one
     lamp as a LampSetting; a cone or doors the lamp does not have stay absent."""
-    import dataclasses
-
     from twin.scene import Doors
 
     cone = math.radians(tw["cone_deg"]) if "cone_deg" in tw and lamp.cone is not None \

@@ -14,10 +14,15 @@
   one R, G, B = c_i/max(c); every slot of a colour gets the same value;
 - every other slot is held at the profile's ``defaultValue``.
 
-Merging (as consoles do): the slots of a ``park`` (a lamp's channels held by the patch) and
-of two overlapping cues combine highest-takes-precedence on intensity slots and latest-
-takes-precedence on all others (:func:`merge`); a blackout zeroes intensity slots only
-(:func:`blackout`).
+A ``park`` (a lamp's slots held by the patch) is applied over every cue, intensity slots
+too: a parked slot holds its value whatever the cues do, as a console's park does (ETC Eos:
+"prohibiting manual control override, cue or submaster playback modification"). Two cues
+applied together merge before they reach here (:func:`rig.apply_cues.merge_cues`: level
+highest-takes-precedence, the rest latest-takes-precedence). A blackout zeroes intensity
+slots only, parked ones included (:func:`blackout`).
+
+The motors' ``slew`` rates (:class:`rig.fixture_motion.Slew`) give the travel time of a
+move (:meth:`FixtureMap.travel_time`).
 """
 
 from __future__ import annotations
@@ -27,6 +32,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from rig.errors import ConfigError
+from rig.fixture_motion import DEFAULT, Slew, travel_time
 from rig.ofl import EMITTERS, Profile, Slot
 from twin import yoke as yk
 from twin.scene import Lamp
@@ -37,13 +43,14 @@ TOL = 1e-9
 @dataclass(frozen=True)
 class FixtureMap:
     """One lamp's slots: ``slots`` of ``mode`` in ``profile`` (only ``part`` when given),
-    ``yoke`` of a moving light, ``park`` slot values by channel name."""
+    ``yoke`` of a moving light, ``park`` slot values by channel name, the motors' ``slew``."""
 
     profile: Profile
     mode: str
     slots: tuple[Slot, ...]
     yoke: yk.Yoke | None = None
     park: dict[str, int] = field(default_factory=dict)
+    slew: Slew = DEFAULT
 
     @property
     def first(self) -> int:
@@ -105,7 +112,7 @@ class FixtureMap:
             else:
                 deg = math.degrees(pan_tilt[0 if ch.kind == "Pan" else 1])
                 out[ch.name] = _linear(deg, ch.angles, lo, hi, "aim", limit, 1.0)
-        return merge([out, self.park], self.intensity_names())
+        return {**out, **self.park}  # a park holds its slots whatever the cue says
 
     def _pan_tilt(self, lamp: Lamp, limit: Any) -> tuple[float, float] | None:
         if self.yoke is None or not self.by_kind("Pan") or not self.by_kind("Tilt"):
@@ -122,6 +129,37 @@ class FixtureMap:
 
     def intensity_names(self) -> set[str]:
         return {s.channel.name for s in self.slots if s.channel.kind == "Intensity"}
+
+    def motor_span(self) -> dict[str, float]:
+        """The whole travel of each motor axis [°]: pan_deg, tilt_deg, cone_deg."""
+        out = {}
+        for kind, key in (("Pan", "pan_deg"), ("Tilt", "tilt_deg"), ("Zoom", "cone_deg")):
+            z = self.by_kind(kind)
+            if z and (kind == "Zoom" or self.yoke is not None):
+                a, b = z[0].channel.angles
+                out[key] = abs(b - a) / (2.0 if kind == "Zoom" else 1.0)
+        return out
+
+    def travel_time(self, start: dict[str, int] | None, end: dict[str, int]) -> float:
+        """Estimated time [s] the motors need from slot values ``start`` (None: unknown,
+        the whole travel) to ``end``, at the ``slew`` rates."""
+        a = None if start is None else self.decode(start)
+        b = {k: v for k, v in self.decode(end).items() if k in self.motor_span()}
+        return travel_time(self.slew, self.zoom_range(), a, b, self.motor_span())
+
+    def at_angles(self, values: dict[str, int], angles: dict[str, float]) -> dict[str, int]:
+        """``values`` with the Pan, Tilt and Zoom slots at ``angles`` (pan_deg, tilt_deg,
+        cone_deg [°]): the slots of where a simulated fixture's motors are."""
+        out = dict(values)
+        for s in self.slots:
+            ch, key = s.channel, {"Pan": "pan_deg", "Tilt": "tilt_deg",
+                                  "Zoom": "cone_deg"}.get(s.channel.kind)
+            if ch.modeled and key in angles:
+                lo, hi = s.range()
+                a, b = ch.angles
+                x = angles[key] * (2.0 if ch.kind == "Zoom" else 1.0)
+                out[ch.name] = lo + round(min(max((x - a) / (b - a), 0.0), 1.0) * (hi - lo))
+        return out
 
     def data(self, values: dict[str, int]) -> bytes:
         """The bytes of the lamp's span (coarse byte first; unused slots 0)."""
@@ -188,24 +226,14 @@ def _mix(color: tuple[float, float, float], emitters: set[str]) -> dict[str, flo
     return {"Red": c[0] - w, "Green": c[1] - w, "Blue": c[2] - w, "White": w}
 
 
-def merge(layers: list[dict[str, int]], intensity: set[str]) -> dict[str, int]:
-    """Slot values of ``layers`` (oldest first) merged: intensity slots highest-takes-
-    precedence, every other slot latest-takes-precedence."""
-    out: dict[str, int] = {}
-    for layer in layers:
-        for k, v in layer.items():
-            out[k] = max(out.get(k, 0), v) if k in intensity else v
-    return out
-
-
 def blackout(values: dict[str, int], intensity: set[str]) -> dict[str, int]:
     """``values`` with every intensity slot at 0 and the rest as they are."""
     return {k: 0 if k in intensity else v for k, v in values.items()}
 
 
 def fixture_map(profile: Profile, mode: str, part: str | None, yoke_keys: dict[str, Any],
-                park: dict[str, Any], lamp_aim: tuple, lamp_up: tuple, where: Any
-                ) -> FixtureMap:
+                park: dict[str, Any], lamp_aim: tuple, lamp_up: tuple, where: Any,
+                slew: Slew = DEFAULT) -> FixtureMap:
     """Build and check a lamp's FixtureMap; ``where(key, msg)`` makes the one-line error."""
     slots = profile.layout(mode)
     if part is not None:
@@ -235,7 +263,8 @@ def fixture_map(profile: Profile, mode: str, part: str | None, yoke_keys: dict[s
                             rp, rt, home.get("pan_home_deg"), home.get("tilt_home_deg"))
     elif yoke_keys:
         raise where("yoke", "the mode has no Pan and Tilt channels to move a yoke")
-    return FixtureMap(profile=profile, mode=mode, slots=tuple(slots), yoke=yoke, park=pk)
+    return FixtureMap(profile=profile, mode=mode, slots=tuple(slots), yoke=yoke, park=pk,
+                      slew=slew)
 
 
-__all__ = ["ConfigError", "FixtureMap", "blackout", "fixture_map", "merge"]
+__all__ = ["ConfigError", "FixtureMap", "Slew", "blackout", "fixture_map"]

@@ -265,7 +265,7 @@ def _parse_lamp(s: Section, names: set[str], scene_lamps: dict[str, Lamp]) -> La
         unit = s.integer("unit", lo=1, hi=247)
         doors = _step_map(s, "doors")
         cone = _step_map(s, "cone")
-        for key in ("bits", "zoom_deg", "fixture", "mode", "part", "park", "yoke"):
+        for key in ("bits", "zoom_deg", "fixture", "mode", "part", "park", "yoke", "slew"):
             if s.has(key):
                 raise s.error(key, "is a DMX key; this lamp is a Modbus node ('unit')")
         s.finish()
@@ -273,7 +273,7 @@ def _parse_lamp(s: Section, names: set[str], scene_lamps: dict[str, Lamp]) -> La
                          level_max=lmax, doors=doors, cone=cone)
     if s.has("fixture"):
         return _parse_fixture_lamp(s, name, bus, lmin, lmax, scene_lamps[name])
-    for key in ("mode", "part", "park", "yoke"):
+    for key in ("mode", "part", "park", "yoke", "slew"):
         if s.has(key):
             raise s.error(key, "needs a fixture profile ('fixture')")
     bits = s.integer("bits", 8)
@@ -299,7 +299,8 @@ def _parse_fixture_lamp(s: Section, name: str, bus: str, lmin: float, lmax: floa
                         lamp: Lamp) -> LampPatch:
     """A DMX lamp patched with an OFL profile: ``fixture`` (path, relative to the config),
     ``mode``, optional ``part`` (one channel of a multi-channel dimmer pack), ``park``
-    {channel: value} and ``yoke`` {axis, zero, pan_home_deg, tilt_home_deg}."""
+    {channel: value}, ``yoke`` {axis, zero, pan_home_deg, tilt_home_deg} and ``slew``
+    {pan_deg_s, tilt_deg_s, zoom_s} (rig.fixture_motion)."""
     from pathlib import Path
 
     from rig.dmx_fixture import fixture_map
@@ -331,7 +332,8 @@ def _parse_fixture_lamp(s: Section, name: str, bus: str, lmin: float, lmax: floa
                 if y.has(k):
                     yk[k] = y.number(k)
             y.finish()
-        fm = fixture_map(profile, mode, part, yk, park_d, lamp.aim, lamp.up, s.error)
+        fm = fixture_map(profile, mode, part, yk, park_d, lamp.aim, lamp.up, s.error,
+                         _slew(s))
     except ConfigError as exc:
         if exc.file == s.file:
             raise
@@ -433,3 +435,20 @@ def _fixture_limits(fm: FixtureMap) -> dict[str, Any]:
         d["level"] = None
     d["yoke"] = fm.yoke
     return d
+
+
+def _slew(s: Section) -> Any:
+    """The ``slew`` table of a fixture lamp: its motors' rates (rig.fixture_motion)."""
+    import dataclasses
+
+    from rig.fixture_motion import DEFAULT
+
+    t = s.table("slew", None, where=f"{s.where}: slew")
+    if t is None:
+        return DEFAULT
+    kw = {}
+    for k in ("pan_deg_s", "tilt_deg_s", "zoom_s"):
+        if t.has(k):
+            kw[k] = t.number(k, lo=1e-3, hi=1e6)
+    t.finish()
+    return dataclasses.replace(DEFAULT, **kw)

@@ -2,11 +2,15 @@
 
 Limits are checked before anything is sent; `--dry-run` prints the exact requests instead.
 `--backend URL` replaces the patch's buses of that kind (repeatable; `sim` replaces all).
+Several settings files are fired in order and merged as a console does: a lamp's level is
+the highest any of them sets (HTP), every other field the last one's that sets it (LTP).
+`--blackout` takes every lamp's intensity to 0 and leaves everything else as it is.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 from typing import Any
@@ -14,11 +18,13 @@ from typing import Any
 from rig.apply import (
     ApplyResult,
     Options,
+    apply_blackout,
     apply_settings,
     describe_twin,
     progress_stream,
     recover_cue,
 )
+from rig.apply_cues import merge_cues
 from rig.calibration import add_calibration_argument, calibrated
 from rig.config import load_config
 from rig.errors import ApplyError, ConfigError
@@ -30,12 +36,18 @@ from twin.scene import LampSetting, Scene
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("settings", nargs="?",
-                   help="settings JSON (level, cone_deg, flaps, doors_deg per lamp)")
+    p.add_argument("settings", nargs="*",
+                   help="settings JSON (level, cone_deg, flaps, doors_deg, aim per lamp); "
+                        "several: fired in this order and merged, level highest-takes-"
+                        "precedence, the rest latest-takes-precedence")
     p.add_argument("--config", required=True, help="rig config (TOML) with a [rig] patch")
     p.add_argument("--recover", action="store_true",
                    help="instead of a settings file: roll every lamp that an unfinished "
                         "apply left behind forward to that apply's cue")
+    p.add_argument("--blackout", action="store_true",
+                   help="instead of a settings file: every patched lamp's intensity to 0; "
+                        "DMX slots other than intensity stay as last sent (and parked), "
+                        "Modbus motors where the nodes have them")
     add_common(p)
     add_calibration_argument(p)
 
@@ -94,10 +106,13 @@ def print_result(res: ApplyResult, as_json: bool) -> None:
 def apply_and_report_interrupt(patch: RigPatch, scene: Scene,
                                settings: dict[str, LampSetting] | None, opt: Options,
                                as_json: bool = False) -> ApplyResult:
-    """apply_settings (``settings`` None: recover_cue); on Ctrl-C or SIGTERM, print what
+    """apply_settings (``settings`` None: recover_cue, or apply_blackout with
+    ``opt.blackout``); on Ctrl-C or SIGTERM, print what
     each lamp holds (the table, or the JSON object) and say on stderr what state the rig
     is in, then re-raise."""
     try:
+        if settings is None and opt.blackout:
+            return apply_blackout(patch, scene, opt)
         if settings is None:
             return recover_cue(patch, scene, opt)
         return apply_settings(patch, scene, settings, opt)
@@ -113,18 +128,20 @@ def apply_and_report_interrupt(patch: RigPatch, scene: Scene,
 
 
 def run(args: argparse.Namespace) -> int:
-    if bool(args.settings) == args.recover or args.recover and args.dry_run:
-        raise ConfigError("give a settings file, or --recover (without --dry-run)",
-                          where="rig apply")
+    if (bool(args.settings) + args.recover + args.blackout != 1
+            or args.recover and args.dry_run):
+        raise ConfigError("give settings files, or --recover (without --dry-run), or "
+                          "--blackout", where="rig apply")
     with held() as hits:  # reading (and importing) is cut short only where it is safe
         cfg = calibrated(load_config(args.config), args.calibration)
         patch = rig_patch(cfg)
-        settings = None if args.recover else load_settings(args.settings, cfg.scene)
+        settings = None if not args.settings else merge_cues(
+            [load_settings(f, cfg.scene) for f in args.settings])
     if hits:
         raise ConfigError("interrupted while reading the config; nothing was sent",
                           where="rig apply")
-    res = apply_and_report_interrupt(patch, cfg.scene, settings, options(args),
-                                     as_json=args.json)
+    opt = dataclasses.replace(options(args), blackout=args.blackout)
+    res = apply_and_report_interrupt(patch, cfg.scene, settings, opt, as_json=args.json)
     print_result(res, args.json)
     if not res.success:
         raise ApplyError(res.message, result=res)

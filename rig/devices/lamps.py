@@ -7,6 +7,7 @@ Every method is one or two idempotent requests, so the caller may retry any of t
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 from rig.devices.base import DmxBus, RegisterBus
@@ -106,7 +107,10 @@ class NodeLamp:
 
 
 class DmxLamp:
-    """A DMX dimmer at channel ``patch.dmx``: level (and zoom) channels, 8 or 16 bit."""
+    """A DMX dimmer at channel ``patch.dmx``: level (and zoom) channels, 8 or 16 bit, or a
+    fixture lamp (rig.dmx_fixture). DMX has no read-back: a moving fixture is "busy" while
+    its simulated receiver's motors move (``sim``, :class:`rig.fixture_motion.SimFixture`)
+    or, on a real bus, until ``moving_until`` (the travel time estimated at commit)."""
 
     def __init__(self, patch: LampPatch, bus: DmxBus) -> None:
         self.patch, self.bus, self.name = patch, bus, patch.lamp
@@ -114,6 +118,9 @@ class DmxLamp:
         self.commit_seq = 0
         self.faults: tuple[str, ...] = ()
         self._values: dict[str, int] = {}
+        attach = getattr(bus, "attach", None)
+        self.sim = attach(patch) if attach is not None and patch.fixture is not None else None
+        self.moving_until = 0.0  # [s, time.monotonic()] estimated end of motion
 
     def identify(self) -> None:
         """DMX is one-way: nothing to ask."""
@@ -142,12 +149,17 @@ class DmxLamp:
         self.commit_seq = seq
 
     def poll(self) -> Poll:
-        """The values being sent (DMX has no read-back)."""
+        """The values being sent (DMX has no read-back); a simulated fixture's motor slots
+        where its motors are."""
         raw = self.bus.sent(self.start, self.count)
         if self.patch.fixture is not None:
-            values = self.patch.fixture.values(raw)
-            return Poll(values=values, targets=dict(values), commit_seq=self.commit_seq,
-                        busy=False)
+            sent = self.patch.fixture.values(raw)
+            if self.sim is not None:
+                busy = self.sim.moving
+                return Poll(values=self.patch.fixture.at_angles(sent, self.sim.reached()),
+                            targets=sent, commit_seq=self.commit_seq, busy=busy)
+            return Poll(values=sent, targets=dict(sent), commit_seq=self.commit_seq,
+                        busy=time.monotonic() < self.moving_until)
         w = self.patch.width
         vals = [int.from_bytes(raw[i:i + w], "big") for i in range(0, len(raw), w)]
         values = dict(zip(("level", "zoom"), vals, strict=False))

@@ -20,11 +20,14 @@ from rig.sim.node import LampNode, ModbusException
 
 class SimUniverse:
     """What the simulated DMX receivers on one line got: the last frame's ``channels``
-    (512 values) and the number of ``frames`` sent to them (traffic, for tests)."""
+    (512 values), the number of ``frames`` sent to them (traffic, for tests), and the
+    simulated ``fixtures`` (lamp → :class:`rig.fixture_motion.SimFixture`) whose motors
+    follow those frames at their slew rates."""
 
     def __init__(self) -> None:
         self.channels = bytearray(512)
         self.frames = 0
+        self.fixtures: dict[str, Any] = {}
 
 
 #: line → {unit: node}; line → DMX universe (the simulated receivers' view)
@@ -97,16 +100,36 @@ class SimModbusBus(RegisterBus):
 
 
 class SimDmxBus(DmxBus):
-    """A DMX universe received by simulated dimmers (they follow each frame at once)."""
+    """A DMX universe received by simulated dimmers (they follow each frame at once) and
+    simulated fixtures (their motors move at the patch's slew rates, ``speed`` ×)."""
 
     def __init__(self, url: BusUrl, line: str | None = None) -> None:
         super().__init__(url)
         self.line = line or url.text
+        self.speed = float(url.options.get("speed", 1.0))
         self.received = SIM_UNIVERSES.setdefault(self.line, SimUniverse())
+
+    def attach(self, patch: Any) -> Any:
+        """The simulated fixture of a patched fixture lamp on this universe (created at
+        the universe's present state, or at the staged one before any frame: power-on)."""
+        from rig.fixture_motion import SimFixture
+
+        fx = self.received.fixtures.get(patch.lamp)
+        if fx is None:
+            fx = SimFixture(patch, speed=self.speed)
+            fx.place(bytes(self.received.channels if self.received.frames else self.live))
+            self.received.fixtures[patch.lamp] = fx
+        return fx
+
+    def fixture(self, lamp: str) -> Any:
+        """The simulated fixture of ``lamp``, or None."""
+        return self.received.fixtures.get(lamp)
 
     def flush(self) -> None:
         self.received.channels[:] = self.live
         self.received.frames += 1
+        for fx in self.received.fixtures.values():
+            fx.receive(bytes(self.live))
         self.stats.requests += 1
         self.stats.bytes_out += 518
 

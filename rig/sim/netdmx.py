@@ -7,8 +7,9 @@ Stream_Terminated packet drops its source) or ArtDmx (held until the next ArtSyn
 ArtSync has been seen; ArtPoll answered with an ArtPollReply listing the patched
 Port-Addresses), and feeds the simulated fixtures patched on those universes.
 
-A :class:`SimFixture` has dynamics: pan and tilt slew at ``PAN_DEG_S`` / ``TILT_DEG_S``,
-zoom travels its full range in ``ZOOM_S``; intensity and colour follow at once. What it
+A :class:`rig.fixture_motion.SimFixture` has dynamics (the same as the in-process ``sim``
+universes'): pan and tilt slew and the zoom travels at the patch's ``slew`` rates (default
+180°/s, 120°/s, 1.5 s for the whole zoom); intensity and colour follow at once. What it
 received and where its motors are is reported (``report()``; `rig sim` prints a ``RECV``
 line per change of a universe).
 """
@@ -17,68 +18,14 @@ from __future__ import annotations
 
 import socket
 import threading
-import time
 from dataclasses import dataclass, field
 from typing import Any
 
 from rig.devices import artnet, e131
+from rig.fixture_motion import SimFixture
 from rig.patch import LampPatch
 
-PAN_DEG_S = 180.0  # [°/s]
-TILT_DEG_S = 120.0  # [°/s]
-ZOOM_S = 1.5  # [s] for the full zoom range
-
-
-@dataclass
-class SimFixture:
-    """One patched fixture lamp fed from a universe, with motor dynamics (``speed`` ×)."""
-
-    patch: LampPatch
-    speed: float = 1.0
-    target: dict[str, Any] = field(default_factory=dict)
-    now: dict[str, float] = field(default_factory=dict)
-    t_last: float = field(default_factory=time.monotonic)
-
-    def receive(self, universe: bytes) -> None:
-        fm = self.patch.fixture
-        first = self.patch.first_channel - 1
-        tw = fm.decode(fm.values(universe[first:first + fm.span]))
-        self.advance()
-        self.target = tw
-        for k in ("pan_deg", "tilt_deg", "cone_deg"):
-            if k in tw:
-                self.now.setdefault(k, tw[k])
-
-    def advance(self) -> None:
-        """Move the motors towards their targets for the time since the last call."""
-        t = time.monotonic()
-        dt, self.t_last = (t - self.t_last) * self.speed, t
-        zr = self.patch.fixture.zoom_range()
-        rates = {"pan_deg": PAN_DEG_S, "tilt_deg": TILT_DEG_S,
-                 "cone_deg": (zr[1] - zr[0]) / ZOOM_S if zr else 0.0}
-        for k, rate in rates.items():
-            if k in self.target and k in self.now:
-                d = self.target[k] - self.now[k]
-                step = rate * dt
-                self.now[k] = self.target[k] if abs(d) <= step else self.now[k] + step * (
-                    1 if d > 0 else -1)
-
-    @property
-    def moving(self) -> bool:
-        self.advance()
-        return any(abs(self.now[k] - self.target[k]) > 1e-9 for k in self.now)
-
-    def report(self) -> str:
-        self.advance()
-        t = self.target
-        parts = [f"level {t['level']:.4f}"] if "level" in t else []
-        for k, name in (("cone_deg", "cone"), ("pan_deg", "pan"), ("tilt_deg", "tilt")):
-            if k in t:
-                parts.append(f"{name} {self.now[k]:.2f}°" + (
-                    f" (→ {t[k]:.2f}°)" if abs(self.now[k] - t[k]) > 1e-9 else ""))
-        if "color" in t:
-            parts.append("color " + "/".join(f"{c:.3f}" for c in t["color"]))
-        return f"{self.patch.lamp}: " + ", ".join(parts)
+__all__ = ["NetDmxReceiver", "SimFixture", "Universe", "receivers_for"]
 
 
 @dataclass

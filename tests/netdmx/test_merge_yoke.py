@@ -1,4 +1,4 @@
-"""HTP/LTP merging, blackout, and the yoke's pan/tilt ↔ aim, against hand-derived values."""
+"""HTP/LTP merging of cues, blackout, and the yoke's pan/tilt ↔ aim, against hand-derived values."""
 
 from __future__ import annotations
 
@@ -7,17 +7,28 @@ import math
 import numpy as np
 import pytest
 
-from rig.dmx_fixture import blackout, merge
+from rig.apply_cues import merge_cues
+from rig.dmx_fixture import blackout
 from twin import yoke as yk
+from twin.scene import Doors, LampSetting
 
 
-def test_htp_on_intensity_ltp_on_the_rest():
-    cue1 = {"Dimmer": 200, "Pan": 1000, "Zoom": 10}
-    cue2 = {"Dimmer": 120, "Pan": 3000}
-    park = {"Dimmer": 150, "Zoom": 99}
-    got = merge([cue1, cue2, park], {"Dimmer"})
-    assert got == {"Dimmer": 200, "Pan": 3000, "Zoom": 99}
-    assert merge([cue2, cue1], {"Dimmer"}) == {"Dimmer": 200, "Pan": 1000, "Zoom": 10}
+def test_htp_on_level_ltp_on_the_rest():
+    d1, d2 = Doors(x_min=0.1), Doors(x_min=0.2)
+    a = {"key": LampSetting(level=0.8, cone=0.3, aim=(0.0, 0.0, -1.0)),
+         "fill": LampSetting(level=0.2)}
+    b = {"key": LampSetting(level=0.5, cone=0.2, doors=d1), "fill": LampSetting(doors=d2)}
+    got = merge_cues([a, b])
+    # key: level max(0.8, 0.5); cone the later cue's; aim only in A; doors only in B
+    assert got["key"] == LampSetting(level=0.8, cone=0.2, aim=(0.0, 0.0, -1.0), doors=d1)
+    assert got["fill"] == LampSetting(level=0.2, doors=d2)
+    back = merge_cues([b, a])  # the other firing order: LTP flips, HTP does not
+    assert back["key"] == LampSetting(level=0.8, cone=0.3, aim=(0.0, 0.0, -1.0), doors=d1)
+    assert merge_cues([a]) == a and merge_cues([]) == {}
+
+
+def test_blackout_zeroes_intensity_slots_only():
+    got = {"Dimmer": 200, "Pan": 3000, "Zoom": 99}
     assert blackout(got, {"Dimmer"}) == {"Dimmer": 0, "Pan": 3000, "Zoom": 99}
 
 
