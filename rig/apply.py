@@ -330,8 +330,7 @@ def _seed_universe(patch: RigPatch, scene: Scene, opt: Options, key: tuple[str, 
     universe starts from its configured state, so lamps outside the cue keep it."""
     for name, lp in patch.lamps.items():
         if lp.kind == "dmx" and _bus_key(lp, opt) == key:
-            dev = DmxLamp(lp, bus)
-            data = dev.channel_bytes(lp.device_values(scene.lamp(name)))
+            data = DmxLamp.channel_bytes(_FakeDmx(lp), lp.device_values(scene.lamp(name)))
             bus.stage(lp.first_channel, data)
             bus.commit(lp.first_channel, len(data))
 
