@@ -88,3 +88,32 @@ def test_two_targets_one_lamp_with_zoom_get_the_smallest_covering_cone():
     cone = math.degrees(res.settings["wash"].cone)
     assert 20.0 <= cone <= 20.0 + 0.5 + 1e-6, cone
     assert res.prediction.lux == pytest.approx([e, e], rel=1e-9)
+
+
+def test_two_targets_one_moving_light_aim_free_bisects_with_the_smallest_cone():
+    """Aim and zoom both free. Seen from the lamp the targets lie β ∓ α = 13° and 37° off
+    its (straight down) start aim, in one plane, at 2 m and 3.5 m, each facing the lamp.
+    Wishes I0 cos^c α / r² (c = 10): each target must be exactly α off the aim, and the one
+    direction α from both is their bisector, β = 25° off vertical (pan 225°, tilt 175°).
+    The smallest cone covering both is then α = 12° (hard); the search's edge (plan_soft
+    w = 0.5°, smoothstep from ψ = δ − w to δ) needs δ = α + w to give them full light, so
+    the planned cone is 12.5°. The centroid start of the search is 3.3° off the bisector:
+    the planner moves it there."""
+    beta, alpha, c, w = R(25.0), R(12.0), 10.0, R(0.5)
+    pos = np.array((0.0, 0.0, 3.0))
+    targets, wishes = [], []
+    for name, g, r in (("a", beta - alpha, 2.0), ("b", beta + alpha, 3.5)):
+        d = np.array((math.sin(g), 0.0, -math.cos(g)))
+        targets.append(Target(name, tuple(pos + r * d), normal=tuple(-d)))
+        wishes.append(LuxWish(name, 9000.0 * math.cos(alpha) ** c / r ** 2))
+    lamp = _lamp(position=tuple(pos), cone=R(5.0), level=1.0, concentration=c)
+    br = Brief(wishes=tuple(wishes), least_motion=1e-4, plan_soft=w,
+               lamps=(LampFreedom("wash", level=None, cone=(R(5.0), R(40.0)), aim=YOKE),))
+    res = plan(Scene((lamp,), tuple(targets)), br)
+    aim = np.asarray(res.settings["wash"].aim)
+    bisector = np.array((math.sin(beta), 0.0, -math.cos(beta)))
+    assert math.degrees(math.acos(min(1.0, float(aim @ bisector)))) < 0.01
+    pan, tilt = yk.angles(YOKE, tuple(aim))
+    assert (math.degrees(pan), math.degrees(tilt)) == pytest.approx((225.0, 175.0), abs=0.01)
+    assert math.degrees(res.settings["wash"].cone) == pytest.approx(12.5, abs=0.01)
+    assert res.prediction.lux == pytest.approx([x.lux for x in wishes], rel=1e-3)

@@ -87,3 +87,15 @@ def aimed_column(lamp: Lamp, base: np.ndarray, u: np.ndarray, yoke: yk.Yoke, pan
             out[key] = out[key] * t + shape * dt
         out["cone"] = out["cone"] * t
     return col, out
+
+
+def aim_start(lamp: Lamp, yoke: yk.Yoke, points: np.ndarray) -> tuple[float, float] | None:
+    """Yoke angles (pan, tilt) [rad] that aim ``lamp`` at the centroid of the probe
+    ``points`` (P, 3) [m]: a start of the search from which the probes are lit (a moving
+    light aimed away from every probe has no gradient to follow); None when the centroid
+    is at the lamp or out of the yoke's reach."""
+    d = np.mean(np.asarray(points, float), axis=0) - np.asarray(lamp.position, float)
+    n = float(np.linalg.norm(d))
+    if not n > 0:
+        return None
+    return yk.angles(yoke, d / n)

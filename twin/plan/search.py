@@ -40,7 +40,7 @@ from twin import yoke as yk
 from twin.blas import one_blas_thread
 from twin.fidelity import LEVELS, SetGeometry, predict_at_fidelity
 from twin.geometry import Mesh, empty
-from twin.plan.aim import aimed_column, iso_view
+from twin.plan.aim import aim_start, aimed_column, iso_view
 from twin.plan.brief import DOOR_FIELDS, FLAP_FIELDS, Brief
 from twin.plan.matrix import (
     Probes,
@@ -282,6 +282,8 @@ class Problem:
         lo = np.array([k.lo for k in self.knobs])
         hi = np.array([k.hi for k in self.knobs])
         cands = [self.theta0, np.array([k.open_end for k in self.knobs]), 0.5 * (lo + hi)]
+        if self.aiming:  # moving lights aimed at their probes, cones open
+            cands.insert(1, self._aimed_start())
         for frac in (0.25, 0.75, 0.125, 0.875):
             cands.append(lo + frac * (hi - lo))
         out: list[np.ndarray] = []
@@ -289,6 +291,16 @@ class Problem:
             if not any(np.allclose(c, o) for o in out):
                 out.append(c)
         return out[: max(1, self.brief.starts)]
+
+    def _aimed_start(self) -> np.ndarray:
+        """Every knob at its open end, each moving light aimed at the probes' centroid."""
+        th = np.array([k.open_end for k in self.knobs])
+        for i in self.aiming:
+            ks = {self.knobs[k].field: k for k in self.by_lamp[i]}
+            pt = aim_start(self.scene.lamps[i], self.knobs[ks["pan"]].yoke, self.probes.points)
+            if pt is not None:
+                th[ks["pan"]], th[ks["tilt"]] = pt
+        return th
 
     def search(self, warm: bool = False) -> tuple[list[np.ndarray], int]:
         """The refined θ candidates, best search objective first, and the total number of
