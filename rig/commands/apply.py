@@ -130,7 +130,7 @@ def apply_and_report_interrupt(patch: RigPatch, scene: Scene,
 def run(args: argparse.Namespace) -> int:
     if (bool(args.settings) + args.recover + args.blackout != 1
             or args.recover and args.dry_run):
-        raise ConfigError("give settings files, or --recover (without --dry-run), or "
+        raise ConfigError("give a settings file, or --recover (without --dry-run), or "
                           "--blackout", where="rig apply")
     with held() as hits:  # reading (and importing) is cut short only where it is safe
         cfg = calibrated(load_config(args.config), args.calibration)

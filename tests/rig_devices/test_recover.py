@@ -110,4 +110,4 @@ def test_recover_or_a_settings_file(argv, capsys):
     assert main(argv) == 2
     err = capsys.readouterr().err.strip()
     assert err == "rig: error: rig apply: give a settings file, or --recover (without " \
-                  "--dry-run)"
+                  "--dry-run), or --blackout"
