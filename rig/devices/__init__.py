@@ -38,14 +38,14 @@ OPTIONS: dict[str, dict[str, type]] = {
     "dmx": {"refresh": float},
     "sim": {"speed": float},
     "sacn": {"universe": int, "priority": int, "preview": int, "name": str, "rate": float,
-             "keepalive": float},
+             "keepalive": float, "discovery": float, "iface": str, "ttl": int},
     "artnet": {"universe": int, "sync": int, "rate": float, "keepalive": float},
 }
 #: integer options of the network DMX buses, with their ranges (0 allowed where it means
 #: something: Art-Net Port-Address 0, sACN priority 0, switches off)
 RANGES: dict[str, dict[str, tuple[float, float]]] = {
     "sacn": {"universe": (1, 63999), "priority": (0, 200), "preview": (0, 1),
-             "rate": (0, 44), "keepalive": (0, 60)},
+             "rate": (0, 44), "keepalive": (0, 60), "discovery": (0, 3600), "ttl": (0, 255)},
     "artnet": {"universe": (0, 32767), "sync": (0, 1), "rate": (0, 44), "keepalive": (0, 60)},
 }
 

@@ -30,6 +30,27 @@ offset      size  field
 ==========  ====  =============================================================
 
 Multicast address of universe u: 239.255.(u >> 8).(u & 0xff); UDP port 5568.
+
+A universe discovery packet (§4.3, §8; sent every 10 s by a source that sends any
+universe, to universe 64214's group 239.255.250.214):
+
+==========  ====  =============================================================
+offset      size  field
+==========  ====  =============================================================
+0           38    root layer as above, vector VECTOR_ROOT_E131_EXTENDED = 0x00000008
+38          2     flags and length (framing layer, from offset 38)
+40          4     vector VECTOR_E131_EXTENDED_DISCOVERY = 0x00000002
+44          64    source name
+108         4     reserved 0
+112         2     flags and length (universe discovery layer, from offset 112)
+114         4     vector VECTOR_UNIVERSE_DISCOVERY_UNIVERSE_LIST = 0x00000001
+118         1     page
+119         1     last page
+120         2·n   the universes this source sends on, sorted, at most 512 per page
+==========  ====  =============================================================
+
+Synchronization (§6.2.4, §6.3) is not used: every data packet has sync address 0, and a
+receiver acts on each universe as it arrives.
 """
 
 from __future__ import annotations
@@ -38,6 +59,9 @@ import uuid
 from dataclasses import dataclass
 
 PORT = 5568
+DISCOVERY_UNIVERSE = 64214
+DISCOVERY_INTERVAL_S = 10.0  # E131_UNIVERSE_DISCOVERY_INTERVAL
+VECTOR_ROOT_EXTENDED, VECTOR_EXTENDED_DISCOVERY, VECTOR_DISCOVERY_LIST = 8, 2, 1
 ACN_ID = b"ASC-E1.17\x00\x00\x00"
 VECTOR_ROOT_DATA, VECTOR_FRAMING_DATA, VECTOR_DMP_SET = 4, 2, 2
 OPT_PREVIEW, OPT_TERMINATED, OPT_FORCE_SYNC = 0x80, 0x40, 0x20
@@ -117,3 +141,19 @@ def parse_data_packet(data: bytes) -> DataPacket | None:
                       terminated=bool(data[112] & OPT_TERMINATED),
                       universe=int.from_bytes(data[113:115], "big"), start_code=data[125],
                       slots=bytes(data[126:125 + count]))
+
+
+def discovery_packets(cid: bytes, source_name: str, universes: list[int]) -> list[bytes]:
+    """The universe discovery packets (one page per 512 universes) listing ``universes``."""
+    unis = sorted(set(universes))
+    pages = [unis[i:i + 512] for i in range(0, len(unis), 512)] or [[]]
+    name = source_name.encode("utf-8")[:63].ljust(64, b"\x00")
+    out = []
+    for page, chunk in enumerate(pages):
+        udl = (_fl(8 + 2 * len(chunk)) + VECTOR_DISCOVERY_LIST.to_bytes(4, "big")
+               + bytes([page, len(pages) - 1]) + b"".join(u.to_bytes(2, "big") for u in chunk))
+        framing = _fl(74 + len(udl)) + VECTOR_EXTENDED_DISCOVERY.to_bytes(4, "big") + name \
+            + bytes(4)
+        root = _fl(22 + len(framing) + len(udl)) + VECTOR_ROOT_EXTENDED.to_bytes(4, "big") + cid
+        out.append((0x0010).to_bytes(2, "big") + b"\x00\x00" + ACN_ID + root + framing + udl)
+    return out

@@ -3,6 +3,7 @@
     sacn:127.0.0.1?universe=1&priority=100     unicast to a node (port 5568)
     sacn:multicast?universe=1                  multicast to 239.255.0.1
     sacn:127.0.0.1:5569?universe=7&preview=1   another port; preview (blind) data
+    sacn:multicast?universe=1&iface=10.0.0.5    multicast out of that interface (ttl=8)
     artnet:127.0.0.1?universe=0                ArtDmx to a node, Port-Address 0 (port 6454)
     artnet:127.0.0.1?universe=0&sync=1         ... followed by an ArtSync on each change
 
@@ -14,6 +15,10 @@ source name (``name``, default "lamprig") and a CID derived from the host and th
 the CID is the same in every run and a receiver sees one source (E1.31 §5.6); the sequence
 number counts per universe; closing the bus sends three packets with the Stream_Terminated
 option (§6.2.6) so receivers release the universe at once instead of after the time-out.
+Every ``discovery`` seconds (default 10, E1.31 §8; 0 turns it off) a source sends universe
+discovery packets listing every universe it is sending in this process: to 239.255.250.214
+(universe 64214) when multicasting, else to the unicast destination. sACN synchronization
+is not used (sync address 0): each universe acts as it arrives.
 
 Why our own framing and not a library. ``sacn`` (1.11) sends from its own thread at a fixed
 fps with a random CID unless given one, has no preview-data switch for its senders and no
@@ -42,6 +47,10 @@ from rig.devices.base import DmxBus
 from rig.errors import BusError
 
 MAX_RATE = 44.0
+#: sACN sources of this process: CID → {bus id: universe}; when each last sent discovery
+_SOURCES: dict[bytes, dict[int, int]] = {}
+_LAST_DISCOVERY: dict[tuple[bytes, tuple[str, int]], float] = {}
+_SOURCES_LOCK = threading.Lock()
 
 
 def split_target(url: BusUrl, default_port: int) -> tuple[str, int]:
@@ -122,12 +131,17 @@ class NetDmxBus(DmxBus):
                 continue  # nothing committed yet: the first frame is the cue's
             try:
                 self._send()
+                self.periodic()
             except BusError:
                 pass
+
+    def periodic(self) -> None:
+        """Packets other than the universe's that a source sends now and then."""
 
     def flush(self) -> None:
         """Send the live universe now (and go on refreshing it)."""
         self._send()
+        self.periodic()
 
     def close(self) -> None:
         if self._stop.is_set():
@@ -157,12 +171,50 @@ class SacnBus(NetDmxBus):
         self.preview = bool(url.options.get("preview", 0))
         self.source_name = str(url.options.get("name", "lamprig"))
         self.cid = e131.stable_cid(self.source_name, socket.gethostname())
+        self.iface = str(url.options.get("iface", ""))
+        self.ttl = int(url.options.get("ttl", 8))
+        self.discovery_s = float(url.options.get("discovery", e131.DISCOVERY_INTERVAL_S))
         super().__init__(url)
+        self.discovery_dest = self.dest
         if self.host == "multicast":
             self.dest = (e131.multicast_group(self.universe), self.port)
+            self.discovery_dest = (e131.multicast_group(e131.DISCOVERY_UNIVERSE), self.port)
+        with _SOURCES_LOCK:  # listed from the first discovery on (opened to be sent)
+            _SOURCES.setdefault(self.cid, {})[id(self)] = self.universe
 
     def setup_socket(self) -> None:
-        self.sock.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_TTL, 8)
+        self.sock.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_TTL, self.ttl)
+        self.sock.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_LOOP, 1)
+        if self.iface:
+            self.sock.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_IF,
+                                 socket.inet_aton(self.iface))
+
+    def periodic(self) -> None:
+        """Universe discovery (E1.31 §8): every ``discovery_s`` per source, listing every
+        universe the source is sending in this process."""
+        if self.discovery_s <= 0:
+            return
+        with _SOURCES_LOCK:
+            now = time.monotonic()
+            last = _LAST_DISCOVERY.get((self.cid, self.discovery_dest))
+            if last is not None and now - last < self.discovery_s:
+                return
+            _LAST_DISCOVERY[(self.cid, self.discovery_dest)] = now
+            unis = list(_SOURCES.get(self.cid, {}).values())
+        frames = e131.discovery_packets(self.cid, self.source_name, unis)
+        try:
+            for f in frames:
+                self.sock.sendto(f, self.discovery_dest)
+        except OSError:
+            self.stats.failures += 1
+            return
+        self.stats.requests += len(frames)
+        self.stats.bytes_out += sum(map(len, frames))
+
+    def close(self) -> None:
+        super().close()
+        with _SOURCES_LOCK:
+            _SOURCES.get(self.cid, {}).pop(id(self), None)
 
     def frames(self, data: bytes, terminated: bool = False) -> list[bytes]:
         pkt = e131.data_packet(self.cid, self.source_name, self.universe, self.sequence,

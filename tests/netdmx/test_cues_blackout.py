@@ -24,7 +24,7 @@ import pytest
 
 from rig.cli import main
 from tests.netdmx.conftest import write_config
-from tests.netdmx.test_outputs import _capture, _drain
+from tests.netdmx.test_outputs import _capture, _drain, sacn_data
 
 sacn = pytest.importorskip("sacn")
 
@@ -54,7 +54,7 @@ def _cue(tmp_path, name, lamps):
 def _rig(args, rx):
     """rig apply ARGS; the first data packet sent, as the sacn library decodes it."""
     assert main(["apply", *args]) == 0
-    pkts = [sacn.DataPacket.make_data_packet(p) for p in _drain(rx)]
+    pkts = [sacn.DataPacket.make_data_packet(p) for p in sacn_data(_drain(rx))]
     assert pkts and pkts[0].universe == 9 and not pkts[0].option_StreamTerminated
     return list(pkts[0].dmxData[:20]), len(pkts)
 

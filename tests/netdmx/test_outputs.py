@@ -63,6 +63,11 @@ def _drain(s: socket.socket, quiet: float = 0.3) -> list[bytes]:
         s.settimeout(quiet)
 
 
+def sacn_data(packets: list[bytes]) -> list[bytes]:
+    """The E1.31 data packets (root vector 4) among ``packets`` (not universe discovery)."""
+    return [p for p in packets if p[18:22] == b"\x00\x00\x00\x04"]
+
+
 def test_sacn_packets_decoded_by_the_sacn_library(tmp_path, ports):
     sp, ap = ports
     rx = _capture(sp)
@@ -71,9 +76,9 @@ def test_sacn_packets_decoded_by_the_sacn_library(tmp_path, ports):
                                        f"artnet:127.0.0.1:{ap}?universe=0"))
         res = _apply(cfg)
         assert res.success, res.message
-        first = _drain(rx)
+        first = sacn_data(_drain(rx))
         res2 = _apply(cfg)  # a second run: the same CID
-        second = _drain(rx)
+        second = sacn_data(_drain(rx))
     finally:
         rx.close()
     pkts = [sacn.DataPacket.make_data_packet(p) for p in first]
