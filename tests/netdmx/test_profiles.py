@@ -87,3 +87,61 @@ def test_patch_errors_name_file_lamp_and_key(tmp_path):
         with pytest.raises(ConfigError, match=match) as ei:
             load_config(path)
         assert str(path) in str(ei.value)
+
+
+def _rgbalu(tmp_path):
+    """An RGB + Amber + Lime + UV par (OFL ColorIntensity colour names, 8-bit)."""
+    chans = {"Dimmer": {"capability": {"type": "Intensity"}}}
+    for c, default in (("Red", 0), ("Green", 0), ("Blue", 0), ("Amber", 0), ("Lime", "10%"),
+                       ("UV", 0)):
+        chans[c] = {"defaultValue": default,
+                    "capability": {"type": "ColorIntensity", "color": c}}
+    prof = {"name": "RGBALU Par", "categories": ["Color Changer"],
+            "meta": {"authors": ["test"], "createDate": "2026-12-21",
+                     "lastModifyDate": "2026-12-21"},
+            "availableChannels": chans,
+            "modes": [{"name": "7ch", "channels": list(chans)}]}
+    (tmp_path / "par.json").write_text(json.dumps(prof))
+    return tmp_path / "par.json"
+
+
+def test_amber_lime_uv_are_held_at_defaults_and_listed(tmp_path, capsys):
+    """The twin mixes Red, Green, Blue (and White) only: OFL names an emitter's colour but
+    not its spectrum, so an amber or lime LED's share of the twin's RGB is unknown (and UV
+    lies outside V(λ)). They are held at the profile's defaults, said so by `rig fixtures
+    import` and listed in `rig apply --dry-run`. By hand: colour (1, 0.5, 0.25) without a
+    White emitter → R 255, G 127.5 → 128, B 63.75 → 64; level 0.5 → 128; Amber 0, Lime
+    10% of 255 = 25.5 → 26 (OFL's percent default), UV 0."""
+    from rig.cli import main
+    from rig.config import load_config
+
+    par = _rgbalu(tmp_path)
+    assert main(["fixtures", "import", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    for c in ("Amber", "Lime", "UV"):
+        assert f"colour '{c}' is not one the twin mixes" in out
+    cfg = tmp_path / "rig.toml"
+    cfg.write_text(f"""
+[[lamps]]
+name = "par"
+position = [0.0, 0.0, 3.0]
+aim = [0.0, 0.0, -1.0]
+intensity_cd = 1000.0
+color = [1.0, 0.5, 0.25]
+level = 0.5
+
+[rig]
+[[rig.lamps]]
+lamp = "par"
+bus = "sim"
+dmx = 1
+fixture = "{par.name}"
+mode = "7ch"
+""")
+    load_config(cfg)
+    cue = tmp_path / "cue.json"
+    cue.write_text(json.dumps({"lamps": {"par": {"level": 0.5}}}))
+    assert main(["apply", str(cue), "--config", str(cfg), "--dry-run"]) == 0
+    out = capsys.readouterr().out
+    assert "ch 1..7 = [128, 255, 128, 64, 0, 26, 0]" in out
+    assert out.count("held at the profile's defaults: Amber = 0, Lime = 26, UV = 0") == 1
