@@ -103,7 +103,8 @@ class Options:
     progress: Any = None
     per_register: bool = False
     poll_s: float = 0.02
-    blackout: bool = False  # apply_blackout: Modbus motors stay where the nodes have them
+    blackout: bool = False  # DMX intensity slots at 0, parked ones too (a blackout)
+    keep_motors: bool = False  # apply_blackout: Modbus motors stay where the nodes have them
 
 
 # -- 1. check -------------------------------------------------------------------------------
@@ -180,13 +181,20 @@ def apply_settings(patch: RigPatch, scene: Scene, settings: dict[str, LampSettin
     """
     opt = options or Options()
     targets = lamp_targets(patch, scene, settings)
-    outcomes = {name: _outcome(name, lp, lp.device_values(lamp), opt)
+    outcomes = {name: _outcome(name, lp, commanded_values(lp, lamp, opt), opt)
                 for name, (lp, lamp) in targets.items()}
     if opt.dry_run:
         result = ApplyResult(success=True, message="dry run: nothing sent", lamps=outcomes)
         result.requests = dry_run_requests(patch, targets, outcomes, opt)
         return result
     return _execute(patch, scene, outcomes, opt, recovering=False)
+
+
+def commanded_values(lp: LampPatch, lamp: Lamp, opt: Options) -> dict[str, int]:
+    """A lamp's device values for its twin state; in a blackout (``opt.blackout``) a DMX
+    lamp's intensity slots at 0, parked ones too (the blackout wins over a park)."""
+    cmd = lp.device_values(lamp)
+    return blackout_values(lp, cmd) if opt.blackout and lp.kind == "dmx" else cmd
 
 
 def recover_cue(patch: RigPatch, scene: Scene, options: Options | None = None
@@ -223,7 +231,7 @@ def apply_blackout(patch: RigPatch, scene: Scene, options: Options | None = None
     included; a Modbus lamp's motors stay at the targets its node reports at identify."""
     from rig.devices.sim import SIM_UNIVERSES
 
-    opt = dataclasses.replace(options or Options(), blackout=True)
+    opt = dataclasses.replace(options or Options(), blackout=True, keep_motors=True)
     outcomes: dict[str, LampOutcome] = {}
     for name, lp in patch.lamps.items():
         cmd = lp.device_values(scene.lamp(name))
@@ -392,7 +400,7 @@ class _Sequence:
                 o.error = f"failed to identify: {exc}"
                 return self.abandon(name)
             if isinstance(dev, NodeLamp):
-                if self.opt.blackout:  # level 0, the motors where the node has them
+                if self.opt.keep_motors:  # level 0, the motors where the node has them
                     o.commanded = {**dev.active, "level": 0}
                     o.commanded_twin = dev.patch.twin_values(o.commanded)
                 _check_travel(dev, o)

@@ -21,7 +21,14 @@ from collections.abc import Callable
 from dataclasses import replace
 from typing import Any
 
-from rig.apply import ApplyResult, Options, apply_settings, describe_twin, effective_url
+from rig.apply import (
+    ApplyResult,
+    Options,
+    apply_settings,
+    commanded_values,
+    describe_twin,
+    effective_url,
+)
 from rig.buslock import bus_locks
 from rig.devices import open_bus
 from rig.devices.lamps import NodeLamp, Poll
@@ -60,6 +67,7 @@ class BusWorker(threading.Thread):
         self.report, self.measured, self.log = report, measured, log
         self.cond = threading.Condition()
         self.slot: dict[str, LampSetting] | None = None
+        self.blackout = False  # the console's blackout: DMX intensities 0, parked ones too
         self.retry_at = 0.0
         self.in_flight = False
         self.stopping = False
@@ -73,11 +81,13 @@ class BusWorker(threading.Thread):
         self._sensed = 0.0
 
     # -- the slot -----------------------------------------------------------------------
-    def submit(self, settings: dict[str, LampSetting]) -> None:
-        """Ask for ``settings`` (every lamp of this bus): replaces what waits in the slot."""
+    def submit(self, settings: dict[str, LampSetting], blackout: bool = False) -> None:
+        """Ask for ``settings`` (every lamp of this bus): replaces what waits in the slot;
+        ``blackout``: DMX intensity slots go to 0 even where the patch parks them."""
         mine = {n: s for n, s in settings.items() if n in self.lamps}
         with self.cond:
             self.slot = mine
+            self.blackout = blackout
             self.asked += 1
             self.retry_at = 0.0
             self.cond.notify()
@@ -131,8 +141,9 @@ class BusWorker(threading.Thread):
         """The lamps of ``job`` to send: Modbus lamps whose device values differ from what
         they took, and every DMX lamp of the bus when any of them differs."""
         after = self.scene.with_settings(job)
+        opt = Options(blackout=self.blackout)
         diff = {n for n in job
-                if self.lamps[n].device_values(after.lamp(n)) != self.committed.get(n)}
+                if commanded_values(self.lamps[n], after.lamp(n), opt) != self.committed.get(n)}
         if any(self.lamps[n].kind == "dmx" for n in diff):
             diff |= {n for n in job if self.lamps[n].kind == "dmx"}
         return {n: job[n] for n in job if n in diff}
@@ -144,7 +155,8 @@ class BusWorker(threading.Thread):
         t0 = time.monotonic()
         try:
             res = apply_settings(self.patch, self.scene, send,
-                                 Options(backends=self.backends, wait=False))
+                                 Options(backends=self.backends, wait=False,
+                                         blackout=self.blackout))
         except ConfigError as exc:  # e.g. outside a node's own travel limits: not retried
             self.log("error", f"{self.url}: not sent: {exc}")
             return

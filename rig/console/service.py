@@ -161,9 +161,10 @@ class Console:
             self.version += 1
             self.changed_at = time.monotonic()
             out = self.output().settings() if send else None
+            dark = self.blackout
         if out is not None:
             for w in self.workers:
-                w.submit(out)
+                w.submit(out, blackout=dark)
         self.twin.poke()
         self._changed()
 
