@@ -23,6 +23,8 @@ import math
 import pytest
 
 from rig.cli import main
+from rig.config import load_config
+from rig.settings import parse_settings
 from tests.netdmx.conftest import write_config
 from tests.netdmx.test_outputs import _capture, _drain, sacn_data
 
@@ -132,3 +134,24 @@ def test_in_process_sim_moves_and_reports_the_position_reached(tmp_path, ports, 
     assert rep["tilt_deg"] == pytest.approx(180.0, abs=1e-6)
     assert rep["aim"] == pytest.approx(AIM_45, abs=1e-4)
     assert any("where their motors are" in n for n in res["notes"])
+
+
+def test_blackout_keeps_modbus_motors_where_the_nodes_have_them():
+    """configs/studio.toml on the in-process sim: a cue takes the back light's cone to 12°
+    (100 steps/°: 1200 steps; configured 18° = 1800); the blackout then commands level 0
+    and the cone the node reports (1200), not the configured one."""
+    from pathlib import Path
+
+    from rig.apply import Options, apply_blackout, apply_settings
+
+    cfg = load_config(Path(__file__).resolve().parents[2] / "configs" / "studio.toml")
+    opt = Options(backends=("sim",))
+    cue = parse_settings({"lamps": {"back": {"level": 0.9, "cone_deg": 12.0}}}, "<cue>",
+                         cfg.scene)
+    assert apply_settings(cfg.patch, cfg.scene, cue, opt).success
+    res = apply_blackout(cfg.patch, cfg.scene, opt)
+    assert res.success, res.message
+    back = res.lamps["back"]
+    assert back.commanded["level"] == 0 and back.commanded["cone"] == 1200
+    assert back.reported["level"] == 0 and back.reported["cone"] == 1200
+    assert res.lamps["key"].reported["level"] == 0
