@@ -229,17 +229,12 @@ def apply_blackout(patch: RigPatch, scene: Scene, options: Options | None = None
     other slots stay as last sent (:func:`rig.apply_dmx.recall`; the simulated universe's
     frame under ``sim``; else the configured state) under its park, a parked intensity
     included; a Modbus lamp's motors stay at the targets its node reports at identify."""
-    from rig.devices.sim import SIM_UNIVERSES
-
     opt = dataclasses.replace(options or Options(), blackout=True, keep_motors=True)
     outcomes: dict[str, LampOutcome] = {}
     for name, lp in patch.lamps.items():
         cmd = lp.device_values(scene.lamp(name))
         if lp.kind == "dmx":
-            url = effective_url(lp, opt.backends)
-            sim = SIM_UNIVERSES.get(lp.bus) if url.startswith("sim") else None
-            frame = (bytes(sim.channels) if sim is not None and sim.frames else None) \
-                if url.startswith("sim") else recall(url)
+            frame = _last_frame(lp, effective_url(lp, opt.backends))
             cmd = blackout_values(lp, lamp_slots(lp, frame) if frame else cmd)
         else:
             cmd["level"] = 0  # the motors: the node's own targets, read at identify
@@ -254,6 +249,17 @@ def apply_blackout(patch: RigPatch, scene: Scene, options: Options | None = None
                                    "configured ones)")
         return result
     return _execute(patch, scene, outcomes, opt, recovering=False)
+
+
+def _last_frame(lp: LampPatch, url: str) -> bytes | None:
+    """The frame last sent on a DMX lamp's bus ``url``: the simulated universe's under the
+    in-process sim, else what an apply on this host remembers; None when neither knows."""
+    if url.startswith("sim"):
+        from rig.devices.sim import SIM_UNIVERSES
+
+        u = SIM_UNIVERSES.get(lp.bus)
+        return bytes(u.channels) if u is not None and u.frames else None
+    return recall(url)
 
 
 def _rig_urls(patch: RigPatch, opt: Options) -> list[str]:
