@@ -35,7 +35,7 @@ import socket
 import tempfile
 import threading
 from collections.abc import Iterator
-from contextlib import ExitStack, contextmanager
+from contextlib import AbstractContextManager, ExitStack, contextmanager
 from pathlib import Path
 
 from rig.devices import parse_url
@@ -86,29 +86,36 @@ def _plain() -> frozenset[str]:
 
 
 @contextmanager
-def bus_locks(urls: list[str], what: str = "rig apply") -> Iterator[None]:
+def bus_locks(urls: list[str], what: str = "rig apply", *, session: bool = False
+              ) -> Iterator[None]:
     """Hold the lock of every bus in ``urls`` for the block; BusBusy if one is held. A
     lock that a session of the same thread already holds (:func:`session_locks`) is not
     taken again; ``what`` names the holder in the lock file (for the refused one's
-    message)."""
+    message). With ``session`` the block is a session (:func:`session_locks`): a lock this
+    thread holds by an enclosing block is not taken again either, and inside it every
+    lock of ``urls`` counts as the session's."""
+    held = _held()
+    skip = held | _plain() if session else held
     by_name: dict[str, str] = {}
     for url in urls:
         name = bus_identity(url)
-        if name is not None and name not in _held():
+        if name is not None and name not in skip:
             by_name.setdefault(name, url)
+    ours = {n for n in map(bus_identity, urls) if n is not None} - held if session else set()
     with ExitStack() as stack:
         for name in sorted(by_name):  # one order for everyone: no deadlock, no waiting
             stack.enter_context(_lock(name, by_name[name], what))
         mine = frozenset(by_name) - _plain()
         _session.plain = _plain() | mine
+        _session.names = _held() | ours
         try:
             yield
         finally:
+            _session.names = _held() - ours
             _session.plain = _plain() - mine
 
 
-@contextmanager
-def session_locks(urls: list[str], what: str) -> Iterator[None]:
+def session_locks(urls: list[str], what: str) -> AbstractContextManager[None]:
     """Hold the locks of ``urls`` for a whole session of one controller that works the rig
     in turns — a calibration's measurement, a closed loop: an apply, then sensor reads on
     the same lines, then the next apply. Inside the block :func:`bus_locks` on this thread
@@ -116,14 +123,7 @@ def session_locks(urls: list[str], what: str) -> Iterator[None]:
     process, or another thread of this one — is refused (BusBusy) until the session ends.
     Sessions nest: an inner one takes only what this thread does not hold yet (by an outer
     session, or by a :func:`bus_locks` block it runs in)."""
-    names = {n for n in map(bus_identity, urls) if n is not None} - _held()
-    have = _plain()
-    with bus_locks([u for u in urls if bus_identity(u) not in have], what):
-        _session.names = _held() | names
-        try:
-            yield
-        finally:
-            _session.names = _held() - names
+    return bus_locks(urls, what, session=True)
 
 
 @contextmanager

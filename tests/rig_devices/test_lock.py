@@ -14,7 +14,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from rig.buslock import bus_identity, bus_locks
+from rig.buslock import BusBusy, bus_identity, bus_locks, session_locks
 from tests.rig_devices.helpers import CUE_NODES
 from tests.rig_devices.test_signals import wait_for
 
@@ -99,3 +99,40 @@ def test_one_bus_spelled_two_ways_is_one_lock(tmp_path, rtu):
         assert time.monotonic() - t0 < 0.5  # refused at once, not after waiting
     with bus_locks([b]):  # released with the block
         pass
+
+
+def _refused_elsewhere(url: str) -> bool:
+    """Whether another thread's apply on ``url`` is refused now (BusBusy)."""
+    got = []
+
+    def other():
+        try:
+            with bus_locks([url]):
+                got.append(False)
+        except BusBusy:
+            got.append(True)
+
+    t = threading.Thread(target=other)
+    t.start()
+    t.join(30)
+    return got == [True]
+
+
+def test_sessions_and_applies_nest_in_one_thread(tmp_path):
+    """bus_locks and session_locks (one context manager since the fold): a session inside
+    an apply's block, an apply inside a session and a session inside a session take no lock
+    twice (a second flock of one file in one process would refuse itself); every lock is
+    held by the outermost block and dropped with it."""
+    a, b = "modbus-tcp:127.0.0.1:5901", "modbus-tcp:127.0.0.1:5902"
+    with bus_locks([a]):
+        with session_locks([a, b], "calibration"):
+            with bus_locks([a, b]), session_locks([b], "closed loop"):
+                assert _refused_elsewhere(a) and _refused_elsewhere(b)
+            assert _refused_elsewhere(b)
+        assert _refused_elsewhere(a) and not _refused_elsewhere(b)  # b was the session's
+    assert not _refused_elsewhere(a)
+    with session_locks([a], "calibration"):
+        with bus_locks([a]):
+            pass
+        assert _refused_elsewhere(a)  # the apply inside did not drop the session's lock
+    assert not _refused_elsewhere(a)
