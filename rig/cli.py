@@ -11,8 +11,10 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+import warnings
 
 from rig.errors import ConfigError, RigError
+from twin.native import StaleBuild
 
 # sub-command name -> module in rig.commands that defines add_arguments(parser) and run(args)
 COMMANDS: dict[str, str] = {
@@ -60,7 +62,12 @@ def start(argv: list[str]) -> argparse.Namespace | int:
     except ValueError as exc:
         print(f"rig: error: {exc}", file=sys.stderr)
         return 2
-    args = build_parser(argv).parse_args(argv)
+    warnings.simplefilter("ignore", native.StaleBuildWarning)  # said below, in one line
+    try:
+        args = build_parser(argv).parse_args(argv)
+    except StaleBuild as exc:
+        print(f"rig: error: {exc}", file=sys.stderr)
+        return 2
     if getattr(args, "threads", None) is not None:
         if args.threads < 1:
             print(f"rig: error: --threads: must be >= 1, got {args.threads}", file=sys.stderr)
@@ -71,6 +78,8 @@ def start(argv: list[str]) -> argparse.Namespace | int:
         print(f"rig: note: compiled kernels not built ({', '.join(slow)}): running the numpy "
               "fallback, several times slower; reinstall (pip install .) where a C compiler "
               "is available", file=sys.stderr)
+    for why in native.STALE.values():
+        print(f"rig: note: {why}; running the numpy fallback meanwhile", file=sys.stderr)
     return args
 
 
@@ -92,6 +101,9 @@ def main(argv: list[str] | None = None) -> int:
     except RigError as exc:
         print(f"rig: error: {exc}", file=sys.stderr)
         return 1
+    except StaleBuild as exc:  # a compiled kernel older than the Python (twin/native.py)
+        print(f"rig: error: {exc}", file=sys.stderr)
+        return 2
     except BrokenPipeError:  # output piped into head, less, ...: not an error
         sys.stderr.close()
         return 0

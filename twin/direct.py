@@ -59,14 +59,9 @@ FLAG_WARN, FLAG_CONE, FLAG_SOFT_CONE, FLAG_FLAPS, FLAG_FLAPS_Z, FLAG_SOFT_FLAPS,
 
 def _load_native():
     """The compiled Warn kernel, or None (numpy); a build whose row layout is not this
-    module's is refused (an error under LAMPRIG_NATIVE=require, numpy otherwise)."""
-    mod = native.load("warn")
-    if mod is not None and getattr(mod, "K", None) != PACKED_K:
-        if native.mode() == "require":
-            raise ImportError(f"twin._native.warn takes {getattr(mod, 'K', '?')} parameters "
-                              f"per lamp, twin.direct packs {PACKED_K}: rebuild it")
-        return None
-    return mod
+    module's is stale (twin/native.py: an error under LAMPRIG_NATIVE=require, numpy and a
+    warning otherwise)."""
+    return native.load("warn", packed_k=PACKED_K)
 
 
 #: the C kernel (twin/_native/warn.c) or None for the numpy kernel (tests set it to None)

@@ -736,4 +736,10 @@ static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "shade",
                                     "Fused passes of the ray-traced preview (twin/render/native_path.py).",
                                     -1, methods, NULL, NULL, NULL, NULL};
 
-PyMODINIT_FUNC PyInit_shade(void) { return PyModule_Create(&module); }
+/* K: the packed lamp row width this build reads (twin/native.py refuses a stale build) */
+PyMODINIT_FUNC PyInit_shade(void)
+{
+    PyObject *m = PyModule_Create(&module);
+    if (m && PyModule_AddIntConstant(m, "K", TWIN_WARN_K) < 0) Py_CLEAR(m);
+    return m;
+}

@@ -23,10 +23,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from twin import native
+from twin.direct import PACKED_K
 from twin.vec import unit
 
 #: the renderer's compiled passes (twin/_native/shade.c), or None: numpy
-_C = native.load("shade")
+_C = native.load("shade", packed_k=PACKED_K)
 
 Vec3 = tuple[float, float, float]
 

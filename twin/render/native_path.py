@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from twin import native
+from twin.direct import PACKED_K
 from twin.raycast.base import FAR
 from twin.render.camera import Camera
 from twin.render.context import Context
@@ -36,7 +37,7 @@ from twin.shadows import occluder_boxes
 from twin.tolerances import MAX_TRANSMISSIVE_HITS
 
 #: the renderer's fused C passes (twin/_native/shade.c), or None: the numpy path
-_C = native.load("shade")
+_C = native.load("shade", packed_k=PACKED_K)
 _F32_EMPTY = np.zeros(0, np.float32)
 _F64_EMPTY = np.zeros(0)
 _I64_EMPTY = np.zeros(0, np.int64)
