@@ -40,6 +40,11 @@ from twin.vec import lamp_frame, unit
 LUMA = np.array([0.2126, 0.7152, 0.0722])
 #: squared distances [m²] below this are floored (a target at a point lamp stays finite)
 D2_FLOOR = 1e-24
+#: [m] while every offset component is below this, dx² + dy² + dz² cannot overflow
+#: (√(DBL_MAX / 3)); a chunk beyond it takes the scale-aware form of :func:`squared_distance`
+D_SAFE = float(np.sqrt(np.finfo(float).max / 3.0))
+#: [m] the largest distance whose square is finite (with a margin for rounding)
+D_FINITE = 0.999 * float(np.sqrt(np.finfo(float).max))
 #: lamp–target pairs per chunk: keeps the (chunk × lamps) temporaries near the cache while
 #: each numpy call still works on enough elements to hide its overhead
 CHUNK_PAIRS = 4096 * 24
@@ -338,6 +343,30 @@ def _kernel(p: np.ndarray, nrm: np.ndarray | None, pk: LampPack) -> np.ndarray:
     return out
 
 
+def squared_distance(dx: np.ndarray, dy: np.ndarray, dz: np.ndarray) -> np.ndarray:
+    """|d|² [m²] of lamp → target offsets [m], without overflow at any scale.
+
+    Notes
+    -----
+    While every component is below ``D_SAFE`` it is dx² + dy² + dz², as the C kernel forms it
+    (bit for bit). Beyond, per pair: s = max |component|, q = Σ (component / s)² ∈ [1, 3],
+    |d| = s √q; |d|² = s² q where |d| < ``D_FINITE`` (≈ 1.3e154 m), else +inf — the true
+    square is past the float range there, and every factor of the kernel then sends the
+    pair's light to 0 (E ≤ I / 1.8e308: below the smallest float for any sane I), as the
+    C kernel's IEEE products do, but without numpy's overflow warning.
+    """
+    if max(float(np.abs(a).max(initial=0.0)) for a in (dx, dy, dz)) <= D_SAFE:
+        return dx * dx + dy * dy + dz * dz
+    ax, ay, az = np.broadcast_arrays(np.abs(dx), np.abs(dy), np.abs(dz))
+    s = np.maximum(np.maximum(ax, ay), az)
+    scale = np.where(s > 0.0, s, 1.0)
+    q = (ax / scale) ** 2 + (ay / scale) ** 2 + (az / scale) ** 2
+    out = np.full(s.shape, np.inf)
+    fin = s * np.sqrt(q) < D_FINITE
+    out[fin] = s[fin] * s[fin] * q[fin]
+    return out
+
+
 def _numpy_kernel(p: np.ndarray, nrm: np.ndarray | None, pk: LampPack) -> np.ndarray:
     """(t, L) illuminance per unit output for one chunk of targets, in numpy.
 
@@ -350,7 +379,7 @@ def _numpy_kernel(p: np.ndarray, nrm: np.ndarray | None, pk: LampPack) -> np.nda
     dx = px - pk.pos_c[0]
     dy = py - pk.pos_c[1]
     dz = pz - pk.pos_c[2]
-    d2 = dx * dx + dy * dy + dz * dz
+    d2 = squared_distance(dx, dy, dz)
     if d2.min(initial=np.inf) < D2_FLOOR:  # coincident with a lamp: look along its aim
         near = d2 < D2_FLOOR
         aim = pk.frame[:, 2, :] * np.sqrt(D2_FLOOR)

@@ -137,3 +137,38 @@ def test_reflected_luminance_is_finite_with_a_viewer_opposite_the_lamp():
     assert np.all(p.luminance[0] == 0.0)  # viewer behind the surface
     # viewer straight above, lamp straight above: mirror-aligned, k_d E/π + k_s E⊥/π
     np.testing.assert_allclose(p.luminance[1], (0.8 * 1e3 + 0.5 * 1e3) / math.pi)
+
+
+def test_far_targets_agree_on_both_kernels_by_hand_without_warnings(monkeypatch):
+    """Targets from 1e100 m to 1e300 m below a bare bulb and a Warn lamp (both aimed down):
+    E = I0 / h² on the axis (cos^c 0 = 1) while h² is a float, 0 once it underflows; the
+    numpy kernel forms h² scale-aware (no overflow warning), the C kernel's products
+    overflow to +inf silently: the same numbers either way."""
+    import warnings
+
+    import twin.direct as direct
+    from twin import native
+
+    compiled = native.load("warn", packed_k=direct.PACKED_K)
+    if compiled is None:
+        pytest.skip("twin._native.warn is not built (or LAMPRIG_NATIVE=off)")
+    lamps = [Lamp(name="bulb", position=(0, 0, 0), aim=(0, 0, -1), intensity_cd=1e3,
+                  concentration=0.0),
+             Lamp(name="warn", position=(0, 0, 0), aim=(0, 0, -1), intensity_cd=1e3,
+                  concentration=40.0, cone=math.radians(30.0))]
+    h = np.array([3.0, 1e100, 1e150, 1e153, 7e153, 1.2e154, 1.4e154, 1e200, 1e300])
+    p = np.column_stack([np.zeros_like(h), np.zeros_like(h), -h])
+    got = {}
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # an overflow (or any) RuntimeWarning fails
+        for name, mod in (("numpy", None), ("c", compiled)):
+            monkeypatch.setattr(direct, "_C", mod)
+            got[name] = direct.unit_contributions(p, None, direct.pack_lamps(lamps))
+    with np.errstate(over="ignore"):
+        want = 1e3 / (h * h)  # by hand; +inf squares give 0
+    for name, e in got.items():
+        assert np.all(np.isfinite(e)) and np.all(e >= 0.0), (name, e)
+        np.testing.assert_allclose(e, np.column_stack([want, want]), rtol=1e-12, atol=0.0,
+                                   err_msg=name)
+    assert np.count_nonzero(got["numpy"][:, 0]) == 6  # through 1.2e154 m: light to compare
+    assert np.all(got["numpy"][-3:] == 0.0) and np.all(got["c"][-3:] == 0.0)
