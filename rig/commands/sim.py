@@ -15,7 +15,9 @@ serves (the fields of rig/sim/fault_spec.py; `drop_rate` is seeded by `--seed`);
 every unit's state and sets faults at run time through the same parser, as do commands on
 stdin (rig/sim/stdin.py); `--log traffic.jsonl` writes every request and reply as JSON
 lines (rig/sim/traffic.py). `--token TOKEN` makes the control API ask every request for
-`Authorization: Bearer TOKEN`; without one it binds loopback only. `--firmware PATH` serves
+`Authorization: Bearer TOKEN`; without one it binds loopback only. `--token-file PATH` (its
+first line) or the environment's `LAMPRIG_SIM_TOKEN` give the same token without showing it
+in `ps` (a command line is readable by every user of the host). `--firmware PATH` serves
 the lamp nodes by the firmware simulator (lampnode-sim) behind the same faults
 (rig/sim/firmware.py).
 """
@@ -23,6 +25,7 @@ the lamp nodes by the firmware simulator (lampnode-sim) behind the same faults
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from typing import TYPE_CHECKING, Any
@@ -35,6 +38,9 @@ from rig.patch import rig_patch
 if TYPE_CHECKING:
     from rig.config import Config
     from rig.sim.node import LampNode
+
+#: the environment variable that may hold the control API's token (keeps it out of `ps`)
+TOKEN_ENV = "LAMPRIG_SIM_TOKEN"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -63,8 +69,46 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    "lines to this file")
     p.add_argument("--token", metavar="TOKEN", help="the control API asks every request for "
                    "'Authorization: Bearer TOKEN' (needed to bind it beyond loopback)")
+    p.add_argument("--token-file", metavar="PATH", help="read the control API's token from the "
+                   "first line of this file (unlike --token, not visible in ps); or set "
+                   f"{TOKEN_ENV}")
     p.add_argument("--firmware", metavar="PATH", help="serve the lamp nodes by this firmware "
                    "simulator (firmware/build/lampnode-sim) instead of the Python nodes")
+
+
+def control_token(args: argparse.Namespace) -> str | None:
+    """The control API's token: ``--token``, else the first line of ``--token-file``, else
+    ``$LAMPRIG_SIM_TOKEN`` (only with --control: an exported variable is no mistake), else
+    None. One line for both flags at once, a flag without --control, an unreadable or
+    empty file, or an empty token."""
+    token_file = getattr(args, "token_file", None)
+    if args.token is not None and token_file is not None:
+        raise ConfigError("give one of --token and --token-file, not both", where="--token")
+    if token_file is not None:
+        if not args.control:
+            raise ConfigError("is for the control API: give --control HOST:PORT too",
+                              where="--token-file", key=token_file)
+        try:
+            with open(token_file, encoding="utf-8") as f:
+                token = f.readline().strip()
+        except (OSError, UnicodeDecodeError) as exc:
+            raise ConfigError(f"cannot read the token: {getattr(exc, 'strerror', None) or exc}",
+                              where="--token-file", key=token_file) from None
+        if not token:
+            raise ConfigError("its first line is empty: no token", where="--token-file",
+                              key=token_file)
+        return token
+    if args.token is not None:
+        if not args.control:
+            raise ConfigError("is for the control API: give --control HOST:PORT too",
+                              where="--token")
+        return args.token
+    env = os.environ.get(TOKEN_ENV)
+    if env is not None and args.control:
+        if not env.strip():
+            raise ConfigError("must not be empty", where=f"environment {TOKEN_ENV}")
+        return env.strip()
+    return None
 
 
 def build_nodes(cfg: Config, speed: float) -> dict[int, LampNode]:
@@ -153,7 +197,8 @@ def start_control(target: str, injector: Any, token: str | None, widgets: list
         raise ConfigError("must not be empty", where="--token")
     if not addr.loopback and token is None:
         raise ConfigError(f"'{addr.host}' is not a loopback address: the control API sets "
-                          "faults on every node; give --token TOKEN to serve it there",
+                          "faults on every node; give --token TOKEN (or --token-file PATH) "
+                          "to serve it there",
                           where="--control", key=target)
     try:
         srv = ControlServer(injector, addr.host, addr.port, token, widgets).start()
@@ -271,9 +316,7 @@ def run(args: argparse.Namespace) -> int:
         try:
             from rig.sim.fault_spec import Injector
 
-            if args.token is not None and not args.control:
-                raise ConfigError("is for the control API: give --control HOST:PORT too",
-                                  where="--token")
+            token = control_token(args)
             cfg = load_config(args.config)
             nodes = firmware_nodes(build_nodes(cfg, args.speed), args, servers)
             _add_sensors(cfg, nodes, servers, args)
@@ -289,7 +332,7 @@ def run(args: argparse.Namespace) -> int:
                 lines += told
             widgets = [s for s in servers if hasattr(s, "universe") and hasattr(s, "path")]
             if args.control and not hits:
-                srv, told = start_control(args.control, injector, args.token, widgets)
+                srv, told = start_control(args.control, injector, token, widgets)
                 servers.append(srv)
                 lines += told
             if hits:

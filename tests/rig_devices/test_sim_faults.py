@@ -325,7 +325,7 @@ def test_the_control_token_is_asked_of_every_request():
 
 @pytest.mark.parametrize("extra,words", [
     (["--control", "0.0.0.0:0"], ("--control: key '0.0.0.0:0'", "not a loopback address",
-                                  "give --token TOKEN to serve it there")),
+                                  "give --token TOKEN (or --token-file PATH) to serve it there")),
     (["--token", "x"], ("--token", "give --control HOST:PORT too")),
     (["--control", "127.0.0.1:0", "--token", " "], ("--token", "must not be empty")),
     (["--firmware", "/nonexistent/lampnode-sim"], ("--firmware", "cannot run")),
@@ -334,6 +334,64 @@ def test_the_control_token_is_asked_of_every_request():
 def test_control_and_firmware_options_refused_in_one_line(capsys, extra, words):
     assert main(["sim", STUDIO, "--listen", "modbus-tcp:127.0.0.1:0", *extra]) == 2
     one_line_error(capsys.readouterr().err, *words)
+
+
+def test_token_file_and_variable_refused_in_one_line(capsys, tmp_path, monkeypatch):
+    empty, secret = tmp_path / "empty", tmp_path / "secret"
+    empty.write_text("\n  \nsecond line\n")
+    secret.write_text("s3cret\n")
+    listen = ["sim", STUDIO, "--listen", "modbus-tcp:127.0.0.1:0"]
+    for extra, words in [
+        (["--control", "127.0.0.1:0", "--token", "x", "--token-file", str(secret)],
+         ("--token", "give one of --token and --token-file, not both")),
+        (["--token-file", str(secret)], (f"--token-file: key '{secret}'",
+                                         "give --control HOST:PORT too")),
+        (["--control", "127.0.0.1:0", "--token-file", str(tmp_path / "nope")],
+         ("--token-file", "cannot read the token: No such file or directory")),
+        (["--control", "127.0.0.1:0", "--token-file", str(empty)],
+         (f"--token-file: key '{empty}'", "first line is empty")),
+    ]:
+        assert main([*listen, *extra]) == 2
+        one_line_error(capsys.readouterr().err, *words)
+    monkeypatch.setenv("LAMPRIG_SIM_TOKEN", " ")
+    assert main([*listen, "--control", "127.0.0.1:0"]) == 2
+    one_line_error(capsys.readouterr().err, "environment LAMPRIG_SIM_TOKEN", "must not be empty")
+
+
+def test_the_token_from_a_file_or_the_environment_stays_out_of_ps(tmp_path):
+    """`--token-file` (which wins over LAMPRIG_SIM_TOKEN) guards the control API as --token
+    does, and the token is nowhere in the process's command line (what `ps` shows)."""
+    from argparse import Namespace
+
+    from rig.commands.sim import control_token
+
+    os.environ.pop("LAMPRIG_SIM_TOKEN", None)
+    ns = dict(token=None, token_file=None, control="127.0.0.1:0")
+    assert control_token(Namespace(**ns)) is None
+    os.environ["LAMPRIG_SIM_TOKEN"] = "from-env"
+    try:
+        assert control_token(Namespace(**ns)) == "from-env"
+        assert control_token(Namespace(**{**ns, "token": "flag"})) == "flag"
+        assert control_token(Namespace(**{**ns, "control": None})) is None  # ignored then
+    finally:
+        del os.environ["LAMPRIG_SIM_TOKEN"]
+    secret = tmp_path / "token"
+    secret.write_text("s3cret-from-file\n")
+    with RigSim(STUDIO, "modbus-tcp:127.0.0.1:0", tmp=tmp_path, env={
+            "LAMPRIG_SIM_TOKEN": "from-env"},
+            args=("--control", "127.0.0.1:0", "--token-file", str(secret))) as sim:
+        cmdline = Path(f"/proc/{sim.proc.pid}/cmdline").read_bytes()
+        assert b"--token-file" in cmdline and b"s3cret" not in cmdline
+        url = sim.where["CONTROL"] + "/units"
+        for tok in (None, "from-env"):
+            req = urllib.request.Request(url, headers={"Authorization": f"Bearer {tok}"}
+                                         if tok else {})
+            with pytest.raises(urllib.error.HTTPError) as exc:
+                urllib.request.urlopen(req, timeout=30)
+            assert exc.value.code == 401
+        req = urllib.request.Request(url, headers={"Authorization": "Bearer s3cret-from-file"})
+        with urllib.request.urlopen(req, timeout=30) as r:
+            assert r.status == 200 and "1" in json.load(r)["units"]
 
 
 def test_control_api_state_faults_and_reconnect(sim):
