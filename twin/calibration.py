@@ -56,7 +56,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from scipy.optimize import least_squares, lsq_linear
 
 from twin.calmodel import (
     AMBIENT,
@@ -303,6 +302,8 @@ def _linear_start(d: Design, free: list, ambient: float) -> dict[tuple, float]:
     cols = [k for k in free if k[1] in ("gain", AMBIENT)]
     A = np.column_stack([d.O[:, k[0]] * d.U0[:, k[0]] if k[0] is not None else np.ones(d.n)
                          for k in cols]) / d.sigma[:, None]
+    from scipy.optimize import lsq_linear  # here, not at import: scipy.optimize costs ~0.3 s
+
     res = lsq_linear(A, d.lux / d.sigma, bounds=(0.0, np.inf), method="bvls")
     out = {k: float(v) for k, v in zip(cols, res.x, strict=True)}
     if (None, AMBIENT) not in out:
@@ -326,6 +327,8 @@ def _solve(model: Model, x0: np.ndarray, mask: np.ndarray, robust: float | None
 
     if not len(x0):
         return x0, 0, True, "nothing free"
+    from scipy.optimize import least_squares
+
     res = least_squares(fun, np.clip(x0, lo, hi), jac=jac, bounds=(lo, hi), method="trf",
                         loss="soft_l1" if robust else "linear", f_scale=ROBUST_SCALE,
                         x_scale="jac", max_nfev=200, ftol=SOLVER_TOL, xtol=SOLVER_TOL)

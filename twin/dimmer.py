@@ -15,10 +15,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
-from scipy.interpolate import PchipInterpolator
+
+if TYPE_CHECKING:
+    from scipy.interpolate import PchipInterpolator
 
 
 @dataclass(frozen=True)
@@ -46,6 +48,8 @@ class DimmerCurve:
 
 @lru_cache(maxsize=256)
 def _pchip(levels: tuple[float, ...], outputs: tuple[float, ...]) -> PchipInterpolator:
+    from scipy.interpolate import PchipInterpolator  # here: scipy.interpolate costs ~0.3 s
+
     return PchipInterpolator(np.array(levels), np.array(outputs), extrapolate=False)
 
 

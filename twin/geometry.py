@@ -22,11 +22,14 @@ the quad and the disc are built here (trimesh has neither as a flat surface).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
-import trimesh
 
 from twin.tolerances import DEGENERATE_AREA_REL
+
+if TYPE_CHECKING:
+    import trimesh
 
 Vec3 = tuple[float, float, float]
 
@@ -204,12 +207,16 @@ def from_trimesh(tm: trimesh.Trimesh, material: SurfaceMaterial | None = None,
 
 def box(extents: Vec3, material: SurfaceMaterial | None = None, name: str = "box") -> Mesh:
     """Axis-aligned box of ``extents`` [m] centred on the origin (12 triangles)."""
+    import trimesh  # here, not at import: trimesh costs ~0.3 s
+
     return from_trimesh(trimesh.creation.box(extents=extents), material, name)
 
 
 def sphere(radius: float, subdivisions: int = 3, material: SurfaceMaterial | None = None,
            name: str = "sphere") -> Mesh:
     """Icosphere of vertex radius ``radius`` [m] centred on the origin (20·4^s triangles)."""
+    import trimesh  # here, not at import: trimesh costs ~0.3 s
+
     return from_trimesh(trimesh.creation.icosphere(subdivisions=subdivisions, radius=radius),
                         material, name)
 
@@ -217,6 +224,8 @@ def sphere(radius: float, subdivisions: int = 3, material: SurfaceMaterial | Non
 def cylinder(radius: float, height: float, sections: int = 32,
              material: SurfaceMaterial | None = None, name: str = "cylinder") -> Mesh:
     """Closed cylinder of ``radius`` and ``height`` [m] along z, centred on the origin."""
+    import trimesh  # here, not at import: trimesh costs ~0.3 s
+
     return from_trimesh(trimesh.creation.cylinder(radius=radius, height=height,
                                                   sections=sections), material, name)
 
@@ -246,6 +255,8 @@ def transform_matrix(translate: Vec3 = (0.0, 0.0, 0.0), rotate_deg: Vec3 = (0.0,
     """4×4 matrix: scale, then rotate about x, y, z (extrinsic, [°]), then translate [m]."""
     s = np.broadcast_to(np.asarray(scale, float), (3,))
     rx, ry, rz = np.radians(np.asarray(rotate_deg, float))
+    import trimesh  # here, not at import: trimesh costs ~0.3 s
+
     r = trimesh.transformations.euler_matrix(rx, ry, rz, axes="sxyz")
     m = r @ np.diag([s[0], s[1], s[2], 1.0])
     m[:3, 3] = translate

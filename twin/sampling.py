@@ -39,7 +39,6 @@ import warnings
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.stats import chi2, qmc
 
 from twin.shadows import Occluders, cone_may_block, pair_transmission
 from twin.streams import POINT, uniform
@@ -60,6 +59,8 @@ def unit_square(n: int, method: str = "sobol", rng: np.random.Generator | None =
     grid, the rest random) or random."""
     rng = rng or np.random.default_rng()
     if method == "sobol":
+        from scipy.stats import qmc  # here, not at import: scipy.stats costs ~0.3 s
+
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)  # n not a power of 2: still fine
             return qmc.Sobol(d=2, scramble=True, seed=rng).random(n)
@@ -88,6 +89,8 @@ def se_upper_factor(n: int | np.ndarray, confidence: float = SE_CONFIDENCE) -> n
     covers it at least 95 % of the time.
     """
     dof = np.asarray(n, float) - 1.0
+    from scipy.stats import chi2
+
     with np.errstate(divide="ignore", invalid="ignore"):
         out = np.sqrt(dof / chi2.ppf(1.0 - confidence, np.maximum(dof, 1.0)))
     return np.where(dof >= 1.0, out, np.inf)
