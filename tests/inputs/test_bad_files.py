@@ -116,21 +116,44 @@ def special_files(tmp_path) -> dict[str, tuple[str, str]]:
 
 def run_rig(args: list[str], tmp_path) -> tuple[int, str]:
     """A real process, bounded in time: a FIFO must not hang it."""
+    return run_rigs([args], tmp_path)[0]
+
+
+def run_rigs(runs: list[list[str]], tmp_path) -> list[tuple[int, str]]:
+    """Real processes started together (the machine's cores share their start-up), each
+    bounded in time: a FIFO or /dev/zero must not hang one. (status, stderr) of each."""
     env = {**os.environ, "PYTHONPATH": os.getcwd()}
-    p = subprocess.run([sys.executable, "-m", "rig.cli", *args], capture_output=True,
-                       text=True, timeout=60, env=env, cwd=tmp_path)
-    return p.returncode, p.stderr
+    procs = [subprocess.Popen([sys.executable, "-m", "rig.cli", *args], stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True, env=env, cwd=tmp_path)
+             for args in runs]
+    out = []
+    try:
+        for p in procs:
+            _, err = p.communicate(timeout=300)
+            out.append((p.returncode, err))
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.kill()
+                p.wait()
+    return out
 
 
 @pytest.mark.parametrize("kind", ["fifo", "directory", "/dev/zero", "not utf-8", "missing"])
-def test_special_files_in_every_command(tmp_path, good, kind):
+def test_special_files_in_every_command(tmp_path, capsys, good, kind):
+    """A FIFO and /dev/zero (which could hang a reader) in real processes; the other kinds
+    through rig.cli.main in this one (the same code and message, without 11 start-ups)."""
     path, words = special_files(tmp_path)[kind]
     out = str(tmp_path / "x.png")
     runs = [config_commands(path, good, out)[c] for c in COMMANDS]
     runs += [settings_commands(path, good, out)[c] for c in SETTINGS_COMMANDS]
+    if kind in ("fifo", "/dev/zero"):
+        for code, err in run_rigs(runs, tmp_path):
+            assert_one_line_error(code, err, path, words)
+        return
     for args in runs:
-        code, err = run_rig(args, tmp_path)
-        assert_one_line_error(code, err, path, words)
+        code = main(args)
+        assert_one_line_error(code, capsys.readouterr().err, path, words)
 
 
 def json_file_commands(path: str, good: tuple) -> dict[str, list[str]]:
