@@ -15,6 +15,9 @@ from rig.cli import main
 from rig.config import load_config
 from tests.calibration.truth import ROOT, STUDIO, fill_template, truth_scene
 
+#: under pytest-xdist (scripts/test: --dist loadgroup) on one worker: one sequence in all
+pytestmark = pytest.mark.xdist_group("calibration.test_cli")
+
 GAINS = {"key": 0.7, "fill": 1.25, "back": 0.9, "cyc": 0.65}
 
 

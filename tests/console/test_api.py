@@ -11,6 +11,9 @@ import pytest
 
 from tests.console.serving import BULBS, Server, bulbs_lux
 
+#: under pytest-xdist (scripts/test: --dist loadgroup) on one worker: one `rig serve` in all
+pytestmark = pytest.mark.xdist_group("console.test_api")
+
 FULL = 65535
 
 

@@ -12,6 +12,9 @@ import pytest
 
 from tests.console.serving import REPO, Server, studio_set_rig
 
+#: under pytest-xdist (scripts/test: --dist loadgroup) on one worker: one server, one Chromium
+pytestmark = pytest.mark.xdist_group("console.test_browser")
+
 TOKEN = "open-sesame"
 FULL = 65535
 TIMEOUT_MS = 60_000

@@ -14,6 +14,9 @@ from tests.console.serving import Server
 from tests.console.test_browser import TIMEOUT_MS, chromium_path, shows
 from tests.firmware.lampnode_hil import SIM, missing
 
+#: under pytest-xdist (scripts/test: --dist loadgroup) on one worker: one node, one server
+pytestmark = pytest.mark.xdist_group("console.test_firmware")
+
 FULL = 65535
 
 CONFIG = """

@@ -33,6 +33,9 @@ from rig.sim.traffic import TrafficLog
 from tests.rig_devices.test_sim_command import STUDIO, one_line_error
 from tests.support.servers import RigSim
 
+#: under pytest-xdist (scripts/test: --dist loadgroup) on one worker: one `rig sim` in all
+pytestmark = pytest.mark.xdist_group("rig_devices.test_sim_faults")
+
 ROOT = Path(__file__).resolve().parents[2]
 FAULTS = ["unit=1 drop_replies=2 drop_fc=3", "unit=2 stall=cone corrupt_crc=1",
           "unit=10 exception=6 exception_count=2 exception_fc=4", "unit=11 drop_requests=1",

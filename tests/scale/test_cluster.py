@@ -23,6 +23,9 @@ from rig import api  # noqa: E402
 from rig.cli import main  # noqa: E402
 from rig.config import load_config  # noqa: E402
 
+#: under pytest-xdist (scripts/test: --dist loadgroup) on one worker: one dask LocalCluster in all
+pytestmark = pytest.mark.xdist_group("scale.test_cluster")
+
 ARENA = "configs/arena.toml"
 COARSE = ["--surface", "arena-floor-coarse", "--fidelity", "bounce", "--samples", "4",
           "--bounces", "2"]
