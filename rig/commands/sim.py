@@ -302,6 +302,9 @@ def _add_sensors(cfg: Any, nodes: dict, servers: list, args: argparse.Namespace)
     world = World(cfg, truth, args.seed).bind(
         lambda lp: nodes.get(lp.unit),
         lambda lp: next((s.universe for s in servers if hasattr(s, "universe")), None))
+    # the first reading's imports and set geometry now, before the listeners are announced:
+    # a sensor answers its first request as fast as its next
+    world.true_lux([(n, *world.place(sn)) for n, sn in world.sensors.items()])
     for unit, node in world.sensor_nodes().items():
         if unit in nodes:
             raise ConfigError(f"unit {unit} is both a lamp node and a sensor; one simulated "
