@@ -41,8 +41,10 @@ FRESNEL = [153, 191, 64, 0, 64]
 
 
 def _apply(cfg, cue=CUE, **kw):
+    """Apply ``cue``; no wait for the moving head's motors (tests/netdmx/test_cues_blackout.py
+    tests the wait): these tests are about the packets."""
     settings = parse_settings({"lamps": cue}, "<cue>", cfg.scene)
-    return apply_settings(cfg.patch, cfg.scene, settings, Options(**kw))
+    return apply_settings(cfg.patch, cfg.scene, settings, Options(**{"wait": False, **kw}))
 
 
 def _capture(port: int) -> socket.socket:
