@@ -35,12 +35,14 @@ def write_ldt(path: Path, isym: int, mc: int, ng: int, cd_klm_full, sets=((1, 10
               lorl: float = 100.0, conv: float = 1.0, width_mm: float = 0.0,
               length_mm: float = 0.0) -> Path:
     """An EULUMDAT file: ``cd_klm_full(c_deg, g_deg)`` gives cd/klm; the C planes the
-    symmetry keeps are written (EN 13032-1 order). ``sets`` (number of lamps, flux)."""
+    symmetry keeps are written in the format's order (Isym 3: the 1-based planes
+    3·Mc/4 + 1 … 3·Mc/4 + 1 + Mc/2, wrapping: C270, C270 + Dc, …, C0, …, C90).
+    ``sets`` (number of lamps, flux)."""
     dc, dg = 360.0 / mc, 180.0 / (ng - 1)
     c_ang = np.arange(mc) * dc
     g_ang = np.arange(ng) * dg
     keep = {0: c_ang, 1: c_ang[:1], 2: c_ang[c_ang <= 180 + 1e-9],
-            3: c_ang[(c_ang >= 90 - 1e-9) & (c_ang <= 270 + 1e-9)],
+            3: np.mod(270.0 + np.arange(mc // 2 + 1) * dc, 360.0),
             4: c_ang[c_ang <= 90 + 1e-9]}[isym]
     lines = ["synthetic", "1", str(isym), str(mc), f"{dc:g}", str(ng), f"{dg:g}", "report",
              "synthetic luminaire", "SYN-1", path.name, "2026-12-21", "100", "100", "50",

@@ -132,13 +132,27 @@ def _ldt_fn(c, g):
         1 + (0.4 * math.cos(cr) + 0.1 * math.cos(2 * cr)) * math.sin(gr))
 
 
+def _ldt_fn_c90(c, g):
+    """cd/klm symmetric about the C90-C270 plane (C -> 180 - C) only: brighter toward C90
+    than toward C270, so a reader that turns Isym 3 by 180° fails."""
+    cr, gr = math.radians(c), math.radians(g)
+    return 300.0 * max(math.cos(gr), 0.0) ** 2 * (
+        1 + (0.4 * math.sin(cr) + 0.1 * math.cos(2 * cr)) * math.sin(gr))
+
+
+def test_the_isym_3_function_has_only_its_own_symmetry():
+    for c in (10.0, 60.0, 135.0, 300.0):
+        assert _ldt_fn_c90(c, 40.0) == pytest.approx(_ldt_fn_c90(180.0 - c, 40.0), rel=1e-12)
+    assert _ldt_fn_c90(90.0, 40.0) > 1.5 * _ldt_fn_c90(270.0, 40.0)  # not about C0-C180
+
+
 @pytest.mark.parametrize("isym", [0, 1, 2, 3, 4])
 def test_eulumdat_every_symmetry_against_the_closed_form(tmp_path, isym):
     # each symmetry gets a function that has it
     fns = {0: lambda c, g: _ldt_fn(c, g) + 30 * math.sin(math.radians(c)) * math.sin(
         math.radians(g)) * math.cos(math.radians(g)) ** 2 * (g < 90),
            1: lambda c, g: _ldt_fn(0.0, g), 2: _ldt_fn,
-           3: lambda c, g: _ldt_fn(90.0 + abs(((c - 90.0 + 180.0) % 360.0) - 180.0), g),
+           3: _ldt_fn_c90,
            4: lambda c, g: 300.0 * max(math.cos(math.radians(g)), 0) ** 2 * (
                1 + 0.1 * math.cos(2 * math.radians(c)) * math.sin(math.radians(g)))}
     fn = fns[isym]

@@ -16,8 +16,19 @@ together (26a–26f: number of lamps, type, total flux [lm], colour, colour rend
 set 1's six, then set 2's: as published files (a Tulux file with two sets) and the
 eulumdat-py and eulumdat readers lay them out), 10 direct ratios,
 Mc C angles, Ng γ angles, and the intensities [cd/klm], γ fastest, for the C planes the
-symmetry keeps: Isym 0 all Mc; 1 one; 2 C0–C180 (Mc/2 + 1); 3 C90–C270
-(Mc/2 + 1); 4 C0–C90 (Mc/4 + 1).
+symmetry keeps. The format's index table gives them as 1-based plane indices Mc1…Mc2 of
+the list C_i = (i − 1)·Dc: Isym 0 1…Mc; 1 1…1; 2 1…Mc/2 + 1 (C0…C180); 4 1…Mc/4 + 1
+(C0…C90); 3 Mc1 = 3·Mc/4 + 1 … Mc2 = Mc1 + Mc/2, wrapping past Mc, i.e. C270, C270 + Dc,
+…, C360 = C0, …, C90 (Mc/2 + 1 planes, in that order in the file).
+
+Isym 3 is kept as the planes C90…C270 (the horizontal range LM-63 uses for the same
+symmetry). With Dc = 360°/Mc, stored plane k = 0…Mc/2 is at C = 270° + k·Dc; the symmetry
+about the C90–C270 plane is I(C) = I(180° − C), so
+I(270° + k·Dc) = I(180° − 270° − k·Dc) = I(−90° − k·Dc) = I(270° − k·Dc):
+stored plane k is also the plane at 270° − k·Dc. The table's plane j = 0…Mc/2 is at
+90° + j·Dc = 270° − (Mc/2 − j)·Dc, i.e. stored plane k = Mc/2 − j: the stored planes in
+reverse order (C270 and C90, k = 0 and Mc/2, are their own mirrors and land at j = Mc/2
+and 0). eulumdat-py 1.0 reads it the same way (stored plane k at C = 270° − k·Dc).
 
 Candela [cd] = value × (the lamp set's total flux / 1000) × the conversion factor.
 The luminaire flux the file states is the lamp set's flux × LORL / 100.
@@ -71,6 +82,8 @@ def read_ldt(path: str | Path, lamp_set: int = 1, text: str | None = None) -> Me
     conv = num.float(24, "conversion factor")
     cd = values.reshape(n_c, ng) * flux / 1000.0 * (conv if conv > 0 else 1.0)
     horiz = _stored_c(file, isym, c_ang, n_c)
+    if isym == 3:  # stored C270 … C0 … C90: reversed, they are the planes C90 … C270
+        cd = cd[::-1]
     check_candela(file, cd, horiz, g_ang)
     lorl = num.float(23, "light output ratio LORL")
     mm = 1e-3
@@ -96,9 +109,10 @@ def _stored_planes(file: str, isym: int, mc: int) -> int:
 
 
 def _stored_c(file: str, isym: int, c_ang: np.ndarray, n_c: int) -> np.ndarray:
-    """The C angles [°] of the stored planes: C0 only (Isym 1), all (0), C0–C180 (2),
-    C90–C270 (3: the planes in that range, in increasing order, as DIALux and the eulumdat
-    crate read it; photompy 0.3 reads C270–C90 instead), C0–C90 (4)."""
+    """The C angles [°] of the table's planes: C0 only (Isym 1), all (0), C0–C180 (2),
+    C90–C270 (3: the file stores C270 … C0 … C90, which by the symmetry are the planes
+    C270 … C90, i.e. C90 … C270 reversed; read_ldt reverses them, see the Notes),
+    C0–C90 (4)."""
     if isym == 1:
         return np.array([0.0])
     if isym == 0:
