@@ -1,7 +1,8 @@
 """Reading EULUMDAT photometric files (.ldt).
 
 Parsed here for the reasons given in :mod:`twin.photometry.lm63` (one-line errors, every
-symmetry, several lamp sets); photompy is the independent reader of the tests.
+symmetry, several lamp sets); eulumdat-py (``pyldt``) is the independent reader of the
+tests.
 
 Notes
 -----
