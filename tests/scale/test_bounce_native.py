@@ -8,9 +8,11 @@ import numpy as np
 import pytest
 
 import twin.bounce_native as bounce_native
+from tests.photometry.synth import cos_power, write_ies
 from twin import geometry as g
 from twin.bounce import indirect
-from twin.direct import pack_lamps
+from twin.direct import pack_lamps, unit_contributions
+from twin.photometry import read_photometry
 from twin.raycast import make_caster
 from twin.scene import Flaps, Lamp
 from twin.shadows import prepare, ray_offset, scene_size
@@ -44,12 +46,25 @@ _TWO = (Lamp(name="warm", position=(-2.0, -1.8, 2.6), aim=(0.58, 0.52, -0.4),
              flaps=Flaps(x_min=-1.0, x_max=0.6, y_min=-0.8, y_max=1.0)))
 
 
-@pytest.mark.parametrize("bounces,gel", [(3, True), (None, True), (3, False), (None, False)],
-                         ids=["k=3", "auto", "k=3-opaque", "auto-opaque"])
-def test_compiled_gather_matches_the_numpy_reference(bounces, gel, monkeypatch):
+def _table_lamp(tmp_path) -> Lamp:
+    """A measured lamp (an IES file of four unlike C-planes): the fused pass's table path."""
+    v = np.arange(0.0, 90.01, 5.0)
+    h = np.array([0.0, 90.0, 180.0, 270.0, 360.0])
+    cd = np.stack([cos_power(2500.0 * s, 3, v) for s in (1.0, 0.6, 0.3, 0.8, 1.0)])
+    t = read_photometry(write_ies(tmp_path / "four.ies", h, v, cd))
+    return Lamp(name="table", position=(0.5, -2.0, 3.2), aim=(0.0, 0.3, -1.0),
+                intensity_cd=t.peak_cd, concentration=0.0, photometry=t)
+
+
+@pytest.mark.parametrize("bounces,lamps", [(3, "gel"), (None, "gel"), (3, "two"),
+                                           (None, "two"), (None, "table")],
+                         ids=["k=3", "auto", "k=3-opaque", "auto-opaque", "auto-table"])
+def test_compiled_gather_matches_the_numpy_reference(bounces, lamps, monkeypatch, tmp_path):
+    gel = lamps == "gel"
     mesh = _set(gel)
-    lamps = (Lamp(name="a", position=(-2.0, -1.8, 2.6), aim=(0.58, 0.52, -0.4),
-                  intensity_cd=3000.0),) if gel else _TWO
+    lamps = {"gel": (Lamp(name="a", position=(-2.0, -1.8, 2.6), aim=(0.58, 0.52, -0.4),
+                          intensity_cd=3000.0),),
+             "two": _TWO}.get(lamps) or (*_TWO, _table_lamp(tmp_path))
     pack = pack_lamps(lamps)
     rng = np.random.default_rng(1)
     pts = np.column_stack([rng.uniform(-2.5, 2.5, 40), rng.uniform(-2.2, 0.2, 40),
@@ -59,6 +74,7 @@ def test_compiled_gather_matches_the_numpy_reference(bounces, gel, monkeypatch):
     caster, occ = make_caster(mesh, "embree"), prepare(mesh, "embree")
     args = (pts, nrm, pack, mesh, caster, occ, eps, 64, bounces, 0.01, 4)
     assert bounce_native.nee_fused(pack, occ) is not gel  # the path under test
+    assert (unit_contributions(pts, nrm, pack) > 0).any(axis=0).all()  # every lamp lights
     c = indirect(*args, direct=np.full(40, 300.0), lookahead=bounces is not None)
     monkeypatch.setattr(bounce_native, "_C", None)
     ref = indirect(*args, direct=np.full(40, 300.0), lookahead=bounces is not None)

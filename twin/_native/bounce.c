@@ -109,12 +109,11 @@ static const frame *frame_of(const double *n, frame *f)
 /* an empty cache: the first frame_of computes */
 static void frame_reset(frame *f) { f->ok = 0; }
 
-/* twin.paths.cosine_dirs for one normal n and one (u, v); cache: frame_of's */
-static void cosine_dir(const double *n, double u, double v, frame *cache, double *out)
+/* the concentric disc's polar angle phi and radius r of (u, v) (twin.sampling.concentric_disc) */
+static inline void disc_polar(double u, double v, double *phi_out, double *r_out)
 {
     const double ax = 2.0 * u - 1.0, ay = 2.0 * v - 1.0;
     const int big_x = fabs(ax) > fabs(ay);
-    const double r = big_x ? ax : ay;
     double phi;
     if (big_x)
         phi = 0.25 * M_PI * ay / (ax == 0 ? 1 : ax);
@@ -122,13 +121,29 @@ static void cosine_dir(const double *n, double u, double v, frame *cache, double
         phi = 0.5 * M_PI - 0.25 * M_PI * ax / (ay == 0 ? 1 : ay);
     if (ax == 0 && ay == 0)
         phi = 0.0;
-    const double x = r * cos(phi), y = r * sin(phi);
+    *phi_out = phi;
+    *r_out = big_x ? ax : ay;
+}
+
+/* the cosine direction about n of the disc point (r cos phi, r sin phi) */
+static inline void disc_dir(const double *n, double r, double c, double s, frame *cache,
+                            double *out)
+{
+    const double x = r * c, y = r * s;
     double zz = 1.0 - (x * x + y * y);
     zz = zz < 0.0 ? 0.0 : (zz > 1.0 ? 1.0 : zz);
     const double z = sqrt(zz);
     const frame *f = frame_of(n, cache);
     for (int a = 0; a < 3; a++)
         out[a] = x * f->t[a] + y * f->b[a] + z * n[a];
+}
+
+/* twin.paths.cosine_dirs for one normal n and one (u, v); cache: frame_of's */
+static void cosine_dir(const double *n, double u, double v, frame *cache, double *out)
+{
+    double phi, r;
+    disc_polar(u, v, &phi, &r);
+    disc_dir(n, r, cos(phi), sin(phi), cache, out);
 }
 
 #define N3(b) ((b).len / (Py_ssize_t)(3 * sizeof(double)))
@@ -308,7 +323,7 @@ done:
 static int onward_one(const double *x, const double *dd, const double *ns, const double *rho,
                       const double *kt, int roulette, uint64_t st, uint64_t sample,
                       uint64_t dim0, double eps, double cutoff, double *beta, double *o,
-                      double *d, frame *cache)
+                      double *d, double *uv)
 {
     const double kbar = (kt[0] + kt[1] + kt[2]) / 3.0;
     double w[3];
@@ -350,13 +365,30 @@ static int onward_one(const double *x, const double *dd, const double *ns, const
         }
         return 1;
     }
-    double nd[3];
-    cosine_dir(ns, draw(st, sample, dim0 + 2), draw(st, sample, dim0 + 3), cache, nd);
-    for (int a = 0; a < 3; a++) {
-        d[a] = nd[a];
+    for (int a = 0; a < 3; a++)
         o[a] = x[a] + eps * ns[a];
+    uv[0] = draw(st, sample, dim0 + 2);
+    uv[1] = draw(st, sample, dim0 + 3);
+    return 2; /* reflected: its new direction from uv, in onward's batch */
+}
+
+/* the new directions of a batch of reflected paths: each stage over the whole batch, so
+ * the core overlaps the paths' divisions, sincos and square roots (each path's alone is
+ * one dependent chain) */
+enum { DIR_BATCH = 64 };
+
+static void batch_dirs(int nb, const Py_ssize_t *vi, const int64_t *pk, const double *uv,
+                       const double *ns, double *d, frame *cache)
+{
+    double phi[DIR_BATCH], r[DIR_BATCH], c[DIR_BATCH], s[DIR_BATCH];
+    for (int q = 0; q < nb; q++)
+        disc_polar(uv[2 * q], uv[2 * q + 1], &phi[q], &r[q]);
+    for (int q = 0; q < nb; q++) {
+        c[q] = cos(phi[q]);
+        s[q] = sin(phi[q]);
     }
-    return 1;
+    for (int q = 0; q < nb; q++)
+        disc_dir(ns + 3 * vi[q], r[q], c[q], s[q], cache, d + 3 * pk[q]);
 }
 
 static PyObject *onward(PyObject *self, PyObject *args)
@@ -398,6 +430,10 @@ static PyObject *onward(PyObject *self, PyObject *args)
         frame cache;
         frame_reset(&cache);
         Py_BEGIN_ALLOW_THREADS
+        Py_ssize_t vi[DIR_BATCH];
+        int64_t pk[DIR_BATCH];
+        double uv[2 * DIR_BATCH];
+        int nb = 0;
         for (Py_ssize_t i = 0; i < m; i++) {
             const int64_t k = idx[i];
             const int32_t face = code_face(code[i]);
@@ -406,11 +442,23 @@ static PyObject *onward(PyObject *self, PyObject *args)
                 break;
             }
             /* the incoming direction is still d[k]: onward_one reads it before it writes */
-            if (onward_one(x + 3 * i, d + 3 * k, ns + 3 * i, code_rho(code[i], refl, ZERO3),
-                           trans + 3 * face, rr[rcv[k]], state[k], (uint64_t)sidx[k], dim0,
-                           eps, cutoff, beta + 3 * k, o + 3 * k, d + 3 * k, &cache))
+            const int live = onward_one(x + 3 * i, d + 3 * k, ns + 3 * i,
+                                        code_rho(code[i], refl, ZERO3), trans + 3 * face,
+                                        rr[rcv[k]], state[k], (uint64_t)sidx[k], dim0, eps,
+                                        cutoff, beta + 3 * k, o + 3 * k, d + 3 * k, uv + 2 * nb);
+            if (live)
                 alive[n++] = k;
+            if (live == 2) {
+                vi[nb] = i;
+                pk[nb] = k;
+                if (++nb == DIR_BATCH) {
+                    batch_dirs(nb, vi, pk, uv, ns, d, &cache);
+                    nb = 0;
+                }
+            }
         }
+        if (!bad)
+            batch_dirs(nb, vi, pk, uv, ns, d, &cache);
         Py_END_ALLOW_THREADS
         if (bad) {
             PyErr_SetString(PyExc_IndexError, "onward: path, receiver or face out of range");
@@ -479,6 +527,27 @@ static twin_warn_lamp *unpack_lamps(const Py_buffer *prm, Py_ssize_t nl)
 /* vertices a … b − 1: e = Warn × output per lamp (twin.direct.unit_contributions ×
  * pack.output), out[v] = 0, and one shadow ray per lit pair (e > 0) in vertex then lamp
  * order; returns the pairs */
+/* one lit pair's shadow ray, vertex and lamp, and its light ev (pair k) */
+static inline void nee_ray(const double *x, const double *ns, Py_ssize_t v, Py_ssize_t l,
+                           double e, const double *lp, double eps, const double *c,
+                           double far, float *o, float *d, float *t32, double *tf,
+                           int32_t *vi, int32_t *li, double *ev, Py_ssize_t k)
+{
+    segment(x + 3 * v, ns + 3 * v, lp + 3 * l, eps, c, far, o + 3 * k, d + 3 * k, t32 + k,
+            tf + k);
+    vi[k] = (int32_t)v;
+    li[k] = (int32_t)l;
+    ev[k] = e;
+}
+
+/* pairs of a batch of vertices that twin_warn_front keeps, at most this many */
+enum { NEE_BATCH = 128 };
+
+/* vertices a … b − 1: e = Warn × output per lamp (twin.direct.unit_contributions ×
+ * pack.output), out[v] = 0, and one shadow ray per lit pair (e > 0) in vertex then lamp
+ * order; returns the pairs. Without table lamps in batches of vertices: the cheap culls of
+ * every pair first, then the costly rest of the kept pairs, then their rays, each stage a
+ * loop of independent pairs the core overlaps (the same numbers as twin_warn_unit) */
 static Py_ssize_t nee_pairs(const twin_warn_lamp *lamps, Py_ssize_t nl, const double *x,
                             const double *ns, Py_ssize_t a, Py_ssize_t b, const double *lp,
                             const double *output, double eps, const double *c, double far,
@@ -489,28 +558,38 @@ static Py_ssize_t nee_pairs(const twin_warn_lamp *lamps, Py_ssize_t nl, const do
     int tables = 0;
     for (Py_ssize_t l = 0; l < nl; l++)
         tables |= (lamps[l].flags & TWIN_WARN_TABLE) != 0;
-    for (Py_ssize_t v = a; v < b; v++) {
-        if (tables) { /* the row batches a table lamp's angles */
+    if (tables || nl > NEE_BATCH) { /* the row batches a table lamp's angles */
+        for (Py_ssize_t v = a; v < b; v++) {
             twin_warn_row(lamps, (size_t)nl, x + 3 * v, ns + 3 * v, row);
-        } else { /* twin_warn_unit per lamp: the same numbers without the batching */
+            out[3 * v] = out[3 * v + 1] = out[3 * v + 2] = 0.0;
             for (Py_ssize_t l = 0; l < nl; l++) {
-                twin_warn_geom g;
-                row[l] = twin_warn_front(&lamps[l], x + 3 * v, ns + 3 * v, &g)
-                             ? twin_warn_tail(&lamps[l], &g, 1) : 0.0;
+                const double e = row[l] * output[l];
+                if (e > 0)
+                    nee_ray(x, ns, v, l, e, lp, eps, c, far, o, d, t32, tf, vi, li, ev, k++);
             }
         }
-        out[3 * v] = out[3 * v + 1] = out[3 * v + 2] = 0.0;
-        for (Py_ssize_t l = 0; l < nl; l++) {
-            const double e = row[l] * output[l];
-            if (!(e > 0))
-                continue;
-            segment(x + 3 * v, ns + 3 * v, lp + 3 * l, eps, c, far, o + 3 * k, d + 3 * k,
-                    t32 + k, tf + k);
-            vi[k] = (int32_t)v;
-            li[k] = (int32_t)l;
-            ev[k] = e;
-            k++;
+        return k;
+    }
+    twin_warn_geom g[NEE_BATCH];
+    int32_t pv[NEE_BATCH], pl[NEE_BATCH];
+    double val[NEE_BATCH];
+    Py_ssize_t v = a;
+    while (v < b) {
+        int nk = 0;
+        for (; v < b && nk + nl <= NEE_BATCH; v++) {
+            out[3 * v] = out[3 * v + 1] = out[3 * v + 2] = 0.0;
+            for (Py_ssize_t l = 0; l < nl; l++) {
+                pv[nk] = (int32_t)v;
+                pl[nk] = (int32_t)l;
+                nk += twin_warn_front(&lamps[l], x + 3 * v, ns + 3 * v, &g[nk]);
+            }
         }
+        for (int q = 0; q < nk; q++)
+            val[q] = twin_warn_tail(&lamps[pl[q]], &g[q], 1) * output[pl[q]];
+        for (int q = 0; q < nk; q++)
+            if (val[q] > 0)
+                nee_ray(x, ns, pv[q], pl[q], val[q], lp, eps, c, far, o, d, t32, tf, vi, li,
+                        ev, k++);
     }
     return k;
 }
