@@ -6,10 +6,10 @@ from collections.abc import Callable, Iterator
 
 import pytest
 
-from tests.firmware.lampnode_hil import KINDS, Sim, missing
+from tests.firmware.lampnode_hil import KIND_PARAMS, Sim, missing
 
 
-@pytest.fixture(params=KINDS)
+@pytest.fixture(params=KIND_PARAMS)
 def start_sim(request) -> Iterator[Callable[..., Sim]]:
     """Factory: start_sim(*args, unit=N, pass_unit=True) -> Sim; all are stopped, must exit 0.
     Every test using it runs twice: on the host simulator and on the emulated MCU."""

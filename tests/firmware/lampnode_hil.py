@@ -40,6 +40,9 @@ SIM = REPO / "firmware" / "build" / "lampnode-sim"
 MCU_ELF = REPO / "firmware" / "build-mcu" / "lampnode.elf"
 MCU_SIM = REPO / "scripts" / "mcu-sim"
 KINDS = ("host", "mcu")
+#: KINDS as fixture params: the emulated MCU keeps QEMU's virtual time, which a busy host
+#: slows, so its tests are marked `alone` (scripts/test runs them after the parallel rest)
+KIND_PARAMS = ("host", pytest.param("mcu", marks=pytest.mark.alone))
 REGISTERS = json.loads((REPO / "rig" / "registers.json").read_text())
 
 HR = {r["name"]: r["address"] for r in REGISTERS["holding"]}

@@ -186,6 +186,7 @@ def test_fuzz_corpus_replayed_over_the_line(start_sim, tmp_path):
 
 
 @pytest.mark.skipif(missing("mcu") is not None, reason=str(missing("mcu")))
+@pytest.mark.alone
 def test_mcu_budgets_and_stack_high_water_mark():
     """scripts/mcu-build's checks, here too: flash <= 32 KiB, RAM <= 8 KiB, and the painted
     stack's high-water mark after the heaviest requests within the 2 KiB the linker keeps."""
@@ -225,6 +226,7 @@ def test_mcu_report_fails_an_image_over_budget(tmp_path):
 
 
 @pytest.mark.skipif(missing("mcu") is not None, reason=str(missing("mcu")))
+@pytest.mark.alone
 @pytest.mark.parametrize("what", ["symlink", "directory", "no such directory"])
 def test_mcu_sim_refuses_an_eeprom_path_that_is_not_a_file(tmp_path, what):
     """As lampnode-sim (tests/firmware/test_eeprom_path.py): one line, exit 2, PATH untouched."""

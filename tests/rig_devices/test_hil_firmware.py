@@ -11,11 +11,11 @@ from pathlib import Path
 
 import pytest
 
-from tests.firmware.lampnode_hil import KINDS, REPO, missing, node_command
+from tests.firmware.lampnode_hil import KIND_PARAMS, REPO, missing, node_command
 from tests.rig_devices.helpers import CUE_NODES, EXPECT_NODES, apply_cue
 
 
-@pytest.fixture(params=KINDS)
+@pytest.fixture(params=KIND_PARAMS)
 def node_kind(request) -> str:
     """host: lampnode-sim; mcu: the STM32F405 build in QEMU."""
     why = missing(request.param)
