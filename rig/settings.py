@@ -24,6 +24,9 @@ from rig.section import Section
 from rig.userfile import load_json
 from twin.scene import Doors, Flaps, Lamp, LampSetting, Scene
 
+#: the settings file format this code reads and writes ("version" in the file; optional)
+SETTINGS_VERSION = 1
+
 SETTING_KEYS = ("level", "cone_deg", "flaps", "doors_deg")
 
 
@@ -73,6 +76,9 @@ def load_settings(path: str | Path, scene: Scene) -> Settings:
 
 def parse_settings(data: Any, fname: str, scene: Scene) -> Settings:
     top = Section(data, fname, "")
+    if top.has("version") and top.integer("version") != SETTINGS_VERSION:
+        raise top.error("version", f"this lamprig reads settings files of version "
+                        f"{SETTINGS_VERSION}, got {top.raw('version')}")
     lamps = top.table("lamps", where="lamps")
     top.finish(extra_allowed=("version", "comment"))
     by_name = {lp.name: lp for lp in scene.lamps}
@@ -140,4 +146,4 @@ def settings_to_json(settings: Mapping[str, LampSetting]) -> dict[str, Any]:
         if st.aim is not None:
             d["aim"] = [float(a) for a in st.aim]
         lamps[name] = d
-    return {"version": 1, "lamps": lamps}
+    return {"version": SETTINGS_VERSION, "lamps": lamps}

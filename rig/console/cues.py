@@ -121,6 +121,10 @@ class CueStore:
         if extra:
             raise ConfigError("unknown key (known: version, cues, comment)", file=f,
                               key=extra[0])
+        version = data.get("version", 1)
+        if version != 1 or isinstance(version, bool):  # rewritten as version 1 on a change
+            raise ConfigError(f"this lamprig reads cue files of version 1, got {version!r}",
+                              file=f, key="version")
         out: dict[str, Cue] = {}
         for k, d in enumerate(data.get("cues", [])):
             cue = parse_cue(d, f"{f}: cues[{k}]" if not isinstance(d, dict) else f, self.scene)

@@ -1,0 +1,71 @@
+"""Found by trying the product as a new user (session 5): each test failed on the code
+before its fix. Files and options a careless user gets wrong must be refused in one line
+naming the file and the key, never silently taken for something else."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from rig.cli import main
+from rig.errors import ConfigError
+
+RIG = """
+[[lamps]]
+name = "key"
+position = [0.0, 0.0, 3.0]
+aim = [0.0, 0.0, -1.0]
+intensity_cd = 900.0
+concentration = 0.0
+
+[[targets]]
+name = "below"
+position = [0.0, 0.0, 0.0]
+lux = 50.0
+"""
+
+
+@pytest.fixture
+def cfg(tmp_path):
+    path = tmp_path / "rig.toml"
+    path.write_text(RIG)
+    return path
+
+
+def one_line_error(capsys) -> str:
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("rig: error: ") and "Traceback" not in err
+    return err
+
+
+@pytest.mark.parametrize("version", [2, "1", True])
+def test_a_settings_file_of_another_version_is_refused(cfg, tmp_path, capsys, version):
+    """A settings file says its version; one this code does not read was taken as version 1."""
+    s = tmp_path / "s.json"
+    s.write_text(json.dumps({"version": version, "lamps": {"key": {"level": 0.5}}}))
+    assert main(["predict", str(cfg), "--settings", str(s)]) == 2
+    err = one_line_error(capsys)
+    assert "s.json" in err and "key 'version'" in err
+
+
+def test_a_settings_file_without_a_version_is_version_1(cfg, tmp_path, capsys):
+    s = tmp_path / "s.json"
+    s.write_text(json.dumps({"lamps": {"key": {"level": 0.5}}}))
+    assert main(["predict", str(cfg), "--settings", str(s), "--json"]) == 0
+    # one bare bulb 3 m above: E = I/h² = 900/9 = 100 lx at full, 50 lx at half
+    assert json.loads(capsys.readouterr().out)["targets"][0]["lux"] == pytest.approx(50.0)
+
+
+def test_a_cue_file_of_another_version_is_refused_not_rewritten(cfg, tmp_path):
+    """The console rewrites its cue file (as version 1) on every change: a newer file was
+    read as version 1 and would have been overwritten."""
+    from rig.config import load_config
+    from rig.console.cues import CueStore
+
+    f = tmp_path / "rig.cues.json"
+    text = json.dumps({"version": 2, "cues": [{"id": "1", "lamps": {"key": {"level": 1}}}]})
+    f.write_text(text)
+    with pytest.raises(ConfigError, match=r"rig\.cues\.json: key 'version'"):
+        CueStore(f, load_config(str(cfg)).scene)
+    assert f.read_text() == text
