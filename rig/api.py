@@ -304,13 +304,13 @@ def grid_map(cfg: Config, surface: str, *, settings: SettingsLike = None,
              bounces: int | str | None = None, scheduler: str | None = None,
              chunk: int | None = None) -> Mapped:
     """The illuminance [lx] over a calculation surface at ``settings``: a [[grids]] name or
-    a [[scene.meshes]] name (its faces facing up, or its largest face, at ``spacing`` [m] or
-    the EN 12464-1 default). ``fidelity``, ``samples``, ``tolerance`` and ``bounces`` as in
-    :func:`predict`; ``levels`` the figure's contour levels [lx] (default: the grid's);
-    ``scheduler`` computes the points on a Dask cluster (:mod:`rig.cluster`) in tasks of
-    ``chunk`` points (default 2048): the same numbers, bit for bit, in this process, on any
-    number of workers and with any chunk (every point's random numbers come from ``seed``
-    and its index)."""
+    a [[scene.meshes]] name (its faces facing up, or its largest face); ``spacing`` [m]
+    replaces the grid's own (default EN 12464-1). ``fidelity``, ``samples``, ``tolerance``
+    and ``bounces`` as in :func:`predict`; ``levels`` the figure's contour levels [lx]
+    (default: the grid's); ``scheduler`` computes the points on a Dask cluster
+    (:mod:`rig.cluster`) in tasks of ``chunk`` points (default 2048): the same numbers, bit
+    for bit, in this process, on any number of workers and with any chunk (every point's
+    random numbers come from ``seed`` and its index)."""
     from rig.cluster import check_chunk, map_runner
     from rig.grids import grid_for
     from twin.maps import grid_illuminance
@@ -325,7 +325,8 @@ def grid_map(cfg: Config, surface: str, *, settings: SettingsLike = None,
         raise ConfigError(f"no grid or mesh named '{surface}' (grids: {grids})",
                           file=cfg.path, key="--surface") from None
     except ValueError as exc:
-        raise ConfigError(str(exc), file=cfg.path, key="--surface") from None
+        key = "--spacing" if spacing is not None and "spacing" in str(exc) else "--surface"
+        raise ConfigError(str(exc), file=cfg.path, key=key) from None
     if levels is not None:
         levels = check_levels(levels)
     geo = cfg.geometry

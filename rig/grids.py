@@ -16,7 +16,9 @@ Every mistake is a :class:`rig.errors.ConfigError` naming the file, the grid and
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from functools import partial
 from typing import Any
 
 from rig.cameras import as_tables
@@ -31,10 +33,12 @@ KINDS = ("mesh", "rectangle", "plane")
 @dataclass(frozen=True)
 class GridSpec:
     """A parsed [[grids]] table: its :class:`twin.maps.Grid` and the map's contour
-    ``levels`` [lx] (None: chosen from the data)."""
+    ``levels`` [lx] (None: chosen from the data); ``build(spacing)`` makes the same grid at
+    another spacing [m] (`rig map --spacing`)."""
 
     grid: Grid
     levels: tuple[float, ...] | None = None
+    build: Callable[[float | None], Grid] | None = field(default=None, compare=False)
 
 
 def parse_grids(sec: Any, cfg: Any) -> dict[str, GridSpec]:
@@ -86,12 +90,13 @@ def parse_grid(s: Section, cfg: Any) -> GridSpec:
                 known = ", ".join(mesh.parts) or "none"
                 raise s.error("mesh", f"no [[scene.meshes]] named '{part}' (known: {known})")
             inside = s.boolean("inside", False)
-            grid = face_group_grid(name, mesh, part, spacing, normal, offset, inside)
+            build = partial(face_group_grid, name, mesh, part, normal=normal, offset=offset,
+                            inside=inside)
         elif kind == "rectangle":
             t = s.table("rectangle")
             corner, u, v = t.vector("corner"), t.vector("u"), t.vector("v")
             t.finish()
-            grid = rectangle_grid(name, corner, u, v, spacing, normal, offset)
+            build = partial(rectangle_grid, name, corner, u, v, normal=normal, offset=offset)
         else:
             t = s.table("plane")
             point, pn = t.vector("point"), t.vector("normal", nonzero=True)
@@ -101,7 +106,9 @@ def parse_grid(s: Section, cfg: Any) -> GridSpec:
                 raise s.error("plane", "a plane grid spans the set's geometry, and this "
                               "config has no [[scene.meshes]]: use 'rectangle'")
             margin = s.number("margin", 0.0, lo=0.0)
-            grid = plane_grid(name, point, pn, mesh.bounds, spacing, margin, offset)
+            build = partial(plane_grid, name, point, pn, mesh.bounds, margin=margin,
+                            offset=offset)
+        grid = build(spacing=spacing)
     except ConfigError:
         raise
     except ValueError as exc:  # the geometry refused: name the key it came from
@@ -109,14 +116,18 @@ def parse_grid(s: Section, cfg: Any) -> GridSpec:
             else kind
         raise s.error(key, str(exc)) from None
     s.finish()
-    return GridSpec(grid, levels)
+    return GridSpec(grid, levels, build)
 
 
 def grid_for(cfg: Any, name: str, spacing: float | None = None) -> GridSpec:
-    """The [[grids]] entry ``name``, or else a face-group grid on the mesh part of that name
-    (default spacing). KeyError when neither exists."""
+    """The [[grids]] entry ``name`` (at ``spacing`` [m] instead of its own, if given), or
+    else a face-group grid on the mesh part of that name (``spacing``, default EN 12464-1).
+    KeyError when neither exists; ValueError when the spacing gives too many points."""
     if name in cfg.grids:
-        return cfg.grids[name]
+        spec = cfg.grids[name]
+        if spacing is None or spec.build is None:
+            return spec
+        return GridSpec(spec.build(spacing=spacing), spec.levels, spec.build)
     mesh = set_mesh(cfg)
     if name in mesh.parts:
         return GridSpec(face_group_grid(name, mesh, name, spacing))

@@ -29,7 +29,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--fidelity", choices=LEVELS, help="model level (default: the config's)")
     p.add_argument("--samples", type=int, metavar="N", help="disc samples per point-lamp pair")
     p.add_argument("--spacing", type=float, metavar="M",
-                   help="grid spacing [m] for a mesh name without a [[grids]] entry")
+                   help="grid spacing [m], instead of the grid's own (or the EN 12464-1 default)")
     p.add_argument("--levels", metavar="LX,LX,...", help="contour levels [lx]")
     p.add_argument("--seed", type=int, default=0, help="seed of every random sample")
     p.add_argument("--tolerance", type=float, metavar="REL",

@@ -69,3 +69,30 @@ def test_a_cue_file_of_another_version_is_refused_not_rewritten(cfg, tmp_path):
     with pytest.raises(ConfigError, match=r"rig\.cues\.json: key 'version'"):
         CueStore(f, load_config(str(cfg)).scene)
     assert f.read_text() == text
+
+
+GRID = """
+[[grids]]
+name = "floor"
+rectangle = { corner = [-2.0, -1.0, 0.0], u = [4.0, 0.0, 0.0], v = [0.0, 2.0, 0.0] }
+spacing = 1.0
+"""
+
+
+def test_map_spacing_replaces_the_grids_own(cfg, capsys):
+    """`rig map --surface GRID --spacing M` was silently ignored for a [[grids]] entry."""
+    cfg.write_text(RIG + GRID)
+    assert main(["map", str(cfg), "--surface", "floor", "--spacing", "0.5", "--json"]) == 0
+    got = json.loads(capsys.readouterr().out)
+    assert got["spacing_m"] == [0.5, 0.5] and got["stats"]["n"] == 8 * 4
+    pts = [tuple(p) for p in got["points"]]
+    assert pts[0] == pytest.approx((-1.75, -0.75, 0.0))  # the first cell's centre
+    for (x, y, _), e in zip(pts, got["lux"], strict=True):  # a bare bulb: I h / (h² + r²)^1.5
+        assert e == pytest.approx(900.0 * 3.0 / (9.0 + x * x + y * y) ** 1.5, rel=1e-6)
+
+
+def test_map_spacing_too_fine_names_the_option(cfg, capsys):
+    cfg.write_text(RIG + GRID)
+    assert main(["map", str(cfg), "--surface", "floor", "--spacing", "0.001", "--json"]) == 2
+    err = one_line_error(capsys)
+    assert "rig.toml" in err and "key '--spacing'" in err and "at most 2000" in err
