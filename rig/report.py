@@ -155,15 +155,19 @@ def plan_table(res: PlanResult, scene: Scene) -> str:
     rows = [[lp.name, *lamp_setting_cells(lp)]
             for lp in scene.with_settings(res.settings).lamps]
     out = [table(["lamp", "level", "cone °", "doors °", "flaps m"], rows, "lrrll")]
+    err = wish_errors(res, scene)
+    has_err = any(e is not None and e > 0 for e in err)
     wrows = []
-    for o in res.wishes:
-        name = wish_name(o)
+    for o, e in zip(res.wishes, err, strict=True):
         fmt = lux_text if o.unit == "lx" else (lambda x: f"{x:.3f}")
-        wrows.append([name, o.text + (" (hard)" if getattr(o.wish, "hard", False) else ""),
-                      fmt(o.predicted), "0" if o.met else fmt(o.error),
-                      "yes" if o.met else "NO"])
+        row = [wish_name(o), o.text + (" (hard)" if getattr(o.wish, "hard", False) else ""),
+               fmt(o.predicted)]
+        if has_err:
+            row.append("-" if e is None else lux_text(e))
+        wrows.append(row + ["0" if o.met else fmt(o.error), "yes" if o.met else "NO"])
     if wrows:
-        out.append(table(["target", "wish", "predicted", "error", "met"], wrows, "llrrl"))
+        head = ["target", "wish", "predicted", *(["± lux"] if has_err else []), "error", "met"]
+        out.append(table(head, wrows, "llr" + "r" * has_err + "rl"))
     out.append(("plan: " if res.success else "plan FAILED: ") + res.message)
     if res.binding:
         out.append("binding: " + "; ".join(res.binding))
@@ -171,6 +175,15 @@ def plan_table(res: PlanResult, scene: Scene) -> str:
                f"ambient {lux_text(scene.ambient_lux)} lx included; fidelity: "
                f"{res.fidelity}")
     return "\n\n".join(out)
+
+
+def wish_errors(res: PlanResult, scene: Scene) -> list[float | None]:
+    """Per wish of ``res``, the ``lux_err`` [lx] of its prediction: that of its target for a
+    wish on one target in lux (None for ratios and groups)."""
+    index = {t.name: i for i, t in enumerate(scene.targets)}
+    lux_err = res.prediction.lux_err
+    return [float(lux_err[index[o.targets[0]]]) if o.unit == "lx" and len(o.targets) == 1
+            and o.targets[0] in index else None for o in res.wishes]
 
 
 def wish_name(o: WishOutcome) -> str:

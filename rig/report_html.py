@@ -18,10 +18,11 @@ from typing import TYPE_CHECKING, Any
 
 from rig.config import Config
 from rig.progress import Progress
-from rig.report import lamp_setting_cells, wish_name
+from rig.report import lamp_setting_cells, wish_errors, wish_name
 
 if TYPE_CHECKING:
     from twin.plan import PlanResult
+    from twin.scene import Scene
 
 STYLE = """
 body{font-family:system-ui,sans-serif;margin:2em auto;max-width:980px;color:#222}
@@ -79,7 +80,7 @@ def settings_rows(cfg: Config, res: PlanResult) -> list[list[str]]:
 def build_report(cfg: Config, res: PlanResult, progress: bool = True) -> str:
     """The report's HTML text for the plan ``res`` of the loaded config ``cfg``."""
     title = f"Lighting plan — {_e(shown_path(cfg.path))}"
-    parts = [f"<h1>{title}</h1>", *_verdict(res), *_wishes(res),
+    parts = [f"<h1>{title}</h1>", *_verdict(res), *_wishes(res, cfg.scene),
              "<h2>Settings per lamp</h2>",
              _table(["lamp", "level", "cone", "doors", "flaps"], settings_rows(cfg, res)),
              *_targets(cfg, res)]
@@ -105,19 +106,25 @@ def _verdict(res: PlanResult) -> list[str]:
     return parts
 
 
-def _wishes(res: PlanResult) -> list[str]:
-    """Each wish: what was asked, what the plan gives, whether it is met."""
+def _wishes(res: PlanResult, scene: Scene) -> list[str]:
+    """Each wish: what was asked, what the plan gives (± its lux_err where sampled), whether
+    it is met."""
+    err = wish_errors(res, scene)
+    has_err = any(e is not None and e > 0 for e in err)
     rows = []
-    for o in res.wishes:
+    for o, e in zip(res.wishes, err, strict=True):
         unit = " lx" if o.unit == "lx" else ""
         fmt = (lambda x, u=unit: _num(x, u)) if o.unit == "lx" else (lambda x: f"{x:.3f}")
-        rows.append([_e(wish_name(o)), _e(o.text + (" (hard)" if getattr(o.wish, "hard", False)
-                                                    else "")),
-                     fmt(o.predicted), "0" if o.met else fmt(o.error),
-                     '<span class="ok">yes</span>' if o.met else '<span class="no">NO</span>'])
+        row = [_e(wish_name(o)), _e(o.text + (" (hard)" if getattr(o.wish, "hard", False)
+                                              else "")), fmt(o.predicted)]
+        if has_err:
+            row.append("-" if e is None else _num(e, " lx"))
+        rows.append(row + ["0" if o.met else fmt(o.error),
+                           '<span class="ok">yes</span>' if o.met else
+                           '<span class="no">NO</span>'])
+    head = ["target", "wish", "predicted", *(["± lux"] if has_err else []), "error", "met"]
     return ["<h2>Wishes: what was asked, what the plan gives</h2>",
-            _table(["target", "wish", "predicted", "error", "met"], rows, left=2)
-            if rows else "<p>No wishes in the brief.</p>"]
+            _table(head, rows, left=2) if rows else "<p>No wishes in the brief.</p>"]
 
 
 def _targets(cfg: Config, res: PlanResult) -> list[str]:

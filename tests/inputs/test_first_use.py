@@ -96,3 +96,47 @@ def test_map_spacing_too_fine_names_the_option(cfg, capsys):
     assert main(["map", str(cfg), "--surface", "floor", "--spacing", "0.001", "--json"]) == 2
     err = one_line_error(capsys)
     assert "rig.toml" in err and "key '--spacing'" in err and "at most 2000" in err
+
+
+PENUMBRA = """
+[scene]
+samples = 64
+
+[[scene.meshes]]
+name = "card"                  # an opaque card at 1 m whose edge runs under the disc lamp
+primitive = "quad"
+size = [2.0, 2.0]
+rotate_deg = [0.0, 0.0, 17.0]
+translate = [1.03, 0.0, 1.0]
+
+[[lamps]]
+name = "disc"
+position = [0.0, 0.0, 2.0]
+aim = [0.0, 0.0, -1.0]
+intensity_cd = 1000.0
+radius_m = 0.3
+
+[[targets]]
+name = "edge"
+position = [0.0, 0.0, 0.0]
+lux = 100.0
+"""
+
+
+def test_plan_table_shows_lux_err_where_the_plan_is_sampled(cfg, tmp_path, capsys):
+    """`rig plan --fidelity soft` printed sampled predictions without their error bar
+    (the JSON had lux_err, the table and the report did not)."""
+    cfg.write_text(PENUMBRA)
+    assert main(["plan", str(cfg), "--fidelity", "soft", "--json"]) == 0
+    target = json.loads(capsys.readouterr().out)["targets"][0]
+    assert target["lux_err"] > 0.1  # the target sits in the card's penumbra
+    report = tmp_path / "r.html"
+    assert main(["plan", str(cfg), "--fidelity", "soft", "--report", str(report)]) == 0
+    out = capsys.readouterr().out
+    head, row = [ln for ln in out.splitlines() if ln.startswith(("target ", "edge "))]
+    assert head.split()[:5] == ["target", "wish", "predicted", "±", "lux"]
+    assert float(row.split()[4]) == pytest.approx(target["lux_err"], abs=0.051)
+    assert "<th>± lux</th>" in report.read_text()
+    # unsampled, no column
+    assert main(["plan", str(cfg), "--fidelity", "shadows"]) == 0
+    assert "± lux" not in capsys.readouterr().out
