@@ -345,14 +345,13 @@ def parameters(run: _Run) -> list[dict[str, Any]]:
     rank = int(np.linalg.matrix_rank(rows)) if rows.size else 0
     cal = run.cfg.calibrated_by
     fitted = {(p.lamp, p.name): p.std for p in cal.parameters if p.fitted} if cal else {}
-    short = (f"{len(run.sensors)} sensors at {len(run.evidence)} settings fix {rank} "
-             f"combinations of the {len(st.x)} unknowns (the light at each sensor, not each "
-             "lamp's share of it)")
+    seen = f"{len(run.sensors)} sensors at {len(run.evidence)} settings"
     out = []
     for j, lamp in enumerate([*st.lamps, None]):
         name = "gain" if lamp is not None else AMBIENT
         limit = KNOWN_GAIN if lamp is not None else max(KNOWN_AMBIENT_LX, 0.1 * st.x[-1])
         det = bool(ev[j] <= limit)
+        short = _why_not_determined(seen, rank, len(st.x), bool(np.isfinite(ev[j])))
         if det:
             source, reason = "sensors", None  # as far as the twin's other parameters hold
         elif (lamp, name) in fitted:
@@ -371,11 +370,28 @@ def parameters(run: _Run) -> list[dict[str, Any]]:
     return out
 
 
+def _why_not_determined(seen: str, rank: int, n: int, loose: bool) -> str:
+    """Why the readings ``seen`` ("4 sensors at 3 settings") do not determine a parameter:
+    they leave a direction of the ``n`` unknowns open (rank < n), or fix it only ``loose``ly."""
+    if loose:
+        return (f"{seen} fix it only loosely (a gain counts as determined within "
+                f"±{KNOWN_GAIN:g} from the sensors alone, the ambient within "
+                f"±max({KNOWN_AMBIENT_LX:g} lx, 10 %)): the settings differ too little to "
+                "tell the lamps' shares apart")
+    return (f"{seen} fix {rank} combinations of the {n} unknowns (the light at each sensor, "
+            "not each lamp's share of it)")
+
+
 def parameters_text(params: list[dict[str, Any]]) -> str:
     """One line per source: which gains (and the ambient) the sensors determined, which
-    the calibration holds, which are only predicted — with the reason once."""
+    the calibration holds, which are only predicted (with what the sensors alone fix) —
+    with each reason once."""
     def label(p: dict) -> str:
-        return "the ambient" if p["lamp"] is None else f"gain of '{p['lamp']}'"
+        name = "the ambient" if p["lamp"] is None else f"gain of '{p['lamp']}'"
+        ev = p["std_from_sensors"]
+        if p["determined"] or ev is None:
+            return name
+        return name + f" (±{ev:.2g}{' lx' if p['lamp'] is None else ''} from the sensors)"
 
     out = []
     for source, head in (("sensors", "determined by the sensors (given the twin's dimmer "
@@ -384,9 +400,9 @@ def parameters_text(params: list[dict[str, Any]]) -> str:
                          ("prior", "NOT determined, only predicted at the sensors")):
         ps = [p for p in params if p["source"] == source]
         if ps:
-            why = ps[0]["reason"] if source == "prior" else None
+            whys = dict.fromkeys(p["reason"] for p in ps) if source == "prior" else {}
             out.append(f"{head}: {', '.join(label(p) for p in ps)}"
-                       + (f"\n  {why}" if why else ""))
+                       + "".join(f"\n  {why}" for why in whys if why))
     return "\n".join(out)
 
 

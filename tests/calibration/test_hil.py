@@ -284,3 +284,31 @@ def test_the_loop_says_which_gains_its_sensors_determine(tmp_path, capsys):
     for lamp, g in {"fill": 1.3, "back": 0.9, "cyc": 0.6}.items():
         assert abs(by[lamp]["value"] - g) <= 0.1 * g, (lamp, by[lamp])
     assert abs(by[None]["value"] - 60.0) <= 6.0
+
+
+def test_a_loosely_fixed_gain_is_not_called_unspanned():
+    """The readings span every unknown but fix some only loosely: the reason said "fix 3
+    combinations of the 3 unknowns (the light at each sensor, not each lamp's share)", which
+    is no reason at all; it now says "only loosely" and the text shows the ± (session 5)."""
+    from types import SimpleNamespace
+
+    from rig.closed_loop import parameters, parameters_text
+    from twin.tracking import initial_state
+
+    st = initial_state(("a", "b"), 20.0)
+    # one reading per unknown, σ 1: from the sensors alone ±0.1, ±0.01 and ±20 lx
+    run = SimpleNamespace(state=st, evidence=[np.diag([10.0, 100.0, 0.05])],
+                          cfg=SimpleNamespace(calibrated_by=None), sensors=(1, 2, 3))
+    a, b, amb = parameters(run)
+    assert b["determined"] and b["source"] == "sensors"
+    assert not a["determined"] and a["std_from_sensors"] == pytest.approx(0.1)
+    assert amb["std_from_sensors"] == pytest.approx(20.0) and not amb["determined"]
+    for p in (a, amb):
+        assert "only loosely" in p["reason"] and "combinations" not in p["reason"]
+    text = parameters_text([a, b, amb])
+    assert "gain of 'a' (±0.1 from the sensors)" in text
+    assert "the ambient (±20 lx from the sensors)" in text and text.count("only loosely") == 1
+    # one reading of a + b: a direction is left open, and that is what it says
+    run.evidence = [np.array([[1.0, 1.0, 0.0]])]
+    for p in parameters(run):
+        assert "fix 1 combinations of the 3 unknowns" in p["reason"], p
