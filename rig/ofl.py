@@ -306,6 +306,9 @@ def describe(profile: Profile) -> dict[str, Any]:
         if ch.modeled:
             extra = (f" {ch.angles[0]:g}..{ch.angles[1]:g}°" if ch.angles else "") + (
                 f" {ch.color}" if ch.color else "")
+            if ch.kind == "Zoom" and ch.angles:  # OFL's full beam angles; cone_deg is half
+                extra = (f" {ch.angles[0] / 2:g}..{ch.angles[1] / 2:g}° (zoom "
+                         f"{ch.angles[0]:g}..{ch.angles[1]:g}° full angle)")
             what = f"{ch.kind} → {MODELED[ch.kind]}{extra}, {ch.bits}-bit"
         else:
             what = f"{ch.kind}: " + (ch.ignored_why or f"held at its default {ch.default}")

@@ -61,7 +61,8 @@ def test_fixtures_import_cli(tmp_path, capsys):
     assert main(["fixtures", "import", str(OFL)]) == 0
     ok = capsys.readouterr()
     assert "Pan (Pan → pan_deg 0..450°, 16-bit)" in ok.out
-    assert "Zoom (Zoom → cone_deg 15..63°" in ok.out
+    # cone_deg is the half-angle: the profile's 15..63° zoom (full angles) is 7.5..31.5°
+    assert "Zoom (Zoom → cone_deg 7.5..31.5° (zoom 15..63° full angle)" in ok.out
     assert "Shutter / Strobe (ShutterStrobe/EffectSpeed: held at its default 255)" in ok.out
     assert "4 profile(s) read, 0 bad" in ok.err
     (tmp_path / "x.json").write_text("{not json")
