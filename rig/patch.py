@@ -332,6 +332,10 @@ def _parse_fixture_lamp(s: Section, name: str, bus: str, lmin: float, lmax: floa
                 if y.has(k):
                     yk[k] = y.number(k)
             y.finish()
+            if "zero" in yk and _parallel(yk.get("axis", lamp.aim), yk["zero"]):
+                raise y.error("zero", "is along the yoke's axis, so it gives pan no zero: "
+                              "give a direction across the axis (the way a positive tilt "
+                              "leans at the pan home)")
         fm = fixture_map(profile, mode, part, yk, park_d, lamp.aim, lamp.up, s.error,
                          _slew(s))
     except ConfigError as exc:
@@ -452,3 +456,11 @@ def _slew(s: Section) -> Any:
             kw[k] = t.number(k, lo=1e-3, hi=1e6)
     t.finish()
     return dataclasses.replace(DEFAULT, **kw)
+
+
+def _parallel(a: Any, b: Any) -> bool:
+    """Whether the nonzero vectors ``a`` and ``b`` lie along one line (within 1e-6 rad)."""
+    import numpy as np
+
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    return bool(np.linalg.norm(np.cross(a, b)) <= 1e-6 * np.linalg.norm(a) * np.linalg.norm(b))

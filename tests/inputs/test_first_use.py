@@ -140,3 +140,26 @@ def test_plan_table_shows_lux_err_where_the_plan_is_sampled(cfg, tmp_path, capsy
     # unsampled, no column
     assert main(["plan", str(cfg), "--fidelity", "shadows"]) == 0
     assert "± lux" not in capsys.readouterr().out
+
+
+def test_a_yoke_zero_along_its_axis_is_refused(cfg, capsys):
+    """`yoke = {axis, zero}` with zero along the axis gives pan no zero; the zero was
+    silently replaced by an arbitrary direction across the axis (pan then turned the beam
+    somewhere the user never said)."""
+    from pathlib import Path
+
+    profile = Path(__file__).resolve().parents[2] / "configs/fixtures/ofl"
+    patch = f"""
+[rig]
+[[rig.lamps]]
+lamp = "key"
+bus = "sacn:127.0.0.1?universe=1"
+dmx = 1
+fixture = "{profile / 'robe-robin-ledwash-600.json'}"
+mode = "3rd"
+yoke = {{ axis = [0.0, 0.0, -1.0], zero = [0.0, 0.0, 2.0] }}
+"""
+    cfg.write_text(RIG + patch)
+    assert main(["apply", "--recover", "--config", str(cfg), "--backend", "sim"]) == 2
+    err = one_line_error(capsys)
+    assert "rig.toml" in err and "lamp 'key'" in err and "key 'zero'" in err
