@@ -26,11 +26,13 @@ from rig.console.briefs import wishes_of
 from rig.console.model import UnknownLamp
 from rig.console.service import Console, UnknownCue
 from rig.errors import ConfigError
+from rig.section import Section
 
 STATIC = Path(__file__).parent / "static"
 OPEN_PATHS = ("/", "/favicon.ico")
 NO_STORE = {"Cache-Control": "no-store"}
 PUSH_S = 0.01  # [s] a push waits this long for more changes to go with it
+CUE_KEYS = ("id", "name", "fade_s")  # of a cue recorded or planned
 UNAUTHORIZED = "needs the console's token: Authorization: Bearer TOKEN, or ?token=TOKEN"
 
 
@@ -148,6 +150,11 @@ def _errors(app: FastAPI) -> None:
         errs = exc.errors()
         what = errs[0].get("msg", "invalid") if errs else "invalid"
         where = ".".join(str(x) for x in errs[0].get("loc", ())) if errs else "body"
+        kind = errs[0].get("type") if errs else None
+        if kind == "json_invalid":
+            where, what = "body", f"not valid JSON ({errs[0].get('ctx', {}).get('error', '')})"
+        elif kind == "dict_type" and where == "body":
+            what = "must be a JSON object, sent as Content-Type: application/json"
         return JSONResponse({"detail": f"{req.method} {req.url.path}: {where}: {what}"},
                             status_code=400)
 
@@ -177,7 +184,7 @@ def _live_routes(app: FastAPI, c: Console) -> None:
     @app.post("/api/lamps/{name}/park", tags=["live"], summary="Hold a lamp at a level")
     def park(name: str, body: Annotated[dict[str, Any], Body(examples=[{"level": 0.3}])]
              ) -> dict[str, Any]:
-        c.park(name, body.get("level"))
+        c.park(name, _only(body, ("level",), f"POST /api/lamps/{name}/park").get("level"))
         return c.state()["lamps"][name]
 
     @app.delete("/api/lamps/{name}/park", tags=["live"], summary="Release a parked lamp")
@@ -188,13 +195,13 @@ def _live_routes(app: FastAPI, c: Console) -> None:
     @app.post("/api/blackout", tags=["live"],
               summary="Blackout: toggles, or {\"on\": true|false}")
     def blackout(body: Annotated[dict[str, Any] | None, Body()] = None) -> dict[str, Any]:
-        c.set_blackout((body or {}).get("on"))
+        c.set_blackout(_only(body, ("on",), "POST /api/blackout").get("on"))
         return {"blackout": c.blackout}
 
     @app.post("/api/grand_master", tags=["live"], summary="Grand master 0..1")
     def grand_master(body: Annotated[dict[str, Any], Body(examples=[{"value": 0.8}])]
                      ) -> dict[str, Any]:
-        c.set_grand_master(body.get("value"))
+        c.set_grand_master(_only(body, ("value",), "POST /api/grand_master").get("value"))
         return {"grand_master": c.grand_master}
 
     @app.get("/api/log", tags=["live"], summary="Log entries after seq `since`")
@@ -215,11 +222,12 @@ def _cue_routes(app: FastAPI, c: Console) -> None:
     def record(body: Annotated[dict[str, Any] | None, Body(examples=[{"name": "open",
                                                                     "fade_s": 2.0}])] = None
                ) -> dict[str, Any]:
-        return c.record(body or {}).as_dict()
+        return c.record(_only(body, CUE_KEYS, "POST /api/cues")).as_dict()
 
     @app.patch("/api/cues/{cue_id}", tags=["cues"], summary="Rename a cue, change its fade")
     def edit(cue_id: str, body: Annotated[dict[str, Any], Body()]) -> dict[str, Any]:
-        return c.edit_cue(cue_id, body).as_dict()
+        return c.edit_cue(cue_id, _only(body, ("name", "fade_s"), f"PATCH /api/cues/{cue_id}")
+                          ).as_dict()
 
     @app.delete("/api/cues/{cue_id}", tags=["cues"], summary="Delete a cue")
     def delete(cue_id: str) -> dict[str, Any]:
@@ -241,7 +249,7 @@ def _cue_routes(app: FastAPI, c: Console) -> None:
     @app.post("/api/blind", tags=["cues"],
               summary="Edit a cue blind ({\"cue\": id}), or back to live ({\"cue\": null})")
     def blind(body: Annotated[dict[str, Any], Body(examples=[{"cue": "1"}])]) -> dict[str, Any]:
-        c.set_blind(body.get("cue"))
+        c.set_blind(_only(body, ("cue",), "POST /api/blind").get("cue"))
         return {"blind": c.blind}
 
     @app.post("/api/cues/{cue_id}/lamps/{name}", tags=["cues"],
@@ -259,7 +267,7 @@ def _cue_routes(app: FastAPI, c: Console) -> None:
     def plan(body: Annotated[dict[str, Any] | None,
                              Body(examples=[{"wishes": {"face": 700}}])] = None
              ) -> dict[str, Any]:
-        cue, planned = c.plan(body or {})
+        cue, planned = c.plan(_only(body, ("wishes", *CUE_KEYS), "POST /api/plan"))
         return {"cue": cue.as_dict(), "plan": {"success": planned.success,
                                                "message": planned.message}}
 
@@ -269,6 +277,7 @@ def _view_routes(app: FastAPI, c: Console) -> None:
     def view(body: Annotated[dict[str, Any], Body(examples=[{"camera": "main",
                                                                    "grid": "stage"}])]
              ) -> dict[str, Any]:
+        body = _only(body, ("camera", "grid"), "POST /api/view")
         c.set_view(body.get("camera", c.camera), body.get("grid", c.grid))
         return {"camera": c.camera, "grid": c.grid}
 
@@ -280,6 +289,13 @@ def _view_routes(app: FastAPI, c: Console) -> None:
     @app.get("/api/map.png", tags=["picture"], summary="The newest false-colour map (PNG)")
     def lux_map() -> Response:
         return _png(c.view.map_png, "no map (yet): the config needs a [[grids]] surface")
+
+
+def _only(body: dict[str, Any] | None, keys: tuple[str, ...], where: str) -> dict[str, Any]:
+    """``body`` (None: {}) when it names only ``keys``; else ConfigError naming the request
+    and the first other key (a typo'd key was silently ignored: the change not made)."""
+    Section(body or {}, where, "").finish(extra_allowed=keys)
+    return body or {}
 
 
 def _png(data: bytes | None, missing: str) -> Response:

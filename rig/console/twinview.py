@@ -226,11 +226,13 @@ def first_camera(cfg: Config) -> str | None:
     return next(iter(cfg.cameras), None) if cfg.geometry.mesh.n_faces > 0 else None
 
 
-def check_view(cfg: Config, camera: str | None, grid: str | None) -> None:
-    """ConfigError unless ``camera`` and ``grid`` name the config's (None: none)."""
+def check_view(cfg: Config, camera: str | None, grid: str | None,
+               where: str = "POST /api/view") -> None:
+    """ConfigError naming ``where`` unless ``camera`` and ``grid`` name the config's (None:
+    none)."""
     if camera is not None and (camera not in cfg.cameras or first_camera(cfg) is None):
         raise ConfigError(f"no camera '{camera}' to look through (cameras: "
-                          f"{', '.join(cfg.cameras) or 'none'})", key="camera")
+                          f"{', '.join(cfg.cameras) or 'none'})", file=where, key="camera")
     if grid is not None and grid not in cfg.grids:
         raise ConfigError(f"no grid '{grid}' (grids: {', '.join(cfg.grids) or 'none'})",
-                          key="grid")
+                          file=where, key="grid")

@@ -119,6 +119,34 @@ def test_unknown_lamp_is_404_and_unpatched_lamp_refused(served):
     assert code == 400 and got["detail"].startswith("POST /api/lamps/bulb: body")
 
 
+@pytest.mark.parametrize("method,path,body,key", [
+    ("POST", "/api/grand_master", {"valu": 0.5}, "valu"),
+    ("POST", "/api/blackout", {"of": True}, "of"),
+    ("POST", "/api/lamps/bulb/park", {"levl": 0.3}, "levl"),
+    ("POST", "/api/cues", {"fade": 2.0}, "fade"),
+    ("PATCH", "/api/cues/1", {"fade": 3.0}, "fade"),
+    ("POST", "/api/blind", {"cues": "1"}, "cues"),
+    ("POST", "/api/plan", {"wish": {"floor": 10.0}}, "wish"),
+    ("POST", "/api/view", {"camra": "top"}, "camra"),
+])
+def test_a_typo_in_a_body_key_is_refused_not_ignored(served, method, path, body, key):
+    """A misspelt key was ignored: the grand master read as missing ("got None"), blackout
+    toggled, a cue recorded without its fade, a plan made from the whole brief (session 5)."""
+    before = served.state()
+    code, got = served.request(method, path, body)
+    assert code == 400, got
+    assert got["detail"].startswith(f"{method} {path}: key '{key}': unknown key"), got
+    after = served.state()
+    for k in ("grand_master", "blackout", "cues", "blind"):
+        assert after[k] == before[k], k
+    assert after["lamps"]["bulb"]["parked"] == before["lamps"]["bulb"]["parked"]
+
+
+def test_a_view_of_no_camera_names_the_request(served):
+    code, got = served.request("POST", "/api/view", {"camera": "nope"})
+    assert code == 400 and got["detail"].startswith("POST /api/view: key 'camera': no camera")
+
+
 def test_grand_master_blackout_and_park(served):
     set_lamp(served, "bulb", level=0.8)
     set_lamp(served, "side", level=0.4)
