@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 
 from rig import api
 from rig.apply import reported_settings
@@ -45,7 +46,11 @@ def run(args: argparse.Namespace) -> int:
                     args.sensor_bias)
     if args.closed_loop:
         return run_closed_loop(cfg, args, options(args, DEFAULT_BACKEND).backends)
-    plan = api.plan(cfg)
+    try:
+        plan = api.plan(cfg)
+    except KeyboardInterrupt:  # Ctrl-C or SIGTERM: say what the rig got (nothing yet)
+        print("rig: interrupted while planning; nothing was sent to the rig", file=sys.stderr)
+        raise
     settings, planned, note = plan.settings, plan.prediction.prediction, f"plan: {plan.message}"
     res = apply_and_report_interrupt(patch, cfg.scene, settings, options(args, DEFAULT_BACKEND),
                                      as_json=args.json)

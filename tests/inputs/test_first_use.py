@@ -163,3 +163,23 @@ yoke = {{ axis = [0.0, 0.0, -1.0], zero = [0.0, 0.0, 2.0] }}
     assert main(["apply", "--recover", "--config", str(cfg), "--backend", "sim"]) == 2
     err = one_line_error(capsys)
     assert "rig.toml" in err and "lamp 'key'" in err and "key 'zero'" in err
+
+
+def test_ctrl_c_while_planning_says_nothing_was_sent(tmp_path, capsys, monkeypatch):
+    """`rig run` interrupted while planning said only "rig: interrupted": the technician
+    could not tell whether anything had gone to the rig."""
+    from rig import api
+    from rig.devices.sim import reset_sim
+    from rig.interrupts import Interrupted
+
+    cfg = tmp_path / "rig.toml"
+    cfg.write_text(RIG + '\n[rig]\n[[rig.lamps]]\nlamp = "key"\nbus = "dmx:/dev/null"\ndmx = 1\n')
+
+    def interrupted(*_a, **_k):
+        raise Interrupted("", 15)  # SIGTERM arriving inside the planner
+
+    reset_sim()
+    monkeypatch.setattr(api, "plan", interrupted)
+    assert main(["run", str(cfg)]) == 143
+    err = capsys.readouterr().err
+    assert "interrupted while planning; nothing was sent" in err and "Traceback" not in err
