@@ -274,7 +274,9 @@ def _fit(scene: Scene, readings: Readings, geometry: Any, outlier_sigma: float,
             status, message = 2, f"the solver failed: {msg}"
             break
         cov = _covariance(model, x, mask)
-        drop = _dead_lamp_params(d, free, values, cov) or _loose(d, free, values, cov)
+        # the outliers left out may leave too few readings for some parameter: re-check
+        drop = _dependent(d, model.jacobian(x)[mask], free) or \
+            _dead_lamp_params(d, free, values, cov) or _loose(d, free, values, cov)
         if not drop:
             break
         why.update(drop)

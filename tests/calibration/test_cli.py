@@ -150,3 +150,25 @@ def test_bad_readings_are_one_line_errors(filled, tmp_path, mutate, expect):
     assert code == 2, err
     assert len(err.strip().splitlines()) == 1 and str(bad) in err and expect in err, err
     assert not out_file.exists()
+
+
+def test_outliers_left_out_never_leave_more_parameters_than_readings(tmp_path):
+    """The readings-file example of docs/calibration.md (four readings): the fit left one out
+    as an outlier and then fitted four parameters to the three left — the cyc's gain came out
+    9e-11 "± 0.0068" although no reading it was fitted to depends on it (session 5)."""
+    f = tmp_path / "readings.json"
+    f.write_text(json.dumps({"version": 1, "meter": {"class": "B"}, "readings": [
+        {"settings": {"lamps": {"key": {"level": 1.0}, "fill": {"level": 0.0}}},
+         "lux": {"face": 812.0, "desk": 431.5}},
+        {"settings": {"lamps": {"key": {"level": 0.0}, "fill": {"level": 1.0}}},
+         "lux": {"face": 240.0},
+         "points": [{"position": [1, 0, 0], "normal": [0, 0, 1], "lux": 95.0}]}]}))
+    code, out, err = rig("calibrate", "configs/studio.toml", "--readings", str(f), "--json",
+                         "--out", str(tmp_path / "cal.json"))
+    assert code == 0, err
+    got = json.loads(out)
+    inliers = [r for r in got["residuals"] if not r["outlier"]]
+    fitted = [p for p in got["parameters"] if p["fitted"]]
+    assert 0 < len(fitted) <= len(inliers), (fitted, inliers)
+    cyc = next(p for p in got["parameters"] if p["lamp"] == "cyc" and p["name"] == "gain")
+    assert not cyc["fitted"] and cyc["value"] == 1.0 and cyc["reason"]
