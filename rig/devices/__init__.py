@@ -90,7 +90,8 @@ def parse_url(text: str) -> BusUrl:
         try:
             opts[k] = typ(v)
         except ValueError:
-            raise ValueError(f"option '{k}' must be a {typ.__name__}, got '{v}'") from None
+            kind = {int: "an integer", float: "a number"}.get(typ, f"a {typ.__name__}")
+            raise ValueError(f"option '{k}' must be {kind}, got '{v}'") from None
         rng = RANGES.get(scheme, {}).get(k)
         if rng is not None and not rng[0] <= opts[k] <= rng[1]:
             raise ValueError(f"option '{k}' must be in {rng[0]:g}..{rng[1]:g}, got '{v}'")
