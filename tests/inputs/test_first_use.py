@@ -25,6 +25,14 @@ position = [0.0, 0.0, 0.0]
 lux = 50.0
 """
 
+PATCHED = """
+[rig]
+[[rig.lamps]]
+lamp = "key"
+bus = "dmx:/dev/null"
+dmx = 1
+"""
+
 
 @pytest.fixture
 def cfg(tmp_path):
@@ -173,7 +181,7 @@ def test_ctrl_c_while_planning_says_nothing_was_sent(tmp_path, capsys, monkeypat
     from rig.interrupts import Interrupted
 
     cfg = tmp_path / "rig.toml"
-    cfg.write_text(RIG + '\n[rig]\n[[rig.lamps]]\nlamp = "key"\nbus = "dmx:/dev/null"\ndmx = 1\n')
+    cfg.write_text(RIG + PATCHED)
 
     def interrupted(*_a, **_k):
         raise Interrupted("", 15)  # SIGTERM arriving inside the planner
@@ -183,3 +191,23 @@ def test_ctrl_c_while_planning_says_nothing_was_sent(tmp_path, capsys, monkeypat
     assert main(["run", str(cfg)]) == 143
     err = capsys.readouterr().err
     assert "interrupted while planning; nothing was sent" in err and "Traceback" not in err
+
+
+def test_a_bad_bus_option_reads_as_english(cfg, tmp_path, capsys):
+    cfg.write_text(RIG + PATCHED)
+    s = tmp_path / "s.json"
+    s.write_text(json.dumps({"lamps": {"key": {"level": 0.5}}}))
+    assert main(["apply", str(s), "--config", str(cfg), "--backend",
+                 "modbus-rtu:/dev/null?baud=fast"]) == 2
+    assert "option 'baud' must be an integer, got 'fast'" in one_line_error(capsys)  # "a int"
+
+
+def test_a_truncated_photometric_file_reads_as_english(tmp_path, capsys):
+    from pathlib import Path
+
+    src = Path(__file__).resolve().parents[2] / "configs/fixtures/fresnel-2k.ies"
+    f = tmp_path / "cut.ies"
+    f.write_text("\n".join(src.read_text().splitlines()[:14]) + "\n")
+    assert main(["fixture", str(f)]) == 2
+    # was "the vertical angles needs 91 numbers, found 60"
+    assert "truncated: the vertical angles: 91 numbers needed, 60 found" in one_line_error(capsys)

@@ -114,8 +114,8 @@ def _numbers(file: str, lines: list[str]) -> list[str]:
 
 def _floats(file: str, toks: list[str], pos: int, n: int, what: str) -> np.ndarray:
     if pos + n > len(toks):
-        raise PhotometryError(file, f"truncated: {what} needs {n} numbers, found "
-                              f"{len(toks) - pos}")
+        raise PhotometryError(file, f"truncated: {what}: {n} numbers needed, "
+                              f"{len(toks) - pos} found")
     try:
         return np.array([float(t) for t in toks[pos:pos + n]])
     except ValueError:
