@@ -15,7 +15,7 @@ from collections.abc import Callable
 from dataclasses import replace
 from typing import Any
 
-from rig.apply import setting_from_twin
+from rig.apply import effective_url, setting_from_twin
 from rig.config import Config
 from rig.console import model
 from rig.console.buses import BusWorker, group_by_bus
@@ -59,6 +59,8 @@ class Console:
         self.on_change: Callable[[], None] | None = None
         self.tolerance = cfg.brief.tolerance
         self.limits = device_limits(cfg)
+        self.bus_of = {} if self.patch is None else {  # each lamp's bus after --backend
+            n: effective_url(lp, backends) for n, lp in self.patch.lamps.items()}
         self.workers = self._workers()
         self.twin = TwinView(cfg, self._wanted, self._published)
         self._fade_wake = threading.Event()
@@ -388,7 +390,8 @@ class Console:
         d["parked"] = self.parks.get(fader.name)
         lim = self.limits.get(fader.name)
         d["device"] = None if lp is None or lim is None else {
-            "kind": lp.kind, "bus": lp.bus, "level_range": [lp.level_min, lp.level_max],
+            "kind": lp.kind, "bus": self.bus_of[fader.name],
+            "level_range": [lp.level_min, lp.level_max],
             "cone_range_deg": lim["cone_deg"] and list(lim["cone_deg"]),
             "doors_range_deg": lim["doors_deg"] and list(lim["doors_deg"]["x_min"])}
         return d

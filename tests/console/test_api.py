@@ -54,6 +54,14 @@ def test_state_has_the_contract_fields(served):
     assert served.ok("GET", "/openapi.json")["paths"]["/api/lamps/{name}"]["post"]
 
 
+def test_state_names_the_bus_a_lamp_really_uses(served):
+    """`rig serve --backend URL` (here the default, sim): the state's device.bus was the
+    patch's URL (modbus-rtu:/dev/ttyUSB0...), not the bus the console drove (session 5)."""
+    s = served.state()
+    assert s["lamps"]["bulb"]["device"]["bus"] == "sim"
+    assert s["lamps"]["side"]["device"]["bus"] == "sim"
+
+
 def test_fader_reaches_the_device_and_the_prediction(served):
     set_lamp(served, "bulb", level=0.37)
     set_lamp(served, "side", level=0.5)
