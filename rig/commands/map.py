@@ -69,10 +69,11 @@ def run(args: argparse.Namespace) -> int:
     if args.csv:
         m.save_csv(args.csv)
     st, res = m.stats, m.result
+    written = [f for f in (args.out, args.csv) if f]
     if args.json:
         print_json(m.as_dict())
     else:
         print(f"{res.grid.name}: {st['n']} points, fidelity {res.fidelity}: E_min "
               f"{st['e_min']:.4g} lx, E_avg {st['e_avg']:.4g} lx, E_max {st['e_max']:.4g} lx, "
-              f"U0 = {st['u0']:.3f}" + (f"; wrote {args.out}" if args.out else ""))
+              f"U0 = {st['u0']:.3f}" + (f"; wrote {', '.join(written)}" if written else ""))
     return 0

@@ -211,3 +211,13 @@ def test_a_truncated_photometric_file_reads_as_english(tmp_path, capsys):
     assert main(["fixture", str(f)]) == 2
     # was "the vertical angles needs 91 numbers, found 60"
     assert "truncated: the vertical angles: 91 numbers needed, 60 found" in one_line_error(capsys)
+
+
+def test_map_says_every_file_it_wrote(cfg, tmp_path, capsys):
+    """`rig map --csv F` wrote F and said nothing of it ("; wrote X" named only --out)."""
+    cfg.write_text(RIG + GRID)
+    csv, png = tmp_path / "f.csv", tmp_path / "f.png"
+    assert main(["map", str(cfg), "--surface", "floor", "--csv", str(csv)]) == 0
+    assert capsys.readouterr().out.rstrip().endswith(f"; wrote {csv}") and csv.is_file()
+    assert main(["map", str(cfg), "--surface", "floor", "--csv", str(csv), "--out", str(png)]) == 0
+    assert capsys.readouterr().out.rstrip().endswith(f"; wrote {png}, {csv}")
