@@ -34,6 +34,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TypeVar
 
+from rig.apply_cues import cue_fields
 from rig.apply_dmx import (
     blackout_values,
     dmx_note,
@@ -181,7 +182,8 @@ def apply_settings(patch: RigPatch, scene: Scene, settings: dict[str, LampSettin
     """
     opt = options or Options()
     targets = lamp_targets(patch, scene, settings)
-    outcomes = {name: _outcome(name, lp, commanded_values(lp, lamp, opt), opt)
+    outcomes = {name: _outcome(name, lp, commanded_values(lp, lamp, opt,
+                                                          cue_fields(settings.get(name))), opt)
                 for name, (lp, lamp) in targets.items()}
     if opt.dry_run:
         result = ApplyResult(success=True, message="dry run: nothing sent", lamps=outcomes)
@@ -190,10 +192,12 @@ def apply_settings(patch: RigPatch, scene: Scene, settings: dict[str, LampSettin
     return _execute(patch, scene, outcomes, opt, recovering=False)
 
 
-def commanded_values(lp: LampPatch, lamp: Lamp, opt: Options) -> dict[str, int]:
-    """A lamp's device values for its twin state; in a blackout (``opt.blackout``) a DMX
-    lamp's intensity slots at 0, parked ones too (the blackout wins over a park)."""
-    cmd = lp.device_values(lamp)
+def commanded_values(lp: LampPatch, lamp: Lamp, opt: Options,
+                     sets: frozenset[str] = frozenset()) -> dict[str, int]:
+    """A lamp's device values for its twin state (``sets``: the fields its cue sets, for
+    the park's merge); in a blackout (``opt.blackout``) a DMX lamp's intensity slots at 0,
+    parked ones too (the blackout wins over a park), every other slot as it is."""
+    cmd = lp.device_values(lamp, sets)
     return blackout_values(lp, cmd) if opt.blackout and lp.kind == "dmx" else cmd
 
 
@@ -227,8 +231,9 @@ def apply_blackout(patch: RigPatch, scene: Scene, options: Options | None = None
                    ) -> ApplyResult:
     """Blackout: every patched lamp's intensity to 0 and nothing else changed. A DMX lamp's
     other slots stay as last sent (:func:`rig.apply_dmx.recall`; the simulated universe's
-    frame under ``sim``; else the configured state) under its park, a parked intensity
-    included; a Modbus lamp's motors stay at the targets its node reports at identify."""
+    frame under ``sim``; else the configured state under its park), a parked intensity
+    at 0 too, a holding park (``park_mode = "hold"``) over the other slots; a Modbus lamp's
+    motors stay at the targets its node reports at identify."""
     opt = dataclasses.replace(options or Options(), blackout=True, keep_motors=True)
     outcomes: dict[str, LampOutcome] = {}
     for name, lp in patch.lamps.items():

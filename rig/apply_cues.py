@@ -4,8 +4,10 @@
 (highest-takes-precedence, HTP: intensity), and every other field (cone, flaps, doors, aim)
 is the one of the later cue that sets it (latest-takes-precedence, LTP). A field no cue
 sets stays as configured. This is the merge of ETC Eos and grandMA for intensity and for
-non-intensity parameters; a ``park`` in the patch is not merged, it holds its slots over
-every cue (:mod:`rig.dmx_fixture`), as a console's park does.
+non-intensity parameters. A ``park`` in the patch meets the merged cue slot by slot
+(:meth:`rig.dmx_fixture.FixtureMap.with_park`): by default HTP on intensity and LTP on the
+rest with the park the earlier source (so it needs :func:`cue_fields`, what the cue sets),
+or with ``park_mode = "hold"`` over every cue, as a console's park does.
 
 Notes
 -----
@@ -21,6 +23,13 @@ from dataclasses import replace
 from twin.scene import LampSetting
 
 LTP_FIELDS = ("cone", "flaps", "doors", "aim")
+
+
+def cue_fields(st: LampSetting | None) -> frozenset[str]:
+    """The fields a (merged) cue's setting ``st`` sets: level and the LTP fields not None."""
+    if st is None:
+        return frozenset()
+    return frozenset(f for f in ("level", *LTP_FIELDS) if getattr(st, f) is not None)
 
 
 def merge_cues(cues: list[dict[str, LampSetting]]) -> dict[str, LampSetting]:

@@ -63,12 +63,14 @@ def lamp_slots(lp: LampPatch, frame: bytes) -> dict[str, int]:
 
 
 def blackout_values(lp: LampPatch, base: dict[str, int]) -> dict[str, int]:
-    """A DMX lamp's values in a blackout: ``base`` (the last frame sent, else the
-    configured state) under the lamp's park, every intensity slot (parked ones too) 0."""
+    """A DMX lamp's values in a blackout: every intensity slot (parked ones too) 0, every
+    other slot as in ``base`` (the values last sent or commanded, the park already merged
+    into them); a park that holds (``park_mode = "hold"``) holds its non-intensity slots."""
     if lp.fixture is None:
         return {**base, "level": 0}
     fm = lp.fixture
-    return blackout({**base, **fm.park}, fm.intensity_names())
+    held = fm.park if fm.park_mode == "hold" else {}
+    return blackout({**base, **held}, fm.intensity_names())
 
 
 def motion_estimate(lp: LampPatch, before: bytes | None, commanded: dict[str, int]

@@ -14,12 +14,16 @@
   one R, G, B = c_i/max(c); every slot of a colour gets the same value;
 - every other slot is held at the profile's ``defaultValue``.
 
-A ``park`` (a lamp's slots held by the patch) is applied over every cue, intensity slots
-too: a parked slot holds its value whatever the cues do, as a console's park does (ETC Eos:
-"prohibiting manual control override, cue or submaster playback modification"). Two cues
-applied together merge before they reach here (:func:`rig.apply_cues.merge_cues`: level
-highest-takes-precedence, the rest latest-takes-precedence). A blackout zeroes intensity
-slots only, parked ones included (:func:`blackout`).
+A ``park`` (a lamp's slots held by the patch) merges with the cue as issue 16 has it
+(``park_mode = "merge"``, the default): an intensity slot takes the higher of the park's and
+the cue's values (highest-takes-precedence), every other slot latest-takes-precedence with
+the park the earlier source: the cue's value where the cue sets that slot's field (level,
+cone, aim), the park's elsewhere (the configured state is earlier still). With
+``park_mode = "hold"`` the parked slots hold their values whatever the cues do, as a
+console's park does (ETC Eos: "prohibiting manual control override, cue or submaster
+playback modification"). Two cues applied together merge before they reach here
+(:func:`rig.apply_cues.merge_cues`: level highest-takes-precedence, the rest latest-takes-
+precedence). A blackout zeroes intensity slots only, parked ones included (:func:`blackout`).
 
 The motors' ``slew`` rates (:class:`rig.fixture_motion.Slew`) give the travel time of a
 move (:meth:`FixtureMap.travel_time`).
@@ -38,12 +42,16 @@ from twin import yoke as yk
 from twin.scene import Lamp
 
 TOL = 1e-9
+PARK_MODES = ("merge", "hold")
+FIELD = {"Intensity": "level", "Zoom": "cone", "Pan": "aim", "Tilt": "aim",
+         "ColorIntensity": "color"}  # the twin field a modelled slot's kind carries
 
 
 @dataclass(frozen=True)
 class FixtureMap:
     """One lamp's slots: ``slots`` of ``mode`` in ``profile`` (only ``part`` when given),
-    ``yoke`` of a moving light, ``park`` slot values by channel name, the motors' ``slew``."""
+    ``yoke`` of a moving light, ``park`` slot values by channel name and how they meet a
+    cue (``park_mode``: "merge" HTP/LTP, "hold"), the motors' ``slew``."""
 
     profile: Profile
     mode: str
@@ -51,6 +59,7 @@ class FixtureMap:
     yoke: yk.Yoke | None = None
     park: dict[str, int] = field(default_factory=dict)
     slew: Slew = DEFAULT
+    park_mode: str = "merge"
 
     @property
     def first(self) -> int:
@@ -89,9 +98,11 @@ class FixtureMap:
         return (min(a, b) / 2.0, max(a, b) / 2.0)
 
     # -- twin → DMX ---------------------------------------------------------------------
-    def encode(self, lamp: Lamp, limit: Any) -> dict[str, int]:
-        """Slot values (by channel name) for ``lamp``; ``limit(key, msg)`` makes the error
-        for a value outside the fixture's range."""
+    def encode(self, lamp: Lamp, limit: Any, sets: frozenset[str] = frozenset()
+               ) -> dict[str, int]:
+        """Slot values (by channel name) for ``lamp`` with the park over them; ``sets``: the
+        twin fields (level, cone, aim) a cue sets (:meth:`with_park`); ``limit(key, msg)``
+        makes the error for a value outside the fixture's range."""
         out: dict[str, int] = {}
         pan_tilt = self._pan_tilt(lamp, limit)
         mix = _mix(lamp.color, {s.channel.color for s in self.by_kind("ColorIntensity")})
@@ -112,7 +123,26 @@ class FixtureMap:
             else:
                 deg = math.degrees(pan_tilt[0 if ch.kind == "Pan" else 1])
                 out[ch.name] = _linear(deg, ch.angles, lo, hi, "aim", limit, 1.0)
-        return {**out, **self.park}  # a park holds its slots whatever the cue says
+        return self.with_park(out, sets)
+
+    def with_park(self, out: dict[str, int], sets: frozenset[str]) -> dict[str, int]:
+        """Slot values ``out`` of a lamp state under the park. "hold": every parked slot at
+        the park's value. "merge": a parked intensity slot the higher of the two (HTP); any
+        other parked slot the cue's value where a cue sets its field (``sets``: level,
+        cone, aim, and only fields this fixture drives), else the park's (LTP, the park
+        being the earlier source)."""
+        if self.park_mode == "hold":
+            return {**out, **self.park}
+        kinds = {s.channel.name: s.channel for s in self.slots}
+        cue = sets & self.drives
+        merged = dict(out)
+        for name, v in self.park.items():
+            ch = kinds[name]
+            if ch.kind == "Intensity":
+                merged[name] = max(out[name], v)
+            elif not (ch.modeled and FIELD.get(ch.kind) in cue):
+                merged[name] = v
+        return merged
 
     def _pan_tilt(self, lamp: Lamp, limit: Any) -> tuple[float, float] | None:
         if self.yoke is None or not self.by_kind("Pan") or not self.by_kind("Tilt"):
@@ -233,7 +263,7 @@ def blackout(values: dict[str, int], intensity: set[str]) -> dict[str, int]:
 
 def fixture_map(profile: Profile, mode: str, part: str | None, yoke_keys: dict[str, Any],
                 park: dict[str, Any], lamp_aim: tuple, lamp_up: tuple, where: Any,
-                slew: Slew = DEFAULT) -> FixtureMap:
+                slew: Slew = DEFAULT, park_mode: str = "merge") -> FixtureMap:
     """Build and check a lamp's FixtureMap; ``where(key, msg)`` makes the one-line error."""
     slots = profile.layout(mode)
     if part is not None:
@@ -263,8 +293,11 @@ def fixture_map(profile: Profile, mode: str, part: str | None, yoke_keys: dict[s
                             rp, rt, home.get("pan_home_deg"), home.get("tilt_home_deg"))
     elif yoke_keys:
         raise where("yoke", "the mode has no Pan and Tilt channels to move a yoke")
+    if park_mode not in PARK_MODES:
+        raise where("park_mode", f"must be one of {', '.join(PARK_MODES)}; got '{park_mode}'")
     return FixtureMap(profile=profile, mode=mode, slots=tuple(slots), yoke=yoke, park=pk,
-                      slew=slew)
+                      slew=slew, park_mode=park_mode)
 
 
-__all__ = ["ConfigError", "FixtureMap", "Slew", "blackout", "fixture_map"]
+__all__ = ["ConfigError", "FIELD", "PARK_MODES", "FixtureMap", "Slew", "blackout",
+           "fixture_map"]

@@ -105,8 +105,10 @@ class LampPatch:
         """The lamp's first DMX channel (a fixture ``part`` may start after ``dmx``)."""
         return int(self.dmx) + (self.fixture.first if self.fixture is not None else 0)
 
-    def device_values(self, lamp: Lamp) -> dict[str, int]:
+    def device_values(self, lamp: Lamp, sets: frozenset[str] = frozenset()
+                      ) -> dict[str, int]:
         """Device units for the lamp state ``lamp`` (after its settings); checks limits.
+        ``sets``: the twin fields the cue sets (how a fixture's park merges with it).
 
         Modbus: {"level": word, "door_x_min": steps, ..., "cone": steps}; DMX: {"level": v,
         ["zoom": v]}. Parameters the patch does not map get the register-map defaults.
@@ -117,7 +119,7 @@ class LampPatch:
             raise self._limit("level", f"{lvl:g} is outside the patched range "
                               f"{self.level_min:g}..{self.level_max:g}")
         if self.fixture is not None:
-            return self.fixture.encode(lamp, self._limit)
+            return self.fixture.encode(lamp, self._limit, sets)
         out["level"] = min(max(round(lvl * self.level_full), 0), self.level_full)
         if self.kind == "dmx":
             if self.zoom_deg:
@@ -265,7 +267,8 @@ def _parse_lamp(s: Section, names: set[str], scene_lamps: dict[str, Lamp]) -> La
         unit = s.integer("unit", lo=1, hi=247)
         doors = _step_map(s, "doors")
         cone = _step_map(s, "cone")
-        for key in ("bits", "zoom_deg", "fixture", "mode", "part", "park", "yoke", "slew"):
+        for key in ("bits", "zoom_deg", "fixture", "mode", "part", "park", "park_mode", "yoke",
+                    "slew"):
             if s.has(key):
                 raise s.error(key, "is a DMX key; this lamp is a Modbus node ('unit')")
         s.finish()
@@ -273,7 +276,7 @@ def _parse_lamp(s: Section, names: set[str], scene_lamps: dict[str, Lamp]) -> La
                          level_max=lmax, doors=doors, cone=cone)
     if s.has("fixture"):
         return _parse_fixture_lamp(s, name, bus, lmin, lmax, scene_lamps[name])
-    for key in ("mode", "part", "park", "yoke", "slew"):
+    for key in ("mode", "part", "park", "park_mode", "yoke", "slew"):
         if s.has(key):
             raise s.error(key, "needs a fixture profile ('fixture')")
     bits = s.integer("bits", 8)
@@ -299,11 +302,12 @@ def _parse_fixture_lamp(s: Section, name: str, bus: str, lmin: float, lmax: floa
                         lamp: Lamp) -> LampPatch:
     """A DMX lamp patched with an OFL profile: ``fixture`` (path, relative to the config),
     ``mode``, optional ``part`` (one channel of a multi-channel dimmer pack), ``park``
-    {channel: value}, ``yoke`` {axis, zero, pan_home_deg, tilt_home_deg} and ``slew``
+    {channel: value} and ``park_mode`` ("merge" with cues, the default, or "hold"),
+    ``yoke`` {axis, zero, pan_home_deg, tilt_home_deg} and ``slew``
     {pan_deg_s, tilt_deg_s, zoom_s} (rig.fixture_motion)."""
     from pathlib import Path
 
-    from rig.dmx_fixture import fixture_map
+    from rig.dmx_fixture import PARK_MODES, fixture_map
     from rig.ofl import load_profile
 
     for key in ("bits", "zoom_deg"):
@@ -322,6 +326,7 @@ def _parse_fixture_lamp(s: Section, name: str, bus: str, lmin: float, lmax: floa
         part = s.string("part", None)
         park = s.table("park", None, where=f"{s.where}: park")
         park_d = {k: park.raw(k) for k in park.keys()} if park is not None else {}
+        park_mode = s.string("park_mode", "merge", choices=PARK_MODES)
         y = s.table("yoke", None, where=f"{s.where}: yoke")
         yk: dict[str, Any] = {}
         if y is not None:
@@ -337,7 +342,7 @@ def _parse_fixture_lamp(s: Section, name: str, bus: str, lmin: float, lmax: floa
                               "give a direction across the axis (the way a positive tilt "
                               "leans at the pan home)")
         fm = fixture_map(profile, mode, part, yk, park_d, lamp.aim, lamp.up, s.error,
-                         _slew(s))
+                         _slew(s), park_mode)
     except ConfigError as exc:
         if exc.file == s.file:
             raise

@@ -29,6 +29,7 @@ from rig.apply import (
     describe_twin,
     effective_url,
 )
+from rig.apply_cues import cue_fields
 from rig.buslock import bus_locks
 from rig.devices import open_bus
 from rig.devices.lamps import NodeLamp, Poll
@@ -142,8 +143,8 @@ class BusWorker(threading.Thread):
         they took, and every DMX lamp of the bus when any of them differs."""
         after = self.scene.with_settings(job)
         opt = Options(blackout=self.blackout)
-        diff = {n for n in job
-                if commanded_values(self.lamps[n], after.lamp(n), opt) != self.committed.get(n)}
+        diff = {n for n in job if commanded_values(self.lamps[n], after.lamp(n), opt,
+                                                   cue_fields(job[n])) != self.committed.get(n)}
         if any(self.lamps[n].kind == "dmx" for n in diff):
             diff |= {n for n in job if self.lamps[n].kind == "dmx"}
         return {n: job[n] for n in job if n in diff}
