@@ -46,7 +46,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "apply left behind forward to that apply's cue")
     p.add_argument("--blackout", action="store_true",
                    help="instead of a settings file: every patched lamp's intensity to 0; "
-                        "DMX slots other than intensity stay as last sent (and parked), "
+                        "DMX slots other than intensity stay as last sent (a holding "
+                        "park over them), "
                         "Modbus motors where the nodes have them")
     add_common(p)
     add_calibration_argument(p)
