@@ -28,6 +28,9 @@ def simulated_truth(cfg: Any, truth_path: str | None, backends: tuple[str, ...],
     ``truth_path`` (default: the config itself), its :class:`rig.sim.world.World` (``bias``:
     each sensor's seeded calibration error, relative 1σ); on any
     other backend None (a truth is refused there: it stands in for the real rig)."""
+    if not 0.0 <= bias < 1.0:  # NaN too: a relative 1σ; at 1 a factor 1 + bias·N is often < 0
+        raise ConfigError(f"must lie in [0, 1) (a relative 1 sigma), got {bias:g}",
+                          key="--sensor-bias")
     sim = bool(backends) and all(b.startswith("sim") for b in backends)
     if not sim:
         if truth_path is not None:

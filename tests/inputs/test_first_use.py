@@ -221,3 +221,16 @@ def test_map_says_every_file_it_wrote(cfg, tmp_path, capsys):
     assert capsys.readouterr().out.rstrip().endswith(f"; wrote {csv}") and csv.is_file()
     assert main(["map", str(cfg), "--surface", "floor", "--csv", str(csv), "--out", str(png)]) == 0
     assert capsys.readouterr().out.rstrip().endswith(f"; wrote {png}, {csv}")
+
+
+@pytest.mark.parametrize("bias", ["-1", "1.5", "nan"])
+def test_a_sensor_bias_outside_0_1_is_refused(bias, capsys):
+    """`--sensor-bias -1` was taken: the simulated sensors' calibration factors 1 + b·N(0, 1)
+    then read the truth upside down (38 of 56 readings left out as outliers)."""
+    from pathlib import Path
+
+    configs = Path(__file__).resolve().parents[2] / "configs"
+    assert main(["run", str(configs / "studio.toml"), "--truth",
+                 str(configs / "studio-truth.toml"), "--closed-loop",
+                 f"--sensor-bias={bias}"]) == 2
+    assert "key '--sensor-bias': must lie in [0, 1)" in one_line_error(capsys)
