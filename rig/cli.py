@@ -29,6 +29,7 @@ COMMANDS: dict[str, str] = {
     "serve": "rig.commands.serve",
     "fixtures": "rig.commands.fixtures",
     "fixture": "rig.commands.fixture",
+    "nodes": "rig.commands.nodes",
 }
 
 

@@ -15,7 +15,7 @@ ArtPoll and ArtPollReply.
 from __future__ import annotations
 
 import socket
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 PORT = 6454
 ID = b"Art-Net\x00"
@@ -84,12 +84,13 @@ def parse_dmx(data: bytes) -> Dmx | None:
 @dataclass(frozen=True)
 class Node:
     """One node found by ArtPoll: ``ip``, ``short_name``, ``long_name``, ``port_addresses``
-    of its output ports."""
+    of its output ports, ``port`` the UDP port it answered from (6454 for a real node)."""
 
     ip: str
     short_name: str
     long_name: str
     port_addresses: tuple[int, ...]
+    port: int = PORT
 
 
 def poll_reply(ip: str, short_name: str, long_name: str, port_addresses: list[int]) -> bytes:
@@ -125,7 +126,7 @@ def parse_poll_reply(data: bytes) -> Node | None:
     return Node(ip=socket.inet_ntoa(data[10:14]),
                 short_name=data[26:44].split(b"\x00")[0].decode("ascii", "replace"),
                 long_name=data[44:108].split(b"\x00")[0].decode("ascii", "replace"),
-                port_addresses=ports)
+                port_addresses=ports, port=int.from_bytes(data[14:16], "little"))
 
 
 def discover(target: str = "255.255.255.255", port: int = PORT, timeout_s: float = 2.0,
@@ -146,12 +147,13 @@ def discover(target: str = "255.255.255.255", port: int = PORT, timeout_s: float
         while (left := end - time.monotonic()) > 0:
             s.settimeout(left)
             try:
-                data, _ = s.recvfrom(1024)
+                data, addr = s.recvfrom(1024)
             except TimeoutError:
                 break
             node = parse_poll_reply(data)
             if node is not None:
-                nodes.setdefault((node.ip, node.port_addresses), node)
+                node = replace(node, port=addr[1])
+                nodes.setdefault((node.ip, node.port, node.port_addresses), node)
         return list(nodes.values())
     finally:
         s.close()
