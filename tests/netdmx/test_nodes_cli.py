@@ -5,11 +5,10 @@ from __future__ import annotations
 
 import json
 import os
-import socket
 import subprocess
 import sys
 
-from tests.netdmx.conftest import write_config
+from tests.netdmx.conftest import free_udp_port, write_config
 from tests.support.servers import REPO, WAIT_S, RigSim
 
 # Port-Address by hand: Net 1, Sub-Net 2, Universe 3 → 1·256 + 2·16 + 3 = 291
@@ -22,14 +21,6 @@ def _nodes(*argv: str) -> subprocess.CompletedProcess:
         [str(REPO), *filter(None, [os.environ.get("PYTHONPATH")])]))
     return subprocess.run([sys.executable, "-m", "rig.cli", "nodes", *argv], cwd=REPO,
                           env=env, capture_output=True, text=True, timeout=WAIT_S * 3)
-
-
-def _free_udp_port() -> int:
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
 
 
 def test_rig_nodes_lists_the_simulated_node_with_its_name_and_port_address(tmp_path):
@@ -54,7 +45,7 @@ def test_rig_nodes_lists_the_simulated_node_with_its_name_and_port_address(tmp_p
 
 
 def test_rig_nodes_says_when_nobody_answers():
-    port = _free_udp_port()
+    port = free_udp_port()
     r = _nodes(f"artnet:127.0.0.1:{port}?timeout=0.5")
     assert r.returncode == 1 and r.stdout == ""
     assert r.stderr.strip() == "rig: no Art-Net nodes answered within 0.5 s"
