@@ -174,20 +174,36 @@ def worker_threads(client, spec: Scheduler) -> int | None:
     return max(1, _cores() // max(1, spec.workers or 1))
 
 
+def finished(client, futures: list) -> Iterator[tuple[object, object]]:
+    """``(future, result)`` of ``futures`` as they finish (an error raises).
+
+    Not ``distributed.as_completed(with_results=True)``: with distributed 2026.11 it lost
+    a finished future now and then and waited for it for ever (48 of 49 chunks yielded, all
+    49 in memory on the scheduler; dask/distributed#7331 is the same loop), and calling
+    ``result()`` inside a plain ``as_completed`` loop raced its queue ("deque mutated during
+    iteration"). ``wait(FIRST_COMPLETED)`` and one ``gather`` per batch have neither.
+    """
+    from distributed import wait
+
+    pending = set(futures)
+    while pending:
+        ready, pending = wait(pending, return_when="FIRST_COMPLETED")
+        batch = list(ready)
+        yield from zip(batch, client.gather(batch), strict=True)
+
+
 def dask_runner(client, threads: int | None = None):
     """A runner for :func:`twin.maps.grid_illuminance` that sends each chunk to ``client``'s
     workers as a task; results come back as they finish, progress counted in points."""
     def run(job, points: np.ndarray, parts: list[np.ndarray], progress=None):
-        from distributed import as_completed
-
         total, done = sum(len(p) for p in parts), 0
         with placed(client, job, threads) as token:
             futures = [client.submit(run_chunk, token, points[p], p, pure=False,
                                      key=f"lamprig-chunk-{token}-{i}")
                        for i, p in enumerate(parts)]
             which = {f.key: p for f, p in zip(futures, parts, strict=True)}
-            try:  # results fetched by as_completed itself (no second wait per future)
-                for fut, res in as_completed(futures, with_results=True):
+            try:
+                for fut, res in finished(client, futures):
                     part = which[fut.key]
                     done += len(part)
                     if progress is not None:

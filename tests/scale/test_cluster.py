@@ -161,3 +161,28 @@ def _alive(pid: int) -> bool:
         return psutil.Process(pid).status() != psutil.STATUS_ZOMBIE
     except psutil.Error:
         return False
+
+
+def _square_or_fail(x: int) -> int:
+    if x < 0:
+        raise ValueError(f"chunk {x} failed")
+    time.sleep(0.001 * (x % 7))  # finish out of order
+    return x * x
+
+
+def test_every_finished_chunk_comes_back_once_and_an_error_raises(cluster):
+    """twin.cluster.finished: each of 300 futures exactly once with its own result (the
+    as_completed(with_results=True) loop it replaces once yielded 48 of 49 and waited for
+    ever; that race is not reproducible on demand, this pins the contract instead); a
+    failed task raises its error."""
+    from twin.cluster import finished
+
+    _, client = cluster
+    futures = [client.submit(_square_or_fail, i, pure=False) for i in range(300)]
+    got = {f.key: r for f, r in finished(client, futures)}
+    assert len(got) == 300
+    assert sorted(got.values()) == [i * i for i in range(300)]
+    assert all(got[f.key] == i * i for i, f in enumerate(futures))
+    bad = [client.submit(_square_or_fail, i, pure=False) for i in (1, -1, 2)]
+    with pytest.raises(ValueError, match="chunk -1 failed"):
+        list(finished(client, bad))
