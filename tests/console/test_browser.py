@@ -7,6 +7,7 @@ from __future__ import annotations
 import hashlib
 import os
 import shutil
+import time
 
 import pytest
 
@@ -137,6 +138,37 @@ def test_cue_recorded_and_run_with_its_fade(served, console_page):
     page.wait_for_selector("#fade", state="hidden")
     shows(page, "#lamp-key .reported", "device 0.800")
     assert served.state()["cue"] == "2"
+
+
+def test_a_cue_recorded_right_after_a_fader_move_records_the_moved_fader(served, console_page):
+    """The record request waits for the fader change sent before it: the fader's request is
+    held by the browser until the record was clicked, and the cue still has the new level
+    (before, RECORD overtook it and the cue kept the old fader; seen once in CI under load)."""
+    page = console_page
+    page.locator("#lamp-key input.level").fill("0.3")
+    shows(page, "#lamp-key .reported", "device 0.300")
+    held = []
+    page.route("**/api/lamps/key*", lambda route: held.append(route))
+    page.locator("#lamp-key input.level").fill("0.7")
+    page.wait_for_function("() => true")  # let the page send (and the route hold) it
+    deadline = time.monotonic() + 30
+    while not held and time.monotonic() < deadline:
+        page.wait_for_timeout(50)
+    assert held, "the fader's request was not sent"
+    page.fill("#record-id", "7")
+    page.fill("#record-name", "after a move")
+    page.fill("#record-fade", "0")
+    page.click("#record button[type=submit]")
+    page.wait_for_timeout(500)  # room for a record request that does not wait
+    before = [c["id"] for c in served.ok("GET", "/api/cues")["cues"]]
+    for route in held:
+        route.continue_()
+    page.unroute("**/api/lamps/key*")
+    page.wait_for_selector("#cue-7")
+    cue = next(c for c in served.ok("GET", "/api/cues")["cues"] if c["id"] == "7")
+    assert "7" not in before  # it waited for the fader
+    assert cue["lamps"]["key"]["level"] == pytest.approx(0.7)
+    assert served.request("DELETE", "/api/cues/7")[0] == 200
 
 
 def test_blind_edits_a_cue_and_the_rig_stays(served, console_page):

@@ -38,20 +38,23 @@ $("#token-form").addEventListener("submit", () => {
 });
 
 // One request in flight per key, the newest value wins (a fader drag never queues).
+// settled(): once every fader change sent so far has been answered, so that a cue recorded
+// right after a fader move records the moved fader (the record request must not overtake it).
 const senders = {};
 function send(key, path, body) {
-  const s = senders[key] || (senders[key] = { busy: false, next: null });
+  const s = senders[key] || (senders[key] = { busy: false, next: null, running: Promise.resolve() });
   s.next = { path, body };
   if (s.busy) return;
-  const pump = async () => {
+  s.busy = true;
+  s.running = (async () => {
     while (s.next) {
-      const job = s.next; s.next = null; s.busy = true;
+      const job = s.next; s.next = null;
       try { await api("POST", job.path, job.body); } catch (e) { /* shown by api() */ }
-      s.busy = false;
     }
-  };
-  pump();
+    s.busy = false;
+  })();
 }
+function settled() { return Promise.all(Object.values(senders).map((s) => s.running)); }
 
 function connect() {
   if (ws) { ws.onclose = null; ws.close(); }
@@ -234,7 +237,8 @@ $("#record").addEventListener("submit", (e) => {
   e.preventDefault();
   const body = { name: $("#record-name").value, fade_s: parseFloat($("#record-fade").value || "0") };
   if ($("#record-id").value.trim()) body.id = $("#record-id").value.trim();
-  api("POST", "/api/cues", body).then(() => { $("#record-id").value = ""; $("#record-name").value = ""; }).catch(() => {});
+  settled().then(() => api("POST", "/api/cues", body))
+    .then(() => { $("#record-id").value = ""; $("#record-name").value = ""; }).catch(() => {});
 });
 $("#plan").addEventListener("click", () => {
   const wishes = {};
