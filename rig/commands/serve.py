@@ -1,7 +1,8 @@
 """Serve the live console: a browser page that drives the rig and shows what every change
 does to the light (docs/console.md).
 
-Loopback only unless --listen names another address; then a token is needed (--token, or
+Loopback only unless --listen names another address; then a token is needed (--token,
+--token-file PATH or $LAMPRIG_SERVE_TOKEN, which keep it out of `ps`; or
 one is generated and printed). Ctrl-C or SIGTERM stop it: the apply in flight ends, the
 rig keeps its last committed state, and the command says so.
 """
@@ -10,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import ipaddress
+import os
 import secrets
 import socket
 from typing import Any
@@ -18,6 +20,9 @@ from rig.calibration import add_calibration_argument
 from rig.commands.common import load
 from rig.errors import ConfigError
 from rig.interrupts import Interrupted, held, interrupt_on_term
+from rig.tokenfile import read_token_file
+
+TOKEN_ENV = "LAMPRIG_SERVE_TOKEN"
 
 DEFAULT_LISTEN = "127.0.0.1:8080"
 DEFAULT_BACKEND = "sim"
@@ -36,6 +41,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    "its sensors read (rig/sim/world.py)")
     p.add_argument("--token", help="the token every request must carry (default: none on "
                    "loopback, a generated one on any other address)")
+    p.add_argument("--token-file", metavar="PATH", help="read the token from the first line "
+                   "of PATH (kept out of the command line that `ps` shows); or set "
+                   f"${TOKEN_ENV}")
     p.add_argument("--cues", metavar="FILE", help="the cue file (default: CONFIG's name "
                    "with .cues.json, next to it)")
     p.add_argument("--seed", type=int, default=0, help="seed of the simulated sensors' noise")
@@ -59,6 +67,22 @@ def is_loopback(host: str) -> bool:
     except (OSError, UnicodeError):
         raise ConfigError(f"host '{host}' does not resolve", key="--listen") from None
     return all(ipaddress.ip_address(i[4][0].split("%")[0]).is_loopback for i in infos)
+
+
+def given_token(args: argparse.Namespace) -> str | None:
+    """The token the user gave: ``--token``, else the first line of ``--token-file``, else
+    ``$LAMPRIG_SERVE_TOKEN``, else None; both flags at once is a one-line error."""
+    token_file = getattr(args, "token_file", None)
+    if args.token is not None and token_file is not None:
+        raise ConfigError("give one of --token and --token-file, not both", where="--token")
+    if token_file is not None:
+        return read_token_file(token_file)
+    if args.token is not None:
+        return args.token
+    env = os.environ.get(TOKEN_ENV)
+    if env is not None and not env.strip():
+        raise ConfigError("must not be empty", where=f"environment {TOKEN_ENV}")
+    return None if env is None else env.strip()
 
 
 def token_for(host: str, token: str | None) -> tuple[str | None, bool]:
@@ -105,7 +129,7 @@ def prepare(args: argparse.Namespace) -> tuple[Any, str | None, socket.socket, b
     from rig.measure import simulated_truth
 
     host, port = parse_listen(args.listen)
-    token, generated = token_for(host, args.token)
+    token, generated = token_for(host, given_token(args))
     cfg = load(args.config, args.calibration)
     backends = backends_of(args)
     if cfg.patch is not None:

@@ -34,6 +34,7 @@ from rig.config import load_config
 from rig.errors import ConfigError
 from rig.interrupts import held
 from rig.patch import rig_patch
+from rig.tokenfile import read_token_file
 
 if TYPE_CHECKING:
     from rig.config import Config
@@ -88,16 +89,7 @@ def control_token(args: argparse.Namespace) -> str | None:
         if not args.control:
             raise ConfigError("is for the control API: give --control HOST:PORT too",
                               where="--token-file", key=token_file)
-        try:
-            with open(token_file, encoding="utf-8") as f:
-                token = f.readline().strip()
-        except (OSError, UnicodeDecodeError) as exc:
-            raise ConfigError(f"cannot read the token: {getattr(exc, 'strerror', None) or exc}",
-                              where="--token-file", key=token_file) from None
-        if not token:
-            raise ConfigError("its first line is empty: no token", where="--token-file",
-                              key=token_file)
-        return token
+        return read_token_file(token_file)
     if args.token is not None:
         if not args.control:
             raise ConfigError("is for the control API: give --control HOST:PORT too",

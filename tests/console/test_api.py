@@ -330,3 +330,51 @@ def test_token_needed_off_loopback():
     tok, generated = token_for("0.0.0.0", None)
     assert generated and len(tok) >= 20
     assert token_for("0.0.0.0", "given") == ("given", False)
+
+
+def test_the_token_from_a_file_or_the_environment_stays_out_of_ps(tmp_path, capsys,
+                                                                  monkeypatch):
+    """`rig serve --token-file` (first line) and $LAMPRIG_SERVE_TOKEN guard the console as
+    --token does, and the token is nowhere in the command line that `ps` shows; bad uses are
+    one line, exit 2."""
+    from pathlib import Path
+
+    from rig.cli import main
+
+    cfg = tmp_path / "bulbs.toml"
+    cfg.write_text(BULBS)
+    secret, empty = tmp_path / "token", tmp_path / "empty"
+    secret.write_text("from-file-s3cret\nsecond line\n")
+    empty.write_text("\n")
+    server = Server([str(cfg), "--token-file", str(secret)], tmp_path,
+                    token="from-file-s3cret", env={"LAMPRIG_SERVE_TOKEN": "from-env"})
+    try:
+        assert "token required" in server.first_line
+        cmdline = Path(f"/proc/{server.proc.pid}/cmdline").read_bytes()
+        assert b"--token-file" in cmdline and b"s3cret" not in cmdline
+        for wrong in ("wrong", "from-env"):  # the file wins over the variable
+            assert server.request("GET", "/api/state", token=wrong)[0] == 401
+        assert server.request("GET", "/api/state")[0] == 200
+    finally:
+        server.stop(signal.SIGINT)
+    (tmp_path / "env").mkdir()
+    env_server = Server([str(cfg)], tmp_path / "env", token="from-env",
+                        env={"LAMPRIG_SERVE_TOKEN": "from-env"})
+    try:
+        assert b"from-env" not in Path(f"/proc/{env_server.proc.pid}/cmdline").read_bytes()
+        assert env_server.request("GET", "/api/state", token="wrong")[0] == 401
+        assert env_server.request("GET", "/api/state")[0] == 200
+    finally:
+        env_server.stop(signal.SIGINT)
+    for extra, words in [
+        (["--token", "x", "--token-file", str(secret)], "give one of --token and --token-file"),
+        (["--token-file", str(tmp_path / "nope")], "cannot read the token"),
+        (["--token-file", str(empty)], "first line is empty"),
+    ]:
+        assert main(["serve", str(cfg), "--listen", "127.0.0.1:0", *extra]) == 2
+        err = capsys.readouterr().err.strip()
+        assert words in err and "--token" in err and len(err.splitlines()) == 1, err
+    monkeypatch.setenv("LAMPRIG_SERVE_TOKEN", "  ")
+    assert main(["serve", str(cfg), "--listen", "127.0.0.1:0"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "environment LAMPRIG_SERVE_TOKEN" in err and "must not be empty" in err, err
