@@ -23,6 +23,32 @@ def free_udp_port() -> int:
     return port
 
 
+def capture(port: int) -> socket.socket:
+    """A UDP socket on 127.0.0.1:``port`` that catches what the buses send."""
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", port))
+    s.settimeout(10.0)
+    return s
+
+
+def drain(s: socket.socket, quiet: float = 0.3) -> list[bytes]:
+    """Every datagram on ``s`` until it has been quiet for ``quiet`` s (10 s for the first)."""
+    out = []
+    s.settimeout(10.0)
+    while True:
+        try:
+            out.append(s.recv(2048))
+        except TimeoutError:
+            return out
+        s.settimeout(quiet)
+
+
+def sacn_root(packets: list[bytes], vector: int) -> list[bytes]:
+    """The E1.31 packets among ``packets`` whose root layer vector (octets 18-21) is
+    ``vector`` (E1.31 Table 4-1: 0x04 data, 0x08 extended: universe discovery)."""
+    return [p for p in packets if p[18:22] == vector.to_bytes(4, "big")]
+
+
 def write_config(tmp: Path, sacn_bus: str, artnet_bus: str, extra: str = "") -> Path:
     (tmp / "ofl").mkdir(exist_ok=True)
     for f in OFL.glob("*.json"):

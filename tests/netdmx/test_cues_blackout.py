@@ -25,8 +25,8 @@ import pytest
 from rig.cli import main
 from rig.config import load_config
 from rig.settings import parse_settings
-from tests.netdmx.conftest import write_config
-from tests.netdmx.test_outputs import _capture, _drain, sacn_data
+from tests.netdmx.conftest import capture, drain, write_config
+from tests.netdmx.test_outputs import sacn_data
 
 sacn = pytest.importorskip("sacn")
 
@@ -57,13 +57,13 @@ def _cue(tmp_path, name, lamps):
 def _rig(args, rx):
     """rig apply ARGS; the first data packet sent, as the sacn library decodes it."""
     assert main(["apply", *args]) == 0
-    pkts = [sacn.DataPacket.make_data_packet(p) for p in sacn_data(_drain(rx))]
+    pkts = [sacn.DataPacket.make_data_packet(p) for p in sacn_data(drain(rx))]
     assert pkts and pkts[0].universe == 9 and not pkts[0].option_StreamTerminated
     return list(pkts[0].dmxData[:20]), len(pkts)
 
 
 def test_two_cues_merge_htp_ltp_then_blackout_keeps_the_rest(tmp_path, ports, capsys):
-    rx = _capture(ports[0])
+    rx = capture(ports[0])
     cfg = str(_config(tmp_path, ports[0], fresnel='park = { "Dimmer" = 100 }'))
     a = _cue(tmp_path, "a", {"wash": {"level": 0.8, "cone_deg": 20.0, "aim": AIM_45},
                              "fresnel": {"level": 0.8}})
@@ -107,7 +107,7 @@ def test_park_merges_htp_ltp_or_holds_and_blackout_keeps_the_rest(tmp_path, port
       colour's 64, 0, 64 (see the module).
     - blackout after "bright": both Dimmers 0, every other slot as "bright" sent it.
     """
-    rx = _capture(ports[0])
+    rx = capture(ports[0])
     pm = f'\npark_mode = "{mode}"' if mode == "hold" else ""
     cfg = str(_config(tmp_path, ports[0], wash=PARKS[0] + pm, fresnel=PARKS[1] + pm))
     bright = _cue(tmp_path, "bright", {"wash": {"level": 0.8, "cone_deg": 20.0},
@@ -156,7 +156,7 @@ def test_blackout_dry_run_and_bad_arguments(tmp_path, ports, capsys):
 
 def test_apply_waits_the_estimated_pan_travel(tmp_path, ports, capsys):
     """Pan 225° → 270° at 90°/s: 0.5 s by hand (tilt 180° → 180°, zoom unchanged)."""
-    rx = _capture(ports[0])
+    rx = capture(ports[0])
     slew = "slew = { pan_deg_s = 90.0, tilt_deg_s = 600.0, zoom_s = 0.1 }"
     cfg = str(_config(tmp_path, ports[0], wash=slew))
     start = _cue(tmp_path, "start", {"wash": {"level": 0.6, "cone_deg": 20.0, "aim": AIM_0}})

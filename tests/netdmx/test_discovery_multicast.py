@@ -19,25 +19,25 @@ import pytest
 from rig.config import load_config
 from rig.devices import e131, parse_url
 from rig.devices.netdmx import SacnBus
-from tests.netdmx.conftest import write_config
-from tests.netdmx.test_outputs import WASH, _apply, _capture, _drain, sacn_data
+from tests.netdmx.conftest import capture, drain, sacn_root, write_config
+from tests.netdmx.test_outputs import WASH, apply_cue, sacn_data
 
 sacn = pytest.importorskip("sacn")
 UDP = pytest.importorskip("sacn.messages.universe_discovery").UniverseDiscoveryPacket
 
 
 def _discovery(packets: list[bytes]) -> list[bytes]:
-    return [p for p in packets if p[18:22] == b"\x00\x00\x00\x08"]
+    return sacn_root(packets, 0x08)  # VECTOR_ROOT_E131_EXTENDED, E1.31 Table 4-1
 
 
 def test_apply_sends_universe_discovery_decoded_by_the_sacn_library(tmp_path, ports):
     sp, ap = ports
-    rx = _capture(sp)
+    rx = capture(sp)
     try:
         cfg = load_config(write_config(tmp_path, f"sacn:127.0.0.1:{sp}?universe=7",
                                        f"artnet:127.0.0.1:{ap}?universe=0"))
-        assert _apply(cfg).success
-        pkts = _drain(rx)
+        assert apply_cue(cfg).success
+        pkts = drain(rx)
     finally:
         rx.close()
     disc = _discovery(pkts)
@@ -61,7 +61,7 @@ def test_discovery_lists_every_universe_of_the_source_and_repeats_after_the_inte
         b.flush()  # the same source (CID), within the interval: no second list
         time.sleep(0.3)  # now past the 0.2 s interval
         b.periodic()
-        pkts = _drain(rx)
+        pkts = drain(rx)
     finally:
         a.close()
         b.close()
@@ -91,8 +91,8 @@ def test_multicast_on_loopback_decoded_by_the_sacn_library(tmp_path, ports):
         cfg = load_config(write_config(
             tmp_path, f"sacn:multicast:{sp}?universe=9&iface=127.0.0.1&ttl=0",
             f"artnet:127.0.0.1:{ap}?universe=0"))
-        assert _apply(cfg).success
-        data, disc = sacn_data(_drain(data_rx)), _discovery(_drain(disc_rx))
+        assert apply_cue(cfg).success
+        data, disc = sacn_data(drain(data_rx)), _discovery(drain(disc_rx))
     finally:
         data_rx.close()
         disc_rx.close()

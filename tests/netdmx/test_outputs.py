@@ -26,7 +26,7 @@ from rig.apply import Options, apply_settings
 from rig.config import load_config
 from rig.devices import e131
 from rig.settings import parse_settings
-from tests.netdmx.conftest import write_config
+from tests.netdmx.conftest import capture, drain, sacn_root, write_config
 
 sacn = pytest.importorskip("sacn")
 stupid = pytest.importorskip("stupidArtnet")
@@ -40,47 +40,29 @@ WASH = [153, 153, 153, 153, 0, 0, 191, 64, 0, 64, 0, 0, 133, 255, 153]
 FRESNEL = [153, 191, 64, 0, 64]
 
 
-def _apply(cfg, cue=CUE, **kw):
+def apply_cue(cfg, cue=CUE, **kw):
     """Apply ``cue``; no wait for the moving head's motors (tests/netdmx/test_cues_blackout.py
     tests the wait): these tests are about the packets."""
     settings = parse_settings({"lamps": cue}, "<cue>", cfg.scene)
     return apply_settings(cfg.patch, cfg.scene, settings, Options(**{"wait": False, **kw}))
 
 
-def _capture(port: int) -> socket.socket:
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", port))
-    s.settimeout(10.0)
-    return s
-
-
-def _drain(s: socket.socket, quiet: float = 0.3) -> list[bytes]:
-    out = []
-    s.settimeout(10.0)
-    while True:
-        try:
-            out.append(s.recv(2048))
-        except TimeoutError:
-            return out
-        s.settimeout(quiet)
-
-
 def sacn_data(packets: list[bytes]) -> list[bytes]:
-    """The E1.31 data packets (root vector 4) among ``packets`` (not universe discovery)."""
-    return [p for p in packets if p[18:22] == b"\x00\x00\x00\x04"]
+    """The E1.31 data packets among ``packets`` (not universe discovery)."""
+    return sacn_root(packets, 0x04)  # VECTOR_ROOT_E131_DATA, E1.31 Table 4-1
 
 
 def test_sacn_packets_decoded_by_the_sacn_library(tmp_path, ports):
     sp, ap = ports
-    rx = _capture(sp)
+    rx = capture(sp)
     try:
         cfg = load_config(write_config(tmp_path, f"sacn:127.0.0.1:{sp}?universe=7&priority=150",
                                        f"artnet:127.0.0.1:{ap}?universe=0"))
-        res = _apply(cfg)
+        res = apply_cue(cfg)
         assert res.success, res.message
-        first = sacn_data(_drain(rx))
-        res2 = _apply(cfg)  # a second run: the same CID
-        second = sacn_data(_drain(rx))
+        first = sacn_data(drain(rx))
+        res2 = apply_cue(cfg)  # a second run: the same CID
+        second = sacn_data(drain(rx))
     finally:
         rx.close()
     pkts = [sacn.DataPacket.make_data_packet(p) for p in first]
@@ -106,7 +88,7 @@ def test_sacn_receiver_gets_the_cue_and_preview_flag(tmp_path, ports):
     try:
         cfg = load_config(write_config(tmp_path, f"sacn:127.0.0.1:{sp}?universe=3&preview=1",
                                        f"artnet:127.0.0.1:{ap}?universe=0"))
-        assert _apply(cfg).success
+        assert apply_cue(cfg).success
         deadline = time.monotonic() + 20
         while not got and time.monotonic() < deadline:
             time.sleep(0.02)
@@ -124,7 +106,7 @@ def test_artnet_decoded_by_stupidartnet(tmp_path, ports):
         time.sleep(0.2)  # the server binds in its own thread
         cfg = load_config(write_config(tmp_path, f"sacn:127.0.0.1:{sp}?universe=1",
                                        f"artnet:127.0.0.1:{ap}?universe=0"))
-        assert _apply(cfg).success
+        assert apply_cue(cfg).success
         deadline = time.monotonic() + 20
         while not server.get_buffer(uid) and time.monotonic() < deadline:
             time.sleep(0.02)
@@ -136,12 +118,12 @@ def test_artnet_decoded_by_stupidartnet(tmp_path, ports):
 
 def test_artnet_port_address_sequence_and_sync(tmp_path, ports):
     sp, ap = ports
-    rx = _capture(ap)
+    rx = capture(ap)
     try:
         cfg = load_config(write_config(tmp_path, f"sacn:127.0.0.1:{sp}?universe=1",
                                        f"artnet:127.0.0.1:{ap}?universe=4660&sync=1"))
-        assert _apply(cfg).success
-        pkts = _drain(rx)
+        assert apply_cue(cfg).success
+        pkts = drain(rx)
     finally:
         rx.close()
     dmx = pkts[0]
@@ -154,11 +136,11 @@ def test_artnet_port_address_sequence_and_sync(tmp_path, ports):
 
 def test_dry_run_lists_held_channels_and_sends_nothing(tmp_path, ports):
     sp, ap = ports
-    rx = _capture(sp)
+    rx = capture(sp)
     try:
         cfg = load_config(write_config(tmp_path, f"sacn:127.0.0.1:{sp}?universe=7",
                                        f"artnet:127.0.0.1:{ap}?universe=0"))
-        res = _apply(cfg, dry_run=True)
+        res = apply_cue(cfg, dry_run=True)
         rx.settimeout(0.5)
         with pytest.raises(TimeoutError):
             rx.recv(2048)
@@ -177,9 +159,9 @@ def test_aim_out_of_reach_and_zoom_out_of_range_refused(tmp_path, ports):
     from rig.errors import LimitError
 
     with pytest.raises(LimitError, match="cone_deg.*outside the fixture's range 15..63"):
-        _apply(cfg, {"wash": {"cone_deg": 40.0}})
+        apply_cue(cfg, {"wash": {"cone_deg": 40.0}})
     with pytest.raises(LimitError, match="aim.*outside the yoke's reach"):
-        _apply(cfg, {"wash": {"aim": [0.0, 0.0, 1.0]}})  # tilt 180° off axis: max is 150°
+        apply_cue(cfg, {"wash": {"aim": [0.0, 0.0, 1.0]}})  # tilt 180° off axis: max is 150°
 
 
 def test_multicast_destination_by_hand():
