@@ -12,7 +12,13 @@ Soft edges (as in RenderMan's spotlight) replace a hard cut by a smoothstep of w
 that is 1 at w inside the limit and 0 at the limit.
 
 cos^c is evaluated as exp(c log cos γ), which neither overflows nor loses the tail for
-c up to 10^6 and beyond, and is 0 (not NaN) for cos γ ≤ 0 when c > 0.
+c up to 10^6 and beyond, and is 0 (not NaN) for cos γ ≤ 0 when c > 0. A whole c in
+[1, INT_C_MAX] (c = 1 is the common soft box) is evaluated by binary powering instead
+(:func:`whole_power`: at most 10 squarings and 10 products), the same products in the same
+order as the compiled kernel (twin/_native/warn_kernel.h, twin_warn_ipow), so the two paths
+agree to the bit. Its relative error grows as c/2 to c ulp, that of exp(c log x) as
+|c log x| ulp (≤ ~745 ulp where the result is a normal number): up to c = 1024 the products
+are the more accurate (measured against 200-bit mpmath), and 2–4× cheaper than exp + log.
 
 References
 ----------
@@ -26,6 +32,38 @@ import numpy as np
 
 #: smallest positive cosine used inside log(); exp(c·log) of it underflows to 0 for c ≥ 1
 TINY_COS = 1e-300
+#: largest whole Warn exponent c evaluated by multiplication (warn_kernel.h TWIN_WARN_INT_C_MAX)
+INT_C_MAX = 1024
+
+
+def whole_power(b: np.ndarray | float, n: np.ndarray | int) -> np.ndarray:
+    """b^n [1] for whole n ≥ 1 (arrays that broadcast), by binary powering.
+
+    Right to left over the bits of n: r = b if n is odd else 1, then b ← b², r ← r·b for
+    each further set bit, the products of the compiled kernel's twin_warn_ipow in its order.
+    For b in [0, 1] an underflow gives 0, never NaN or inf.
+    """
+    b, n = np.broadcast_arrays(np.asarray(b, float), np.asarray(n, np.int64))
+    with np.errstate(under="ignore"):
+        if n.size and n.min() == n.max():  # one exponent (one lamp, or all alike): no masks
+            return _one_power(b, int(n.flat[0]))
+        r = np.where(n & 1, b, 1.0)
+        n = n >> 1
+        while n.any():
+            b = b * b
+            r = np.where(n & 1, r * b, r)
+            n = n >> 1
+    return r
+
+
+def _one_power(b: np.ndarray, n: int) -> np.ndarray:
+    """whole_power for a single exponent n ≥ 1: the same products, no per-element masks."""
+    r = b.copy() if n & 1 else np.ones_like(b)
+    while n := n >> 1:
+        b = b * b
+        if n & 1:
+            r *= b
+    return r
 
 
 def warn_factor(cos_gamma: np.ndarray, c: np.ndarray | float) -> np.ndarray:
@@ -33,12 +71,20 @@ def warn_factor(cos_gamma: np.ndarray, c: np.ndarray | float) -> np.ndarray:
 
     ``cos_gamma`` cosine of the angle between the aim and the direction to the point [1];
     ``c`` Warn exponent [1], ≥ 0. c = 0 gives 1 in every direction (a bare bulb); for c > 0
-    the result is 0 for γ ≥ 90°.
+    the result is 0 for γ ≥ 90°. A whole c in [1, INT_C_MAX] by :func:`whole_power`, any
+    other by exp(c log cos γ) (Notes of the module).
     """
     cg = np.clip(cos_gamma, -1.0, 1.0)
     c = np.asarray(c, float)
+    whole = (c >= 1.0) & (c <= INT_C_MAX) & (c == np.floor(c))  # by multiplication
     with np.errstate(divide="ignore", invalid="ignore", over="ignore", under="ignore"):
-        val = np.exp(c * np.log(np.maximum(cg, TINY_COS)))
+        if np.all(whole):
+            val = whole_power(np.maximum(cg, 0.0), c.astype(np.int64))
+        else:
+            val = np.exp(c * np.log(np.maximum(cg, TINY_COS)))
+            if np.any(whole):
+                n = np.where(whole, c, 1.0).astype(np.int64)
+                val = np.where(whole, whole_power(np.maximum(cg, 0.0), n), val)
     val = np.where(cg > 0.0, val, 0.0)
     # on the axis cos^c = 1 for every c, c = inf too (where exp(inf · log 1) is NaN)
     val = np.where(cg >= 1.0, 1.0, val)

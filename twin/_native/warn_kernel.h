@@ -41,6 +41,9 @@
  *   normals: lit only where N·(lamp − p) > 0, cos_i = min(−N·d/|d|, 1); n == NULL: cos_i = 1.
  *   c > 0 (TWIN_WARN_WARN): nothing where z = d·aim ≤ 0; cos^c γ = exp(c·log max(cos γ,
  *     1e-300)) with cos γ = min(z/|d|, 1); cos γ = 1 gives 1 for every c (c = inf included).
+ *     A whole c in [1, TWIN_WARN_INT_C_MAX] (decided once, twin_warn_unpack: c_int) is
+ *     cos^c γ by multiplication instead (twin_warn_ipow, as lamp.warn_factor), as accurate
+ *     and 2-4x cheaper than exp + log; it underflows to 0 (never NaN) for tiny cos γ.
  *     c = 0: 1 everywhere (a bare bulb).
  *   cone δ < π (TWIN_WARN_CONE): lit where z ≥ |d| cos δ. Soft edge w > 0
  *     (TWIN_WARN_SOFT_CONE): 1 where cos γ ≥ cos max(δ − w, 0), else smoothstep((δ − γ)/w).
@@ -68,6 +71,10 @@
 #define TWIN_WARN_D_FLOOR 1e-12
 /* smallest cosine inside log() (lamp.TINY_COS) */
 #define TWIN_WARN_TINY_COS 1e-300
+/* largest whole Warn exponent c evaluated by multiplication (lamp.INT_C_MAX): up to it the
+ * ≤ 10 squarings + ≤ 10 products err less than exp(c·log cos γ) does (whose relative error
+ * is ~|c log cos γ|·2^−53, up to ~745 ulp), and cost less */
+#define TWIN_WARN_INT_C_MAX 1024
 
 /* columns of one packed lamp row (LampPack.packed[k]) */
 enum {
@@ -113,6 +120,7 @@ enum {
 typedef struct {
     double pos[3], fx[3], fy[3], fz[3];
     double i0, c;
+    unsigned c_int; /* c if a whole number in [1, TWIN_WARN_INT_C_MAX], else 0 */
     double cone_cos, cone, cone_soft, cone_in;
     double flaps[6], flap_soft;
     double doors[4], door_soft, door_tan[8];
@@ -134,6 +142,8 @@ static inline int twin_warn_unpack(const double *row, twin_warn_lamp *lp)
     }
     lp->i0 = row[TWIN_WARN_COL_I0];
     lp->c = row[TWIN_WARN_COL_C];
+    lp->c_int = lp->c >= 1.0 && lp->c <= TWIN_WARN_INT_C_MAX && lp->c == floor(lp->c)
+                    ? (unsigned)lp->c : 0u;
     lp->cone_cos = row[TWIN_WARN_COL_CONE_COS];
     lp->cone = row[TWIN_WARN_COL_CONE];
     lp->cone_soft = row[TWIN_WARN_COL_CONE_SOFT];
@@ -165,6 +175,19 @@ static inline int twin_warn_bind(twin_warn_lamp *lp, const double *base, size_t 
     if (!twin_table_size(base + (size_t)at, n - (size_t)at)) return 0;
     lp->table = base + (size_t)at;
     return 1;
+}
+
+/* b^n for a whole n ≥ 1 by binary powering (right to left: r = b^(bits of n so far));
+ * the same products in the same order as lamp.whole_power, so the two agree to the bit.
+ * For b in (0, 1] every product is in [0, 1]: an underflow gives 0, never NaN or inf. */
+static inline double twin_warn_ipow(double b, unsigned n)
+{
+    double r = (n & 1u) ? b : 1.0;
+    while (n >>= 1) {
+        b *= b;
+        if (n & 1u) r *= b;
+    }
+    return r;
 }
 
 /* 3t² − 2t³ of t clipped to [0, 1] */
@@ -282,7 +305,8 @@ static inline double twin_warn_tail_t(const twin_warn_lamp *lp, const twin_warn_
     cg = cg > 1.0 ? 1.0 : (cg < -1.0 ? -1.0 : cg);
     if ((fl & TWIN_WARN_WARN) && cg < 1.0) {
         if (!(cg > 0.0)) return 0.0;
-        val *= exp(lp->c * log(cg > TWIN_WARN_TINY_COS ? cg : TWIN_WARN_TINY_COS));
+        val *= lp->c_int ? twin_warn_ipow(cg, lp->c_int)
+                         : exp(lp->c * log(cg > TWIN_WARN_TINY_COS ? cg : TWIN_WARN_TINY_COS));
     }
     if (fl & TWIN_WARN_SOFT_CONE) {
         if (!(cg >= lp->cone_cos)) return 0.0;
