@@ -12,9 +12,11 @@ the order alternating), with the load average:
   (configs/cyc-room.toml: two disc lamps with c = 1), its lamps as configured against
   nudged: the share of exp + log in issue 17's gather.
 
-The ratio nudged / whole is the speed-up of the multiplication path (> 1: faster).
+The ratio nudged / whole (per repeat, by the clock and by CPU time) is the speed-up of the
+multiplication path (> 1: faster).
 
     python benchmarks/warn_power.py [--targets N] [--lamps L] [--repeats R] [--points P]
+                                    [--paths S] [--part all|direct|bounce]
 """
 
 from __future__ import annotations
@@ -60,22 +62,23 @@ def nudged(lamps: list[Lamp]) -> list[Lamp]:
             for lp in lamps]
 
 
-def interleaved(fa, fb, repeats: int) -> tuple[float, float, np.ndarray]:
-    """Best clock seconds of fa and fb and the per-repeat ratios t_b / t_a, the two run in
-    alternating order (a b, b a, ...) so that a load change hits both alike."""
+def interleaved(fa, fb, repeats: int) -> tuple[float, float, np.ndarray, np.ndarray]:
+    """Best clock seconds of fa and fb and the per-repeat ratios t_b / t_a by the clock and
+    by the process's CPU time, the two run in alternating order (a b, b a, ...) so that a
+    load change hits both alike."""
     ta, tb = [], []
     for k in range(repeats):
         for f, t in ((fa, ta), (fb, tb)) if k % 2 == 0 else ((fb, tb), (fa, ta)):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             f()
-            t.append(time.perf_counter() - t0)
+            t.append((time.perf_counter() - t0, time.process_time() - c0))
     ta, tb = np.array(ta), np.array(tb)
-    return ta.min(), tb.min(), tb / ta
+    return ta[:, 0].min(), tb[:, 0].min(), tb[:, 0] / ta[:, 0], tb[:, 1] / ta[:, 1]
 
 
-def row(name: str, ta: float, tb: float, ratio: np.ndarray) -> None:
-    print(f"{name:34s}{ta:10.4f}{tb:10.4f}{np.median(ratio):9.2f}"
-          f"   {ratio.min():.2f}-{ratio.max():.2f}")
+def row(name: str, ta: float, tb: float, clock: np.ndarray, cpu: np.ndarray) -> None:
+    print(f"{name:34s}{ta:10.4f}{tb:10.4f}{np.median(clock):8.2f} {clock.min():5.2f}-"
+          f"{clock.max():<5.2f}{np.median(cpu):8.2f} {cpu.min():5.2f}-{cpu.max():<5.2f}")
 
 
 def direct_table(a) -> None:
@@ -123,13 +126,17 @@ def main() -> int:
     ap.add_argument("--repeats", type=int, default=6)
     ap.add_argument("--points", type=int, default=400)
     ap.add_argument("--paths", type=int, default=256)
+    ap.add_argument("--part", choices=("all", "direct", "bounce"), default="all")
     a = ap.parse_args()
     load0 = os.getloadavg()[0]
     print(f"{a.targets} floor targets x {a.lamps} Warn lamps; bounce: {a.points} receivers x "
           f"{a.paths} paths; {a.repeats} interleaved repeats")
-    print(f"{'':34s}{'whole[s]':>10s}{'nudged[s]':>10s}{'ratio':>9s}   range (nudged / whole)")
-    direct_table(a)
-    bounce_row(a)
+    print(f"{'':34s}{'whole[s]':>10s}{'nudged[s]':>10s}  nudged / whole: clock (median, "
+          f"range), cpu")
+    if a.part in ("all", "direct"):
+        direct_table(a)
+    if a.part in ("all", "bounce"):
+        bounce_row(a)
     print(f"load average {load0:.1f}-{os.getloadavg()[0]:.1f}")
     return 0
 
