@@ -4,14 +4,22 @@ calls: the same estimator, random numbers and statistics as the numpy reference 
 
 Notes
 -----
-Per bounce: the alive paths' float32 rays in one C pass (``cast_rays``); embreex's
-INTERSECT on the shared worker threads (GIL released); the vertices of the paths that met a
-surface in one C pass (``meet``); their direct light (:func:`twin.paths.direct_rgb`: the
-compiled Warn kernel and the fused shadow rays of twin/_native/rays.c); its accumulation per
-path and per receiver (``gather``); Russian roulette's switch per receiver (numpy, over
-receivers, not paths); and each path's next segment with its random numbers from its own
-stream (``onward``). Embree stays in embreex: its scene is built once per set and kept
-(:func:`twin.setcache.for_set`); the C code prepares and consumes its ray arrays.
+The receivers are walked in groups of whole receivers (:func:`receiver_groups`), each group
+from its first bounce to its last on one worker thread, with no wait between bounces: every
+decision of a receiver (Russian roulette's switch included) depends on its own paths only,
+so a group never waits for another, and its paths' state stays in the core's cache. When the
+receivers are too few to share out (a point with many paths), the groups run one after
+another and each bounce's blocks of paths are shared over the threads instead. Either way
+the numbers are the same bits.
+
+Per bounce of a group: the alive paths' float32 rays in one C pass (``cast_rays``);
+embreex's INTERSECT (GIL released); the vertices of the paths that met a surface in one C
+pass (``meet``); their direct light (next-event estimation: the compiled Warn kernel and the
+lit pairs' shadow rays in one C pass, ``nee``, embreex's OCCLUDED, ``shade``); its
+accumulation per path and per receiver (``gather``); Russian roulette's switch per receiver
+(numpy, over receivers, not paths); and each path's next segment with its random numbers
+from its own stream (``onward``). Embree stays in embreex: its scene is built once per set
+and kept (:func:`twin.setcache.for_set`); the C code prepares and consumes its ray arrays.
 benchmarks/bounce.py compares the rays per second with raw embreex on the same rays.
 """
 
@@ -234,17 +242,6 @@ def vertex_light(x: np.ndarray, ns: np.ndarray, pack: LampPack, occ: Occluders,
     return out
 
 
-def _light(paths: Paths, blocks: list[_Vertices], faces: _Faces, n_r: int,
-           acc: np.ndarray | None = None) -> np.ndarray:
-    """Add each vertex's light to its path's estimate (``acc``, default the paths') and
-    return the (n_r, 3) sums per receiver (one pass in path order)."""
-    sums = np.zeros((n_r, 3))
-    for v in blocks:
-        _C.gather(v.idx, paths.beta, v.code, faces.refl, v.e,
-                  paths.acc if acc is None else acc, paths.rcv, sums)
-    return sums
-
-
 @contextmanager
 def _collector_paused():
     """Python's cyclic collector paused (the gather makes no cycles; its small objects would
@@ -271,46 +268,136 @@ def gather(p: np.ndarray, nr: np.ndarray, pack: LampPack, mesh: Mesh, caster,
 def _gather(p, nr, pack, mesh, caster, occ, eps, counts, bounces, tolerance, seed, direct,
             lookahead, keys) -> BounceResult:
     n_r = len(p)
-    zero = np.zeros((n_r, 3))
-    q = decay_bound(mesh)
-    auto = bounces is None
-    kmax = MAX_BOUNCES if auto else int(bounces)
-    light0 = np.zeros(n_r) if direct is None else np.asarray(direct, float)
     paths = _contiguous(start_paths(p, nr, counts, eps, seed, keys, _first_rays))
-    faces = _Faces(mesh)
-    nee = _Light(pack, occ, eps)
-    store = _store(len(paths.rcv))
-    per = np.maximum(counts, 1)[:, None]
-    switched = np.zeros(n_r, bool)
-    gathered = np.zeros((n_r, 3))  # per receiver, bounce by bounce, in path order
-    alive, tail, done, v = paths.alive, zero, 0, []
-    for j in range(1, kmax + 1):
-        v = _meet(paths, alive, caster, faces, nee, store)
-        if not v:
-            tail = zero
-            break
-        sums = _light(paths, v, faces, n_r)
-        gathered += sums
-        tail = tail_bound(sums / per, q)
-        done = j
-        if j == kmax:
-            break
-        if auto and j >= MIN_BOUNCES:
-            light = light0 + luminance(gathered / per)
-            switched |= luminance(tail) <= tolerance * light
-        alive = _onward(paths, v, faces, switched, eps, j)
+    walk = _Walk(paths, pack, mesh, caster, occ, eps, bounces, tolerance, direct, lookahead)
+    groups = receiver_groups(paths.counts, executor.lanes())
+    if len(groups) >= GROUPS_PER_LANE * executor.lanes():
+        parts = list(executor.map_ordered(walk.run, groups))  # each group on one thread
+    else:  # too few receivers to share out: each bounce's blocks on every thread
+        parts = [walk.run(g) for g in groups]
+    return _merged(parts, n_r)
+
+
+#: a work item of the gather holds whole receivers and about this many paths: its paths'
+#: state (120 bytes each) and its vertex store (92) stay in the core's L2 cache between
+#: bounces
+GROUP_PATHS = 8192
+#: the fewest work items per thread when the receivers are shared out (the last item's
+#: wait is short), else a gather runs its items one after another, each bounce's blocks
+#: on every thread
+GROUPS_PER_LANE = 4
+
+
+def receiver_groups(counts: np.ndarray, lanes: int) -> list[tuple[int, int]]:
+    """Consecutive receivers ra … rb − 1 in groups of about GROUP_PATHS paths (fewer when
+    that gives under GROUPS_PER_LANE groups per thread), every receiver in one group."""
+    n_r = len(counts)
+    total = int(np.sum(counts))
+    size = max(1, min(GROUP_PATHS, -(-total // (GROUPS_PER_LANE * max(1, lanes)))))
+    ends = np.searchsorted(np.cumsum(counts), np.arange(size, total, size), side="left") + 1
+    bounds = np.unique(np.concatenate([[0], np.minimum(ends, n_r), [n_r]]))
+    return [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:], strict=True) if b > a]
+
+
+class _Walk:
+    """The bounces of a group of whole receivers (:meth:`run`): nothing in one group waits
+    for another, since every decision of a receiver (Russian roulette's switch included)
+    depends on its own paths only. The groups share the paths' arrays and two per-receiver
+    arrays (``sums``, ``rr``) by disjoint rows."""
+
+    def __init__(self, paths: Paths, pack: LampPack, mesh: Mesh, caster, occ: Occluders,
+                 eps: float, bounces: int | None, tolerance: float,
+                 direct: np.ndarray | None, lookahead: bool) -> None:
+        n_r = len(paths.counts)
+        self.paths, self.caster, self.eps, self.tolerance = paths, caster, eps, tolerance
+        self.faces, self.nee, self.q = _Faces(mesh), _Light(pack, occ, eps), decay_bound(mesh)
+        self.auto, self.lookahead = bounces is None, lookahead
+        self.kmax = MAX_BOUNCES if bounces is None else int(bounces)
+        self.light0 = np.zeros(n_r) if direct is None else np.asarray(direct, float)
+        self.per = np.maximum(paths.counts, 1)[:, None]
+        self.start = np.concatenate([[0], np.cumsum(paths.counts)]).astype(np.int64)
+        self.sums = np.zeros((n_r, 3))  # this bounce's light per receiver
+        self.rr = np.zeros(n_r, np.uint8)  # Russian roulette's switch per receiver
+        self.traced = np.zeros_like(paths.acc) if lookahead and not self.auto else None
+
+    def light(self, blocks: list[_Vertices], ra: int, rb: int,
+              acc: np.ndarray | None = None) -> np.ndarray:
+        """Add each vertex's light to its path's estimate (``acc``, default the paths') and
+        return the (rb − ra, 3) sums of receivers ra … rb − 1 (their rows of ``sums``; one
+        pass in path order)."""
+        self.sums[ra:rb] = 0.0
+        paths, faces = self.paths, self.faces
+        for v in blocks:
+            _C.gather(v.idx, paths.beta, v.code, faces.refl, v.e,
+                      paths.acc if acc is None else acc, paths.rcv, self.sums)
+        return self.sums[ra:rb]
+
+    def run(self, group: tuple[int, int]) -> tuple[int, int, BounceResult]:
+        """Receivers ra … rb − 1 followed to the end: (ra, rb, their result)."""
+        ra, rb = group
+        paths, faces, eps, q = self.paths, self.faces, self.eps, self.q
+        alive = paths.alive[self.start[ra]:self.start[rb]]
+        store = _store(len(alive))
+        per, light0 = self.per[ra:rb], self.light0[ra:rb]
+        zero = np.zeros((rb - ra, 3))
+        gathered, switched = np.zeros((rb - ra, 3)), np.zeros(rb - ra, bool)
+        tail, done, v = zero, 0, []
+        for j in range(1, self.kmax + 1):
+            v = _meet(paths, alive, self.caster, faces, self.nee, store)
+            if not v:
+                tail = zero
+                break
+            sums = self.light(v, ra, rb)
+            gathered += sums
+            tail = tail_bound(sums / per, q)
+            done = j
+            if j == self.kmax:
+                break
+            if self.auto and j >= MIN_BOUNCES:
+                light = light0 + luminance(gathered / per)
+                switched |= luminance(tail) <= self.tolerance * light
+                self.rr[ra:rb] = switched
+            alive = _onward(paths, v, faces, self.rr, eps, j)
+            if len(alive) == 0:
+                tail = zero
+                break
+        if self.lookahead and not self.auto and done == self.kmax > 0:
+            tail = self.look(v, ra, rb, store)
+        return ra, rb, self.result(ra, rb, done, tail, bool(switched.any()))
+
+    def look(self, v: list[_Vertices], ra: int, rb: int, store: dict) -> np.ndarray:
+        """The lookahead's bound for receivers ra … rb − 1: one more bounce from the
+        vertices ``v``, traced but not gathered."""
+        self.rr[ra:rb] = 0
+        alive = _onward(self.paths, v, self.faces, self.rr, self.eps, self.kmax)
         if len(alive) == 0:
-            tail = zero
-            break
-    if lookahead and not auto and done == kmax > 0:
-        alive = _onward(paths, v, faces, np.zeros(n_r, bool), eps, kmax)
-        tail = zero
-        if len(alive):
-            w = _meet(paths, alive, caster, faces, nee, store)
-            traced = np.zeros_like(paths.acc)  # traced, not gathered
-            t = _light(paths, w, faces, n_r, traced) / per
-            tail = t + tail_bound(t, q)
-    return result_of(paths, n_r, done, tail, bool(switched.any()))
+            return np.zeros((rb - ra, 3))
+        w = _meet(self.paths, alive, self.caster, self.faces, self.nee, store)
+        t = self.light(w, ra, rb, self.traced) / self.per[ra:rb]
+        return t + tail_bound(t, self.q)
+
+    def result(self, ra: int, rb: int, done: int, tail: np.ndarray,
+               roulette: bool) -> BounceResult:
+        """:func:`twin.paths.result_of` of receivers ra … rb − 1 (their paths' rows: the
+        same sums in the same order as over every receiver)."""
+        pa, pb = self.start[ra], self.start[rb]
+        p = self.paths
+        sub = Paths(p.o[pa:pb], p.d[pa:pb], p.beta[pa:pb], p.acc[pa:pb], p.alive[pa:pb],
+                    p.rcv[pa:pb] - ra, p.sidx[pa:pb], p.state[pa:pb], p.counts[ra:rb])
+        return result_of(sub, rb - ra, done, tail, roulette)
+
+
+def _merged(parts: list[tuple[int, int, BounceResult]], n_r: int) -> BounceResult:
+    """One result of the groups' (ra, rb, result)."""
+    rs = [r for _, _, r in parts]
+    cat = {k: np.concatenate([getattr(r, k) for r in rs]) if rs else np.zeros((0, 3))
+           for k in ("rgb", "rgb_err", "rgb_tail")}
+    one = {k: np.concatenate([getattr(r, k) for r in rs]) if rs else np.zeros(0)
+           for k in ("lux", "lux_err", "counts")}
+    return BounceResult(cat["rgb"], cat["rgb_err"], one["lux"], one["lux_err"],
+                        max((r.bounces for r in rs), default=0),
+                        max((r.samples for r in rs), default=0), cat["rgb_tail"],
+                        any(r.roulette for r in rs), one["counts"])
 
 
 def _first_rays(p, nr, rcv, sidx, sob, shift, eps) -> tuple[np.ndarray, np.ndarray]:

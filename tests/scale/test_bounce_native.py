@@ -84,3 +84,43 @@ def test_compiled_gather_matches_the_numpy_reference(bounces, lamps, monkeypatch
     np.testing.assert_allclose(c.lux, ref.lux, rtol=0.05)  # a rare path may round apart
     np.testing.assert_allclose(c.rgb_tail, ref.rgb_tail, rtol=1e-6, atol=1e-9)
     assert c.bounces == ref.bounces and c.roulette == ref.roulette
+
+
+@pytest.mark.parametrize("counts,lanes,groups", [
+    ([3, 3, 3, 3], 1, [(0, 1), (1, 2), (2, 3), (3, 4)]),  # 12 paths / 4 per lane: 3 each
+    ([10_000] * 3, 2, [(0, 1), (1, 2), (2, 3)]),  # a receiver is never split
+    ([0, 0, 5, 0], 1, [(0, 3), (3, 4)]),  # receivers without paths still in one group
+    ([1] * 20_000, 1, [(0, 5000), (5000, 10_000), (10_000, 15_000), (15_000, 20_000)]),
+    ([1] * 40_000, 1, [(0, 8192), (8192, 16_384), (16_384, 24_576), (24_576, 32_768),
+                       (32_768, 40_000)]),  # at most GROUP_PATHS paths a group
+])
+def test_receiver_groups_hold_whole_receivers(counts, lanes, groups):
+    assert bounce_native.receiver_groups(np.array(counts), lanes) == groups
+
+
+@pytest.mark.parametrize("bounces", [None, 2], ids=["auto", "k=2-lookahead"])
+def test_groups_on_their_own_threads_give_the_numbers_of_shared_bounces(bounces, monkeypatch):
+    """Receivers' groups walked to the end each on one thread, or one after another with
+    each bounce's blocks shared over the threads: the same bits (each receiver's decisions
+    are its own)."""
+    mesh = _set(False)
+    pack = pack_lamps(_TWO)
+    rng = np.random.default_rng(2)
+    n = 60
+    pts = np.column_stack([rng.uniform(-2.5, 2.5, n), rng.uniform(-2.2, 0.2, n),
+                           np.full(n, 0.01)])
+    nrm = np.tile([0.0, 0.0, 1.0], (n, 1))
+    eps = ray_offset(scene_size(mesh.vertices, pts, pack.pos))
+    caster, occ = make_caster(mesh, "embree"), prepare(mesh, "embree")
+    counts = 40 + np.arange(n) % 9
+    args = (pts, nrm, pack, mesh, caster, occ, eps, counts, bounces, 0.01, 7,
+            np.full(n, 50.0), bounces is not None)
+    assert len(bounce_native.receiver_groups(counts, 2)) >= 8  # shared out on 2 threads
+    grouped = indirect(*args)
+    monkeypatch.setattr(bounce_native, "GROUPS_PER_LANE", 10**9)  # never shared out
+    shared = indirect(*args)
+    assert grouped.lux.min() > 0 and grouped.lux_err.min() > 0  # light was gathered, sampled
+    assert grouped.bounces >= 2 and (grouped.roulette if bounces is None else True)
+    for k in ("rgb", "rgb_err", "lux", "lux_err", "rgb_tail"):
+        assert np.array_equal(getattr(grouped, k), getattr(shared, k)), k
+    assert (grouped.bounces, grouped.roulette) == (shared.bounces, shared.roulette)
