@@ -22,9 +22,9 @@ NATIVE = {
 
 setup(
     ext_modules=[
-        Extension(name, sources, extra_compile_args=FLAGS, libraries=["m"], optional=True,
+        Extension(name, sources, extra_compile_args=FLAGS, libraries=["m", "dl"], optional=True,
                   depends=["twin/_native/common.h", "twin/_native/warn_kernel.h",
-                           "twin/_native/table_kernel.h"])
+                           "twin/_native/table_kernel.h", "twin/_native/embree_direct.h"])
         for name, sources in NATIVE.items()
     ],
 )

@@ -26,6 +26,8 @@ benchmarks/bounce.py compares the rays per second with raw embreex on the same r
 from __future__ import annotations
 
 import gc
+import glob
+import os
 import threading
 from contextlib import contextmanager
 from types import ModuleType
@@ -33,7 +35,7 @@ from types import ModuleType
 import numpy as np
 
 from twin import executor, native
-from twin.direct import LampPack, luminance
+from twin.direct import LUMA, LampPack
 from twin.geometry import Mesh
 from twin.paths import (
     MAX_BOUNCES,
@@ -47,6 +49,7 @@ from twin.paths import (
     tail_bound,
 )
 from twin.raycast.base import FAR
+from twin.setcache import for_set
 from twin.shadows import Occluders
 from twin.tolerances import PATH_CUTOFF
 
@@ -65,6 +68,66 @@ KEPT_ROWS = 1 << 19
 SHADOW_BLOCK = 16384
 
 
+#: trace the gather's rays in Embree from the C passes (twin/_native/embree_direct.h, bound
+#: to the libembree4 embreex loads) instead of through embreex's ``run``: the same rays, the
+#: same answers, without a Python call and a float32 array between building a ray and using
+#: its answer. False: through embreex (benchmarks/bounce.py records the rays that way).
+DIRECT = True
+_opened: bool | None = None  # embree_open's outcome, once per process
+_open_lock = threading.Lock()
+
+
+def embree_library() -> str | None:
+    """The libembree4 shared library embreex has loaded into this process (from
+    /proc/self/maps), else the one its wheel ships beside it, else None."""
+    try:
+        import embreex.rtcore_scene  # noqa: F401  (loads the library)
+    except ImportError:
+        return None
+    try:
+        with open("/proc/self/maps") as f:
+            for line in f:
+                path = line.split()[-1] if line.strip() else ""
+                if "libembree4" in os.path.basename(path) and os.path.exists(path):
+                    return path
+    except OSError:
+        pass
+    import embreex
+    here = os.path.dirname(embreex.__file__)
+    found = sorted(glob.glob(os.path.join(here, "..", "embreex.libs", "libembree4*.so*")))
+    return found[0] if found else None
+
+
+def _embree_ready() -> bool:
+    """Whether Embree is bound for the C passes (tried once per process)."""
+    global _opened
+    with _open_lock:
+        if _opened is None:
+            path = embree_library()
+            try:
+                _opened = bool(path) and _C.embree_open(path) is None
+            except OSError:
+                _opened = False
+        return _opened
+
+
+def direct_scene(caster):
+    """The Embree scene of ``caster``'s set for the C passes (built once per set and kept,
+    with the caster's float32 re-centred vertices, as embreex's), or None: trace through
+    embreex (DIRECT off, the library not found, not an Embree caster)."""
+    mesh, center = getattr(caster, "mesh", None), getattr(caster, "center", None)
+    if not (DIRECT and _C is not None and usable(caster) and mesh is not None
+            and center is not None and mesh.n_faces and _embree_ready()):
+        return None
+    c = np.asarray(center, np.float64)
+
+    def build():
+        v = np.ascontiguousarray((mesh.vertices - c).astype(np.float32))
+        return _C.embree_scene(v, np.ascontiguousarray(mesh.faces, np.int32))
+
+    return for_set(mesh, ("bounce-embree", c.tobytes()), build)
+
+
 def compiled() -> ModuleType | None:
     """The compiled path kernels, or None: :mod:`twin.bounce` runs its numpy gather."""
     return _C
@@ -75,7 +138,7 @@ def usable(caster) -> bool:
     return _C is not None and getattr(caster, "raw_run", None) is not None
 
 
-class _Faces:
+class Faces:
     """The per-face tables of a set, contiguous for the kernels."""
 
     def __init__(self, mesh: Mesh) -> None:
@@ -160,11 +223,16 @@ class _Light:
             self.rgb = np.ascontiguousarray(pack.rgb, np.float64)
             self.center = np.ascontiguousarray(occ.opaque.center, np.float64)
             self.step = max(1, SHADOW_BLOCK // max(1, self.n))  # vertices per shadow block
+            self.scene = direct_scene(occ.opaque)
 
     def __call__(self, x: np.ndarray, ns: np.ndarray, out: np.ndarray) -> None:
         """out (M, 3) [lx]: the direct light at vertices x, ns (views of the store)."""
         if not self.fused or len(x) == 0:
             vertex_light(x, ns, self.pack, self.occ, self.eps, out)
+            return
+        if self.scene is not None:  # each lit pair's shadow ray traced as it is built
+            _C.nee_trace(self.scene, x, ns, self.packed, self.n, self.pos, self.output,
+                         self.rgb, 0, len(x), self.eps, self.center, float(FAR), out)
             return
         for a in range(0, len(x), self.step):
             self._fused(x, ns, a, min(len(x), a + self.step), out)
@@ -190,23 +258,28 @@ def nee_fused(pack: LampPack, occ: Occluders) -> bool:
     return _C is not None and _Light(pack, occ, 0.0).fused
 
 
-def _meet(paths: Paths, alive: np.ndarray, caster, faces: _Faces, nee: _Light,
-          store: dict) -> list[_Vertices]:
+def _meet(paths: Paths, alive: np.ndarray, caster, faces: Faces, nee: _Light,
+          store: dict, scene=None) -> list[_Vertices]:
     """Cast the alive paths, keep those that met a surface and their vertices' direct light
     ``e``: in blocks of paths on the worker threads (each block's rays built, traversed and
-    consumed while in cache), the blocks in path order."""
+    consumed while in cache), the blocks in path order; ``scene`` (:func:`direct_scene`):
+    traced in Embree from C, else through embreex."""
     center = np.ascontiguousarray(caster.center, np.float64)
 
     def work(ab: tuple[int, int]) -> _Vertices:
         a, b = ab
         al = alive[a:b]
-        m = len(al)
-        o32, d32 = scratch("o32", m, np.float32, 3), scratch("d32", m, np.float32, 3)
-        _C.cast_rays(paths.o, paths.d, al, center, o32, d32)
-        prim, tfar = intersect(caster, o32, d32)
-        v = _Vertices(store, a, m)
-        n = _C.meet(paths.o, paths.d, al, prim, tfar, faces.normals, faces.two, v.idx, v.x,
-                    v.ns, v.code)
+        v = _Vertices(store, a, len(al))
+        if scene is not None:
+            n = _C.trace(scene, paths.o, paths.d, al, center, faces.normals, faces.two, v.idx,
+                         v.x, v.ns, v.code)
+        else:
+            o32, d32 = scratch("o32", len(al), np.float32, 3), scratch("d32", len(al),
+                                                                       np.float32, 3)
+            _C.cast_rays(paths.o, paths.d, al, center, o32, d32)
+            prim, tfar = intersect(caster, o32, d32)
+            n = _C.meet(paths.o, paths.d, al, prim, tfar, faces.normals, faces.two, v.idx,
+                        v.x, v.ns, v.code)
         v = _Vertices(store, a, n)
         nee(v.x, v.ns, v.e)
         return v
@@ -214,7 +287,7 @@ def _meet(paths: Paths, alive: np.ndarray, caster, faces: _Faces, nee: _Light,
     return [v for v in executor.map_ordered(work, _blocks(len(alive))) if len(v.idx)]
 
 
-def _onward(paths: Paths, blocks: list[_Vertices], faces: _Faces, roulette: np.ndarray,
+def _onward(paths: Paths, blocks: list[_Vertices], faces: Faces, roulette: np.ndarray,
             eps: float, j: int) -> np.ndarray:
     """The next segment of every path at the vertices ``blocks`` (on the worker threads;
     ``roulette`` (n_r,) per receiver); the paths still alive, in order."""
@@ -310,11 +383,13 @@ class _Walk:
                  direct: np.ndarray | None, lookahead: bool) -> None:
         n_r = len(paths.counts)
         self.paths, self.caster, self.eps, self.tolerance = paths, caster, eps, tolerance
-        self.faces, self.nee, self.q = _Faces(mesh), _Light(pack, occ, eps), decay_bound(mesh)
+        self.faces, self.nee, self.q = Faces(mesh), _Light(pack, occ, eps), decay_bound(mesh)
+        self.scene = direct_scene(caster)
         self.auto, self.lookahead = bounces is None, lookahead
         self.kmax = MAX_BOUNCES if bounces is None else int(bounces)
         self.light0 = np.zeros(n_r) if direct is None else np.asarray(direct, float)
-        self.per = np.maximum(paths.counts, 1)[:, None]
+        self.per = np.maximum(paths.counts, 1).astype(np.float64)  # paths per receiver
+        self.qq = np.ascontiguousarray(self.q / (1.0 - self.q))  # tail_bound's factor
         self.start = np.concatenate([[0], np.cumsum(paths.counts)]).astype(np.int64)
         self.sums = np.zeros((n_r, 3))  # this bounce's light per receiver
         self.rr = np.zeros(n_r, np.uint8)  # Russian roulette's switch per receiver
@@ -335,35 +410,31 @@ class _Walk:
     def run(self, group: tuple[int, int]) -> tuple[int, int, BounceResult]:
         """Receivers ra … rb − 1 followed to the end: (ra, rb, their result)."""
         ra, rb = group
-        paths, faces, eps, q = self.paths, self.faces, self.eps, self.q
+        paths, faces, eps = self.paths, self.faces, self.eps
         alive = paths.alive[self.start[ra]:self.start[rb]]
         store = _store(len(alive))
-        per, light0 = self.per[ra:rb], self.light0[ra:rb]
-        zero = np.zeros((rb - ra, 3))
-        gathered, switched = np.zeros((rb - ra, 3)), np.zeros(rb - ra, bool)
-        tail, done, v = zero, 0, []
+        per, light0, rr = self.per[ra:rb], self.light0[ra:rb], self.rr[ra:rb]
+        gathered, tail = np.zeros((rb - ra, 3)), np.zeros((rb - ra, 3))
+        done, v = 0, []
         for j in range(1, self.kmax + 1):
-            v = _meet(paths, alive, self.caster, faces, self.nee, store)
+            v = _meet(paths, alive, self.caster, faces, self.nee, store, self.scene)
             if not v:
-                tail = zero
+                tail[:] = 0.0
                 break
-            sums = self.light(v, ra, rb)
-            gathered += sums
-            tail = tail_bound(sums / per, q)
             done = j
+            # gathered += sums; tail bound; Russian roulette's switch (from bounce 2 on)
+            _C.stats(self.light(v, ra, rb), per, self.qq, gathered, light0, LUMA,
+                     float(self.tolerance), self.auto and MIN_BOUNCES <= j < self.kmax, rr,
+                     tail)
             if j == self.kmax:
                 break
-            if self.auto and j >= MIN_BOUNCES:
-                light = light0 + luminance(gathered / per)
-                switched |= luminance(tail) <= self.tolerance * light
-                self.rr[ra:rb] = switched
             alive = _onward(paths, v, faces, self.rr, eps, j)
             if len(alive) == 0:
-                tail = zero
+                tail[:] = 0.0
                 break
         if self.lookahead and not self.auto and done == self.kmax > 0:
             tail = self.look(v, ra, rb, store)
-        return ra, rb, self.result(ra, rb, done, tail, bool(switched.any()))
+        return ra, rb, self.result(ra, rb, done, tail, bool(rr.any()))
 
     def look(self, v: list[_Vertices], ra: int, rb: int, store: dict) -> np.ndarray:
         """The lookahead's bound for receivers ra … rb − 1: one more bounce from the
@@ -372,8 +443,8 @@ class _Walk:
         alive = _onward(self.paths, v, self.faces, self.rr, self.eps, self.kmax)
         if len(alive) == 0:
             return np.zeros((rb - ra, 3))
-        w = _meet(self.paths, alive, self.caster, self.faces, self.nee, store)
-        t = self.light(w, ra, rb, self.traced) / self.per[ra:rb]
+        w = _meet(self.paths, alive, self.caster, self.faces, self.nee, store, self.scene)
+        t = self.light(w, ra, rb, self.traced) / self.per[ra:rb, None]
         return t + tail_bound(t, self.q)
 
     def result(self, ra: int, rb: int, done: int, tail: np.ndarray,

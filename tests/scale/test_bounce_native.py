@@ -124,3 +124,62 @@ def test_groups_on_their_own_threads_give_the_numbers_of_shared_bounces(bounces,
     for k in ("rgb", "rgb_err", "lux", "lux_err", "rgb_tail"):
         assert np.array_equal(getattr(grouped, k), getattr(shared, k)), k
     assert (grouped.bounces, grouped.roulette) == (shared.bounces, shared.roulette)
+
+
+@pytest.mark.parametrize("bounces", [None, 3], ids=["auto", "k=3-lookahead"])
+def test_rays_traced_from_c_give_the_numbers_of_embreex(bounces, monkeypatch):
+    """The C passes tracing in Embree themselves (twin/_native/embree_direct.h) and the
+    passes around embreex's ``run``: the same float32 rays, the same answers, the same bits."""
+    mesh = _set(False)
+    pack = pack_lamps(_TWO)
+    rng = np.random.default_rng(3)
+    n = 50
+    pts = np.column_stack([rng.uniform(-2.5, 2.5, n), rng.uniform(-2.2, 0.2, n),
+                           np.full(n, 0.01)])
+    nrm = np.tile([0.0, 0.0, 1.0], (n, 1))
+    eps = ray_offset(scene_size(mesh.vertices, pts, pack.pos))
+    caster, occ = make_caster(mesh, "embree"), prepare(mesh, "embree")
+    assert bounce_native.direct_scene(caster) is not None  # Embree bound from C
+    assert bounce_native.direct_scene(occ.opaque) is not None
+    args = (pts, nrm, pack, mesh, caster, occ, eps, 48, bounces, 0.01, 9, np.full(n, 80.0),
+            bounces is not None)
+    direct = indirect(*args)
+    monkeypatch.setattr(bounce_native, "DIRECT", False)
+    assert bounce_native.direct_scene(caster) is None
+    via = indirect(*args)
+    assert direct.lux.min() > 0 and direct.lux_err.min() > 0 and direct.bounces >= 3
+    for k in ("rgb", "rgb_err", "lux", "lux_err", "rgb_tail"):
+        assert np.array_equal(getattr(direct, k), getattr(via, k)), k
+    assert (direct.bounces, direct.roulette) == (via.bounces, via.roulette)
+
+
+def test_embree_from_c_answers_as_embreex_ray_by_ray():
+    """trace() (Embree from C) against cast_rays' float32 rays through embreex's INTERSECT
+    and meet, on random rays from inside the closed room: the same vertices, bit for bit."""
+    C = bounce_native.compiled()
+    mesh = _set(False)
+    caster = make_caster(mesh, "embree")
+    scene = bounce_native.direct_scene(caster)
+    assert scene is not None
+    rng = np.random.default_rng(4)
+    m = 3000
+    o = np.column_stack([rng.uniform(-2.9, 2.9, m), rng.uniform(-2.4, 2.4, m),
+                         rng.uniform(0.1, 3.4, m)])
+    d = rng.normal(size=(m, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    alive = np.arange(m, dtype=np.int64)
+    faces = bounce_native.Faces(mesh)
+    center = np.ascontiguousarray(caster.center, np.float64)
+    out = [np.zeros(m, np.int64), np.zeros((m, 3)), np.zeros((m, 3)), np.zeros(m, np.int32)]
+    n = C.trace(scene, o, d, alive, center, faces.normals, faces.two, *out)
+    o32 = np.ascontiguousarray(o - center, np.float32)
+    d32 = np.ascontiguousarray(d, np.float32)
+    prim, tfar = bounce_native.intersect(caster, o32, d32)
+    ref = [np.zeros(m, np.int64), np.zeros((m, 3)), np.zeros((m, 3)), np.zeros(m, np.int32)]
+    n_ref = C.meet(o, d, alive, prim, tfar, faces.normals, faces.two, *ref)
+    assert n == n_ref > 0.9 * m
+    for a, b in zip(out, ref, strict=True):
+        assert np.array_equal(a[:n], b[:n])
+    assert (prim >= 0).sum() == n
+    C.embree_raw(scene, o32, d32, np.zeros(0, np.float32), False)  # the benchmark's baseline
+    C.embree_raw(scene, o32, d32, np.full(m, 0.5, np.float32), True)

@@ -50,6 +50,7 @@
  *       out[vi] += ev rgb[li] where the segment is clear, in pair order.
  */
 #include "common.h"
+#include "embree_direct.h"
 #include "warn_kernel.h"
 
 #include <math.h>
@@ -195,6 +196,24 @@ done:
     return ret;
 }
 
+/* path k met face at distance tf: its vertex n (idx, x = o + t d, the side's normal ns and
+ * the face's code, as meet documents) */
+static inline void meet_one(const double *o, const double *d, int64_t k, int32_t face,
+                            float tf, const double *fn, const unsigned char *two,
+                            int64_t *idx, double *x, double *ns, int32_t *code, Py_ssize_t n)
+{
+    const double t = (double)tf;
+    const double *ng = fn + 3 * face, *dk = d + 3 * k;
+    const int front = ng[0] * dk[0] + ng[1] * dk[1] + ng[2] * dk[2] < 0;
+    const int seen = front | (two[face] != 0);
+    idx[n] = k;
+    code[n] = seen ? face : -1 - face;
+    for (int a = 0; a < 3; a++) {
+        x[3 * n + a] = o[3 * k + a] + t * dk[a];
+        ns[3 * n + a] = front ? ng[a] : -ng[a];
+    }
+}
+
 static PyObject *meet(PyObject *self, PyObject *args)
 {
     (void)self;
@@ -235,17 +254,7 @@ static PyObject *meet(PyObject *self, PyObject *args)
                 bad = 1;
                 break;
             }
-            const double t = (double)tf[i];
-            const double *ng = fn + 3 * face, *dk = d + 3 * k;
-            const int front = ng[0] * dk[0] + ng[1] * dk[1] + ng[2] * dk[2] < 0;
-            const int seen = front | (two[face] != 0);
-            idx[n] = k;
-            code[n] = seen ? face : -1 - face;
-            for (int a = 0; a < 3; a++) {
-                x[3 * n + a] = o[3 * k + a] + t * dk[a];
-                ns[3 * n + a] = front ? ng[a] : -ng[a];
-            }
-            n++;
+            meet_one(o, d, k, face, tf[i], fn, two, idx, x, ns, code, n++);
         }
         Py_END_ALLOW_THREADS
         if (bad) {
@@ -310,6 +319,57 @@ static PyObject *gather(PyObject *self, PyObject *args)
         if (bad) {
             PyErr_SetString(PyExc_IndexError, "gather: path, receiver or face out of range");
             goto done;
+        }
+    }
+    ret = Py_NewRef(Py_None);
+done:
+    for (int k = 0; k < 8; k++)
+        PyBuffer_Release(&b[k]);
+    return ret;
+}
+
+/* stats(sums, per, qq, gathered, light0, luma, tolerance, switch, rr, tail): a group's
+ * statistics after a bounce, per receiver i of n, as twin/bounce_native.py's numpy lines
+ * did (the same operations in the same order): gathered += sums; tail = (sums / per) qq;
+ * if switch: rr |= lum(tail) <= tolerance (light0 + lum(gathered / per)), lum(x) =
+ * x0 luma0 + x1 luma1 + x2 luma2. sums, gathered, tail (n, 3) f64, per and light0 (n,) f64,
+ * qq = q / (1 − q) and luma (3,) f64, rr (n,) uint8. */
+static PyObject *stats(PyObject *self, PyObject *args)
+{
+    (void)self;
+    Py_buffer b[8];
+    double tol;
+    int sw;
+    if (!PyArg_ParseTuple(args, "y*y*y*w*y*y*dpw*w*", &b[0], &b[1], &b[2], &b[3], &b[4], &b[5],
+                          &tol, &sw, &b[6], &b[7]))
+        return NULL;
+    PyObject *ret = NULL;
+    const Py_ssize_t n = N3(b[0]);
+    if (!twin_need(&b[1], n, sizeof(double), "stats per") ||
+        !twin_need(&b[2], 3, sizeof(double), "stats qq") ||
+        !twin_need(&b[3], 3 * n, sizeof(double), "stats gathered") ||
+        !twin_need(&b[4], n, sizeof(double), "stats light0") ||
+        !twin_need(&b[5], 3, sizeof(double), "stats luma") ||
+        !twin_need(&b[6], n, 1, "stats rr") || !twin_need(&b[7], 3 * n, sizeof(double), "stats tail"))
+        goto done;
+    {
+        const double *s = b[0].buf, *per = b[1].buf, *qq = b[2].buf, *l0 = b[4].buf;
+        const double *lu = b[5].buf;
+        double *g = b[3].buf, *tail = b[7].buf;
+        unsigned char *rr = b[6].buf;
+        for (Py_ssize_t i = 0; i < n; i++) {
+            for (int c = 0; c < 3; c++) {
+                g[3 * i + c] += s[3 * i + c];
+                tail[3 * i + c] = (s[3 * i + c] / per[i]) * qq[c];
+            }
+            if (!sw)
+                continue;
+            const double gm0 = g[3 * i] / per[i], gm1 = g[3 * i + 1] / per[i],
+                         gm2 = g[3 * i + 2] / per[i];
+            const double light = l0[i] + (gm0 * lu[0] + gm1 * lu[1] + gm2 * lu[2]);
+            const double lt = tail[3 * i] * lu[0] + tail[3 * i + 1] * lu[1] +
+                              tail[3 * i + 2] * lu[2];
+            rr[i] = (unsigned char)(rr[i] | (lt <= tol * light));
         }
     }
     ret = Py_NewRef(Py_None);
@@ -524,20 +584,38 @@ static twin_warn_lamp *unpack_lamps(const Py_buffer *prm, Py_ssize_t nl)
     return lamps;
 }
 
-/* vertices a … b − 1: e = Warn × output per lamp (twin.direct.unit_contributions ×
- * pack.output), out[v] = 0, and one shadow ray per lit pair (e > 0) in vertex then lamp
- * order; returns the pairs */
-/* one lit pair's shadow ray, vertex and lamp, and its light ev (pair k) */
+/* where next-event estimation's lit pairs go: into the arrays of a shadow-ray batch for
+ * embreex (scene NULL: o, d, t32, tf, vi, li, ev, in pair order), or traced at once in
+ * Embree (scene: out[v] += ev rgb[l] where clear, in pair order, as shade adds them) */
+typedef struct {
+    twin_rtc_scene scene;
+    float *o, *d, *t32;
+    double *tf, *ev;
+    int32_t *vi, *li;
+    const double *rgb;
+    double *out;
+} nee_sink;
+
+/* one lit pair: vertex v, lamp l, its light e (pair k of the batch) */
 static inline void nee_ray(const double *x, const double *ns, Py_ssize_t v, Py_ssize_t l,
                            double e, const double *lp, double eps, const double *c,
-                           double far, float *o, float *d, float *t32, double *tf,
-                           int32_t *vi, int32_t *li, double *ev, Py_ssize_t k)
+                           double far, const nee_sink *s, Py_ssize_t k)
 {
-    segment(x + 3 * v, ns + 3 * v, lp + 3 * l, eps, c, far, o + 3 * k, d + 3 * k, t32 + k,
-            tf + k);
-    vi[k] = (int32_t)v;
-    li[k] = (int32_t)l;
-    ev[k] = e;
+    if (s->scene) {
+        float o[3], d[3], t32;
+        double tf;
+        segment(x + 3 * v, ns + 3 * v, lp + 3 * l, eps, c, far, o, d, &t32, &tf);
+        if (tf > 0 && twin_rtc_blocked(s->scene, o, d, t32))
+            return;
+        for (int a = 0; a < 3; a++)
+            s->out[3 * v + a] += e * s->rgb[3 * l + a];
+        return;
+    }
+    segment(x + 3 * v, ns + 3 * v, lp + 3 * l, eps, c, far, s->o + 3 * k, s->d + 3 * k,
+            s->t32 + k, s->tf + k);
+    s->vi[k] = (int32_t)v;
+    s->li[k] = (int32_t)l;
+    s->ev[k] = e;
 }
 
 /* pairs of a batch of vertices that twin_warn_front keeps, at most this many */
@@ -551,8 +629,7 @@ enum { NEE_BATCH = 128 };
 static Py_ssize_t nee_pairs(const twin_warn_lamp *lamps, Py_ssize_t nl, const double *x,
                             const double *ns, Py_ssize_t a, Py_ssize_t b, const double *lp,
                             const double *output, double eps, const double *c, double far,
-                            double *row, double *out, float *o, float *d, float *t32,
-                            double *tf, int32_t *vi, int32_t *li, double *ev)
+                            double *row, double *out, const nee_sink *s)
 {
     Py_ssize_t k = 0;
     int tables = 0;
@@ -565,7 +642,7 @@ static Py_ssize_t nee_pairs(const twin_warn_lamp *lamps, Py_ssize_t nl, const do
             for (Py_ssize_t l = 0; l < nl; l++) {
                 const double e = row[l] * output[l];
                 if (e > 0)
-                    nee_ray(x, ns, v, l, e, lp, eps, c, far, o, d, t32, tf, vi, li, ev, k++);
+                    nee_ray(x, ns, v, l, e, lp, eps, c, far, s, k++);
             }
         }
         return k;
@@ -588,8 +665,7 @@ static Py_ssize_t nee_pairs(const twin_warn_lamp *lamps, Py_ssize_t nl, const do
             val[q] = twin_warn_tail(&lamps[pl[q]], &g[q], 1) * output[pl[q]];
         for (int q = 0; q < nk; q++)
             if (val[q] > 0)
-                nee_ray(x, ns, pv[q], pl[q], val[q], lp, eps, c, far, o, d, t32, tf, vi, li,
-                        ev, k++);
+                nee_ray(x, ns, pv[q], pl[q], val[q], lp, eps, c, far, s, k++);
     }
     return k;
 }
@@ -634,9 +710,10 @@ static PyObject *nee(PyObject *self, PyObject *args)
     {
         Py_ssize_t k;
         Py_BEGIN_ALLOW_THREADS
+        const nee_sink sink = {NULL,      b[7].buf,  b[8].buf,  b[9].buf, b[10].buf,
+                               b[13].buf, b[11].buf, b[12].buf, NULL,     NULL};
         k = nee_pairs(lamps, nl, b[0].buf, b[1].buf, a, e, b[3].buf, b[4].buf, eps, b[5].buf,
-                      far, row, b[6].buf, b[7].buf, b[8].buf, b[9].buf, b[10].buf, b[11].buf,
-                      b[12].buf, b[13].buf);
+                      far, row, b[6].buf, &sink);
         Py_END_ALLOW_THREADS
         ret = PyLong_FromSsize_t(k);
     }
@@ -744,7 +821,278 @@ done:
     return ret;
 }
 
+/* ---- Embree from C (embree_direct.h): the walk's rays traced where they are built ---- */
+
+static const char SCENE_CAPSULE[] = "twin._native.bounce.scene";
+
+static void scene_free(PyObject *cap)
+{
+    twin_rtc_scene s = PyCapsule_GetPointer(cap, SCENE_CAPSULE);
+    if (s && twin_rtc.release_scene)
+        twin_rtc.release_scene(s);
+}
+
+static twin_rtc_scene scene_of(PyObject *cap)
+{
+    return PyCapsule_GetPointer(cap, SCENE_CAPSULE); /* NULL with TypeError/ValueError set */
+}
+
+static PyObject *embree_open(PyObject *self, PyObject *args)
+{
+    (void)self;
+    const char *path;
+    if (!PyArg_ParseTuple(args, "s", &path))
+        return NULL;
+    const char *why = twin_rtc_open(path);
+    if (why) {
+        PyErr_Format(PyExc_OSError, "embree_open(%s): %s", path, why);
+        return NULL;
+    }
+    return Py_NewRef(Py_None);
+}
+
+/* embree_scene(v32, faces) -> capsule: vertices (V, 3) float32 (re-centred as the caster's),
+ * faces (F, 3) int32, in a robust scene as embreex builds it */
+static PyObject *embree_scene(PyObject *self, PyObject *args)
+{
+    (void)self;
+    Py_buffer vb, fb;
+    if (!twin_rtc.device) {
+        PyErr_SetString(PyExc_RuntimeError, "embree_scene: embree_open first");
+        return NULL;
+    }
+    if (!PyArg_ParseTuple(args, "y*y*", &vb, &fb))
+        return NULL;
+    PyObject *ret = NULL;
+    const Py_ssize_t nv = vb.len / (Py_ssize_t)(3 * sizeof(float));
+    const Py_ssize_t nf = fb.len / (Py_ssize_t)(3 * sizeof(int32_t));
+    const float *v = vb.buf;
+    const int32_t *f = fb.buf;
+    for (Py_ssize_t i = 0; i < 3 * nf; i++)
+        if (f[i] < 0 || f[i] >= nv) {
+            PyErr_SetString(PyExc_IndexError, "embree_scene: face vertex out of range");
+            goto done;
+        }
+    twin_rtc_scene s = twin_rtc.new_scene(twin_rtc.device);
+    twin_rtc_geometry g = s ? twin_rtc.new_geometry(twin_rtc.device,
+                                                    TWIN_RTC_GEOMETRY_TYPE_TRIANGLE) : NULL;
+    float *vv = g ? twin_rtc.set_new_geometry_buffer(g, TWIN_RTC_BUFFER_TYPE_VERTEX, 0,
+                                                     TWIN_RTC_FORMAT_FLOAT3, 4 * sizeof(float),
+                                                     (size_t)nv) : NULL;
+    unsigned *ff = vv ? twin_rtc.set_new_geometry_buffer(g, TWIN_RTC_BUFFER_TYPE_INDEX, 0,
+                                                         TWIN_RTC_FORMAT_UINT3,
+                                                         3 * sizeof(unsigned), (size_t)nf)
+                      : NULL;
+    if (!ff) {
+        if (g)
+            twin_rtc.release_geometry(g);
+        if (s)
+            twin_rtc.release_scene(s);
+        PyErr_Format(PyExc_RuntimeError, "embree_scene: Embree error %d",
+                     twin_rtc.get_device_error(twin_rtc.device));
+        goto done;
+    }
+    twin_rtc.set_scene_flags(s, TWIN_RTC_SCENE_FLAG_ROBUST);
+    for (Py_ssize_t i = 0; i < nv; i++) {
+        vv[4 * i] = v[3 * i];
+        vv[4 * i + 1] = v[3 * i + 1];
+        vv[4 * i + 2] = v[3 * i + 2];
+        vv[4 * i + 3] = 0.0f;
+    }
+    for (Py_ssize_t i = 0; i < 3 * nf; i++)
+        ff[i] = (unsigned)f[i];
+    Py_BEGIN_ALLOW_THREADS
+    twin_rtc.commit_geometry(g);
+    twin_rtc.attach_geometry(s, g);
+    twin_rtc.release_geometry(g);
+    twin_rtc.commit_scene(s);
+    Py_END_ALLOW_THREADS
+    ret = PyCapsule_New(s, SCENE_CAPSULE, scene_free);
+    if (!ret)
+        twin_rtc.release_scene(s);
+done:
+    PyBuffer_Release(&vb);
+    PyBuffer_Release(&fb);
+    return ret;
+}
+
+/* trace(scene, o, d, alive, center, face_normals, two_sided, idx, x, ns, code) -> m:
+ * cast_rays, embreex INTERSECT and meet in one pass (the same float32 rays, the same answers) */
+static PyObject *trace(PyObject *self, PyObject *args)
+{
+    (void)self;
+    PyObject *cap;
+    Py_buffer b[10];
+    if (!PyArg_ParseTuple(args, "Oy*y*y*y*y*y*w*w*w*w*", &cap, &b[0], &b[1], &b[2], &b[3],
+                          &b[4], &b[5], &b[6], &b[7], &b[8], &b[9]))
+        return NULL;
+    PyObject *ret = NULL;
+    const twin_rtc_scene scene = scene_of(cap);
+    const Py_ssize_t p = N3(b[0]), m = b[2].len / (Py_ssize_t)sizeof(int64_t);
+    const Py_ssize_t f = N3(b[4]);
+    if (!scene || !twin_need(&b[1], 3 * p, sizeof(double), "trace d") ||
+        !twin_need(&b[3], 3, sizeof(double), "trace center") ||
+        !twin_need(&b[5], f, 1, "trace two_sided") ||
+        !twin_need(&b[6], m, sizeof(int64_t), "trace idx") ||
+        !twin_need(&b[7], 3 * m, sizeof(double), "trace x") ||
+        !twin_need(&b[8], 3 * m, sizeof(double), "trace ns") ||
+        !twin_need(&b[9], m, sizeof(int32_t), "trace code"))
+        goto done;
+    {
+        const double *o = b[0].buf, *d = b[1].buf, *c = b[3].buf, *fn = b[4].buf;
+        const int64_t *al = b[2].buf;
+        const unsigned char *two = b[5].buf;
+        int64_t *idx = b[6].buf;
+        double *x = b[7].buf, *ns = b[8].buf;
+        int32_t *code = b[9].buf;
+        Py_ssize_t n = 0;
+        int bad = 0;
+        Py_BEGIN_ALLOW_THREADS
+        for (Py_ssize_t i = 0; i < m; i++) {
+            const int64_t k = al[i];
+            if (k < 0 || k >= p) {
+                bad = 1;
+                break;
+            }
+            const double *ok = o + 3 * k, *dk = d + 3 * k;
+            float tf;
+            const int32_t face = twin_rtc_first(
+                scene, (float)(ok[0] - c[0]), (float)(ok[1] - c[1]), (float)(ok[2] - c[2]),
+                (float)dk[0], (float)dk[1], (float)dk[2], &tf);
+            if (face < 0)
+                continue;
+            if (face >= f) {
+                bad = 1;
+                break;
+            }
+            meet_one(o, d, k, face, tf, fn, two, idx, x, ns, code, n++);
+        }
+        Py_END_ALLOW_THREADS
+        if (bad) {
+            PyErr_SetString(PyExc_IndexError, "trace: face or path index out of range");
+            goto done;
+        }
+        ret = PyLong_FromSsize_t(n);
+    }
+done:
+    for (int k = 0; k < 10; k++)
+        PyBuffer_Release(&b[k]);
+    return ret;
+}
+
+/* nee_trace(scene, x, ns, lamps, L, lamp_pos, output, rgb, a, b, eps, center, far, out):
+ * nee, embreex OCCLUDED and shade for vertices a … b − 1 in one pass, each lit pair's shadow
+ * ray traced as it is built */
+static PyObject *nee_trace(PyObject *self, PyObject *args)
+{
+    (void)self;
+    PyObject *cap;
+    Py_buffer b[8];
+    Py_ssize_t a, e, nl;
+    double eps, far;
+    if (!PyArg_ParseTuple(args, "Oy*y*y*ny*y*y*nndy*dw*", &cap, &b[0], &b[1], &b[2], &nl,
+                          &b[3], &b[4], &b[5], &a, &e, &eps, &b[6], &far, &b[7]))
+        return NULL;
+    PyObject *ret = NULL;
+    twin_warn_lamp *lamps = NULL;
+    double *row = NULL;
+    const twin_rtc_scene scene = scene_of(cap);
+    const Py_ssize_t m = N3(b[0]);
+    if (!scene)
+        goto done;
+    if (a < 0 || e > m || a > e || nl < 0) {
+        PyErr_SetString(PyExc_IndexError, "nee_trace: vertex range out of bounds");
+        goto done;
+    }
+    if (!twin_need(&b[1], 3 * m, sizeof(double), "nee_trace ns") ||
+        !twin_need(&b[3], 3 * nl, sizeof(double), "nee_trace lamp_pos") ||
+        !twin_need(&b[4], nl, sizeof(double), "nee_trace output") ||
+        !twin_need(&b[5], 3 * nl, sizeof(double), "nee_trace rgb") ||
+        !twin_need(&b[6], 3, sizeof(double), "nee_trace center") ||
+        !twin_need(&b[7], 3 * m, sizeof(double), "nee_trace out"))
+        goto done;
+    if (!(lamps = unpack_lamps(&b[2], nl)))
+        goto done;
+    if (!(row = PyMem_Malloc((size_t)(nl > 0 ? nl : 1) * sizeof *row))) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    {
+        const nee_sink sink = {scene, NULL, NULL, NULL, NULL, NULL, NULL, NULL, b[5].buf,
+                               b[7].buf};
+        Py_BEGIN_ALLOW_THREADS
+        nee_pairs(lamps, nl, b[0].buf, b[1].buf, a, e, b[3].buf, b[4].buf, eps, b[6].buf, far,
+                  row, b[7].buf, &sink);
+        Py_END_ALLOW_THREADS
+        ret = Py_NewRef(Py_None);
+    }
+done:
+    PyMem_Free(lamps);
+    PyMem_Free(row);
+    for (int k = 0; k < 8; k++)
+        PyBuffer_Release(&b[k]);
+    return ret;
+}
+
+/* embree_raw(scene, o32, d32, t32, occluded) -> None: the rays (N, 3) float32 traced and
+ * nothing else (t32 (N,) or empty: tfar 1e37), the baseline of benchmarks/bounce.py */
+static PyObject *embree_raw(PyObject *self, PyObject *args)
+{
+    (void)self;
+    PyObject *cap;
+    Py_buffer b[3];
+    int occluded;
+    if (!PyArg_ParseTuple(args, "Oy*y*y*p", &cap, &b[0], &b[1], &b[2], &occluded))
+        return NULL;
+    PyObject *ret = NULL;
+    const twin_rtc_scene scene = scene_of(cap);
+    const Py_ssize_t n = b[0].len / (Py_ssize_t)(3 * sizeof(float));
+    const int has_t = b[2].len > 0;
+    if (!scene || !twin_need(&b[1], 3 * n, sizeof(float), "embree_raw d32") ||
+        (has_t && !twin_need(&b[2], n, sizeof(float), "embree_raw t32")))
+        goto done;
+    {
+        const float *o = b[0].buf, *d = b[1].buf, *t = b[2].buf;
+        volatile unsigned sink = 0;
+        Py_BEGIN_ALLOW_THREADS
+        unsigned acc = 0;
+        for (Py_ssize_t i = 0; i < n; i++) {
+            const float tf = has_t ? t[i] : TWIN_RTC_FAR;
+            if (occluded) {
+                acc += (unsigned)twin_rtc_blocked(scene, o + 3 * i, d + 3 * i, tf);
+            } else {
+                float hit;
+                acc += (unsigned)twin_rtc_first(scene, o[3 * i], o[3 * i + 1], o[3 * i + 2],
+                                                d[3 * i], d[3 * i + 1], d[3 * i + 2], &hit);
+            }
+        }
+        sink = acc;
+        Py_END_ALLOW_THREADS
+        (void)sink;
+        ret = Py_NewRef(Py_None);
+    }
+done:
+    for (int k = 0; k < 3; k++)
+        PyBuffer_Release(&b[k]);
+    return ret;
+}
+
 static PyMethodDef methods[] = {
+    {"stats", stats, METH_VARARGS,
+     "stats(sums, per, qq, gathered, light0, luma, tolerance, switch, rr, tail): a group's "
+     "per-receiver statistics after a bounce (see bounce.c)"},
+    {"embree_open", embree_open, METH_VARARGS,
+     "embree_open(path): bind Embree 4 from the library at path (once per process)"},
+    {"embree_scene", embree_scene, METH_VARARGS,
+     "embree_scene(v32, faces) -> scene: a robust Embree scene of one triangle mesh"},
+    {"trace", trace, METH_VARARGS,
+     "trace(scene, o, d, alive, center, face_normals, two_sided, idx, x, ns, code) -> m: "
+     "cast_rays, INTERSECT and meet in one pass"},
+    {"nee_trace", nee_trace, METH_VARARGS,
+     "nee_trace(scene, x, ns, lamps, L, lamp_pos, output, rgb, a, b, eps, center, far, out): "
+     "nee, OCCLUDED and shade in one pass"},
+    {"embree_raw", embree_raw, METH_VARARGS,
+     "embree_raw(scene, o32, d32, t32, occluded): trace the rays and nothing else"},
     {"start_rays", start_rays, METH_VARARGS,
      "start_rays(p, nr, rcv, sidx, sob, shift, eps, o, d): each path's first segment"},
     {"cast_rays", cast_rays, METH_VARARGS,
