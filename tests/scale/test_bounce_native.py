@@ -183,3 +183,29 @@ def test_embree_from_c_answers_as_embreex_ray_by_ray():
     assert (prim >= 0).sum() == n
     C.embree_raw(scene, o32, d32, np.zeros(0, np.float32), False)  # the benchmark's baseline
     C.embree_raw(scene, o32, d32, np.full(m, 0.5, np.float32), True)
+
+
+def test_packets_of_16_rays_give_the_answers_of_single_rays():
+    """trace/nee_trace in Embree's 16-ray packets against one ray at a time: the same bits."""
+    C = bounce_native.compiled()
+    mesh = _set(False)
+    pack = pack_lamps(_TWO)
+    rng = np.random.default_rng(5)
+    n = 37  # groups whose last packets are partial
+    pts = np.column_stack([rng.uniform(-2.5, 2.5, n), rng.uniform(-2.2, 0.2, n),
+                           np.full(n, 0.01)])
+    nrm = np.tile([0.0, 0.0, 1.0], (n, 1))
+    eps = ray_offset(scene_size(mesh.vertices, pts, pack.pos))
+    caster, occ = make_caster(mesh, "embree"), prepare(mesh, "embree")
+    args = (pts, nrm, pack, mesh, caster, occ, eps, 29 + np.arange(n) % 5, None, 0.01, 2,
+            np.full(n, 80.0))
+    was = C.embree_packets(True)
+    try:
+        packed = indirect(*args)
+        C.embree_packets(False)
+        single = indirect(*args)
+    finally:
+        C.embree_packets(was)
+    assert packed.lux.min() > 0 and packed.bounces > 3
+    for k in ("rgb", "rgb_err", "lux", "lux_err", "rgb_tail"):
+        assert np.array_equal(getattr(packed, k), getattr(single, k)), k

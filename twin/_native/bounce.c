@@ -587,6 +587,16 @@ static twin_warn_lamp *unpack_lamps(const Py_buffer *prm, Py_ssize_t nl)
 /* where next-event estimation's lit pairs go: into the arrays of a shadow-ray batch for
  * embreex (scene NULL: o, d, t32, tf, vi, li, ev, in pair order), or traced at once in
  * Embree (scene: out[v] += ev rgb[l] where clear, in pair order, as shade adds them) */
+/* lit pairs kept for tracing in packets: their rays, vertex, lamp and light */
+enum { SHADOW_BUF = 128 };
+typedef struct {
+    float o[3 * SHADOW_BUF], d[3 * SHADOW_BUF], t32[SHADOW_BUF];
+    unsigned char go[SHADOW_BUF]; /* tf > 0: a segment something may block */
+    int32_t v[SHADOW_BUF], l[SHADOW_BUF];
+    double e[SHADOW_BUF];
+    int n;
+} shadow_buf;
+
 typedef struct {
     twin_rtc_scene scene;
     float *o, *d, *t32;
@@ -594,13 +604,52 @@ typedef struct {
     int32_t *vi, *li;
     const double *rgb;
     double *out;
+    shadow_buf *buf; /* scene: the pairs waiting for their packets (NULL: one ray at a time) */
 } nee_sink;
+
+/* where next-event estimation's lit pairs go: into the arrays of a shadow-ray batch for
+ * embreex (scene NULL: o, d, t32, tf, vi, li, ev, in pair order), or traced in Embree
+ * (scene: out[v] += ev rgb[l] where clear, in pair order, as shade adds them) */
+
+/* the waiting pairs traced in packets of 16 and their light added, in pair order */
+static void shadow_flush(const nee_sink *s)
+{
+    shadow_buf *b = s->buf;
+    unsigned char blocked[16];
+    for (int q0 = 0; q0 < b->n; q0 += 16) {
+        const int n = b->n - q0 < 16 ? b->n - q0 : 16;
+        twin_rtc_blocked16(s->scene, n, b->o + 3 * q0, b->d + 3 * q0, b->t32 + q0,
+                           b->go + q0, blocked);
+        for (int i = 0; i < n; i++) {
+            if (blocked[i])
+                continue;
+            const int32_t v = b->v[q0 + i], l = b->l[q0 + i];
+            for (int a = 0; a < 3; a++)
+                s->out[3 * v + a] += b->e[q0 + i] * s->rgb[3 * l + a];
+        }
+    }
+    b->n = 0;
+}
 
 /* one lit pair: vertex v, lamp l, its light e (pair k of the batch) */
 static inline void nee_ray(const double *x, const double *ns, Py_ssize_t v, Py_ssize_t l,
                            double e, const double *lp, double eps, const double *c,
                            double far, const nee_sink *s, Py_ssize_t k)
 {
+    if (s->scene && s->buf) {
+        shadow_buf *b = s->buf;
+        const int q = b->n++;
+        double tf;
+        segment(x + 3 * v, ns + 3 * v, lp + 3 * l, eps, c, far, b->o + 3 * q, b->d + 3 * q,
+                b->t32 + q, &tf);
+        b->go[q] = tf > 0;
+        b->v[q] = (int32_t)v;
+        b->l[q] = (int32_t)l;
+        b->e[q] = e;
+        if (b->n == SHADOW_BUF)
+            shadow_flush(s);
+        return;
+    }
     if (s->scene) {
         float o[3], d[3], t32;
         double tf;
@@ -645,6 +694,8 @@ static Py_ssize_t nee_pairs(const twin_warn_lamp *lamps, Py_ssize_t nl, const do
                     nee_ray(x, ns, v, l, e, lp, eps, c, far, s, k++);
             }
         }
+        if (s->buf)
+            shadow_flush(s);
         return k;
     }
     twin_warn_geom g[NEE_BATCH];
@@ -667,6 +718,8 @@ static Py_ssize_t nee_pairs(const twin_warn_lamp *lamps, Py_ssize_t nl, const do
             if (val[q] > 0)
                 nee_ray(x, ns, pv[q], pl[q], val[q], lp, eps, c, far, s, k++);
     }
+    if (s->buf)
+        shadow_flush(s);
     return k;
 }
 
@@ -711,7 +764,7 @@ static PyObject *nee(PyObject *self, PyObject *args)
         Py_ssize_t k;
         Py_BEGIN_ALLOW_THREADS
         const nee_sink sink = {NULL,      b[7].buf,  b[8].buf,  b[9].buf, b[10].buf,
-                               b[13].buf, b[11].buf, b[12].buf, NULL,     NULL};
+                               b[13].buf, b[11].buf, b[12].buf, NULL,     NULL, NULL};
         k = nee_pairs(lamps, nl, b[0].buf, b[1].buf, a, e, b[3].buf, b[4].buf, eps, b[5].buf,
                       far, row, b[6].buf, &sink);
         Py_END_ALLOW_THREADS
@@ -824,6 +877,21 @@ done:
 /* ---- Embree from C (embree_direct.h): the walk's rays traced where they are built ---- */
 
 static const char SCENE_CAPSULE[] = "twin._native.bounce.scene";
+
+/* the rays of trace, nee_trace and embree_raw in packets of 16 (rtcIntersect16,
+ * rtcOccluded16: Embree's SIMD traversal of 16 rays at once), else one at a time */
+static int packets = 1;
+
+static PyObject *embree_packets(PyObject *self, PyObject *args)
+{
+    (void)self;
+    int on;
+    if (!PyArg_ParseTuple(args, "p", &on))
+        return NULL;
+    const int was = packets;
+    packets = on;
+    return PyBool_FromLong(was);
+}
 
 static void scene_free(PyObject *cap)
 {
@@ -948,24 +1016,39 @@ static PyObject *trace(PyObject *self, PyObject *args)
         Py_ssize_t n = 0;
         int bad = 0;
         Py_BEGIN_ALLOW_THREADS
-        for (Py_ssize_t i = 0; i < m; i++) {
-            const int64_t k = al[i];
-            if (k < 0 || k >= p) {
-                bad = 1;
-                break;
+        float o32[3 * 16], d32[3 * 16], tf[16];
+        int32_t face[16];
+        for (Py_ssize_t i0 = 0; i0 < m && !bad; i0 += 16) {
+            const int nb = m - i0 < 16 ? (int)(m - i0) : 16;
+            for (int q = 0; q < nb; q++) {
+                const int64_t k = al[i0 + q];
+                if (k < 0 || k >= p) {
+                    bad = 1;
+                    break;
+                }
+                for (int a = 0; a < 3; a++) {
+                    o32[3 * q + a] = (float)(o[3 * k + a] - c[a]);
+                    d32[3 * q + a] = (float)d[3 * k + a];
+                }
             }
-            const double *ok = o + 3 * k, *dk = d + 3 * k;
-            float tf;
-            const int32_t face = twin_rtc_first(
-                scene, (float)(ok[0] - c[0]), (float)(ok[1] - c[1]), (float)(ok[2] - c[2]),
-                (float)dk[0], (float)dk[1], (float)dk[2], &tf);
-            if (face < 0)
-                continue;
-            if (face >= f) {
-                bad = 1;
+            if (bad)
                 break;
+            if (packets) {
+                twin_rtc_first16(scene, nb, o32, d32, face, tf);
+            } else {
+                for (int q = 0; q < nb; q++)
+                    face[q] = twin_rtc_first(scene, o32[3 * q], o32[3 * q + 1], o32[3 * q + 2],
+                                             d32[3 * q], d32[3 * q + 1], d32[3 * q + 2], &tf[q]);
             }
-            meet_one(o, d, k, face, tf, fn, two, idx, x, ns, code, n++);
+            for (int q = 0; q < nb; q++) {
+                if (face[q] < 0)
+                    continue;
+                if (face[q] >= f) {
+                    bad = 1;
+                    break;
+                }
+                meet_one(o, d, al[i0 + q], face[q], tf[q], fn, two, idx, x, ns, code, n++);
+            }
         }
         Py_END_ALLOW_THREADS
         if (bad) {
@@ -980,9 +1063,10 @@ done:
     return ret;
 }
 
-/* nee_trace(scene, x, ns, lamps, L, lamp_pos, output, rgb, a, b, eps, center, far, out):
+/* nee_trace(scene, x, ns, lamps, L, lamp_pos, output, rgb, a, b, eps, center, far, out) -> k:
  * nee, embreex OCCLUDED and shade for vertices a … b − 1 in one pass, each lit pair's shadow
- * ray traced as it is built */
+ * ray traced as it is built; k the lit pairs (their rays: all but those shorter than their
+ * offsets, which nothing can block) */
 static PyObject *nee_trace(PyObject *self, PyObject *args)
 {
     (void)self;
@@ -1018,13 +1102,16 @@ static PyObject *nee_trace(PyObject *self, PyObject *args)
         goto done;
     }
     {
-        const nee_sink sink = {scene, NULL, NULL, NULL, NULL, NULL, NULL, NULL, b[5].buf,
-                               b[7].buf};
+        Py_ssize_t k;
         Py_BEGIN_ALLOW_THREADS
-        nee_pairs(lamps, nl, b[0].buf, b[1].buf, a, e, b[3].buf, b[4].buf, eps, b[6].buf, far,
-                  row, b[7].buf, &sink);
+        shadow_buf buf;
+        buf.n = 0;
+        const nee_sink sink = {scene, NULL, NULL, NULL, NULL, NULL, NULL, NULL, b[5].buf,
+                               b[7].buf, packets ? &buf : NULL};
+        k = nee_pairs(lamps, nl, b[0].buf, b[1].buf, a, e, b[3].buf, b[4].buf, eps, b[6].buf,
+                      far, row, b[7].buf, &sink);
         Py_END_ALLOW_THREADS
-        ret = Py_NewRef(Py_None);
+        ret = PyLong_FromSsize_t(k);
     }
 done:
     PyMem_Free(lamps);
@@ -1035,7 +1122,8 @@ done:
 }
 
 /* embree_raw(scene, o32, d32, t32, occluded) -> None: the rays (N, 3) float32 traced and
- * nothing else (t32 (N,) or empty: tfar 1e37), the baseline of benchmarks/bounce.py */
+ * nothing else (t32 (N,) or empty: tfar 1e37; in packets or one at a time, as
+ * embree_packets says), the baselines of benchmarks/bounce.py */
 static PyObject *embree_raw(PyObject *self, PyObject *args)
 {
     (void)self;
@@ -1056,10 +1144,26 @@ static PyObject *embree_raw(PyObject *self, PyObject *args)
         volatile unsigned sink = 0;
         Py_BEGIN_ALLOW_THREADS
         unsigned acc = 0;
-        for (Py_ssize_t i = 0; i < n; i++) {
-            const float tf = has_t ? t[i] : TWIN_RTC_FAR;
-            if (occluded) {
-                acc += (unsigned)twin_rtc_blocked(scene, o + 3 * i, d + 3 * i, tf);
+        float far16[16];
+        unsigned char go[16], blocked[16];
+        int32_t face[16];
+        for (int q = 0; q < 16; q++) {
+            far16[q] = TWIN_RTC_FAR;
+            go[q] = 1;
+        }
+        for (Py_ssize_t i = 0; i < n; i += (packets ? 16 : 1)) {
+            const int nb = packets ? (n - i < 16 ? (int)(n - i) : 16) : 1;
+            if (packets && occluded) {
+                twin_rtc_blocked16(scene, nb, o + 3 * i, d + 3 * i, has_t ? t + i : far16, go,
+                                   blocked);
+                acc += blocked[0];
+            } else if (packets) {
+                float hit[16];
+                twin_rtc_first16(scene, nb, o + 3 * i, d + 3 * i, face, hit);
+                acc += (unsigned)face[0];
+            } else if (occluded) {
+                acc += (unsigned)twin_rtc_blocked(scene, o + 3 * i, d + 3 * i,
+                                                  has_t ? t[i] : TWIN_RTC_FAR);
             } else {
                 float hit;
                 acc += (unsigned)twin_rtc_first(scene, o[3 * i], o[3 * i + 1], o[3 * i + 2],
@@ -1081,6 +1185,8 @@ static PyMethodDef methods[] = {
     {"stats", stats, METH_VARARGS,
      "stats(sums, per, qq, gathered, light0, luma, tolerance, switch, rr, tail): a group's "
      "per-receiver statistics after a bounce (see bounce.c)"},
+    {"embree_packets", embree_packets, METH_VARARGS,
+     "embree_packets(on) -> was: rays in packets of 16, or one at a time"},
     {"embree_open", embree_open, METH_VARARGS,
      "embree_open(path): bind Embree 4 from the library at path (once per process)"},
     {"embree_scene", embree_scene, METH_VARARGS,
@@ -1089,8 +1195,8 @@ static PyMethodDef methods[] = {
      "trace(scene, o, d, alive, center, face_normals, two_sided, idx, x, ns, code) -> m: "
      "cast_rays, INTERSECT and meet in one pass"},
     {"nee_trace", nee_trace, METH_VARARGS,
-     "nee_trace(scene, x, ns, lamps, L, lamp_pos, output, rgb, a, b, eps, center, far, out): "
-     "nee, OCCLUDED and shade in one pass"},
+     "nee_trace(scene, x, ns, lamps, L, lamp_pos, output, rgb, a, b, eps, center, far, out) "
+     "-> k: nee, OCCLUDED and shade in one pass"},
     {"embree_raw", embree_raw, METH_VARARGS,
      "embree_raw(scene, o32, d32, t32, occluded): trace the rays and nothing else"},
     {"start_rays", start_rays, METH_VARARGS,

@@ -47,6 +47,25 @@ typedef struct {
     twin_rtc_hit hit;
 } twin_rtc_rayhit;
 
+/* a packet of 16 rays (RTCRay16: each field over the 16 rays) */
+typedef struct __attribute__((aligned(64))) {
+    float org_x[16], org_y[16], org_z[16], tnear[16];
+    float dir_x[16], dir_y[16], dir_z[16], time[16];
+    float tfar[16];
+    unsigned int mask[16], id[16], flags[16];
+} twin_rtc_ray16;
+
+typedef struct __attribute__((aligned(64))) {
+    float ng_x[16], ng_y[16], ng_z[16], u[16], v[16];
+    unsigned int prim_id[16], geom_id[16];
+    unsigned int inst[32][16]; /* instID[L][16] (and instPrimID) of any build */
+} twin_rtc_hit16;
+
+typedef struct {
+    twin_rtc_ray16 ray;
+    twin_rtc_hit16 hit;
+} twin_rtc_rayhit16;
+
 typedef void *twin_rtc_device;
 typedef void *twin_rtc_scene;
 typedef void *twin_rtc_geometry;
@@ -66,6 +85,8 @@ static struct {
     void (*release_geometry)(twin_rtc_geometry);
     void (*intersect1)(twin_rtc_scene, twin_rtc_rayhit *, void *);
     void (*occluded1)(twin_rtc_scene, twin_rtc_ray *, void *);
+    void (*occluded16)(const int *, twin_rtc_scene, twin_rtc_ray16 *, void *);
+    void (*intersect16)(const int *, twin_rtc_scene, twin_rtc_rayhit16 *, void *);
     twin_rtc_device device;
 } twin_rtc;
 
@@ -93,6 +114,8 @@ static const char *twin_rtc_open(const char *path)
     TWIN_RTC_BIND(release_geometry, "rtcReleaseGeometry")
     TWIN_RTC_BIND(intersect1, "rtcIntersect1")
     TWIN_RTC_BIND(occluded1, "rtcOccluded1")
+    TWIN_RTC_BIND(occluded16, "rtcOccluded16")
+    TWIN_RTC_BIND(intersect16, "rtcIntersect16")
 #undef TWIN_RTC_BIND
     twin_rtc_device dev = twin_rtc.new_device(NULL);
     if (!dev)
@@ -139,6 +162,67 @@ static inline int twin_rtc_blocked(twin_rtc_scene s, const float *o, const float
     twin_rtc_set(&r, o[0], o[1], o[2], d[0], d[1], d[2], tfar);
     twin_rtc.occluded1(s, &r, NULL);
     return r.tfar < 0;
+}
+
+/* the first face (−1: none) and its distance of rays i < n ≤ 16 from o, d (3 floats each):
+ * one rtcIntersect16 packet, twin_rtc_first ray by ray */
+static inline void twin_rtc_first16(twin_rtc_scene s, int n, const float *o, const float *d,
+                                    int32_t *face, float *tfar)
+{
+    twin_rtc_rayhit16 r;
+    int valid[16];
+    for (int i = 0; i < 16; i++) {
+        const int j = i < n ? i : 0;
+        valid[i] = i < n ? -1 : 0;
+        r.ray.org_x[i] = o[3 * j];
+        r.ray.org_y[i] = o[3 * j + 1];
+        r.ray.org_z[i] = o[3 * j + 2];
+        r.ray.tnear[i] = 0.0f;
+        r.ray.dir_x[i] = d[3 * j];
+        r.ray.dir_y[i] = d[3 * j + 1];
+        r.ray.dir_z[i] = d[3 * j + 2];
+        r.ray.time[i] = 0.0f;
+        r.ray.tfar[i] = TWIN_RTC_FAR;
+        r.ray.mask[i] = 0xFFFFFFFFu;
+        r.ray.id[i] = 0;
+        r.ray.flags[i] = 0;
+        r.hit.prim_id[i] = r.hit.geom_id[i] = r.hit.inst[0][i] = TWIN_RTC_INVALID_ID;
+    }
+    twin_rtc.intersect16(valid, s, &r, NULL);
+    for (int i = 0; i < n; i++) {
+        face[i] = r.hit.prim_id[i] == TWIN_RTC_INVALID_ID ? -1 : (int32_t)r.hit.prim_id[i];
+        tfar[i] = r.ray.tfar[i];
+    }
+}
+
+/* blocked[i] for rays i < n ≤ 16 of o, d (3 floats each) and tfar where go[i] (else 0):
+ * one rtcOccluded16 packet, the answers of twin_rtc_blocked ray by ray */
+static inline void twin_rtc_blocked16(twin_rtc_scene s, int n, const float *o,
+                                      const float *d, const float *tfar,
+                                      const unsigned char *go, unsigned char *blocked)
+{
+    twin_rtc_ray16 r;
+    int valid[16];
+    for (int i = 0; i < 16; i++) {
+        const int on = i < n && go[i];
+        const int j = i < n ? i : 0;
+        valid[i] = on ? -1 : 0;
+        r.org_x[i] = o[3 * j];
+        r.org_y[i] = o[3 * j + 1];
+        r.org_z[i] = o[3 * j + 2];
+        r.tnear[i] = 0.0f;
+        r.dir_x[i] = d[3 * j];
+        r.dir_y[i] = d[3 * j + 1];
+        r.dir_z[i] = d[3 * j + 2];
+        r.time[i] = 0.0f;
+        r.tfar[i] = tfar[j];
+        r.mask[i] = 0xFFFFFFFFu;
+        r.id[i] = 0;
+        r.flags[i] = 0;
+    }
+    twin_rtc.occluded16(valid, s, &r, NULL);
+    for (int i = 0; i < n; i++)
+        blocked[i] = go[i] && r.tfar[i] < 0;
 }
 
 #endif
