@@ -587,16 +587,18 @@ static twin_warn_lamp *unpack_lamps(const Py_buffer *prm, Py_ssize_t nl)
 /* where next-event estimation's lit pairs go: into the arrays of a shadow-ray batch for
  * embreex (scene NULL: o, d, t32, tf, vi, li, ev, in pair order), or traced at once in
  * Embree (scene: out[v] += ev rgb[l] where clear, in pair order, as shade adds them) */
-/* lit pairs kept for tracing in packets: their rays, vertex, lamp and light */
+/* lit pairs kept for tracing in packets: vertex, lamp and light */
 enum { SHADOW_BUF = 128 };
 typedef struct {
-    float o[3 * SHADOW_BUF], d[3 * SHADOW_BUF], t32[SHADOW_BUF];
-    unsigned char go[SHADOW_BUF]; /* tf > 0: a segment something may block */
     int32_t v[SHADOW_BUF], l[SHADOW_BUF];
     double e[SHADOW_BUF];
     int n;
 } shadow_buf;
 
+/* where next-event estimation's lit pairs go: into the arrays of a shadow-ray batch for
+ * embreex (scene NULL: o, d, t32, tf, vi, li, ev, in pair order), or traced in Embree
+ * (scene: out[v] += ev rgb[l] where clear, in pair order, as shade adds them), one at a
+ * time or (buf) in packets of 16 from the geometry x, ns (vertices), lp (lamps) */
 typedef struct {
     twin_rtc_scene scene;
     float *o, *d, *t32;
@@ -604,25 +606,71 @@ typedef struct {
     int32_t *vi, *li;
     const double *rgb;
     double *out;
-    shadow_buf *buf; /* scene: the pairs waiting for their packets (NULL: one ray at a time) */
+    shadow_buf *buf;
+    const double *x, *ns, *lp, *c;
+    double eps, far;
 } nee_sink;
 
-/* where next-event estimation's lit pairs go: into the arrays of a shadow-ray batch for
- * embreex (scene NULL: o, d, t32, tf, vi, li, ev, in pair order), or traced in Embree
- * (scene: out[v] += ev rgb[l] where clear, in pair order, as shade adds them) */
-
-/* the waiting pairs traced in packets of 16 and their light added, in pair order */
+/* the waiting pairs' shadow rays (segment's arithmetic, stage by stage over the batch so
+ * the square roots and divisions run two at a time), traced in packets of 16, and the
+ * clear pairs' light added in pair order */
 static void shadow_flush(const nee_sink *s)
 {
     shadow_buf *b = s->buf;
-    unsigned char blocked[16];
-    for (int q0 = 0; q0 < b->n; q0 += 16) {
-        const int n = b->n - q0 < 16 ? b->n - q0 : 16;
-        twin_rtc_blocked16(s->scene, n, b->o + 3 * q0, b->d + 3 * q0, b->t32 + q0,
-                           b->go + q0, blocked);
-        for (int i = 0; i < n; i++) {
-            if (blocked[i])
-                continue;
+    const int n = b->n;
+    const double eps = s->eps, *c = s->c;
+    double ux[SHADOW_BUF], uy[SHADOW_BUF], uz[SHADOW_BUF], len[SHADOW_BUF];
+    double ox[SHADOW_BUF], oy[SHADOW_BUF], oz[SHADOW_BUF];
+    for (int q = 0; q < n; q++) {
+        const double *pp = s->x + 3 * b->v[q], *nn = s->ns + 3 * b->v[q];
+        const double *qq = s->lp + 3 * b->l[q];
+        double vx = qq[0] - pp[0], vy = qq[1] - pp[1], vz = qq[2] - pp[2];
+        const double sg = (nn[0] * vx + nn[1] * vy + nn[2] * vz >= 0) ? eps : -eps;
+        const double sx = sg * nn[0], sy = sg * nn[1], sz = sg * nn[2];
+        vx -= sx;
+        vy -= sy;
+        vz -= sz;
+        ux[q] = vx;
+        uy[q] = vy;
+        uz[q] = vz;
+        len[q] = vx * vx + vy * vy + vz * vz;
+        ox[q] = pp[0] + (sx - c[0]);
+        oy[q] = pp[1] + (sy - c[1]);
+        oz[q] = pp[2] + (sz - c[2]);
+    }
+    for (int q = 0; q < n; q++)
+        len[q] = sqrt(len[q]);
+    for (int q = 0; q < n; q++) {
+        const double inv = 1.0 / (len[q] > 0 ? len[q] : 1.0);
+        ux[q] *= inv;
+        uy[q] *= inv;
+        uz[q] *= inv;
+    }
+    for (int q0 = 0; q0 < n; q0 += 16) {
+        const int m = n - q0 < 16 ? n - q0 : 16;
+        twin_rtc_ray16 r;
+        int valid[16];
+        for (int i = 0; i < 16; i++) {
+            const int q = q0 + (i < m ? i : 0);
+            const double tf = len[q] - eps;
+            valid[i] = (i < m && tf > 0) ? -1 : 0;
+            r.org_x[i] = (float)ox[q];
+            r.org_y[i] = (float)oy[q];
+            r.org_z[i] = (float)oz[q];
+            r.tnear[i] = 0.0f;
+            r.dir_x[i] = (float)ux[q];
+            r.dir_y[i] = (float)uy[q];
+            r.dir_z[i] = (float)uz[q];
+            r.time[i] = 0.0f;
+            r.tfar[i] = (float)(tf > s->far ? s->far : tf);
+            r.mask[i] = 0xFFFFFFFFu;
+            r.id[i] = 0;
+            r.flags[i] = 0;
+        }
+        twin_rtc.occluded16(valid, s->scene, &r, NULL);
+        for (int i = 0; i < m; i++) {
+            if (valid[i] && r.tfar[i] < 0)
+                continue; /* blocked */
             const int32_t v = b->v[q0 + i], l = b->l[q0 + i];
             for (int a = 0; a < 3; a++)
                 s->out[3 * v + a] += b->e[q0 + i] * s->rgb[3 * l + a];
@@ -639,10 +687,6 @@ static inline void nee_ray(const double *x, const double *ns, Py_ssize_t v, Py_s
     if (s->scene && s->buf) {
         shadow_buf *b = s->buf;
         const int q = b->n++;
-        double tf;
-        segment(x + 3 * v, ns + 3 * v, lp + 3 * l, eps, c, far, b->o + 3 * q, b->d + 3 * q,
-                b->t32 + q, &tf);
-        b->go[q] = tf > 0;
         b->v[q] = (int32_t)v;
         b->l[q] = (int32_t)l;
         b->e[q] = e;
@@ -764,7 +808,8 @@ static PyObject *nee(PyObject *self, PyObject *args)
         Py_ssize_t k;
         Py_BEGIN_ALLOW_THREADS
         const nee_sink sink = {NULL,      b[7].buf,  b[8].buf,  b[9].buf, b[10].buf,
-                               b[13].buf, b[11].buf, b[12].buf, NULL,     NULL, NULL};
+                               b[13].buf, b[11].buf, b[12].buf, NULL,     NULL,
+                               NULL,      NULL,      NULL,      NULL,     NULL, 0.0, 0.0};
         k = nee_pairs(lamps, nl, b[0].buf, b[1].buf, a, e, b[3].buf, b[4].buf, eps, b[5].buf,
                       far, row, b[6].buf, &sink);
         Py_END_ALLOW_THREADS
@@ -984,6 +1029,38 @@ done:
     return ret;
 }
 
+/* the first faces (−1: none) and distances of paths al[0 … n − 1] (n ≤ 16): their float32
+ * rays (cast_rays' numbers) filled into one rtcIntersect16 packet */
+static void path_packet(twin_rtc_scene scene, const double *o, const double *d, const double *c,
+                        const int64_t *al, int n, int32_t *face, float *tf)
+{
+    twin_rtc_rayhit16 r;
+    int valid[16];
+    for (int i = 0; i < 16; i++) {
+        const int64_t k = al[i < n ? i : 0];
+        const double *ok = o + 3 * k, *dk = d + 3 * k;
+        valid[i] = i < n ? -1 : 0;
+        r.ray.org_x[i] = (float)(ok[0] - c[0]);
+        r.ray.org_y[i] = (float)(ok[1] - c[1]);
+        r.ray.org_z[i] = (float)(ok[2] - c[2]);
+        r.ray.tnear[i] = 0.0f;
+        r.ray.dir_x[i] = (float)dk[0];
+        r.ray.dir_y[i] = (float)dk[1];
+        r.ray.dir_z[i] = (float)dk[2];
+        r.ray.time[i] = 0.0f;
+        r.ray.tfar[i] = TWIN_RTC_FAR;
+        r.ray.mask[i] = 0xFFFFFFFFu;
+        r.ray.id[i] = 0;
+        r.ray.flags[i] = 0;
+        r.hit.prim_id[i] = r.hit.geom_id[i] = r.hit.inst[0][i] = TWIN_RTC_INVALID_ID;
+    }
+    twin_rtc.intersect16(valid, scene, &r, NULL);
+    for (int i = 0; i < n; i++) {
+        face[i] = r.hit.prim_id[i] == TWIN_RTC_INVALID_ID ? -1 : (int32_t)r.hit.prim_id[i];
+        tf[i] = r.ray.tfar[i];
+    }
+}
+
 /* trace(scene, o, d, alive, center, face_normals, two_sided, idx, x, ns, code) -> m:
  * cast_rays, embreex INTERSECT and meet in one pass (the same float32 rays, the same answers) */
 static PyObject *trace(PyObject *self, PyObject *args)
@@ -1016,29 +1093,24 @@ static PyObject *trace(PyObject *self, PyObject *args)
         Py_ssize_t n = 0;
         int bad = 0;
         Py_BEGIN_ALLOW_THREADS
-        float o32[3 * 16], d32[3 * 16], tf[16];
+        float tf[16];
         int32_t face[16];
         for (Py_ssize_t i0 = 0; i0 < m && !bad; i0 += 16) {
             const int nb = m - i0 < 16 ? (int)(m - i0) : 16;
-            for (int q = 0; q < nb; q++) {
-                const int64_t k = al[i0 + q];
-                if (k < 0 || k >= p) {
+            for (int q = 0; q < nb; q++)
+                if (al[i0 + q] < 0 || al[i0 + q] >= p)
                     bad = 1;
-                    break;
-                }
-                for (int a = 0; a < 3; a++) {
-                    o32[3 * q + a] = (float)(o[3 * k + a] - c[a]);
-                    d32[3 * q + a] = (float)d[3 * k + a];
-                }
-            }
             if (bad)
                 break;
             if (packets) {
-                twin_rtc_first16(scene, nb, o32, d32, face, tf);
+                path_packet(scene, o, d, c, al + i0, nb, face, tf);
             } else {
-                for (int q = 0; q < nb; q++)
-                    face[q] = twin_rtc_first(scene, o32[3 * q], o32[3 * q + 1], o32[3 * q + 2],
-                                             d32[3 * q], d32[3 * q + 1], d32[3 * q + 2], &tf[q]);
+                for (int q = 0; q < nb; q++) {
+                    const double *ok = o + 3 * al[i0 + q], *dk = d + 3 * al[i0 + q];
+                    face[q] = twin_rtc_first(scene, (float)(ok[0] - c[0]), (float)(ok[1] - c[1]),
+                                             (float)(ok[2] - c[2]), (float)dk[0], (float)dk[1],
+                                             (float)dk[2], &tf[q]);
+                }
             }
             for (int q = 0; q < nb; q++) {
                 if (face[q] < 0)
@@ -1106,8 +1178,10 @@ static PyObject *nee_trace(PyObject *self, PyObject *args)
         Py_BEGIN_ALLOW_THREADS
         shadow_buf buf;
         buf.n = 0;
-        const nee_sink sink = {scene, NULL, NULL, NULL, NULL, NULL, NULL, NULL, b[5].buf,
-                               b[7].buf, packets ? &buf : NULL};
+        const nee_sink sink = {scene,    NULL,     NULL,     NULL,     NULL,
+                               NULL,     NULL,     NULL,     b[5].buf, b[7].buf,
+                               packets ? &buf : NULL,
+                               b[0].buf, b[1].buf, b[3].buf, b[6].buf, eps, far};
         k = nee_pairs(lamps, nl, b[0].buf, b[1].buf, a, e, b[3].buf, b[4].buf, eps, b[6].buf,
                       far, row, b[7].buf, &sink);
         Py_END_ALLOW_THREADS
