@@ -425,8 +425,9 @@ def _pair_terms(pk: LampPack, flat: np.ndarray, li: np.ndarray, dx: np.ndarray,
     zl = np.take(z, flat)
     if pk.any_warn or pk.any_soft_cone:
         cos_g = np.minimum(zl * inv_d, 1.0)
-        if pk.any_warn:
-            val *= warn.warn_factor(cos_g, pk.c[li])
+        if pk.any_warn:  # one c for the rig (the common case): no per-pair exponents
+            one_c = np.all(pk.c == pk.c[0])
+            val *= warn.warn_factor(cos_g, pk.c[0] if one_c else pk.c[li])
         if pk.any_soft_cone:
             val *= warn.cone_factor(cos_g, pk.cone[li], pk.cone_soft[li])
     if pk.any_table:

@@ -59,10 +59,11 @@ def whole_power(b: np.ndarray | float, n: np.ndarray | int) -> np.ndarray:
 def _one_power(b: np.ndarray, n: int) -> np.ndarray:
     """whole_power for a single exponent n ≥ 1: the same products, no per-element masks."""
     r = b.copy() if n & 1 else np.ones_like(b)
+    sq = None
     while n := n >> 1:
-        b = b * b
+        sq = b * b if sq is None else np.multiply(sq, sq, out=sq)  # in place after the first
         if n & 1:
-            r *= b
+            r *= sq
     return r
 
 
