@@ -18,7 +18,8 @@ c up to 10^6 and beyond, and is 0 (not NaN) for cos γ ≤ 0 when c > 0. A whole
 order as the compiled kernel (twin/_native/warn_kernel.h, twin_warn_ipow), so the two paths
 agree to the bit. Its relative error grows as c/2 to c ulp, that of exp(c log x) as
 |c log x| ulp (≤ ~745 ulp where the result is a normal number): up to c = 1024 the products
-are the more accurate (measured against 200-bit mpmath), and 2–4× cheaper than exp + log.
+are the more accurate (measured against 200-bit mpmath), and cheaper than exp + log (in C
+2–4×, 1.7× at c = 1024; in numpy about even, its exp and log being vectorised).
 
 References
 ----------

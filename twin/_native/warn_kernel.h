@@ -43,7 +43,8 @@
  *     1e-300)) with cos γ = min(z/|d|, 1); cos γ = 1 gives 1 for every c (c = inf included).
  *     A whole c in [1, TWIN_WARN_INT_C_MAX] (decided once, twin_warn_unpack: c_int) is
  *     cos^c γ by multiplication instead (twin_warn_ipow, as lamp.warn_factor), as accurate
- *     and 2-4x cheaper than exp + log; it underflows to 0 (never NaN) for tiny cos γ.
+ *     and cheaper than exp + log (2-4x, 1.7x at 1024); it underflows to 0 (never NaN) for
+ *     tiny cos γ.
  *     c = 0: 1 everywhere (a bare bulb).
  *   cone δ < π (TWIN_WARN_CONE): lit where z ≥ |d| cos δ. Soft edge w > 0
  *     (TWIN_WARN_SOFT_CONE): 1 where cos γ ≥ cos max(δ − w, 0), else smoothstep((δ − γ)/w).
