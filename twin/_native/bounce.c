@@ -69,10 +69,16 @@ static inline uint64_t mix(uint64_t h)
     return h ^ (h >> 31);
 }
 
-/* twin.streams.uniform_from(state, sample, dim) */
-static inline double draw(uint64_t state, uint64_t sample, uint64_t dim)
+/* the stream of one sample of a point: twin.streams.uniform_from's first link,
+ * mix(state + G sample), the same for every dim (draw takes it once per vertex) */
+static inline uint64_t sample_hash(uint64_t state, uint64_t sample)
 {
-    uint64_t h = mix(state + GOLDEN * sample);
+    return mix(state + GOLDEN * sample);
+}
+
+/* twin.streams.uniform_from(state, sample, dim), h = sample_hash(state, sample) */
+static inline double draw(uint64_t h, uint64_t dim)
+{
     h = mix(h + GOLDEN * dim);
     return (double)(h >> 11) * (1.0 / 9007199254740992.0);
 }
@@ -385,13 +391,14 @@ static int onward_one(const double *x, const double *dd, const double *ns, const
                       uint64_t dim0, double eps, double cutoff, double *beta, double *o,
                       double *d, double *uv)
 {
+    const uint64_t h = sample_hash(st, sample); /* every draw of this vertex */
     const double kbar = (kt[0] + kt[1] + kt[2]) / 3.0;
     double w[3];
     int through = 0;
     if (kbar > 0) { /* a face that transmits: through or reflected */
         const double rbar = (rho[0] + rho[1] + rho[2]) / 3.0;
         const double pt = kbar / (kbar + rbar > 0 ? kbar + rbar : 1.0);
-        through = draw(st, sample, dim0) < pt;
+        through = draw(h, dim0) < pt;
         for (int a = 0; a < 3; a++)
             w[a] = through ? kt[a] / (pt > 0 ? pt : 1.0) : rho[a] / (pt < 1 ? 1.0 - pt : 1.0);
     } else { /* pt = 0: never through, and rho / (1 − 0) is rho (no draw needed: the
@@ -405,7 +412,7 @@ static int onward_one(const double *x, const double *dd, const double *ns, const
         double wm = w[0] > w[1] ? w[0] : w[1];
         wm = wm > w[2] ? wm : w[2];
         const double pr = wm < 1.0 ? wm : 1.0;
-        live = draw(st, sample, dim0 + 1) < pr;
+        live = draw(h, dim0 + 1) < pr;
         if (!live)
             return 0; /* ended: its throughput and segment are never read again */
         for (int a = 0; a < 3; a++)
@@ -427,8 +434,8 @@ static int onward_one(const double *x, const double *dd, const double *ns, const
     }
     for (int a = 0; a < 3; a++)
         o[a] = x[a] + eps * ns[a];
-    uv[0] = draw(st, sample, dim0 + 2);
-    uv[1] = draw(st, sample, dim0 + 3);
+    uv[0] = draw(h, dim0 + 2);
+    uv[1] = draw(h, dim0 + 3);
     return 2; /* reflected: its new direction from uv, in onward's batch */
 }
 
