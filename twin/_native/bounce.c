@@ -86,17 +86,39 @@ static inline double draw(uint64_t h, uint64_t dim)
 /* the tangent frame t, b of twin.paths.cosine_dirs about the unit normal n (n, t, b) */
 typedef struct {
     double n[3], t[3], b[3];
-    int ok; /* t, b are n's */
 } frame;
 
-/* the frame of n, kept in *f while the next normal is the same bits (the paths of one
- * receiver, or the vertices on one wall, share it): the same numbers, fewer of them */
-static const frame *frame_of(const double *n, frame *f)
+/* frames kept by the bits of their normal, direct-mapped: the vertices of one bounce come
+ * in path order, each on any wall of the set, so one kept frame would be recomputed at
+ * nearly every vertex; a room's few normals each keep a slot (a mesh of many normals
+ * recomputes as before). The same numbers, fewer of them. */
+enum { FRAME_SLOTS = 64 };
+typedef struct {
+    frame slot[FRAME_SLOTS];
+    unsigned char ok[FRAME_SLOTS]; /* slot holds a frame */
+} frames;
+
+/* the slot of normal n: its three words folded (shifted apart first: an axis normal's bits
+ * are all in its words' signs and exponents) and hashed multiplicatively; the 24 bit
+ * patterns of the axis normals (±1 and signed zeros) take 24 different slots */
+static inline unsigned frame_slot(const double *n)
 {
-    if (f->ok && memcmp(n, f->n, sizeof f->n) == 0)
+    uint64_t w[3];
+    memcpy(w, n, sizeof w);
+    uint64_t h = w[0] ^ (w[1] >> 11) ^ (w[2] >> 42);
+    h ^= h >> 32;
+    return (unsigned)((h * GOLDEN) >> 58); /* 6 bits: FRAME_SLOTS */
+}
+
+/* the frame of n, computed into its slot when the slot holds another normal */
+static const frame *frame_of(const double *n, frames *c)
+{
+    const unsigned i = frame_slot(n);
+    frame *f = &c->slot[i];
+    if (c->ok[i] && memcmp(n, f->n, sizeof f->n) == 0)
         return f;
     memcpy(f->n, n, sizeof f->n);
-    f->ok = 1;
+    c->ok[i] = 1;
     const double a0 = fabs(n[0]) > 0.9 ? 0.0 : 1.0, a1 = fabs(n[0]) > 0.9 ? 1.0 : 0.0;
     /* t = n x a with a2 = 0 */
     double t0 = n[1] * 0.0 - n[2] * a1, t1 = n[2] * a0 - n[0] * 0.0, t2 = n[0] * a1 - n[1] * a0;
@@ -113,8 +135,8 @@ static const frame *frame_of(const double *n, frame *f)
     return f;
 }
 
-/* an empty cache: the first frame_of computes */
-static void frame_reset(frame *f) { f->ok = 0; }
+/* an empty cache: the first frame_of of each slot computes */
+static void frame_reset(frames *c) { memset(c->ok, 0, sizeof c->ok); }
 
 /* the concentric disc's polar angle phi and radius r of (u, v) (twin.sampling.concentric_disc) */
 static inline void disc_polar(double u, double v, double *phi_out, double *r_out)
@@ -133,7 +155,7 @@ static inline void disc_polar(double u, double v, double *phi_out, double *r_out
 }
 
 /* the cosine direction about n of the disc point (r cos phi, r sin phi) */
-static inline void disc_dir(const double *n, double r, double c, double s, frame *cache,
+static inline void disc_dir(const double *n, double r, double c, double s, frames *cache,
                             double *out)
 {
     const double x = r * c, y = r * s;
@@ -146,7 +168,7 @@ static inline void disc_dir(const double *n, double r, double c, double s, frame
 }
 
 /* twin.paths.cosine_dirs for one normal n and one (u, v); cache: frame_of's */
-static void cosine_dir(const double *n, double u, double v, frame *cache, double *out)
+static void cosine_dir(const double *n, double u, double v, frames *cache, double *out)
 {
     double phi, r;
     disc_polar(u, v, &phi, &r);
@@ -445,7 +467,7 @@ static int onward_one(const double *x, const double *dd, const double *ns, const
 enum { DIR_BATCH = 64 };
 
 static void batch_dirs(int nb, const Py_ssize_t *vi, const int64_t *pk, const double *uv,
-                       const double *ns, double *d, frame *cache)
+                       const double *ns, double *d, frames *cache)
 {
     double phi[DIR_BATCH], r[DIR_BATCH], c[DIR_BATCH], s[DIR_BATCH];
     for (int q = 0; q < nb; q++)
@@ -494,7 +516,7 @@ static PyObject *onward(PyObject *self, PyObject *args)
         const uint64_t dim0 = (uint64_t)(DIMS_PER_BOUNCE * j);
         Py_ssize_t n = 0;
         int bad = 0;
-        frame cache;
+        frames cache;
         frame_reset(&cache);
         Py_BEGIN_ALLOW_THREADS
         Py_ssize_t vi[DIR_BATCH];
@@ -897,7 +919,7 @@ static PyObject *start_rays(PyObject *self, PyObject *args)
         const int64_t *rcv = b[2].buf, *sidx = b[3].buf;
         double *o = b[6].buf, *d = b[7].buf;
         int bad = 0;
-        frame cache;
+        frames cache;
         frame_reset(&cache);
         Py_BEGIN_ALLOW_THREADS
         for (Py_ssize_t i = 0; i < np_; i++) {
