@@ -6,13 +6,20 @@
  * -ffast-math, no FMA contraction under -std=c11): the float32 rays of the alive paths,
  * the vertices where they meet a surface, the accumulation of each vertex's light, and the
  * next direction with its random numbers drawn from the path's own stream (the SplitMix64
- * chain of twin/streams.py, the same numbers as numpy). Every function releases the GIL.
+ * chain of twin/streams.py, the same numbers as numpy). One step is not numpy's: the
+ * concentric map's cos and sin are polynomials on [-pi/4, pi/4] (disc_point2), within 1 ulp
+ * of libm's, so a direction differs from numpy's by ~1e-16 (a receiver's light by a few
+ * 1e-16; tests/scale/test_bounce_native.py). Every function releases the GIL.
  *
  *   start_rays(p, nr, rcv, sidx, sob, shift, eps, o, d)
  *       twin.paths.start_paths's first segments: receivers p, nr (N, 3) f64, each path's
  *       receiver rcv and sample sidx (P,) int64, the Sobol points sob (S, 2) and each
- *       receiver's Cranley–Patterson shift (N, 2): d = cosine_dir(nr, (sob + shift) mod 1),
- *       o = p + eps nr, (P, 3) f64.
+ *       receiver's Cranley–Patterson shift (N, 2): d = the cosine direction about nr of
+ *       (sob + shift) mod 1 (batch_dirs), o = p + eps nr, (P, 3) f64.
+ *
+ *   disc_points(uv, xy)
+ *       the concentric disc points xy (N, 2) f64 of uv (N, 2) in [0, 1)^2 as the directions
+ *       use them (twin.sampling.concentric_disc, sin and cos by polynomials: disc_point).
  *
  *   cast_rays(o, d, alive, center, o32, d32)
  *       o, d (P, 3) f64, alive (M,) int64, center (3,) f64; o32, d32 (M, 3) f32:
@@ -138,41 +145,92 @@ static const frame *frame_of(const double *n, frames *c)
 /* an empty cache: the first frame_of of each slot computes */
 static void frame_reset(frames *c) { memset(c->ok, 0, sizeof c->ok); }
 
-/* the concentric disc's polar angle phi and radius r of (u, v) (twin.sampling.concentric_disc) */
-static inline void disc_polar(double u, double v, double *phi_out, double *r_out)
+/* two doubles, and a mask of two lanes (GNU C vector extensions: SSE2 on x86-64, NEON on
+ * arm64, plain scalar code elsewhere; each operation is IEEE's on each lane, as in scalar C) */
+typedef double dv2 __attribute__((vector_size(16)));
+typedef int64_t iv2 __attribute__((vector_size(16)));
+
+/* m ? a : b per lane, by the bits: no branch (the concentric map's side |ax| > |ay| is a coin
+ * toss per path: a branch on it mispredicts half the time) */
+static inline dv2 pick2(iv2 m, dv2 a, dv2 b) { return (dv2)(((iv2)a & m) | ((iv2)b & ~m)); }
+
+/* sin and cos of |x| <= pi/4 by the minimax polynomials of fdlibm's __kernel_sin and
+ * __kernel_cos (Sun Microsystems 1993; musl's branch-free form, no tail), error < 1 ulp on
+ * that range, where the concentric map's angles lie: no argument reduction and no branch,
+ * two paths at once (glibc's sincos reduces and branches, one call per path) */
+static inline dv2 sin_quarter(dv2 x)
 {
-    const double ax = 2.0 * u - 1.0, ay = 2.0 * v - 1.0;
-    const int big_x = fabs(ax) > fabs(ay);
-    double phi;
-    if (big_x)
-        phi = 0.25 * M_PI * ay / (ax == 0 ? 1 : ax);
-    else
-        phi = 0.5 * M_PI - 0.25 * M_PI * ax / (ay == 0 ? 1 : ay);
-    if (ax == 0 && ay == 0)
-        phi = 0.0;
-    *phi_out = phi;
-    *r_out = big_x ? ax : ay;
+    const double S1 = -1.66666666666666324348e-01, S2 = 8.33333333332248946124e-03,
+                 S3 = -1.98412698298579493134e-04, S4 = 2.75573137070700676789e-06,
+                 S5 = -2.50507602534068634195e-08, S6 = 1.58969099521155010221e-10;
+    const dv2 z = x * x, w = z * z;
+    const dv2 r = S2 + z * (S3 + z * S4) + z * w * (S5 + z * S6);
+    return pick2((iv2)(x == 0), x, x + z * x * (S1 + z * r)); /* sin(-0) = -0 */
 }
 
-/* the cosine direction about n of the disc point (r cos phi, r sin phi) */
-static inline void disc_dir(const double *n, double r, double c, double s, frames *cache,
-                            double *out)
+static inline dv2 cos_quarter(dv2 x)
 {
-    const double x = r * c, y = r * s;
+    const double C1 = 4.16666666666666019037e-02, C2 = -1.38888888888741095749e-03,
+                 C3 = 2.48015872894767294178e-05, C4 = -2.75573143513906633035e-07,
+                 C5 = 2.08757232129817482790e-09, C6 = -1.13596475577881948265e-11;
+    const dv2 z = x * x, w = z * z;
+    const dv2 r = z * (C1 + z * (C2 + z * C3)) + w * w * (C4 + z * (C5 + z * C6));
+    const dv2 hz = 0.5 * z, v = 1.0 - hz;
+    return v + (((1.0 - v) - hz) + z * r);
+}
+
+/* the concentric disc points (x, y) of two (u, v) (twin.sampling.concentric_disc): r (cos
+ * phi, sin phi) with phi = pi/4 ay/ax where |ax| > |ay|, else phi = pi/2 - th, th = pi/4
+ * ax/ay, whose cos and sin are th's sin and cos: both angles in [-pi/4, pi/4]. The centre
+ * (ax = ay = 0: th = 0 over the guarded 1) gives r = 0 and so (0, 0), as numpy's phi = 0;
+ * ax = 0 gives (0, r) (numpy: r cos(fl(pi/2)) = 6e-17 r) */
+static inline void disc_point2(dv2 u, dv2 v, dv2 *x, dv2 *y)
+{
+    const dv2 ax = 2.0 * u - 1.0, ay = 2.0 * v - 1.0, one = {1.0, 1.0};
+    const iv2 mag = {INT64_MAX, INT64_MAX}; /* all bits but the sign */
+    const iv2 big_x = (iv2)((dv2)((iv2)ax & mag) > (dv2)((iv2)ay & mag));
+    const dv2 num = pick2(big_x, ay, ax), den = pick2(big_x, ax, ay);
+    const dv2 th = 0.25 * M_PI * num / pick2((iv2)(den == 0), one, den);
+    const dv2 sn = sin_quarter(th), cs = cos_quarter(th), r = pick2(big_x, ax, ay);
+    *x = r * pick2(big_x, cs, sn);
+    *y = r * pick2(big_x, sn, cs);
+}
+
+/* disc_point2 of one (u, v) (the other lane idle): the same numbers as in a pair */
+static inline void disc_point(double u, double v, double *x, double *y)
+{
+    dv2 px, py;
+    disc_point2((dv2){u, 0.5}, (dv2){v, 0.5}, &px, &py);
+    *x = px[0];
+    *y = py[0];
+}
+
+/* disc points xy[2i], xy[2i + 1] of uv[2i], uv[2i + 1], i < n, two at a time */
+static void disc_points_of(Py_ssize_t n, const double *uv, double *xy)
+{
+    Py_ssize_t i = 0;
+    for (; i + 1 < n; i += 2) {
+        dv2 px, py;
+        disc_point2((dv2){uv[2 * i], uv[2 * i + 2]}, (dv2){uv[2 * i + 1], uv[2 * i + 3]}, &px,
+                    &py);
+        xy[2 * i] = px[0];
+        xy[2 * i + 1] = py[0];
+        xy[2 * i + 2] = px[1];
+        xy[2 * i + 3] = py[1];
+    }
+    if (i < n)
+        disc_point(uv[2 * i], uv[2 * i + 1], &xy[2 * i], &xy[2 * i + 1]);
+}
+
+/* the cosine direction about n of the disc point (x, y) (twin.paths.cosine_dirs) */
+static inline void disc_dir(const double *n, double x, double y, frames *cache, double *out)
+{
     double zz = 1.0 - (x * x + y * y);
     zz = zz < 0.0 ? 0.0 : (zz > 1.0 ? 1.0 : zz);
     const double z = sqrt(zz);
     const frame *f = frame_of(n, cache);
     for (int a = 0; a < 3; a++)
         out[a] = x * f->t[a] + y * f->b[a] + z * n[a];
-}
-
-/* twin.paths.cosine_dirs for one normal n and one (u, v); cache: frame_of's */
-static void cosine_dir(const double *n, double u, double v, frames *cache, double *out)
-{
-    double phi, r;
-    disc_polar(u, v, &phi, &r);
-    disc_dir(n, r, cos(phi), sin(phi), cache, out);
 }
 
 #define N3(b) ((b).len / (Py_ssize_t)(3 * sizeof(double)))
@@ -461,23 +519,18 @@ static int onward_one(const double *x, const double *dd, const double *ns, const
     return 2; /* reflected: its new direction from uv, in onward's batch */
 }
 
-/* the new directions of a batch of reflected paths: each stage over the whole batch, so
- * the core overlaps the paths' divisions, sincos and square roots (each path's alone is
- * one dependent chain) */
+/* the new directions of a batch of reflected paths: the disc points two at a time over the
+ * whole batch, then each path's square root and frame (each path's alone is one dependent
+ * chain: over a batch the core overlaps them) */
 enum { DIR_BATCH = 64 };
 
 static void batch_dirs(int nb, const Py_ssize_t *vi, const int64_t *pk, const double *uv,
                        const double *ns, double *d, frames *cache)
 {
-    double phi[DIR_BATCH], r[DIR_BATCH], c[DIR_BATCH], s[DIR_BATCH];
+    double xy[2 * DIR_BATCH];
+    disc_points_of(nb, uv, xy);
     for (int q = 0; q < nb; q++)
-        disc_polar(uv[2 * q], uv[2 * q + 1], &phi[q], &r[q]);
-    for (int q = 0; q < nb; q++) {
-        c[q] = cos(phi[q]);
-        s[q] = sin(phi[q]);
-    }
-    for (int q = 0; q < nb; q++)
-        disc_dir(ns + 3 * vi[q], r[q], c[q], s[q], cache, d + 3 * pk[q]);
+        disc_dir(ns + 3 * vi[q], xy[2 * q], xy[2 * q + 1], cache, d + 3 * pk[q]);
 }
 
 static PyObject *onward(PyObject *self, PyObject *args)
@@ -897,6 +950,13 @@ done:
     return ret;
 }
 
+/* s mod 1 as numpy's remainder for s >= 0 (fmod): on [0, 2), where the sum of a Sobol
+ * point and a shift in [0, 1) lies, s or s - 1 (exact: Sterbenz), without fmod's call */
+static inline double unit_mod(double s)
+{
+    return s >= 0.0 && s < 2.0 ? (s >= 1.0 ? s - 1.0 : s) : fmod(s, 1.0);
+}
+
 static PyObject *start_rays(PyObject *self, PyObject *args)
 {
     (void)self;
@@ -922,19 +982,30 @@ static PyObject *start_rays(PyObject *self, PyObject *args)
         frames cache;
         frame_reset(&cache);
         Py_BEGIN_ALLOW_THREADS
+        Py_ssize_t vi[DIR_BATCH];
+        int64_t pk[DIR_BATCH];
+        double uv[2 * DIR_BATCH];
+        int nb = 0;
         for (Py_ssize_t i = 0; i < np_; i++) {
             const int64_t r = rcv[i], s = sidx[i];
             if (r < 0 || r >= nr || s < 0 || s >= ns) {
                 bad = 1;
                 break;
             }
-            /* (sob[s] + shift[r]) % 1.0: numpy's remainder of a non-negative sum is fmod */
-            const double u = fmod(sob[2 * s] + shift[2 * r], 1.0);
-            const double v = fmod(sob[2 * s + 1] + shift[2 * r + 1], 1.0);
-            cosine_dir(nn + 3 * r, u, v, &cache, d + 3 * i);
+            /* (sob[s] + shift[r]) % 1.0, numpy's remainder */
+            uv[2 * nb] = unit_mod(sob[2 * s] + shift[2 * r]);
+            uv[2 * nb + 1] = unit_mod(sob[2 * s + 1] + shift[2 * r + 1]);
+            vi[nb] = (Py_ssize_t)r;
+            pk[nb] = (int64_t)i;
+            if (++nb == DIR_BATCH) {
+                batch_dirs(nb, vi, pk, uv, nn, d, &cache);
+                nb = 0;
+            }
             for (int a = 0; a < 3; a++)
                 o[3 * i + a] = pp[3 * r + a] + eps * nn[3 * r + a];
         }
+        if (!bad)
+            batch_dirs(nb, vi, pk, uv, nn, d, &cache);
         Py_END_ALLOW_THREADS
         if (bad) {
             PyErr_SetString(PyExc_IndexError, "start_rays: receiver or sample out of range");
@@ -1284,7 +1355,33 @@ done:
     return ret;
 }
 
+static PyObject *disc_points(PyObject *self, PyObject *args)
+{
+    (void)self;
+    Py_buffer ub, xb;
+    if (!PyArg_ParseTuple(args, "y*w*", &ub, &xb))
+        return NULL;
+    PyObject *ret = NULL;
+    const Py_ssize_t n = ub.len / (Py_ssize_t)(2 * sizeof(double));
+    if (!twin_need(&xb, 2 * n, sizeof(double), "disc_points xy"))
+        goto done;
+    {
+        const double *uv = ub.buf;
+        double *xy = xb.buf;
+        Py_BEGIN_ALLOW_THREADS
+        disc_points_of(n, uv, xy);
+        Py_END_ALLOW_THREADS
+    }
+    ret = Py_NewRef(Py_None);
+done:
+    PyBuffer_Release(&ub);
+    PyBuffer_Release(&xb);
+    return ret;
+}
+
 static PyMethodDef methods[] = {
+    {"disc_points", disc_points, METH_VARARGS,
+     "disc_points(uv, xy): the concentric disc points of uv (N, 2) f64 into xy (N, 2)"},
     {"stats", stats, METH_VARARGS,
      "stats(sums, per, qq, gathered, light0, luma, tolerance, switch, rr, tail): a group's "
      "per-receiver statistics after a bounce (see bounce.c)"},
