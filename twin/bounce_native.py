@@ -1,6 +1,7 @@
-"""The bounce gather on the compiled path kernels (twin/_native/bounce.c) between embreex
-calls: the same estimator, random numbers and statistics as the numpy reference in
-:mod:`twin.bounce` (both run tests/geometry/test_bounce_exact.py).
+"""The bounce gather on the compiled path kernels (twin/_native/bounce.c), which trace
+their rays in Embree themselves (twin/_native/embree_direct.h): the same estimator, random
+numbers and statistics as the numpy reference in :mod:`twin.bounce` (both run
+tests/geometry/test_bounce_exact.py).
 
 Notes
 -----
@@ -12,15 +13,19 @@ receivers are too few to share out (a point with many paths), the groups run one
 another and each bounce's blocks of paths are shared over the threads instead. Either way
 the numbers are the same bits.
 
-Per bounce of a group: the alive paths' float32 rays in one C pass (``cast_rays``);
-embreex's INTERSECT (GIL released); the vertices of the paths that met a surface in one C
-pass (``meet``); their direct light (next-event estimation: the compiled Warn kernel and the
-lit pairs' shadow rays in one C pass, ``nee``, embreex's OCCLUDED, ``shade``); its
-accumulation per path and per receiver (``gather``); Russian roulette's switch per receiver
-(numpy, over receivers, not paths); and each path's next segment with its random numbers
-from its own stream (``onward``). Embree stays in embreex: its scene is built once per set
-and kept (:func:`twin.setcache.for_set`); the C code prepares and consumes its ray arrays.
-benchmarks/bounce.py compares the rays per second with raw embreex on the same rays.
+Per bounce of a group, each a C pass with the GIL released: the alive paths traced and
+their vertices written (``trace``: each path's float32 ray in a 16-ray Embree packet, the
+hit point, the side's normal, the face's code); the vertices' direct light (``nee_trace``:
+the Warn light of every lamp from warn_kernel.h and each lit pair's shadow ray, traced in
+packets, the clear pairs' light added); its accumulation per path and per receiver
+(``gather``); the group's statistics and Russian roulette's switch per receiver
+(``stats``); and each path's next segment with its random numbers from its own stream
+(``onward``). The Embree scene is built once per set and kept (:func:`direct_scene`,
+:func:`twin.setcache.for_set`), from the same float32 vertices as the embreex caster's.
+With :data:`DIRECT` off, or no libembree4 to bind, the rays go through embreex instead
+(``cast_rays``, embreex INTERSECT, ``meet``; ``nee``, embreex OCCLUDED, ``shade``): the same
+rays, the same answers, the same bits. benchmarks/bounce.py compares the rays per second
+with raw embreex and with raw Embree from C on the same rays.
 """
 
 from __future__ import annotations

@@ -1,4 +1,5 @@
-/* The bounce gather's path kernels (twin/bounce_native.py drives them between embreex calls).
+/* The bounce gather's path kernels (twin/bounce_native.py drives them; they trace their rays
+ * in Embree themselves, embree_direct.h, or prepare and consume embreex's ray arrays).
  *
  * The numpy reference (twin/bounce.py: _meet, _onward; twin/paths.py) makes a dozen passes
  * over (M, 3) arrays per bounce, each a gather or scatter through the alive paths' indices.
@@ -55,6 +56,23 @@
  *   shade(vi, li, ev, result, tf, rgb, out, k)
  *       its second half, after embreex OCCLUDED (result (k,) int32, 0 = blocked):
  *       out[vi] += ev rgb[li] where the segment is clear, in pair order.
+ *
+ *   stats(sums, per, qq, gathered, light0, luma, tolerance, switch, rr, tail)
+ *       a group's per-receiver statistics after a bounce (see the function).
+ *
+ *   embree_open(path), embree_scene(v32, faces) -> scene, embree_packets(on) -> was
+ *       Embree 4 bound from the library at path (once per process); a robust scene of one
+ *       triangle mesh (v32 (V, 3) f32 re-centred, faces (F, 3) int32) as embreex builds it;
+ *       the rays below in 16-ray packets (default) or one at a time (the same answers).
+ *
+ *   trace(scene, o, d, alive, center, face_normals, two_sided, idx, x, ns, code) -> m
+ *       cast_rays + embreex INTERSECT + meet in one pass: the same rays, the same vertices.
+ *
+ *   nee_trace(scene, x, ns, lamps, L, lamp_pos, output, rgb, a, b, eps, center, far, out) -> k
+ *       nee + embreex OCCLUDED + shade in one pass (k the lit pairs): the same out.
+ *
+ *   embree_raw(scene, o32, d32, t32, occluded)
+ *       the rays traced and nothing else (benchmarks/bounce.py's baselines).
  */
 #include "common.h"
 #include "embree_direct.h"
