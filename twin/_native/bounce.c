@@ -754,18 +754,8 @@ static void shadow_flush(const nee_sink *s)
             const int q = q0 + (i < m ? i : 0);
             const double tf = len[q] - eps;
             valid[i] = (i < m && tf > 0) ? -1 : 0;
-            r.org_x[i] = (float)ox[q];
-            r.org_y[i] = (float)oy[q];
-            r.org_z[i] = (float)oz[q];
-            r.tnear[i] = 0.0f;
-            r.dir_x[i] = (float)ux[q];
-            r.dir_y[i] = (float)uy[q];
-            r.dir_z[i] = (float)uz[q];
-            r.time[i] = 0.0f;
-            r.tfar[i] = (float)(tf > s->far ? s->far : tf);
-            r.mask[i] = 0xFFFFFFFFu;
-            r.id[i] = 0;
-            r.flags[i] = 0;
+            twin_rtc_lane(&r, i, (float)ox[q], (float)oy[q], (float)oz[q], (float)ux[q],
+                          (float)uy[q], (float)uz[q], (float)(tf > s->far ? s->far : tf));
         }
         twin_rtc.occluded16(valid, s->scene, &r, NULL);
         for (int i = 0; i < m; i++) {
@@ -1158,25 +1148,11 @@ static void path_packet(twin_rtc_scene scene, const double *o, const double *d, 
         const int64_t k = al[i < n ? i : 0];
         const double *ok = o + 3 * k, *dk = d + 3 * k;
         valid[i] = i < n ? -1 : 0;
-        r.ray.org_x[i] = (float)(ok[0] - c[0]);
-        r.ray.org_y[i] = (float)(ok[1] - c[1]);
-        r.ray.org_z[i] = (float)(ok[2] - c[2]);
-        r.ray.tnear[i] = 0.0f;
-        r.ray.dir_x[i] = (float)dk[0];
-        r.ray.dir_y[i] = (float)dk[1];
-        r.ray.dir_z[i] = (float)dk[2];
-        r.ray.time[i] = 0.0f;
-        r.ray.tfar[i] = TWIN_RTC_FAR;
-        r.ray.mask[i] = 0xFFFFFFFFu;
-        r.ray.id[i] = 0;
-        r.ray.flags[i] = 0;
-        r.hit.prim_id[i] = r.hit.geom_id[i] = r.hit.inst[0][i] = TWIN_RTC_INVALID_ID;
+        twin_rtc_lane(&r.ray, i, (float)(ok[0] - c[0]), (float)(ok[1] - c[1]),
+                      (float)(ok[2] - c[2]), (float)dk[0], (float)dk[1], (float)dk[2],
+                      TWIN_RTC_FAR);
     }
-    twin_rtc.intersect16(valid, scene, &r, NULL);
-    for (int i = 0; i < n; i++) {
-        face[i] = r.hit.prim_id[i] == TWIN_RTC_INVALID_ID ? -1 : (int32_t)r.hit.prim_id[i];
-        tf[i] = r.ray.tfar[i];
-    }
+    twin_rtc_hits16(scene, valid, &r, n, face, tf);
 }
 
 /* trace(scene, o, d, alive, center, face_normals, two_sided, idx, x, ns, code) -> m:

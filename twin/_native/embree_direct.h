@@ -164,6 +164,38 @@ static inline int twin_rtc_blocked(twin_rtc_scene s, const float *o, const float
     return r.tfar < 0;
 }
 
+/* lane i of a 16-ray packet set up as twin_rtc_set sets a single ray */
+static inline void twin_rtc_lane(twin_rtc_ray16 *r, int i, float ox, float oy, float oz,
+                                 float dx, float dy, float dz, float tfar)
+{
+    r->org_x[i] = ox;
+    r->org_y[i] = oy;
+    r->org_z[i] = oz;
+    r->tnear[i] = 0.0f;
+    r->dir_x[i] = dx;
+    r->dir_y[i] = dy;
+    r->dir_z[i] = dz;
+    r->time[i] = 0.0f;
+    r->tfar[i] = tfar;
+    r->mask[i] = 0xFFFFFFFFu;
+    r->id[i] = 0;
+    r->flags[i] = 0;
+}
+
+/* a packet whose rays are set (valid lanes −1): rtcIntersect16, then the first face (−1:
+ * none) and the distance of lanes i < n, as twin_rtc_first gives them ray by ray */
+static inline void twin_rtc_hits16(twin_rtc_scene s, const int *valid, twin_rtc_rayhit16 *r,
+                                   int n, int32_t *face, float *tfar)
+{
+    for (int i = 0; i < 16; i++)
+        r->hit.prim_id[i] = r->hit.geom_id[i] = r->hit.inst[0][i] = TWIN_RTC_INVALID_ID;
+    twin_rtc.intersect16(valid, s, r, NULL);
+    for (int i = 0; i < n; i++) {
+        face[i] = r->hit.prim_id[i] == TWIN_RTC_INVALID_ID ? -1 : (int32_t)r->hit.prim_id[i];
+        tfar[i] = r->ray.tfar[i];
+    }
+}
+
 /* the first face (−1: none) and its distance of rays i < n ≤ 16 from o, d (3 floats each):
  * one rtcIntersect16 packet, twin_rtc_first ray by ray */
 static inline void twin_rtc_first16(twin_rtc_scene s, int n, const float *o, const float *d,
@@ -174,25 +206,10 @@ static inline void twin_rtc_first16(twin_rtc_scene s, int n, const float *o, con
     for (int i = 0; i < 16; i++) {
         const int j = i < n ? i : 0;
         valid[i] = i < n ? -1 : 0;
-        r.ray.org_x[i] = o[3 * j];
-        r.ray.org_y[i] = o[3 * j + 1];
-        r.ray.org_z[i] = o[3 * j + 2];
-        r.ray.tnear[i] = 0.0f;
-        r.ray.dir_x[i] = d[3 * j];
-        r.ray.dir_y[i] = d[3 * j + 1];
-        r.ray.dir_z[i] = d[3 * j + 2];
-        r.ray.time[i] = 0.0f;
-        r.ray.tfar[i] = TWIN_RTC_FAR;
-        r.ray.mask[i] = 0xFFFFFFFFu;
-        r.ray.id[i] = 0;
-        r.ray.flags[i] = 0;
-        r.hit.prim_id[i] = r.hit.geom_id[i] = r.hit.inst[0][i] = TWIN_RTC_INVALID_ID;
+        twin_rtc_lane(&r.ray, i, o[3 * j], o[3 * j + 1], o[3 * j + 2], d[3 * j], d[3 * j + 1],
+                      d[3 * j + 2], TWIN_RTC_FAR);
     }
-    twin_rtc.intersect16(valid, s, &r, NULL);
-    for (int i = 0; i < n; i++) {
-        face[i] = r.hit.prim_id[i] == TWIN_RTC_INVALID_ID ? -1 : (int32_t)r.hit.prim_id[i];
-        tfar[i] = r.ray.tfar[i];
-    }
+    twin_rtc_hits16(s, valid, &r, n, face, tfar);
 }
 
 /* blocked[i] for rays i < n ≤ 16 of o, d (3 floats each) and tfar where go[i] (else 0):
@@ -204,21 +221,10 @@ static inline void twin_rtc_blocked16(twin_rtc_scene s, int n, const float *o,
     twin_rtc_ray16 r;
     int valid[16];
     for (int i = 0; i < 16; i++) {
-        const int on = i < n && go[i];
         const int j = i < n ? i : 0;
-        valid[i] = on ? -1 : 0;
-        r.org_x[i] = o[3 * j];
-        r.org_y[i] = o[3 * j + 1];
-        r.org_z[i] = o[3 * j + 2];
-        r.tnear[i] = 0.0f;
-        r.dir_x[i] = d[3 * j];
-        r.dir_y[i] = d[3 * j + 1];
-        r.dir_z[i] = d[3 * j + 2];
-        r.time[i] = 0.0f;
-        r.tfar[i] = tfar[j];
-        r.mask[i] = 0xFFFFFFFFu;
-        r.id[i] = 0;
-        r.flags[i] = 0;
+        valid[i] = (i < n && go[i]) ? -1 : 0;
+        twin_rtc_lane(&r, i, o[3 * j], o[3 * j + 1], o[3 * j + 2], d[3 * j], d[3 * j + 1],
+                      d[3 * j + 2], tfar[j]);
     }
     twin_rtc.occluded16(valid, s, &r, NULL);
     for (int i = 0; i < n; i++)
