@@ -190,13 +190,21 @@ class Sim:
         return [s16(v) for v in self.ir("door_x_min_pos", 5)]
 
     def wait_until(self, cond: Callable[[], bool], timeout: float, what: str) -> float:
+        """Poll cond until it holds or timeout (× time_scale) passes. A poll the node did not
+        answer in reply_timeout counts as "not yet" (an emulated MCU on a loaded host can
+        miss one), so only a node silent for the whole wait fails it, naming the last error."""
         t0 = time.monotonic()
         timeout *= self.time_scale
+        missed: ModbusIOException | None = None
         while time.monotonic() - t0 < timeout:
-            if cond():
-                return time.monotonic() - t0
+            try:
+                if cond():
+                    return time.monotonic() - t0
+            except ModbusIOException as e:
+                missed = e
             time.sleep(0.02)
-        raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+        why = f" (last poll: {missed})" if missed else ""
+        raise AssertionError(f"timed out after {timeout} s waiting for {what}{why}")
 
     def wait_still(self, timeout: float = 5.0) -> float:
         return self.wait_until(lambda: not self.status() & STATUS["moving"], timeout,
