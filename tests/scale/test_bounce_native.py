@@ -56,6 +56,17 @@ def _table_lamp(tmp_path) -> Lamp:
                 intensity_cd=t.peak_cd, concentration=0.0, photometry=t)
 
 
+def _floor(mesh, pack, n: int, seed: int):
+    """n receivers facing up on the floor of the room (random, of seed), the ray offset and
+    the casters: (pts, nrm, eps, caster, occ)."""
+    rng = np.random.default_rng(seed)
+    pts = np.column_stack([rng.uniform(-2.5, 2.5, n), rng.uniform(-2.2, 0.2, n),
+                           np.full(n, 0.01)])
+    nrm = np.tile([0.0, 0.0, 1.0], (n, 1))
+    eps = ray_offset(scene_size(mesh.vertices, pts, pack.pos))
+    return pts, nrm, eps, make_caster(mesh, "embree"), prepare(mesh, "embree")
+
+
 @pytest.mark.parametrize("bounces,lamps", [(3, "gel"), (None, "gel"), (3, "two"),
                                            (None, "two"), (None, "table")],
                          ids=["k=3", "auto", "k=3-opaque", "auto-opaque", "auto-table"])
@@ -66,12 +77,7 @@ def test_compiled_gather_matches_the_numpy_reference(bounces, lamps, monkeypatch
                           intensity_cd=3000.0),),
              "two": _TWO}.get(lamps) or (*_TWO, _table_lamp(tmp_path))
     pack = pack_lamps(lamps)
-    rng = np.random.default_rng(1)
-    pts = np.column_stack([rng.uniform(-2.5, 2.5, 40), rng.uniform(-2.2, 0.2, 40),
-                           np.full(40, 0.01)])
-    nrm = np.tile([0.0, 0.0, 1.0], (40, 1))
-    eps = ray_offset(scene_size(mesh.vertices, pts, pack.pos))
-    caster, occ = make_caster(mesh, "embree"), prepare(mesh, "embree")
+    pts, nrm, eps, caster, occ = _floor(mesh, pack, 40, 1)
     args = (pts, nrm, pack, mesh, caster, occ, eps, 64, bounces, 0.01, 4)
     assert bounce_native.nee_fused(pack, occ) is not gel  # the path under test
     assert (unit_contributions(pts, nrm, pack) > 0).any(axis=0).all()  # every lamp lights
@@ -105,13 +111,8 @@ def test_groups_on_their_own_threads_give_the_numbers_of_shared_bounces(bounces,
     are its own)."""
     mesh = _set(False)
     pack = pack_lamps(_TWO)
-    rng = np.random.default_rng(2)
     n = 60
-    pts = np.column_stack([rng.uniform(-2.5, 2.5, n), rng.uniform(-2.2, 0.2, n),
-                           np.full(n, 0.01)])
-    nrm = np.tile([0.0, 0.0, 1.0], (n, 1))
-    eps = ray_offset(scene_size(mesh.vertices, pts, pack.pos))
-    caster, occ = make_caster(mesh, "embree"), prepare(mesh, "embree")
+    pts, nrm, eps, caster, occ = _floor(mesh, pack, n, 2)
     counts = 40 + np.arange(n) % 9
     args = (pts, nrm, pack, mesh, caster, occ, eps, counts, bounces, 0.01, 7,
             np.full(n, 50.0), bounces is not None)
@@ -132,13 +133,8 @@ def test_rays_traced_from_c_give_the_numbers_of_embreex(bounces, monkeypatch):
     passes around embreex's ``run``: the same float32 rays, the same answers, the same bits."""
     mesh = _set(False)
     pack = pack_lamps(_TWO)
-    rng = np.random.default_rng(3)
     n = 50
-    pts = np.column_stack([rng.uniform(-2.5, 2.5, n), rng.uniform(-2.2, 0.2, n),
-                           np.full(n, 0.01)])
-    nrm = np.tile([0.0, 0.0, 1.0], (n, 1))
-    eps = ray_offset(scene_size(mesh.vertices, pts, pack.pos))
-    caster, occ = make_caster(mesh, "embree"), prepare(mesh, "embree")
+    pts, nrm, eps, caster, occ = _floor(mesh, pack, n, 3)
     assert bounce_native.direct_scene(caster) is not None  # Embree bound from C
     assert bounce_native.direct_scene(occ.opaque) is not None
     args = (pts, nrm, pack, mesh, caster, occ, eps, 48, bounces, 0.01, 9, np.full(n, 80.0),
@@ -190,13 +186,8 @@ def test_packets_of_16_rays_give_the_answers_of_single_rays():
     C = bounce_native.compiled()
     mesh = _set(False)
     pack = pack_lamps(_TWO)
-    rng = np.random.default_rng(5)
     n = 37  # groups whose last packets are partial
-    pts = np.column_stack([rng.uniform(-2.5, 2.5, n), rng.uniform(-2.2, 0.2, n),
-                           np.full(n, 0.01)])
-    nrm = np.tile([0.0, 0.0, 1.0], (n, 1))
-    eps = ray_offset(scene_size(mesh.vertices, pts, pack.pos))
-    caster, occ = make_caster(mesh, "embree"), prepare(mesh, "embree")
+    pts, nrm, eps, caster, occ = _floor(mesh, pack, n, 5)
     args = (pts, nrm, pack, mesh, caster, occ, eps, 29 + np.arange(n) % 5, None, 0.01, 2,
             np.full(n, 80.0))
     was = C.embree_packets(True)
