@@ -857,6 +857,31 @@ static Py_ssize_t nee_pairs(const twin_warn_lamp *lamps, Py_ssize_t nl, const do
     return k;
 }
 
+/* the lamps unpacked, nee_pairs run with the GIL released, the lamps freed: the pairs, or −1
+ * with an exception set (the nee and nee_trace wrappers) */
+static Py_ssize_t nee_run(const Py_buffer *prm, Py_ssize_t nl, const double *x, const double *ns,
+                          Py_ssize_t a, Py_ssize_t e, const double *lp, const double *output,
+                          double eps, const double *c, double far, double *out,
+                          const nee_sink *sink)
+{
+    twin_warn_lamp *lamps = unpack_lamps(prm, nl);
+    if (!lamps)
+        return -1;
+    double *row = PyMem_Malloc((size_t)(nl > 0 ? nl : 1) * sizeof *row);
+    if (!row) {
+        PyMem_Free(lamps);
+        PyErr_NoMemory();
+        return -1;
+    }
+    Py_ssize_t k;
+    Py_BEGIN_ALLOW_THREADS
+    k = nee_pairs(lamps, nl, x, ns, a, e, lp, output, eps, c, far, row, out, sink);
+    Py_END_ALLOW_THREADS
+    PyMem_Free(lamps);
+    PyMem_Free(row);
+    return k;
+}
+
 static PyObject *nee(PyObject *self, PyObject *args)
 {
     (void)self;
@@ -868,8 +893,6 @@ static PyObject *nee(PyObject *self, PyObject *args)
                           &b[10], &b[11], &b[12], &b[13]))
         return NULL;
     PyObject *ret = NULL;
-    twin_warn_lamp *lamps = NULL;
-    double *row = NULL;
     const Py_ssize_t m = N3(b[0]), k_max = (e - a) * nl;
     if (a < 0 || e > m || a > e || nl < 0) {
         PyErr_SetString(PyExc_IndexError, "nee: vertex range out of bounds");
@@ -888,26 +911,16 @@ static PyObject *nee(PyObject *self, PyObject *args)
         !twin_need(&b[12], k_max, sizeof(int32_t), "nee li") ||
         !twin_need(&b[13], k_max, sizeof(double), "nee ev"))
         goto done;
-    if (!(lamps = unpack_lamps(&b[2], nl)))
-        goto done;
-    if (!(row = PyMem_Malloc((size_t)(nl > 0 ? nl : 1) * sizeof *row))) {
-        PyErr_NoMemory();
-        goto done;
-    }
     {
-        Py_ssize_t k;
-        Py_BEGIN_ALLOW_THREADS
         const nee_sink sink = {NULL,      b[7].buf,  b[8].buf,  b[9].buf, b[10].buf,
                                b[13].buf, b[11].buf, b[12].buf, NULL,     NULL,
                                NULL,      NULL,      NULL,      NULL,     NULL, 0.0, 0.0};
-        k = nee_pairs(lamps, nl, b[0].buf, b[1].buf, a, e, b[3].buf, b[4].buf, eps, b[5].buf,
-                      far, row, b[6].buf, &sink);
-        Py_END_ALLOW_THREADS
-        ret = PyLong_FromSsize_t(k);
+        const Py_ssize_t k = nee_run(&b[2], nl, b[0].buf, b[1].buf, a, e, b[3].buf, b[4].buf,
+                                     eps, b[5].buf, far, b[6].buf, &sink);
+        if (k >= 0)
+            ret = PyLong_FromSsize_t(k);
     }
 done:
-    PyMem_Free(lamps);
-    PyMem_Free(row);
     for (int k = 0; k < 14; k++)
         PyBuffer_Release(&b[k]);
     return ret;
@@ -1244,8 +1257,6 @@ static PyObject *nee_trace(PyObject *self, PyObject *args)
                           &b[3], &b[4], &b[5], &a, &e, &eps, &b[6], &far, &b[7]))
         return NULL;
     PyObject *ret = NULL;
-    twin_warn_lamp *lamps = NULL;
-    double *row = NULL;
     const twin_rtc_scene scene = scene_of(cap);
     const Py_ssize_t m = N3(b[0]);
     if (!scene)
@@ -1261,29 +1272,19 @@ static PyObject *nee_trace(PyObject *self, PyObject *args)
         !twin_need(&b[6], 3, sizeof(double), "nee_trace center") ||
         !twin_need(&b[7], 3 * m, sizeof(double), "nee_trace out"))
         goto done;
-    if (!(lamps = unpack_lamps(&b[2], nl)))
-        goto done;
-    if (!(row = PyMem_Malloc((size_t)(nl > 0 ? nl : 1) * sizeof *row))) {
-        PyErr_NoMemory();
-        goto done;
-    }
     {
-        Py_ssize_t k;
-        Py_BEGIN_ALLOW_THREADS
         shadow_buf buf;
         buf.n = 0;
         const nee_sink sink = {scene,    NULL,     NULL,     NULL,     NULL,
                                NULL,     NULL,     NULL,     b[5].buf, b[7].buf,
                                packets ? &buf : NULL,
                                b[0].buf, b[1].buf, b[3].buf, b[6].buf, eps, far};
-        k = nee_pairs(lamps, nl, b[0].buf, b[1].buf, a, e, b[3].buf, b[4].buf, eps, b[6].buf,
-                      far, row, b[7].buf, &sink);
-        Py_END_ALLOW_THREADS
-        ret = PyLong_FromSsize_t(k);
+        const Py_ssize_t k = nee_run(&b[2], nl, b[0].buf, b[1].buf, a, e, b[3].buf, b[4].buf,
+                                     eps, b[6].buf, far, b[7].buf, &sink);
+        if (k >= 0)
+            ret = PyLong_FromSsize_t(k);
     }
 done:
-    PyMem_Free(lamps);
-    PyMem_Free(row);
     for (int k = 0; k < 8; k++)
         PyBuffer_Release(&b[k]);
     return ret;
