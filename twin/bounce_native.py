@@ -345,7 +345,6 @@ def gather(p: np.ndarray, nr: np.ndarray, pack: LampPack, mesh: Mesh, caster,
 
 def _gather(p, nr, pack, mesh, caster, occ, eps, counts, bounces, tolerance, seed, direct,
             lookahead, keys) -> BounceResult:
-    n_r = len(p)
     paths = _contiguous(start_paths(p, nr, counts, eps, seed, keys, _first_rays))
     walk = _Walk(paths, pack, mesh, caster, occ, eps, bounces, tolerance, direct, lookahead)
     groups = receiver_groups(paths.counts, executor.lanes())
@@ -353,7 +352,7 @@ def _gather(p, nr, pack, mesh, caster, occ, eps, counts, bounces, tolerance, see
         parts = list(executor.map_ordered(walk.run, groups))  # each group on one thread
     else:  # too few receivers to share out: each bounce's blocks on every thread
         parts = [walk.run(g) for g in groups]
-    return _merged(parts, n_r)
+    return _merged(parts)
 
 
 #: a work item of the gather holds whole receivers and about this many paths: its paths'
@@ -412,8 +411,8 @@ class _Walk:
                       paths.acc if acc is None else acc, paths.rcv, self.sums)
         return self.sums[ra:rb]
 
-    def run(self, group: tuple[int, int]) -> tuple[int, int, BounceResult]:
-        """Receivers ra … rb − 1 followed to the end: (ra, rb, their result)."""
+    def run(self, group: tuple[int, int]) -> BounceResult:
+        """Receivers ra … rb − 1 followed to the end: their result."""
         ra, rb = group
         paths, faces, eps = self.paths, self.faces, self.eps
         alive = paths.alive[self.start[ra]:self.start[rb]]
@@ -439,7 +438,7 @@ class _Walk:
                 break
         if self.lookahead and not self.auto and done == self.kmax > 0:
             tail = self.look(v, ra, rb, store)
-        return ra, rb, self.result(ra, rb, done, tail, bool(rr.any()))
+        return self.result(ra, rb, done, tail, bool(rr.any()))
 
     def look(self, v: list[_Vertices], ra: int, rb: int, store: dict) -> np.ndarray:
         """The lookahead's bound for receivers ra … rb − 1: one more bounce from the
@@ -463,17 +462,14 @@ class _Walk:
         return result_of(sub, rb - ra, done, tail, roulette)
 
 
-def _merged(parts: list[tuple[int, int, BounceResult]], n_r: int) -> BounceResult:
-    """One result of the groups' (ra, rb, result)."""
-    rs = [r for _, _, r in parts]
-    cat = {k: np.concatenate([getattr(r, k) for r in rs]) if rs else np.zeros((0, 3))
-           for k in ("rgb", "rgb_err", "rgb_tail")}
-    one = {k: np.concatenate([getattr(r, k) for r in rs]) if rs else np.zeros(0)
-           for k in ("lux", "lux_err", "counts")}
-    return BounceResult(cat["rgb"], cat["rgb_err"], one["lux"], one["lux_err"],
-                        max((r.bounces for r in rs), default=0),
-                        max((r.samples for r in rs), default=0), cat["rgb_tail"],
-                        any(r.roulette for r in rs), one["counts"])
+def _merged(rs: list[BounceResult]) -> BounceResult:
+    """One result of the groups' results, in receiver order."""
+    def cat(k: str) -> np.ndarray:
+        return np.concatenate([getattr(r, k) for r in rs])
+
+    return BounceResult(cat("rgb"), cat("rgb_err"), cat("lux"), cat("lux_err"),
+                        max(r.bounces for r in rs), max(r.samples for r in rs), cat("rgb_tail"),
+                        any(r.roulette for r in rs), cat("counts"))
 
 
 def _first_rays(p, nr, rcv, sidx, sob, shift, eps) -> tuple[np.ndarray, np.ndarray]:
