@@ -74,21 +74,39 @@ def adu(pdu: bytes, unit: int = 1) -> bytes:
     return bytes([unit]) + pdu + crc16(bytes([unit]) + pdu)
 
 
-def heavy_requests() -> list[bytes]:
-    """The requests with the deepest paths: longest read, longest write, echo, save, errors."""
-    hr = [0] * 26
-    hr[7], hr[8] = 4000, 20000
+def heavy_requests() -> list[tuple[bytes, int]]:
+    """The requests with the deepest paths (longest read, longest write, echo, save, errors),
+    each with the length of the reply it must get [bytes] (0: none)."""
     return [
-        adu(bytes([0x03, 0, 0, 0, 26])),
-        adu(bytes([0x04, 0, 0, 0, 20])),
-        adu(bytes([0x03, 0, 0, 0, 125])),  # exception 02: past the end
-        adu(bytes([0x10, 0, 16, 0, 10, 20]) + struct.pack(">10h", *[-9000, 9000] * 5)),
-        adu(bytes([0x10, 0, 0, 0, 123, 246]) + bytes(246)),  # exception 02
-        adu(bytes([0x08, 0, 0]) + bytes(range(250))),  # longest echo
-        adu(bytes([0x06, 0, 12, 0, 4])),  # control bit2: save settings
-        adu(bytes([0x2B, 0x0E, 1, 0])),  # unknown function: exception 01 after the silence
-        b"\xff\x00noise\x01\x03",
+        (adu(bytes([0x03, 0, 0, 0, 26])), 5 + 2 * 26),
+        (adu(bytes([0x04, 0, 0, 0, 20])), 5 + 2 * 20),
+        (adu(bytes([0x03, 0, 0, 0, 125])), 5),  # exception 02: past the end
+        (adu(bytes([0x10, 0, 16, 0, 10, 20]) + struct.pack(">10h", *[-9000, 9000] * 5)), 8),
+        (adu(bytes([0x10, 0, 0, 0, 123, 246]) + bytes(246)), 5),  # exception 02
+        (adu(bytes([0x08, 0, 0]) + bytes(range(250))), 256),  # longest echo
+        (adu(bytes([0x06, 0, 12, 0, 4])), 8),  # control bit2: save settings
+        (adu(bytes([0x2B, 0x0E, 1, 0])), 5),  # unknown function: exception 01 after the silence
+        (b"\xff\x00noise\x01\x03", 0),
     ]
+
+
+REPLY_WAIT = 10.0  # [s] of host time for one reply: QEMU's virtual time lags a busy host's
+
+
+def exchange(line, req: bytes, n_reply: int) -> None:
+    """Write one request and read its whole reply, so that the next request reaches the node
+    only after this one is done (a request written while the node still takes the last one
+    runs into it: the report once counted 6 requests of 8 that way)."""
+    line.reset_input_buffer()
+    line.write(req)
+    got, deadline = b"", time.monotonic() + REPLY_WAIT
+    while len(got) < n_reply and time.monotonic() < deadline:
+        got += line.read(n_reply - len(got))
+    if n_reply and (len(got) < n_reply or got[1] & 0x7F != req[1]):
+        raise SystemExit(f"mcu_report: request {req[:2].hex()}... got the reply {got.hex()!r}, "
+                         f"not {n_reply} bytes answering function {req[1]:#04x}")
+    if n_reply == 0:
+        time.sleep(0.2)  # noise: no reply; the node discards it after the silence
 
 
 def measure_stack(elf: Path) -> int:
@@ -103,10 +121,8 @@ def measure_stack(elf: Path) -> int:
         try:
             path = sim.stdout.readline().split()[1]
             with serial.Serial(path, 115200, timeout=1.0) as line:
-                for req in heavy_requests():
-                    line.reset_input_buffer()
-                    line.write(req)
-                    time.sleep(0.1)
+                for req, n_reply in heavy_requests():
+                    exchange(line, req, n_reply)
             sim.stdin.write("status\n")
             sim.stdin.flush()
             status = sim.stdout.readline()
@@ -114,7 +130,7 @@ def measure_stack(elf: Path) -> int:
             sim.terminate()
             sim.wait(10)
     m = re.search(r"requests=(\d+).* stack_used=(\d+)", status)
-    if not m or int(m.group(1)) < 7:
+    if not m or int(m.group(1)) != len(heavy_requests()) - 1:  # all but the noise
         raise SystemExit(f"mcu_report: the node did not take the requests: {status!r}")
     return int(m.group(2))
 
