@@ -65,12 +65,14 @@ def test_state_names_the_bus_a_lamp_really_uses(served):
 def test_fader_reaches_the_device_and_the_prediction(served):
     set_lamp(served, "bulb", level=0.37)
     set_lamp(served, "side", level=0.5)
-    want = round(0.37 * FULL) / FULL
+    want, want_side = round(0.37 * FULL) / FULL, round(0.5 * FULL) / FULL
+    # Each device reports on its own poll: wait for both (the side's report once lagged the
+    # bulb's, and the test read the side's level from the fader before).
     s = served.wait(lambda s: reported_level(s, "bulb") == pytest.approx(want, abs=1e-12)
-                    and synced(s), "the bulb's device at 0.37")
-    assert s["lamps"]["bulb"]["level"] == 0.37
+                    and reported_level(s, "side") == pytest.approx(want_side, abs=1e-12)
+                    and synced(s), "the bulb's device at 0.37 and the side's at 0.5")
+    assert s["lamps"]["bulb"]["level"] == 0.37 and s["lamps"]["side"]["level"] == 0.5
     assert s["targets"]["floor"]["lux"] == pytest.approx(bulbs_lux(0.37, 0.5), rel=1e-9)
-    assert reported_level(s, "side") == pytest.approx(round(0.5 * FULL) / FULL, abs=1e-12)
     set_lamp(served, "bulb", cone_deg=40.0, doors_deg={"x_min": -30.0})
     s = served.wait(lambda s: s["lamps"]["bulb"]["reported"]["cone_deg"] == 40.0
                     and s["lamps"]["bulb"]["reported"]["doors_deg"]["x_min"] == -30.0,
