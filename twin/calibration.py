@@ -255,7 +255,7 @@ def _fit(scene: Scene, readings: Readings, geometry: Any, outlier_sigma: float,
     free, why = candidates(d)
     values = _linear_start(d, free, scene.ambient_lux)
     mask = np.ones(d.n, bool)
-    nfev, cov, status, message = 0, np.zeros((0, 0)), 0, ""
+    nfev, cov, status, message, held = 0, np.zeros((0, 0)), 0, "", 0
     for _ in range(max_rounds):
         model = Model(d, free, values)
         x0 = np.array([_clip(k[1], values.get(k, _nominal(scene, k))) for k in free])
@@ -266,7 +266,8 @@ def _fit(scene: Scene, readings: Readings, geometry: Any, outlier_sigma: float,
             continue
         x, n_ev, ok, msg = _solve(model, x0, mask, outlier_sigma)
         nfev += n_ev
-        mask = np.abs(model.residuals(x)) <= outlier_sigma if ok else mask
+        if ok:
+            mask, held = _inliers(model.residuals(x), mask, outlier_sigma, len(free))
         x, n_ev, ok, msg = _reweighted(model, x, mask) if ok else (x, 0, ok, msg)
         nfev += n_ev
         values.update(zip(free, x, strict=True))
@@ -286,7 +287,26 @@ def _fit(scene: Scene, readings: Readings, geometry: Any, outlier_sigma: float,
     final = Model(d, free, values)
     if status == 0 and free:
         cov = _covariance(final, np.array([values[k] for k in free]), mask)
-    return _result(d, final, why, mask, cov, status, message, nfev, t0)
+    return _result(d, final, why, mask, cov, status, message, nfev, t0, held)
+
+
+def _inliers(r: np.ndarray, mask: np.ndarray, sigma: float, n_free: int
+             ) -> tuple[np.ndarray, int]:
+    """The readings kept after the robust stage's normalised residuals ``r`` [1], and how
+    many readings beyond ``sigma`` had to be kept all the same.
+
+    A reading can be shown wrong only by others that the model, fitted without it, still
+    has to satisfy: after leaving the outliers out at least one reading more than there are
+    parameters must remain (ν ≥ 1). Otherwise the readings cannot tell which of them is
+    wrong — two readings at one state that disagree, with one reading to spare, would have
+    the robust loss keep either and call the other the outlier, and the fit then put its
+    parameters through the one kept with error bars from the meter alone (a dimmer exponent
+    of 2.4 ± 0.06, truth 1). So none is left out: the plain fit over all of them scales the
+    covariance by χ²/ν, and the message says the readings disagree."""
+    out = mask & (np.abs(r) > sigma)
+    if not out.any() or int((mask & ~out).sum()) >= n_free + 1:
+        return mask & ~out, 0
+    return mask, int(out.sum())
 
 
 def _nominal(scene: Scene, key: tuple[int | None, str]) -> float:
@@ -388,6 +408,20 @@ def _systematic(d: Design, J: np.ndarray, inv: np.ndarray, mask: np.ndarray) -> 
     return out
 
 
+def _redundancy_note(held: int, n_in: int, n_free: int) -> str:
+    """What the message adds when the readings could not check one another."""
+    if held:
+        some = f"{held} reading disagrees" if held == 1 else f"{held} readings disagree"
+        return (f"; {some} with the fit by more than "
+                f"{OUTLIER_SIGMA:g}σ, but {n_in} readings for {n_free} parameters cannot show "
+                "which is wrong: none was left out, and the error bars are widened by "
+                "chi2/dof (take more readings)")
+    if n_in == n_free and n_free:
+        return (f"; {n_in} readings for {n_free} parameters: no reading checks another, "
+                "so a wrong one would go unseen (take more readings)")
+    return ""
+
+
 def _dead_lamp_params(d: Design, free: list, values: dict, cov: np.ndarray
                       ) -> dict[tuple, str]:
     """A lamp whose gain is below :data:`DEAD_GAIN` and indistinguishable from 0 (within
@@ -434,7 +468,8 @@ def _loose(d: Design, free: list, values: dict, cov: np.ndarray) -> dict[tuple, 
 
 
 def _result(d: Design, model: Model | None, why: dict, mask: np.ndarray, cov: np.ndarray,
-            status: int, message: str, nfev: int, t0: float) -> CalibrationFit:
+            status: int, message: str, nfev: int, t0: float, held: int = 0
+            ) -> CalibrationFit:
     free = model.free if model is not None else []
     std = np.sqrt(np.maximum(np.diag(cov), 0.0)) if len(free) and cov.size else \
         np.full(len(free), np.nan)
@@ -466,7 +501,8 @@ def _result(d: Design, model: Model | None, why: dict, mask: np.ndarray, cov: np
     if status == 0:
         message = (f"fitted {len(free)} of {len(keys)} parameters to {n_in} readings"
                    + (f" ({len(outliers)} outliers left out)" if outliers else "")
-                   + (f"; chi2/dof = {chi2 / dof:.2f}" if dof > 0 else ""))
+                   + (f"; chi2/dof = {chi2 / dof:.2f}" if dof > 0 else "")
+                   + _redundancy_note(held, n_in, len(free)))
     return CalibrationFit(success=status == 0, status=status, message=message,
                           parameters=tuple(params), residuals=residuals, outliers=outliers,
                           chi2=chi2, dof=dof, nfev=nfev, time=time.perf_counter() - t0,

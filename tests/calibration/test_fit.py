@@ -158,3 +158,57 @@ def test_a_meters_systematic_error_is_in_the_std_when_declared(declared, draws):
         assert 0.9 <= inside / total <= 0.99, inside / total
     else:
         assert inside / total < 0.6, inside / total
+
+
+# -- readings too few to tell which one is wrong ------------------------------------------------
+# One bare lamp 3 m above the place: E = A + g · 900 cd / 9 m² · o(level) = A + 100 g level
+# (linear dimmer; truth g = 0.8, A = 10 lx, exponent 1).
+ONE = {"scene": {"ambient_lux": 10.0},
+       "lamps": [{"name": "a", "position": [0.0, 0.0, 3.0], "aim": [0.0, 0.0, -1.0],
+                  "intensity_cd": 900.0, "concentration": 0.0}],
+       "targets": [{"name": "t1", "position": [0.0, 0.0, 0.0]}]}
+
+
+def _one_lamp_fit(levels_and_factors):
+    """Readings at t1 (2 % meter) at each (level, factor): the true lux times the factor."""
+    cfg = parse_config(ONE, "one")
+    states = tuple({"a": LampSetting(level=lv)} for lv, _ in levels_and_factors)
+    ms = tuple(Measurement(reading=i, place="t1", position=(0.0, 0.0, 0.0),
+                           normal=(0.0, 0.0, 1.0), lux=(10.0 + 80.0 * lv) * f,
+                           uncertainty=0.02)
+               for i, (lv, f) in enumerate(levels_and_factors))
+    return fit(cfg.scene, Readings(states, ms))
+
+
+def test_two_readings_that_disagree_with_one_to_spare_do_not_pick_a_curve():
+    """Levels 1, 0, ½ and ½ again, the last read at half its light (a hand in the way): 4
+    readings for gain, exponent and ambient. Leaving either ½ reading out fits the other
+    exactly, so the readings cannot say which is wrong; the fit once left the good one out
+    and reported the exponent 2.415 ± 0.06 (truth 1). Now no curve is claimed from them,
+    and with the exponent given up the ½ reading at half light is the outlier."""
+    res = _one_lamp_fit([(1.0, 1.0), (0.0, 1.0), (0.5, 1.0), (0.5, 0.5)])
+    assert res.success, res.message
+    p = _params(res)
+    ex = p[("a", "dimmer_exponent")]
+    assert not ex.fitted or abs(ex.value - 1.0) <= 2 * ex.std, (ex.value, ex.std)
+    g, amb = p[("a", "gain")], p[(None, "ambient_lux")]
+    assert abs(g.value - 0.8) <= 2 * g.std and abs(amb.value - 10.0) <= 2 * amb.std
+    assert [r.reading for r in res.residuals if r.outlier] in ([], [3])
+
+
+def test_a_disagreement_with_no_reading_to_spare_widens_the_error_bars():
+    """Full level twice (the second read at 60 %) and dark once: gain and ambient from 3
+    readings. Left out, either full-level reading leaves 2 readings for 2 parameters, which
+    nothing checks; so none is left out, the message says so, and the gain's error bar,
+    widened by chi2/dof, covers the truth 0.8 (the fit once left the good one out: 0.44 ± 0.01)."""
+    res = _one_lamp_fit([(1.0, 1.0), (1.0, 0.6), (0.0, 1.0)])
+    assert res.success and not res.outliers
+    assert "1 reading disagrees" in res.message and "cannot show which" in res.message
+    g = _params(res)[("a", "gain")]
+    assert abs(g.value - 0.8) <= 2 * g.std and g.std > 0.1  # 0.62 ± 0.19
+
+
+def test_as_many_readings_as_parameters_says_nothing_checks_them():
+    res = _one_lamp_fit([(1.0, 1.0), (0.0, 0.5)])  # the dark reading is wrong, unseen
+    assert res.success and res.dof == 0
+    assert "2 readings for 2 parameters: no reading checks another" in res.message
