@@ -43,7 +43,8 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
             sub.add_parser(name)  # not needed by this run: not imported
             continue
         mod = importlib.import_module(modname)
-        p = sub.add_parser(name, help=(mod.__doc__ or "").strip().splitlines()[0],
+        summary = " ".join((mod.__doc__ or "").strip().split("\n\n")[0].split())
+        p = sub.add_parser(name, help=summary,
                            description=mod.__doc__)
         mod.add_arguments(p)
         p.add_argument("--threads", type=int, metavar="N", help="worker threads of the twin "

@@ -91,3 +91,17 @@ def test_report_title_is_relative_to_the_current_directory(tmp_path, capsys, mon
     assert title == h1 == "Lighting plan — studio.toml"
     assert str(tmp_path) not in (other / "r.html").read_text(encoding="utf-8")
     capsys.readouterr()
+
+
+def test_rig_help_gives_each_command_a_whole_sentence():
+    """`rig --help` summarises every command in its docstring's first paragraph, whole:
+    `serve`'s was cut at its first line break ("... and shows what every change")."""
+    from rig.cli import COMMANDS, build_parser
+
+    sub = next(a for a in build_parser([])._actions if a.dest == "command")
+    helps = {c.dest: c.help for c in sub._choices_actions}
+    assert set(helps) == set(COMMANDS)
+    for name, text in helps.items():
+        assert text.endswith("."), (name, text)
+    assert helps["serve"].endswith("shows what every change does to the light "
+                                   "(docs/console.md).")
