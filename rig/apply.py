@@ -67,6 +67,7 @@ from rig.outcome import (
 from rig.patch import MOTORS, LampPatch, RigPatch
 from rig.regmap import load_regmap
 from twin.scene import Lamp, LampSetting, Scene
+from twin.wording import count
 
 T = TypeVar("T")
 RETRYABLE_CODES = (4, 5, 6)  # device failure, acknowledge (busy working), busy
@@ -551,7 +552,7 @@ class _Sequence:
                 f"{what}: {', '.join(names)}" for what, names in (
                     ("rolled forward", rolled), ("already on the cue", self.already)) if names)
         else:
-            self.result.message = f"applied to {len(self.outcomes)} lamps"
+            self.result.message = f"applied to {count(len(self.outcomes), 'lamp')}"
 
     # -- the journal (rig.journal) ------------------------------------------------------
     def _journaled(self) -> dict[str, dict[str, Any]]:

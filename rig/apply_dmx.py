@@ -20,6 +20,7 @@ from rig.devices import BusUrl
 from rig.dmx_fixture import blackout
 from rig.journal import state_dir
 from rig.patch import LampPatch
+from twin.wording import count
 
 
 def memory_path(url: str) -> Path | None:
@@ -93,7 +94,7 @@ def dmx_note(label: str, url: BusUrl, packets: int, waited: str = "") -> str:
                 "receivers got, and where their motors are")
     else:
         text = (f"{label}: DMX has no read-back; 'device-reported' is what was sent "
-                f"({packets} packets), not what the fixtures did")
+                f"({count(packets, 'packet')}), not what the fixtures did")
     return text + (f"; {waited}" if waited else "")
 
 

@@ -26,6 +26,7 @@ from rig.sensors import SensorBuses, need_sensors, sensor_place
 from twin.calibration import AMBIENT
 from twin.scene import LampSetting, Target
 from twin.tracking import GainState, evidence_std, initial_state, update
+from twin.wording import count
 
 #: largest level change per lamp and iteration after the first [1]
 MAX_STEP = 0.25
@@ -217,7 +218,7 @@ def closed_loop(cfg: Any, backends: tuple[str, ...], iterations: int = 5,
                 relax = {t for t in wished_targets(planned) if f"'{t[0]}' cannot" in
                          " ".join(infeasible)}
                 settings, _ = _plan(cfg, twin, {t for t, _ in relax})
-    return _done(False, f"stopped after {iterations} iterations", its, its[-1].rows,
+    return _done(False, f"stopped after {count(iterations, 'iteration')}", its, its[-1].rows,
                  infeasible, run)
 
 
@@ -345,7 +346,7 @@ def parameters(run: _Run) -> list[dict[str, Any]]:
     rank = int(np.linalg.matrix_rank(rows)) if rows.size else 0
     cal = run.cfg.calibrated_by
     fitted = {(p.lamp, p.name): p.std for p in cal.parameters if p.fitted} if cal else {}
-    seen = f"{len(run.sensors)} sensors at {len(run.evidence)} settings"
+    seen = f"{count(len(run.sensors), 'sensor')} at {count(len(run.evidence), 'setting')}"
     out = []
     for j, lamp in enumerate([*st.lamps, None]):
         name = "gain" if lamp is not None else AMBIENT
@@ -378,7 +379,8 @@ def _why_not_determined(seen: str, rank: int, n: int, loose: bool) -> str:
                 f"±{KNOWN_GAIN:g} from the sensors alone, the ambient within "
                 f"±max({KNOWN_AMBIENT_LX:g} lx, 10 %)): the settings differ too little to "
                 "tell the lamps' shares apart")
-    return (f"{seen} fix {rank} combinations of the {n} unknowns (the light at each sensor, "
+    return (f"{seen} fix {count(rank, 'combination')} of the {count(n, 'unknown')} (the light "
+            "at each sensor, "
             "not each lamp's share of it)")
 
 

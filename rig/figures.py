@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from rig.errors import ConfigError
+from twin.wording import count
 
 #: colour map of the illuminance maps (false colour, as planning programs show lux)
 CMAP = "turbo"
@@ -108,7 +109,7 @@ def map_figure(res, levels=None, title: str = "", dpi: int = 100, targets=()):
     head = title or f"{g.name}: illuminance E [lx], fidelity {res.fidelity}"
     txt = (f"E$_{{min}}$ {st['e_min']:.4g} lx   E$_{{avg}}$ {st['e_avg']:.4g} lx   "
            f"E$_{{max}}$ {st['e_max']:.4g} lx   U$_0$ = E$_{{min}}$/E$_{{avg}}$ = "
-           f"{st['u0']:.2f}\n{st['n']} points, {g.shape[1]} × {g.shape[0]} grid, "
+           f"{st['u0']:.2f}\n{count(st['n'], 'point')}, {g.shape[1]} × {g.shape[0]} grid, "
            f"spacing {su:.3g} × {sv:.3g} m, normal ({', '.join(f'{x:.2g}' for x in g.normal)})")
     ax.set_title(f"{head}\n{txt}", fontsize=8.5, loc="left")
     return fig

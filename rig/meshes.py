@@ -27,6 +27,7 @@ from rig.section import Section
 from rig.userfile import regular_file_problem
 from twin import geometry as geo
 from twin.fidelity import LEVELS, SetGeometry
+from twin.wording import count
 
 #: mesh formats that are always text, decoded here rather than by trimesh
 TEXT_FORMATS = ("obj", "off")
@@ -180,11 +181,11 @@ def load_mesh_file(s: Section, base: Path, material: geo.SurfaceMaterial,
     v, f, rep = geo.clean_arrays(v, f)
     if len(f) == 0:
         raise s.error("file", f"mesh file '{shown}' has no usable triangle: "
-                      f"{_dropped(rep)} of {rep.dropped} faces")
+                      f"{_dropped(rep)} of {count(rep.dropped, 'face')}")
     if rep.dropped:
         warnings.warn(ConfigWarning(
             f"{s.file}: {s.where}: key 'file': mesh file '{shown}': dropped {_dropped(rep)} "
-            f"(kept {len(f)} faces)"), stacklevel=2)
+            f"(kept {count(len(f), 'face')})"), stacklevel=2)
     used = np.unique(f)
     remap = np.full(len(v), -1, np.int64)
     remap[used] = np.arange(len(used))
@@ -211,10 +212,10 @@ def mesh_text(s: Section, path: Path, shown: str) -> str:
 
 
 def _dropped(rep: geo.CleanReport) -> str:
-    parts = [f"{n} {label}" for n, label in ((rep.nonfinite, "faces with NaN/inf vertices"),
-                                              (rep.degenerate, "degenerate faces"),
-                                              (rep.bad_index, "faces with bad vertex indices"))
-             if n]
+    parts = [count(n, noun) + rest for n, noun, rest in (
+        (rep.nonfinite, "face", " with NaN/inf vertices"),
+        (rep.degenerate, "degenerate face", ""),
+        (rep.bad_index, "face", " with bad vertex indices")) if n]
     return ", ".join(parts) or "nothing"
 
 

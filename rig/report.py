@@ -11,6 +11,7 @@ from rig.settings import settings_to_json
 from twin.direct import luminance
 from twin.prediction import Prediction
 from twin.scene import Lamp, Scene
+from twin.wording import count
 
 if TYPE_CHECKING:
     from twin.plan import PlanResult, WishOutcome
@@ -171,7 +172,8 @@ def plan_table(res: PlanResult, scene: Scene) -> str:
     out.append(("plan: " if res.success else "plan FAILED: ") + res.message)
     if res.binding:
         out.append("binding: " + "; ".join(res.binding))
-    out.append(f"{res.nit} iterations, {res.nfev} light evaluations, {res.time:.2f} s; "
+    out.append(f"{count(res.nit, 'iteration')}, {count(res.nfev, 'light evaluation')}, "
+               f"{res.time:.2f} s; "
                f"ambient {lux_text(scene.ambient_lux)} lx included; fidelity: "
                f"{res.fidelity}")
     return "\n\n".join(out)

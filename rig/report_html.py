@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING, Any
 from rig.config import Config
 from rig.progress import Progress
 from rig.report import lamp_setting_cells, wish_errors, wish_name
+from twin.wording import count
 
 if TYPE_CHECKING:
     from twin.plan import PlanResult
@@ -96,7 +97,8 @@ def _verdict(res: PlanResult) -> list[str]:
     """When and how the plan was made, whether it meets the brief, what it misses."""
     parts = [f'<p class="small">made by rig plan on '
              f'{_dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M UTC")}; '
-             f"{res.nit} iterations, {res.nfev} light evaluations, {res.time:.2f} s</p>"]
+             f"{count(res.nit, 'iteration')}, {count(res.nfev, 'light evaluation')}, "
+             f"{res.time:.2f} s</p>"]
     verdict = "ok" if res.success else "no"
     parts.append(f'<p class="{verdict}">{"Plan" if res.success else "Plan FAILED"}: '
                  f"{_e(res.message)}</p>")
@@ -160,7 +162,7 @@ def _maps(cfg: Config, res: PlanResult, progress: bool) -> list[str]:
                      f"{_e(name)}: E<sub>min</sub> {_num(st['e_min'], ' lx')}, "
                      f"E<sub>avg</sub> {_num(st['e_avg'], ' lx')}, E<sub>max</sub> "
                      f"{_num(st['e_max'], ' lx')}, U<sub>0</sub> = {st['u0']:.2f} "
-                     f"({st['n']} points)</figcaption></figure>")
+                     f"({count(st['n'], 'point')})</figcaption></figure>")
     return parts
 
 

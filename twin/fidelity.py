@@ -95,6 +95,7 @@ from twin.shadows import (
     scene_size,
 )
 from twin.streams import POINT, uniform
+from twin.wording import count
 
 LEVELS = ("direct", "shadows", "soft", "bounce")
 #: a unanimous disc probe skips sampling only for discs smaller than this at the target [1]
@@ -282,7 +283,7 @@ def _shadow_pairs(st: _Setup, occ: Occluders, lit: np.ndarray, why: list[str]):
     ti, li = np.nonzero(lit)
     n_pairs = len(ti)
     if st.tolerance is None:
-        why.append(f"shadows: one ray per lit lamp–target pair ({n_pairs} pairs)")
+        why.append(f"shadows: one ray per lit lamp–target pair ({count(n_pairs, 'pair')})")
         return ti, li
     r = np.sqrt(st.pack.r2)[li] if st.rank >= 2 else np.zeros(len(li))
     may = cone_may_block(st.pts[ti], st.nrm[ti], st.pack.pos[li], r, st.eps, occ.part_bounds,
@@ -359,8 +360,8 @@ def _soft(occ, pts, nrm, pack, ti, li, radius, e, samples, eps, method, seed, to
         rounds += 1
         n_max = n  # the most samples any pair took
         if tol is None:
-            text.append(f"soft: {len(idx)} disc-lamp pairs sampled with {n} samples each "
-                        f"({method})")
+            text.append(f"soft: {count(len(idx), 'disc-lamp pair')} sampled with "
+                        f"{count(n, 'sample')} each ({method})")
             break
         # each sampled pair gets an equal share of SIGMA_SHARE·ε of its target's lux, the
         # lux estimated with the disc visibilities sampled so far
@@ -415,11 +416,12 @@ def _bounce_text(res, bounces: int | None, direct: np.ndarray, q_text: str) -> s
         return (f"bounce: {res.samples} paths per target, unbiased: each followed for at "
                 f"least {MIN_BOUNCES} bounces and until what is left is below "
                 f"{_pct(ROULETTE_SHARE)} of the light, then ended by Russian roulette (the "
-                f"longest: {res.bounces} bounces; {q_text}){cap}")
+                f"longest: {count(res.bounces, 'bounce')}; {q_text}){cap}")
     if bounces == 0:
         return ("bounce: 0 bounces (as asked): no indirect light is gathered, and lux_err does "
                 "not bound it (ask for 1 or more, or auto)")
-    return (f"bounce: {res.bounces} bounces (as asked), {res.samples} paths per target; the "
+    return (f"bounce: {count(res.bounces, 'bounce')} (as asked), {count(res.samples, 'path')} per "
+            "target; the "
             f"light of later bounces is not gathered: up to {left} of a target's light "
             f"({q_text}), in lux_err_truncation")
 
@@ -440,9 +442,10 @@ def _bounce_pilot(st: _Setup, occ, every, direct: np.ndarray, q: np.ndarray, q_t
         return need, (f"bounce: skipped — a {PILOT_SAMPLES}-path pilot bounds indirect light "
                       f"by {ratio} of direct ({q_text}), below the tolerance")
     dark = int(np.sum(~lit & (upper > 0)))
-    only = f"; {dark} targets get light only by bounce" if dark else ""
-    some = (f"; {int((~need).sum())} of {len(need)} targets skip it (below the tolerance)"
-            if not need.all() else "")
+    only = (f"; {count(dark, 'target')} {'gets' if dark == 1 else 'get'} light only by bounce"
+            if dark else "")
+    some = (f"; {int((~need).sum())} of {count(len(need), 'target')} skip it (below the "
+            "tolerance)" if not need.all() else "")
     return need, (f"bounce: needed — a {PILOT_SAMPLES}-path pilot bounds indirect light by up "
                   f"to {ratio} of direct ({q_text}){only}{some}")
 
@@ -473,7 +476,7 @@ def _bounce_to_tolerance(st: _Setup, occ, every, direct: np.ndarray,
                    f"{_pct(float(np.max(res.lux_tail / light)))} of a target's light "
                    f"(lux_err_truncation)")
     return res, [f"{text}; {res.samples} paths per target at most, unbiased (Russian "
-                 f"roulette, the longest path {res.bounces} bounces){capped}"]
+                 f"roulette, the longest path {count(res.bounces, 'bounce')}){capped}"]
 
 
 def _expand(res: BounceResult, sel: np.ndarray, n: int) -> BounceResult:

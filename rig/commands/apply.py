@@ -33,6 +33,7 @@ from rig.patch import RigPatch, rig_patch
 from rig.report import table
 from rig.settings import load_settings
 from twin.scene import LampSetting, Scene
+from twin.wording import count
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -101,7 +102,7 @@ def print_result(res: ApplyResult, as_json: bool) -> None:
         print(outcome_table(res))
         for n in res.notes:
             print(f"note: {n}")
-        print(f"{res.message}; {res.retries} retries; {res.elapsed_s:.2f} s")
+        print(f"{res.message}; {count(res.retries, 'retry', 'retries')}; {res.elapsed_s:.2f} s")
 
 
 def apply_and_report_interrupt(patch: RigPatch, scene: Scene,

@@ -18,6 +18,7 @@ from rig.errors import ConfigError, RigError
 from rig.readings import METER_CLASSES, load_readings
 from rig.report import table
 from rig.settings import settings_to_json
+from twin.wording import count
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -79,7 +80,8 @@ def sequence_json(cfg: Any, steps: tuple, meter: str) -> dict[str, Any]:
         readings.append(r)
     n = sum(len(s.places) for s in steps)
     return {"version": 1, "config": cfg.path, "meter": {"class": meter},
-            "instructions": (f"{len(steps)} rig states, {n} meter readings, about "
+            "instructions": (f"{count(len(steps), 'rig state')}, "
+                             f"{count(n, 'meter reading')}, about "
                              f"{hand_time_s(steps) / 60:.0f} min by hand. Set the rig as each "
                              "reading says (lamps not named stay as configured), hold the "
                              "meter at each place with its sensor facing along 'normal', and "
@@ -107,7 +109,8 @@ def _sequence(cfg: Any, args: argparse.Namespace) -> int:
             rows.append([str(k + 1) if j == 0 else "", st.title if j == 0 else "", where])
     print(table(["#", "rig state", "meter place"], rows, "lll"))
     n = sum(len(s.places) for s in steps)
-    print(f"{len(steps)} rig states, {n} readings: about {hand_time_s(steps) / 60:.0f} min "
+    print(f"{count(len(steps), 'rig state')}, {count(n, 'reading')}: about "
+          f"{hand_time_s(steps) / 60:.0f} min "
           "by hand" + (f"; wrote {args.out} (fill in the lux values)" if args.out else ""))
     return 0
 

@@ -16,6 +16,7 @@ from rig.cluster import SCHEDULER_HELP
 from rig.commands.common import load, print_json
 from rig.errors import ConfigError
 from twin.fidelity import LEVELS
+from twin.wording import count
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -73,7 +74,7 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print_json(m.as_dict())
     else:
-        print(f"{res.grid.name}: {st['n']} points, fidelity {res.fidelity}: E_min "
+        print(f"{res.grid.name}: {count(st['n'], 'point')}, fidelity {res.fidelity}: E_min "
               f"{st['e_min']:.4g} lx, E_avg {st['e_avg']:.4g} lx, E_max {st['e_max']:.4g} lx, "
               f"U0 = {st['u0']:.3f}" + (f"; wrote {', '.join(written)}" if written else ""))
     return 0

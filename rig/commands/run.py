@@ -26,6 +26,7 @@ from rig.errors import ApplyError
 from rig.measure import sensor_lux
 from rig.patch import rig_patch
 from rig.report import lux_text, table
+from twin.wording import count
 
 DEFAULT_BACKEND = "sim"
 
@@ -91,7 +92,7 @@ def run(args: argparse.Namespace) -> int:
         print(table(head, rows))
         for n in res.notes + notes:
             print(f"note: {n}")
-        print(f"{res.message}; {res.retries} retries; {res.elapsed_s:.2f} s")
+        print(f"{res.message}; {count(res.retries, 'retry', 'retries')}; {res.elapsed_s:.2f} s")
     if not res.success:
         raise ApplyError(res.message, result=res)
     return 0

@@ -271,7 +271,7 @@ def test_the_loop_says_which_gains_its_sensors_determine(tmp_path, capsys):
     assert len(res.parameters) == 5
     assert all(p["source"] == "prior" and not p["determined"] and p["std_from_sensors"] is None
                for p in res.parameters), res.parameters
-    assert "4 sensors at 1 settings fix 4 combinations of the 5 unknowns" in \
+    assert "4 sensors at 1 setting fix 4 combinations of the 5 unknowns" in \
         res.parameters[0]["reason"]
     reset_sim()
     assert main(["run", cfg.path, "--truth", str(TRUTH), "--backend", SIM[0],
@@ -311,4 +311,4 @@ def test_a_loosely_fixed_gain_is_not_called_unspanned():
     # one reading of a + b: a direction is left open, and that is what it says
     run.evidence = [np.array([[1.0, 1.0, 0.0]])]
     for p in parameters(run):
-        assert "fix 1 combinations of the 3 unknowns" in p["reason"], p
+        assert "fix 1 combination of the 3 unknowns" in p["reason"], p

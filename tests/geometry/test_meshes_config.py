@@ -106,7 +106,7 @@ def test_nan_vertices_and_degenerate_faces_warn_naming_what_was_dropped(tmp_path
         cfg = load_config(p)
     msgs = [str(x.message) for x in w if issubclass(x.category, ConfigWarning)]
     assert len(msgs) == 1
-    assert "part.obj" in msgs[0] and "1 faces with NaN/inf vertices" in msgs[0]
+    assert "part.obj" in msgs[0] and "1 face with NaN/inf vertices" in msgs[0]
     assert "2 degenerate faces" in msgs[0] and "kept 2 faces" in msgs[0]
     assert cfg.geometry.mesh.n_faces == 2
 
