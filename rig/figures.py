@@ -26,6 +26,34 @@ def png_bytes(rgb: np.ndarray, metadata: dict[str, str] | None = None) -> bytes:
     return buf.getvalue()
 
 
+def image_bytes(rgb: np.ndarray, fmt: str, description: str = "") -> bytes:
+    """File contents of an (H, W, 3) uint8 image in ``fmt`` (:data:`rig.outfile.RASTER`'s
+    names), ``description`` kept where the format has a place for text (PNG's Description,
+    JPEG's comment, TIFF's ImageDescription)."""
+    from matplotlib import image
+
+    if fmt == "png":
+        return png_bytes(rgb, {"Software": "rig render (lamprig)", "Description": description})
+    kw = {"jpeg": {"comment": description}, "tiff": {"tiffinfo": {270: description}}}
+    buf = io.BytesIO()
+    image.imsave(buf, np.asarray(rgb, np.uint8), format=fmt,
+                 pil_kwargs=kw.get(fmt, {}) if description else {})
+    return buf.getvalue()
+
+
+def figure_bytes(fig, fmt: str = "png", dpi: float | str = "figure") -> bytes:
+    """File contents of a matplotlib figure in ``fmt`` (:data:`rig.outfile.FIGURES`'s names),
+    the program named where the format has a place for it."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    FigureCanvasAgg(fig)
+    meta = {"png": {"Software": "rig map (lamprig)"}, "pdf": {"Creator": "rig (lamprig)"},
+            "svg": {"Creator": "rig (lamprig)"}}.get(fmt)
+    buf = io.BytesIO()
+    fig.savefig(buf, format=fmt, metadata=meta, dpi=dpi)
+    return buf.getvalue()
+
+
 def write_file(path: str, data: bytes) -> None:
     try:
         Path(path).write_bytes(data)
@@ -116,12 +144,7 @@ def map_figure(res, levels=None, title: str = "", dpi: int = 100, targets=()):
 
 
 def figure_png(fig) -> bytes:
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-
-    FigureCanvasAgg(fig)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", metadata={"Software": "rig map (lamprig)"})
-    return buf.getvalue()
+    return figure_bytes(fig, "png")
 
 
 def annotate_lamps(rgb: np.ndarray, cam, lamps) -> np.ndarray:

@@ -103,13 +103,11 @@ def polar_figure(report: FixtureReport):
 
 
 def save_polar(report: FixtureReport, path: str | Path) -> None:
-    """The polar plot as a PNG at ``path``; ConfigError when it cannot be written."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    """The polar plot at ``path``, in the format its extension names (.png, .pdf, .svg,
+    ...: :data:`rig.outfile.FIGURES`); ConfigError for another extension or when it cannot
+    be written."""
+    from rig.figures import figure_bytes, write_file
+    from rig.outfile import picture_format
 
-    fig = polar_figure(report)
-    FigureCanvasAgg(fig)
-    try:
-        fig.savefig(str(path), dpi=110)
-    except OSError as exc:
-        raise ConfigError(f"cannot write the plot: {exc.strerror or exc}", key="--plot",
-                          file=str(path)) from None
+    fmt = picture_format(path, "--plot")
+    write_file(str(path), figure_bytes(polar_figure(report), fmt, dpi=110))

@@ -154,11 +154,15 @@ class Rendered:
         return img
 
     def save(self, path: str | Path, *, lamps: bool = False) -> None:
-        """Write the PNG, the exposure and camera stated in its metadata."""
-        from rig.figures import png_bytes, preview_metadata, write_file
+        """Write the image in the format ``path``'s extension names (.png, .jpg, .tif,
+        .webp: :data:`rig.outfile.RASTER`; another is a ConfigError), the exposure and
+        camera stated in its metadata where the format has a place for them."""
+        from rig.figures import image_bytes, preview_metadata, write_file
+        from rig.outfile import RASTER, picture_format
 
-        write_file(str(path), png_bytes(self.image(lamps=lamps),
-                                        preview_metadata(self.result, self.result.level)))
+        fmt = picture_format(path, "--out", RASTER)
+        desc = preview_metadata(self.result, self.result.level)["Description"]
+        write_file(str(path), image_bytes(self.image(lamps=lamps), fmt, desc))
 
     def as_dict(self) -> dict[str, Any]:
         """What `rig render --json` prints besides the file written."""
@@ -200,11 +204,15 @@ class Mapped:
         return self.result.lux_err[self.result.grid.inside]
 
     def save(self, path: str | Path) -> None:
-        """Write the false-colour figure (PNG: lux, contours, colour bar, U0)."""
-        from rig.figures import figure_png, map_figure, write_file
+        """Write the false-colour figure (lux, contours, colour bar, U0) in the format
+        ``path``'s extension names (.png, .jpg, .pdf, .svg, ...: :data:`rig.outfile.FIGURES`;
+        another is a ConfigError)."""
+        from rig.figures import figure_bytes, map_figure, write_file
+        from rig.outfile import picture_format
 
-        write_file(str(path), figure_png(map_figure(self.result, self.levels,
-                                                    targets=self.targets)))
+        fmt = picture_format(path, "--out")
+        write_file(str(path), figure_bytes(map_figure(self.result, self.levels,
+                                                      targets=self.targets), fmt))
 
     def save_csv(self, path: str | Path) -> None:
         """Write the grid's points and lux as CSV (what `rig map --csv` writes)."""

@@ -15,6 +15,7 @@ from typing import Any
 from rig.calibration import calibration_json, parameter_json, write_json
 from rig.config import load_config
 from rig.errors import ConfigError, RigError
+from rig.outfile import check_data_name
 from rig.readings import METER_CLASSES, load_readings
 from rig.report import table
 from rig.settings import settings_to_json
@@ -46,6 +47,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    check_data_name(args.out, "--out", "JSON")
     cfg = load_config(args.config)
     if args.sequence:
         return _sequence(cfg, args)

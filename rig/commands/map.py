@@ -15,6 +15,7 @@ from rig.calibration import add_calibration_argument
 from rig.cluster import SCHEDULER_HELP
 from rig.commands.common import load, print_json
 from rig.errors import ConfigError
+from rig.outfile import FIGURES, check_data_name, picture_format
 from twin.fidelity import LEVELS
 from twin.wording import count
 
@@ -23,7 +24,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("config", help="rig config (TOML)")
     p.add_argument("--surface", required=True, metavar="NAME",
                    help="a [[grids]] name, or a [[scene.meshes]] name")
-    p.add_argument("--out", metavar="PNG", help="the false-colour map to write")
+    p.add_argument("--out", metavar="FILE", help="the false-colour map to write; its "
+                   "extension picks the format: " + ", ".join(FIGURES))
     p.add_argument("--csv", metavar="FILE", help="write the grid's points and lux as CSV")
     p.add_argument("--json", action="store_true", help="print the grid numbers as JSON")
     p.add_argument("--settings", metavar="FILE", help="settings JSON to apply first")
@@ -59,6 +61,9 @@ def parse_levels(text: str | None) -> tuple[float, ...] | None:
 def run(args: argparse.Namespace) -> int:
     if not (args.out or args.csv or args.json):
         raise ConfigError("nothing to write: give --out, --csv or --json", key="--out")
+    if args.out:  # before the work: nothing written
+        picture_format(args.out, "--out")
+    check_data_name(args.csv, "--csv", "CSV")
     cfg = load(args.config, args.calibration)
     m = api.grid_map(cfg, args.surface, settings=args.settings, fidelity=args.fidelity,
                      samples=args.samples, spacing=args.spacing,

@@ -14,6 +14,7 @@ import argparse
 from rig import api
 from rig.calibration import add_calibration_argument
 from rig.commands.common import load, print_json
+from rig.outfile import check_data_name
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -36,6 +37,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    check_data_name(args.out, "--out", "JSON")
+    check_data_name(args.report, "--report", "HTML")
     cfg = load(args.config, args.calibration)
     r = api.plan(cfg, fidelity=args.fidelity, tolerance=args.tolerance, samples=args.samples,
                  seed=args.seed)

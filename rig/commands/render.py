@@ -14,6 +14,7 @@ import sys
 from rig import api
 from rig.calibration import add_calibration_argument
 from rig.commands.common import load, print_json
+from rig.outfile import RASTER, picture_format
 from twin.fidelity import LEVELS
 
 
@@ -21,7 +22,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("config", help="rig config (TOML) with [[cameras]] and [[scene.meshes]]")
     p.add_argument("--camera", metavar="NAME",
                    help="a [[cameras]] name (default: the config's first camera)")
-    p.add_argument("--out", required=True, metavar="PNG", help="the preview to write")
+    p.add_argument("--out", required=True, metavar="FILE",
+                   help="the preview to write; its extension picks the format: "
+                        + ", ".join(RASTER))
     p.add_argument("--settings", metavar="FILE", help="settings JSON to apply first")
     p.add_argument("--fidelity", choices=LEVELS, help="shadow model (default: the config's)")
     p.add_argument("--samples", type=int, metavar="N",
@@ -41,6 +44,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    picture_format(args.out, "--out", RASTER)  # before the work: nothing written
     cfg = load(args.config, args.calibration)
     img = api.render(cfg, args.camera, settings=args.settings, fidelity=args.fidelity,
                      samples=args.samples, exposure=args.exposure, resolution=args.resolution,

@@ -20,6 +20,7 @@ from rig.calibration import add_calibration_argument
 from rig.commands.common import load
 from rig.errors import ConfigError
 from rig.interrupts import Interrupted, held, interrupt_on_term
+from rig.outfile import check_data_name
 from rig.tokenfile import read_token_file
 
 TOKEN_ENV = "LAMPRIG_SERVE_TOKEN"
@@ -128,6 +129,7 @@ def prepare(args: argparse.Namespace) -> tuple[Any, str | None, socket.socket, b
     from rig.console.service import Console
     from rig.measure import simulated_truth
 
+    check_data_name(args.cues, "--cues", "JSON")
     host, port = parse_listen(args.listen)
     token, generated = token_for(host, given_token(args))
     cfg = load(args.config, args.calibration)

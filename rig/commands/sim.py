@@ -164,7 +164,10 @@ def open_log(path: str | None) -> Any:
     """The --log TrafficLog (None without --log); one line when it cannot be written."""
     if path is None:
         return None
+    from rig.outfile import check_data_name
     from rig.sim.traffic import TrafficLog
+
+    check_data_name(path, "--log", "JSON Lines")
 
     try:
         return TrafficLog(path)
