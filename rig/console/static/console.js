@@ -173,13 +173,17 @@ function renderLamps() {
 
 // -- targets, pictures, cues, log ------------------------------------------------------
 const fmt = (x) => (x === null || x === undefined ? "–" : x.toFixed(1));
+// a sampled prediction's standard error [lx] (lux_err) to two significant digits; none when
+// the prediction is exact (lux_err 0: direct, shadows) or unknown
+const errText = (e) => (typeof e !== "number" || !(e > 0) ? "" :
+  ` <span class="err">± ${e >= 100 ? e.toFixed(0) : e < 0.001 ? "<0.001" : e.toPrecision(2)} lx</span>`);
 function renderTargets() {
   const body = $("#targets tbody"); const blind = state.blind;
   const rows = Object.entries(state.targets).map(([n, t]) => {
     const lux = blind ? blind.targets[n].lux : t.lux;
     const met = blind ? (t.wish === null || lux === null ? null : Math.abs(lux - t.wish) <= 0.01 * t.wish) : t.met;
     const m = met === null ? "–" : met ? "met" : "missed";
-    return `<tr id="target-${n}"><td>${n}</td><td>${fmt(t.wish)}</td><td class="lux">${fmt(lux)}</td>` +
+    return `<tr id="target-${n}"><td>${n}</td><td>${fmt(t.wish)}</td><td class="lux">${fmt(lux)}${blind ? "" : errText(t.lux_err)}</td>` +
            `<td class="measured">${blind ? "–" : fmt(t.measured)}</td><td class="met met-${met ? "yes" : "no"}">${m}</td></tr>`;
   });
   body.innerHTML = rows.join("");
