@@ -71,6 +71,7 @@ from twin.calmodel import (
     tilted_aim,
 )
 from twin.scene import Lamp, Scene
+from twin.wording import count
 
 __all__ = ["AMBIENT", "LAMP_PARAMS", "NOMINAL", "CalibrationFit", "Design", "Measurement",
            "Model", "Parameter", "Readings", "Residual", "calibrated_lamp", "calibrated_scene",
@@ -413,11 +414,13 @@ def _redundancy_note(held: int, n_in: int, n_free: int) -> str:
     if held:
         some = f"{held} reading disagrees" if held == 1 else f"{held} readings disagree"
         return (f"; {some} with the fit by more than "
-                f"{OUTLIER_SIGMA:g}σ, but {n_in} readings for {n_free} parameters cannot show "
+                f"{OUTLIER_SIGMA:g}σ, but {count(n_in, 'reading')} for "
+                f"{count(n_free, 'parameter')} cannot show "
                 "which is wrong: none was left out, and the error bars are widened by "
                 "chi2/dof (take more readings)")
     if n_in == n_free and n_free:
-        return (f"; {n_in} readings for {n_free} parameters: no reading checks another, "
+        return (f"; {count(n_in, 'reading')} for {count(n_free, 'parameter')}: no reading "
+                "checks another, "
                 "so a wrong one would go unseen (take more readings)")
     return ""
 
@@ -499,8 +502,9 @@ def _result(d: Design, model: Model | None, why: dict, mask: np.ndarray, cov: np
     if status == 0 and not free:
         status, message = 1, message or "no parameter can be determined from these readings"
     if status == 0:
-        message = (f"fitted {len(free)} of {len(keys)} parameters to {n_in} readings"
-                   + (f" ({len(outliers)} outliers left out)" if outliers else "")
+        message = (f"fitted {len(free)} of {count(len(keys), 'parameter')} to "
+                   f"{count(n_in, 'reading')}"
+                   + (f" ({count(len(outliers), 'outlier')} left out)" if outliers else "")
                    + (f"; chi2/dof = {chi2 / dof:.2f}" if dof > 0 else "")
                    + _redundancy_note(held, n_in, len(free)))
     return CalibrationFit(success=status == 0, status=status, message=message,

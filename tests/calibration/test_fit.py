@@ -194,6 +194,7 @@ def test_two_readings_that_disagree_with_one_to_spare_do_not_pick_a_curve():
     g, amb = p[("a", "gain")], p[(None, "ambient_lux")]
     assert abs(g.value - 0.8) <= 2 * g.std and abs(amb.value - 10.0) <= 2 * amb.std
     assert [r.reading for r in res.residuals if r.outlier] in ([], [3])
+    assert "(1 outlier left out)" in res.message or not res.outliers  # not "1 outliers"
 
 
 def test_a_disagreement_with_no_reading_to_spare_widens_the_error_bars():
