@@ -38,15 +38,15 @@ class FixtureReport:
             "photometric_type": t.kind, "symmetry": t.symmetry,
             "flux_lm": t.flux_lm(), "stated_flux_lm": m.flux_lm, "lamp_flux_lm": m.lamp_flux_lm,
             "peak_cd": t.peak_cd,
-            "beam_deg": {k: v[0] for k, v in self.beam_field.items()},
-            "field_deg": {k: v[1] for k, v in self.beam_field.items()},
+            "beam_deg": {k: _angle(v[0]) for k, v in self.beam_field.items()},
+            "field_deg": {k: _angle(v[1]) for k, v in self.beam_field.items()},
             "opening_radius_m": m.opening_radius_m(), "tilt": m.tilt is not None,
             "pole_spread": t.pole_spread,
             "surrogate": {"i0_cd": s.i0_cd, "concentration": s.c, "cone_deg": s.cone_deg,
                           "cone_soft_deg": s.cone_soft_deg, "rms_error_pct": s.rms_pct,
                           "max_error_pct": s.max_pct, "flux_lm": s.flux_lm,
-                          "flux_error_pct": s.flux_err_pct, "beam_deg": s.beam_deg,
-                          "field_deg": s.field_deg},
+                          "flux_error_pct": s.flux_err_pct, "beam_deg": _angle(s.beam_deg),
+                          "field_deg": _angle(s.field_deg)},
         }
 
     def text(self) -> str:
@@ -58,16 +58,31 @@ class FixtureReport:
                  f"{d['symmetry']}",
                  f"flux {d['flux_lm']:.1f} lm{stated}; peak {d['peak_cd']:.1f} cd"]
         for plane, (b, f) in self.beam_field.items():
-            lines.append(f"{plane}: beam {b:.1f} deg, field {f:.1f} deg")
+            lines.append(f"{plane}: beam {_deg(b)}, field {_deg(f)}")
         cone = ("no cone" if s.cone_deg is None else
                 f"cone {s.cone_deg:.1f} deg, soft edge {s.cone_soft_deg:.1f} deg")
-        lines += [f"Warn surrogate: I0 {s.i0_cd:.1f} cd, c {s.c:.3g}, {cone}",
+        lines += [f"Warn surrogate: I0 {s.i0_cd:.1f} cd, c {_c(s.c)}, {cone}",
                   f"  error: RMS {s.rms_pct:.2f} %, max {s.max_pct:.2f} % of peak; flux "
                   f"{s.flux_lm:.1f} lm ({s.flux_err_pct:+.2f} %)",
-                  f"  beam {s.beam_deg:.1f} deg, field {s.field_deg:.1f} deg (the file: "
-                  + ", ".join(f"{p} {b:.1f}/{f:.1f}" for p, (b, f) in self.beam_field.items())
+                  f"  beam {_deg(s.beam_deg)}, field {_deg(s.field_deg)} (the file: "
+                  + ", ".join(f"{p} {_deg(b, '')}/{_deg(f, '')}"
+                              for p, (b, f) in self.beam_field.items())
                   + ")"]
         return "\n".join(lines)
+
+
+def _angle(deg: float) -> float | None:
+    """An angle [°] for JSON: None where there is none (NaN: nowhere 50 % / 10 % of the peak)."""
+    return None if math.isnan(deg) else deg
+
+
+def _deg(deg: float, unit: str = " deg") -> str:
+    return "none" if math.isnan(deg) else f"{deg:.1f}{unit}"
+
+
+def _c(c: float) -> str:
+    """The surrogate's exponent: a fit's 1e-16 is a bare bulb's 0."""
+    return "0" if c < 5e-4 else f"{c:.3g}"
 
 
 def fixture_report(path: str | Path, lamp_set: int = 1) -> FixtureReport:

@@ -142,7 +142,8 @@ def _beam_half_width(lamp: Lamp) -> float | None:
     if lamp.photometry is not None:
         from twin.photometry.surrogate import table_beam_field
 
-        w = 0.5 * min(b for b, _ in table_beam_field(lamp.photometry).values())
+        beams = [b for b, _ in table_beam_field(lamp.photometry).values() if b == b]
+        w = 0.5 * min(beams) if beams else 90.0  # a plane with no 50 % beam does not narrow it
         flat = w >= 90.0
     else:
         c = lamp.concentration

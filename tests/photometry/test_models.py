@@ -132,3 +132,29 @@ def test_explain_names_each_lamps_model(tmp_path, capsys):
     cam = Camera("c", (0.0, -3.0, 1.0), (0.0, 0.0, 0.0), width=4, height=3)
     res = render(scene, empty(), cam, RenderOptions(level="direct"))
     assert f"direct: no occlusion (no shadow rays); {want}" in res.explanation
+
+
+def test_a_plane_that_never_reaches_half_the_peak_has_no_beam(tmp_path, capsys):
+    """An asymmetric fixture (a cyc light): its peak, 1000 cd, lies 40° out in C0; C90 and
+    C180 (and C270 by bilateral symmetry) reach 300 cd only. The C90–C270 plane has no beam
+    (nowhere 50 % of the peak): `rig fixture` said "beam 0.0 deg". By hand, with
+    I = I_p exp(−((γ − 40°)/s)²): the outer γ at level L is 40° + s √ln(I_p/L), so the C0
+    half's 50 % is 40 + 15 √ln 2 = 52.49°, its 10 % 40 + 15 √ln 10 = 62.76°, and a 300 cd
+    half's 100 cd is 40 + 20 √ln 3 = 60.96°."""
+    v = np.arange(0.0, 90.01, 1.0)
+    c0 = 1000.0 * np.exp(-(((v - 40.0) / 15.0) ** 2))
+    side = 300.0 * np.exp(-(((v - 40.0) / 20.0) ** 2))
+    c0[0] = side[0]  # one nadir for every plane
+    f = write_ies(tmp_path / "cyc.ies", np.array([0.0, 90.0, 180.0]), v,
+                  np.array([c0, side, side]))
+    assert main(["fixture", str(f), "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["beam_deg"]["C90-C270"] is None
+    assert d["field_deg"]["C90-C270"] == pytest.approx(2 * (40 + 20 * math.log(3) ** 0.5),
+                                                       abs=0.2)
+    assert d["beam_deg"]["C0-C180"] == pytest.approx(40 + 15 * math.log(2) ** 0.5, abs=0.2)
+    assert d["field_deg"]["C0-C180"] == pytest.approx(
+        40 + 15 * math.log(10) ** 0.5 + 40 + 20 * math.log(3) ** 0.5, abs=0.2)
+    assert main(["fixture", str(f)]) == 0
+    text = capsys.readouterr().out
+    assert "C90-C270: beam none, field 121.9 deg" in text, text

@@ -8,7 +8,8 @@ Notes
 -----
 Beam and field angles (CIE 43 / IES practice): in each plane through the aim, the full angle
 between the outermost directions on either side where the intensity is still ≥ 50 % (10 %)
-of the table's maximum. Found on a 0.05° grid of the bilinear table.
+of the table's maximum; none (NaN) in a plane that never reaches it, as the plane of an
+asymmetric cyc light across its peak. Found on a 0.05° grid of the bilinear table.
 
 The fit: the target is the mean over C of the table, Ī(γ), on a 0.25° grid of γ over 0–90°
 (0–180° when the file emits backward). Model: I0 cos^c γ · S((δ − γ)/w) (S the smoothstep,
@@ -75,19 +76,26 @@ def plane_profile(t: PhotometricTable, c_deg: float, gamma: np.ndarray) -> np.nd
 
 
 def _outer(gamma_deg: np.ndarray, prof: np.ndarray, level: float) -> float:
-    """The largest γ [°] where ``prof`` ≥ ``level`` (0 when nowhere)."""
+    """The largest γ [°] where ``prof`` ≥ ``level`` (NaN when nowhere)."""
     idx = np.flatnonzero(prof >= level)
-    return float(gamma_deg[idx[-1]]) if len(idx) else 0.0
+    return float(gamma_deg[idx[-1]]) if len(idx) else math.nan
+
+
+def _full_angle(pa: np.ndarray, pb: np.ndarray, g: np.ndarray, level: float) -> float:
+    """The full angle [°] across the plane's two halves at ``level``: NaN when neither half
+    reaches it (an asymmetric fixture's plane away from its peak), not a beam of 0°."""
+    a, b = _outer(g, pa, level), _outer(g, pb, level)
+    return math.nan if math.isnan(a) and math.isnan(b) else float(np.nansum([a, b]))
 
 
 def beam_field(profile, peak: float) -> dict[str, tuple[float, float]]:
-    """Beam and field angles [°] per plane: ``profile(c_deg, gamma_rad)`` → I [cd]."""
+    """Beam and field angles [°] per plane: ``profile(c_deg, gamma_rad)`` → I [cd]; NaN in a
+    plane where the intensity stays below 50 % (10 %) of ``peak`` [cd]."""
     g = np.arange(0.0, 180.0 + STEP_DEG / 2, STEP_DEG)
     out = {}
     for name, (a, b) in PLANES.items():
         pa, pb = profile(a, np.radians(g)), profile(b, np.radians(g))
-        out[name] = (_outer(g, pa, 0.5 * peak) + _outer(g, pb, 0.5 * peak),
-                     _outer(g, pa, 0.1 * peak) + _outer(g, pb, 0.1 * peak))
+        out[name] = (_full_angle(pa, pb, g, 0.5 * peak), _full_angle(pa, pb, g, 0.1 * peak))
     return out
 
 
@@ -142,11 +150,11 @@ def fit_surrogate(t: PhotometricTable) -> Surrogate:
     gamma = _fit_range(t)
     target = _mean_profile(t, gamma)
     beam = table_beam_field(t)
-    mean_beam = max(0.5 * sum(b for b, _ in beam.values()), 0.5)
+    mean_beam = max(0.5 * float(np.nansum([b for b, _ in beam.values()])), 0.5)
     x0 = np.array([math.log(max(concentration_for_beam(math.radians(min(mean_beam, 170.0))),
                                 1e-3))])
     p_plain, f_plain = _search(gamma, target, x0, cone=False)
-    field = max(0.5 * sum(f for _, f in beam.values()), 1.0)
+    field = max(0.5 * float(np.nansum([f for _, f in beam.values()])), 1.0)
     x0c = np.array([p_plain[0], math.radians(min(0.5 * field * 1.2, 90.0)),
                     math.radians(max(0.1 * field, 1.0))])
     p_cone, f_cone = _search(gamma, target, x0c, cone=True)
