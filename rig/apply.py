@@ -44,6 +44,7 @@ from rig.apply_dmx import (
     remember,
     waited_text,
 )
+from rig.backends import bus_url
 from rig.buslock import bus_locks
 from rig.bussession import is_shared, shared_bus
 from rig.devices import open_bus, parse_url
@@ -135,17 +136,10 @@ def lamp_targets(patch: RigPatch, scene: Scene, settings: dict[str, LampSetting]
 
 
 def effective_url(lp: LampPatch, backends: tuple[str, ...]) -> str:
-    """The bus a lamp uses: its patch URL, unless a ``--backend`` URL of a scheme that can
-    carry its kind overrides it (``sim`` overrides everything; the last match wins)."""
-    url = lp.bus
-    for b in backends:
-        try:
-            u = parse_url(b)
-        except ValueError as exc:
-            raise ConfigError(str(exc), where="--backend", key=b) from None
-        if lp.kind in u.kinds():
-            url = b
-    return url
+    """The bus a lamp uses: its patch URL, unless a ``--backend`` overrides it: ``BUS=URL``
+    naming its bus, else a URL of a scheme that can carry its kind (``sim`` overrides
+    everything; the last match wins): :func:`rig.backends.bus_url`."""
+    return bus_url(lp.bus, lp.kind, backends)
 
 
 # -- retry ----------------------------------------------------------------------------------

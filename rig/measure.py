@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from rig.apply import Options, apply_settings
+from rig.backends import bus_url, patch_buses
 from rig.errors import ApplyError, ConfigError
 from rig.patch import rig_patch
 from rig.sensors import Sensor, SensorBuses, SensorReading, need_sensors, sensor_place
@@ -31,7 +32,10 @@ def simulated_truth(cfg: Any, truth_path: str | None, backends: tuple[str, ...],
     if not 0.0 <= bias < 1.0:  # NaN too: a relative 1σ; at 1 a factor 1 + bias·N is often < 0
         raise ConfigError(f"must lie in [0, 1) (a relative 1 sigma), got {bias:g}",
                           key="--sensor-bias")
-    sim = bool(backends) and all(b.startswith("sim") for b in backends)
+    buses = patch_buses(cfg.patch) if getattr(cfg, "patch", None) is not None else {}
+    sim = bool(backends) and (all(bus_url(b, k, backends).startswith("sim")
+                                  for b, k in buses.items()) if buses else
+                              all(b.startswith("sim") for b in backends))
     if not sim:
         if truth_path is not None:
             raise ConfigError("needs the simulated rig (--backend sim): a truth file stands "

@@ -27,6 +27,7 @@ import time
 from dataclasses import dataclass
 from typing import Any
 
+from rig.backends import bus_url
 from rig.devices import parse_url
 from rig.errors import ConfigError, DeviceError, DeviceRefused
 from rig.readings import METER_CLASSES
@@ -235,17 +236,9 @@ def need_sensors(cfg: Any, what: str) -> tuple[Sensor, ...]:
 
 
 def sensor_url(sensor: Sensor, backends: tuple[str, ...]) -> str:
-    """The bus a sensor is read on: its own, unless a ``--backend`` URL that carries Modbus
-    overrides it (``sim`` overrides everything; the last match wins), as for lamps."""
-    url = sensor.bus
-    for b in backends:
-        try:
-            u = parse_url(b)
-        except ValueError as exc:
-            raise ConfigError(str(exc), where="--backend", key=b) from None
-        if "modbus" in u.kinds():
-            url = b
-    return url
+    """The bus a sensor is read on: its own, unless a ``--backend`` overrides it (``BUS=URL``
+    naming its bus, else a URL that carries Modbus), as for lamps (:func:`bus_url`)."""
+    return bus_url(sensor.bus, "modbus", backends)
 
 
 class SensorBuses:

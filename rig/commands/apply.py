@@ -1,7 +1,8 @@
 """Apply a settings file to the rig: stage, commit together, verify, await motion.
 
 Limits are checked before anything is sent; `--dry-run` prints the exact requests instead.
-`--backend URL` replaces the patch's buses of that kind (repeatable; `sim` replaces all).
+`--backend URL` replaces the patch's buses of that kind (repeatable; `sim` replaces all),
+`--backend BUS=URL` one bus of the patch (BUS: its URL, with or without the ?options).
 Several settings files are fired in order and merged as a console does: a lamp's level is
 the highest any of them sets (HTP), every other field the last one's that sets it (LTP).
 `--blackout` takes every lamp's intensity to 0 and leaves everything else as it is.
@@ -25,6 +26,7 @@ from rig.apply import (
     recover_cue,
 )
 from rig.apply_cues import merge_cues
+from rig.backends import BACKEND_HELP, check_backends
 from rig.calibration import add_calibration_argument, calibrated
 from rig.config import load_config
 from rig.errors import ApplyError, ConfigError
@@ -55,8 +57,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def add_common(p: argparse.ArgumentParser, default_backend: str | None = None) -> None:
-    help_ = ("bus URL overriding the patch's buses of its kind (repeatable); 'config' uses "
-             "the patch's own buses")
+    help_ = BACKEND_HELP
     if default_backend:
         help_ += f"; default {default_backend}"
     p.add_argument("--backend", action="append", metavar="URL", help=help_)
@@ -143,6 +144,7 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError("interrupted while reading the config; nothing was sent",
                           where="rig apply")
     opt = dataclasses.replace(options(args), blackout=args.blackout)
+    check_backends(opt.backends, patch)
     res = apply_and_report_interrupt(patch, cfg.scene, settings, opt, as_json=args.json)
     print_result(res, args.json)
     if not res.success:

@@ -12,6 +12,7 @@ import json
 import math
 from typing import Any
 
+from rig.backends import BACKEND_HELP, check_backends
 from rig.calibration import calibration_json, parameter_json, write_json
 from rig.config import load_config
 from rig.errors import ConfigError, RigError
@@ -36,8 +37,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="meter class written into the sequence's readings template (default B)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--backend", action="append", metavar="URL",
-                   help="--measure: bus URL overriding the patch's (repeatable; default sim; "
-                   "'config': the patch's own buses)")
+                   help=f"--measure: {BACKEND_HELP}; default sim")
     p.add_argument("--truth", metavar="TOML",
                    help="--measure on the simulated rig: the physical truth its sensors read")
     p.add_argument("--seed", type=int, default=0, help="--truth: seed of the sensors' noise")
@@ -58,6 +58,7 @@ def run(args: argparse.Namespace) -> int:
 
     backends = tuple(args.backend or ["sim"])
     backends = () if "config" in backends else backends
+    check_backends(backends, cfg.patch)
     simulated_truth(cfg, args.truth, backends, args.seed, args.sensor_bias)
     readings, meter, notes = measure_sequence(cfg, backends)
     return _calibrate(cfg, readings, meter, None, args, notes)

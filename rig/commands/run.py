@@ -41,7 +41,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     cfg = load(args.config, args.calibration)
     patch = rig_patch(cfg)
+    from rig.backends import check_backends
     from rig.measure import simulated_truth
+
+    check_backends(options(args, DEFAULT_BACKEND).backends, patch)
 
     simulated_truth(cfg, args.truth, options(args, DEFAULT_BACKEND).backends, args.seed,
                     args.sensor_bias)

@@ -16,6 +16,7 @@ import secrets
 import socket
 from typing import Any
 
+from rig.backends import BACKEND_HELP, check_backends
 from rig.calibration import add_calibration_argument
 from rig.commands.common import load
 from rig.errors import ConfigError
@@ -36,8 +37,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help=f"address of the console (default {DEFAULT_LISTEN}; port 0: any free "
                         "port; other than loopback needs a token)")
     p.add_argument("--backend", action="append", metavar="URL",
-                   help="bus URL overriding the patch's buses of its kind (repeatable); "
-                        f"'config' uses the patch's own buses; default {DEFAULT_BACKEND}")
+                   help=f"{BACKEND_HELP}; default {DEFAULT_BACKEND}")
     p.add_argument("--truth", metavar="TOML", help="on the simulated rig: the physical truth "
                    "its sensors read (rig/sim/world.py)")
     p.add_argument("--token", help="the token every request must carry (default: none on "
@@ -134,6 +134,7 @@ def prepare(args: argparse.Namespace) -> tuple[Any, str | None, socket.socket, b
     token, generated = token_for(host, given_token(args))
     cfg = load(args.config, args.calibration)
     backends = backends_of(args)
+    check_backends(backends, cfg.patch)
     if cfg.patch is not None:
         simulated_truth(cfg, args.truth, backends, args.seed)
     elif args.truth is not None:
