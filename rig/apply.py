@@ -341,10 +341,14 @@ def _bus_key(lp: LampPatch, opt: Options) -> tuple[str, str]:
 def _seed_universe(patch: RigPatch, scene: Scene, opt: Options, key: tuple[str, str],
                    bus: Bus) -> None:
     """DMX has no read-back and a fresh universe is all zeros: every lamp patched on this
-    universe starts from its configured state, so lamps outside the cue keep it."""
+    universe starts from what was last sent to it (:func:`_last_frame`: this host's memory
+    of the bus, the simulated universe's own), so a lamp outside the cue keeps the earlier
+    cue's state as a Modbus node does; from its configured state where nothing is known."""
     for name, lp in patch.lamps.items():
         if lp.kind == "dmx" and _bus_key(lp, opt) == key:
-            data = DmxLamp.channel_bytes(_FakeDmx(lp), lp.device_values(scene.lamp(name)))
+            frame = _last_frame(lp, effective_url(lp, opt.backends))
+            data = frame[lp.first_channel - 1:lp.first_channel - 1 + lp.footprint] if frame \
+                else DmxLamp.channel_bytes(_FakeDmx(lp), lp.device_values(scene.lamp(name)))
             bus.stage(lp.first_channel, data)
             bus.commit(lp.first_channel, len(data))
 

@@ -140,9 +140,10 @@ def test_second_cue_moves_on_and_commits_again(rig):
         assert st[1]["cone_pos"] == 2500 and st[1]["door_x_min_pos"] == -2000
         assert st[2]["commit_seq"] == 1  # back was not part of the second cue
     else:
-        # DMX has no read-back: a lamp outside the cue is sent at its configured state
-        # (back: level 0.7 -> 178.5 -> 178), not left at the previous cue
-        assert st[0] == 0xFF and st[1] == 0xFF and st[4] == 178
+        # DMX has no read-back, but the frame last sent is known (this host's memory of
+        # the bus, the simulated universe's own): a lamp outside the cue keeps the previous
+        # cue's 0.25 -> 64, as a Modbus node does, not its configured 0.7 -> 178
+        assert st[0] == 0xFF and st[1] == 0xFF and st[4] == 64
 
 
 def assert_counter_counts(rig: Rig, before: int) -> None:
