@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import os
 import signal
-import threading
 import time
 
 import pytest
@@ -135,33 +134,50 @@ def test_disconnect_during_commit_leaves_each_lamp_whole(server, nodes, write_co
     assert_untouched(nodes[2])  # it never saw the commit: the whole old cue
 
 
-def _sigint_after(seconds: float) -> threading.Timer:
-    t = threading.Timer(seconds, lambda: os.kill(os.getpid(), signal.SIGINT))
-    t.start()
-    return t
+def _sigint_on(node, method: str, when) -> list[bool]:  # noqa: ANN001
+    """Send this process SIGINT from inside the simulated node (its server thread), the first
+    time its ``method`` (write_holding / read_input) acts on a request for which
+    ``when(address, words_or_count)`` holds: the interrupt lands at a chosen request of the
+    apply. (A timer of 0.25 s did not: on a loaded machine it went off before the apply had
+    begun, or in its commit phase.) Returns a list that holds True once it has fired."""
+    fired: list[bool] = []
+    real = getattr(node, method)
+
+    def hooked(address, arg):  # noqa: ANN001, ANN202
+        out = real(address, arg)
+        if not fired and when(address, arg):
+            fired.append(True)
+            os.kill(os.getpid(), signal.SIGINT)
+        return out
+
+    setattr(node, method, hooked)
+    return fired
 
 
 def test_ctrl_c_before_commit_changes_nothing(rtu, nodes, write_config):
-    for n in nodes.values():
-        n.faults.delay_s = 0.05  # a slow line, so the interrupt lands while staging
-    cfg = write_config(url_of(rtu))  # before the timer: trimesh's imports swallow Ctrl-C
-    t = _sigint_after(0.25)
+    cfg = write_config(url_of(rtu))
+    key = nodes[1]
+    # at key's staged setpoints (the first write that is not its commit): the stage phase
+    fired = _sigint_on(key, "write_holding", lambda a, _: a != key.rm.h("commit"))
     with pytest.raises(KeyboardInterrupt, match="before commit: nothing changed on the rig"):
         apply_cue(cfg, CUE_NODES)
-    t.join()
+    assert fired
     assert_untouched(nodes[1])
     assert_untouched(nodes[2])
 
 
 def test_ctrl_c_while_moving_leaves_the_whole_cue_committed(rtu, nodes, write_config):
     for n in nodes.values():
-        n.time_scale = 1.0  # real time: key's doors take ~0.5 s
+        n.time_scale = 0.1  # key's doors take ~5 s: still moving however slow the machine
         n.t = n.now()
     cfg = write_config(url_of(rtu))
-    t = _sigint_after(0.25)
+    # at the first poll once both lamps have acted on their commits: the await phase (the
+    # commit phase only writes)
+    fired = _sigint_on(nodes[1], "read_input", lambda a, c: all(
+        n.hold[n.rm.h("commit")] == 1 for n in nodes.values()))
     with pytest.raises(KeyboardInterrupt, match="whole new cue committed"):
         apply_cue(cfg, CUE_NODES)
-    t.join()
+    assert fired
     assert nodes[1].state()["status"] & 1  # still moving to its committed targets
     assert_whole_new(nodes[1])
     assert_whole_new(nodes[2])
