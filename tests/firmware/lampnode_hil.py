@@ -11,9 +11,12 @@ controller would talk to a lamp node on an RS-485 line. The register names, bits
 come from rig/registers.json, not from the C code.
 
 Time on the MCU is the emulator's virtual time, which a busy host slows down (QEMU gets less
-CPU, its guest runs fewer instructions per second). So on the MCU ``wait_until`` allows more
-wall time, ``sleep`` waits for the node's own clock, and timing is asserted exactly in node
-ticks (the console's ``move_ticks``/``fade_ticks``) rather than against a wall clock.
+CPU, its guest runs fewer instructions per second): with the suite and two busy loops beside
+it, 1 s of wall time was 0.02 to 0.33 s of node time, so no fixed factor of wall time is a safe
+wait. So on the MCU ``wait_until`` and ``sleep`` count the node's own clock (its control ticks,
+read from its console), with a wall-clock backstop only for a node whose clock has stopped, and
+timing is asserted exactly in node ticks (the console's ``move_ticks``/``fade_ticks``) rather
+than against a wall clock.
 """
 
 from __future__ import annotations
@@ -53,6 +56,9 @@ MOTORS = REGISTERS["motors"]
 
 REPLY_TIMEOUT = 1.0  # s, for requests that are answered
 SILENCE_TIMEOUT = 0.3  # s, for requests that must not be
+#: wall seconds per node second after which a wait gives up although the node's clock has
+#: not run out: only a node whose clock (nearly) stopped reaches it (module docstring)
+STOPPED_CLOCK = 100.0
 
 
 def s16(v: int) -> int:
@@ -90,8 +96,6 @@ class Sim:
         self.unit = unit
         self.kind = kind
         self.mcu = kind == "mcu"
-        # Virtual time runs slower than the wall clock on a loaded host (module docstring).
-        self.time_scale = 4.0 if self.mcu else 1.0
         self.exit_code: int | None = None
         self.args = [*node_command(kind), *(["--unit", str(unit)] if pass_unit else []), *args]
         # The Debug build has ASan; the firmware allocates nothing, and LeakSanitizer's exit-time
@@ -102,7 +106,7 @@ class Sim:
             self.args, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
             text=True, bufsize=1, env=env,
         )
-        first = self._readline(20.0 if self.mcu else 5.0)
+        first = self._readline(60.0 if self.mcu else 20.0)  # generous: a loaded host
         if not first.startswith("PTY "):
             self.proc.kill()
             raise RuntimeError(f"lampnode-sim said {first!r}, stderr: {self.proc.stderr.read()}")
@@ -141,7 +145,7 @@ class Sim:
         """Send one control command (drop/stall/unstall/push/status) and return the reply."""
         self.proc.stdin.write(line + "\n")
         self.proc.stdin.flush()
-        return self._readline(5.0).strip()
+        return self._readline(60.0).strip()  # mcu-sim waits up to 30 s for its node's console
 
     def status_fields(self) -> dict[str, str]:
         """The console's ``status`` line as a dict (the first node's, on a shared line)."""
@@ -153,15 +157,26 @@ class Sim:
         """Control ticks the node has run: its own milliseconds (MCU: virtual time)."""
         return int(self.status_fields()["ticks"])
 
+    def node_seconds(self) -> Callable[[], float]:
+        """A clock of the node's time [s] since now: the wall clock on the host (the simulator
+        runs in real time), the node's control ticks on the MCU (QEMU's virtual time)."""
+        if not self.mcu:
+            t0 = time.monotonic()
+            return lambda: time.monotonic() - t0
+        n0 = self.node_ticks()
+        return lambda: (self.node_ticks() - n0) / 1000.0
+
     def sleep(self, seconds: float) -> None:
         """Let ``seconds`` pass for the node: wall time on the host, node ticks on the MCU."""
         if not self.mcu:
             time.sleep(seconds)
             return
-        t0 = self.node_ticks()
+        clock, t0 = self.node_seconds(), time.monotonic()
         time.sleep(seconds)
-        deadline = time.monotonic() + seconds * self.time_scale
-        while self.node_ticks() - t0 < seconds * 1000 and time.monotonic() < deadline:
+        while clock() < seconds:
+            if time.monotonic() - t0 > seconds * STOPPED_CLOCK:
+                raise AssertionError(f"the node's clock ran {clock():.3f} s of the {seconds} s "
+                                     f"slept in {time.monotonic() - t0:.0f} s of wall time")
             time.sleep(0.02)
 
     # --- register helpers (raise on a Modbus exception) -------------------------------------
@@ -190,21 +205,26 @@ class Sim:
         return [s16(v) for v in self.ir("door_x_min_pos", 5)]
 
     def wait_until(self, cond: Callable[[], bool], timeout: float, what: str) -> float:
-        """Poll cond until it holds or timeout (× time_scale) passes. A poll the node did not
-        answer in reply_timeout counts as "not yet" (an emulated MCU on a loaded host can
-        miss one), so only a node silent for the whole wait fails it, naming the last error."""
-        t0 = time.monotonic()
-        timeout *= self.time_scale
+        """Poll cond until it holds or ``timeout`` [s] of node time passes (``node_seconds``);
+        return the wall time waited [s]. A poll the node did not answer in reply_timeout
+        counts as "not yet" (an emulated MCU on a loaded host can miss one), so only a node
+        silent for the whole wait fails it, naming the last error."""
+        clock, t0 = self.node_seconds(), time.monotonic()
         missed: ModbusIOException | None = None
-        while time.monotonic() - t0 < timeout:
+        while True:
+            ran = clock()  # before cond: a cond true at the last moment still counts
             try:
                 if cond():
                     return time.monotonic() - t0
             except ModbusIOException as e:
                 missed = e
+            wall = time.monotonic() - t0
+            if ran >= timeout or wall > timeout * STOPPED_CLOCK:
+                break
             time.sleep(0.02)
         why = f" (last poll: {missed})" if missed else ""
-        raise AssertionError(f"timed out after {timeout} s waiting for {what}{why}")
+        raise AssertionError(f"timed out after {ran:.2f} s of node time ({wall:.1f} s of wall "
+                             f"time) waiting for {what}{why}")
 
     def wait_still(self, timeout: float = 5.0) -> float:
         return self.wait_until(lambda: not self.status() & STATUS["moving"], timeout,
