@@ -64,8 +64,13 @@ def test_move_time_matches_trapezoid(start_sim):
     sim.write("cone_sp", 0)
     t0 = time.monotonic()
     sim.write("commit", 1)
-    sim.wait_until(lambda: s16(sim.ir("cone_pos")[0]) == 0, 3.0, "cone at 0")
-    elapsed = time.monotonic() - t0
+    t1 = time.monotonic()  # the commit was acted on between t0 and t1
+    # Each poll's (start, end, cone position): the arrival lies between the start of the
+    # last poll that saw the cone still away from 0 and the end of the first that saw it at 0.
+    polls = [(t0, t1, None)]
+    sim.wait_until(lambda: polls.append((time.monotonic(), s16(sim.ir("cone_pos")[0]),
+                                         time.monotonic())) or polls[-1][1] == 0,
+                   3.0, "cone at 0")
     if sim.mcu:
         # The emulated MCU's clock is QEMU's virtual time, which a loaded host slows, so the
         # wall clock says little; the node times its own move between the edges of status bit
@@ -74,9 +79,15 @@ def test_move_time_matches_trapezoid(start_sim):
         sim.wait_still(1.0)
         assert int(sim.status_fields()["move_ticks"]) in (950, 951)
         return
-    # It cannot arrive early; late only by the polling interval and scheduling delays (the
-    # tick-exact timing is checked in firmware/tests/test_motion.c).
-    assert 0.94 < elapsed < 1.5, elapsed
+    # The simulator's clock is the wall clock (it catches up on ticks it was not scheduled
+    # for), so the move's 0.95 s lies between what the polls bound, however late each came:
+    # at least (start of the last poll that saw it moving) - t1, at most (end of the first
+    # that saw it at 0) - t0, give or take 10 ms as before (tick-exact timing is checked in
+    # firmware/tests/test_motion.c). On an idle host the polls bound it to a few ms.
+    away = [start for start, pos, _ in polls[1:] if pos != 0]
+    lo = (max(away) if away else t1) - t1
+    hi = polls[-1][2] - t0
+    assert lo - 0.01 < 0.95 < hi + 0.01, (lo, hi)
 
 
 def test_setpoint_clamped_to_limits(start_sim):
@@ -197,9 +208,14 @@ def test_client_can_close_and_reopen_the_port(start_sim):
         assert sim.client.connect()
         assert sim.hr("fade_ms") == [77]
     # A client that gave up on a reply (left it unread) does not get it as the next answer.
+    # The whole reply (7 bytes) is waited for, unread: had the next request gone out first,
+    # a late reply would be the answer to it (an emulated MCU lags by far more than 50 ms).
     with serial.Serial(sim.path, 115200, timeout=0.05) as raw:
         raw.write(bytes.fromhex("010400040001") + b"\x70\x0b")  # unit 1: input 4 (serial_lo)
-        time.sleep(0.05)
+        deadline = time.monotonic() + 30.0
+        while raw.in_waiting < 7:
+            assert time.monotonic() < deadline, f"no whole reply in 30 s: {raw.in_waiting} bytes"
+            time.sleep(0.01)
     assert sim.ir("device_id") == [REGISTERS["device_id"]]
 
 
@@ -301,11 +317,17 @@ def test_several_nodes_sharing_one_line(start_sim):
     assert bus.control("@3 stall cone") == "OK stall cone"
     for unit in (1, 2, 3):
         bus.client.write_registers(HR["motor_speed"], [30000, 60000], device_id=unit)
-    bus.sleep(0.3)
-    faults = [bus.client.read_input_registers(IR["faults"], count=1, device_id=u).registers[0]
-              for u in (1, 2, 3)]
-    assert faults[0] == faults[1] == 0
-    assert faults[2] & FAULT["stall_cone"]
+    # Node 3's cone must move to show its stall: its start-up move may be over by now (the
+    # host simulator runs it in real time while the test was not scheduled).
+    bus.client.write_register(HR["cone_sp"], 1500, device_id=3)
+    bus.client.write_register(HR["commit"], 3, device_id=3)
+
+    def faults(unit: int) -> int:
+        return bus.client.read_input_registers(IR["faults"], count=1,
+                                               device_id=unit).registers[0]
+
+    bus.wait_until(lambda: faults(3) & FAULT["stall_cone"], 2.0, "node 3's cone stall fault")
+    assert faults(1) == faults(2) == 0
     assert bus.control("status").count("STATUS") == 3
     # A broadcast commit: every node acts on it, none answers.
     for unit in (1, 2, 3):
