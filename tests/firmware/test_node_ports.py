@@ -64,6 +64,16 @@ def test_pwm_duty_follows_the_square_law(start_sim):
                        f"duty {expected}")
 
 
+def silence(sim, seconds: float) -> None:  # noqa: ANN001
+    """A silence on the line of ``seconds`` [s] of the node's own time after what was written
+    has reached it. The status query is the barrier: both simulators forward the line's bytes
+    before (lampnode-sim: in the same pass) or as they answer it. On the emulated MCU a wall
+    clock sleep is no silence: QEMU's virtual time ran at 2-33 % of the wall clock on a busy
+    host, so 0.1 s of wall time was as little as 2 ms on the node, under its 20 ms."""
+    sim.control("status")
+    sim.sleep(seconds)
+
+
 def test_a_silence_inside_a_request_splits_it(start_sim):
     """A request cut by a silence longer than the one that ends a frame (t3.5 = 1.75 ms on the
     host, 20 ms on the emulated line) is two pieces of noise: no answer; whole, it is."""
@@ -73,10 +83,11 @@ def test_a_silence_inside_a_request_splits_it(start_sim):
     with serial.Serial(sim.path, 115200, timeout=0.4) as line:
         line.write(req[:4])
         line.flush()
-        time.sleep(0.1)
+        silence(sim, 0.1)  # 5 times the MCU's 20 ms, 57 times the host's 1.75 ms
         line.write(req[4:])
         assert line.read(16) == b""
         line.write(req)
+        line.timeout = 30.0  # the answer: on a loaded host the emulated MCU takes its time
         reply = line.read(7)
     assert reply[:3] == bytes([1, 0x04, 2]) and reply[3:5] == bytes([0x4C, 0x4E])
     assert crc16(reply) == 0
@@ -140,9 +151,16 @@ def split_frames(stream: bytes) -> list[bytes]:
     return frames
 
 
+#: the request that ends a replay (unit 1: read input register 0, device_id) and its reply
+SENTINEL = with_crc(bytes([1, 0x04, 0, 0, 0, 1]))
+SENTINEL_REPLY = with_crc(bytes([1, 0x04, 2, 0x4C, 0x4E]))
+
+
 def replay(sim, ops) -> bytes:  # noqa: ANN001
     """Send a corpus program down the node's line (silence around each ADU, as the fuzz
-    target does: longer than the widest frame silence of either port); return the replies."""
+    target does: longer than the widest frame silence of either port, in the node's own time);
+    return the replies. The program ends with SENTINEL, whose reply (taken off) is the last:
+    every reply before it has come, however late (the node answers in order)."""
     sim.client.close()
     got = b""
     with serial.Serial(sim.path, 115200, timeout=0) as line:
@@ -151,16 +169,21 @@ def replay(sim, ops) -> bytes:  # noqa: ANN001
                 time.sleep(arg)
                 continue
             if kind == "adu":
-                time.sleep(0.03)
+                silence(sim, 0.03)
             line.write(arg)
             line.flush()
             if kind == "adu":
-                time.sleep(0.03)
+                silence(sim, 0.03)
             got += line.read(4096)
-        time.sleep(0.1)
-        got += line.read(4096)
+        silence(sim, 0.03)  # ends what the program left unfinished (the sentinel is whole)
+        line.write(SENTINEL)
+        line.timeout = 30.0
+        while not got.endswith(SENTINEL_REPLY):
+            more = line.read(max(1, line.in_waiting))
+            assert more, f"no reply to the sentinel in 30 s; the node sent {got.hex()}"
+            got += more
     assert sim.client.connect()
-    return got
+    return got[:-len(SENTINEL_REPLY)]
 
 
 @pytest.mark.skipif(not CORPUS.is_dir(), reason="no fuzz corpus")
