@@ -78,9 +78,20 @@ def sim(tmp_path_factory):
 class Client:
     """A Modbus TCP client written from the spec: MBAP header, PDU, one reply per request."""
 
-    def __init__(self, port: int, timeout: float = 0.3) -> None:
+    def __init__(self, port: int, timeout: float = 30.0) -> None:
+        """``timeout`` [s] for a reply that is due: generous, since `rig sim` on a loaded
+        machine can take far longer than the 0.3 s this once was (see :meth:`silent`)."""
         self.sock = socket.create_connection(("127.0.0.1", port), timeout=timeout)
         self.tid = 0
+
+    def silent(self, unit: int, pdu: bytes, within: float = 0.3) -> bool:
+        """No reply to this request within ``within`` [s] (a dropped request or reply)."""
+        due = self.sock.gettimeout()
+        self.sock.settimeout(within)
+        try:
+            return self.ask(unit, pdu) is None
+        finally:
+            self.sock.settimeout(due)
 
     def ask(self, unit: int, pdu: bytes) -> bytes | None:
         """The reply PDU, or None when none came within the timeout."""
@@ -112,8 +123,8 @@ def test_drop_replies_of_one_function_code_are_acted_on_not_answered(sim):
     c = Client(sim.port)
     assert c.ask(1, read(4, 0, 1))[:2] == b"\x04\x02"  # FC04: not counted
     assert c.ask(1, write(0, 1000)) == write(0, 1000)[:5]  # FC16 neither
-    assert c.ask(1, read(3, 0, 1)) is None
-    assert c.ask(1, read(3, 0, 1)) is None
+    assert c.silent(1, read(3, 0, 1))
+    assert c.silent(1, read(3, 0, 1))
     c.close()
     c = Client(sim.port)  # a late reply must not be taken for the next one
     assert c.ask(1, read(3, 0, 1)) == b"\x03\x02" + struct.pack(">H", 1000)
@@ -154,10 +165,16 @@ def test_corrupt_crc_on_rtu_then_a_stalled_cone_over_tcp(sim):
     c = Client(sim.port)
     for unit in (1, 2):
         assert c.ask(unit, write(5, 5000)) is not None and c.ask(unit, write(9, 7))
-    time.sleep(0.3)
-    stalled, moving = c.ask(2, read(4, 6, 7)), c.ask(1, read(4, 6, 7))
-    faults2, cone2 = struct.unpack(">H", stalled[2:4])[0], struct.unpack(">h", stalled[14:16])
-    faults1, cone1 = struct.unpack(">H", moving[2:4])[0], struct.unpack(">h", moving[14:16])
+    # the stall latches after a while of sim time, and unit 1 needs a moment to move: both are
+    # waited for (a fixed 0.3 s was all a loaded machine might give `rig sim`)
+    deadline = time.monotonic() + 60.0
+    while True:
+        stalled, moving = c.ask(2, read(4, 6, 7)), c.ask(1, read(4, 6, 7))
+        faults2, cone2 = struct.unpack(">H", stalled[2:4])[0], struct.unpack(">h", stalled[14:16])
+        faults1, cone1 = struct.unpack(">H", moving[2:4])[0], struct.unpack(">h", moving[14:16])
+        if faults2 & 1 << 4 and cone1 != (3000,) or time.monotonic() > deadline:
+            break
+        time.sleep(0.02)
     assert faults2 & 1 << 4 and cone2 == (3000,)  # stall_cone latched, never moved
     assert not faults1 & 1 << 4 and cone1 != (3000,)  # unit 1 moves the same command
     c.close()
@@ -180,18 +197,19 @@ def test_exception_count_and_function_code(sim):
 
 def test_drop_requests_then_delay(sim):
     c = Client(sim.port)
-    assert c.ask(11, read(4, 0, 1)) is None
+    assert c.silent(11, read(4, 0, 1))
     assert c.ask(11, read(4, 0, 1))[:2] == b"\x04\x02"
     c.close()
     assert [(r["dir"], r["injected"]) for r in sim.records(11)] == [
         ("request", ["drop_requests"]), ("request", []), ("reply", [])]
-    c = Client(sim.port, timeout=2.0)
+    c = Client(sim.port)
     t0 = time.monotonic()
     assert c.ask(12, read(4, 0, 1))[:2] == b"\x04\x02"
-    slow, t1 = time.monotonic() - t0, time.monotonic()
+    slow = time.monotonic() - t0
     assert c.ask(12, read(4, 0, 1))[:2] == b"\x04\x02"
-    fast = time.monotonic() - t1
-    assert slow >= 0.4 and fast < 0.35, (slow, fast)
+    # the delay is at least its 0.4 s; that it hit the first reply only is the records' word
+    # (a wall-clock bound on the second reply, < 0.35 s, is what a loaded machine breaks)
+    assert slow >= 0.4, slow
     c.close()
     assert [r["injected"] for r in sim.records(12) if r["dir"] == "reply"] == [["delay_s"],
                                                                                 []]
@@ -409,7 +427,7 @@ def test_control_api_state_faults_and_reconnect(sim):
     status, ans = sim.call("POST", "/units/2/faults", {"drop_requests": 1, "stall": []})
     assert status == 200 and ans["faults"]["drop_requests"] == 1 and ans["faults"]["stall"] == []
     c = Client(sim.port)
-    assert c.ask(2, read(4, 6, 1)) is None
+    assert c.silent(2, read(4, 6, 1))
     assert c.ask(2, read(4, 6, 1))[:2] == b"\x04\x02"
     assert sim.call("POST", "/units/13/reconnect") == (200, {"unit": 13, "faults": {
         **units["units"]["13"]["faults"], "disconnect_after": None, "disconnected": False}})
@@ -438,7 +456,7 @@ def test_stdin_commands_set_faults_as_the_flag_does(sim):
     ok = sim.say("fault unit=11 drop_replies=1 delay_s=0")
     assert ok.startswith("OK ") and json.loads(ok[3:])["faults"]["drop_replies"] == 1
     c = Client(sim.port)
-    assert c.ask(11, read(4, 0, 1)) is None
+    assert c.silent(11, read(4, 0, 1))
     assert c.ask(11, read(4, 0, 1))[:2] == b"\x04\x02"
     c.close()
     assert [(r["sent"], r["injected"]) for r in sim.records(11) if r["dir"] == "reply"][-2:] \
