@@ -23,6 +23,20 @@ def free_udp_port() -> int:
     return port
 
 
+def artnet_bound(server, port: int, timeout: float = 30.0) -> None:  # noqa: ANN001
+    """Wait until a stupidArtnet.StupidArtnetServer has bound ``port``: it binds in its own
+    thread, and a packet sent before is lost (a fixed 0.2 s was what the tests once gave it)."""
+    import time
+
+    end = time.monotonic() + timeout
+    while True:
+        sock = server.socket_server
+        if sock is not None and sock.getsockname()[1] == port:
+            return
+        assert time.monotonic() < end, f"the Art-Net server did not bind port {port} in {timeout} s"
+        time.sleep(0.01)
+
+
 def capture(port: int) -> socket.socket:
     """A UDP socket on 127.0.0.1:``port`` that catches what the buses send."""
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)

@@ -26,7 +26,7 @@ from rig.apply import Options, apply_settings
 from rig.config import load_config
 from rig.devices import e131
 from rig.settings import parse_settings
-from tests.netdmx.conftest import capture, drain, sacn_root, write_config
+from tests.netdmx.conftest import artnet_bound, capture, drain, sacn_root, write_config
 
 sacn = pytest.importorskip("sacn")
 stupid = pytest.importorskip("stupidArtnet")
@@ -103,7 +103,7 @@ def test_artnet_decoded_by_stupidartnet(tmp_path, ports):
     server = stupid.StupidArtnetServer(port=ap)
     try:
         uid = server.register_listener(universe=0)
-        time.sleep(0.2)  # the server binds in its own thread
+        artnet_bound(server, ap)
         cfg = load_config(write_config(tmp_path, f"sacn:127.0.0.1:{sp}?universe=1",
                                        f"artnet:127.0.0.1:{ap}?universe=0"))
         assert apply_cue(cfg).success
