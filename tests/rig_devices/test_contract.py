@@ -7,10 +7,12 @@ universe) against hand-derived device values, not only what the controller belie
 
 from __future__ import annotations
 
+import os
 import time
 
 import pytest
 
+from rig.devices.dmx import enttec_frame
 from rig.devices.sim import SIM_LINES, SIM_UNIVERSES
 from rig.errors import LimitError
 from tests.rig_devices.conftest import SPEED
@@ -56,10 +58,24 @@ def rig(request, write_config, nodes):
         w = request.getfixturevalue("widget")
         cfg = write_config(f"dmx:{w.path}", kind="dmx")
 
+        marks = [0]  # the frames universe() wrote, left out of the traffic count
+
         def universe():
-            time.sleep(0.1)  # let the widget thread parse the frame flushed at commit
+            # The widget parses in its own thread, in order: once a frame written after the
+            # apply (label 3: not a DMX packet, counted as bad) is counted, the frame flushed
+            # at commit has been parsed. (A fixed 0.1 s was all a loaded machine got.)
+            bad, marks[0] = w.bad, marks[0] + 1
+            fd = os.open(w.path, os.O_RDWR | os.O_NOCTTY)
+            try:
+                os.write(fd, enttec_frame(3, b""))
+                end = time.monotonic() + 30.0
+                while w.bad == bad:
+                    assert time.monotonic() < end, "the widget did not parse a frame in 30 s"
+                    time.sleep(0.01)
+            finally:
+                os.close(fd)
             return w.universe
-        yield Rig(cfg, "dmx", universe, lambda: w.packets + w.bad)
+        yield Rig(cfg, "dmx", universe, lambda: w.packets + w.bad - marks[0])
 
 
 class _Heard:
@@ -86,7 +102,7 @@ class _Heard:
 
 
 def _net_rig(name: str, write_config):
-    from tests.netdmx.conftest import free_udp_port
+    from tests.netdmx.conftest import artnet_bound, free_udp_port
 
     port, heard = free_udp_port(), _Heard()
     if name == "sacn":
@@ -99,7 +115,7 @@ def _net_rig(name: str, write_config):
         stupid = pytest.importorskip("stupidArtnet")
         rx = stupid.StupidArtnetServer(port=port)
         rx.register_listener(universe=0, callback_function=lambda data: heard.take(data))
-        time.sleep(0.2)  # it binds in its own thread
+        artnet_bound(rx, port)
         url = f"artnet:127.0.0.1:{port}?universe=0"
     try:
         yield Rig(write_config(url, kind="dmx"), "dmx", heard.read, lambda: heard.n)
