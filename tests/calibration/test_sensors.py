@@ -201,7 +201,10 @@ def test_the_truth_is_read_mid_fade():
     from twin.prediction import predict
     from twin.scene import LampSetting
 
-    cfg = load_config(STUDIO)  # fade_ms = 500
+    cfg = load_config(STUDIO)
+    # a 5 s fade (the studio's is 0.5 s): a loaded machine that takes a few tenths of a second
+    # between the samples below must still find the fade under way
+    object.__setattr__(cfg.patch, "fade_ms", 5000)
     world = simulated_truth(cfg, str(STUDIO.with_name("studio-truth.toml")), ("sim",))
     truth = load_config(STUDIO.with_name("studio-truth.toml"))
     off = {n: LampSetting(level=0.0) for n in ("key", "fill", "back", "cyc")}
@@ -209,8 +212,11 @@ def test_the_truth_is_read_mid_fade():
     up = {**off, "back": LampSetting(level=1.0)}
     assert apply_settings(cfg.patch, cfg.scene, up, Options(backends=("sim",),
                                                             wait=False)).success
-    time.sleep(0.1)
     node = SIM_LINES[cfg.patch.lamps["back"].bus][cfg.patch.lamps["back"].unit]
+    end = time.monotonic() + 30.0
+    while node.state()["level_out"] / 65535 <= 0.05:  # the fade under way
+        assert time.monotonic() < end, "the back lamp's fade did not start in 30 s"
+        time.sleep(0.01)
     hair = next(t for t in truth.scene.targets if t.name == "hair")
     before = node.state()["level_out"] / 65535
     got = float(world.true_lux([("hair", hair.position, hair.normal)])[0])
