@@ -47,10 +47,12 @@ def firmware_nodes(request, node_kind):
 
 # The emulated MCU answers within a few ms, but on a loaded host QEMU can wait longer than the
 # controller's default 0.2 s reply timeout for a CPU, and its virtual time (its moves) runs
-# slower than the wall clock: a slower device, configured as one (reply timeout, and the
-# apply's timeout_s for moves).
-BUS_OPTIONS = {"host": "baud=115200", "mcu": "baud=115200&timeout=1.0"}
-APPLY_TIMEOUT_S = {"host": 5.0, "mcu": 20.0}
+# slower than the wall clock (0.02-0.33 of it measured under load): a slower device,
+# configured as one (reply timeout, and the apply's timeout_s for moves). The stall test's
+# apply took 14.7 s of the 20 s once allowed at load 8, so 60 s: still far from what an apply
+# that waited the timeout out would take.
+BUS_OPTIONS = {"host": "baud=115200", "mcu": "baud=115200&timeout=3.0"}
+APPLY_TIMEOUT_S = {"host": 5.0, "mcu": 60.0}
 
 
 def two_line_config(write_config, paths, kind="host"):
@@ -82,7 +84,7 @@ def test_cue_applies_to_firmware_nodes(write_config, firmware_nodes, node_kind):
 def test_rig_run_on_firmware_nodes(write_config, firmware_nodes, node_kind):
     path = two_line_config(write_config, firmware_nodes, node_kind)
     run = subprocess.run([sys.executable, "-m", "rig.cli", "run", path, "--backend", "config",
-                          "--json"], capture_output=True, text=True, timeout=60,
+                          "--json"], capture_output=True, text=True, timeout=180,
                          cwd=REPO)
     assert run.returncode == 0, run.stderr
     out = json.loads(run.stdout)
