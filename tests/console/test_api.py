@@ -283,10 +283,15 @@ def test_a_websocket_that_goes_away_changes_nothing(served):
 
 
 def test_log_has_what_was_sent_with_times(served):
+    # a change of its own (it read the 0.37 of test_fader_reaches_the_device_..., which a
+    # run of this test alone or in another order never sent); the worker logs it before
+    # it is idle again
+    set_lamp(served, "bulb", level=0.33)
+    served.idle()
     got = served.ok("GET", "/api/log")
     sent = [e for e in got["entries"] if e["kind"] == "sent"]
     assert sent and all(e["t"].endswith("Z") for e in got["entries"])
-    assert any("bulb level 0.3700" in e["message"] for e in sent)
+    assert any("bulb level 0.3300" in e["message"] for e in sent), sent[-5:]
     later = served.ok("GET", f"/api/log?since={got['seq']}")
     assert later["entries"] == []
 
