@@ -114,11 +114,15 @@ def test_allow_remote_on_loopback_serves_without_a_warning():
 def test_a_signal_during_start_up_is_one_line(signum):
     """Signalled at 10..90 % of a measured start-up (imports, config, binding): each run
     ends in one of two clean ways — still starting: one line, exit 2, nothing served; up
-    already (a loaded machine varies): the usual stop. Most land in start-up."""
+    already (a loaded machine varies): the usual stop. At least 3 land in start-up: if a
+    start-up measured at a busy moment made too few of the five do, runs signalled as soon
+    as the process holds signals are added (at most 10) until 3 have."""
     proc, _, startup = start_sim("modbus-tcp:127.0.0.1:0")
     stop(proc)
-    in_start_up = 0
-    for frac in (0.1, 0.3, 0.5, 0.7, 0.9):
+    in_start_up, extra = 0, 10
+    fracs = [0.1, 0.3, 0.5, 0.7, 0.9]
+    while fracs:
+        frac = fracs.pop(0)
         p = subprocess.Popen([*SIM, "modbus-tcp:127.0.0.1:0"], stdout=subprocess.PIPE,
                              stderr=subprocess.PIPE, text=True, cwd=ROOT)
         wait_holding(p)
@@ -132,4 +136,6 @@ def test_a_signal_during_start_up_is_one_line(signum):
         else:
             assert out.startswith("TCP ") and p.returncode == 0, (frac, out, err)
             assert err.strip() == "simulated rig stopped"
+        if not fracs and in_start_up < 3 and extra:
+            fracs, extra = [0.0], extra - 1
     assert in_start_up >= 3
