@@ -417,9 +417,10 @@ class Console:
         cue = self.cues.cues[self.blind]
         scene = self.cue_scene(cue)
         wish = {t.name: t.lux for t in self.base.targets}
-        lux = v.blind_lux or {}
+        lux, err = v.blind_lux or {}, v.blind_err or {}
         return {"cue": cue.id, "lamps": {lp.name: model.lamp_json(lp) for lp in scene.lamps},
-                "targets": {n: {"lux": lux.get(n), "wish": w} for n, w in wish.items()}}
+                "targets": {n: {"lux": lux.get(n), "wish": w, "lux_err": err.get(n)}
+                            for n, w in wish.items()}}
 
     def idle(self) -> bool:
         """Every bus worker idle and no fade running (tests, the benchmark)."""

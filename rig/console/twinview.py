@@ -55,6 +55,7 @@ class View:
     lux: dict[str, float] = field(default_factory=dict)
     lux_err: dict[str, float] = field(default_factory=dict)
     blind_lux: dict[str, float] | None = None
+    blind_err: dict[str, float] | None = None  # the blind cue's lux_err [lx]
     preview: bytes | None = None
     preview_version: int = -1
     preview_coarse: bool = True
@@ -141,14 +142,16 @@ class TwinView:
         level = self.level(coarse)
         names = [t.name for t in w.scene.targets]
         p = api.predict_at_level(self.cfg, w.scene, level)
-        blind = None
+        blind = blind_err = None
         if w.blind is not None:
             pb = api.predict_at_level(self.cfg, w.blind, level)
             blind = {n: float(x) for n, x in zip(names, pb.lux, strict=True)}
+            blind_err = {n: float(x) for n, x in zip(names, pb.lux_err, strict=True)}
         v = self.view
         v.lux = {n: float(x) for n, x in zip(names, p.lux, strict=True)}
         v.lux_err = {n: float(x) for n, x in zip(names, p.lux_err, strict=True)}
-        v.blind_lux, v.coarse, v.fidelity, v.problem = blind, coarse, level, None
+        v.blind_lux, v.blind_err, v.coarse, v.fidelity, v.problem = \
+            blind, blind_err, coarse, level, None
         v.version = w.version
         self.publish(v)
 

@@ -66,3 +66,25 @@ def test_no_error_bar_where_the_prediction_is_exact(bounce_page):
     assert got[:3] == ["", "", ""]
     assert [g.replace('<span class="err">', "").replace("</span>", "") for g in got[3:]] == [
         " ± 1234 lx", " ± <0.001 lx", " ± 0.68 lx", " ± 2.0 lx"]
+
+
+def test_blind_shows_the_cues_own_error_bar(bounce_page):
+    """In blind the row is the cue's prediction: its lux and its own lux_err."""
+    server, pg = bounce_page
+    cue = server.ok("POST", "/api/cues", {"id": "7", "name": "dim the left softbox"})
+    server.ok("POST", f"/api/cues/{cue['id']}/lamps/softbox-left", {"level": 0.2})
+    server.ok("POST", "/api/blind", {"cue": cue["id"]})
+    try:
+        s = server.wait(lambda s: s["blind"] and s["twin"]["version"] == s["version"]
+                        and not s["twin"]["coarse"]
+                        and all(t["lux_err"] for t in s["blind"]["targets"].values()),
+                        "the blind cue's full prediction")
+        live, blind = s["targets"], s["blind"]["targets"]
+        assert any(blind[n]["lux"] < live[n]["lux"] for n in blind)  # the left softbox dimmed
+        for name, t in blind.items():
+            want = f"{t['lux']:.1f} ± {err_text(t['lux_err'])} lx"
+            pg.wait_for_function("([s, t]) => { const e = document.querySelector(s); "
+                                 "return e && e.textContent === t; }",
+                                 arg=[f"#target-{name} .lux", want])
+    finally:
+        server.ok("POST", "/api/blind", {"cue": None})

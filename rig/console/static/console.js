@@ -183,7 +183,7 @@ function renderTargets() {
     const lux = blind ? blind.targets[n].lux : t.lux;
     const met = blind ? (t.wish === null || lux === null ? null : Math.abs(lux - t.wish) <= 0.01 * t.wish) : t.met;
     const m = met === null ? "–" : met ? "met" : "missed";
-    return `<tr id="target-${n}"><td>${n}</td><td>${fmt(t.wish)}</td><td class="lux">${fmt(lux)}${blind ? "" : errText(t.lux_err)}</td>` +
+    return `<tr id="target-${n}"><td>${n}</td><td>${fmt(t.wish)}</td><td class="lux">${fmt(lux)}${errText(blind ? blind.targets[n].lux_err : t.lux_err)}</td>` +
            `<td class="measured">${blind ? "–" : fmt(t.measured)}</td><td class="met met-${met ? "yes" : "no"}">${m}</td></tr>`;
   });
   body.innerHTML = rows.join("");
