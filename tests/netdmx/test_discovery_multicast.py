@@ -54,12 +54,13 @@ def test_discovery_lists_every_universe_of_the_source_and_repeats_after_the_inte
     rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     rx.bind(("127.0.0.1", 0))
     port = rx.getsockname()[1]
-    a = SacnBus(parse_url(f"sacn:127.0.0.1:{port}?universe=12&discovery=0.2"))
-    b = SacnBus(parse_url(f"sacn:127.0.0.1:{port}?universe=3&discovery=0.2"))
+    a = SacnBus(parse_url(f"sacn:127.0.0.1:{port}?universe=12&discovery=1"))
+    b = SacnBus(parse_url(f"sacn:127.0.0.1:{port}?universe=3&discovery=1"))
     try:
         a.flush()
         b.flush()  # the same source (CID), within the interval: no second list
-        time.sleep(0.3)  # now past the 0.2 s interval
+        # (1 s, not 0.2 s: a loaded machine can stall that long between the two flushes)
+        time.sleep(1.1)  # now past the 1 s interval
         b.periodic()
         pkts = drain(rx)
     finally:
@@ -67,7 +68,7 @@ def test_discovery_lists_every_universe_of_the_source_and_repeats_after_the_inte
         b.close()
         rx.close()
     lists = [UDP.make_universe_discovery_packet(p).universes for p in _discovery(pkts)]
-    assert lists[:2] == [(3, 12), (3, 12)]  # sorted, both universes, twice in 0.3 s
+    assert lists[:2] == [(3, 12), (3, 12)]  # sorted, both universes, twice in 1.1 s
     assert len(lists) == 2
 
 
