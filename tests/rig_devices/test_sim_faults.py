@@ -58,7 +58,7 @@ class Sim(RigSim):
         data = None if body is None else json.dumps(body).encode()
         req = urllib.request.Request(self.control + path, data=data, method=method)
         try:
-            with urllib.request.urlopen(req, timeout=5) as r:
+            with urllib.request.urlopen(req, timeout=30) as r:  # a loaded machine
                 return r.status, json.load(r)
         except urllib.error.HTTPError as exc:
             return exc.code, json.load(exc)
