@@ -91,13 +91,27 @@ def test_illegal_value_is_not_retried(rtu, nodes, write_config):
 
 
 def test_silent_node_fails_by_name(rtu, nodes, write_config):
-    nodes[1].faults.drop_requests = 100
-    t0 = time.monotonic()
+    faults = nodes[1].faults
+    faults.drop_requests = 100
+    seen: list[float] = []  # when each request reached key (all dropped)
+    real = faults.classify
+
+    def classify(fc):  # noqa: ANN001, ANN202
+        seen.append(time.monotonic())
+        return real(fc)
+
+    faults.classify = classify
     res = apply_cue(write_config(url_of(rtu)), CUE_NODES)
     assert not res.success
     assert "lamp 'key' failed to identify" in res.message and "no valid reply" in res.message
-    # 4 tries of 0.2 s timeout plus 0.01 + 0.02 + 0.04 s backoff: bounded
-    assert time.monotonic() - t0 < 2.0
+    # bounded: 4 tries (retries = 3), each after the last one's 0.2 s timeout, then 0.01 +
+    # 0.02 + 0.04 s backoff: 0.67 s from the first to the last. (The whole apply was once
+    # held to < 2.0 s of wall time: with its imports and set-up a loaded machine took 2.1-2.4 s
+    # in 3 of 4 runs.) The span's bound excludes those, and a 1 s timeout would break it.
+    assert len(seen) == 4, seen
+    gaps = [b - a for a, b in zip(seen, seen[1:], strict=False)]
+    assert min(gaps) >= 0.2, gaps
+    assert seen[-1] - seen[0] < 3.0, gaps
     assert_untouched(nodes[2])
 
 
