@@ -24,9 +24,11 @@ EEPROM_IMAGE_SIZE = 38  # include/lampnode/eeprom.h
 
 def mbpoll(path: str, unit: int, *args: str, write: tuple[str, ...] = ()
            ) -> subprocess.CompletedProcess:
+    # -o 10 (mbpoll's longest reply timeout; a later -o in args wins): an emulated MCU on a
+    # loaded host can take seconds to answer (its virtual time ran at 0.02-0.33 of the wall's)
     return subprocess.run(["mbpoll", "-m", "rtu", "-b", "115200", "-P", "none", "-a", str(unit),
-                           "-o", "2", "-1", *args, path, *write],
-                          capture_output=True, text=True, timeout=20)
+                           "-o", "10", "-1", *args, path, *write],
+                          capture_output=True, text=True, timeout=60)
 
 
 needs_mbpoll = pytest.mark.skipif(shutil.which("mbpoll") is None,
