@@ -91,22 +91,31 @@ def heavy_requests() -> list[tuple[bytes, int]]:
 
 
 REPLY_WAIT = 10.0  # [s] of host time for one reply: QEMU's virtual time lags a busy host's
+ATTEMPTS = 3  # a request split by the emulated line is noise to the node: sent again
 
 
 def exchange(line, req: bytes, n_reply: int) -> None:
     """Write one request and read its whole reply, so that the next request reaches the node
     only after this one is done (a request written while the node still takes the last one
-    runs into it: the report once counted 6 requests of 8 that way)."""
-    line.reset_input_buffer()
-    line.write(req)
-    got, deadline = b"", time.monotonic() + REPLY_WAIT
-    while len(got) < n_reply and time.monotonic() < deadline:
-        got += line.read(n_reply - len(got))
-    if n_reply and (len(got) < n_reply or got[1] & 0x7F != req[1]):
-        raise SystemExit(f"mcu_report: request {req[:2].hex()}... got the reply {got.hex()!r}, "
-                         f"not {n_reply} bytes answering function {req[1]:#04x}")
-    if n_reply == 0:
-        time.sleep(0.2)  # noise: no reply; the node discards it after the silence
+    runs into it: the report once counted 6 requests of 8 that way). On a busy host QEMU can
+    hand the node a long request with a gap wider than the frame silence inside it; the node
+    then drops both pieces (bad CRC) and says nothing, and the request is sent again."""
+    if n_reply == 0:  # noise: no reply; the node discards it after the silence
+        line.write(req)
+        time.sleep(0.2)
+        return
+    got = b""
+    for _ in range(ATTEMPTS):
+        line.reset_input_buffer()
+        line.write(req)
+        got, deadline = b"", time.monotonic() + REPLY_WAIT
+        while len(got) < n_reply and time.monotonic() < deadline:
+            got += line.read(n_reply - len(got))
+        if len(got) == n_reply and got[1] & 0x7F == req[1]:
+            return
+        time.sleep(0.5)  # whatever is left of the exchange arrives and is flushed
+    raise SystemExit(f"mcu_report: request {req[:2].hex()}... got the reply {got.hex()!r}, "
+                     f"not {n_reply} bytes answering function {req[1]:#04x}, {ATTEMPTS} times")
 
 
 def measure_stack(elf: Path) -> int:
@@ -130,7 +139,7 @@ def measure_stack(elf: Path) -> int:
             sim.terminate()
             sim.wait(10)
     m = re.search(r"requests=(\d+).* stack_used=(\d+)", status)
-    if not m or int(m.group(1)) != len(heavy_requests()) - 1:  # all but the noise
+    if not m or int(m.group(1)) < len(heavy_requests()) - 1:  # all but the noise, answered
         raise SystemExit(f"mcu_report: the node did not take the requests: {status!r}")
     return int(m.group(2))
 
