@@ -192,10 +192,10 @@ class BusWorker(threading.Thread):
                 self.committed[name] = dict(o.commanded)
             if o.reported_twin is not None:
                 moving = False if o.kind == "dmx" else None
+                self._note_faults(name, o.faults)  # logged first: the state never leads the log
                 self.report(name, {"reported": {**o.reported_twin, "moving": moving,
                                                 "faults": list(o.faults), "status": []},
                                    "online": True})
-                self._note_faults(name, o.faults)
             elif o.error:
                 self._went_offline(name, o.error)
 
@@ -244,10 +244,10 @@ class BusWorker(threading.Thread):
             del self._offline[name]
         rep = {**lp.twin_values(p.values), "moving": p.busy, "faults": list(p.faults),
                "status": list(p.status), "targets": lp.twin_values(p.targets)}
-        self.report(name, {"reported": rep, "online": True})
-        self._note_faults(name, p.faults)
+        self._note_faults(name, p.faults)  # logged first: the state never leads the log
         if "watchdog_tripped" in p.status and "watchdog" not in self._faults.get(name, ()):
             self.log("fault", f"lamp '{name}': watchdog tripped ({self.url})")
+        self.report(name, {"reported": rep, "online": True})
 
     def _read_sensors(self) -> None:
         if not self.sensors or time.monotonic() - self._sensed < SENSOR_S:

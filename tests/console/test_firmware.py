@@ -7,14 +7,12 @@ from __future__ import annotations
 
 import signal
 import subprocess
-import time
 
 import pytest
 
 from tests.console.serving import Server
 from tests.console.test_browser import TIMEOUT_MS, chromium_path, shows
 from tests.firmware.lampnode_hil import SIM, missing
-from tests.support.servers import WAIT_S
 
 #: under pytest-xdist (scripts/test: --dist loadgroup) on one worker: one node, one server
 pytestmark = pytest.mark.xdist_group("console.test_firmware")
@@ -121,15 +119,11 @@ def test_a_stalled_motor_is_a_fault_in_the_log(served):
     s = served.wait(lambda s: "stall_cone" in s["lamps"]["key"]["reported"]["faults"],
                     "the stall reported")
     assert s["lamps"]["key"]["reported"]["cone_deg"] != 40.0
-    # The bus worker reports the poll to the state, then logs its new faults: the log entry
-    # can come a moment after the state shows the stall, so it is waited for too.
-    end = time.monotonic() + WAIT_S
-    while True:
-        log = served.ok("GET", "/api/log")["entries"]
-        if any(e["kind"] == "fault" and "stall_cone" in e["message"] for e in log):
-            break
-        assert time.monotonic() < end, f"no stall_cone fault in the log: {log}"
-        time.sleep(0.05)
+    # The bus worker logs a poll's new faults before it reports the poll to the state, so
+    # the state never shows a fault the log does not hold yet: one read (it once reported
+    # first, and a read at that moment missed the entry).
+    log = served.ok("GET", "/api/log")["entries"]
+    assert any(e["kind"] == "fault" and "stall_cone" in e["message"] for e in log), log
 
 
 def test_the_page_shows_what_the_firmware_reports(served):
