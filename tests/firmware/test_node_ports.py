@@ -19,6 +19,9 @@ from tests.firmware.lampnode_hil import MCU_ELF, REGISTERS, REPO, missing
 
 CORPUS = REPO / "firmware" / "fuzz" / "corpus"
 MAX_CORPUS_FILES = 40  # keeps the replay bounded (a few seconds) however the corpus grows
+#: on the emulated MCU each silence is waited out in the node's own time, about 5 times the
+#: wall clock's: 40 files took 82 s there; the first 16 keep its byte path fuzzed in ~30 s
+MAX_CORPUS_FILES_MCU = 16
 EEPROM_IMAGE_SIZE = 38  # include/lampnode/eeprom.h
 
 
@@ -166,15 +169,17 @@ def replay(sim, ops) -> bytes:  # noqa: ANN001
     sim.client.close()
     got = b""
     with serial.Serial(sim.path, 115200, timeout=0) as line:
+        quiet = False  # the line has been silent since the last ADU's trailing silence
         for kind, arg in ops:
             if kind == "wait":
                 time.sleep(arg)
                 continue
-            if kind == "adu":
+            if kind == "adu" and not quiet:
                 silence(sim, 0.03)
             line.write(arg)
             line.flush()
-            if kind == "adu":
+            quiet = kind == "adu"
+            if quiet:
                 silence(sim, 0.03)
             got += line.read(4096)
         silence(sim, 0.03)  # ends what the program left unfinished (the sentinel is whole)
@@ -190,9 +195,10 @@ def replay(sim, ops) -> bytes:  # noqa: ANN001
 
 @pytest.mark.skipif(not CORPUS.is_dir(), reason="no fuzz corpus")
 def test_fuzz_corpus_replayed_over_the_line(start_sim, tmp_path):
-    files = sorted(p for p in CORPUS.iterdir() if p.is_file())[:MAX_CORPUS_FILES]
-    assert files, "the corpus is empty"
     plain = start_sim()
+    files = sorted(p for p in CORPUS.iterdir() if p.is_file())
+    files = files[:MAX_CORPUS_FILES_MCU if plain.mcu else MAX_CORPUS_FILES]
+    assert files, "the corpus is empty"
     replies = 0
     for f in files:
         image, ops = corpus_ops(f.read_bytes())
