@@ -213,3 +213,32 @@ def test_as_many_readings_as_parameters_says_nothing_checks_them():
     res = _one_lamp_fit([(1.0, 1.0), (0.0, 0.5)])  # the dark reading is wrong, unseen
     assert res.success and res.dof == 0
     assert "2 readings for 2 parameters: no reading checks another" in res.message
+
+
+def test_widened_error_bars_cover_the_truth_when_no_reading_can_be_left_out():
+    """The promise of the widened error bars, over 60 draws: full level twice, one of the two
+    read 0.3–0.8 or 1.25–2 times its light (a hand, a reflection), and dark once, 2 % meter
+    noise. None can be left out, and the gain and ambient must still lie within 2σ of the
+    truth (0.8, 10 lx) in at least 95 % of the fitted values (measured: all of 264 in 200
+    draws)."""
+    cfg = parse_config(ONE, "one")
+    rng = np.random.default_rng(3)
+    inside = total = held = 0
+    for _ in range(60):
+        bad = rng.uniform(0.3, 0.8) if rng.random() < 0.5 else rng.uniform(1.25, 2.0)
+        cases = [(1.0, 1.0), (1.0, 1.0), (0.0, 1.0)]
+        cases[int(rng.integers(0, 2))] = (1.0, bad)
+        states = tuple({"a": LampSetting(level=lv)} for lv, _ in cases)
+        ms = tuple(Measurement(reading=i, place="t1", position=(0.0, 0.0, 0.0),
+                               normal=(0.0, 0.0, 1.0), uncertainty=0.02,
+                               lux=(10.0 + 80.0 * lv) * f * (1 + 0.02 * rng.standard_normal()))
+                   for i, (lv, f) in enumerate(cases))
+        res = fit(cfg.scene, Readings(states, ms))
+        held += "cannot show which" in res.message and not res.outliers
+        p = _params(res)
+        for key, want in ((("a", "gain"), 0.8), ((None, "ambient_lux"), 10.0)):
+            if p[key].fitted:
+                total += 1
+                inside += abs(p[key].value - want) <= 2 * p[key].std
+    assert held == 60 and total >= 60  # a loose gain or ambient is given up, not fitted
+    assert inside / total >= 0.95, (inside, total)
