@@ -51,17 +51,15 @@ def parse_backend(text: str) -> tuple[str | None, BusUrl]:
     if u is not None and "=" not in u.target and not any(
             "=" in str(v) for v in u.options.values()):
         return None, u
-    for i, ch in enumerate(text):
-        if ch == "=":
-            bus, url = _url(text[:i]), _url(text[i + 1:])
-            if bus is not None and url is not None:
-                return text[:i], url
-    for i, ch in enumerate(text):  # BUS= a bus URL, then no URL: say what is wrong with it
-        if ch == "=" and _url(text[:i]) is not None:
-            text_url = text[i + 1:]
-            break
-    else:
-        text_url = text
+    tail = None  # after the first BUS= that is a bus URL: what is wrong with it is said
+    for i in (k for k, ch in enumerate(text) if ch == "="):
+        if _url(text[:i]) is None:
+            continue
+        url = _url(text[i + 1:])
+        if url is not None:
+            return text[:i], url
+        tail = text[i + 1:] if tail is None else tail
+    text_url = text if tail is None else tail
     try:
         parse_url(text_url)
     except ValueError as exc:
